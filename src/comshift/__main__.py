@@ -1,0 +1,7 @@
+"""``python -m comshift``."""
+
+import sys
+
+from comshift.cli import main
+
+sys.exit(main())

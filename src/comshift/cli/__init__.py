@@ -1,0 +1,52 @@
+"""The ``comshift`` command line: a thin layer over the library.
+
+Each sub-command module exposes ``register(subparsers)``, which adds its parser and sets
+``func(args) -> int`` as the handler. Invalid input raises :class:`ComshiftInputError`, printed as
+one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from comshift import __version__
+from comshift.errors import ComshiftInputError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser with every sub-command registered."""
+    from comshift.cli import analyze, params
+
+    parser = argparse.ArgumentParser(
+        prog="comshift",
+        description=(
+            "Model, control, simulate and analyse aerial manipulators whose centre of mass moves "
+            "in flight (Hui et al., dynamic-CoM octocopter)."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"comshift {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for module in (params, analyze):
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``comshift`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ComshiftInputError as exc:
+        print(f"comshift: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("comshift: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

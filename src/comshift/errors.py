@@ -1,0 +1,9 @@
+"""Exceptions that carry a one-line message a user can act on."""
+
+
+class ComshiftInputError(ValueError):
+    """Invalid user input (parameter file, scenario file, command-line value).
+
+    The message is a single line naming the field, the value and the rule; the CLI prints it and
+    exits with status 2.
+    """

@@ -1,0 +1,86 @@
+"""Rotor layout and the actuation wrench map H(a) (paper eqs. `f_a`, `t_a`; CONVENTIONS).
+
+Rotor i (1-based) sits at p_BRi in B: front rotors at x = +L, back rotors at x = -L; coaxial pairs
+(1,6) at (+L, -W), (2,7) at (+L, +W), (3,8) at (-L, +W), (4,5) at (-L, -W), all at z = 0.
+Front thrust axes are z_B; the back rotors 3, 4, 5, 8 tilt together about y_B to the axis
+(sin a, 0, cos a). The drag torque of rotor i is (-1)^i k_b Omega_i^2 along its thrust axis.
+Torques are taken about O_B (the centre of geometry). Arrays index rotors 0..7 for rotors 1..8.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from comshift.params.schema import PlatformParams
+
+F64 = NDArray[np.float64]
+
+N_ROTORS = 8
+#: 0-based indices of the fixed front rotors 1, 2, 6, 7 and the tilting back rotors 3, 4, 5, 8.
+FRONT = np.array([0, 1, 5, 6])
+BACK = np.array([2, 3, 4, 7])
+#: True for the back (tilting) rotors, indexed 0..7.
+IS_BACK = np.isin(np.arange(N_ROTORS), BACK)
+#: (-1)^i for rotor i = 1..8: the sign of the drag torque along the thrust axis.
+SPIN_SIGN = np.array([(-1.0) ** i for i in range(1, N_ROTORS + 1)])
+#: True for the lower rotor of each coaxial pair (rotors 5..8).
+IS_LOWER = np.arange(N_ROTORS) >= 4
+
+
+def rotor_positions(L: float, W: float) -> F64:
+    """p_BRi_B: (8, 3) rotor centres in B [m] for half-length L and half-width W [m]."""
+    x = np.where(IS_BACK, -L, L)
+    y_of_pair = {0: -W, 1: W, 2: W, 3: -W, 4: -W, 5: -W, 6: W, 7: W}
+    y = np.array([y_of_pair[i] for i in range(N_ROTORS)])
+    return np.column_stack([x, y, np.zeros(N_ROTORS)])
+
+
+def rotor_axes(alpha: ArrayLike) -> F64:
+    """Thrust axes in B: (..., 8, 3) for tilt ``alpha`` [rad] of shape (...)."""
+    a = np.asarray(alpha, dtype=float)
+    axes = np.zeros((*a.shape, N_ROTORS, 3))
+    axes[..., ~IS_BACK, 2] = 1.0
+    axes[..., IS_BACK, 0] = np.sin(a)[..., None]
+    axes[..., IS_BACK, 2] = np.cos(a)[..., None]
+    return axes
+
+
+def thrust_wrench_map(alpha: ArrayLike, L: float, W: float, drag_ratio: float) -> F64:
+    """A(a): (..., 6, 8) with [F_a; Gamma_a] = A(a) T for rotor thrusts T [N].
+
+    Args:
+        alpha: tilt of the back rotors [rad], scalar or (...).
+        L: rotor offset along x_B [m].
+        W: rotor offset along y_B [m].
+        drag_ratio: k_b / k_t [m]; drag torque of rotor i is (-1)^i drag_ratio T_i.
+
+    Returns:
+        Rows F_x, F_y, F_z [N] and Gamma_x, Gamma_y, Gamma_z about O_B [N m], in B.
+    """
+    u = rotor_axes(alpha)  # (..., 8, 3)
+    r = rotor_positions(L, W)  # (8, 3)
+    torque = np.cross(r, u) + (drag_ratio * SPIN_SIGN)[:, None] * u
+    return np.concatenate([np.swapaxes(u, -1, -2), np.swapaxes(torque, -1, -2)], axis=-2)
+
+
+def thrust_coefficients(params: PlatformParams, coaxial_efficiency: float | None = None) -> F64:
+    """k_t,i: (8,) per-rotor thrust coefficients [N/(rad/s)^2]; lower rotors scaled by eta."""
+    eta = params.rotor.coaxial_efficiency if coaxial_efficiency is None else coaxial_efficiency
+    return params.rotor.k_t * np.where(IS_LOWER, eta, 1.0)
+
+
+def wrench_map(alpha: ArrayLike, params: PlatformParams) -> F64:
+    """H(a): (..., 6, 8) with [F_a; Gamma_a] = H(a) lambda, lambda = Omega^2 [(rad/s)^2].
+
+    Paper eqs. `f_a`, `t_a` (erratum 4: 6 x 8, F_y row zero). Drag torque uses k_b of the
+    rotor; the lower rotors' thrust is scaled by ``rotor.coaxial_efficiency``.
+    """
+    g = params.geometry
+    k_t = thrust_coefficients(params)
+    A = thrust_wrench_map(alpha, g.arm_x_m, g.arm_y_m, 0.0)
+    # Thrust part scales with k_t,i; drag part uses k_b irrespective of efficiency.
+    H = A * k_t
+    u = rotor_axes(alpha)
+    H[..., 3:, :] += np.swapaxes(params.rotor.k_b * SPIN_SIGN[:, None] * u, -1, -2)
+    return H
