@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from comshift.model.rotations import cross3
+
 F64 = NDArray[np.float64]
 
 
@@ -57,6 +59,6 @@ def body_accelerations(
     w = np.asarray(w_B, dtype=float)
     u = np.asarray(wrench_B, dtype=float)
     I = np.asarray(I_diag, dtype=float)
-    v_dot = u[:3] / m - np.cross(w, v) - g * R[2, :]
-    w_dot = (u[3:] + gravity_torque_B(R, d, m, g) - np.cross(w, I * w)) / I
+    v_dot = u[:3] / m - cross3(w, v) - g * R[2, :]
+    w_dot = (u[3:] + gravity_torque_B(R, d, m, g) - cross3(w, I * w)) / I
     return v_dot, w_dot

@@ -18,6 +18,13 @@ def skew(a: ArrayLike) -> F64:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross3(a: F64, b: F64) -> F64:
+    """A x b for two (3,) arrays, written out (np.cross costs ~15x more on 3-vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def vee(S: ArrayLike) -> F64:
     """Inverse of :func:`skew` for a (3, 3) matrix: returns (S[2,1], S[0,2], S[1,0])."""
     M = np.asarray(S, dtype=float)

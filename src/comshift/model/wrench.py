@@ -84,3 +84,43 @@ def wrench_map(alpha: ArrayLike, params: PlatformParams) -> F64:
     u = rotor_axes(alpha)
     H[..., 3:, :] += np.swapaxes(params.rotor.k_b * SPIN_SIGN[:, None] * u, -1, -2)
     return H
+
+
+class WrenchMap:
+    """H(a) split by its dependence on the tilt: H(a) = H_0 + sin(a) H_s + cos(a) H_c.
+
+    Only the back-rotor columns depend on a, and linearly in (sin a, cos a). Precomputing the
+    three (6, 8) parts makes H(a) and H(a) lambda cheap in hot loops; :func:`wrench_map` is the
+    reference it is tested against.
+    """
+
+    def __init__(self, params: PlatformParams) -> None:
+        H0 = wrench_map(0.0, params)
+        H90 = wrench_map(0.5 * np.pi, params)
+        self.H_0 = np.where(IS_BACK, 0.0, H0)
+        self.H_c = np.where(IS_BACK, H0, 0.0)
+        self.H_s = np.where(IS_BACK, H90, 0.0)
+        self._H = np.empty((6, 8))
+
+    def matrix(self, alpha: float) -> F64:
+        """H(a) (6, 8); the returned array is reused by the next call."""
+        np.multiply(self.H_s, np.sin(alpha), out=self._H)
+        self._H += self.H_0
+        self._H += np.cos(alpha) * self.H_c
+        return self._H
+
+    def apply(self, alpha: float, lam: F64) -> F64:
+        """[F_a; Gamma_a] (6,) in B = H(a) lambda for lambda (8,) [(rad/s)^2]."""
+        return self.H_0 @ lam + np.sin(alpha) * (self.H_s @ lam) + np.cos(alpha) * (self.H_c @ lam)
+
+
+def hover_speeds(params: PlatformParams, plate_l_m: float = 0.0) -> F64:
+    """Omega (8,) [rad/s] that hold level hover at plate position l with the back rotors at a = 0.
+
+    Solves H(0) lambda = [0, 0, m g, 0, -m g d, 0] (gravity torque cancelled) by pseudo-inverse.
+    """
+    m, g = params.mass.total_kg, params.gravity_m_s2
+    d = params.com_ratio * plate_l_m
+    w = np.array([0.0, 0.0, m * g, 0.0, -m * g * d, 0.0])
+    lam = np.linalg.pinv(wrench_map(0.0, params)) @ w
+    return np.sqrt(np.clip(lam, 0.0, None))

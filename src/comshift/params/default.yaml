@@ -54,6 +54,7 @@ sensors:
     pos_noise_m: 0.0005         # assumed
     att_noise_deg: 0.1          # assumed
     latency_s: 0.005            # assumed
+    velocity_cutoff_hz: 10.0    # assumed: velocity from differenced mocap, first-order low-pass
   gyro:                         # body rate w_WB_B, noise in rad/s
     rate_hz: 1000.0             # assumed: flight-controller IMU
     noise: 0.003                # assumed

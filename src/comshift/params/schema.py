@@ -170,6 +170,9 @@ class MocapChannel(_Frozen):
     pos_noise_m: Annotated[StrictFloat, P("m", "assumed", "position noise (1 sigma)", ge=0)]
     att_noise_deg: Annotated[StrictFloat, P("deg", "assumed", "attitude noise (1 sigma)", ge=0)]
     latency_s: Annotated[StrictFloat, P("s", "assumed", "transport delay", ge=0)]
+    velocity_cutoff_hz: Annotated[
+        StrictFloat, P("Hz", "assumed", "low-pass cut-off of the differenced velocity", gt=0)
+    ]
 
 
 class Sensors(_Frozen):
