@@ -180,3 +180,30 @@ def test_rotation_helpers():
         np.testing.assert_allclose(vee(skew(a)), a)
     # ZYX: a pure pitch maps x_B toward -z_W for positive pitch (nose down)
     assert rpy_to_R(0, 0.3, 0)[2, 0] == pytest.approx(-np.sin(0.3))
+
+
+def test_fast_wrench_map_equals_reference():
+    from comshift.model.wrench import WrenchMap
+
+    for p in (P, with_overrides(P, {"rotor.coaxial_efficiency": 0.8, "geometry.arm_y_m": 0.2})):
+        fast = WrenchMap(p)
+        for a in RNG.uniform(-np.pi / 2, np.pi / 2, 10):
+            lam = RNG.uniform(0, 1e6, 8)
+            np.testing.assert_allclose(fast.matrix(a), wrench_map(a, p), rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(fast.apply(a, lam), wrench_map(a, p) @ lam, rtol=1e-12)
+
+
+def test_hover_speeds_balance_weight_and_gravity_torque():
+    from comshift.model.wrench import hover_speeds
+
+    for l in (0.0, 0.1, 0.18):
+        for eta in (1.0, 0.8):
+            p = with_overrides(P, {"rotor.coaxial_efficiency": eta})
+            om = hover_speeds(p, l)
+            d = float(com_offset(l, p))
+            w = wrench_map(0.0, p) @ om**2
+            _, w_dot = body_accelerations(np.eye(3), np.zeros(3), np.zeros(3), w,
+                                          m=p.mass.total_kg, I_diag=inertia_diag(l, p), d=d,
+                                          g=p.gravity_m_s2)
+            assert w[2] == pytest.approx(p.mass.total_kg * p.gravity_m_s2)
+            np.testing.assert_allclose(w_dot, 0, atol=1e-10)

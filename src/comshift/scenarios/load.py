@@ -1,0 +1,77 @@
+"""Find, load and override scenarios: bundled names or YAML files, then ``key=value`` sets."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from comshift.errors import ComshiftInputError
+from comshift.params.load import read_yaml, validate
+from comshift.scenarios.schema import Scenario
+
+
+def library_names() -> list[str]:
+    """Names of the bundled scenarios (the YAML files in ``scenarios/library``)."""
+    lib = resources.files("comshift.scenarios").joinpath("library")
+    return sorted(p.name[:-5] for p in lib.iterdir() if p.name.endswith(".yaml"))
+
+
+def _library_text(name: str) -> str:
+    return resources.files("comshift.scenarios").joinpath("library", f"{name}.yaml").read_text(
+        encoding="utf-8"
+    )
+
+
+def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
+    """Raw scenario data and a label for messages, from a bundled name or a file path."""
+    if name_or_path in library_names():
+        return yaml.safe_load(_library_text(name_or_path)), f"scenario '{name_or_path}'"
+    path = Path(name_or_path)
+    if path.suffix in {".yaml", ".yml"} or path.exists():
+        return read_yaml(path), str(path)
+    raise ComshiftInputError(
+        f"unknown scenario '{name_or_path}': not a bundled name ({', '.join(library_names())}) "
+        "nor a YAML file"
+    )
+
+
+def set_path(data: Any, key: str, value: Any) -> None:
+    """Set ``data`` at dotted ``key`` in place; integers index lists (``phases.2.dp_m``)."""
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ComshiftInputError(
+                    f"'{where}' in '{key}': index out of range (0..{len(node) - 1})"
+                )
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                if part not in node or node[part] is None:
+                    node[part] = {}
+                node = node[part]
+        else:
+            raise ComshiftInputError(f"'{where}' in '{key}': cannot index a {type(node).__name__}")
+
+
+def load_scenario(name_or_path: str, sets: dict[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario, applying dotted ``sets`` (scenario keys) first.
+
+    Raises:
+        ComshiftInputError: one line naming the field, the value and the rule.
+    """
+    data, label = scenario_dict(name_or_path)
+    for key, value in (sets or {}).items():
+        set_path(data, key, value)
+    return validate(Scenario, data, label)
