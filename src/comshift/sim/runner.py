@@ -20,7 +20,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from comshift.control.controller import Controller
-from comshift.control.types import Mode, Reference
+from comshift.control.types import Estimate, Mode, Reference
 from comshift.errors import ComshiftInputError
 from comshift.model.rotations import R_to_quat, R_to_rpy, rpy_to_R
 from comshift.model.wrench import hover_speeds
@@ -28,7 +28,7 @@ from comshift.params import PlatformParams, load_params, with_overrides
 from comshift.scenarios.schema import PhaseSpec, Scenario
 from comshift.sim.contact import Wall, WallContact
 from comshift.sim.reference import InitialState, ReferencePlant, TrueState
-from comshift.sim.sensors import SensorSuite
+from comshift.sim.sensors import Readings, SensorSuite
 
 if TYPE_CHECKING:
     from comshift.sim.mujoco_plant import MujocoPlant
@@ -264,6 +264,11 @@ def log_columns() -> list[str]:
     cols += [f"Gamma_des_B_{a}_Nm" for a in xyz] + [f"e_R_{a}_rad" for a in xyz]
     cols += [f"wrench_residual_{k}" for k in ("Fx_N", "Fy_N", "Fz_N", "Mx_Nm", "My_Nm", "Mz_Nm")]
     cols += ["rotor_saturated", "tilt_saturated", "plate_blocked", "att_err_rad"]
+    # what the vehicle measured (the controller's estimate and raw readings)
+    cols += [f"est_p_WB_W_{a}_m" for a in xyz] + [f"est_v_WB_W_{a}_m_s" for a in xyz]
+    cols += [f"est_rpy_WB_{a}_rad" for a in rpy] + [f"est_w_WB_B_{a}_rad_s" for a in xyz]
+    cols += [f"meas_omega_{i}_rad_s" for i in range(1, 9)]
+    cols += ["meas_tilt_rad", "meas_plate_l_m", "est_in_contact"]
     return cols
 
 
@@ -345,6 +350,7 @@ def run(
             est = sensors.estimate(state)
             cmd, diag = controller.step(t, est, ref)
             _log_row(log[k], t, k_plan, plan, ref, state, cmd, diag)
+            _log_measured(log[k], est, sensors.readings(state))
             rows = k + 1
             for _ in range(n_sub):
                 state = plant.step(cmd.omega_rad_s, cmd.tilt_rad, cmd.plate_target_m,
@@ -443,12 +449,25 @@ def _log_row(row: F64, t: float, k_plan: int, plan: PhasePlan, ref: Reference, s
     row[69] = _att_err(s.R_WB, R_D)
 
 
+_MEAS0 = COL["est_p_WB_W_x_m"]
+
+
+def _log_measured(row: F64, est: Estimate, rd: Readings) -> None:
+    i = _MEAS0
+    row[i:i + 3] = est.p_WB
+    row[i + 3:i + 6] = est.v_WB_W
+    row[i + 6:i + 9] = R_to_rpy(est.R_WB)
+    row[i + 9:i + 12] = est.w_WB_B
+    row[i + 12:i + 20] = rd.omega_rad_s
+    row[i + 20], row[i + 21], row[i + 22] = rd.tilt_rad, rd.plate_l_m, float(est.in_contact)
+
+
 def _frame(log: F64) -> pd.DataFrame:
     df = pd.DataFrame(log, columns=COLUMNS)
     for c in ("phase_index",):
         df[c] = df[c].astype(np.int32)
     for c in ("mode_interaction", "in_contact", "rotor_saturated", "tilt_saturated",
-              "plate_blocked"):
+              "plate_blocked", "est_in_contact"):
         df[c] = df[c].astype(bool)
     return df
 
