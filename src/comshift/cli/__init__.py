@@ -17,7 +17,7 @@ from comshift.errors import ComshiftInputError
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser with every sub-command registered."""
-    from comshift.cli import analyze, mujoco_cmds, params, scenarios, simulate
+    from comshift.cli import analyze, mujoco_cmds, params, reproduce, scenarios, simulate
 
     parser = argparse.ArgumentParser(
         prog="comshift",
@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"comshift {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (params, analyze, simulate, mujoco_cmds, scenarios):
+    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios):
         module.register(sub)
     return parser
 

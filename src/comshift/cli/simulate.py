@@ -60,17 +60,20 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             recorder.close()
+    from comshift.estimation.observer import attach_observer
+
+    result = attach_observer(result)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     log_path, sum_path = write_outputs(result, out)
     s = result.summary
     if not args.quiet:
         rows = [
             (ph["name"], ph["mode"], ph["dp_m"], ph["plate_l_m"], ph["f_contact_mean_N"],
-             ph["f_contact_std_N"], ph["pos_rmse_m"], ph["att_rmse_rad"])
+             ph["f_contact_std_N"], ph["f_est_mean_N"], ph["pos_rmse_m"], ph["att_rmse_rad"])
             for ph in s["phases"]
         ]
         print(format_table(["phase", "mode", "dp_m", "plate_l_m", "f_mean_N", "f_std_N",
-                            "pos_rmse_m", "att_rmse_rad"], rows))
+                            "f_est_N", "pos_rmse_m", "att_rmse_rad"], rows))
     print(f"{s['scenario']} on {s['engine']}: {s['outcome']} ({s['outcome_message']}); "
           f"{s['sim_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s")
     print(f"wrote {log_path} and {sum_path}")

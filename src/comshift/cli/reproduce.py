@@ -1,0 +1,38 @@
+"""``comshift reproduce``: the paper's analyses and experiments, re-run, in one report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``reproduce`` command."""
+    p = sub.add_parser(
+        "reproduce",
+        help="re-run the paper's wrench analysis, free flight and both push scenarios; report",
+        description=(
+            "Runs every stage (wrench analysis, free flight, Scenario 1, Scenario 2, sensitivity "
+            "reruns, h_f) and writes DIR/report.md, DIR/report.html, DIR/results.json and each "
+            "run's log and summary under DIR/runs. Exit status 0 only if every stage passed."
+        ),
+    )
+    p.add_argument("--out", metavar="DIR", default="reproduction", help="output folder")
+    p.add_argument("--fast", action="store_true",
+                   help="fast forms: shorter holds, plate at 10 mm/s (labelled in the report)")
+    p.add_argument("--engine", default="mujoco", choices=("mujoco", "reference"))
+    p.set_defaults(func=_reproduce)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from comshift.report.reproduce import reproduce
+
+    data = reproduce(Path(args.out), fast=args.fast, engine=args.engine,
+                     say=lambda s: print(s, file=sys.stderr, flush=True))
+    failed = [s["name"] for s in data["stages"] if not s["ok"]]
+    if failed:
+        print(f"stages that failed: {'; '.join(failed)}")
+        return 1
+    print(f"all stages passed; open {Path(args.out) / 'report.html'} in a browser")
+    return 0

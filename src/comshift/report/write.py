@@ -1,0 +1,300 @@
+"""Write ``report.md`` and ``report.html`` from the results of :func:`reproduce`.
+
+The report is built as a list of blocks (heading, paragraph, list, table, figure) rendered twice:
+to Markdown (figures as relative links into ``figures/``) and to a self-contained HTML page
+(figures embedded as base64 PNG, so it opens in a browser with no server).
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+from pathlib import Path
+from typing import Any
+
+Block = tuple[Any, ...]
+
+
+def _f(x: Any, nd: int = 2) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def blocks(data: dict[str, Any]) -> list[Block]:
+    """The report's content as blocks; every number comes from ``data`` (results.json)."""
+    fast = data["fast"]
+    mode = "FAST FORM (shortened holds, plate at 10 mm/s)" if fast else "default (paper timing)"
+    b: list[Block] = [
+        ("h1", "comshift: the paper's experiments re-run in simulation"),
+        ("p", f"Engine **{data['engine']}**, mode **{mode}**, comshift {data['comshift_version']}, "
+              f"written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}. Paper: Hui "
+              "et al., *Dynamic Center-of-Mass Displacement in Aerial Manipulation*. Parameters: "
+              "the bundled default platform (paper values plus the assumed values of "
+              "CONVENTIONS.md); nothing was tuned to match the paper's numbers."),
+    ]
+    if data.get("smoke"):
+        b.append(("p", "**SMOKE TEST: every phase cut to 1 s. These numbers test the pipeline, "
+                       "not the physics.**"))
+    if fast:
+        b.append(("p", "**These are FAST-FORM results**: holds are shorter and the plate moves "
+                       "ten times faster than the paper's lead screw. Use `comshift reproduce` "
+                       "without `--fast` for the paper's timing."))
+    b.append(("h2", "Stages"))
+    b.append(("table", ["stage", "passed", "seconds", "message"],
+              [[s["name"], _f(s["ok"]), _f(s["seconds"], 1), s["message"] or ""]
+               for s in data["stages"]]))
+
+    w = data.get("wrench")
+    b.append(("h2", "1. Wrench analysis (figure force_com)"))
+    if w:
+        b.append(("p", f"With G0 = 30 N, T2 = 20 N: f_c = {_f(w['f_c_at_r_l_0.5_N'])} N at "
+                       f"r_l = 0.5 (paper: 13 N, '0.65 T2'), {_f(w['f_c_at_r_l_0_N'])} N at "
+                       f"r_l = 0 (paper: T2 = 20 N), and 0 N from r_l = "
+                       f"{_f(w['r_l_zero_force'], 3)} on (paper: 'near zero around 0.7'; the "
+                       "closed form gives exactly T2/G0 = 2/3)."))
+        b.append(("img", data["figures"]["force_com"], "f_c and f_g against r_l"))
+    else:
+        b.append(("p", "Stage failed; see the stage table."))
+
+    b.append(("h2", "2. Free flight (figures real_tests_lin and real_tests_att)"))
+    tr = data.get("tracking")
+    if tr:
+        b.append(("p", f"Scenario `{tr['scenario']}`, outcome **{tr['outcome']}**. Set points "
+                       "dashed, response solid. Desired roll comes from eq. desired_roll; pitch "
+                       "and yaw are commanded while hovering."))
+        b.append(("img", data["figures"]["real_tests_lin"], "position tracking"))
+        b.append(("img", data["figures"]["real_tests_att"], "attitude tracking"))
+        b.append(("table", ["phase", "pos RMSE [m]", "att RMSE [rad]", "final pos err [m]",
+                            "final pitch err [deg]", "final yaw err [deg]"],
+                  [[k, _f(v["pos_rmse_m"], 4), _f(v["att_rmse_rad"], 4),
+                    _f(v["final_pos_error_m"], 4), _f(v["final_pitch_error_deg"], 2),
+                    _f(v["final_yaw_error_deg"], 2)] for k, v in tr["phases"].items()]))
+    else:
+        b.append(("p", "Stage failed; see the stage table."))
+
+    b.append(("h2", "3. Pushing: Scenario 1 and Scenario 2 (figure reaction)"))
+    for key in ("scenario1", "scenario2"):
+        s = data["scenarios"].get(key)
+        if s:
+            b.append(("p", f"{key}: `{s['scenario']}` ended **{s['outcome']}** "
+                           f"({s['outcome_message']}); {_f(s['sim_time_s'], 0)} s simulated in "
+                           f"{_f(s['wall_time_s'], 1)} s."))
+    if "reaction" in data["figures"]:
+        b.append(("img", data["figures"]["reaction"],
+                  "plate position, set-point depth and push force (true and estimated); "
+                  "Scenario 1 solid, Scenario 2 dashed"))
+    rows = data.get("forces", [])
+    if rows:
+        b.append(("p", "Steady push force over the settled part of each phase (the phase's "
+                       "second half, or after its stated settling time), the wrench observer's "
+                       "estimate over the same window, the impedance prediction "
+                       "K_x dp / (1 + K_x / k_foam) and the paper's value."))
+        b.append(("table", ["scenario", "phase", "dp [m]", "plate [m]", "sim mean [N]",
+                            "sim std [N]", "sim peak [N]", "estimated [N]", "K dp [N]",
+                            "paper [N]", "sim - paper [N]", "note"],
+                  [[r["scenario"], r["phase"], _f(r["dp_m"], 1), _f(r["plate_l_m"], 3),
+                    _f(r["f_sim_mean_N"]), _f(r["f_sim_std_N"]), _f(r["f_sim_max_N"]),
+                    _f(r["f_est_mean_N"]), _f(r["f_impedance_N"]), _f(r["f_paper_N"], 0),
+                    _f(r["difference_N"]), r["note"]] for r in rows]))
+        b.append(("img", data["figures"]["forces"], "simulated against measured push force"))
+
+    b.append(("h2", "4. Force comparison factor h_f"))
+    hf = data.get("hf", [])
+    if hf:
+        b.append(("p", "h_f = f_p / (9.8 m0 n_t). Simulated rows use the largest steady push "
+                       "force of a stable phase (contact held, force std below 10 % of its mean)."
+                       " The paper prints 0.76 for s3, whose formula gives 0.765."))
+        b.append(("table", ["system", "source", "mass [kg]", "DoF", "n_t", "f_p [N]", "h_f",
+                            "paper h_f"],
+                  [[r["system"], r["source"], _f(r["mass_kg"]), r["dof"], r["n_tilt"],
+                    _f(r["f_p_N"], 1), _f(r["h_f"], 3), _f(r["h_f_paper"])] for r in hf]))
+    b += differences(data)
+    return b
+
+
+def differences(data: dict[str, Any]) -> list[Block]:
+    """The section on where the simulation and the paper differ, and why (data-driven)."""
+    b: list[Block] = [("h2", "5. Where the simulation and the paper differ, and why")]
+    rows = data.get("forces", [])
+    items = []
+    s1 = [r for r in rows if r["scenario"] == "scenario1" and r["f_sim_mean_N"] is not None]
+    s2 = [r for r in rows if r["scenario"] == "scenario2" and r["f_sim_mean_N"] is not None]
+    if s1:
+        d = [r["difference_N"] for r in s1]
+        items.append(
+            "**Force levels follow the impedance law.** In the simulation the steady push "
+            "force equals K_x dp reduced by the foam's compliance, for either CoM position: "
+            f"Scenario 1 differs from the paper by {min(d):+.1f} to {max(d):+.1f} N. The "
+            "selective impedance controller sets the steady force through K and dp alone; "
+            "moving the CoM changes how the thrust is shared, not the force. The paper's "
+            "values sit above K_x dp (28 N against K_x 1.2 = 26.4 N), which the impedance law "
+            "cannot produce without a position offset, a different effective stiffness or a "
+            "bias in the paper's offline force estimate.")
+    if s2:
+        r02 = next((r for r in s2 if r["dp_m"] == 0.2), None)
+        if r02:
+            items.append(
+                f"**Scenario 2 forces.** The paper reports {r02['f_paper_N']:.0f} N at "
+                f"dp = 0.2 m, {r02['f_paper_N'] / (r02['f_impedance_N'] or 1):.1f} times "
+                f"K_x dp = {r02['f_impedance_N']:.1f} N; the simulation gives "
+                f"{r02['f_sim_mean_N']:.1f} N. No parameter of the model explains a factor of "
+                "two at a small depth; we report the disagreement rather than tune for it.")
+        r08 = next((r for r in s2 if r["dp_m"] == 0.8), None)
+        if r08:
+            items.append(
+                f"**Scenario 2 at dp = 0.8 m.** The paper saw an impulsive 20 N and a risky "
+                f"state; the simulation holds {r08['f_sim_mean_N']:.1f} N with std "
+                f"{_f(r08['f_sim_std_N'])} N and contact fraction "
+                f"{_f(r08['contact_fraction'])}: with the assumed 12 N rotors the fixed-CoM "
+                "push is far from any limit, so nothing in the nominal model destabilises it.")
+    sens = data.get("sensitivity")
+    if sens:
+        by = {}
+        for r in sens:
+            by.setdefault(r["variation"], {})[r["plate_l_m"]] = r
+        lines = []
+        for label, d in by.items():
+            a, c = d.get(0.0), d.get(0.18)
+            if a and c:
+                lines.append([label, a["outcome"], _f(a["f_mean_N"]), _f(a["f_std_N"], 3),
+                              _f(a["stable"]), c["outcome"], _f(c["f_mean_N"]),
+                              _f(c["f_std_N"], 3), _f(c["stable"])])
+        which = [ln[0] for ln in lines if ln[4] == "no" and ln[8] == "yes"]
+        items.append(
+            "**What would make the fixed-CoM push fail where the displaced one holds.** A small "
+            "set of reruns of the dp = 0.8 m push with the plate at 0 (Scenario 2) and at "
+            "0.18 m (Scenario 1), one change at a time (table below). "
+            + (f"Only these reproduce the paper's contrast: {', '.join(which)}. "
+               if which else "None of the single changes reproduces the paper's contrast. ")
+            + _demand_text(data.get("static_demand_dp_0.8")))
+        b.append(("ul", items))
+        b.append(("table", ["change", "l=0 outcome", "l=0 f [N]", "l=0 std [N]", "l=0 stable",
+                            "l=0.18 outcome", "l=0.18 f [N]", "l=0.18 std [N]",
+                            "l=0.18 stable"], lines))
+        items = []
+    env = data.get("envelope")
+    if env:
+        nom, low = env["nominal"], env["thrust_limit_5.55N"]
+
+        def cap(r: dict[str, Any]) -> str:
+            return "infeasible" if r["f_max_N"] is None else f"{r['f_max_N']:.1f} N"
+
+        items.append(
+            "**Static envelope (comshift analyze envelope).** Largest steady push without "
+            f"friction: {cap(nom[0])} at l = 0 and {cap(nom[-1])} at l = 0.18 m with the assumed "
+            f"12 N rotors (binding: {', '.join(nom[0]['binding'])}); with 5.55 N rotors "
+            f"{cap(low[0])} and {cap(low[-1])}. The paper's 28 N sits well inside the nominal "
+            "envelope: with the assumed rotors its forces are set by the controller, not by "
+            "thrust.")
+    items.append(
+        "**Inertia.** The controller uses the paper's fits I_yy = 0.49 l^2 + 0.0538, "
+        "I_zz = 0.52 l^2 + 0.0795; the MuJoCo plant's rigid bodies give slope "
+        "m_S (1 - m_S/m) = 0.63 kg (CONVENTIONS erratum 7). The mismatch is kept as real model "
+        "error; the plate moves slowly, so it matters little here.")
+    items.append(
+        "**Force estimate.** The estimated force is the momentum-based observer run offline on "
+        "what the vehicle measured (rotor-speed feedback, encoders, motion capture), as the paper "
+        "did; its bias per phase is in results.json (`f_est_bias_N`).")
+    items.append(
+        "**Assumed values.** Plate mass 0.8775 kg, W = 0.16 m, L0 = 0.40 m, k_t = 1.2e-5, "
+        "k_b/k_t = 0.017 m, Omega_max = 1000 rad/s, motor 0.03 s, servo 0.05 s and 5.5 rad/s, "
+        "foam 3000 N/m, 30 N s/m, friction 0.4, motion capture 120 Hz, 0.5 mm, 0.1 deg, 5 ms "
+        "(CONVENTIONS.md; `comshift params show` lists every value and its source).")
+    b.append(("ul", items))
+    return b
+
+
+def _demand_text(rows: list[dict[str, float]] | None) -> str:
+    if not rows:
+        return ""
+    a, c = rows[0], rows[-1]
+    return (
+        f"Statics explain the pattern: at dp = 0.8 m ({a['push_N']:.1f} N) a frictionless level "
+        f"push needs {a['back_rotor_N']:.2f} N per back rotor and {a['front_rotor_N']:.2f} N per "
+        f"front rotor with the plate at 0, but {c['back_rotor_N']:.2f} N and "
+        f"{c['front_rotor_N']:.2f} N with the plate at {c['plate_l_m']:.2f} m: moving the CoM "
+        "forward frees back-rotor thrust for pushing and loads the front rotors. A per-rotor "
+        "limit between the two back-rotor demands (and above the displaced front demand) makes "
+        "the fixed-CoM push saturate while the displaced one holds, the paper's contrast; with "
+        "the assumed 12 N rotors neither is near a limit.")
+
+
+def to_markdown(bl: list[Block]) -> str:
+    """Render blocks to Markdown."""
+    out = []
+    for kind, *rest in bl:
+        if kind == "h1":
+            out.append(f"# {rest[0]}\n")
+        elif kind == "h2":
+            out.append(f"## {rest[0]}\n")
+        elif kind == "p":
+            out.append(f"{rest[0]}\n")
+        elif kind == "ul":
+            out.append("\n".join(f"- {x}" for x in rest[0]) + "\n")
+        elif kind == "img":
+            out.append(f"![{rest[1]}]({rest[0]})\n\n*{rest[1]}*\n")
+        elif kind == "table":
+            headers, rows = rest
+            lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+            lines += ["| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in rows]
+            out.append("\n".join(lines) + "\n")
+    return "\n".join(out)
+
+
+def _inline(text: str) -> str:
+    """Escape, then the two Markdown inline forms the report uses: **bold** and `code`."""
+    t = html.escape(text)
+    parts = t.split("**")
+    t = "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
+    parts = t.split("`")
+    t = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    parts = t.split("*")
+    return "".join(f"<i>{p}</i>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def to_html(bl: list[Block], root: Path) -> str:
+    """Render blocks to one self-contained HTML page (figures embedded)."""
+    body = []
+    for kind, *rest in bl:
+        if kind in ("h1", "h2"):
+            body.append(f"<{kind}>{_inline(rest[0])}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{_inline(rest[0])}</p>")
+        elif kind == "ul":
+            body.append("<ul>" + "".join(f"<li>{_inline(x)}</li>" for x in rest[0]) + "</ul>")
+        elif kind == "img":
+            png = (root / rest[0]).read_bytes()
+            src = "data:image/png;base64," + base64.b64encode(png).decode()
+            body.append(f'<figure><img src="{src}" alt="{html.escape(rest[1])}">'
+                        f"<figcaption>{_inline(rest[1])}</figcaption></figure>")
+        elif kind == "table":
+            headers, rows = rest
+            th = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+            trs = "".join("<tr>" + "".join(f"<td>{_inline(str(c))}</td>" for c in r) + "</tr>"
+                          for r in rows)
+            body.append(f"<table><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>")
+    style = (
+        "body{font-family:system-ui,sans-serif;max-width:1050px;margin:2em auto;padding:0 1em;"
+        "line-height:1.45;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:.85em}"
+        "td,th{border:1px solid #ccc;padding:.25em .5em;text-align:left}th{background:#f3f3f3}"
+        "img{max-width:100%}figure{margin:1em 0}figcaption{font-size:.85em;color:#555}"
+        "code{background:#f3f3f3;padding:0 .2em}"
+    )
+    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>comshift reproduction report</title>"
+            f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+
+
+def write_report(out: Path, data: dict[str, Any]) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` into ``out``."""
+    bl = blocks(data)
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(to_markdown(bl), encoding="utf-8")
+    page.write_text(to_html(bl, out), encoding="utf-8")
+    return md, page

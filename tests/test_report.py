@@ -1,0 +1,61 @@
+"""The reproduction pipeline end to end on a very short run (pipeline test, not physics)."""
+
+import json
+import re
+
+from comshift.params import load_params
+from comshift.report.reproduce import PAPER_FORCES, force_rows, reproduce, static_demand
+
+
+def test_reproduce_end_to_end_smoke(tmp_path):
+    data = reproduce(tmp_path, fast=True, engine="reference", smoke=True, say=lambda s: None)
+    assert data["all_passed"], data["stages"]
+    for f in ("report.md", "report.html", "results.json"):
+        assert (tmp_path / f).stat().st_size > 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert set(res["scenarios"]) == {"scenario1", "scenario2"}
+    assert {"phases", "outcome", "engine"} <= set(res["scenarios"]["scenario1"])
+    assert len(res["hf"]) >= 5 and "tracking" in res
+    # each run's log and summary are kept
+    for name in ("freeflight-fast-v1", "scenario1-fast-v1", "scenario2-fast-v1"):
+        assert (tmp_path / "runs" / name / "log.parquet").exists()
+        assert (tmp_path / "runs" / name / "summary.json").exists()
+    html = (tmp_path / "report.html").read_text()
+    # self-contained: every src is an embedded image, no reference to a file or a server
+    srcs = re.findall(r'src="([^"]+)"', html)
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "href=" not in html
+    md = (tmp_path / "report.md").read_text()
+    for link in re.findall(r"\]\(([^)]+)\)", md):
+        assert (tmp_path / link).exists(), link
+    assert "SMOKE TEST" in md and "FAST-FORM" in md
+
+
+def test_a_failing_stage_is_reported_and_the_rest_runs(tmp_path, monkeypatch):
+    import comshift.report.reproduce as rp
+
+    def boom(*a, **k):
+        raise RuntimeError("free flight exploded")
+
+    monkeypatch.setattr(rp, "tracking_metrics", boom)
+    data = reproduce(tmp_path, fast=True, engine="reference", smoke=True, say=lambda s: None)
+    assert not data["all_passed"]
+    failed = [s for s in data["stages"] if not s["ok"]]
+    assert len(failed) == 1 and "exploded" in failed[0]["message"]
+    assert "scenario1" in data["scenarios"]  # later stages still ran
+    assert "exploded" in (tmp_path / "report.md").read_text()
+
+
+def test_static_demand_closed_form():
+    p = load_params()
+    a, c = static_demand(p, 0.8)
+    m, g = p.mass.total_kg, p.gravity_m_s2
+    assert a["front_rotor_N"] * 4 == m * g / 2
+    assert 4 * c["front_rotor_N"] - 4 * a["front_rotor_N"] > 0  # front loaded when CoM forward
+    assert c["back_rotor_N"] < a["back_rotor_N"]  # back freed
+
+
+def test_force_rows_cover_the_papers_depths():
+    rows = force_rows({})
+    assert [r["dp_m"] for r in rows if r["scenario"] == "scenario1"] == [0.6, 0.6, 0.8, 1.0, 1.2]
+    assert [r["f_paper_N"] for r in rows] == [e[2] for k in PAPER_FORCES for e in PAPER_FORCES[k]]
