@@ -123,8 +123,9 @@ def add_estimates(
     log: pd.DataFrame, params: PlatformParams, n_W: F64 | None,
     gain: float = DEFAULT_GAIN,
 ) -> pd.DataFrame:
-    """A copy of ``log`` with the observer's columns: ``F_ext_W_*_N``, ``Gamma_ext_B_*_Nm`` and
-    ``f_n_est_N`` (NaN without a wall).
+    """A copy of ``log`` with the observer's columns.
+
+    Adds ``F_ext_W_*_N``, ``Gamma_ext_B_*_Nm`` and ``f_n_est_N`` (NaN without a wall).
     """
     w_hat = estimate_wrench(input_from_log(log), params, gain)
     out = log.copy()
@@ -136,9 +137,11 @@ def add_estimates(
 
 
 def attach_observer(result: RunResult, gain: float = DEFAULT_GAIN) -> RunResult:
-    """Run the observer offline on a finished run: adds the estimate columns to the log and, per
-    phase, ``f_est_mean_N``, ``f_est_bias_N`` (mean of estimate minus truth) and
-    ``f_est_rmse_N`` over the phase's statistics window; the summary gains ``observer``.
+    """Run the observer offline on a finished run.
+
+    Adds the estimate columns to the log and, per phase, ``f_est_mean_N``, ``f_est_bias_N``
+    (mean of estimate minus truth) and ``f_est_rmse_N`` over the phase's statistics window; the
+    summary gains ``observer``.
     """
     from comshift.sim.runner import RunResult, wall_of
 

@@ -129,8 +129,10 @@ def force_rows(results: dict[str, RunResult]) -> list[dict[str, Any]]:
 
 
 def stable(ph: dict[str, Any]) -> bool:
-    """A pushing phase is stable if contact never broke and the force std is below 10 % of the
-    mean (after the phase's settling time).
+    """Whether a pushing phase was stable.
+
+    Stable: contact never broke and the force std is below 10 % of the mean (after the phase's
+    settling time).
     """
     f, s, c = ph.get("f_contact_mean_N"), ph.get("f_contact_std_N"), ph.get("contact_fraction")
     return bool(f and c == 1.0 and s is not None and s < 0.1 * f)
