@@ -51,11 +51,14 @@ def tracking_attitude(log: pd.DataFrame, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str) -> Path:
+def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str,
+             depth: dict[str, tuple[float, float]] | None = None) -> Path:
     """Counterpart of figure ``reaction``: plate position, set-point depth and push force.
 
     ``logs`` maps "scenario1" (solid) and "scenario2" (dashed) to logs with observer columns;
-    true force dark, estimated force light. Time starts at first contact of each run.
+    true force dark (on top), estimated force light. Time starts at first contact of each run.
+    ``depth`` maps a run to (x_wall, tip offset L + L0) [m] so the plotted set-point depth is the
+    ramped one, dp = x_D + (L + L0) - x_wall (wall facing -x_W, yaw 0); else the phase's dp.
     """
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     styles = {"scenario1": "-", "scenario2": "--"}
@@ -69,11 +72,16 @@ def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str) -> Path:
         lg = log[keep]
         label = "Scenario 1 (CoM displaced)" if name == "scenario1" else "Scenario 2 (CoM fixed)"
         axes[0].plot(t, lg.plate_l_m, ls, color="C2", label=label)
-        axes[1].plot(t, lg.dp_m.where(lg.mode_interaction), ls, color="C1", label=label)
-        axes[2].plot(t, lg.f_n_N, ls, color="C0", label=f"{label}: true")
+        if depth and name in depth:
+            x_wall, x_tip = depth[name]
+            dp = lg.p_WD_W_x_m + x_tip - x_wall
+        else:
+            dp = lg.dp_m
+        axes[1].plot(t, dp.where(lg.mode_interaction), ls, color="C1", label=label)
         if "f_n_est_N" in lg:
-            axes[2].plot(t, lg.f_n_est_N, ls, color="C9", alpha=0.6, lw=0.8,
-                         label=f"{label}: estimated")
+            axes[2].plot(t, lg.f_n_est_N, ls, color="C9", alpha=0.45, lw=0.6,
+                         label=f"{label}: estimated (observer)")
+        axes[2].plot(t, lg.f_n_N, ls, color="C0", lw=1.4, label=f"{label}: true")
     axes[0].set_ylabel("plate l [m]")
     axes[1].set_ylabel("set point dp [m]")
     axes[2].set_ylabel("push force [N]")

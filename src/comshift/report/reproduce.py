@@ -289,8 +289,10 @@ def reproduce(
 
     def reaction(st: Stage) -> None:
         logs = {k: results[k].log for k in ("scenario1", "scenario2") if k in results}
+        depth = {k: (results[k].setup.scenario.wall.x_m, results[k].setup.plant_params.tip_x_m)
+                 for k in logs}
         figures.reaction(logs, out / "figures" / "reaction.png",
-                         f"Plate, set point and push force ({engine}){tag}")
+                         f"Plate, set point and push force ({engine}){tag}", depth)
         rows = force_rows(results)
         K, k = params.control.K_p[0], params.contact.stiffness_n_m
         for r in rows:
