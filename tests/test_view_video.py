@@ -1,4 +1,4 @@
-"""Looking at runs: the viewer refuses cleanly without a display; offscreen video where GL exists."""
+"""Looking at runs: the viewer refuses cleanly without a display; video where GL exists."""
 
 import os
 import subprocess
