@@ -89,3 +89,17 @@ def test_simulate_cli_writes_log_and_summary(tmp_path, capsys):
     assert len(log) == 500  # 2 s at 250 Hz
     assert "p_WB_W_x_m" in log.columns and "f_n_N" in log.columns
     assert summary["sim_time_s"] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+@pytest.mark.parametrize("name", library_names())
+def test_every_library_scenario_runs_shortened_on_both_engines(name, engine):
+    """Smoke test: each phase cut to 0.4 s; the run must not blow up on either plant."""
+    from comshift.report.reproduce import smoke_sets
+    from comshift.sim.runner import run
+
+    sets = smoke_sets(name, cap_s=0.4)
+    res = run(resolve(load_scenario(name, sets), engine=engine))
+    assert res.summary["outcome"] not in ("non_finite_state", "physics_warning", "diverged",
+                                          "flipped"), res.summary["outcome_message"]
+    assert len(res.log) == round(load_scenario(name, sets).duration_s * 250)
