@@ -142,6 +142,8 @@ def load_params(
         source = str(path)
     for key, value in (overrides or {}).items():
         set_dotted(data, key, value)
+    if overrides:
+        source = f"{source} with overrides {', '.join(overrides)}"
     return validate(PlatformParams, data, source)
 
 
