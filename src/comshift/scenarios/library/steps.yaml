@@ -12,7 +12,7 @@ phases:
   - {name: step_x, duration_s: 6.0, mode: interaction, position_m: [0.5, 0.0, 1.0]}
   - {name: step_y, duration_s: 6.0, mode: interaction, position_m: [0.5, 0.5, 1.0]}
   - {name: step_z, duration_s: 6.0, mode: interaction, position_m: [0.5, 0.5, 1.5]}
-  - {name: back, duration_s: 6.0, mode: interaction, position_m: [0.0, 0.0, 1.0]}
+  - {name: back, duration_s: 6.0, mode: interaction, position_m: [0.0, 0.0, 1.0], ramp_s: 3.0}
   - {name: pitch, duration_s: 6.0, mode: interaction, pitch_deg: 10.0, ramp_s: 1.0}
   - {name: pitch_back, duration_s: 4.0, mode: interaction, pitch_deg: 0.0, ramp_s: 1.0}
   - {name: yaw, duration_s: 10.0, mode: interaction, yaw_deg: 30.0, ramp_s: 3.0}
