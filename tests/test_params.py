@@ -101,3 +101,46 @@ def test_show_table(capsys):
     assert main(["params", "show"]) == 0
     out = capsys.readouterr().out
     assert "mass.plate_kg" in out and "assumed" in out and "kg m^2" in out
+
+
+MORE_BAD = [
+    ("geometry:\n  arm_x_m: .inf\n", "geometry.arm_x_m"),
+    ("mass:\n  total_kg: .nan\n", "mass.total_kg"),
+    ("control:\n  K_p: [1.0, 2.0]\n", "control.K_p: needs 3 values"),
+]
+
+
+@pytest.mark.parametrize(("text", "needle"), MORE_BAD)
+def test_non_finite_and_short_vectors_rejected(tmp_path, text, needle):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ComshiftInputError, match=needle.replace("[", r"\[")):
+        load_params(f)
+
+
+def test_non_utf8_file_gives_one_line(tmp_path, capsys):
+    f = tmp_path / "bad.yaml"
+    f.write_bytes(b"mass:\n  total_kg: \xff\xfe3\n")
+    assert main(["params", "check", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "UTF-8" in err and "Traceback" not in err
+
+
+def test_yaml_12_floats_are_numbers(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("rotor:\n  k_t: 1e-5\n  k_b: 2E-7\n")
+    p = load_params(f)
+    assert p.rotor.k_t == 1e-5 and p.rotor.k_b == 2e-7
+    assert load_params(overrides={"rotor.k_t": 1.5e-5}).rotor.k_t == 1.5e-5
+
+
+def test_partial_section_in_dotted_override():
+    p = load_params(overrides={"mass": {"total_kg": 3.0}})
+    assert p.mass.total_kg == 3.0 and p.mass.plate_kg == 0.8775
+
+
+def test_section_given_a_scalar_names_the_file(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("mass: 3\n")
+    with pytest.raises(ComshiftInputError, match=str(f)):
+        load_params(f)

@@ -59,3 +59,15 @@ def test_force_rows_cover_the_papers_depths():
     rows = force_rows({})
     assert [r["dp_m"] for r in rows if r["scenario"] == "scenario1"] == [0.6, 0.6, 0.8, 1.0, 1.2]
     assert [r["f_paper_N"] for r in rows] == [e[2] for k in PAPER_FORCES for e in PAPER_FORCES[k]]
+
+
+def test_sensitivity_reruns_run_on_the_process_pool(monkeypatch):
+    import comshift.report.reproduce as rp
+
+    monkeypatch.setattr(rp, "SENSITIVITY", [("nominal", {})])
+    rows = rp.sensitivity("reference", fast=True, say=lambda s: None)
+    assert [r["plate_l_m"] for r in rows] == [0.0, 0.18]
+    K, k = 22.0, 3000.0
+    for r in rows:
+        assert r["outcome"] == "complete" and r["stable"]
+        assert abs(r["f_mean_N"] - K * 0.8 / (1 + K / k)) < 0.02 * K * 0.8

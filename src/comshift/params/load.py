@@ -8,6 +8,7 @@ that names the field, the value and the rule.
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -22,13 +23,40 @@ from comshift.params.schema import PlatformParams
 M = TypeVar("M", bound=BaseModel)
 
 
+class _Loader(yaml.SafeLoader):
+    """Safe YAML loader that reads YAML 1.2 floats (``1e-5``, not only ``1.0e-5``) as numbers."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def load_yaml_text(text: str) -> Any:
+    """Parse YAML text with :class:`_Loader` (safe, YAML 1.2 floats)."""
+    return yaml.load(text, Loader=_Loader)
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from ``path``; one-line errors for missing or malformed files."""
     p = Path(path)
     if not p.is_file():
         raise ComshiftInputError(f"{p}: no such file")
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        data = load_yaml_text(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ComshiftInputError(f"{p}: not a UTF-8 text file ({exc.reason})") from None
+    except OSError as exc:
+        raise ComshiftInputError(f"{p}: cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -45,11 +73,15 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 def default_params_dict() -> dict[str, Any]:
     """The bundled default parameter set as a plain nested dict."""
     text = resources.files("comshift.params").joinpath("default.yaml").read_text(encoding="utf-8")
-    return yaml.safe_load(text)
+    return load_yaml_text(text)
 
 
 def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any], where: str = "") -> dict[str, Any]:
-    """Recursively overlay ``over`` on ``base``; a mapping may only replace a mapping."""
+    """Recursively overlay ``over`` on ``base``; a mapping may only replace a mapping.
+
+    Raises:
+        ComshiftInputError: when a scalar or list is given where a section is expected.
+    """
     out = copy.deepcopy(dict(base))
     for key, val in over.items():
         path = f"{where}{key}"
@@ -75,7 +107,10 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     if not isinstance(node, dict) or parts[-1] not in node:
         allowed = ", ".join(node) if isinstance(node, dict) else "none"
         raise ComshiftInputError(f"unknown key '{key}' (keys here: {allowed})")
-    node[parts[-1]] = value
+    if isinstance(node[parts[-1]], dict) and isinstance(value, dict):
+        node[parts[-1]] = deep_merge(node[parts[-1]], value, f"{key}.")  # a partial section
+    else:
+        node[parts[-1]] = value
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -87,7 +122,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if not key:
         raise ComshiftInputError(f"override '{text}' has an empty key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = load_yaml_text(raw) if raw.strip() else ""
     except yaml.YAMLError:
         raise ComshiftInputError(f"override '{text}': value is not valid YAML") from None
     return key, value
@@ -102,6 +137,9 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
         kind = err["type"]
         if kind == "extra_forbidden":
             msgs.append(f"unknown key '{loc}'")
+        elif kind == "missing" and str(err["loc"][-1]).isdigit():
+            head = ".".join(str(p) for p in err["loc"][:-1])
+            msgs.append(f"{head}: needs {int(err['loc'][-1]) + 1} values")
         elif kind == "missing":
             msgs.append(f"missing key '{loc}'")
         elif kind == "value_error":
@@ -138,8 +176,12 @@ def load_params(
     data = default_params_dict()
     source = "default parameters"
     if path is not None:
-        data = deep_merge(data, read_yaml(path))
         source = str(path)
+        try:
+            data = deep_merge(data, read_yaml(path))
+        except ComshiftInputError as exc:
+            msg = str(exc)
+            raise ComshiftInputError(msg if msg.startswith(source) else f"{source}: {msg}") from None
     for key, value in (overrides or {}).items():
         set_dotted(data, key, value)
     if overrides:

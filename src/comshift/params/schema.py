@@ -27,7 +27,7 @@ def P(unit: str, source: str, description: str, **constraints: Any) -> Any:
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
 
 def _check_vec(name: str, v: Vec3, *, positive: bool) -> None:

@@ -48,6 +48,8 @@ SENSITIVITY: list[tuple[str, dict[str, Any]]] = [
     ("nominal", {}),
     ("thrust limit 5.55 N per rotor", {"params.rotor.omega_max_rad_s": 680.0}),
     ("lower coaxial rotors at 80 % (plant only)", {"plant.rotor.coaxial_efficiency": 0.8}),
+    ("frictionless wall", {"params.contact.friction": 0.0}),
+    ("friction 0.05", {"params.contact.friction": 0.05}),
     ("friction 1.0", {"params.contact.friction": 1.0}),
     ("soft foam 800 N/m", {"params.contact.stiffness_n_m": 800.0}),
     ("mocap latency 40 ms", {"params.sensors.mocap.latency_s": 0.04}),
@@ -124,6 +126,7 @@ def force_rows(results: dict[str, RunResult]) -> list[dict[str, Any]]:
                 "contact_fraction": ph.get("contact_fraction"),
                 "f_impedance_N": None, "f_paper_N": f_paper,
                 "difference_N": None if f is None else f - f_paper, "note": note,
+                "stable": stable(ph) if ph else None,
             })
     return rows
 
@@ -229,6 +232,20 @@ def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     return rows
 
 
+def pitch_stiffness(params: PlatformParams) -> dict[str, float]:
+    """Pitch stiffnesses of a level push [N m/rad] and the force where the wall's wins.
+
+    The normal force f at the tip, (L + L0) ahead of O_B, gives a destabilising pitch stiffness
+    f (L + L0) (pitching tilts its lever arm); the attitude law's K_R,y resists. With the tip pinned
+    by friction, pitching must also lift O_B against the impedance K_z: K_z (L + L0)^2 more.
+    """
+    x_T = params.tip_x_m
+    k_R = params.control.K_R[1]
+    return {"K_R_pitch_Nm_rad": k_R, "tip_x_m": x_T,
+            "critical_force_frictionless_N": k_R / x_T,
+            "friction_pinned_extra_Nm_rad": params.control.K_p[2] * x_T**2}
+
+
 def reproduce(
     out_dir: str | Path, *, fast: bool = False, engine: str = "mujoco",
     say: Callable[[str], None] = print, smoke: bool = False,
@@ -310,6 +327,7 @@ def reproduce(
         data["envelope"] = {"nominal": env.rows(),
                             "thrust_limit_5.55N": push_envelope(low, points=2).rows()}
         data["static_demand_dp_0.8"] = static_demand(params, 0.8)
+        data["pitch_stiffness"] = pitch_stiffness(params)
 
     def hf(st: Stage) -> None:
         data["hf"] = hf_rows(results, params)

@@ -125,34 +125,58 @@ def differences(data: dict[str, Any]) -> list[Block]:
     items = []
     s1 = [r for r in rows if r["scenario"] == "scenario1" and r["f_sim_mean_N"] is not None]
     s2 = [r for r in rows if r["scenario"] == "scenario2" and r["f_sim_mean_N"] is not None]
-    if s1:
-        d = [r["difference_N"] for r in s1]
-        items.append(
-            "**Force levels follow the impedance law.** In the simulation the steady push "
-            "force equals K_x dp reduced by the foam's compliance, for either CoM position: "
-            f"Scenario 1 differs from the paper by {min(d):+.1f} to {max(d):+.1f} N. The "
-            "selective impedance controller sets the steady force through K and dp alone; "
-            "moving the CoM changes how the thrust is shared, not the force. The paper's "
-            "values sit above K_x dp (28 N against K_x 1.2 = 26.4 N), which the impedance law "
-            "cannot produce without a position offset, a different effective stiffness or a "
-            "bias in the paper's offline force estimate.")
+    if s1 or s2:
+        dev = [abs(r["f_sim_mean_N"] - r["f_impedance_N"]) / r["f_impedance_N"]
+               for r in s1 + s2 if r["f_impedance_N"]]
+        d = [r["difference_N"] for r in s1] or [0.0]
+        if dev and max(dev) < 0.03:
+            items.append(
+                "**Force levels follow the impedance law.** In the simulation the steady push "
+                "force equals K_x dp reduced by the foam's compliance (within "
+                f"{100 * max(dev):.1f} %) for either CoM position; Scenario 1 differs from the "
+                f"paper by {min(d):+.1f} to {max(d):+.1f} N. The selective impedance controller "
+                "sets the steady force through K and dp alone; moving the CoM changes how the "
+                "thrust is shared, not the force. The paper's values sit above K_x dp (28 N "
+                "against 26.2 N at dp = 1.2 m), which the impedance law cannot produce without a "
+                "position offset, a different effective stiffness or a bias in the paper's "
+                "offline force estimate.")
+        else:
+            items.append(
+                "**Force levels.** The simulated steady forces depart from the impedance "
+                f"prediction K_x dp / (1 + K_x / k) by up to {100 * max(dev or [0]):.0f} %: see "
+                "the unstable or saturated phases in the table above.")
     if s2:
         r02 = next((r for r in s2 if r["dp_m"] == 0.2), None)
-        if r02:
+        if r02 and r02["f_impedance_N"]:
             items.append(
                 f"**Scenario 2 forces.** The paper reports {r02['f_paper_N']:.0f} N at "
-                f"dp = 0.2 m, {r02['f_paper_N'] / (r02['f_impedance_N'] or 1):.1f} times "
+                f"dp = 0.2 m, {r02['f_paper_N'] / r02['f_impedance_N']:.1f} times "
                 f"K_x dp = {r02['f_impedance_N']:.1f} N; the simulation gives "
                 f"{r02['f_sim_mean_N']:.1f} N. No parameter of the model explains a factor of "
                 "two at a small depth; we report the disagreement rather than tune for it.")
         r08 = next((r for r in s2 if r["dp_m"] == 0.8), None)
-        if r08:
+        if r08 and r08["stable"]:
             items.append(
                 f"**Scenario 2 at dp = 0.8 m.** The paper saw an impulsive 20 N and a risky "
                 f"state; the simulation holds {r08['f_sim_mean_N']:.1f} N with std "
                 f"{_f(r08['f_sim_std_N'])} N and contact fraction "
-                f"{_f(r08['contact_fraction'])}: with the assumed 12 N rotors the fixed-CoM "
-                "push is far from any limit, so nothing in the nominal model destabilises it.")
+                f"{_f(r08['contact_fraction'])}: with the assumed 12 N rotors and wall friction "
+                "the fixed-CoM push is far from any limit.")
+        elif r08:
+            items.append(
+                "**Scenario 2 at dp = 0.8 m** is unstable in the simulation too (contact "
+                f"fraction {_f(r08['contact_fraction'])}, force std {_f(r08['f_sim_std_N'])} N, "
+                f"peak {_f(r08['f_sim_max_N'])} N), as the paper reports.")
+    ps = data.get("pitch_stiffness")
+    if ps:
+        items.append(
+            "**Wall friction stabilises the push.** The normal force f at the tip, "
+            f"{ps['tip_x_m']:.3f} m ahead of O_B, adds a destabilising pitch stiffness "
+            f"f (L + L0), which exceeds the attitude gain K_R,y = {ps['K_R_pitch_Nm_rad']:.1f} "
+            f"N m/rad above f = {ps['critical_force_frictionless_N']:.1f} N. With friction the "
+            "tip is pinned, and pitching must lift O_B against K_z: "
+            f"{ps['friction_pinned_extra_Nm_rad']:.0f} N m/rad more. The frictionless and "
+            "low-friction reruns below show the consequence, for either CoM position.")
     sens = data.get("sensitivity")
     if sens:
         by = {}

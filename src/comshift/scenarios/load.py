@@ -6,10 +6,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from comshift.errors import ComshiftInputError
-from comshift.params.load import read_yaml, validate
+from comshift.params.load import load_yaml_text, read_yaml, validate
 from comshift.scenarios.schema import Scenario
 
 
@@ -28,7 +26,7 @@ def _library_text(name: str) -> str:
 def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
     """Raw scenario data and a label for messages, from a bundled name or a file path."""
     if name_or_path in library_names():
-        return yaml.safe_load(_library_text(name_or_path)), f"scenario '{name_or_path}'"
+        return load_yaml_text(_library_text(name_or_path)), f"scenario '{name_or_path}'"
     path = Path(name_or_path)
     if path.suffix in {".yaml", ".yml"} or path.exists():
         return read_yaml(path), str(path)

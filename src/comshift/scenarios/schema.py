@@ -19,7 +19,7 @@ Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class WallSpec(_Frozen):
