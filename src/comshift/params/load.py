@@ -180,8 +180,8 @@ def load_params(
         try:
             data = deep_merge(data, read_yaml(path))
         except ComshiftInputError as exc:
-            msg = str(exc)
-            raise ComshiftInputError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+            msg = str(exc) if str(exc).startswith(source) else f"{source}: {exc}"
+            raise ComshiftInputError(msg) from None
     for key, value in (overrides or {}).items():
         set_dotted(data, key, value)
     if overrides:
