@@ -17,7 +17,16 @@ from comshift.errors import ComshiftInputError
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser with every sub-command registered."""
-    from comshift.cli import analyze, mujoco_cmds, params, reproduce, scenarios, simulate
+    from comshift.cli import (
+        analyze,
+        bench,
+        mujoco_cmds,
+        params,
+        reproduce,
+        scenarios,
+        simulate,
+        sweep,
+    )
 
     parser = argparse.ArgumentParser(
         prog="comshift",
@@ -29,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"comshift {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios):
+    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios, sweep, bench):
         module.register(sub)
     return parser
 
@@ -46,6 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("comshift: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `comshift analyze wrench | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

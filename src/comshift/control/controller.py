@@ -25,6 +25,13 @@ the same in both modes); the navigation position integral restarts at 0 at every
 
 Integrators freeze while the allocation saturates (rotors outside [0, omega_max^2] or the tilt
 guarded/clamped): conditional integration as anti-windup, on top of the component clamps.
+
+Two implementations of :meth:`Controller.step` give the same answers. The plain one
+(``Controller(..., fast=False)``, built from the functions of this package) is the reference. The
+fast one (the default, ``fast=True``) packs the estimate and reference into one float64 row and
+runs the compiled kernel :func:`comshift.vec.control.ctrl_step`, which evaluates the same
+expressions in the same order; the bounded allocator's solver still runs in SciPy on the steps
+that need it. ``tests/test_fast_paths.py`` holds the two paths equal to round-off.
 """
 
 from __future__ import annotations
@@ -80,6 +87,8 @@ class Controller:
             (box-constrained least squares, erratum 6).
         plate_requires_contact: move the plate only while ``Estimate.in_contact`` is True.
         blend_time_s: time constant of the bumpless mode-switch blend [s]; 0 switches hard.
+        fast: run :meth:`step` on the compiled kernel (same answers as the plain path); False
+            runs the plain implementation, the reference.
 
     Attributes:
         params: the controller's copy of the parameters.
@@ -93,6 +102,7 @@ class Controller:
         allocator: AllocatorName = "pinv",
         plate_requires_contact: bool = True,
         blend_time_s: float = 0.25,
+        fast: bool = True,
     ) -> None:
         if blend_time_s < 0.0 or not math.isfinite(blend_time_s):
             raise ValueError(f"blend_time_s = {blend_time_s}: must be finite and >= 0")
@@ -131,13 +141,42 @@ class Controller:
         self._plate_speed = p.plate.speed_m_s
         self._alloc = Allocator(p, allocator)
         self._decay = math.exp(-self.dt / blend_time_s) if blend_time_s > 0.0 else 0.0
+        self._kernel = None
+        vc = None
+        if fast and self._alloc.structured:
+            try:
+                from comshift.vec import control as vc
+            except ImportError:  # no Numba: the plain path runs
+                vc = None
+        if vc is not None:
+            self._vc = vc
+            self._buf = np.zeros(vc.PACK_SIZE)  # [config | state | inputs], one kernel argument
+            self._cc = self._buf[:vc.PACK_CS]
+            self._cc[:] = vc.pack_config(self)
+            self._cs = self._buf[vc.PACK_CS:vc.PACK_CI]
+            self._ci = self._buf[vc.PACK_CI:]
+            self._ci_R = self._ci[vc.CI_R:vc.CI_R + 9].reshape(3, 3)
+            self._bounded = allocator == "bounded"
+            self._kernel = vc.ctrl_step_packed
         self.reset()
 
     # ------------------------------------------------------------------ state
     @property
     def mode(self) -> Mode:
         """The mode of the last step (or the one set by :meth:`reset`)."""
+        if self._kernel is not None:
+            return Mode.INTERACTION if self._cs[self._vc.CS_MODE] else Mode.NAVIGATION
         return self._mode
+
+    @property
+    def fast(self) -> bool:
+        """Whether :meth:`step` runs the compiled kernel."""
+        return self._kernel is not None
+
+    @property
+    def kernel_config(self) -> np.ndarray | None:
+        """The packed configuration row of the kernel (:mod:`comshift.vec.control`), or None."""
+        return None if self._kernel is None else self._cc
 
     @property
     def allocator(self) -> Allocator:
@@ -164,6 +203,13 @@ class Controller:
         self._plate_cmd: float | None = (
             None if est is None else self._clamp_plate(float(est.plate_l_m))
         )
+        if self._kernel is not None:
+            self._vc.reset_state(
+                self._cs,
+                1.0 if self._mode is Mode.INTERACTION else 0.0,
+                None if est is None else float(est.plate_l_m),
+                self._plate_max,
+            )
 
     def _clamp_plate(self, l: float) -> float:
         return min(max(l, 0.0), self._plate_max)
@@ -239,6 +285,39 @@ class Controller:
             (command, diagnostics). Their arrays are new every step. A non-finite estimate
             gives a non-finite command (no exception); call :meth:`reset` before reusing.
         """
+        if self._kernel is not None:
+            return self._step_fast(t, est, ref)
+        return self._step_plain(t, est, ref)
+
+    def _step_fast(self, t: float, est: Estimate, ref: Reference) -> tuple[Command, Diagnostics]:
+        """:meth:`step` on the compiled kernel: pack, run, unpack into fresh arrays."""
+        vc = self._vc
+        mode = ref.mode
+        if mode is not Mode.INTERACTION and mode is not Mode.NAVIGATION:
+            mode = Mode(mode)  # also accepts the value string; raises on anything else
+        vc.pack_inputs(self._ci, self._ci_R, est, ref, mode is Mode.INTERACTION)
+        co = self._kernel(self._buf)
+        x = co.tolist()
+        if self._bounded and x[vc.CO_ROTOR_SAT]:
+            self._bounded_fix(co, x)
+            x = co.tolist()
+        return vc.unpack(co, x, t, mode)  # type: ignore[return-value]
+
+    def _bounded_fix(self, co: F64, x: list[float]) -> None:
+        """Replace the kernel's clipped speeds by the bounded solver's, as the plain path does."""
+        vc = self._vc
+        lam = x[vc.CO_LAM:vc.CO_LAM + 8]
+        if not math.isfinite(min(lam) + max(lam)):
+            return
+        a = x[vc.CO_TILT]
+        wrench = co[vc.CO_WRENCH:vc.CO_WRENCH + 6]
+        lam_cmd = self._alloc._bounded(a, wrench)
+        co[vc.CO_LAM_CMD:vc.CO_LAM_CMD + 8] = lam_cmd
+        co[vc.CO_OMEGA:vc.CO_OMEGA + 8] = np.sqrt(lam_cmd)
+        co[vc.CO_RESID:vc.CO_RESID + 6] = wrench - self._alloc.achieved(a, lam_cmd)
+
+    def _step_plain(self, t: float, est: Estimate, ref: Reference) -> tuple[Command, Diagnostics]:
+        """:meth:`step` by the plain implementation (the reference of the fast path)."""
         mode = ref.mode
         R = est.R_WB
         w = est.w_WB_B

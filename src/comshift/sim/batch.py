@@ -3,12 +3,15 @@
 Each variation is a dict of dotted keys: scenario keys (``phases.2.dp_m``, ``wall.friction``) or
 parameter keys prefixed ``params.`` (both copies), ``plant.`` or ``controller.`` (one copy, for
 model error). Runs are independent and go to a process pool; each returns one flat row.
+:func:`run_chunk` runs several specs in one call (one task of a sweep backend) and
+:func:`iter_batch` streams rows from a process pool as chunks finish (``comshift sweep``).
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import signal
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
@@ -46,6 +49,7 @@ def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     """One flat row from a run summary: outcome and ``<phase>.<field>`` for every phase."""
     row: dict[str, Any] = {
         "outcome": summary["outcome"],
+        "outcome_message": summary.get("outcome_message", ""),
         "outcome_time_s": summary["outcome_time_s"],
         "sim_time_s": summary["sim_time_s"],
         "wall_time_s": summary["wall_time_s"],
@@ -125,3 +129,134 @@ def run_batch(
                     fut.cancel()
                 raise
     return pd.DataFrame(rows).sort_values("run").reset_index(drop=True)
+
+
+def run_chunk(specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+    """Run ``specs`` one after another in this process; one row each (see :func:`run_one`).
+
+    A run stopped by Ctrl-C (outcome ``interrupted``) ends the chunk: its row is the last one
+    returned, so a caller can tell finished runs from the interrupted one.
+    """
+    rows: list[dict[str, Any]] = []
+    for spec in specs:
+        rows.append(run_one(spec))
+        if rows[-1]["outcome"] == "interrupted":
+            break
+    return rows
+
+
+def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
+    """``specs`` in consecutive chunks of ``size`` (the last one may be shorter)."""
+    size = max(int(size), 1)
+    return [list(specs[i : i + size]) for i in range(0, len(specs), size)]
+
+
+_INTERRUPTIBLE = False  # in a pool worker: whether Ctrl-C may stop a running simulation
+
+
+def _init_worker(interruptible: bool) -> None:
+    """Pool initializer: an idle worker ignores Ctrl-C (the parent decides what stops).
+
+    A running one is interrupted only if the parent itself reacts to Ctrl-C (a parent started
+    with SIGINT ignored, e.g. in the background of a script, keeps its workers running too).
+    """
+    global _INTERRUPTIBLE
+    _INTERRUPTIBLE = interruptible
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool_chunk(specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+    """:func:`run_chunk` in a pool worker: Ctrl-C interrupts the running simulation only.
+
+    The rows finished before Ctrl-C are returned, then one ``interrupted`` row.
+    """
+    old = signal.signal(signal.SIGINT,
+                        signal.default_int_handler if _INTERRUPTIBLE else signal.SIG_IGN)
+    rows: list[dict[str, Any]] = []
+    try:
+        for spec in specs:
+            rows.append(run_one(spec))
+            if rows[-1]["outcome"] == "interrupted":
+                break
+    except KeyboardInterrupt:  # outside the runner's loop (setup, summary): nothing of it is kept
+        rows.append({"run": specs[min(len(rows), len(specs) - 1)].index, "outcome": "interrupted"})
+    finally:
+        signal.signal(signal.SIGINT, old)
+    return rows
+
+
+#: Seconds to wait, after Ctrl-C, for running chunks to hand back what they finished.
+GRACE_S = 30.0
+
+
+def iter_batch(
+    specs: Sequence[RunSpec],
+    *,
+    workers: int | None = None,
+    chunk: int = 1,
+) -> Iterator[dict[str, Any]]:
+    """Rows of ``specs`` as they finish, from a process pool of ``workers`` (1: this process).
+
+    Each pool task runs ``chunk`` specs (:func:`run_chunk`). On Ctrl-C (KeyboardInterrupt in the
+    caller's process) queued chunks are cancelled, running ones are interrupted, the rows they
+    finished are still yielded (rows with outcome ``interrupted`` mark the stopped runs), then
+    KeyboardInterrupt is raised again. In this process (``workers == 1``) a run stopped by Ctrl-C
+    is yielded, then KeyboardInterrupt is raised.
+
+    Args:
+        specs: runs from :func:`make_specs` (or a sweep).
+        workers: processes (default: all cores).
+        chunk: specs per pool task.
+
+    Yields:
+        One row per run (see :func:`run_one`), in order of completion.
+    """
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        for spec in specs:
+            row = run_one(spec)
+            yield row
+            if row["outcome"] == "interrupted":
+                raise KeyboardInterrupt
+        return
+    interruptible = signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                               initargs=(interruptible,))
+    pending: set[Future[list[dict[str, Any]]]] = set()
+    finished = False
+    try:
+        pending = {pool.submit(_pool_chunk, c) for c in chunked(specs, chunk)}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield from fut.result()
+        finished = True
+    except KeyboardInterrupt:
+        for fut in pending:
+            fut.cancel()
+        running = {f for f in pending if not f.cancelled()}
+        for proc in _workers(pool):
+            try:
+                os.kill(proc.pid, signal.SIGINT)
+            except (OSError, TypeError):
+                pass
+        done, _ = wait(running, timeout=GRACE_S)
+        for fut in done:
+            if not fut.cancelled() and fut.exception() is None:
+                yield from fut.result()
+        raise
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted, failed or abandoned by the caller: stop the workers now
+            procs = _workers(pool)
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                if proc.is_alive():
+                    proc.terminate()
+
+
+def _workers(pool: ProcessPoolExecutor) -> list[Any]:
+    """The pool's worker processes (a CPython detail; empty where it is not available)."""
+    procs = getattr(pool, "_processes", None) or {}
+    return list(procs.values())

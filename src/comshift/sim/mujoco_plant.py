@@ -5,6 +5,12 @@ commands become thrust controls k_t,i Omega^2 (MuJoCo filters them with the moto
 the tilt command is rate-limited here before MuJoCo's servo, and the plate target is rate-limited
 here (the lead screw's speed) before MuJoCo's stiff lead-screw actuator. The true contact force is
 read from MuJoCo's contact forces between the tip and the wall, expressed in W.
+
+With a wall, the compiled model carries one sensor more than the exported MJCF (:attr:`xml`):
+a MuJoCo contact sensor ``tip_wall_force`` (the net force of the wall on the tip, in W), which the
+compiled closed loop (:mod:`comshift.vec.mj`) reads instead of walking MuJoCo's contact list.
+Sensors do not act on the dynamics; :meth:`MujocoPlant.contact_force_W` stays the reference and
+tests hold the two equal.
 """
 
 from __future__ import annotations
@@ -23,6 +29,26 @@ from comshift.sim.mujoco_model import build_mjcf
 from comshift.sim.reference import InitialState, TrueState
 
 F64 = NDArray[np.float64]
+
+
+#: Name of the contact sensor added to the compiled model when there is a wall.
+CONTACT_SENSOR = "tip_wall_force"
+
+
+def with_contact_sensor(xml: str) -> str:
+    """The MJCF with a sensor of the wall's net contact force on the tip (in W), appended.
+
+    Args:
+        xml: MJCF from :func:`comshift.sim.mujoco_model.build_mjcf` with a wall.
+
+    Returns:
+        The MJCF text with ``<contact name="tip_wall_force" .../>`` after the other sensors.
+    """
+    sensor = (f'<contact name="{CONTACT_SENSOR}" geom1="wall" geom2="tip" data="force" '
+              'reduce="netforce" num="1"/>')
+    if "</sensor>" in xml:
+        return xml.replace("</sensor>", f"  {sensor}\n  </sensor>", 1)
+    return xml.replace("</mujoco>", f"  <sensor>{sensor}</sensor>\n</mujoco>", 1)
 
 
 class MujocoError(RuntimeError):
@@ -53,7 +79,15 @@ class MujocoPlant:
         self.params = params
         self.dt = dt
         self.xml = build_mjcf(params, wall=wall, timestep_s=dt, p_WB0=init.p_WB, friction=friction)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.model = None
+        if wall is not None:
+            try:
+                self.model = mujoco.MjModel.from_xml_string(with_contact_sensor(self.xml))
+            except ValueError:  # a MuJoCo without contact sensors: the compiled loop is off
+                self.model = None
+        self.has_contact_sensor = self.model is not None
+        if self.model is None:
+            self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         self.k_t = thrust_coefficients(params)

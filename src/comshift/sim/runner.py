@@ -2,6 +2,14 @@
 
 The controller sees an :class:`~comshift.control.types.Estimate` built by the sensor model; the
 plant and the controller hold separate parameter copies. One row is logged per control step.
+
+:func:`run` has two implementations of its loop with the same log, summary and outcomes. The plain
+one (``fast=False``) calls the plant, sensor and controller objects step by step and is the
+reference. The fast one (the default) runs the same loop in the compiled kernels of
+:mod:`comshift.vec` (:class:`comshift.vec.run.FastLoop`), a chunk of control periods per call on
+either plant (on MuJoCo, ``mj_step`` is called from the kernel and the wall's force on the tip is
+read from a contact sensor of the compiled model). It is used where the kernels cover the setup
+(the ``pinv`` allocator); otherwise, or with ``fast=False``, the plain loop runs.
 """
 
 from __future__ import annotations
@@ -299,6 +307,7 @@ def run(
     *,
     progress: bool = False,
     on_step: Callable[[Any, float], None] | None = None,
+    fast: bool = True,
 ) -> RunResult:
     """Run a scenario in closed loop.
 
@@ -306,6 +315,8 @@ def run(
         setup: from :func:`resolve`.
         progress: show a progress bar on stderr (after 2 s of wall time).
         on_step: optional callback ``(plant, t)`` after each control step (viewer, video).
+        fast: run the loop in the compiled kernels where they cover the setup (same results);
+            False runs the plain loop.
 
     Returns:
         The log (one row per control step, columns :data:`COLUMNS`) and the summary dict.
@@ -332,6 +343,13 @@ def run(
     state = plant.state
     sensors = SensorSuite(setup.plant_params, setup.seed, ideal=scn.sensors == "ideal")
     controller.reset(sensors.estimate(state), mode=plans[0].mode)
+    if fast and controller.fast and scn.allocator == "pinv":
+        from comshift.vec.run import FastLoop  # Numba is there: the controller uses it
+
+        loop = FastLoop.create(setup, plant, controller, sensors, plans, n_ctrl,
+                                         ctrl_rate, n_sub)
+        if loop is not None:
+            return loop.run(progress=progress, on_step=on_step)
 
     outcome, detail, t_event = Outcome.COMPLETE, "", None
     lost_since: float | None = None

@@ -1,0 +1,243 @@
+"""``comshift sweep SCENARIO --vary KEY=START:STOP:N ...``: maps over a grid of keys."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from comshift.cli._common import format_table
+from comshift.errors import ComshiftInputError
+
+DESCRIPTION = """\
+Run a scenario over the cartesian product of --vary axes (each cell --seeds times), one summary row
+per run, on this machine (--backend local, a process pool) or a Ray cluster (--backend ray).
+DIR (--out, default runs/sweep_SCENARIO) receives sweep.json (the definition), rows.jsonl (each
+finished row, appended as it comes), table.parquet and table.csv (one row per run, with each
+phase's figures), cells.csv (one row per cell: runs, stable runs, success rate, force), map.png
+(heat maps of the steady push force and of the outcome over --x and --y) and lines.png (force and
+success rate against --line). Ctrl-C keeps every finished row; --resume DIR runs only the rest.
+
+A run is "stable" when its outcome is complete (no contact lost for 0.5 s, no rotor saturation for
+1 s, no flip or divergence), the tip touched the wall throughout the steady phase's window
+(contact_fraction = 1) and the force's standard deviation there is at most max(0.5 N, 5 % of its
+mean). Otherwise its verdict is unsteady, contact_lost, saturated, flipped, failed or error.
+The steady phase is --phase, by default the last interaction phase pushing at dp > 0.
+"""
+
+EPILOG_HEAD = """\
+keys: scenario keys (phases.4.dp_m, or by phase name phases.hold.dp_m; wall.friction), parameter
+keys (params.X for both copies, plant.X or controller.X for one: model error) or these aliases:
+"""
+
+EPILOG_TAIL = """
+examples:
+  comshift sweep push_map --vary plate=0:0.18:7 --vary dp=0.2:1.2:11
+  comshift sweep push_map --vary plate=0,0.18 --vary dp=0.2:1.2:6 --seeds 10 \\
+      --draw friction=uniform:0.2:0.8 --draw thrust_max=uniform:6:12 \\
+      --draw latency=uniform:0.005:0.04
+  comshift sweep --study studies/push_map.yaml --backend ray --address auto
+  comshift sweep --resume runs/sweep_push_map
+Draws (--draw KEY=uniform:LO:HI | normal:MEAN:STD | loguniform:LO:HI) are seeded by --draw-seed and
+the replicate: replicate r draws the same values in every cell, so cells differ by their axes only.
+"""
+
+DEFINITION_OPTS = ("scenario", "study", "vary", "draw", "sets", "seeds", "draw_seed", "engine",
+                   "params", "phase", "out")
+OPTION_NAMES = {"scenario": "SCENARIO", "sets": "--set"}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``sweep`` command."""
+    from comshift.sweep.spec import alias_help
+
+    p = sub.add_parser(
+        "sweep",
+        help="run a scenario over a grid of keys (maps of push force and stability)",
+        description=DESCRIPTION,
+        epilog=EPILOG_HEAD + alias_help() + "\n" + EPILOG_TAIL,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", metavar="SCENARIO|FILE", nargs="?",
+                   help="bundled scenario (push_map for the plate x dp map) or a YAML file")
+    p.add_argument("--study", metavar="FILE",
+                   help="a study file (studies/*.yaml) giving the options below")
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=START:STOP:N",
+                   help="an axis: N evenly spaced values from START to STOP, or KEY=V1,V2,... "
+                   "(repeatable; the grid is their cartesian product)")
+    p.add_argument("--draw", action="append", default=[], metavar="KEY=DIST:A:B",
+                   help="draw KEY per replicate: uniform:LO:HI, normal:MEAN:STD, loguniform:LO:HI")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix a key for every run (repeatable)")
+    p.add_argument("--seeds", type=int, metavar="N",
+                   help="runs per cell, seeds scenario.seed .. + N - 1 (default 1)")
+    p.add_argument("--draw-seed", dest="draw_seed", type=int, metavar="S",
+                   help="seed of the --draw values (default 0)")
+    p.add_argument("--engine", choices=("mujoco", "reference"),
+                   help="physics engine (default: mujoco)")
+    p.add_argument("--params", metavar="FILE", help="platform parameter YAML (partial)")
+    p.add_argument("--phase", metavar="NAME",
+                   help="phase giving the steady push force (default: last pushing phase)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: process pool here (default); ray: a Ray cluster")
+    p.add_argument("--address", metavar="ADDR",
+                   help="Ray cluster address (auto, ray://host:10001); default: a local instance")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="processes (local) or CPUs of a local Ray instance (default: all cores)")
+    p.add_argument("--chunk", type=int, metavar="N",
+                   help="runs per task (default: 1 locally; on Ray ~4 tasks per CPU, at most 8)")
+    p.add_argument("--retries", type=int, default=2, metavar="N",
+                   help="Ray: resubmit a failed task up to N times (default 2)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--out", metavar="DIR", help="output folder (default runs/sweep_SCENARIO)")
+    where.add_argument("--resume", metavar="DIR",
+                       help="finish the interrupted sweep in DIR (finished rows are not rerun)")
+    p.add_argument("--x", metavar="KEY", help="heat-map x axis (default: the first --vary)")
+    p.add_argument("--y", metavar="KEY", help="heat-map y axis (default: the second --vary)")
+    p.add_argument("--line", metavar="KEY", help="line-plot axis (default: --x)")
+    p.add_argument("--no-plots", dest="plots", action="store_false", help="write no figures")
+    p.add_argument("--quiet", action="store_true", help="no progress and no tables")
+    p.set_defaults(func=_sweep)
+
+
+def _pick(cli: Any, study: Any, default: Any) -> Any:
+    if cli not in (None, []):
+        return cli
+    return default if study in (None, []) else study
+
+
+def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
+    """The sweep definition and output folder of a new sweep."""
+    from comshift.sweep.spec import make_sweep
+    from comshift.sweep.study import load_study
+
+    study = load_study(args.study) if args.study else None
+    g = (lambda name: getattr(study, name)) if study else (lambda name: None)
+    scenario = _pick(args.scenario, g("scenario"), None)
+    if scenario is None:
+        raise ComshiftInputError("comshift sweep: name a SCENARIO (or --study FILE, --resume DIR)")
+    vary = _pick(args.vary, g("vary"), [])
+    if not vary:
+        raise ComshiftInputError("comshift sweep: give at least one --vary KEY=START:STOP:N")
+    plot = study.plot.model_dump() if study else {}
+    defn = make_sweep(
+        scenario, vary,
+        draws=_pick(args.draw, g("draw"), []),
+        sets=_pick(args.sets, g("set"), []),
+        seeds=_pick(args.seeds, g("seeds"), 1),
+        draw_seed=_pick(args.draw_seed, g("draw_seed"), 0),
+        engine=_pick(args.engine, g("engine"), "mujoco"),
+        params_file=_pick(args.params, g("params"), None),
+        phase=_pick(args.phase, g("phase"), None),
+        title=study.title if study else "",
+        plot={k: v for k, v in plot.items() if v},
+    )
+    if args.out:
+        out = Path(args.out)
+    else:
+        stem = Path(args.study).stem if args.study else Path(scenario).stem
+        out = Path("runs") / f"sweep_{stem}"
+        out.parent.mkdir(parents=True, exist_ok=True)
+    return defn, out
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from comshift.scenarios.load import load_scenario
+    from comshift.sim.batch import split_overrides
+    from comshift.sweep.backends import import_ray
+    from comshift.sweep.driver import run_sweep
+    from comshift.sweep.plots import pick_keys
+    from comshift.sweep.spec import scenario_hash
+    from comshift.sweep.store import SweepDir
+
+    for opt, v in (("--workers", args.workers), ("--chunk", args.chunk)):
+        if v is not None and v < 1:
+            raise ComshiftInputError(f"{opt} {v}: must be at least 1")
+    if args.retries < 0:
+        raise ComshiftInputError(f"--retries {args.retries}: must be 0 or more")
+    if args.backend == "ray":
+        import_ray()  # a clear message before anything starts
+    if args.resume:
+        given = [o for o in DEFINITION_OPTS if getattr(args, o) not in (None, [])]
+        if given:
+            names = ", ".join(OPTION_NAMES.get(o, "--" + o.replace("_", "-")) for o in given)
+            raise ComshiftInputError(
+                f"--resume {args.resume} takes the sweep from its sweep.json; leave out {names}"
+            )
+        store = SweepDir(args.resume)
+        defn = store.load()
+        scn_sets, _ = split_overrides(defn.sets)
+        now = scenario_hash(load_scenario(defn.scenario, scn_sets))
+        if defn.scenario_hash and now != defn.scenario_hash:
+            print(f"comshift: warning: scenario '{defn.scenario}' changed since the sweep began; "
+                  "new rows may not match the old ones", file=sys.stderr)
+    else:
+        defn, out = _definition(args)
+        store = SweepDir(out)
+    x, y, line = pick_keys(defn, args.x, args.y, args.line)
+    if not args.resume:
+        store.create(defn)
+    loud = not args.quiet
+    if loud:
+        shape = " x ".join(str(len(a.values)) for a in defn.axes)
+        print(f"sweep {Path(defn.scenario).stem} on {defn.engine}: {defn.n_runs} runs "
+              f"({shape} cells x {defn.seeds} seed{'s' if defn.seeds > 1 else ''}), "
+              f"backend {args.backend}; folder {store.path}", file=sys.stderr)
+    result = run_sweep(
+        store, defn, backend=args.backend, workers=args.workers, address=args.address,
+        chunk=args.chunk, retries=args.retries, progress=loud,
+        on_event=lambda msg: print(f"comshift: {msg}", file=sys.stderr),
+        plots=args.plots, plot_keys={"x": x, "y": y, "line": line},
+    )
+    if loud and len(result.table):
+        print(summary_text(result, x, y))
+    print(f"{result.n_done} of {result.n_runs} runs finished ({result.n_ran} now, "
+          f"{result.n_skipped} before); wrote {', '.join(str(f) for f in result.files)}")
+    for msg in result.report.failed:
+        print(f"comshift: {msg}", file=sys.stderr)
+    if result.interrupted:
+        print(f"comshift: interrupted: {result.n_done} of {result.n_runs} runs are kept in "
+              f"{store.path}; finish with: comshift sweep --resume {store.path}", file=sys.stderr)
+        return 130
+    if not result.complete:
+        print(f"comshift: {result.n_runs - result.n_done} runs unfinished; finish with: "
+              f"comshift sweep --resume {store.path}", file=sys.stderr)
+        return 1
+    return 0
+
+
+ABBR = {"stable": "ok", "unsteady": "unst", "contact_lost": "lost", "saturated": "sat",
+        "flipped": "flip", "failed": "fail", "error": "err"}
+
+
+def _cell_text(force: float, verdict: str, n: int, n_ok: int) -> str:
+    f = "-" if not math.isfinite(force) else f"{force:.1f}"
+    if n > 1:
+        return f"{f} {round(100 * n_ok / n)}%"
+    return f"{f} {ABBR.get(verdict, verdict)}"
+
+
+def summary_text(result: Any, x: str | None, y: str | None) -> str:
+    """Text tables of the map: force and verdict (or success rate) per cell, verdict counts."""
+    from comshift.sweep.plots import grid
+
+    t = result.table
+    lines = []
+    if x is not None and y is not None:
+        g = grid(t, x, y)
+        head = [f"{y} \\ {x}"] + [f"{v:.4g}" if isinstance(v, float) else str(v)
+                                  for v in g["xs"]]
+        body = []
+        for i, yv in enumerate(g["ys"]):
+            body.append([yv] + [_cell_text(g["force"][i, j], g["verdict"][i, j], g["n"][i, j],
+                                           g["n_ok"][i, j]) for j in range(len(g["xs"]))])
+        multi = bool((g["n"] > 1).any())
+        what = "success rate" if multi else "verdict"
+        lines.append(f"# steady push force [N] in '{result.defn.steady_phase}' and {what} "
+                     f"({', '.join(f'{k}={v}' for k, v in ABBR.items())})")
+        lines.append(format_table(head, body))
+    counts = t["verdict"].value_counts()
+    lines.append("verdicts: " + ", ".join(f"{v} {counts[v]}" for v in counts.index))
+    return "\n".join(lines)

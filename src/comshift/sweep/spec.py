@@ -1,0 +1,632 @@
+"""Sweep definitions: ``--vary``, ``--draw`` and ``--set`` texts, aliases, and the runs they make.
+
+A sweep is one scenario over the cartesian product of its axes (``--vary KEY=START:STOP:N`` or
+``KEY=V1,V2,...``), each cell repeated ``seeds`` times. ``--draw KEY=uniform:LO:HI`` (or
+``normal:MEAN:STD``, ``loguniform:LO:HI``) draws a value per replicate from a generator seeded with
+``(draw_seed, replicate)``: replicate r gets the same draws in every cell (common random numbers),
+so cells differ by their axis values only and the draws are reproducible. ``--set KEY=VALUE`` fixes
+a key for every run.
+
+Keys are scenario keys (``phases.4.dp_m``, ``wall.friction``; a phase may be named instead of
+numbered: ``phases.hold.dp_m``), parameter keys (``params.X`` both copies, ``plant.X`` or
+``controller.X`` one copy) or the aliases of :data:`ALIASES`. Every run is a
+:class:`~comshift.sim.batch.RunSpec` whose overrides are concrete keys, so any row can be rerun
+with ``comshift simulate SCENARIO --set KEY=VALUE ...``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import textwrap
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from comshift import __version__
+from comshift.errors import ComshiftInputError
+from comshift.params.load import parse_assignment
+from comshift.scenarios.load import library_names, load_scenario
+from comshift.scenarios.schema import Scenario
+from comshift.sim.batch import PARAM_HEADS, RunSpec, split_overrides
+
+#: Format version of ``sweep.json``.
+FORMAT = 1
+DISTRIBUTIONS = ("uniform", "normal", "loguniform")
+
+
+@dataclass(frozen=True, slots=True)
+class Alias:
+    """A short name for one or more concrete keys.
+
+    Attributes:
+        name: the alias (``plate``).
+        target: a concrete key, or ``phase:<field>`` for the field of the phase that
+            :func:`alias_phase` picks.
+        help: one line for ``--help``.
+        transform: ``identity`` or ``omega_from_thrust`` (a per-rotor thrust [N] to
+            ``Omega_max = sqrt(T / k_t)``).
+    """
+
+    name: str
+    target: str
+    help: str
+    transform: str = "identity"
+
+
+#: Friendly names for the keys a map usually varies (``comshift sweep --help`` lists them).
+ALIASES: dict[str, Alias] = {a.name: a for a in (
+    Alias("plate", "phase:plate_target_m",
+          "plate position l [m]: plate_target_m of the last phase with a positive one "
+          "(push_map: phases.3)"),
+    Alias("dp", "phase:dp_m",
+          "push depth dp [m]: dp_m of the last interaction phase with a positive one "
+          "(push_map: phases.4, 'hold')"),
+    Alias("plate_speed", "phase:plate_speed_m_s",
+          "plate speed [m/s] of the 'plate' alias's phase"),
+    Alias("friction", "wall.friction", "wall friction coefficient [-]"),
+    Alias("stiffness", "wall.stiffness_n_m", "wall contact stiffness [N/m]"),
+    Alias("thrust_max", "params.rotor.omega_max_rad_s",
+          "per-rotor thrust limit [N] (both copies): sets params.rotor.omega_max_rad_s = "
+          "sqrt(T / k_t)", "omega_from_thrust"),
+    Alias("omega_max", "params.rotor.omega_max_rad_s", "rotor speed limit [rad/s] (both copies)"),
+    Alias("latency", "params.sensors.mocap.latency_s", "motion-capture latency [s]"),
+    Alias("eta", "plant.rotor.coaxial_efficiency",
+          "lower-rotor efficiency of the plant only [-] (the controller keeps its own)"),
+    Alias("ctrl_mass", "controller.mass.total_kg",
+          "model error: the controller's total mass [kg] (the plant keeps its own)"),
+    Alias("ctrl_plate_mass", "controller.mass.plate_kg",
+          "model error: the controller's plate mass [kg]"),
+)}
+
+
+def alias_help() -> str:
+    """The alias table as text for ``--help``."""
+    width = max(len(n) for n in ALIASES)
+    pad = " " * (width + 4)
+    return "\n".join(textwrap.fill(a.help, 96, initial_indent=f"  {a.name.ljust(width)}  ",
+                                   subsequent_indent=pad) for a in ALIASES.values())
+
+
+# -------------------------------------------------------------------------------------------
+# Key resolution
+# -------------------------------------------------------------------------------------------
+def alias_phase(scn: Scenario, name: str) -> int:
+    """Index of the phase an alias targets in ``scn`` (see :data:`ALIASES`).
+
+    Raises:
+        ComshiftInputError: the scenario has no such phase.
+    """
+    if name in ("plate", "plate_speed"):
+        hits = [i for i, p in enumerate(scn.phases)
+                if p.plate_target_m is not None and p.plate_target_m > 0]
+        what = "a positive plate_target_m"
+    elif name == "dp":
+        hits = [i for i, p in enumerate(scn.phases)
+                if p.mode == "interaction" and p.dp_m is not None and p.dp_m > 0]
+        what = "an interaction phase with a positive dp_m"
+    else:  # pragma: no cover - only phase aliases get here
+        raise KeyError(name)
+    if not hits:
+        raise ComshiftInputError(
+            f"alias '{name}': scenario '{scn.name}' has no phase with {what}; name the key "
+            f"(phases.N.{ALIASES[name].target.split(':', 1)[1]})"
+        )
+    return hits[-1]
+
+
+def concrete_key(key: str, scn: Scenario) -> str:
+    """``key`` with a phase name replaced by its index (``phases.hold.dp_m`` -> ``phases.4.dp_m``).
+
+    Raises:
+        ComshiftInputError: an unknown phase name, or a dotless key that is neither an alias nor
+            a scenario field.
+    """
+    parts = key.split(".")
+    if len(parts) == 1 and key not in Scenario.model_fields:
+        raise ComshiftInputError(
+            f"unknown key '{key}': not an alias ({', '.join(ALIASES)}) nor a scenario field "
+            f"({', '.join(Scenario.model_fields)}); parameter keys start with params., plant. or "
+            "controller."
+        )
+    if parts[0] == "phases" and len(parts) > 1 and not parts[1].isdigit():
+        names = [p.name for p in scn.phases]
+        if parts[1] not in names:
+            raise ComshiftInputError(
+                f"'{key}': scenario '{scn.name}' has no phase '{parts[1]}' "
+                f"(phases: {', '.join(names)})"
+            )
+        parts[1] = str(names.index(parts[1]))
+    return ".".join(parts)
+
+
+def target_key(name: str, scn: Scenario) -> tuple[str, str]:
+    """(concrete key, transform) of a user key or alias."""
+    alias = ALIASES.get(name)
+    if alias is None:
+        return concrete_key(name, scn), "identity"
+    if alias.target.startswith("phase:"):
+        field_name = alias.target.split(":", 1)[1]
+        return f"phases.{alias_phase(scn, name)}.{field_name}", alias.transform
+    return alias.target, alias.transform
+
+
+def clean(value: Any, digits: int = 12) -> Any:
+    """A float rounded to ``digits`` significant digits (as typed in ``--set``); others as given."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        return value
+    if isinstance(value, int | np.integer):
+        return int(value)
+    return float(f"{float(value):.{digits}g}")
+
+
+def apply_transform(transform: str, value: Any, k_t: float) -> Any:
+    """The concrete value of an alias value (``omega_from_thrust``: sqrt(T / k_t) [rad/s])."""
+    if transform == "identity":
+        return value
+    if transform == "omega_from_thrust":
+        if not isinstance(value, int | float) or isinstance(value, bool) or value <= 0:
+            raise ComshiftInputError(f"thrust_max = {value!r}: must be a positive number [N]")
+        return clean(math.sqrt(float(value) / k_t))
+    raise ValueError(f"unknown transform {transform}")  # pragma: no cover
+
+
+# -------------------------------------------------------------------------------------------
+# Parsing
+# -------------------------------------------------------------------------------------------
+def _split_kv(text: str, option: str, form: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise ComshiftInputError(f"{option} '{text}': expected {form}")
+    key, rhs = text.split("=", 1)
+    key, rhs = key.strip(), rhs.strip()
+    if not key or not rhs:
+        raise ComshiftInputError(f"{option} '{text}': expected {form}")
+    return key, rhs
+
+
+def _number(raw: str, text: str, option: str, what: str) -> float:
+    try:
+        x = float(raw)
+    except ValueError:
+        raise ComshiftInputError(f"{option} '{text}': {what} '{raw}' is not a number") from None
+    if not math.isfinite(x):
+        raise ComshiftInputError(f"{option} '{text}': {what} must be finite")
+    return x
+
+
+VARY_FORM = "KEY=START:STOP:N (N evenly spaced values, ends included) or KEY=V1,V2,..."
+
+
+def parse_vary(text: str) -> tuple[str, list[Any]]:
+    """``'plate=0:0.18:4'`` -> ``('plate', [0.0, 0.06, 0.12, 0.18])``; ``'k=a,b'`` -> a list.
+
+    Raises:
+        ComshiftInputError: one line naming the text and the expected form.
+    """
+    key, rhs = _split_kv(text, "--vary", VARY_FORM)
+    if ":" in rhs:
+        parts = rhs.split(":")
+        if len(parts) != 3:
+            raise ComshiftInputError(f"--vary '{text}': expected {VARY_FORM}")
+        start = _number(parts[0], text, "--vary", "START")
+        stop = _number(parts[1], text, "--vary", "STOP")
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise ComshiftInputError(
+                f"--vary '{text}': N '{parts[2]}' must be a whole number of values"
+            ) from None
+        if n < 1:
+            raise ComshiftInputError(f"--vary '{text}': N = {n} must be at least 1")
+        values = [clean(v) for v in np.linspace(start, stop, n)] if n > 1 else [clean(start)]
+    else:
+        try:
+            values = [yaml.safe_load(v) for v in rhs.split(",")]
+        except yaml.YAMLError:
+            raise ComshiftInputError(f"--vary '{text}': a value is not valid YAML") from None
+        if any(v is None or v == "" for v in values):
+            raise ComshiftInputError(f"--vary '{text}': empty value in the list")
+        values = [clean(v) for v in values]
+    if len(set(map(repr, values))) != len(values):
+        raise ComshiftInputError(f"--vary '{text}': repeated values")
+    return key, values
+
+
+DRAW_FORM = "KEY=uniform:LO:HI, KEY=normal:MEAN:STD or KEY=loguniform:LO:HI"
+
+
+def parse_draw(text: str) -> tuple[str, str, float, float]:
+    """``'friction=uniform:0.2:0.8'`` -> ``('friction', 'uniform', 0.2, 0.8)``.
+
+    Raises:
+        ComshiftInputError: one line naming the text and the expected form.
+    """
+    key, rhs = _split_kv(text, "--draw", DRAW_FORM)
+    parts = rhs.split(":")
+    if len(parts) != 3 or parts[0] not in DISTRIBUTIONS:
+        raise ComshiftInputError(f"--draw '{text}': expected {DRAW_FORM}")
+    a = _number(parts[1], text, "--draw", "the first number")
+    b = _number(parts[2], text, "--draw", "the second number")
+    if parts[0] in ("uniform", "loguniform") and not a < b:
+        raise ComshiftInputError(f"--draw '{text}': LO must be below HI")
+    if parts[0] == "loguniform" and a <= 0:
+        raise ComshiftInputError(f"--draw '{text}': loguniform needs LO > 0")
+    if parts[0] == "normal" and b <= 0:
+        raise ComshiftInputError(f"--draw '{text}': STD must be positive")
+    return key, parts[0], a, b
+
+
+# -------------------------------------------------------------------------------------------
+# Definition
+# -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Axis:
+    """One ``--vary``: its values (in the alias's units) and the concrete key they set."""
+
+    text: str
+    name: str
+    key: str
+    transform: str
+    values: tuple[Any, ...]
+
+    def concrete(self, value: Any, k_t: float) -> Any:
+        """The value written to :attr:`key` for ``value``."""
+        return apply_transform(self.transform, value, k_t)
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One ``--draw``: a distribution over the values of one key."""
+
+    text: str
+    name: str
+    key: str
+    transform: str
+    dist: str
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One value (6 significant digits) in the alias's units."""
+        if self.dist == "uniform":
+            x = rng.uniform(self.a, self.b)
+        elif self.dist == "loguniform":
+            x = math.exp(rng.uniform(math.log(self.a), math.log(self.b)))
+        else:
+            x = rng.normal(self.a, self.b)
+        return float(clean(x, 6))
+
+    def probes(self) -> tuple[float, ...]:
+        """Values checked before the sweep starts (the ends, or the mean)."""
+        return (self.a,) if self.dist == "normal" else (self.a, self.b)
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """One run of a sweep: its spec, its place in the grid, its alias values and identity."""
+
+    spec: RunSpec
+    cell: int
+    replicate: int
+    labels: dict[str, Any]
+    key: str
+
+    def extras(self) -> dict[str, Any]:
+        """The columns a sweep adds to :func:`~comshift.sim.batch.run_one`'s row."""
+        return {"cell": self.cell, "replicate": self.replicate, **self.labels, "key": self.key}
+
+
+def run_key(index: int, overrides: Mapping[str, Any], seed: int) -> str:
+    """The identity of a run: a hash of its index, overrides and seed (resume skips matches)."""
+    text = json.dumps([index, sorted(overrides.items()), seed], sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class SweepDef:
+    """A resolved sweep: everything needed to list its runs again (``sweep.json``)."""
+
+    scenario: str
+    axes: tuple[Axis, ...]
+    draws: tuple[Draw, ...] = ()
+    sets: dict[str, Any] = field(default_factory=dict)
+    set_texts: tuple[str, ...] = ()
+    seeds: int = 1
+    seed0: int = 0
+    draw_seed: int = 0
+    engine: str = "mujoco"
+    params_file: str | None = None
+    steady_phase: str = ""
+    k_t: float = 1.0
+    scenario_hash: str = ""
+    title: str = ""
+    plot: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def n_cells(self) -> int:
+        """Number of grid cells (product of the axis lengths)."""
+        return math.prod(len(a.values) for a in self.axes)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs: cells times replicates."""
+        return self.n_cells * self.seeds
+
+    @property
+    def names(self) -> list[str]:
+        """Column names of the axes, in order."""
+        return [a.name for a in self.axes]
+
+    def runs(self) -> list[SweepRun]:
+        """Every run, numbered cell by cell (first axis slowest), replicates innermost."""
+        draws_per_rep = []
+        for r in range(self.seeds):
+            rng = np.random.default_rng([self.draw_seed, r])
+            draws_per_rep.append([(d, d.sample(rng)) for d in self.draws])
+        out = []
+        combos = itertools.product(*(a.values for a in self.axes)) if self.axes else [()]
+        for cell, combo in enumerate(combos):
+            for r in range(self.seeds):
+                over = dict(self.sets)
+                labels: dict[str, Any] = {}
+                for ax, v in zip(self.axes, combo, strict=True):
+                    over[ax.key] = ax.concrete(v, self.k_t)
+                    if ax.name != ax.key:
+                        labels[ax.name] = v
+                for d, v in draws_per_rep[r]:
+                    over[d.key] = apply_transform(d.transform, v, self.k_t)
+                    if d.name != d.key:
+                        labels[d.name] = v
+                index, seed = len(out), self.seed0 + r
+                spec = RunSpec(self.scenario, over, seed, self.engine, self.params_file, index)
+                out.append(SweepRun(spec, cell, r, labels, run_key(index, over, seed)))
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``sweep.json`` content."""
+        return {
+            "format": FORMAT,
+            "comshift_version": __version__,
+            "title": self.title,
+            "scenario": self.scenario,
+            "scenario_hash": self.scenario_hash,
+            "engine": self.engine,
+            "params_file": self.params_file,
+            "seeds": self.seeds,
+            "seed0": self.seed0,
+            "draw_seed": self.draw_seed,
+            "steady_phase": self.steady_phase,
+            "k_t": self.k_t,
+            "n_runs": self.n_runs,
+            "set_texts": list(self.set_texts),
+            "sets": self.sets,
+            "axes": [{"text": a.text, "name": a.name, "key": a.key, "transform": a.transform,
+                      "values": list(a.values)} for a in self.axes],
+            "draws": [{"text": d.text, "name": d.name, "key": d.key, "transform": d.transform,
+                       "dist": d.dist, "a": d.a, "b": d.b} for d in self.draws],
+            "plot": self.plot,
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any], source: str = "sweep.json") -> SweepDef:
+        """Read back :meth:`to_json` output.
+
+        Raises:
+            ComshiftInputError: a file of another format or a missing field.
+        """
+        if data.get("format") != FORMAT:
+            raise ComshiftInputError(
+                f"{source}: format {data.get('format')!r} is not a comshift sweep (format {FORMAT})"
+            )
+        try:
+            return cls(
+                scenario=data["scenario"],
+                axes=tuple(Axis(a["text"], a["name"], a["key"], a["transform"],
+                                tuple(a["values"])) for a in data["axes"]),
+                draws=tuple(Draw(d["text"], d["name"], d["key"], d["transform"], d["dist"],
+                                 float(d["a"]), float(d["b"])) for d in data["draws"]),
+                sets=dict(data["sets"]),
+                set_texts=tuple(data["set_texts"]),
+                seeds=int(data["seeds"]),
+                seed0=int(data["seed0"]),
+                draw_seed=int(data["draw_seed"]),
+                engine=data["engine"],
+                params_file=data["params_file"],
+                steady_phase=data["steady_phase"],
+                k_t=float(data["k_t"]),
+                scenario_hash=data.get("scenario_hash", ""),
+                title=data.get("title", ""),
+                plot=dict(data.get("plot", {})),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ComshiftInputError(f"{source}: not a complete sweep definition ({exc})") from None
+
+
+def scenario_hash(scn: Scenario) -> str:
+    """A short hash of a resolved scenario (resume warns when the scenario changed)."""
+    text = json.dumps(scn.model_dump(mode="json"), sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def default_steady_phase(scn: Scenario) -> str:
+    """The last interaction phase pushing at a positive depth (the depth carries over).
+
+    Raises:
+        ComshiftInputError: no phase pushes.
+    """
+    dp: float | None = None
+    best = None
+    for p in scn.phases:
+        if p.dp_m is not None or p.position_m is not None:
+            dp = p.dp_m
+        if p.mode == "interaction" and dp is not None and dp > 0:
+            best = p.name
+    if best is None:
+        raise ComshiftInputError(
+            f"scenario '{scn.name}' has no pushing phase (interaction at dp_m > 0): name the "
+            "phase to report with --phase"
+        )
+    return best
+
+
+def check_overrides(
+    scenario: str, overrides: Mapping[str, Any], params_file: str | None, engine: str
+) -> Scenario:
+    """Load the scenario and both parameter copies with ``overrides``; return the scenario.
+
+    Raises:
+        ComshiftInputError: any unknown key or rule violated.
+    """
+    from comshift.sim.runner import resolve
+
+    scn_sets, par_sets = split_overrides(overrides)
+    scn = load_scenario(scenario, scn_sets)
+    resolve(scn, params_file=params_file, param_sets=par_sets, engine=engine)
+    return scn
+
+
+def _with_option(text: str, option: str, exc: ComshiftInputError) -> ComshiftInputError:
+    msg = str(exc)
+    return ComshiftInputError(msg if text in msg else f"{option} '{text}': {msg}")
+
+
+def make_sweep(
+    scenario: str,
+    vary: Sequence[str],
+    *,
+    draws: Sequence[str] = (),
+    sets: Sequence[str] = (),
+    seeds: int = 1,
+    draw_seed: int = 0,
+    engine: str = "mujoco",
+    params_file: str | None = None,
+    phase: str | None = None,
+    title: str = "",
+    plot: Mapping[str, str] | None = None,
+) -> SweepDef:
+    """Resolve and check a sweep before anything runs.
+
+    Args:
+        scenario: bundled scenario name or YAML file.
+        vary: ``KEY=START:STOP:N`` or ``KEY=V1,V2,...`` texts (the grid axes).
+        draws: ``KEY=DIST:A:B`` texts (drawn per replicate).
+        sets: ``KEY=VALUE`` texts fixed for every run.
+        seeds: replicates per cell (seeds ``scenario.seed`` .. ``+ seeds - 1``).
+        draw_seed: seed of the draws.
+        engine: ``mujoco`` or ``reference``.
+        params_file: platform parameter YAML or None.
+        phase: the phase whose force is the steady push force (default
+            :func:`default_steady_phase`).
+        title: a label for plots.
+        plot: ``{"x": name, "y": name, "line": name}`` defaults for the plots.
+
+    Returns:
+        The definition; :meth:`SweepDef.runs` lists its runs.
+
+    Raises:
+        ComshiftInputError: bad syntax, an unknown key, a value a run would reject, or a key
+            given twice; the message names the option text.
+    """
+    from comshift.sim.runner import ENGINES
+
+    if engine not in ENGINES:
+        raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
+    if seeds < 1:
+        raise ComshiftInputError(f"--seeds {seeds}: need at least 1 run per cell")
+    base = load_scenario(scenario)
+    if scenario not in library_names():  # a file: absolute, so --resume works from anywhere
+        scenario = str(Path(scenario).resolve())
+    if params_file is not None and Path(params_file).is_file():
+        params_file = str(Path(params_file).resolve())
+    owner: dict[str, str] = {}
+
+    def claim(key: str, text: str) -> None:
+        if key in owner:
+            raise ComshiftInputError(f"'{text}' and '{owner[key]}' both set {key}")
+        owner[key] = text
+
+    # --set: plain keys first (k_t may come from them), then thrust aliases
+    fixed: dict[str, Any] = {}
+    pending: list[tuple[str, str, str, Any]] = []
+    for text in sets:
+        name, value = parse_assignment(text)
+        try:
+            key, transform = target_key(name, base)
+        except ComshiftInputError as exc:
+            raise _with_option(text, "--set", exc) from None
+        claim(key, text)
+        if transform == "identity":
+            fixed[key] = clean(value)
+        else:
+            pending.append((text, key, transform, value))
+    try:
+        base_scn = check_overrides(scenario, fixed, params_file, engine)
+    except ComshiftInputError as exc:
+        raise ComshiftInputError(f"--set: {exc}") from None
+    k_t = _plant_k_t(base_scn, fixed, params_file, engine)
+    for text, key, transform, value in pending:
+        try:
+            fixed[key] = apply_transform(transform, value, k_t)
+        except ComshiftInputError as exc:
+            raise _with_option(text, "--set", exc) from None
+
+    axes = []
+    for text in vary:
+        name, values = parse_vary(text)
+        if name in (a.name for a in axes):
+            raise ComshiftInputError(f"--vary '{text}': {name} is varied twice")
+        try:
+            key, transform = target_key(name, base)
+        except ComshiftInputError as exc:
+            raise _with_option(text, "--vary", exc) from None
+        claim(key, text)
+        axes.append(Axis(text, name, key, transform, tuple(values)))
+    draw_list = []
+    for text in draws:
+        name, dist, a, b = parse_draw(text)
+        try:
+            key, transform = target_key(name, base)
+        except ComshiftInputError as exc:
+            raise _with_option(text, "--draw", exc) from None
+        claim(key, text)
+        draw_list.append(Draw(text, name, key, transform, dist, a, b))
+
+    # every value of every axis (and the ends of every draw), alone over the fixed keys
+    for option, text, key, transform, values in (
+        [("--vary", a.text, a.key, a.transform, a.values) for a in axes]
+        + [("--draw", d.text, d.key, d.transform, d.probes()) for d in draw_list]
+    ):
+        for v in values:
+            try:
+                check_overrides(scenario, {**fixed, key: apply_transform(transform, v, k_t)},
+                                params_file, engine)
+            except ComshiftInputError as exc:
+                raise _with_option(text, option, exc) from None
+
+    steady = phase or default_steady_phase(base_scn)
+    if steady not in [p.name for p in base_scn.phases]:
+        raise ComshiftInputError(
+            f"--phase {steady}: scenario '{base_scn.name}' has no such phase "
+            f"(phases: {', '.join(p.name for p in base_scn.phases)})"
+        )
+    return SweepDef(
+        scenario=scenario, axes=tuple(axes), draws=tuple(draw_list), sets=fixed,
+        set_texts=tuple(sets), seeds=int(seeds), seed0=base_scn.seed, draw_seed=int(draw_seed),
+        engine=engine, params_file=params_file, steady_phase=steady, k_t=k_t,
+        scenario_hash=scenario_hash(base_scn), title=title, plot=dict(plot or {}),
+    )
+
+
+def _plant_k_t(scn: Scenario, fixed: Mapping[str, Any], params_file: str | None,
+               engine: str) -> float:
+    from comshift.sim.runner import resolve
+
+    par = {k: v for k, v in fixed.items() if k.split(".", 1)[0] in PARAM_HEADS}
+    return float(resolve(scn, params_file=params_file, param_sets=par,
+                         engine=engine).plant_params.rotor.k_t)
