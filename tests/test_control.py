@@ -16,7 +16,6 @@ from comshift.control import (
     Controller,
     Estimate,
     Mode,
-    R_zyx,
     Reference,
     attitude_errors,
     attitude_torque,
@@ -86,12 +85,6 @@ def test_attitude_errors_zero_at_desired_and_first_order_sign():
         R_D = random_rotation(rng)
         w, w_D = rng.normal(size=3), rng.normal(size=3)
         assert np.allclose(attitude_errors(R, R_D, w, w_D)[1], w - R.T @ R_D @ w_D)
-
-
-def test_R_zyx_matches_model_rotations():
-    rng = np.random.default_rng(2)
-    for r, p, y in rng.uniform(-3, 3, (20, 3)):
-        assert np.allclose(R_zyx(r, p, y), rpy_to_R(r, p, y), atol=1e-15)
 
 
 def test_attitude_torque_terms_against_the_written_out_law():

@@ -10,7 +10,7 @@ from comshift.control.allocation import (
     tilt_command,
     tilt_from_wrench,
 )
-from comshift.control.attitude import R_zyx, attitude_errors, attitude_torque, integrate_error
+from comshift.control.attitude import attitude_errors, attitude_torque, integrate_error
 from comshift.control.controller import Controller
 from comshift.control.impedance import force_to_roll_and_body_force, impedance_force_W
 from comshift.control.navigation import (
@@ -29,7 +29,6 @@ __all__ = [
     "Diagnostics",
     "Estimate",
     "Mode",
-    "R_zyx",
     "Reference",
     "attitude_errors",
     "attitude_torque",

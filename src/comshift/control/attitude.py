@@ -17,38 +17,10 @@ The feed-forward terms are implemented and tested for callers that have a smooth
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
 F64 = NDArray[np.float64]
-
-
-def R_zyx(roll: float, pitch: float, yaw: float) -> F64:
-    """R = Rz(yaw) Ry(pitch) Rx(roll): (3, 3), the ZYX convention of paper eq. `f_a_w`.
-
-    Same result as :func:`comshift.model.rotations.rpy_to_R`, written with :mod:`math` for the
-    per-step path.
-
-    Args:
-        roll: phi [rad].
-        pitch: theta [rad].
-        yaw: psi [rad].
-
-    Returns:
-        (3, 3) rotation matrix.
-    """
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 def attitude_errors(

@@ -47,7 +47,7 @@ from comshift.control.allocation import (
     AllocatorName,
     tilt_command,
 )
-from comshift.control.attitude import R_zyx, attitude_errors, attitude_torque, integrate_error
+from comshift.control.attitude import attitude_errors, attitude_torque, integrate_error
 from comshift.control.impedance import (
     MIN_VERTICAL_FRACTION,
     ROLL_MAX_RAD,
@@ -64,6 +64,7 @@ from comshift.control.navigation import (
 from comshift.control.plate import plate_limit_m, plate_step
 from comshift.control.types import Command, Diagnostics, Estimate, Mode, Reference
 from comshift.model import com_offset, gravity_torque_B, inertia_diag
+from comshift.model.rotations import rpy_to_R
 from comshift.params import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -343,7 +344,7 @@ class Controller:
             F1 += o[3] * b
             F3 += o[4] * b
 
-        R_D = R_zyx(phi, theta, psi)
+        R_D = rpy_to_R(phi, theta, psi)
         e_R, e_w = attitude_errors(R, R_D, w)
         e_I = self._e_I
         Gamma = attitude_torque(

@@ -6,6 +6,8 @@ B to W: ``v_W = R_WB @ v_B``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -33,9 +35,10 @@ def vee(S: ArrayLike) -> F64:
 
 def rpy_to_R(roll: float, pitch: float, yaw: float) -> F64:
     """R_WB = Rz(yaw) Ry(pitch) Rx(roll), (3, 3) (paper eq. `f_a_w`)."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
+    # math on floats: ~10x cheaper than NumPy ufuncs on scalars (per-step path)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
     return np.array(
         [
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
