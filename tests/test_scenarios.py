@@ -103,3 +103,18 @@ def test_every_library_scenario_runs_shortened_on_both_engines(name, engine):
     assert res.summary["outcome"] not in ("non_finite_state", "physics_warning", "diverged",
                                           "flipped"), res.summary["outcome_message"]
     assert len(res.log) == round(load_scenario(name, sets).duration_s * 250)
+
+
+def test_saturated_fraction_follows_the_static_thrust_demand():
+    """dp = 0.8 m at l = 0 needs 5.81 N per back rotor (statics): with 5.55 N rotors the push
+    saturates for the whole phase, with the default 12 N never."""
+    from comshift.sim.runner import run
+
+    sat = {}
+    for omega_max in (680.0, 1000.0):
+        scn = load_scenario("sensitivity-v1", {"phases.3.duration_s": 5.0})
+        res = run(resolve(scn, engine="reference",
+                          param_sets={"params.rotor.omega_max_rad_s": omega_max}))
+        sat[omega_max] = res.summary["phases"][-1]["saturated_fraction"]
+    assert sat[680.0] > 0.9
+    assert sat[1000.0] == 0.0

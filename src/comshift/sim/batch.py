@@ -22,7 +22,7 @@ from comshift.scenarios.load import load_scenario
 
 PARAM_HEADS = ("params", "plant", "controller")
 PHASE_FIELDS = ("f_contact_mean_N", "f_contact_std_N", "f_contact_max_N", "contact_fraction",
-                "pos_rmse_m", "att_rmse_rad", "plate_l_m")
+                "pos_rmse_m", "att_rmse_rad", "plate_l_m", "saturated_fraction")
 
 
 @dataclass(frozen=True, slots=True)

@@ -511,6 +511,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
         "contact_fraction": None,
         "pos_rmse_m": None,
         "att_rmse_rad": None,
+        "saturated_fraction": None,
         "samples": len(win),
     }
     if win.empty:
@@ -529,6 +530,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
         contact_fraction=float(in_contact.mean()),
         pos_rmse_m=float(np.sqrt(np.mean(np.sum(e * e, axis=1)))),
         att_rmse_rad=float(np.sqrt(np.mean(win.att_err_rad.to_numpy() ** 2))),
+        saturated_fraction=float(win.rotor_saturated.to_numpy().mean()),
     )
     return out
 
