@@ -13,12 +13,29 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from comshift.rows import Field, row
+
 #: Component suffixes used by :meth:`Diagnostics.flat`, by array length.
 _SUFFIXES = {
     3: ("x", "y", "z"),
     6: ("fx", "fy", "fz", "tx", "ty", "tz"),
     8: tuple(str(i) for i in range(1, 9)),
 }
+
+
+#: What the vehicle knows about its state at one control step, packed (the hot code's form of
+#: :class:`Estimate`): written by the sensors (:mod:`comshift.sim.sensors`) or a flight
+#: node, read by the control law (:mod:`comshift.control.law`).
+ESTIMATE = row(
+    "estimate",
+    Field("p_WB", 3, "m", "W", "position of O_B"),
+    Field("v_WB_W", 3, "m/s", "W", "velocity of O_B"),
+    Field("R_WB", 9, "-", "W<-B", "attitude, (3, 3) row-major"),
+    Field("w_WB_B", 3, "rad/s", "B", "angular velocity of B relative to W"),
+    Field("plate_l", 1, "m", "B", "measured plate position along +x_B"),
+    Field("in_contact", 1, "0/1", "", "tip contact switch"),
+    Field("tilt", 1, "rad", "B", "measured back-rotor tilt"),
+)
 
 
 class Mode(enum.Enum):

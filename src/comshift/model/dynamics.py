@@ -2,8 +2,13 @@
 
 Translational: m (v' + w x v) = F_a + F_C - m g R_WB^T e3, with v = v_WB_B (velocity of O_B in B).
 Rotational about O_B: I w' + w x I w = Gamma_a + tau_g + Gamma_C, with the gravity torque of the
-displaced CoM tau_g = (d e1) x (R_WB^T (-m g e3)) (erratum 2). As in the paper, the plate's own
-dynamics and the coupling of the offset CoM into the translational equation are neglected.
+displaced CoM tau_g = (d e1) x (R_WB^T (-m g e3)) = m g d (0, R[2,2], -R[2,1]) (erratum 2). As in
+the paper, the plate's own dynamics and the coupling of the offset CoM into the translational
+equation are neglected.
+
+:func:`gravity_torque_yz` and :func:`body_accel_into` are the one implementation (hot code, see
+:mod:`comshift.jit`); the reference plant, the controller and the wrench observer call them, and
+:func:`gravity_torque_B` and :func:`body_accelerations` wrap them for Python callers.
 """
 
 from __future__ import annotations
@@ -11,20 +16,59 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from comshift.model.rotations import cross3
+from comshift.jit import ijit
 
 F64 = NDArray[np.float64]
+
+
+@ijit
+def gravity_torque_yz(mgd: float, R: np.ndarray) -> tuple[float, float]:
+    """(tau_g_y, tau_g_z) [N m] about O_B in B; tau_g_x is 0.
+
+    Args:
+        mgd: m g d, weight times the CoM offset along x_B [N m].
+        R: (9,) R_WB, row-major.
+    """
+    return mgd * R[8], -mgd * R[7]
+
+
+@ijit
+def body_accel_into(R: np.ndarray, x: np.ndarray, u: np.ndarray, m: float, I: np.ndarray,
+                    d: float, g: float, out: np.ndarray, k: int) -> None:
+    """(v'_B, w'_B) into ``out[k:k + 6]`` (eq. `dyn_model` with errata 1-3).
+
+    Args:
+        R: (9,) R_WB, row-major.
+        x: rigid-body state (13,): p_WB (3), q_WB (4), v_WB_B (3) [m/s], w_WB_B (3) [rad/s].
+        u: (6,) total non-gravity wrench [F; Gamma] in B, torque about O_B [N, N m].
+        m: total mass [kg].
+        I: (3,) principal inertia [kg m^2].
+        d: CoM offset along x_B [m].
+        g: gravity magnitude [m/s^2].
+        out: written at ``k..k+5``: v'_B [m/s^2], w'_B [rad/s^2].
+        k: offset in ``out``.
+    """
+    v0, v1, v2 = x[7], x[8], x[9]
+    w0, w1, w2 = x[10], x[11], x[12]
+    out[k] = u[0] / m - (w1 * v2 - w2 * v1) - g * R[6]
+    out[k + 1] = u[1] / m - (w2 * v0 - w0 * v2) - g * R[7]
+    out[k + 2] = u[2] / m - (w0 * v1 - w1 * v0) - g * R[8]
+    tgy, tgz = gravity_torque_yz(m * g * d, R)
+    Iw0, Iw1, Iw2 = I[0] * w0, I[1] * w1, I[2] * w2
+    out[k + 3] = (u[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)) / I[0]
+    out[k + 4] = (u[4] + tgy - (w2 * Iw0 - w0 * Iw2)) / I[1]
+    out[k + 5] = (u[5] + tgz - (w0 * Iw1 - w1 * Iw0)) / I[2]
 
 
 def gravity_torque_B(R_WB: ArrayLike, d: float, m: float, g: float) -> F64:
     """tau_g_B: (3,) gravity torque about O_B in B [N m] for CoM offset d along x_B [m].
 
-    Equal to (d e1) x (R_WB^T (-m g e3)) = m g d (0, R[2,2], -R[2,1]). Level hover with d > 0
-    gives +m g d about y_B (nose down).
+    Equal to (d e1) x (R_WB^T (-m g e3)). Level hover with d > 0 gives +m g d about y_B
+    (nose down).
     """
-    R = np.asarray(R_WB, dtype=float)
-    mgd = m * g * d
-    return np.array([0.0, mgd * R[2, 2], -mgd * R[2, 1]])
+    R = np.ascontiguousarray(R_WB, dtype=float).reshape(9)
+    ty, tz = gravity_torque_yz(m * g * d, R)
+    return np.array([0.0, ty, tz])
 
 
 def body_accelerations(
@@ -54,11 +98,11 @@ def body_accelerations(
     Returns:
         v'_B (3,) [m/s^2] and w'_B (3,) [rad/s^2].
     """
-    R = np.asarray(R_WB, dtype=float)
-    v = np.asarray(v_B, dtype=float)
-    w = np.asarray(w_B, dtype=float)
-    u = np.asarray(wrench_B, dtype=float)
-    I = np.asarray(I_diag, dtype=float)
-    v_dot = u[:3] / m - cross3(w, v) - g * R[2, :]
-    w_dot = (u[3:] + gravity_torque_B(R, d, m, g) - cross3(w, I * w)) / I
-    return v_dot, w_dot
+    x = np.zeros(13)
+    x[7:10] = v_B
+    x[10:13] = w_B
+    out = np.empty(6)
+    body_accel_into(np.ascontiguousarray(R_WB, dtype=float).reshape(9), x,
+                    np.asarray(wrench_B, dtype=float), float(m),
+                    np.asarray(I_diag, dtype=float), float(d), float(g), out, 0)
+    return out[:3], out[3:]

@@ -1,7 +1,11 @@
 """Rotation helpers: skew/vee, ZYX roll-pitch-yaw, scalar-first quaternions (w, x, y, z).
 
-All functions take and return NumPy arrays; angles in radians. ``R_WB`` maps vectors expressed in
-B to W: ``v_W = R_WB @ v_B``.
+Angles in radians. ``R_WB`` maps vectors expressed in B to W: ``v_W = R_WB @ v_B``.
+
+The ``*_into`` functions are the one implementation of each formula, written for the hot code
+(:mod:`comshift.jit`: compiled, or interpreted under ``COMSHIFT_JIT=0``): scalars in, a flat
+row-major (9,) matrix or a slice of a row out. The array functions below them wrap them for
+Python callers.
 """
 
 from __future__ import annotations
@@ -11,7 +15,67 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from comshift.jit import ijit
+
 F64 = NDArray[np.float64]
+
+
+@ijit
+def rpy_to_R_into(roll: float, pitch: float, yaw: float, R: np.ndarray) -> None:
+    """R_WB = Rz(yaw) Ry(pitch) Rx(roll) into ``R`` (9,), row-major (paper eq. `f_a_w`)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    R[0] = cy * cp
+    R[1] = cy * sp * sr - sy * cr
+    R[2] = cy * sp * cr + sy * sr
+    R[3] = sy * cp
+    R[4] = sy * sp * sr + cy * cr
+    R[5] = sy * sp * cr - cy * sr
+    R[6] = -sp
+    R[7] = cp * sr
+    R[8] = cp * cr
+
+
+@ijit
+def R_to_rpy_into(R: np.ndarray, out: np.ndarray, k: int) -> None:
+    """(roll, pitch, yaw) [rad] of R (9,), row-major, into ``out[k:k + 3]``; pitch in [-pi/2, pi/2].
+
+    Inverse of :func:`rpy_to_R_into` (R = Rz Ry Rx).
+    """
+    m20 = R[6]
+    if m20 < -1.0:
+        m20 = -1.0
+    if m20 > 1.0:
+        m20 = 1.0
+    out[k + 1] = -math.asin(m20)
+    out[k] = math.atan2(R[7], R[8])
+    out[k + 2] = math.atan2(R[3], R[0])
+
+
+@ijit
+def quat_to_R_into(w: float, x: float, y: float, z: float, R: np.ndarray) -> None:
+    """Rotation matrix of the unit quaternion (w, x, y, z) into ``R`` (9,), row-major."""
+    R[0] = 1 - 2 * (y * y + z * z)
+    R[1] = 2 * (x * y - w * z)
+    R[2] = 2 * (x * z + w * y)
+    R[3] = 2 * (x * y + w * z)
+    R[4] = 1 - 2 * (x * x + z * z)
+    R[5] = 2 * (y * z - w * x)
+    R[6] = 2 * (x * z - w * y)
+    R[7] = 2 * (y * z + w * x)
+    R[8] = 1 - 2 * (x * x + y * y)
+
+
+@ijit
+def quat_rate_into(q: np.ndarray, w0: float, w1: float, w2: float, out: np.ndarray,
+                   k: int) -> None:
+    """dq/dt = 0.5 q (x) (0, w_B) into ``out[k:k + 4]`` for q (4,) = (w, x, y, z), w_B [rad/s]."""
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    out[k] = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
+    out[k + 1] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+    out[k + 2] = 0.5 * (qw * w1 - qx * w2 + qz * w0)
+    out[k + 3] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
 
 
 def skew(a: ArrayLike) -> F64:
@@ -35,38 +99,24 @@ def vee(S: ArrayLike) -> F64:
 
 def rpy_to_R(roll: float, pitch: float, yaw: float) -> F64:
     """R_WB = Rz(yaw) Ry(pitch) Rx(roll), (3, 3) (paper eq. `f_a_w`)."""
-    # math on floats: ~10x cheaper than NumPy ufuncs on scalars (per-step path)
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    R = np.empty(9)
+    rpy_to_R_into(float(roll), float(pitch), float(yaw), R)
+    return R.reshape(3, 3)
 
 
 def R_to_rpy(R: ArrayLike) -> F64:
-    """(roll, pitch, yaw) [rad] of R_WB = Rz Ry Rx; pitch in [-pi/2, pi/2]."""
-    M = np.asarray(R, dtype=float)
-    pitch = -np.arcsin(np.clip(M[2, 0], -1.0, 1.0))
-    roll = np.arctan2(M[2, 1], M[2, 2])
-    yaw = np.arctan2(M[1, 0], M[0, 0])
-    return np.array([roll, pitch, yaw])
+    """(roll, pitch, yaw) [rad] of R_WB = Rz Ry Rx, (3, 3); pitch in [-pi/2, pi/2]."""
+    out = np.empty(3)
+    R_to_rpy_into(np.ascontiguousarray(R, dtype=float).reshape(9), out, 0)
+    return out
 
 
 def quat_to_R(q: ArrayLike) -> F64:
     """Rotation matrix (3, 3) of a unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, dtype=float)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    R = np.empty(9)
+    quat_to_R_into(w, x, y, z, R)
+    return R.reshape(3, 3)
 
 
 def R_to_quat(R: ArrayLike) -> F64:
@@ -92,13 +142,7 @@ def R_to_quat(R: ArrayLike) -> F64:
 
 def quat_derivative(q: ArrayLike, w_B: ArrayLike) -> F64:
     """dq/dt (4,) for body angular velocity w_B (3,) [rad/s]: q' = 0.5 q (x) (0, w_B)."""
-    qw, qx, qy, qz = np.asarray(q, dtype=float)
-    wx, wy, wz = np.asarray(w_B, dtype=float)
-    return 0.5 * np.array(
-        [
-            -qx * wx - qy * wy - qz * wz,
-            qw * wx + qy * wz - qz * wy,
-            qw * wy - qx * wz + qz * wx,
-            qw * wz + qx * wy - qy * wx,
-        ]
-    )
+    out = np.empty(4)
+    w0, w1, w2 = np.asarray(w_B, dtype=float).tolist()
+    quat_rate_into(np.asarray(q, dtype=float), w0, w1, w2, out, 0)
+    return out

@@ -9,9 +9,12 @@ Torques are taken about O_B (the centre of geometry). Arrays index rotors 0..7 f
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from comshift.jit import ijit
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -109,9 +112,40 @@ class WrenchMap:
         self._H += np.cos(alpha) * self.H_c
         return self._H
 
+    def packed(self) -> F64:
+        """(144,) H_0, H_s, H_c one after the other, each (6, 8) row-major.
+
+        The layout :func:`wrench_apply_into` reads.
+        """
+        return np.concatenate([self.H_0.ravel(), self.H_s.ravel(), self.H_c.ravel()])
+
     def apply(self, alpha: float, lam: F64) -> F64:
         """[F_a; Gamma_a] (6,) in B = H(a) lambda for lambda (8,) [(rad/s)^2]."""
-        return self.H_0 @ lam + np.sin(alpha) * (self.H_s @ lam) + np.cos(alpha) * (self.H_c @ lam)
+        u = np.empty(6)
+        wrench_apply_into(self.packed(), 0, float(alpha), np.asarray(lam, dtype=float), u)
+        return u
+
+
+@ijit
+def wrench_apply_into(H: np.ndarray, k: int, alpha: float, lam: np.ndarray,
+                      u: np.ndarray) -> None:
+    """Actuation wrench u = H(a) lambda (eqs. `f_a`, `t_a`), split H_0 + sin(a) H_s + cos(a) H_c.
+
+    Args:
+        H: a row holding :meth:`WrenchMap.packed` (144,) at offset ``k``.
+        k: offset of H_0 in ``H``; H_s follows at k + 48, H_c at k + 96.
+        alpha: tilt of the back rotors [rad].
+        lam: (8,) Omega^2 [(rad/s)^2].
+        u: (6,) [F_a; Gamma_a] in B [N, N m], torque about O_B, written.
+    """
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    for r in range(6):
+        h0 = hs = hc = 0.0
+        for j in range(8):
+            h0 += H[k + 8 * r + j] * lam[j]
+            hs += H[k + 48 + 8 * r + j] * lam[j]
+            hc += H[k + 96 + 8 * r + j] * lam[j]
+        u[r] = h0 + sa * hs + ca * hc
 
 
 def hover_speeds(params: PlatformParams, plate_l_m: float = 0.0) -> F64:
