@@ -1,14 +1,31 @@
-"""The external wrench observer: closed-form convergence, unbiased in steady contact."""
+"""The external wrench observer: closed-form convergence, unbiased in steady contact, compiled
+equal to interpreted."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from scipy.spatial.transform import Rotation
 
-from comshift.estimation.observer import ObserverInput, attach_observer, estimate_wrench
-from comshift.model.wrench import hover_speeds
+import comshift
+from comshift.estimation.observer import (
+    ObserverInput,
+    add_estimates,
+    attach_observer,
+    estimate_wrench,
+    input_from_log,
+)
+from comshift.model.inertia import com_offset, inertia_diag
+from comshift.model.wrench import hover_speeds, wrench_map
 from comshift.params import load_params
 
 P = load_params()
+M, G = P.mass.total_kg, P.gravity_m_s2
 
 
 def synthetic_push(F_ext, *, T=1.0, dt=0.004, plate=0.0):
@@ -16,8 +33,8 @@ def synthetic_push(F_ext, *, T=1.0, dt=0.004, plate=0.0):
     t = np.arange(0.0, T, dt)
     n = len(t)
     om = hover_speeds(P, plate)
-    v = np.outer(t, F_ext) / P.mass.total_kg
-    return ObserverInput(t=t, R_WB=np.repeat(np.eye(3)[None], n, 0), v_WB_W=v,
+    v = np.outer(t, F_ext) / M
+    return ObserverInput(t=t, rpy_WB=np.zeros((n, 3)), v_WB_W=v,
                          w_WB_B=np.zeros((n, 3)), omega=np.repeat(om[None], n, 0),
                          tilt=np.zeros(n), plate=np.full(n, plate))
 
@@ -42,10 +59,126 @@ def test_ignores_gravity_and_thrust_in_free_hover():
     np.testing.assert_allclose(w, 0.0, atol=1e-9)
 
 
-def test_unbiased_in_steady_contact_on_the_reference_plant():
-    import sys
-    from pathlib import Path
+def test_sees_no_external_force_in_free_fall():
+    """Rotors off, level, v = -g t e3: gravity is known, so the estimate stays zero."""
+    t = np.arange(0.0, 1.0, 0.004)
+    n = len(t)
+    v = np.zeros((n, 3))
+    v[:, 2] = -G * t
+    inp = ObserverInput(t=t, rpy_WB=np.zeros((n, 3)), v_WB_W=v, w_WB_B=np.zeros((n, 3)),
+                        omega=np.zeros((n, 8)), tilt=np.zeros(n), plate=np.zeros(n))
+    np.testing.assert_allclose(estimate_wrench(inp, P), 0.0, atol=1e-9)
 
+
+def manoeuvre(w_ext, *, n=400, dt=0.004, seed=1):
+    """A tumbling, tilting, plate-shifting vehicle under a constant external wrench ``w_ext``.
+
+    Built independently of the kernel: R_WB by SciPy, H(a) by :func:`wrench_map`, tau_g as the
+    cross product (d e1) x (R^T (-m g e3)), w x I w by ``np.cross``. The momentum
+    p = [m v_W; I(l) w_B] follows the observer's own discrete law p_{k+1} = p_k + (u_k + w_ext) dt,
+    so the estimate has the closed form w_hat_k = w_ext (1 - (1 - K dt)^k).
+    """
+    rng = np.random.default_rng(seed)
+    t = dt * np.arange(n)
+    s = 2 * np.pi * t / t[-1]
+    rpy = np.column_stack([0.3 * np.sin(s), -0.25 * np.sin(2 * s + 0.4), 1.0 + 2.0 * s])
+    tilt = 0.35 * np.sin(1.5 * s)
+    plate = 0.09 * (1 - np.cos(s))
+    omega = hover_speeds(P, 0.05)[None] * (1 + 0.1 * rng.standard_normal((n, 8)))
+    I_l = inertia_diag(plate, P)
+    d_l = com_offset(plate, P)
+    R = Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix()
+    p = np.empty((n, 6))
+    p[0] = np.concatenate([M * np.array([0.2, -0.1, 0.3]), I_l[0] * np.array([0.5, -0.4, 0.8])])
+    for k in range(n - 1):
+        F_a, Gamma_a = np.split(wrench_map(tilt[k], P) @ omega[k] ** 2, 2)
+        w_B = p[k, 3:] / I_l[k]
+        tau_g = np.cross([d_l[k], 0.0, 0.0], R[k].T @ [0.0, 0.0, -M * G])
+        u = np.concatenate([R[k] @ F_a - [0.0, 0.0, M * G],
+                            Gamma_a + tau_g - np.cross(w_B, I_l[k] * w_B)])
+        p[k + 1] = p[k] + (u + w_ext) * dt
+    return ObserverInput(t=t, rpy_WB=rpy, v_WB_W=p[:, :3] / M, w_WB_B=p[:, 3:] / I_l,
+                         omega=omega, tilt=tilt, plate=plate)
+
+
+@pytest.mark.parametrize("K", [10.0, (5.0, 8.0, 12.0, 20.0, 15.0, 30.0)])
+def test_recovers_a_constant_wrench_in_closed_form_while_manoeuvring(K):
+    w_ext = np.array([-14.0, 2.5, 3.0, 0.04, -0.3, 0.12])
+    dt = 0.004
+    inp = manoeuvre(w_ext, dt=dt)
+    w = estimate_wrench(inp, P, gain=K)
+    k = np.arange(len(inp.t))[:, None]
+    expected = w_ext * (1 - (1 - np.broadcast_to(K, (6,)) * dt) ** k)
+    np.testing.assert_allclose(w, expected, rtol=1e-9, atol=1e-12)
+    # and the continuous first-order response: 1 - e^-1 after one time constant 1/K_o
+    kx = round(1.0 / np.broadcast_to(K, (6,))[0] / dt)
+    assert w[kx, 0] == pytest.approx((1 - np.exp(-1)) * w_ext[0], rel=0.03)
+
+
+def test_R_WB_of_the_input_is_the_zyx_attitude():
+    inp = manoeuvre(np.zeros(6), n=20)
+    R = Rotation.from_euler("ZYX", inp.rpy_WB[:, ::-1]).as_matrix()
+    np.testing.assert_allclose(inp.R_WB, R, atol=1e-14)
+
+
+def test_rejects_inputs_of_the_wrong_shape():
+    inp = synthetic_push(np.zeros(3), T=0.1)
+    bad = ObserverInput(**{**{f: getattr(inp, f) for f in inp.__slots__},
+                           "omega": inp.omega[:, :6]})
+    with pytest.raises(ValueError, match="omega"):
+        estimate_wrench(bad, P)
+
+
+def test_input_from_log_and_add_estimates_name_the_columns():
+    inp = manoeuvre(np.array([-5.0, 0, 0, 0, 0, 0]), n=50)
+    cols = {"t_s": inp.t, "meas_tilt_rad": inp.tilt, "meas_plate_l_m": inp.plate,
+            "f_n_N": np.zeros(50)}
+    for j, a in enumerate(("roll", "pitch", "yaw")):
+        cols[f"est_rpy_WB_{a}_rad"] = inp.rpy_WB[:, j]
+    for j, a in enumerate("xyz"):
+        cols[f"est_v_WB_W_{a}_m_s"] = inp.v_WB_W[:, j]
+        cols[f"est_w_WB_B_{a}_rad_s"] = inp.w_WB_B[:, j]
+    for i in range(8):
+        cols[f"meas_omega_{i + 1}_rad_s"] = inp.omega[:, i]
+    log = pd.DataFrame(cols)
+    back = input_from_log(log)
+    for f in inp.__slots__:
+        np.testing.assert_array_equal(getattr(back, f), getattr(inp, f))
+    out = add_estimates(log, P, np.array([-1.0, 0.0, 0.0]))
+    w = estimate_wrench(inp, P)
+    np.testing.assert_array_equal(out.F_ext_W_x_N, w[:, 0])
+    np.testing.assert_array_equal(out.Gamma_ext_B_z_Nm, w[:, 5])
+    np.testing.assert_array_equal(out.f_n_est_N, -w[:, 0])
+    assert list(log.columns) == list(cols)  # the input log is left alone
+    assert add_estimates(log, P, None).f_n_est_N.isna().all()
+
+
+def test_interpreted_equals_compiled(tmp_path):
+    inp = manoeuvre(np.array([-14.0, 2.5, 3.0, 0.04, -0.3, 0.12]), n=300)
+    np.savez(tmp_path / "inp.npz", **{f: getattr(inp, f) for f in inp.__slots__})
+    script = (
+        "import json, sys, numpy as np\n"
+        "import comshift.jit\n"
+        "from comshift.estimation.observer import ObserverInput, estimate_wrench\n"
+        "from comshift.params import load_params\n"
+        "d = np.load(sys.argv[1])\n"
+        "w = estimate_wrench(ObserverInput(**{k: d[k] for k in d.files}), load_params())\n"
+        "np.save(sys.argv[2], w)\n"
+        "print(json.dumps({'jit': comshift.jit.ENABLED}))\n"
+    )
+    env = {**os.environ, "COMSHIFT_JIT": "0",
+           "PYTHONPATH": str(Path(comshift.__file__).parents[1])}
+    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "inp.npz"),
+                           str(tmp_path / "w.npy")], env=env, capture_output=True, text=True,
+                          check=True)
+    assert json.loads(done.stdout.splitlines()[-1]) == {"jit": False}
+    interpreted = np.load(tmp_path / "w.npy")
+    compiled = estimate_wrench(inp, P)
+    assert np.abs(compiled).max() > 1.0
+    np.testing.assert_allclose(compiled, interpreted, rtol=1e-12, atol=1e-12)
+
+
+def test_unbiased_in_steady_contact_on_the_reference_plant():
     sys.path.insert(0, str(Path(__file__).parent))
     from comshift.sim.runner import resolve, run
     from test_closed_loop import push_scenario
@@ -55,3 +188,6 @@ def test_unbiased_in_steady_contact_on_the_reference_plant():
     assert abs(ph["f_est_bias_N"]) < 0.02 * ph["f_contact_mean_N"]
     assert ph["f_est_mean_N"] == pytest.approx(ph["f_contact_mean_N"], rel=0.02)
     assert isinstance(res.log, pd.DataFrame) and "f_n_est_N" in res.log.columns
+    win = (res.log.t_s >= ph["stats_from_s"] - 1e-9) & (res.log.t_s < ph["t_end_s"] - 1e-9)
+    err = res.log.f_n_est_N[win] - res.log.f_n_N[win]
+    assert ph["f_est_rmse_N"] == pytest.approx(float(np.sqrt((err**2).mean())), rel=1e-12)

@@ -1,4 +1,4 @@
-"""Momentum-based external wrench observer (Tomic et al., T-RO 2017; CONVENTIONS erratum 8).
+"""Momentum-based external wrench observer (Tomic et al., T-RO 2017; docs/develop.md erratum 8).
 
 Generalised momentum p = [m v_WB_W; I(l) w_WB_B]. The known part of its rate is
 u = [R_WB F_a - m g e3; Gamma_a + tau_g(l) - w x I(l) w], with the actuation wrench built from the
@@ -10,6 +10,14 @@ tilt. In discrete form, with gain K_o (per component, 1/s):
 so that w_hat' = K_o (w_ext - w_hat): a first-order estimate of the external wrench
 [F_ext_W (3); Gamma_ext_B (3)] with time constant 1/K_o. Only what the vehicle knows is used:
 the controller's parameter copy, mocap pose and differenced velocity, the gyro, the encoders.
+
+The recursion is one kernel, :func:`observer_kernel` (:mod:`comshift.jit`: compiled, or
+interpreted under ``COMSHIFT_JIT=0``), over the whole time series; it builds R_WB from the logged
+roll/pitch/yaw and the actuation wrench with the model's own kernels
+(:func:`~comshift.model.rotations.rpy_to_R_into`,
+:func:`~comshift.model.wrench.wrench_apply_into`,
+:func:`~comshift.model.dynamics.gravity_torque_yz`). The plate-dependent CoM offset and inertia
+come from :mod:`comshift.model.inertia`, vectorised over the samples before the call.
 """
 
 from __future__ import annotations
@@ -21,10 +29,11 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from comshift.model.dynamics import gravity_torque_B
+from comshift.jit import jit
+from comshift.model.dynamics import gravity_torque_yz
 from comshift.model.inertia import com_offset, inertia_diag
-from comshift.model.rotations import rpy_to_R
-from comshift.model.wrench import WrenchMap
+from comshift.model.rotations import rpy_to_R_into
+from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
 
 if TYPE_CHECKING:
@@ -35,42 +44,150 @@ F64 = NDArray[np.float64]
 #: Default observer gain [1/s] for forces and torques (time constant 0.1 s).
 DEFAULT_GAIN = 10.0
 
+#: Log columns the observer reads (:func:`input_from_log`), by :class:`ObserverInput` field.
+LOG_COLUMNS: dict[str, list[str]] = {
+    "rpy_WB": ["est_rpy_WB_roll_rad", "est_rpy_WB_pitch_rad", "est_rpy_WB_yaw_rad"],
+    "v_WB_W": [f"est_v_WB_W_{a}_m_s" for a in "xyz"],
+    "w_WB_B": [f"est_w_WB_B_{a}_rad_s" for a in "xyz"],
+    "omega": [f"meas_omega_{i}_rad_s" for i in range(1, 9)],
+    "tilt": ["meas_tilt_rad"],
+    "plate": ["meas_plate_l_m"],
+}
+
+#: Names of w_hat's six columns, in w_hat's order (:func:`add_estimates` adds them and
+#: ``f_n_est_N``).
+ESTIMATE_COLUMNS = (
+    *(f"F_ext_W_{a}_N" for a in "xyz"),
+    *(f"Gamma_ext_B_{a}_Nm" for a in "xyz"),
+)
+
 
 @dataclass(frozen=True, slots=True)
 class ObserverInput:
     """Time series the observer needs, as arrays over n samples (what the vehicle measured).
 
     Attributes:
-        t: (n,) time [s], uniformly spaced.
-        R_WB: (n, 3, 3) measured attitude.
+        t: (n,) time [s], increasing (the step dt_k = t_{k+1} - t_k may vary).
+        rpy_WB: (n, 3) measured attitude as ZYX roll, pitch, yaw of R_WB [rad]
+            (R_WB = Rz(yaw) Ry(pitch) Rx(roll)).
         v_WB_W: (n, 3) estimated velocity of O_B in W [m/s].
-        w_WB_B: (n, 3) measured body rate [rad/s].
-        omega: (n, 8) measured rotor speeds [rad/s].
-        tilt: (n,) measured tilt [rad].
-        plate: (n,) measured plate position [m].
+        w_WB_B: (n, 3) measured body rate of B relative to W, in B [rad/s].
+        omega: (n, 8) measured rotor speeds, rotors 1..8 [rad/s].
+        tilt: (n,) measured tilt of the back rotors [rad].
+        plate: (n,) measured plate position l [m].
     """
 
     t: F64
-    R_WB: F64
+    rpy_WB: F64
     v_WB_W: F64
     w_WB_B: F64
     omega: F64
     tilt: F64
     plate: F64
 
+    @property
+    def R_WB(self) -> F64:
+        """(n, 3, 3) measured attitude R_WB (for Python callers; the kernel builds its own)."""
+        rpy = _f64(self.rpy_WB, "rpy_WB", len(self.t), 3)
+        R = np.empty((len(rpy), 9))
+        _rpy_rows_to_R(rpy, R)
+        return R.reshape(-1, 3, 3)
+
+
+def _f64(a: F64, name: str, n: int, width: int | None) -> F64:
+    """``a`` as a C-contiguous float64 array of shape (n,) or (n, width); ValueError otherwise."""
+    out = np.ascontiguousarray(a, dtype=np.float64)
+    want = (n,) if width is None else (n, width)
+    if out.shape != want:
+        raise ValueError(f"observer input '{name}' has shape {out.shape}, expected {want}")
+    return out
+
+
+@jit
+def _rpy_rows_to_R(rpy: np.ndarray, R: np.ndarray) -> None:
+    """R_WB (n, 9) row-major of each row of ``rpy`` (n, 3) [rad] (ZYX roll, pitch, yaw)."""
+    for k in range(rpy.shape[0]):
+        rpy_to_R_into(rpy[k, 0], rpy[k, 1], rpy[k, 2], R[k])
+
 
 def input_from_log(log: pd.DataFrame) -> ObserverInput:
-    """The observer's input from a ``comshift simulate`` log (its ``est_``/``meas_`` columns)."""
-    rpy = log[["est_rpy_WB_roll_rad", "est_rpy_WB_pitch_rad", "est_rpy_WB_yaw_rad"]].to_numpy()
-    return ObserverInput(
-        t=log.t_s.to_numpy(),
-        R_WB=np.stack([rpy_to_R(*r) for r in rpy]) if len(rpy) else np.zeros((0, 3, 3)),
-        v_WB_W=log[[f"est_v_WB_W_{a}_m_s" for a in "xyz"]].to_numpy(),
-        w_WB_B=log[[f"est_w_WB_B_{a}_rad_s" for a in "xyz"]].to_numpy(),
-        omega=log[[f"meas_omega_{i}_rad_s" for i in range(1, 9)]].to_numpy(),
-        tilt=log.meas_tilt_rad.to_numpy(),
-        plate=log.meas_plate_l_m.to_numpy(),
-    )
+    """The observer's input from a ``comshift simulate`` log (its ``est_``/``meas_`` columns).
+
+    Args:
+        log: one row per control step with the columns of :data:`LOG_COLUMNS` and ``t_s``.
+
+    Returns:
+        The input, each array C-contiguous float64 (see :class:`ObserverInput`).
+    """
+
+    def cols(field: str) -> F64:
+        names = LOG_COLUMNS[field]
+        a = log[names].to_numpy(dtype=np.float64)
+        return np.ascontiguousarray(a[:, 0] if len(names) == 1 else a)
+
+    return ObserverInput(t=np.ascontiguousarray(log.t_s.to_numpy(dtype=np.float64)),
+                         **{field: cols(field) for field in LOG_COLUMNS})
+
+
+@jit
+def observer_kernel(t: np.ndarray, rpy: np.ndarray, v_W: np.ndarray, w_B: np.ndarray,
+                    omega: np.ndarray, tilt: np.ndarray, I_diag: np.ndarray, d: np.ndarray,
+                    m: float, g: float, K: np.ndarray, H: np.ndarray, out: np.ndarray) -> None:
+    """The observer recursion over n samples (module docstring), written into ``out``.
+
+    Args:
+        t: (n,) time [s].
+        rpy: (n, 3) ZYX roll, pitch, yaw of R_WB [rad].
+        v_W: (n, 3) velocity of O_B in W [m/s].
+        w_B: (n, 3) body rate in B [rad/s].
+        omega: (n, 8) rotor speeds [rad/s].
+        tilt: (n,) back-rotor tilt [rad].
+        I_diag: (n, 3) principal inertia I(l) of the controller's model [kg m^2].
+        d: (n,) CoM offset d(l) along x_B [m].
+        m: total mass [kg].
+        g: gravity magnitude [m/s^2].
+        K: (6,) observer gain K_o [1/s].
+        H: (144,) :meth:`~comshift.model.wrench.WrenchMap.packed` of the controller's model.
+        out: (n, 6) written: w_hat_k = [F_ext_W [N]; Gamma_ext_B about O_B [N m]];
+            row 0 is zero (the estimate starts at rest).
+    """
+    n = t.shape[0]
+    R = np.empty(9)
+    lam = np.empty(8)
+    ua = np.empty(6)
+    u = np.empty(6)
+    p0 = np.empty(6)
+    integral = np.zeros(6)
+    w_hat = np.zeros(6)
+    for i in range(6):
+        out[0, i] = 0.0
+    for i in range(3):
+        p0[i] = m * v_W[0, i]
+        p0[3 + i] = I_diag[0, i] * w_B[0, i]
+    for k in range(n - 1):
+        rpy_to_R_into(rpy[k, 0], rpy[k, 1], rpy[k, 2], R)
+        for j in range(8):
+            lam[j] = omega[k, j] * omega[k, j]
+        wrench_apply_into(H, 0, tilt[k], lam, ua)  # [F_a; Gamma_a] in B
+        # u = [R_WB F_a - m g e3; Gamma_a + tau_g - w x I w]
+        for i in range(3):
+            u[i] = R[3 * i] * ua[0] + R[3 * i + 1] * ua[1] + R[3 * i + 2] * ua[2]
+        u[2] -= m * g
+        tgy, tgz = gravity_torque_yz(m * g * d[k], R)
+        w0, w1, w2 = w_B[k, 0], w_B[k, 1], w_B[k, 2]
+        Iw0, Iw1, Iw2 = I_diag[k, 0] * w0, I_diag[k, 1] * w1, I_diag[k, 2] * w2
+        u[3] = ua[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)
+        u[4] = ua[4] + tgy - (w2 * Iw0 - w0 * Iw2)
+        u[5] = ua[5] + tgz - (w0 * Iw1 - w1 * Iw0)
+        dt = t[k + 1] - t[k]
+        for i in range(6):
+            integral[i] += (u[i] + w_hat[i]) * dt
+        for i in range(3):
+            w_hat[i] = K[i] * (m * v_W[k + 1, i] - p0[i] - integral[i])
+            w_hat[3 + i] = K[3 + i] * (I_diag[k + 1, i] * w_B[k + 1, i] - p0[3 + i]
+                                       - integral[3 + i])
+        for i in range(6):
+            out[k + 1, i] = w_hat[i]
 
 
 def estimate_wrench(
@@ -78,44 +195,41 @@ def estimate_wrench(
 ) -> F64:
     """External wrench estimates w_hat: (n, 6) = [F_ext_W [N]; Gamma_ext_B about O_B [N m]].
 
+    Row k is the estimate after sample k; row 0 is zero.
+
     Args:
-        inp: measured time series.
+        inp: measured time series (n samples).
         params: the vehicle's own model (the controller's copy), not the plant's.
-        gain: K_o [1/s], scalar or (6,).
+        gain: K_o [1/s], scalar or (6,) (forces, then torques).
+
+    Raises:
+        ValueError: an input array of the wrong shape.
     """
     n = len(inp.t)
     out = np.zeros((n, 6))
     if n < 2:
         return out
-    K = np.broadcast_to(np.asarray(gain, dtype=float), (6,))
-    m, g = params.mass.total_kg, params.gravity_m_s2
-    H = WrenchMap(params)
-    I_all = inertia_diag(inp.plate, params)  # (n, 3)
-    d_all = com_offset(inp.plate, params)
-    mge3 = np.array([0.0, 0.0, m * g])
-    p0 = _momentum(m, inp.v_WB_W[0], I_all[0], inp.w_WB_B[0])
-    integral = np.zeros(6)
-    w_hat = np.zeros(6)
-    for k in range(n - 1):
-        R, w, I = inp.R_WB[k], inp.w_WB_B[k], I_all[k]
-        wrench_B = H.apply(inp.tilt[k], inp.omega[k] ** 2)
-        u = np.empty(6)
-        u[:3] = R @ wrench_B[:3] - mge3
-        u[3:] = wrench_B[3:] + gravity_torque_B(R, float(d_all[k]), m, g) - np.cross(w, I * w)
-        dt = inp.t[k + 1] - inp.t[k]
-        integral += (u + w_hat) * dt
-        p = _momentum(m, inp.v_WB_W[k + 1], I_all[k + 1], inp.w_WB_B[k + 1])
-        w_hat = K * (p - p0 - integral)
-        out[k + 1] = w_hat
+    K = np.ascontiguousarray(np.broadcast_to(np.asarray(gain, dtype=np.float64), (6,)))
+    plate = _f64(inp.plate, "plate", n, None)
+    observer_kernel(
+        _f64(inp.t, "t", n, None), _f64(inp.rpy_WB, "rpy_WB", n, 3),
+        _f64(inp.v_WB_W, "v_WB_W", n, 3), _f64(inp.w_WB_B, "w_WB_B", n, 3),
+        _f64(inp.omega, "omega", n, 8), _f64(inp.tilt, "tilt", n, None),
+        np.ascontiguousarray(inertia_diag(plate, params)),
+        np.ascontiguousarray(com_offset(plate, params)),
+        float(params.mass.total_kg), float(params.gravity_m_s2), K,
+        WrenchMap(params).packed(), out,
+    )
     return out
 
 
-def _momentum(m: float, v_W: F64, I_diag: F64, w_B: F64) -> F64:
-    return np.concatenate([m * v_W, I_diag * w_B])
-
-
 def push_force_estimate(w_hat: F64, n_W: F64) -> F64:
-    """Estimated push force (n,) [N]: the external force along the wall's outward normal."""
+    """Estimated push force (n,) [N]: the external force along the wall's outward normal.
+
+    Args:
+        w_hat: (n, 6) from :func:`estimate_wrench`.
+        n_W: (3,) the wall's unit outward normal in W.
+    """
     return w_hat[:, :3] @ np.asarray(n_W, dtype=float)
 
 
@@ -126,22 +240,42 @@ def add_estimates(
     """A copy of ``log`` with the observer's columns.
 
     Adds ``F_ext_W_*_N``, ``Gamma_ext_B_*_Nm`` and ``f_n_est_N`` (NaN without a wall).
+
+    Args:
+        log: a ``comshift simulate`` log (see :func:`input_from_log`).
+        params: the controller's parameter copy.
+        n_W: (3,) the wall's unit outward normal in W, or None without a wall.
+        gain: K_o [1/s].
     """
     w_hat = estimate_wrench(input_from_log(log), params, gain)
-    out = log.copy()
-    for i, a in enumerate("xyz"):
-        out[f"F_ext_W_{a}_N"] = w_hat[:, i]
-        out[f"Gamma_ext_B_{a}_Nm"] = w_hat[:, 3 + i]
+    # Under copy-on-write (always on from pandas 3) a shallow copy is an independent copy.
+    out = log.copy(deep=int(pd.__version__.split(".")[0]) < 3)
+    for i in range(3):  # F_ext_W_x_N, Gamma_ext_B_x_Nm, F_ext_W_y_N, ... (the log's order)
+        out[ESTIMATE_COLUMNS[i]] = w_hat[:, i]
+        out[ESTIMATE_COLUMNS[3 + i]] = w_hat[:, 3 + i]
     out["f_n_est_N"] = push_force_estimate(w_hat, n_W) if n_W is not None else np.nan
     return out
+
+
+def _nanmean(a: F64) -> float:
+    """Mean of ``a`` with its NaN entries skipped (as pandas' ``mean``); NaN if all are NaN."""
+    keep = ~np.isnan(a)
+    return float(a[keep].mean()) if keep.any() else float("nan")
 
 
 def attach_observer(result: RunResult, gain: float = DEFAULT_GAIN) -> RunResult:
     """Run the observer offline on a finished run.
 
     Adds the estimate columns to the log and, per phase, ``f_est_mean_N``, ``f_est_bias_N``
-    (mean of estimate minus truth) and ``f_est_rmse_N`` over the phase's statistics window; the
-    summary gains ``observer``.
+    (mean of estimate minus truth) and ``f_est_rmse_N`` [N] over the phase's statistics window
+    [``stats_from_s``, ``t_end_s``); the summary gains ``observer``.
+
+    Args:
+        result: a finished run; its log is not modified.
+        gain: K_o [1/s].
+
+    Returns:
+        A new result with the extended log and summary, the same setup.
     """
     from comshift.sim.runner import RunResult, wall_of
 
@@ -149,15 +283,19 @@ def attach_observer(result: RunResult, gain: float = DEFAULT_GAIN) -> RunResult:
     n_W = wall_of(scn).n_W if scn.wall.enabled else None
     log = add_estimates(result.log, result.setup.controller_params, n_W, gain)
     summary = dict(result.summary)
+    t = log.t_s.to_numpy()
+    f_est = log.f_n_est_N.to_numpy()
+    f_true = log.f_n_N.to_numpy() if n_W is not None else f_est
     phases = []
     for ph in summary["phases"]:
         ph = dict(ph)
-        win = log[(log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)]
-        if n_W is None or win.empty:
+        win = (t >= ph["stats_from_s"] - 1e-9) & (t < ph["t_end_s"] - 1e-9)
+        if n_W is None or not win.any():
             ph.update(f_est_mean_N=None, f_est_bias_N=None, f_est_rmse_N=None)
         else:
-            err = win.f_n_est_N.to_numpy() - win.f_n_N.to_numpy()
-            ph.update(f_est_mean_N=float(win.f_n_est_N.mean()), f_est_bias_N=float(err.mean()),
+            est = f_est[win]
+            err = est - f_true[win]
+            ph.update(f_est_mean_N=_nanmean(est), f_est_bias_N=float(err.mean()),
                       f_est_rmse_N=float(np.sqrt(np.mean(err**2))))
         phases.append(ph)
     summary["phases"] = phases
