@@ -57,6 +57,12 @@ def _source_hash(numba_version: str, sources: list[Path]) -> str:
     return h.hexdigest()[:16]
 
 
+#: Name of the stamp file in each cache folder. Distinct from the one :mod:`comshift.vec._jit`
+#: writes into ``vec/__pycache__``: sharing one file made the two overwrite each other's stamp and
+#: purge the compiled kernels in every process.
+STAMP = "comshift-jit.stamp"
+
+
 def purge_stale_cache(numba_version: str) -> None:
     """Delete cached kernels compiled from other sources than the present ones.
 
@@ -66,7 +72,7 @@ def purge_stale_cache(numba_version: str) -> None:
     sources = _sources()
     want = _source_hash(numba_version, sources)
     for folder in sorted({path.parent / "__pycache__" for path in sources}):
-        stamp = folder / "comshift-kernels.stamp"
+        stamp = folder / STAMP
         try:
             if stamp.exists() and stamp.read_text() == want:
                 continue
