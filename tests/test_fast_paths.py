@@ -1,9 +1,10 @@
 """Fast paths against the plain implementations: same outputs to round-off, no timing.
 
 The plain implementations are the reference: the controller built from comshift.control's
-functions (``Controller(fast=False)``), the reference plant's RK4 over model.body_accelerations
-(``ReferencePlant(fast=False)``), the sensor suite and the closed-loop runner's Python loop
-(``run(fast=False)``).
+functions (``Controller(fast=False)``) and the closed-loop runner's Python loop
+(``run(fast=False)``). The reference plant and the sensors have one implementation
+(comshift.sim.reference, comshift.sim.sensors), checked in tests/test_plant.py and
+tests/test_sensors.py.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import load_params, with_overrides
 from comshift.scenarios import load_scenario
-from comshift.sim.contact import Wall, WallContact
-from comshift.sim.reference import InitialState, ReferencePlant
+from comshift.sim.contact import Wall
+from comshift.sim.reference import InitialState
 from comshift.sim.runner import COLUMNS, resolve, run
 
 PARAMS = load_params()
@@ -266,45 +267,3 @@ def test_mujoco_plant_with_sensor_steps_like_the_model_without():
         d.ctrl[:] = plant.data.ctrl
         mujoco.mj_step(bare, d)
         assert np.array_equal(d.qpos, plant.data.qpos)
-
-
-def test_reference_plant_kernel_equals_the_plain_plant():
-    from comshift.vec import plant as vp
-
-    rng = np.random.default_rng(4)
-    for contact in (False, True):
-        params = random_params(rng)
-        wall = Wall(p_W0=(1.0, 0.1, 0.0), yaw_rad=0.3)
-        c = params.contact
-        wc = WallContact(wall, stiffness_n_m=c.stiffness_n_m, damping_ns_m=c.damping_ns_m,
-                         friction=c.friction) if contact else None
-        R0 = rpy_to_R(0.05, -0.03, 0.3)
-        x0 = np.array([1.0, 0.1, 1.0]) - (params.tip_x_m - 0.005) * R0[:, 0]
-        init = InitialState(p_WB=tuple(x0), q_WB=tuple(R_to_quat(R0)),
-                            v_WB_W=(0.1, -0.05, 0.02), w_WB_B=(0.2, -0.1, 0.3),
-                            tilt_rad=0.1, plate_l_m=0.05, omega=tuple(hover_speeds(params)))
-        plain = ReferencePlant(params, 0.001, init, wc)
-        pc, ps = vp.pack_config(plain), vp.pack_state(plain)
-        tr = np.zeros(vp.TS_SIZE)
-        n_contact = 0
-        for k in range(300):
-            omega = hover_speeds(params) * rng.uniform(0.9, 1.1, 8)
-            if k % 37 == 0:
-                omega[k % 8] = -5.0 if k % 2 else 2e3  # clipped by the motors
-            tilt, plate = float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.1, 0.4))
-            speed = float(rng.uniform(0, 0.05)) if k % 3 else None
-            s = plain.step(omega, tilt, plate, speed)
-            vp.plant_step_entry(pc, ps, omega, tilt, plate, speed is not None,
-                                0.0 if speed is None else speed, tr)
-            np.testing.assert_allclose(ps[vp.PS_X:vp.PS_X + 13], plain.x, rtol=TOL, atol=TOL)
-            np.testing.assert_allclose(tr[vp.TS_P:vp.TS_P + 3], s.p_WB, atol=TOL)
-            np.testing.assert_allclose(tr[vp.TS_R:vp.TS_R + 9], s.R_WB.ravel(), atol=TOL)
-            np.testing.assert_allclose(tr[vp.TS_V:vp.TS_V + 3], s.v_WB_W, atol=TOL)
-            np.testing.assert_allclose(tr[vp.TS_OMEGA:vp.TS_OMEGA + 8], s.omega, rtol=TOL)
-            np.testing.assert_allclose(tr[vp.TS_FC:vp.TS_FC + 3], s.f_C_W, atol=1e-7)
-            assert tr[vp.TS_TILT] == pytest.approx(s.tilt_rad, abs=TOL)
-            assert tr[vp.TS_PLATE] == pytest.approx(s.plate_l_m, abs=TOL)
-            assert bool(tr[vp.TS_CONTACT]) == s.in_contact
-            assert tr[vp.TS_T] == s.t
-            n_contact += s.in_contact
-        assert (n_contact > 50) == contact

@@ -1,4 +1,8 @@
-"""The reference plant against closed forms: free fall, hover, contact statics, actuators."""
+"""The reference plant against closed forms: free fall, hover, contact statics, actuators.
+
+Every check runs the one implementation (the kernels of comshift.sim.reference, through
+ReferencePlant or called directly), compiled or interpreted as COMSHIFT_JIT says.
+"""
 
 import math
 
@@ -8,9 +12,15 @@ import pytest
 from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import load_params, with_overrides
-from comshift.sim.actuators import MotorBank, PlateDrive, TiltServo
 from comshift.sim.contact import Wall, WallContact
-from comshift.sim.reference import InitialState, ReferencePlant
+from comshift.sim.reference import (
+    BODY,
+    PLANT_CONFIG,
+    InitialState,
+    ReferencePlant,
+    reference_config,
+    tip_force,
+)
 
 P = load_params()
 DT = 1e-3
@@ -60,27 +70,74 @@ def test_rotation_stays_orthonormal():
     np.testing.assert_allclose(s.R_WB.T @ s.R_WB, np.eye(3), atol=1e-12)
 
 
+def wall_force(pc, p_WT, v_WT):
+    """tip_force for a level vehicle at rest in rotation whose tip is at p_WT, moving at v_WT."""
+    x = BODY.zeros()
+    BODY.pack(x, p_WB=np.asarray(p_WT) - pc[PLANT_CONFIG.ix.x_T] * np.array([1.0, 0.0, 0.0]),
+              q_WB=(1.0, 0.0, 0.0, 0.0), v_WB_B=v_WT)
+    f = np.zeros(3)
+    fn = tip_force(pc, np.eye(3).ravel(), x, f)
+    return f, fn
+
+
 def test_contact_force_closed_forms():
     wall = Wall(p_W0=(1.0, 0.0, 0.0))
-    c = WallContact(wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=0.4, v_eps_m_s=0.01)
+    c = reference_config(P, DT, wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=0.4,
+                         v_eps_m_s=0.01)
     # tip 5 mm inside, at rest: f = k delta along -x_W (the wall pushes the vehicle back)
-    f, fn = c.force_W(np.array([1.005, 0.0, 1.0]), np.zeros(3))
+    f, fn = wall_force(c, [1.005, 0.0, 1.0], np.zeros(3))
     assert fn == pytest.approx(15.0)
     np.testing.assert_allclose(f, [-15.0, 0, 0], atol=1e-12)
     # moving into the wall adds damping
-    _, fn = c.force_W(np.array([1.005, 0.0, 1.0]), np.array([0.1, 0.0, 0.0]))
+    _, fn = wall_force(c, [1.005, 0.0, 1.0], [0.1, 0.0, 0.0])
     assert fn == pytest.approx(15.0 + 3.0)
     # sliding up fast: friction mu f_n downward
-    f, fn = c.force_W(np.array([1.005, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))
+    f, fn = wall_force(c, [1.005, 0.0, 1.0], [0.0, 0.0, 1.0])
     assert f[2] == pytest.approx(-0.4 * 15.0, rel=1e-4)
+    # pulling out faster than the foam relaxes: no adhesion
+    f, fn = wall_force(c, [1.005, 0.0, 1.0], [-1.0, 0.0, 0.0])
+    assert fn == 0.0 and not f.any()
     # outside: nothing
-    f, fn = c.force_W(np.array([0.99, 0.0, 1.0]), np.zeros(3))
+    f, fn = wall_force(c, [0.99, 0.0, 1.0], np.zeros(3))
     assert fn == 0.0 and not f.any()
     # rotated wall (yaw 90 deg faces -y_W)
-    c2 = WallContact(Wall(p_W0=(0.0, 2.0, 0.0), yaw_rad=math.pi / 2), stiffness_n_m=1000.0,
-                     damping_ns_m=0.0, friction=0.0)
-    f, fn = c2.force_W(np.array([0.3, 2.01, 1.0]), np.zeros(3))
+    c2 = reference_config(P, DT, Wall(p_W0=(0.0, 2.0, 0.0), yaw_rad=math.pi / 2),
+                          stiffness_n_m=1000.0, damping_ns_m=0.0, friction=0.0)
+    f, fn = wall_force(c2, [0.3, 2.01, 1.0], np.zeros(3))
     np.testing.assert_allclose(f, [0, -10.0, 0], atol=1e-9)
+    # free flight: no force even inside the plane of another configuration's wall
+    f, fn = wall_force(reference_config(P, DT), [1.005, 0.0, 1.0], np.zeros(3))
+    assert fn == 0.0 and not f.any()
+
+
+def test_tip_velocity_includes_the_rotation():
+    """A yaw rate moves the tip sideways (v_T = v + w x p_BT): friction opposes it."""
+    wall = Wall(p_W0=(1.0, 0.0, 0.0))
+    pc = reference_config(P, DT, wall, stiffness_n_m=1000.0, damping_ns_m=0.0, friction=0.5,
+                          v_eps_m_s=1e-6)
+    x = BODY.zeros()
+    BODY.pack(x, p_WB=(1.01 - P.tip_x_m, 0.0, 1.0), q_WB=(1.0, 0.0, 0.0, 0.0),
+              w_WB_B=(0.0, 0.0, 1.0))
+    f = np.zeros(3)
+    fn = tip_force(pc, np.eye(3).ravel(), x, f)
+    assert fn == pytest.approx(10.0)
+    np.testing.assert_allclose(f, [-10.0, -5.0, 0.0], rtol=1e-9)  # tip moves +y_W
+
+
+def test_wall_contact_holds_the_values_the_plant_uses():
+    wall = Wall(p_W0=(1.0, 0.2, 0.0), yaw_rad=0.3)
+    wc = WallContact(wall, stiffness_n_m=2000.0, damping_ns_m=20.0, friction=0.3, v_eps_m_s=0.02)
+    plant = ReferencePlant(P, DT, InitialState(), wc)
+    np.testing.assert_array_equal(
+        plant.pc, reference_config(P, DT, wall, stiffness_n_m=2000.0, damping_ns_m=20.0,
+                                   friction=0.3, v_eps_m_s=0.02))
+    cfg = PLANT_CONFIG
+    assert cfg.get(plant.pc, "has_wall") == 1.0 and cfg.get(plant.pc, "k") == 2000.0
+    np.testing.assert_array_equal(cfg.get(plant.pc, "n_W"), wall.n_W)
+    assert cfg.get(ReferencePlant(P, DT, InitialState()).pc, "has_wall") == 0.0
+    # defaults come from the parameters
+    d = reference_config(P, DT, wall)
+    assert cfg.get(d, "k") == P.contact.stiffness_n_m and cfg.get(d, "mu") == P.contact.friction
 
 
 def test_static_push_by_thrust_balances_foam():
@@ -106,29 +163,43 @@ def test_static_push_by_thrust_balances_foam():
 
 
 def test_motor_lag_and_saturation():
-    motors = MotorBank(P, DT, np.zeros(8))
+    plant = ReferencePlant(P, DT, InitialState())
     cmd = np.full(8, 500.0)
     cmd[0] = 5000.0  # beyond omega_max
+    cmd[2] = -100.0  # below zero
     for _ in range(30):  # one time constant
-        om = motors.step(cmd)
+        s = plant.step(cmd, 0.0, 0.0)
+    om = s.omega
     assert om[1] == pytest.approx(500.0 * (1 - math.exp(-1)), rel=1e-9)
     assert om[0] == pytest.approx(P.rotor.omega_max_rad_s * (1 - math.exp(-1)), rel=1e-9)
+    assert om[2] == 0.0
 
 
 def test_servo_rate_limit_and_range():
-    servo = TiltServo(P, DT, 0.0)
-    servo.step(1.0)
-    assert servo.angle == pytest.approx(P.tilt.rate_limit_rad_s * DT)  # rate-limited first step
+    plant = ReferencePlant(P, DT, InitialState())
+    s = plant.step(np.zeros(8), 1.0, 0.0)
+    assert s.tilt_rad == pytest.approx(P.tilt.rate_limit_rad_s * DT)  # rate-limited first step
     for _ in range(5000):
-        servo.step(3.0)
-    assert servo.angle == pytest.approx(math.pi / 2)  # range end
+        s = plant.step(np.zeros(8), 3.0, 0.0)
+    assert s.tilt_rad == pytest.approx(math.pi / 2)  # range end
+    # far from the rate limit: the first-order lag, a <- a + (a* - a)(1 - e^{-dt/tau})
+    a0 = s.tilt_rad
+    s = plant.step(np.zeros(8), a0 - 1e-4, 0.0)
+    gain = 1.0 - math.exp(-DT / P.tilt.time_constant_s)
+    assert s.tilt_rad == pytest.approx(a0 - 1e-4 * gain, abs=1e-15)
+
+
+def test_initial_actuators_are_clamped_to_their_ranges():
+    plant = ReferencePlant(P, DT, InitialState(tilt_rad=5.0, plate_l_m=-1.0))
+    assert plant.state.tilt_rad == pytest.approx(P.tilt_range_rad[1])
+    assert plant.state.plate_l_m == 0.0
 
 
 def test_plate_rate_limit():
-    plate = PlateDrive(P, DT, 0.0)
+    plant = ReferencePlant(P, DT, InitialState())
     for _ in range(1000):
-        plate.step(0.18)
-    assert plate.position == pytest.approx(P.plate.speed_m_s * 1.0)
+        s = plant.step(np.zeros(8), 0.0, 0.18)
+    assert s.plate_l_m == pytest.approx(P.plate.speed_m_s * 1.0)
     for _ in range(100):
-        plate.step(0.18, speed_m_s=0.01, dt=DT)
-    assert plate.position == pytest.approx(0.001 + 0.001)
+        s = plant.step(np.zeros(8), 0.0, 0.18, plate_speed_m_s=0.01)
+    assert s.plate_l_m == pytest.approx(0.001 + 0.001)

@@ -26,7 +26,7 @@ from comshift.model.wrench import thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.sim.contact import Wall
 from comshift.sim.mujoco_model import build_mjcf
-from comshift.sim.reference import InitialState, TrueState
+from comshift.sim.state import InitialState, TrueState
 
 F64 = NDArray[np.float64]
 

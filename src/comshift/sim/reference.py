@@ -1,67 +1,486 @@
 """Reference plant: the paper's rigid-body model (eq. `dyn_model`, errata 1-3) integrated with RK4.
 
-Rigid-body state x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)], integrated at a
-fixed step (1 kHz by default) with the actuation held over the step. Actuators (motors, tilt servo,
-plate) advance first, each with its exact discretisation (see :mod:`comshift.sim.actuators`); the
-wall contact at the alignment-frame tip is evaluated inside every RK4 stage.
+One physics step, written once over packed rows (:mod:`comshift.rows`) and run compiled or
+interpreted (:mod:`comshift.jit`):
+
+1. actuators, each discretised exactly under a zero-order-hold command and saturated as the
+   hardware would: eight first-order motors on the rotor speed, ``Omega <- c + (Omega - c)
+   e^{-dt/tau_m}`` with ``c = clip(Omega_cmd, 0, Omega_max)``; the back-rotor tilt servo, a
+   first-order lag with a rate limit inside its mechanical range; the lead-screw plate, moving
+   toward its target at most at its speed (self-locking: its own dynamics are neglected, as in
+   the paper);
+2. the actuation wrench ``u = H(a) Omega^2`` (eqs. `f_a`, `t_a`,
+   :func:`comshift.model.wrench.wrench_apply_into`), inertia ``I(l)`` and CoM offset
+   ``d = (m_S/m) l`` (eqs. `inertia`, `shift_com`), held over the step;
+3. one RK4 step of x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)]
+   (:func:`comshift.model.dynamics.body_accel_into`,
+   :func:`comshift.model.rotations.quat_rate_into`) with the wall contact at the
+   alignment-frame tip evaluated in every stage (:func:`tip_force`), then the quaternion
+   renormalised.
+
+Wall contact: a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
+vehicle). The tip T at ``p_WT = p_WB + x_T R_WB e1`` penetrates by ``delta = n . (p_W0 - p_WT)``;
+the foam gives ``f_n = k delta - c (n . v_WT)`` for ``delta > 0`` (clipped at 0) and regularised
+Coulomb friction ``f_t = -mu f_n v_t / sqrt(|v_t|^2 + v_eps^2)`` against the tangential tip
+velocity ``v_t``.
+
+Rows: :data:`PLANT_CONFIG` (from :func:`reference_config`), :data:`PLANT_STATE` (from
+:func:`reference_state`; its first 13 slots are the rigid-body state :data:`BODY`),
+:data:`PLANT_WORK` (scratch), and the published true state
+:data:`comshift.sim.state.TRUTH` (from :func:`plant_truth`). :class:`ReferencePlant` is a thin
+stateful wrapper that owns them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
-from comshift.model.dynamics import body_accelerations
-from comshift.model.inertia import com_offset, inertia_diag
-from comshift.model.rotations import quat_derivative, quat_to_R
-from comshift.model.wrench import WrenchMap
+from comshift.jit import ijit, jit
+from comshift.model.dynamics import body_accel_into
+from comshift.model.inertia import inertia_slopes
+from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
+from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
-from comshift.sim.actuators import MotorBank, PlateDrive, TiltServo
-from comshift.sim.contact import WallContact
+from comshift.rows import Field, row
+from comshift.sim.contact import Wall, WallContact
+from comshift.sim.state import TRUTH, InitialState, TrueState
+
+__all__ = [
+    "BODY",
+    "PLANT_CONFIG",
+    "PLANT_STATE",
+    "PLANT_WORK",
+    "TRUTH",
+    "InitialState",
+    "ReferencePlant",
+    "TrueState",
+    "plant_step",
+    "plant_truth",
+    "reference_config",
+    "reference_state",
+    "reference_step",
+    "tip_force",
+]
 
 F64 = NDArray[np.float64]
 
+#: Configuration of the reference plant, built from parameters by :func:`reference_config`.
+PLANT_CONFIG = row(
+    "reference plant configuration",
+    Field("m", 1, "kg", "", "total mass"),
+    Field("g", 1, "m/s^2", "W", "gravity magnitude (gravity is -g e3)"),
+    Field("x_T", 1, "m", "B", "tip position along x_B, L + L0"),
+    Field("H", 144, "N/(rad/s)^2, N m/(rad/s)^2", "B",
+          "wrench map H(a) = H_0 + sin(a) H_s + cos(a) H_c, three (6, 8) row-major"),
+    Field("omega_max", 1, "rad/s", "", "rotor speed limit Omega_max"),
+    Field("motor_decay", 1, "-", "", "exp(-dt / tau_m) of the motor lag"),
+    Field("tilt_lo", 1, "rad", "B", "lower end of the tilt range"),
+    Field("tilt_hi", 1, "rad", "B", "upper end of the tilt range"),
+    Field("tilt_gain", 1, "-", "", "1 - exp(-dt / tau_a) of the servo lag"),
+    Field("tilt_step", 1, "rad", "B", "servo rate limit times dt"),
+    Field("plate_hi", 1, "m", "B", "plate travel end, L + L0 - l_S / 2"),
+    Field("plate_step", 1, "m", "B", "lead-screw speed times dt"),
+    Field("I0", 3, "kg m^2", "B", "principal inertia at l = 0 (eq. `inertia`)"),
+    Field("I2", 3, "kg", "B", "coefficients of l^2 in I(l) (x: 0)"),
+    Field("com_ratio", 1, "-", "", "m_S / m: CoM offset d = (m_S/m) l (eq. `shift_com`)"),
+    Field("dt", 1, "s", "", "physics step"),
+    Field("has_wall", 1, "0/1", "", "a wall is present (else free flight)"),
+    Field("n_W", 3, "-", "W", "unit outward wall normal, toward the vehicle"),
+    Field("p_W0", 3, "m", "W", "a point on the wall"),
+    Field("k", 1, "N/m", "", "foam stiffness"),
+    Field("c", 1, "N s/m", "", "foam damping"),
+    Field("mu", 1, "-", "", "Coulomb friction coefficient"),
+    Field("v_eps2", 1, "m^2/s^2", "", "square of the friction regularisation speed v_eps"),
+)
 
-@dataclass(slots=True)
-class TrueState:
-    """The plant's true state, updated in place after every physics step (frames in names)."""
+#: Rigid-body state x of eq. `dyn_model` (the order :func:`body_accel_into` reads).
+BODY = row(
+    "rigid body state",
+    Field("p_WB", 3, "m", "W", "position of O_B"),
+    Field("q_WB", 4, "-", "W<-B", "attitude quaternion (w, x, y, z), unit"),
+    Field("v_WB_B", 3, "m/s", "B", "velocity of O_B"),
+    Field("w_WB_B", 3, "rad/s", "B", "angular velocity of B relative to W"),
+)
+assert (BODY.ix.v_WB_B, BODY.ix.w_WB_B, BODY.size) == (7, 10, 13)  # body_accel_into's layout
 
-    t: float = 0.0
-    p_WB: F64 = field(default_factory=lambda: np.zeros(3))  # [m]
-    R_WB: F64 = field(default_factory=lambda: np.eye(3))
-    v_WB_W: F64 = field(default_factory=lambda: np.zeros(3))  # [m/s]
-    w_WB_B: F64 = field(default_factory=lambda: np.zeros(3))  # [rad/s]
-    omega: F64 = field(default_factory=lambda: np.zeros(8))  # rotor speeds [rad/s]
-    tilt_rad: float = 0.0
-    plate_l_m: float = 0.0
-    f_C_W: F64 = field(default_factory=lambda: np.zeros(3))  # contact force on the vehicle [N]
-    f_n_N: float = 0.0  # normal contact force (push force) [N]
-    in_contact: bool = False
+#: State of the reference plant (advanced in place by :func:`plant_step`).
+PLANT_STATE = row(
+    "reference plant state",
+    Field("x", BODY.size, "", "", "rigid-body state, a BODY row"),
+    Field("omega", 8, "rad/s", "", "rotor speeds Omega_1..Omega_8"),
+    Field("tilt", 1, "rad", "B", "back-rotor tilt a"),
+    Field("plate_l", 1, "m", "B", "plate position l along +x_B"),
+    Field("t", 1, "s", "", "time"),
+)
+
+#: Scratch of one physics step (no allocation per step); not state.
+PLANT_WORK = row(
+    "reference plant scratch",
+    Field("lam", 8, "(rad/s)^2", "", "Omega^2"),
+    Field("u", 6, "N, N m", "B", "actuation wrench [F; Gamma] about O_B"),
+    Field("I", 3, "kg m^2", "B", "principal inertia I(l)"),
+    Field("R", 9, "-", "W<-B", "R_WB of a stage, row-major"),
+    Field("f", 3, "N", "W", "contact force of a stage"),
+    Field("k1", 13, "", "", "RK4 stage derivative"),
+    Field("k2", 13, "", "", "RK4 stage derivative"),
+    Field("k3", 13, "", "", "RK4 stage derivative"),
+    Field("k4", 13, "", "", "RK4 stage derivative"),
+    Field("xs", 13, "", "", "RK4 stage state"),
+    Field("u_tot", 6, "N, N m", "B", "actuation plus contact wrench of a stage"),
+)
+
+_C, _S, _X, _K = PLANT_CONFIG.ix, PLANT_STATE.ix, BODY.ix, PLANT_WORK.ix
+_T = TRUTH.ix
 
 
-@dataclass(frozen=True, slots=True)
-class InitialState:
-    """Initial pose, velocity, actuator positions and rotor speeds of a run."""
+# -------------------------------------------------------------------------------------------
+# Rows from parameters
+# -------------------------------------------------------------------------------------------
+def plate_travel_m(params: PlatformParams) -> float:
+    """The plate's mechanical travel end L + L0 - l_S / 2 [m] (its travel is [0, that])."""
+    g = params.geometry
+    return g.arm_x_m + g.frame_length_m - 0.5 * g.plate_length_m
 
-    p_WB: tuple[float, float, float] = (0.0, 0.0, 1.0)  # [m]
-    q_WB: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # (w, x, y, z)
-    v_WB_W: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m/s]
-    w_WB_B: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [rad/s]
-    tilt_rad: float = 0.0
-    plate_l_m: float = 0.0
-    omega: tuple[float, ...] | None = None  # (8,) [rad/s]; None = zero
+
+def reference_config(
+    params: PlatformParams,
+    dt: float,
+    wall: Wall | None = None,
+    *,
+    stiffness_n_m: float | None = None,
+    damping_ns_m: float | None = None,
+    friction: float | None = None,
+    v_eps_m_s: float = 0.05,
+) -> F64:
+    """The configuration row (:data:`PLANT_CONFIG`) of the reference plant of ``params``.
+
+    Args:
+        params: the plant's own parameter copy.
+        dt: physics step [s].
+        wall: the wall, or None for free flight (the contact values are then unused).
+        stiffness_n_m: foam stiffness k [N/m]; None = ``params.contact.stiffness_n_m``.
+        damping_ns_m: foam damping c [N s/m]; None = ``params.contact.damping_ns_m``.
+        friction: Coulomb coefficient mu [-]; None = ``params.contact.friction``.
+        v_eps_m_s: friction regularisation speed v_eps [m/s].
+
+    Returns:
+        ``(PLANT_CONFIG.size,)`` float64 row.
+    """
+    pc = PLANT_CONFIG.zeros()
+    i = params.inertia
+    s_y, s_z = inertia_slopes(params)
+    lo, hi = params.tilt_range_rad
+    PLANT_CONFIG.pack(
+        pc, m=params.mass.total_kg, g=params.gravity_m_s2, x_T=params.tip_x_m,
+        H=WrenchMap(params).packed(), omega_max=params.rotor.omega_max_rad_s,
+        motor_decay=math.exp(-dt / params.rotor.time_constant_s), tilt_lo=lo, tilt_hi=hi,
+        tilt_gain=1.0 - math.exp(-dt / params.tilt.time_constant_s),
+        tilt_step=params.tilt.rate_limit_rad_s * dt, plate_hi=plate_travel_m(params),
+        plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
+        I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
+    )
+    if wall is not None:
+        c = params.contact
+        PLANT_CONFIG.pack(
+            pc, has_wall=1.0, n_W=wall.n_W, p_W0=wall.p_W0,
+            k=c.stiffness_n_m if stiffness_n_m is None else stiffness_n_m,
+            c=c.damping_ns_m if damping_ns_m is None else damping_ns_m,
+            mu=c.friction if friction is None else friction, v_eps2=v_eps_m_s**2,
+        )
+    return pc
+
+
+def reference_state(params: PlatformParams, init: InitialState) -> F64:
+    """The state row (:data:`PLANT_STATE`) at ``init``, time 0.
+
+    The quaternion is normalised, the velocity expressed in B, the tilt clamped to the servo
+    range and the plate to its travel.
+
+    Args:
+        params: the plant's parameters (tilt range, plate travel).
+        init: initial state.
+
+    Returns:
+        ``(PLANT_STATE.size,)`` float64 row.
+    """
+    q = np.asarray(init.q_WB, dtype=float)
+    q = q / np.linalg.norm(q)
+    v_B = quat_to_R(q).T @ np.asarray(init.v_WB_W, dtype=float)
+    lo, hi = params.tilt_range_rad
+    ps = PLANT_STATE.zeros()
+    PLANT_STATE.pack(
+        ps, x=np.concatenate([init.p_WB, q, v_B, init.w_WB_B]),
+        omega=np.zeros(8) if init.omega is None else init.omega,
+        tilt=min(max(float(init.tilt_rad), lo), hi),
+        plate_l=min(max(float(init.plate_l_m), 0.0), plate_travel_m(params)),
+    )
+    return ps
+
+
+# -------------------------------------------------------------------------------------------
+# Kernels
+# -------------------------------------------------------------------------------------------
+@ijit
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """Python's ``min(max(x, lo), hi)`` (NaN passes through)."""
+    y = lo if lo > x else x
+    return hi if hi < y else y
+
+
+@ijit
+def tip_force(pc: np.ndarray, R: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
+    """Wall force on the vehicle at the tip (spring-damper foam, regularised friction).
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row.
+        R: (9,) R_WB of ``x``, row-major.
+        x: (13,) rigid-body state (:data:`BODY`).
+        f: (3,) written: the force of the wall on the vehicle, in W [N] (zero without contact).
+
+    Returns:
+        The normal force f_n >= 0 [N].
+    """
+    f[0] = f[1] = f[2] = 0.0
+    if pc[_C.has_wall] == 0.0:
+        return 0.0
+    xT = pc[_C.x_T]
+    pT0 = x[_X.p_WB] + xT * R[0]
+    pT1 = x[_X.p_WB + 1] + xT * R[3]
+    pT2 = x[_X.p_WB + 2] + xT * R[6]
+    n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
+    delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
+             + n2 * (pc[_C.p_W0 + 2] - pT2))
+    if delta <= 0.0:
+        return 0.0
+    # tip velocity v_T_B = v_B + w x (x_T e1) in B, then in W; delta' = -n . v_WT
+    b0 = x[_X.v_WB_B]
+    b1 = x[_X.v_WB_B + 1] + x[_X.w_WB_B + 2] * xT
+    b2 = x[_X.v_WB_B + 2] - x[_X.w_WB_B + 1] * xT
+    v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
+    v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
+    v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
+    vn = n0 * v0 + n1 * v1 + n2 * v2
+    f_n = pc[_C.k] * delta - pc[_C.c] * vn
+    if f_n <= 0.0:
+        return 0.0
+    t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+    scale = -pc[_C.mu] * f_n / math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + pc[_C.v_eps2])
+    f[0] = f_n * n0 + scale * t0
+    f[1] = f_n * n1 + scale * t1
+    f[2] = f_n * n2 + scale * t2
+    return f_n
+
+
+@ijit
+def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float,
+           R: np.ndarray, f: np.ndarray, ut: np.ndarray, out: np.ndarray) -> None:
+    """dx/dt (13,) into ``out`` (eq. `dyn_model`, errata 1-3) with the contact at the tip.
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row.
+        x: (13,) rigid-body state (:data:`BODY`).
+        u: (6,) actuation wrench [F; Gamma] in B, torque about O_B [N, N m].
+        I: (3,) principal inertia [kg m^2].
+        d: CoM offset along x_B [m].
+        R: (9,) scratch: R_WB of ``x``.
+        f: (3,) scratch: the contact force in W.
+        ut: (6,) scratch: actuation plus contact wrench in B.
+        out: (13,) written: p' [m/s] in W, q' [1/s], v'_B [m/s^2], w'_B [rad/s^2].
+    """
+    xT = pc[_C.x_T]
+    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
+    tip_force(pc, R, x, f)
+    # contact force in B, its torque about O_B at p_BT = (x_T, 0, 0)
+    fb0 = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
+    fb1 = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
+    fb2 = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
+    ut[0], ut[1], ut[2] = u[0] + fb0, u[1] + fb1, u[2] + fb2
+    ut[3], ut[4], ut[5] = u[3] + 0.0, u[4] + -xT * fb2, u[5] + xT * fb1
+    v0, v1, v2 = x[_X.v_WB_B], x[_X.v_WB_B + 1], x[_X.v_WB_B + 2]
+    out[0] = R[0] * v0 + R[1] * v1 + R[2] * v2
+    out[1] = R[3] * v0 + R[4] * v1 + R[5] * v2
+    out[2] = R[6] * v0 + R[7] * v1 + R[8] * v2
+    quat_rate_into(x[_X.q_WB:_X.q_WB + 4], x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2],
+                   out, _X.q_WB)
+    body_accel_into(R, x, ut, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
+
+
+@jit
+def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: float,
+               plate_cmd: float, has_speed: bool, speed: float, wk: np.ndarray) -> None:
+    """One physics step of the reference plant, in place on ``ps`` (see the module docstring).
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row, advanced by dt.
+        omega_cmd: (8,) rotor speed commands [rad/s].
+        tilt_cmd: tilt command [rad].
+        plate_cmd: plate position command [m].
+        has_speed: a lead-screw speed is given for this step (else the configured one).
+        speed: that speed [m/s].
+        wk: :data:`PLANT_WORK` row (scratch).
+    """
+    dt = pc[_C.dt]
+    lam, u, I = wk[_K.lam:_K.lam + 8], wk[_K.u:_K.u + 6], wk[_K.I:_K.I + 3]
+    k1, k2 = wk[_K.k1:_K.k1 + 13], wk[_K.k2:_K.k2 + 13]
+    k3, k4, xs = wk[_K.k3:_K.k3 + 13], wk[_K.k4:_K.k4 + 13], wk[_K.xs:_K.xs + 13]
+    R, f, ut = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3], wk[_K.u_tot:_K.u_tot + 6]
+    # motors: Omega <- c + (Omega - c) e^{-dt/tau_m}, c = clip(cmd, 0, Omega_max), NaN passes
+    omax, decay = pc[_C.omega_max], pc[_C.motor_decay]
+    for i in range(8):
+        c = omega_cmd[i]
+        if c < 0.0:
+            c = 0.0
+        if c > omax:
+            c = omax
+        o = ps[_S.omega + i]
+        o -= c
+        o *= decay
+        o += c
+        ps[_S.omega + i] = o
+        lam[i] = o * o
+    # tilt servo: first-order lag toward the clamped command, rate-limited
+    target = _clamp(tilt_cmd, pc[_C.tilt_lo], pc[_C.tilt_hi])
+    ms = pc[_C.tilt_step]
+    ps[_S.tilt] += _clamp((target - ps[_S.tilt]) * pc[_C.tilt_gain], -ms, ms)
+    tilt = ps[_S.tilt]
+    # plate: toward the clamped command at most at the lead-screw speed
+    max_step = speed * dt if has_speed else pc[_C.plate_step]
+    target = _clamp(plate_cmd, 0.0, pc[_C.plate_hi])
+    ps[_S.plate_l] += _clamp(target - ps[_S.plate_l], -max_step, max_step)
+    l = ps[_S.plate_l]
+    # wrench, inertia I(l) = I0 + I2 l^2 and CoM offset d = (m_S/m) l, held over the step
+    wrench_apply_into(pc, _C.H, tilt, lam, u)
+    l2 = l * l
+    for i in range(3):
+        I[i] = pc[_C.I0 + i] + pc[_C.I2 + i] * l2
+    d = pc[_C.com_ratio] * l
+    # RK4
+    x = ps[_S.x:_S.x + 13]
+    _deriv(pc, x, u, I, d, R, f, ut, k1)
+    h = 0.5 * dt
+    for i in range(13):
+        xs[i] = x[i] + h * k1[i]
+    _deriv(pc, xs, u, I, d, R, f, ut, k2)
+    for i in range(13):
+        xs[i] = x[i] + h * k2[i]
+    _deriv(pc, xs, u, I, d, R, f, ut, k3)
+    for i in range(13):
+        xs[i] = x[i] + dt * k3[i]
+    _deriv(pc, xs, u, I, d, R, f, ut, k4)
+    c6 = dt / 6.0
+    for i in range(13):
+        x[i] += c6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    q = _X.q_WB
+    nq = math.sqrt(x[q] * x[q] + x[q + 1] * x[q + 1] + x[q + 2] * x[q + 2] + x[q + 3] * x[q + 3])
+    for i in range(q, q + 4):
+        x[i] /= nq
+    ps[_S.t] += dt
+
+
+@jit
+def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
+                wk: np.ndarray) -> None:
+    """The true state row ``tr`` (:data:`~comshift.sim.state.TRUTH`) of the plant state ``ps``.
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row.
+        tr: ``TRUTH`` row, written.
+        contact: evaluate the contact force too (else its fields keep their values: a loop
+            may read them after a control period's last step only).
+        wk: :data:`PLANT_WORK` row (scratch).
+    """
+    x = ps[_S.x:_S.x + 13]
+    R, f = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3]
+    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
+    tr[_T.t] = ps[_S.t]
+    for i in range(3):
+        tr[_T.p_WB + i] = x[_X.p_WB + i]
+        tr[_T.w_WB_B + i] = x[_X.w_WB_B + i]
+        tr[_T.v_WB_W + i] = (R[3 * i] * x[_X.v_WB_B] + R[3 * i + 1] * x[_X.v_WB_B + 1]
+                             + R[3 * i + 2] * x[_X.v_WB_B + 2])
+    for i in range(9):
+        tr[_T.R_WB + i] = R[i]
+    for i in range(8):
+        tr[_T.omega + i] = ps[_S.omega + i]
+    tr[_T.tilt] = ps[_S.tilt]
+    tr[_T.plate_l] = ps[_S.plate_l]
+    if contact:
+        f_n = tip_force(pc, R, x, f)
+        for i in range(3):
+            tr[_T.f_C_W + i] = f[i]
+        tr[_T.f_n] = f_n
+        tr[_T.in_contact] = 1.0 if f_n > 0.0 else 0.0
+
+
+@jit
+def reference_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: float,
+                   plate_cmd: float, has_speed: bool, speed: float, tr: np.ndarray,
+                   wk: np.ndarray) -> None:
+    """:func:`plant_step`, then :func:`plant_truth` with the contact force (one call a step)."""
+    plant_step(pc, ps, omega_cmd, tilt_cmd, plate_cmd, has_speed, speed, wk)
+    plant_truth(pc, ps, tr, True, wk)
+
+
+# -------------------------------------------------------------------------------------------
+# Stateful wrapper
+# -------------------------------------------------------------------------------------------
+class _ActuatorView:
+    """The plant state's rotor speeds, tilt and plate under their former attribute names.
+
+    Compatibility for :mod:`comshift.vec.run` (``plant.motors.omega``, ``plant.servo.angle``,
+    ``plant.plate.position``) until it writes :attr:`ReferencePlant.ps` directly.
+    """
+
+    __slots__ = ("_ps",)
+
+    def __init__(self, ps: F64) -> None:
+        self._ps = ps
+
+    @property
+    def omega(self) -> F64:
+        """(8,) rotor speeds [rad/s] (a view)."""
+        return self._ps[_S.omega:_S.omega + 8]
+
+    @property
+    def angle(self) -> float:
+        """Tilt [rad]."""
+        return float(self._ps[_S.tilt])
+
+    @angle.setter
+    def angle(self, value: float) -> None:
+        self._ps[_S.tilt] = value
+
+    @property
+    def position(self) -> float:
+        """Plate position [m]."""
+        return float(self._ps[_S.plate_l])
+
+    @position.setter
+    def position(self, value: float) -> None:
+        self._ps[_S.plate_l] = value
 
 
 class ReferencePlant:
     """The paper's rigid-body model with motor lag, tilt servo, plate drive and wall contact.
 
+    Owns the rows of the kernels above and calls them; :attr:`state` views the published true
+    state row.
+
     Args:
         params: the plant's own parameter copy (not the controller's).
         dt: physics step [s].
         init: initial state.
-        contact: wall contact model, or None for free flight.
+        contact: wall and foam values, or None for free flight.
+
+    Attributes:
+        pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row (advanced in place).
+        state: the true state (a view of its ``TRUTH`` row, updated in place by :meth:`step`).
     """
 
     engine = "reference"
@@ -76,45 +495,22 @@ class ReferencePlant:
         self.params = params
         self.dt = dt
         self.contact = contact
-        self.m = params.mass.total_kg
-        self.g = params.gravity_m_s2
-        self.x_T = params.tip_x_m
-        self.H = WrenchMap(params)
-        omega0 = np.zeros(8) if init.omega is None else np.asarray(init.omega, dtype=float)
-        self.motors = MotorBank(params, dt, omega0)
-        self.servo = TiltServo(params, dt, init.tilt_rad)
-        self.plate = PlateDrive(params, dt, init.plate_l_m)
-        q = np.asarray(init.q_WB, dtype=float)
-        q = q / np.linalg.norm(q)
-        R = quat_to_R(q)
-        v_B = R.T @ np.asarray(init.v_WB_W, dtype=float)
-        self.x = np.concatenate([init.p_WB, q, v_B, init.w_WB_B]).astype(float)
+        if contact is None:
+            self.pc = reference_config(params, dt)
+        else:
+            self.pc = reference_config(params, dt, contact.wall, stiffness_n_m=contact.k,
+                                       damping_ns_m=contact.c, friction=contact.mu,
+                                       v_eps_m_s=contact.v_eps)
+        self.ps = reference_state(params, init)
+        self.wk = PLANT_WORK.zeros()
         self.state = TrueState()
-        self._update_state(0.0)
+        plant_truth(self.pc, self.ps, self.state.row, True, self.wk)
+        self.motors = self.servo = self.plate = _ActuatorView(self.ps)
 
-    # ----------------------------------------------------------------------------------------
-    def _tip_force(self, R: F64, p: F64, v_B: F64, w_B: F64) -> tuple[F64, float]:
-        """Contact force on the vehicle in W [N] and the normal force [N]."""
-        if self.contact is None:
-            return np.zeros(3), 0.0
-        xT = self.x_T
-        p_WT = p + xT * R[:, 0]
-        # v_T_B = v_B + w x (xT, 0, 0) = v_B + (0, w_z xT, -w_y xT)
-        v_T_B = np.array([v_B[0], v_B[1] + w_B[2] * xT, v_B[2] - w_B[1] * xT])
-        return self.contact.force_W(p_WT, R @ v_T_B)
-
-    def _deriv(self, x: F64, u_B: F64, I_diag: F64, d: float) -> F64:
-        """dx/dt (13,) for actuation wrench ``u_B`` (6,) about O_B in B."""
-        p, q, v, w = x[0:3], x[3:7], x[7:10], x[10:13]
-        R = quat_to_R(q)
-        f_C_W, _ = self._tip_force(R, p, v, w)
-        f_C_B = R.T @ f_C_W
-        xT = self.x_T
-        wrench = u_B + np.array(
-            [f_C_B[0], f_C_B[1], f_C_B[2], 0.0, -xT * f_C_B[2], xT * f_C_B[1]]
-        )
-        v_dot, w_dot = body_accelerations(R, v, w, wrench, m=self.m, I_diag=I_diag, d=d, g=self.g)
-        return np.concatenate([R @ v, quat_derivative(q, w), v_dot, w_dot])
+    @property
+    def x(self) -> F64:
+        """(13,) rigid-body state [p_WB, q_WB, v_WB_B, w_WB_B] (a view of :attr:`ps`)."""
+        return self.ps[_S.x:_S.x + 13]
 
     def step(
         self,
@@ -131,35 +527,8 @@ class ReferencePlant:
             plate_cmd: plate position command [m].
             plate_speed_m_s: lead-screw speed for this step [m/s]; None = the parameter value.
         """
-        dt = self.dt
-        omega = self.motors.step(omega_cmd)
-        tilt = self.servo.step(tilt_cmd)
-        l = self.plate.step(plate_cmd, plate_speed_m_s, dt)
-        u_B = self.H.apply(tilt, omega * omega)
-        I_diag = inertia_diag(l, self.params)
-        d = float(com_offset(l, self.params))
-        x = self.x
-        k1 = self._deriv(x, u_B, I_diag, d)
-        k2 = self._deriv(x + 0.5 * dt * k1, u_B, I_diag, d)
-        k3 = self._deriv(x + 0.5 * dt * k2, u_B, I_diag, d)
-        k4 = self._deriv(x + dt * k3, u_B, I_diag, d)
-        x += (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x[3:7] /= np.linalg.norm(x[3:7])
-        self._update_state(self.state.t + dt)
+        reference_step(self.pc, self.ps, np.ascontiguousarray(omega_cmd, dtype=float),
+                       float(tilt_cmd), float(plate_cmd), plate_speed_m_s is not None,
+                       0.0 if plate_speed_m_s is None else float(plate_speed_m_s),
+                       self.state.row, self.wk)
         return self.state
-
-    def _update_state(self, t: float) -> None:
-        s, x = self.state, self.x
-        R = quat_to_R(x[3:7])
-        s.t = t
-        s.p_WB[:] = x[0:3]
-        s.R_WB[:] = R
-        s.v_WB_W[:] = R @ x[7:10]
-        s.w_WB_B[:] = x[10:13]
-        s.omega[:] = self.motors.omega
-        s.tilt_rad = self.servo.angle
-        s.plate_l_m = self.plate.position
-        f, f_n = self._tip_force(R, x[0:3], x[7:10], x[10:13])
-        s.f_C_W[:] = f
-        s.f_n_N = f_n
-        s.in_contact = f_n > 0.0
