@@ -1,1 +1,1 @@
-"""Plants (the reference rigid-body model), actuators, contact and the closed-loop runner."""
+"""Plants (reference rigid body, MuJoCo), the true state, sensors and the closed-loop runner."""

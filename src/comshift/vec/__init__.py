@@ -7,8 +7,9 @@ vehicle, so that one kernel call advances one vehicle or N of them, each with it
 and noise seed:
 
 * :mod:`comshift.vec.control`: :meth:`comshift.control.Controller.step` (``"pinv"`` allocator);
-* :mod:`comshift.vec.plant`: the reference plant's actuators, contact and RK4 step;
-* :mod:`comshift.vec.sensors`: the sensor suite (sampling, latency, noise, velocity filter);
+* :mod:`comshift.vec.plant`, :mod:`comshift.vec.sensors`: the old names of the reference plant's
+  and the sensors' kernels, which are written once in :mod:`comshift.sim.reference` and
+  :mod:`comshift.sim.sensors`;
 * :mod:`comshift.vec.loop`: the closed loop of :func:`comshift.sim.runner.run` (phases, sensors,
   controller, plant, log row, outcome monitor) on the reference plant;
 * :mod:`comshift.vec.mj`: the same loop on MuJoCo (``mj_step`` called from the kernel);
