@@ -1,8 +1,9 @@
 import pytest
 
 from comshift.scenarios import load_scenario
-from comshift.sim.batch import make_specs, run_batch, run_one
-from comshift.sim.runner import resolve, run
+from comshift.sim.pool import make_specs, run_batch, run_one
+from comshift.sim.run import run
+from comshift.sim.setup import resolve
 
 SHORT = {"phases.0.duration_s": 1.0, "phases.1.duration_s": 1.0}
 

@@ -6,13 +6,14 @@ import json
 
 from comshift import bench
 from comshift.cli import build_parser, main
-from comshift.sim.runner import resolve
+from comshift.sim.setup import resolve
 
 
 def test_control_step_bench_keys():
     out = bench.bench_control_step(300)
-    assert set(out) == {"samples", "median_us", "p99_us", "plain_median_us"}
+    assert set(out) == {"samples", "median_us", "p99_us", "rows_median_us", "rows_p99_us"}
     assert 0 < out["median_us"] <= out["p99_us"]
+    assert 0 < out["rows_median_us"] <= out["rows_p99_us"]
 
 
 def test_mujoco_closed_and_raw_replays_the_same_run():

@@ -7,7 +7,8 @@ import pytest
 from comshift.model.wrench import BACK, FRONT
 from comshift.params import load_params
 from comshift.scenarios import Scenario, load_scenario
-from comshift.sim.runner import resolve, run
+from comshift.sim.run import run
+from comshift.sim.setup import resolve
 
 P = load_params()
 ENGINE = "reference"

@@ -12,20 +12,18 @@ from pydantic import BaseModel
 from scipy.linalg import expm
 
 from comshift.control import (
+    OUTPUT,
     Allocator,
     Controller,
     Estimate,
     Mode,
     Reference,
-    attitude_errors,
-    attitude_torque,
-    force_to_roll_and_body_force,
-    impedance_force_W,
     plate_step,
-    thrust_direction_attitude,
-    tilt_command,
-    tilt_from_wrench,
+    roll_and_body_force,
 )
+from comshift.control import thrust_direction_attitude as _tda
+from comshift.control import tilt_command as _tilt
+from comshift.control.law import NAV_MAX_TILT_RAD
 from comshift.model import (
     BACK,
     FRONT,
@@ -66,61 +64,109 @@ def make_est(
     )
 
 
+def force_to_roll_and_body_force(F_W, pitch, yaw, max_roll=math.pi, min_vertical=-math.inf):
+    """The kernel's roll law; without bounds it is the paper's unlimited formula."""
+    return roll_and_body_force(*map(float, F_W), pitch, yaw, max_roll, min_vertical)
+
+
+def tilt_command(F1, F3, G2, *, L, a_min, a_max, x_min=0.0):
+    return _tilt(F1, F3, G2, L, a_min, a_max, x_min)
+
+
+def tilt_from_wrench(F1, F3, G2, L):
+    return tilt_command(F1, F3, G2, L=L, a_min=-math.pi, a_max=math.pi)[1]
+
+
+def thrust_direction_attitude(F, yaw, max_tilt=NAV_MAX_TILT_RAD):
+    return _tda(*map(float, F), yaw, max_tilt)
+
+
+def impedance_force_W(e_p, e_v, a_D, *, m, g, K_p, D):
+    """Eq. `impedance` written out (errata 1, 3): m a_D - D e_v - K e_p + m g e3."""
+    a = np.zeros(3) if a_D is None else a_D
+    return m * a - D * e_v - K_p * e_p + np.array([0.0, 0.0, m * g])
+
+
 def thrusts(cmd, params=PARAMS) -> np.ndarray:
     return thrust_coefficients(params) * cmd.omega_rad_s**2
 
 
 # ----------------------------------------------------------------------------- attitude
+def _attitude_step(R, w, rpy_D, w_D=None, dw_D=None, l=0.1, ctrl=None):
+    """One INTERACTION step whose desired attitude is ``rpy_D`` (no force demand but weight)."""
+    ctrl = ctrl or Controller(PARAMS)
+    _, pitch, yaw = rpy_D
+    est = Estimate(np.zeros(3), np.zeros(3), R, np.asarray(w, float), 0.0, l)
+    ctrl.reset(est, Mode.INTERACTION)
+    # F_W* = m g e3 plus a lateral part that asks for the roll: at rest on the set point the
+    # demand is the weight, so the roll is 0; the test sets pitch and yaw and checks e_R.
+    ref = Reference(mode=Mode.INTERACTION, p_WD=np.zeros(3), yaw_rad=yaw, pitch_rad=pitch,
+                    w_WD_D=w_D, dw_WD_D=dw_D)
+    return ctrl.step(0.0, est, ref)[1]
+
+
 def test_attitude_errors_zero_at_desired_and_first_order_sign():
     rng = np.random.default_rng(1)
     for _ in range(20):
-        R = random_rotation(rng)
-        e_R, e_w = attitude_errors(R, R, np.zeros(3))
-        assert np.allclose(e_R, 0.0, atol=1e-15) and np.allclose(e_w, 0.0)
+        pitch, yaw = rng.uniform(-0.6, 0.6), rng.uniform(-math.pi, math.pi)
+        R_D = rpy_to_R(0.0, pitch, yaw)
+        d = _attitude_step(R_D, np.zeros(3), (0.0, pitch, yaw))
+        assert np.allclose(d.e_R, 0.0, atol=1e-12) and np.allclose(d.e_w, 0.0)
+        assert d.rpy_des[0] == pytest.approx(0.0, abs=1e-12)
         # R = R_D exp(S(x)) gives e_R = x to first order: the sign the law -K_R e_R relies on.
         x = rng.normal(size=3) * 1e-4
-        e_R, _ = attitude_errors(R @ expm(skew(x)), R, np.zeros(3))
-        assert np.allclose(e_R, x, rtol=1e-6, atol=1e-13)
+        d = _attitude_step(R_D @ expm(skew(x)), np.zeros(3), (0.0, pitch, yaw))
+        R_Dk = rpy_to_R(*d.rpy_des)
+        M_ = R_Dk.T @ (R_D @ expm(skew(x)))
+        assert np.allclose(d.e_R, 0.5 * np.array([M_[2, 1] - M_[1, 2], M_[0, 2] - M_[2, 0],
+                                                  M_[1, 0] - M_[0, 1]]), atol=1e-15)
         # e_w = w - R^T R_D w_D, written out with the matrices.
-        R_D = random_rotation(rng)
+        R = random_rotation(rng)
         w, w_D = rng.normal(size=3), rng.normal(size=3)
-        assert np.allclose(attitude_errors(R, R_D, w, w_D)[1], w - R.T @ R_D @ w_D)
+        d = _attitude_step(R, w, (0.0, pitch, yaw), w_D=w_D)
+        R_Dk = rpy_to_R(*d.rpy_des)
+        assert np.allclose(d.e_w, w - R.T @ R_Dk @ w_D)
+    # First order: a small rotation about body y of the desired attitude gives e_R = x.
+    x = np.array([0.0, 1e-4, 0.0])
+    d = _attitude_step(rpy_to_R(0.0, 0.2, 0.0) @ expm(skew(x)), np.zeros(3), (0.0, 0.2, 0.0))
+    assert np.allclose(d.e_R, x, rtol=1e-6, atol=1e-12)
 
 
 def test_attitude_torque_terms_against_the_written_out_law():
     rng = np.random.default_rng(3)
     K_R, K_w, K_I = np.array([5.0, 5, 3]), np.array([1.0, 1.4, 0.25]), np.array([0.0, 3.25, 0.5])
+    assert np.array_equal(PARAMS.control.K_R, K_R) and np.array_equal(PARAMS.control.K_I, K_I)
+    ctrl = Controller(PARAMS)
+    integrated = 0
     for _ in range(10):
-        R, R_D = random_rotation(rng), random_rotation(rng)
-        w, w_D, dw_D, e_I = rng.normal(size=(4, 3))
-        I = inertia_diag(rng.uniform(0, 0.18), PARAMS)
-        tau_g = gravity_torque_B(R, 0.05, M, G)
-        e_R, e_w = attitude_errors(R, R_D, w, w_D)
-        I_m = np.diag(I)
+        R = random_rotation(rng)
+        w, w_D, dw_D = rng.normal(size=(3, 3))
+        l = rng.uniform(0, 0.18)
+        est = Estimate(np.zeros(3), np.zeros(3), R, w, 0.0, l)
+        ctrl.reset(est, Mode.INTERACTION)
+        ref = Reference(mode=Mode.INTERACTION, p_WD=np.zeros(3), yaw_rad=rng.uniform(-3, 3),
+                        pitch_rad=rng.uniform(-0.5, 0.5), w_WD_D=w_D, dw_WD_D=dw_D)
+        for _ in range(3):  # a non-zero attitude integral
+            _, d = ctrl.step(0.0, est, ref)
+        R_D = rpy_to_R(*d.rpy_des)
+        I_m = np.diag(inertia_diag(l, PARAMS))
+        tau_g = gravity_torque_B(R, float(com_offset(l, PARAMS)), M, G)
         R_BD = R.T @ R_D
+        e_R = 0.5 * np.array([(R_D.T @ R - R.T @ R_D)[2, 1], (R_D.T @ R - R.T @ R_D)[0, 2],
+                              (R_D.T @ R - R.T @ R_D)[1, 0]])
+        e_w = w - R_BD @ w_D
+        assert np.allclose(d.e_R, e_R, atol=1e-14) and np.allclose(d.e_w, e_w, atol=1e-14)
+        integrated += np.abs(d.e_I).max() > 0.0
         expected = (
             -K_R * e_R
             - K_w * e_w
-            - K_I * e_I
+            - K_I * d.e_I
             + skew(w) @ I_m @ w
             - tau_g
             - I_m @ (skew(w) @ R_BD @ w_D - R_BD @ dw_D)
         )
-        got = attitude_torque(
-            e_R,
-            e_w,
-            e_I,
-            w,
-            I,
-            tau_g,
-            K_R=K_R,
-            K_w=K_w,
-            K_I=K_I,
-            R_BD=R_BD,
-            w_WD_D=w_D,
-            dw_WD_D=dw_D,
-        )
-        assert np.allclose(got, expected, atol=1e-12)
+        assert np.allclose(d.Gamma_des_B, expected, atol=1e-12)
+    assert integrated >= 2
 
 
 # ----------------------------------------------------------------------------- impedance
@@ -178,7 +224,7 @@ def test_roll_limit_keeps_the_vehicle_upright():
     ctrl.reset(est, Mode.INTERACTION)
     _, diag = ctrl.step(0.0, est, Reference(mode=Mode.INTERACTION, p_WD=np.array([0, 0, 1.0])))
     assert diag.F_law_W[2] < 0.0 and diag.roll_limited
-    assert abs(diag.roll_des_rad) <= lim and diag.F_des_B[2] == 0.0
+    assert abs(diag.rpy_des[0]) <= lim and diag.F_des_B[2] == 0.0
 
 
 # ----------------------------------------------------------------------------- allocation
@@ -214,7 +260,6 @@ def test_tilt_guard_and_clamp():
 @pytest.mark.parametrize("params", [PARAMS, PARAMS_ETA])
 def test_allocator_wrench_map_and_pinv_match_numpy(params):
     alloc = Allocator(params)
-    assert alloc.structured
     rng = np.random.default_rng(6)
     for _ in range(30):
         a = rng.uniform(-1.5, 1.5)
@@ -321,7 +366,7 @@ def test_hover_with_plate_out_compensates_gravity_torque(mode, params):
     # Front rotors carry more: T_front - T_back cos a = m g d / L (erratum 2).
     assert T[FRONT].sum() - T[BACK].sum() == pytest.approx(M * G * d / L, rel=1e-9)
     assert diag.Gamma_des_B[1] == pytest.approx(-M * G * d)
-    assert np.allclose(diag.I_diag, inertia_diag(l, params)) and diag.d_m == pytest.approx(d)
+    assert np.allclose(diag.I_diag, inertia_diag(l, params)) and diag.d == pytest.approx(d)
     # The model's equations of motion: the commanded wrench holds the vehicle still.
     wrench = wrench_map(cmd.tilt_rad, params) @ cmd.omega_rad_s**2
     v_dot, w_dot = body_accelerations(
@@ -363,9 +408,9 @@ def test_interaction_desired_attitude_realises_impedance_force():
             D=np.array(PARAMS.control.D),
         )
         assert np.allclose(diag.F_law_W, F) and np.allclose(diag.F_des_W, F, atol=1e-12)
-        R_D = rpy_to_R(diag.roll_des_rad, diag.pitch_des_rad, diag.yaw_des_rad)
+        R_D = rpy_to_R(diag.rpy_des[0], diag.rpy_des[1], diag.rpy_des[2])
         assert np.allclose(R_D @ diag.F_des_B, F, atol=1e-12)
-        assert diag.pitch_des_rad == ref.pitch_rad and diag.yaw_des_rad == ref.yaw_rad
+        assert diag.rpy_des[1] == ref.pitch_rad and diag.rpy_des[2] == ref.yaw_rad
         assert diag.F_des_B[1] == 0.0
         # The tilt is consistent, so the allocation realises the demanded wrench.
         assert not diag.rotor_saturated and np.abs(diag.wrench_residual_B).max() < 1e-9
@@ -380,9 +425,9 @@ def test_navigation_tilt_zero_and_attitude_follows_thrust():
     cmd, diag = ctrl.step(0.0, est, ref)
     assert cmd.tilt_rad == 0.0 and diag.F_des_B[0] == 0.0
     assert diag.F_law_W[0] > 0 and diag.F_law_W[1] > 0
-    assert diag.pitch_des_rad > 0.0  # +x_W demand: nose down, positive pitch
-    assert diag.roll_des_rad < 0.0  # +y_W demand: negative roll
-    b3 = rpy_to_R(diag.roll_des_rad, diag.pitch_des_rad, 0.0)[:, 2]
+    assert diag.rpy_des[1] > 0.0  # +x_W demand: nose down, positive pitch
+    assert diag.rpy_des[0] < 0.0  # +y_W demand: negative roll
+    b3 = rpy_to_R(diag.rpy_des[0], diag.rpy_des[1], 0.0)[:, 2]
     assert np.allclose(b3, diag.F_law_W / np.linalg.norm(diag.F_law_W), atol=1e-12)
     assert diag.F_des_B[2] == pytest.approx(diag.F_law_W @ est.R_WB[:, 2])
     assert np.allclose(wrench_map(0.0, PARAMS) @ cmd.omega_rad_s**2, diag.wrench_des_B)
@@ -430,44 +475,44 @@ def test_integrators_anti_windup():
 def test_plate_rate_limit_clamp_and_gating():
     speed, dt, l_max = PARAMS.plate.speed_m_s, 1.0 / PARAMS.control.rate_hz, 0.18
     est = make_est(l=0.0, in_contact=True)
-    ref = Reference(mode=Mode.INTERACTION, p_WD=est.p_WB.copy(), plate_target_m=0.5)
+    ref = Reference(mode=Mode.INTERACTION, p_WD=est.p_WB.copy(), plate_goal_m=0.5)
     ctrl = Controller(PARAMS)
     ctrl.reset(est, Mode.INTERACTION)
     for k in range(100):
         cmd, diag = ctrl.step(k * dt, est, ref)
         assert not diag.plate_blocked
-    assert cmd.plate_target_m == pytest.approx(100 * speed * dt)
+    assert cmd.plate_cmd_m == pytest.approx(100 * speed * dt)
     # Reference speed overrides the default; the target is clamped to the operational limit.
     ref.plate_speed_m_s = 0.1
     for k in range(1000):
         cmd, _ = ctrl.step(k * dt, est, ref)
-    assert cmd.plate_target_m == pytest.approx(l_max)
-    ref.plate_target_m = -1.0
+    assert cmd.plate_cmd_m == pytest.approx(l_max)
+    ref.plate_goal_m = -1.0
     for k in range(1000):
         cmd, _ = ctrl.step(k * dt, est, ref)
-    assert cmd.plate_target_m == 0.0
+    assert cmd.plate_cmd_m == 0.0
     # No contact: held and flagged.
     est.in_contact = False
-    ref.plate_target_m = 0.1
+    ref.plate_goal_m = 0.1
     cmd, diag = ctrl.step(0.0, est, ref)
-    assert cmd.plate_target_m == 0.0 and diag.plate_blocked
+    assert cmd.plate_cmd_m == 0.0 and diag.plate_blocked
     # Contact not required: moves.
     free = Controller(PARAMS, plate_requires_contact=False)
     free.reset(est, Mode.INTERACTION)
     cmd, diag = free.step(0.0, est, ref)
-    assert cmd.plate_target_m == pytest.approx(0.1 * dt) and not diag.plate_blocked
+    assert cmd.plate_cmd_m == pytest.approx(0.1 * dt) and not diag.plate_blocked
     # Navigation: held where it is, even in contact and without the contact requirement.
     est.in_contact = True
-    nav = Reference(mode=Mode.NAVIGATION, p_WD=est.p_WB.copy(), plate_target_m=0.1)
+    nav = Reference(mode=Mode.NAVIGATION, p_WD=est.p_WB.copy(), plate_goal_m=0.1)
     for k in range(10):
         cmd, diag = free.step(k * dt, est, nav)
-        assert cmd.plate_target_m == pytest.approx(0.1 * dt) and diag.plate_blocked
+        assert cmd.plate_cmd_m == pytest.approx(0.1 * dt) and diag.plate_blocked
     # The plate command starts at the measured position.
     ctrl.reset(make_est(l=0.07), Mode.NAVIGATION)
     cmd, _ = ctrl.step(0.0, est, nav)
-    assert cmd.plate_target_m == 0.07
+    assert cmd.plate_cmd_m == 0.07
     # plate_step: the d <= L limit is applied through l_max.
-    assert plate_step(0.2, 1.0, max_step=1.0, l_max=0.48, allowed=True) == (0.48, False)
+    assert plate_step(0.2, 1.0, 1.0, 0.48, True) == (0.48, False)
 
 
 def _switch_pair(ctrl, est, ref_a, ref_b, n_before=50):
@@ -500,7 +545,7 @@ def test_mode_switch_is_bumpless(first):
         jumps[blend] = (
             np.abs(cmd1.omega_rad_s - cmd0.omega_rad_s).max(),
             abs(cmd1.tilt_rad - cmd0.tilt_rad),
-            abs(d1.pitch_des_rad - d0.pitch_des_rad) + abs(d1.roll_des_rad - d0.roll_des_rad),
+            abs(d1.rpy_des[1] - d0.rpy_des[1]) + abs(d1.rpy_des[0] - d0.rpy_des[0]),
             abs(d1.F_des_B[2] - d0.F_des_B[2]),
         )
     omega_jump, tilt_jump, att_jump, thrust_jump = jumps[0.25]
@@ -523,8 +568,8 @@ def test_mode_switch_is_bumpless(first):
     fresh.reset(est, second)
     cmd_fresh, d_fresh = fresh.step(0.0, est, ref[second])
     assert np.allclose(d.F_des_B, d_fresh.F_des_B, atol=1e-9)
-    assert d.pitch_des_rad == pytest.approx(d_fresh.pitch_des_rad, abs=1e-10)
-    assert d.roll_des_rad == pytest.approx(d_fresh.roll_des_rad, abs=1e-10)
+    assert d.rpy_des[1] == pytest.approx(d_fresh.rpy_des[1], abs=1e-10)
+    assert d.rpy_des[0] == pytest.approx(d_fresh.rpy_des[0], abs=1e-10)
     assert cmd.tilt_rad == pytest.approx(cmd_fresh.tilt_rad, abs=1e-10)
     if second is Mode.NAVIGATION:
         assert cmd.tilt_rad == 0.0
@@ -551,7 +596,7 @@ def test_switch_into_interaction_blends_pitch_and_keeps_the_impedance_force():
     pitches = []
     for k in range(500):
         _, d = ctrl.step(k * ctrl.dt, est, ref)
-        pitches.append(d.pitch_des_rad)
+        pitches.append(d.rpy_des[1])
         assert np.allclose(d.F_des_W, d.F_law_W, atol=1e-9)
     assert pitches[0] == pytest.approx(0.0, abs=1e-12)
     assert np.all(np.diff(pitches) > 0) and pitches[-1] == pytest.approx(0.1, abs=1e-3)
@@ -565,7 +610,7 @@ def _closed_loop(ctrl, params, est, ref, seconds, contact=False):
     a, l = 0.0, est.plate_l_m
     for k in range(int(seconds / dt)):
         cmd, diag = ctrl.step(k * dt, Estimate(p, v, R, w, a, l, contact), ref)
-        a, l = cmd.tilt_rad, cmd.plate_target_m
+        a, l = cmd.tilt_rad, cmd.plate_cmd_m
         wrench = wrench_map(a, params) @ cmd.omega_rad_s**2
         v_B = R.T @ v
         v_dot, w_dot = body_accelerations(
@@ -592,7 +637,7 @@ def test_closed_loop_with_model_converges(mode):
         mode=mode,
         p_WD=np.array([0.0, 0.0, 1.0]),
         yaw_rad=0.2,
-        plate_target_m=0.18,
+        plate_goal_m=0.18,
         plate_speed_m_s=0.05,
     )
     ctrl = Controller(PARAMS, plate_requires_contact=False)
@@ -616,7 +661,7 @@ def test_closed_loop_integrals_remove_model_error():
     for mode in Mode:
         ctrl = Controller(PARAMS)
         ctrl.reset(est, mode)
-        ref = Reference(mode=mode, p_WD=p_D, plate_target_m=0.18)
+        ref = Reference(mode=mode, p_WD=p_D, plate_goal_m=0.18)
         out[mode] = _closed_loop(ctrl, plant, est, ref, 12.0, contact=True)
     # Navigation: the position integral removes the height error (time constant about
     # K_p / K_i = 6 s; without it the sag would be dm g / K_p,z = 0.16 m).
@@ -650,9 +695,9 @@ def test_determinism():
                 l=rng.uniform(0, 0.18),
                 in_contact=bool(rng.integers(2)),
             )
-            ref = Reference(mode=mode, p_WD=np.zeros(3), plate_target_m=0.18)
+            ref = Reference(mode=mode, p_WD=np.zeros(3), plate_goal_m=0.18)
             cmd, diag = ctrl.step(k * ctrl.dt, est, ref)
-            out.append((cmd.omega_rad_s, cmd.tilt_rad, cmd.plate_target_m, diag.flat()))
+            out.append((cmd.omega_rad_s, cmd.tilt_rad, cmd.plate_cmd_m, diag.flat()))
         return out
 
     for allocator in ("pinv", "bounded"):
@@ -678,13 +723,13 @@ def test_outputs_are_owned_by_the_caller():
 
 
 def vars_of(obj):
-    return {name: getattr(obj, name) for name in obj.__slots__}
+    return {f.name: getattr(obj, f.name) for f in OUTPUT.fields}
 
 
 def test_step_reads_no_parameter_fields(monkeypatch):
     ctrl = Controller(PARAMS, allocator="bounded")
     est = make_est(p=(0.0, 0.0, -5.0), l=0.1, in_contact=True)  # saturates: bounded path runs
-    ref = Reference(mode=Mode.INTERACTION, p_WD=np.array([0.0, 0.0, 1.0]), plate_target_m=0.2)
+    ref = Reference(mode=Mode.INTERACTION, p_WD=np.array([0.0, 0.0, 1.0]), plate_goal_m=0.2)
     ctrl.reset(est, Mode.NAVIGATION)
 
     def tripwire(self, name):

@@ -150,7 +150,8 @@ def test_push_on_both_engines_gives_the_same_steady_force():
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
     from test_closed_loop import push_scenario
 
     forces = {}
@@ -170,7 +171,8 @@ def test_mujoco_warning_ends_the_run_and_keeps_the_log():
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
     from test_closed_loop import push_scenario
 
     scn = push_scenario(dp=0.6, hold=3.0)

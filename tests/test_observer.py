@@ -16,7 +16,6 @@ import comshift
 from comshift.estimation.observer import (
     ObserverInput,
     add_estimates,
-    attach_observer,
     estimate_wrench,
     input_from_log,
 )
@@ -180,10 +179,11 @@ def test_interpreted_equals_compiled(tmp_path):
 
 def test_unbiased_in_steady_contact_on_the_reference_plant():
     sys.path.insert(0, str(Path(__file__).parent))
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
     from test_closed_loop import push_scenario
 
-    res = attach_observer(run(resolve(push_scenario(dp=0.6, hold=6.0), engine="reference")))
+    res = run(resolve(push_scenario(dp=0.6, hold=6.0), engine="reference"))
     ph = res.summary["phases"][-1]
     assert abs(ph["f_est_bias_N"]) < 0.02 * ph["f_contact_mean_N"]
     assert ph["f_est_mean_N"] == pytest.approx(ph["f_contact_mean_N"], rel=0.02)

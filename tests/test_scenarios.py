@@ -5,7 +5,8 @@ import pytest
 from comshift.cli import main
 from comshift.errors import ComshiftInputError
 from comshift.scenarios import library_names, load_scenario
-from comshift.sim.runner import plan_phases, resolve
+from comshift.sim.phases import plan_phases
+from comshift.sim.setup import resolve
 
 
 def test_library_scenarios_load():
@@ -96,7 +97,7 @@ def test_simulate_cli_writes_log_and_summary(tmp_path, capsys):
 def test_every_library_scenario_runs_shortened_on_both_engines(name, engine):
     """Smoke test: each phase cut to 0.4 s; the run must not blow up on either plant."""
     from comshift.report.reproduce import smoke_sets
-    from comshift.sim.runner import run
+    from comshift.sim.run import run
 
     sets = smoke_sets(name, cap_s=0.4)
     res = run(resolve(load_scenario(name, sets), engine=engine))
@@ -108,7 +109,7 @@ def test_every_library_scenario_runs_shortened_on_both_engines(name, engine):
 def test_saturated_fraction_follows_the_static_thrust_demand():
     """dp = 0.8 m at l = 0 needs 5.81 N per back rotor (statics): with 5.55 N rotors the push
     saturates for the whole phase, with the default 12 N never."""
-    from comshift.sim.runner import run
+    from comshift.sim.run import run
 
     sat = {}
     for omega_max in (680.0, 1000.0):

@@ -157,7 +157,8 @@ def test_long_mocap_latency_delivers_the_sample_late():
 def test_long_latency_runs_in_closed_loop():
     """A run with delay lines longer than the old limit goes through without error."""
     from comshift.scenarios import load_scenario
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
 
     setup = resolve(load_scenario("hover", {"phases.0.duration_s": 0.5,
                                             "phases.1.duration_s": 0.5}),
@@ -225,19 +226,3 @@ def test_true_state_views_its_row():
         TrueState(speed=1.0)
     with pytest.raises(ValueError):
         TrueState(np.zeros(3))
-
-
-def test_vec_shims_keep_the_old_names_and_limits():
-    from comshift.vec import plant as vp
-    from comshift.vec import sensors as vs
-
-    assert vp.TS_SIZE == TRUTH.size == 34 and vp.TS_CONTACT == 33
-    assert vs.SC_SIZE == SENSOR_CONFIG.size
-    sc = vs.pack_config(P, False)
-    assert int(sc[SENSOR_CONFIG.ix.state_size]) <= vs.SS_SIZE
-    with pytest.raises(ValueError, match="slots"):
-        vs.pack_config(with_overrides(P, {"sensors.mocap.latency_s": 0.5}), False)
-    # the old controller-input row: slot 20 (p_WD x there) is left alone
-    ci = np.full(40, 7.0)
-    vs.sensors_estimate(sc, sensor_state(sc), TrueState().row, ci)
-    assert ci[20] == 7.0 and ci[ESTIMATE.ix.in_contact] == 0.0

@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 
 from comshift.cli import main
-from comshift.sim import batch
-from comshift.sim.batch import PHASE_FIELDS
+from comshift.sim import pool as batch
+from comshift.sim.pool import PHASE_FIELDS
 from comshift.sweep import SweepDir, make_sweep, run_sweep, verdict
 from comshift.sweep.driver import TIMING_COLUMNS
 

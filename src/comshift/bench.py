@@ -3,13 +3,15 @@
 :func:`run_benchmarks` measures, in one process (``comshift bench [--json] [--quick]``):
 
 ``control_step``
-    One full INTERACTION-mode :meth:`Controller.step` (impedance, geometric attitude, tilt and
-    pseudo-inverse allocation, diagnostics) on a vehicle in contact with the plate out, through
-    the public API: ``median_us``, ``p99_us`` (fast path, the default), ``plain_median_us`` (the
-    plain reference implementation), ``samples``. The garbage collector is paused while timing.
+    One full INTERACTION-mode control step (impedance, geometric attitude, tilt and
+    pseudo-inverse allocation, diagnostics) on a vehicle in contact with the plate out:
+    ``median_us``, ``p99_us`` through the public API :meth:`Controller.step` (objects in and
+    out), ``rows_median_us``, ``rows_p99_us`` through :meth:`Controller.step_rows` (packed rows
+    in and out, the path of a real-time node), ``samples``. The garbage collector is paused while
+    timing.
 ``mujoco``
     The ``push`` scenario on MuJoCo (1 kHz physics, 250 Hz control, realistic sensors) through
-    :func:`comshift.sim.runner.run`: ``real_time_factor`` (simulated / wall time of the loop);
+    :func:`comshift.sim.run.run`: ``real_time_factor`` (simulated / wall time of the loop);
     ``raw_real_time_factor`` and ``raw_steps_per_s``, the same model stepped by MuJoCo alone
     (``mujoco.rollout``, no Python) through the very same trajectory, replaying the run's
     controls; ``ratio`` = real_time_factor / raw_real_time_factor (1 means the controller,
@@ -20,7 +22,7 @@
 ``reference``
     The same scenario on the reference plant: ``real_time_factor``, ``sim_time_s``.
 ``batch``
-    :class:`comshift.vec.batch.BatchRun` throughput, vehicles pushing on the wall from the first
+    :class:`comshift.sim.fleet.Fleet` throughput, vehicles pushing on the wall from the first
     step (each with its own gains, contact parameters and noise seed), controller and sensors
     included: ``reference`` and ``mujoco``, each a list of ``{"n", "vehicle_steps_per_s",
     "sim_time_s", "wall_time_s", "complete_fraction"}``. A vehicle-step is one 1 ms physics step
@@ -50,17 +52,18 @@ QUICK_PUSH = {"phases.5.duration_s": 4.0, "phases.6.duration_s": 4.0,
               "phases.5.settle_s": 2.0, "phases.6.settle_s": 2.0}
 TARGETS = {
     "control_step_median_us": ("<=", 15.0),
-    "mujoco_ratio": (">=", 0.6),
+    "mujoco_ratio": (">=", 0.85),
     "mujoco_contact_real_time_factor": (">=", 100.0),
-    "reference_real_time_factor": (">=", 500.0),
-    "batch_reference_n10000_vehicle_steps_per_s": (">=", 1.0e6),
+    "reference_real_time_factor": (">=", 700.0),
+    "batch_reference_n10000_vehicle_steps_per_s": (">=", 2.0e6),
     "batch_mujoco_n1000_vehicle_steps_per_s": (">=", 2.0e5),
 }
 
 
 def bench_control_step(n: int = 20000) -> dict[str, Any]:
-    """Median and p99 of one INTERACTION-mode control step [us] (fast and plain paths)."""
+    """Median and p99 of one INTERACTION-mode control step [us], objects and packed rows."""
     from comshift.control import Controller, Estimate, Mode, Reference
+    from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE, pack_estimate, pack_reference
     from comshift.model.rotations import rpy_to_R
     from comshift.params import load_params
 
@@ -71,38 +74,39 @@ def bench_control_step(n: int = 20000) -> dict[str, Any]:
                      R_WB=rpy_to_R(*(0.02 * rng.normal(size=3))),
                      w_WB_B=0.05 * rng.normal(size=3), tilt_rad=0.3, plate_l_m=0.12,
                      in_contact=True) for _ in range(64)]
-    ref = Reference(mode=Mode.INTERACTION, p_WD=np.array([0.8, 0.0, 1.0]), plate_target_m=0.18,
+    ref = Reference(mode=Mode.INTERACTION, p_WD=np.array([0.8, 0.0, 1.0]), plate_goal_m=0.18,
                     plate_speed_m_s=0.005)
+    est_rows = np.stack([ESTIMATE.zeros() for _ in ests])
+    for e, r in zip(ests, est_rows, strict=True):
+        pack_estimate(e, r)
+    ref_row, out_row = REFERENCE.zeros(), OUTPUT.zeros()
+    pack_reference(ref, ref_row)
     out: dict[str, Any] = {"samples": n}
-    for fast in (True, False):
-        c = Controller(p, fast=fast)
+    c = Controller(p)
+    for key, call in (("", lambda k: c.step(0.0, ests[k % 64], ref)),
+                      ("rows_", lambda k: c.step_rows(est_rows[k % 64], ref_row, out_row))):
         c.reset(ests[0], Mode.INTERACTION)
-        m = n if fast else max(n // 10, 500)
         for k in range(500):
-            c.step(k * c.dt, ests[k % 64], ref)
-        ts = np.empty(m)
+            call(k)
+        ts = np.empty(n)
         clock = time.perf_counter_ns
         gc.disable()
         try:
-            for k in range(m):
-                est = ests[k % 64]
+            for k in range(n):
                 t0 = clock()
-                c.step(0.0, est, ref)
+                call(k)
                 ts[k] = clock() - t0
         finally:
             gc.enable()
         ts *= 1e-3
-        if fast:
-            out["median_us"] = float(np.median(ts))
-            out["p99_us"] = float(np.percentile(ts, 99))
-        else:
-            out["plain_median_us"] = float(np.median(ts))
+        out[f"{key}median_us"] = float(np.median(ts))
+        out[f"{key}p99_us"] = float(np.percentile(ts, 99))
     return out
 
 
 def _push_setup(engine: str, quick: bool) -> Any:
     from comshift.scenarios import load_scenario
-    from comshift.sim.runner import resolve
+    from comshift.sim.setup import resolve
 
     return resolve(load_scenario("push", QUICK_PUSH if quick else {}), engine=engine)
 
@@ -110,30 +114,33 @@ def _push_setup(engine: str, quick: bool) -> Any:
 def mujoco_closed_and_raw(setup: Any) -> dict[str, Any]:
     """A MuJoCo run's real-time factor and that of MuJoCo alone on the same trajectory.
 
-    The run goes through :func:`comshift.sim.runner.run`; then a fresh plant replays the run's
+    The run goes through :func:`comshift.sim.run.run`; then a fresh plant replays the run's
     controls (every physics step's, rebuilt from the logged commands and the plant's ramps)
     with ``mujoco.rollout``: no Python per step, the same states, the same contacts.
     """
     import mujoco
     from mujoco import rollout
 
-    from comshift.sim.runner import make_plant, plan_phases, run
-    from comshift.vec import loop as vl
-    from comshift.vec import mj
+    from comshift.sim.mujoco_plant import mj_controls
+    from comshift.sim.run import control_rate, run
+    from comshift.sim.setup import make_plant
 
-    res = run(setup)
+    res = run(setup, observer=False)
     s, log = res.summary, res.log
     scn = setup.scenario
     plant = make_plant(setup, 1.0 / scn.physics_rate_hz)
-    rate = scn.control_rate_hz or setup.controller_params.control.rate_hz
-    n_sub = round(scn.physics_rate_hz / rate)
-    table = vl.pack_plans(plan_phases(scn, setup.plant_params.tip_x_m))
+    _, n_sub = control_rate(setup)
+    speeds = [p.spec.plate_speed_m_s for p in res_plans(setup)]
     phase = log.phase_index.to_numpy()
-    controls = mj.replay_controls(
-        mj.pack_config(plant), np.array([plant._tilt_cmd, plant._plate_cmd]),
-        log[[f"omega_cmd_{i}_rad_s" for i in range(1, 9)]].to_numpy(),
-        log.tilt_cmd_rad.to_numpy(), log.plate_cmd_m.to_numpy(),
-        table[phase, vl.PL_HAS_SPEED], table[phase, vl.PL_SPEED], n_sub, plant.model.nu)
+    omega = log[[f"omega_cmd_{i}_rad_s" for i in range(1, 9)]].to_numpy()
+    tilt, plate = log.tilt_cmd_rad.to_numpy(), log.plate_cmd_m.to_numpy()
+    controls = np.zeros((len(log) * n_sub, plant.model.nu))
+    ms = plant.actuator_row.copy()
+    for k in range(len(log)):  # MujocoPlant.step's controls, rebuilt from the logged commands
+        v = speeds[phase[k]]
+        for j in range(n_sub):
+            mj_controls(plant.config, ms, omega[k], tilt[k], plate[k], v is not None,
+                        0.0 if v is None else v, controls[k * n_sub + j])
     m, d = plant.model, plant.data
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.empty(mujoco.mj_stateSize(m, spec))
@@ -157,9 +164,16 @@ def mujoco_closed_and_raw(setup: Any) -> dict[str, Any]:
             "outcome": s["outcome"]}
 
 
+def res_plans(setup: Any) -> list:
+    """The phase plans of a setup."""
+    from comshift.sim.phases import plan_phases
+
+    return plan_phases(setup.scenario, setup.plant_params.tip_x_m)
+
+
 def bench_mujoco(quick: bool) -> dict[str, Any]:
     """``push`` on MuJoCo: closed-loop and raw real-time factors; and a push in contact only."""
-    from comshift.sim.runner import resolve
+    from comshift.sim.setup import resolve
 
     out = mujoco_closed_and_raw(_push_setup("mujoco", quick))
     out["scenario"] = "push" + (" (quick: plate phases 4 s)" if quick else "")
@@ -172,9 +186,9 @@ def bench_mujoco(quick: bool) -> dict[str, Any]:
 
 def bench_reference(quick: bool) -> dict[str, Any]:
     """Closed-loop real-time factor of ``push`` on the reference plant."""
-    from comshift.sim.runner import run
+    from comshift.sim.run import run
 
-    s = run(_push_setup("reference", quick)).summary
+    s = run(_push_setup("reference", quick), observer=False).summary
     return {"scenario": "push" + (" (quick: plate phases 4 s)" if quick else ""),
             "sim_time_s": s["sim_time_s"], "wall_time_s": s["wall_time_s"],
             "real_time_factor": s["real_time_factor"], "outcome": s["outcome"]}
@@ -194,14 +208,14 @@ def batch_scenario(duration_s: float) -> Any:
 
 
 def bench_batch(engine: str, sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict]:
-    """Throughput of :class:`BatchRun` at each N (vehicles with their own gains and seeds)."""
-    from comshift.sim.runner import resolve
-    from comshift.vec.batch import BatchRun
+    """Throughput of :class:`Fleet` at each N (vehicles with their own gains and seeds)."""
+    from comshift.sim.fleet import Fleet
+    from comshift.sim.setup import resolve
 
     rows = []
     for n in sizes:
         setup = resolve(batch_scenario(sim_s[n]), engine=engine)
-        b = BatchRun.perturbed(setup, n, seed=n)
+        b = Fleet.perturbed(setup, n, seed=n)
         r = b.run()
         rows.append({"n": n, "vehicle_steps_per_s": r.vehicle_steps_per_s,
                      "sim_time_s": sim_s[n], "wall_time_s": r.wall_time_s,

@@ -57,9 +57,7 @@ def _source_hash(numba_version: str, sources: list[Path]) -> str:
     return h.hexdigest()[:16]
 
 
-#: Name of the stamp file in each cache folder. Distinct from the one :mod:`comshift.vec._jit`
-#: writes into ``vec/__pycache__``: sharing one file made the two overwrite each other's stamp and
-#: purge the compiled kernels in every process.
+#: Name of the stamp file in each cache folder.
 STAMP = "comshift-jit.stamp"
 
 

@@ -40,6 +40,8 @@ class Field:
         unit: SI unit of every slot (``"-"`` for pure numbers, ``"0/1"`` for flags).
         frame: frame the values are expressed in (``"W"``, ``"B"``), or ``""``.
         doc: one line: what it is; a shape for matrices (``"(3, 3) row-major"``).
+        parts: names of the components in table columns (``("x", "y", "z")``); default
+            ``x, y, z`` for size 3, ``1 .. n`` otherwise.
     """
 
     name: str
@@ -47,6 +49,7 @@ class Field:
     unit: str = "-"
     frame: str = ""
     doc: str = ""
+    parts: tuple[str, ...] = ()
 
 
 class Row:
@@ -121,6 +124,10 @@ class Row:
         off, f = self._by_name[name]
         return float(buf[off]) if f.size == 1 else buf[off:off + f.size].copy()
 
+    def columns(self) -> list[str]:
+        """Table column names of every slot, in order (:func:`column_names`)."""
+        return [c for f in self.fields for c in column_names(f)]
+
     def table(self) -> str:
         """The fields as a Markdown table (offset, name, size, unit, frame, meaning)."""
         lines = [f"**{self.name}** ({self.size} slots)", "",
@@ -128,6 +135,23 @@ class Row:
         for name, (off, f) in self._by_name.items():
             lines.append(f"| {off} | `{name}` | {f.size} | {f.unit} | {f.frame} | {f.doc} |")
         return "\n".join(lines)
+
+
+#: Column-name suffix of each unit (units without one: pure numbers, flags, indices).
+UNIT_SUFFIX = {"m": "_m", "m/s": "_m_s", "m/s^2": "_m_s2", "rad": "_rad", "rad/s": "_rad_s",
+               "N": "_N", "N m": "_Nm", "s": "_s", "kg": "_kg", "Hz": "_Hz"}
+
+
+def column_names(f: Field) -> list[str]:
+    """Table column names of a field: name, component, unit suffix (``p_WB_W_x_m``)."""
+    suffix = UNIT_SUFFIX.get(f.unit, "")
+    if f.size == 1:
+        return [f.name + suffix]
+    parts = f.parts or (("x", "y", "z") if f.size == 3 else tuple(str(i + 1)
+                                                                 for i in range(f.size)))
+    if len(parts) != f.size:
+        raise ValueError(f"field '{f.name}': {len(parts)} part names for size {f.size}")
+    return [f"{f.name}_{p}{suffix}" for p in parts]
 
 
 def row(name: str, *fields: Field) -> Row:

@@ -11,7 +11,8 @@ front of the back rotor, r_l = l1 / (l1 + l2) in [0, 1], and in equilibrium
 with f_c = 0 once f_g would exceed T2, i.e. for r_l >= T2 / G0 (the back rotor can no longer carry
 its share of the weight, let alone push). Torque balance about the CoM is T1 l1 = f_g l2.
 
-For the octocopter, r_l = (L - d) / (2 L) with the CoM offset d along +x_B (CONVENTIONS erratum 2).
+For the octocopter, r_l = (L - d) / (2 L) with the CoM offset d along +x_B
+(docs/conventions.md, erratum 2).
 """
 
 from __future__ import annotations

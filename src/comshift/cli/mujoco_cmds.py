@@ -53,7 +53,8 @@ def _view(args: argparse.Namespace) -> int:
     import mujoco.viewer
 
     from comshift.scenarios import load_scenario
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
 
     setup = resolve(load_scenario(args.scenario), params_file=args.params, engine="mujoco")
     state: dict[str, object] = {}

@@ -38,7 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _simulate(args: argparse.Namespace) -> int:
     from comshift.scenarios import load_scenario
-    from comshift.sim.runner import Outcome, resolve, run, write_outputs
+    from comshift.sim.outcomes import Outcome
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+    from comshift.sim.summary import write_outputs
 
     param_sets, scn_sets = {}, {}
     for text in args.sets:
@@ -60,9 +63,6 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    from comshift.estimation.observer import attach_observer
-
-    result = attach_observer(result)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     log_path, sum_path = write_outputs(result, out)
     s = result.summary

@@ -145,7 +145,7 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
 
 def _sweep(args: argparse.Namespace) -> int:
     from comshift.scenarios.load import load_scenario
-    from comshift.sim.batch import split_overrides
+    from comshift.sim.pool import split_overrides
     from comshift.sweep.backends import import_ray
     from comshift.sweep.driver import run_sweep
     from comshift.sweep.plots import pick_keys

@@ -1,27 +1,36 @@
 """Controller of the aerial manipulator: attitude, impedance, allocation, navigation, plate.
 
-Never imports MuJoCo. :class:`Controller` takes its own parameter copy at construction and reads
-no parameter field per step.
+The law is written once, in :mod:`comshift.control.law` (hot code over packed rows, compiled or
+interpreted, see :mod:`comshift.jit`); :class:`Controller` and :class:`Allocator` are thin
+wrappers for Python callers. Never imports MuJoCo. :class:`Controller` takes its own parameter
+copy at construction and reads no parameter field per step.
 """
 
-from comshift.control.allocation import (
-    AllocationResult,
-    Allocator,
-    tilt_command,
-    tilt_from_wrench,
-)
-from comshift.control.attitude import attitude_errors, attitude_torque, integrate_error
+from comshift.control.allocation import ALLOCATORS, AllocationResult, Allocator, bounded_lambda
 from comshift.control.controller import Controller
-from comshift.control.impedance import force_to_roll_and_body_force, impedance_force_W
-from comshift.control.navigation import (
-    collective_thrust,
-    navigation_force_W,
+from comshift.control.law import (
+    plate_limit_m,
+    plate_step,
+    roll_and_body_force,
     thrust_direction_attitude,
+    tilt_command,
 )
-from comshift.control.plate import plate_limit_m, plate_step
-from comshift.control.types import Command, Diagnostics, Estimate, Mode, Reference
+from comshift.control.types import (
+    ESTIMATE,
+    OUTPUT,
+    REFERENCE,
+    Command,
+    Diagnostics,
+    Estimate,
+    Mode,
+    Reference,
+)
 
 __all__ = [
+    "ALLOCATORS",
+    "ESTIMATE",
+    "OUTPUT",
+    "REFERENCE",
     "AllocationResult",
     "Allocator",
     "Command",
@@ -30,16 +39,10 @@ __all__ = [
     "Estimate",
     "Mode",
     "Reference",
-    "attitude_errors",
-    "attitude_torque",
-    "collective_thrust",
-    "force_to_roll_and_body_force",
-    "impedance_force_W",
-    "integrate_error",
-    "navigation_force_W",
+    "bounded_lambda",
     "plate_limit_m",
     "plate_step",
+    "roll_and_body_force",
     "thrust_direction_attitude",
     "tilt_command",
-    "tilt_from_wrench",
 ]

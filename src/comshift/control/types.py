@@ -9,7 +9,8 @@ store in a log without copying).
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +83,9 @@ class Reference:
             and pitch from the thrust direction).
         v_WD: (3,) feed-forward velocity in W [m/s]; None means zero.
         a_WD: (3,) feed-forward acceleration in W [m/s^2]; None means zero.
-        plate_target_m: plate position to move to [m]; clamped to the plate limits.
+        w_WD_D: (3,) desired angular velocity in D [rad/s]; None means zero.
+        dw_WD_D: (3,) desired angular acceleration in D [rad/s^2]; None means zero.
+        plate_goal_m: plate position to move to [m]; clamped to the plate limits.
         plate_speed_m_s: plate rate limit [m/s]; None means ``params.plate.speed_m_s``.
     """
 
@@ -92,8 +95,106 @@ class Reference:
     pitch_rad: float = 0.0
     v_WD: np.ndarray | None = None
     a_WD: np.ndarray | None = None
-    plate_target_m: float = 0.0
+    w_WD_D: np.ndarray | None = None
+    dw_WD_D: np.ndarray | None = None
+    plate_goal_m: float = 0.0
     plate_speed_m_s: float | None = None
+
+
+
+#: The controller's set point, packed (the hot code's form of :class:`Reference`).
+REFERENCE = row(
+    "reference",
+    Field("mode", 1, "0/1", "", "0 NAVIGATION, 1 INTERACTION; a change is a mode switch"),
+    Field("p_WD", 3, "m", "W", "desired position of O_B"),
+    Field("v_WD", 3, "m/s", "W", "feed-forward velocity"),
+    Field("a_WD", 3, "m/s^2", "W", "feed-forward acceleration"),
+    Field("yaw", 1, "rad", "", "desired yaw psi* (both modes)"),
+    Field("pitch", 1, "rad", "", "desired pitch theta* (INTERACTION)"),
+    Field("w_WD_D", 3, "rad/s", "D", "desired angular velocity"),
+    Field("dw_WD_D", 3, "rad/s^2", "D", "desired angular acceleration"),
+    Field("plate_goal", 1, "m", "B", "plate position to move to (clamped to the limits)"),
+    Field("has_plate_speed", 1, "0/1", "", "plate_speed is given (else the platform's)"),
+    Field("plate_speed", 1, "m/s", "", "plate rate limit of this step"),
+)
+
+#: The controller's command and every diagnostic of one step, packed (read as
+#: :class:`Command` and :class:`Diagnostics`).
+OUTPUT = row(
+    "controller output",
+    Field("omega", 8, "rad/s", "", "rotor speed commands Omega_1..8, in [0, omega_max]"),
+    Field("tilt_cmd", 1, "rad", "B", "tilt command a* sent to the servo and used in H"),
+    Field("plate_cmd", 1, "m", "B", "plate position command (rate-limited, clamped)"),
+    Field("e_p_W", 3, "m", "W", "position error p_WB - p_WD"),
+    Field("e_v_W", 3, "m/s", "W", "velocity error v_WB_W - v_WD"),
+    Field("e_R", 3, "-", "B", "attitude error 0.5 vee(R_D^T R - R^T R_D)"),
+    Field("e_w", 3, "rad/s", "B", "rate error w - R^T R_D w_D"),
+    Field("e_I", 3, "rad", "B", "attitude integral used this step"),
+    Field("e_pI_W", 3, "m s", "W", "navigation integral used this step (0 in INTERACTION)"),
+    Field("F_law_W", 3, "N", "W", "force of the mode's law, before blending"),
+    Field("F_des_W", 3, "N", "W", "commanded actuation force R_D F_des_B"),
+    Field("F_des_B", 3, "N", "B", "commanded actuation force (F1*, 0, F3*)"),
+    Field("Gamma_des_B", 3, "N m", "B", "commanded torque about O_B"),
+    Field("rpy_des", 3, "rad", "", "desired roll, pitch, yaw: R_D = Rz Ry Rx"),
+    Field("tilt_des", 1, "rad", "B", "tilt formula before guard and clamp"),
+    Field("lambda_des", 8, "(rad/s)^2", "", "pseudo-inverse solution Omega^2 (unbounded)"),
+    Field("lambda_cmd", 8, "(rad/s)^2", "", "allocated Omega^2 in [0, omega_max^2]"),
+    Field("wrench_des_B", 6, "N, N m", "B", "demanded [F*; Gamma*]"),
+    Field("wrench_residual_B", 6, "N, N m", "B", "demanded minus achieved wrench"),
+    Field("rotor_saturated", 1, "0/1", "", "the pseudo-inverse solution left the box"),
+    Field("tilt_saturated", 1, "0/1", "", "tilt guard or clamp acted"),
+    Field("plate_blocked", 1, "0/1", "", "the plate wants to move but may not"),
+    Field("roll_limited", 1, "0/1", "", "the roll limit acted (INTERACTION)"),
+    Field("integrators_frozen", 1, "0/1", "", "integrators held this step"),
+    Field("blend", 1, "-", "", "weight of the switch offsets applied this step"),
+    Field("d", 1, "m", "B", "CoM offset d = (m_S/m) l used this step"),
+    Field("I_diag", 3, "kg m^2", "B", "inertia diag I(l) used this step"),
+    Field("needs_bounded", 1, "0/1", "", "the bounded allocator must replace lambda_cmd"),
+)
+
+
+
+def pack_estimate(est: Estimate, out: np.ndarray) -> None:
+    """Write ``est`` into an :data:`ESTIMATE` row ``out`` (overwritten)."""
+    e = ESTIMATE.ix
+    out[e.p_WB:e.p_WB + 3] = est.p_WB
+    out[e.v_WB_W:e.v_WB_W + 3] = est.v_WB_W
+    out[e.R_WB:e.R_WB + 9] = np.asarray(est.R_WB).reshape(9)
+    out[e.w_WB_B:e.w_WB_B + 3] = est.w_WB_B
+    out[e.plate_l] = est.plate_l_m
+    out[e.in_contact] = 1.0 if est.in_contact else 0.0
+    out[e.tilt] = est.tilt_rad
+
+
+def estimate_of(row: np.ndarray) -> Estimate:
+    """The :class:`Estimate` of an :data:`ESTIMATE` row (arrays are copies)."""
+    e = ESTIMATE.ix
+    return Estimate(p_WB=row[e.p_WB:e.p_WB + 3].copy(), v_WB_W=row[e.v_WB_W:e.v_WB_W + 3].copy(),
+                    R_WB=row[e.R_WB:e.R_WB + 9].reshape(3, 3).copy(),
+                    w_WB_B=row[e.w_WB_B:e.w_WB_B + 3].copy(), tilt_rad=float(row[e.tilt]),
+                    plate_l_m=float(row[e.plate_l]), in_contact=bool(row[e.in_contact] != 0.0))
+
+
+def pack_reference(ref: Reference, out: np.ndarray) -> None:
+    """Write ``ref`` into a :data:`REFERENCE` row ``out`` (None feed-forwards become zeros).
+
+    Raises:
+        ValueError: ``ref.mode`` is not a :class:`Mode` nor one of its values.
+    """
+    r = REFERENCE.ix
+    out[:] = 0.0
+    out[r.mode] = 1.0 if Mode(ref.mode) is Mode.INTERACTION else 0.0
+    out[r.p_WD:r.p_WD + 3] = ref.p_WD
+    for name, v in (("v_WD", ref.v_WD), ("a_WD", ref.a_WD), ("w_WD_D", ref.w_WD_D),
+                    ("dw_WD_D", ref.dw_WD_D)):
+        if v is not None:
+            out[REFERENCE.slice(name)] = v
+    out[r.yaw] = ref.yaw_rad
+    out[r.pitch] = ref.pitch_rad
+    out[r.plate_goal] = ref.plate_goal_m
+    if ref.plate_speed_m_s is not None:
+        out[r.has_plate_speed] = 1.0
+        out[r.plate_speed] = ref.plate_speed_m_s
 
 
 @dataclass(slots=True)
@@ -103,96 +204,59 @@ class Command:
     Attributes:
         omega_rad_s: (8,) rotor speed commands Omega_1..Omega_8 [rad/s], in [0, omega_max].
         tilt_rad: back-rotor tilt command a* [rad], clamped to the servo range.
-        plate_target_m: plate position command [m], rate-limited and within the plate limits.
+        plate_cmd_m: plate position command [m], rate-limited and within the plate limits (the
+            plate *goal* is the reference's ``plate_goal_m``).
     """
 
     omega_rad_s: np.ndarray
     tilt_rad: float
-    plate_target_m: float
+    plate_cmd_m: float
 
 
-@dataclass(slots=True)
 class Diagnostics:
-    """Internal signals of one control step, for logging.
+    """Internal signals of one control step, read by name from an :data:`OUTPUT` row.
 
-    Attributes:
-        t: time passed to :meth:`Controller.step` [s].
+    Every field of :data:`OUTPUT` is an attribute (its table in ``docs/develop.md`` gives shape,
+    unit and frame): arrays are views of the row, flags (unit ``0/1``) are bools, other scalars
+    floats. ``t`` and ``mode`` are the step's time [s] and mode.
+
+    Args:
+        t: time of the step [s].
         mode: the mode that ran.
-        e_p_W: (3,) position error p_WB - p_WD in W [m].
-        e_v_W: (3,) velocity error v_WB_W - v_WD in W [m/s].
-        e_R: (3,) attitude error 0.5 vee(R_D^T R - R^T R_D) [-].
-        e_w: (3,) angular-velocity error w - R^T R_D w_D in B [rad/s].
-        e_I: (3,) attitude integral error used this step [rad].
-        e_pI_W: (3,) navigation position integral used this step [m s] (zero in INTERACTION).
-        F_law_W: (3,) force demanded by the mode's law in W, before any switch blending [N].
-        F_des_W: (3,) commanded actuation force in W, R_D F_des_B [N].
-        F_des_B: (3,) commanded actuation force in B, (F1*, 0, F3*) [N].
-        Gamma_des_B: (3,) commanded actuation torque about O_B in B [N m].
-        roll_des_rad, pitch_des_rad, yaw_des_rad: desired attitude, R_D = Rz Ry Rx [rad].
-        tilt_des_rad: tilt from the allocation formula before guarding and clamping [rad].
-        tilt_cmd_rad: tilt sent to the servo and used to build H [rad].
-        lambda_des: (8,) unconstrained pseudo-inverse solution Omega^2 [(rad/s)^2]; may be
-            negative or above omega_max^2.
-        lambda_cmd: (8,) allocated Omega^2 within [0, omega_max^2] [(rad/s)^2].
-        wrench_des_B: (6,) demanded [F*; Gamma*] in B [N, N m].
-        wrench_residual_B: (6,) demanded minus achieved, wrench_des_B - H(a_cmd) lambda_cmd.
-        rotor_saturated: the pseudo-inverse solution left [0, omega_max^2].
-        tilt_saturated: the tilt formula left the servo range or had a non-positive denominator.
-        plate_blocked: the plate command wants to move but may not (mode or no contact).
-        roll_limited: INTERACTION: the roll limit acted, F_des_W differs from F_law_W.
-        integrators_frozen: the integrators did not integrate this step (saturation).
-        blend: weight of the mode-switch offsets still applied, 1 at a switch, decaying to 0 [-].
-        d_m: CoM offset d = (m_S/m) l used by the model this step [m].
-        I_diag: (3,) inertia diag I(l) used this step [kg m^2].
+        row: (OUTPUT.size,) the step's output row (owned by this object).
     """
 
-    t: float
-    mode: Mode
-    e_p_W: np.ndarray
-    e_v_W: np.ndarray
-    e_R: np.ndarray
-    e_w: np.ndarray
-    e_I: np.ndarray
-    e_pI_W: np.ndarray
-    F_law_W: np.ndarray
-    F_des_W: np.ndarray
-    F_des_B: np.ndarray
-    Gamma_des_B: np.ndarray
-    roll_des_rad: float
-    pitch_des_rad: float
-    yaw_des_rad: float
-    tilt_des_rad: float
-    tilt_cmd_rad: float
-    lambda_des: np.ndarray
-    lambda_cmd: np.ndarray
-    wrench_des_B: np.ndarray
-    wrench_residual_B: np.ndarray
-    rotor_saturated: bool
-    tilt_saturated: bool
-    plate_blocked: bool
-    roll_limited: bool
-    integrators_frozen: bool
-    blend: float
-    d_m: float
-    I_diag: np.ndarray
+    __slots__ = ("mode", "row", "t")
+
+    def __init__(self, t: float, mode: Mode, row: np.ndarray) -> None:
+        self.t = t
+        self.mode = mode
+        self.row = row
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            f = OUTPUT.field(name)
+        except KeyError:
+            raise AttributeError(f"Diagnostics has no field {name!r}") from None
+        if f.size > 1:
+            return self.row[OUTPUT.slice(name)]
+        v = float(self.row[OUTPUT.offset(name)])
+        return v != 0.0 if f.unit == "0/1" else v
 
     def flat(self) -> dict[str, float | bool | str]:
         """One scalar per key, for tabular logs.
 
-        Arrays are split into components: 3-vectors get ``_x/_y/_z``, 6-vector wrenches
-        ``_fx .. _tz`` and 8-vectors the rotor numbers ``_1 .. _8``; ``mode`` becomes its value.
-
-        Returns:
-            Mapping of column name to value.
+        Arrays are split into components: 3-vectors get ``_x/_y/_z`` (``rpy_des`` gets
+        ``_roll/_pitch/_yaw``), 6-vector wrenches ``_fx .. _tz`` and 8-vectors the rotor numbers
+        ``_1 .. _8``; ``mode`` becomes its value.
         """
-        out: dict[str, float | bool | str] = {}
-        for f in fields(self):
+        out: dict[str, float | bool | str] = {"t": self.t, "mode": Mode(self.mode).value}
+        for f in OUTPUT.fields:
             v = getattr(self, f.name)
             if isinstance(v, np.ndarray):
-                for suffix, x in zip(_SUFFIXES[v.shape[0]], v.tolist(), strict=True):
+                names = ("roll", "pitch", "yaw") if f.name == "rpy_des" else _SUFFIXES[f.size]
+                for suffix, x in zip(names, v.tolist(), strict=True):
                     out[f"{f.name}_{suffix}"] = x
-            elif isinstance(v, Mode):
-                out[f.name] = v.value
             else:
                 out[f.name] = v
         return out

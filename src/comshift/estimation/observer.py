@@ -23,7 +23,6 @@ come from :mod:`comshift.model.inertia`, vectorised over the samples before the 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -35,9 +34,6 @@ from comshift.model.inertia import com_offset, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
 from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
-
-if TYPE_CHECKING:
-    from comshift.sim.runner import RunResult
 
 F64 = NDArray[np.float64]
 
@@ -257,51 +253,7 @@ def add_estimates(
     return out
 
 
-def _nanmean(a: F64) -> float:
+def nan_mean(a: F64) -> float:
     """Mean of ``a`` with its NaN entries skipped (as pandas' ``mean``); NaN if all are NaN."""
     keep = ~np.isnan(a)
     return float(a[keep].mean()) if keep.any() else float("nan")
-
-
-def attach_observer(result: RunResult, gain: float = DEFAULT_GAIN) -> RunResult:
-    """Run the observer offline on a finished run.
-
-    Adds the estimate columns to the log and, per phase, ``f_est_mean_N``, ``f_est_bias_N``
-    (mean of estimate minus truth) and ``f_est_rmse_N`` [N] over the phase's statistics window
-    [``stats_from_s``, ``t_end_s``); the summary gains ``observer``.
-
-    Args:
-        result: a finished run; its log is not modified.
-        gain: K_o [1/s].
-
-    Returns:
-        A new result with the extended log and summary, the same setup.
-    """
-    from comshift.sim.runner import RunResult, wall_of
-
-    scn = result.setup.scenario
-    n_W = wall_of(scn).n_W if scn.wall.enabled else None
-    log = add_estimates(result.log, result.setup.controller_params, n_W, gain)
-    summary = dict(result.summary)
-    t = log.t_s.to_numpy()
-    f_est = log.f_n_est_N.to_numpy()
-    f_true = log.f_n_N.to_numpy() if n_W is not None else f_est
-    phases = []
-    for ph in summary["phases"]:
-        ph = dict(ph)
-        win = (t >= ph["stats_from_s"] - 1e-9) & (t < ph["t_end_s"] - 1e-9)
-        if n_W is None or not win.any():
-            ph.update(f_est_mean_N=None, f_est_bias_N=None, f_est_rmse_N=None)
-        else:
-            est = f_est[win]
-            err = est - f_true[win]
-            ph.update(f_est_mean_N=_nanmean(est), f_est_bias_N=float(err.mean()),
-                      f_est_rmse_N=float(np.sqrt(np.mean(err**2))))
-        phases.append(ph)
-    summary["phases"] = phases
-    summary["observer"] = {
-        "method": "momentum-based external wrench observer (Tomic et al. 2017), offline on the "
-        "measured log with the controller's parameter copy",
-        "gain_1_s": gain,
-    }
-    return RunResult(log, summary, result.setup)

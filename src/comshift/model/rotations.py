@@ -68,6 +68,21 @@ def quat_to_R_into(w: float, x: float, y: float, z: float, R: np.ndarray) -> Non
 
 
 @ijit
+def geodesic_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    """Angle [rad] of the rotation between Ra and Rb, both (9,) row-major: the attitude error.
+
+    acos((trace(Ra^T Rb) - 1) / 2), the argument clamped to [-1, 1].
+    """
+    tr = 0.0
+    for j in range(3):
+        tr += Ra[j] * Rb[j] + Ra[3 + j] * Rb[3 + j] + Ra[6 + j] * Rb[6 + j]
+    c = 0.5 * (tr - 1.0)
+    c = -1.0 if -1.0 > c else c
+    c = 1.0 if 1.0 < c else c
+    return math.acos(c)
+
+
+@ijit
 def quat_rate_into(q: np.ndarray, w0: float, w1: float, w2: float, out: np.ndarray,
                    k: int) -> None:
     """dq/dt = 0.5 q (x) (0, w_B) into ``out[k:k + 4]`` for q (4,) = (w, x, y, z), w_B [rad/s]."""

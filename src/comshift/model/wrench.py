@@ -1,4 +1,4 @@
-"""Rotor layout and the actuation wrench map H(a) (paper eqs. `f_a`, `t_a`; CONVENTIONS).
+"""Rotor layout and the actuation wrench map H(a) (paper eqs. `f_a`, `t_a`; docs/conventions.md).
 
 Rotor i (1-based) sits at p_BRi in B: front rotors at x = +L, back rotors at x = -L; coaxial pairs
 (1,6) at (+L, -W), (2,7) at (+L, +W), (3,8) at (-L, +W), (4,5) at (-L, -W), all at z = 0.

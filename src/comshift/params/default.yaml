@@ -1,6 +1,6 @@
 # comshift default platform: the prototype of Hui et al. (3.12 kg H-shaped coaxial octocopter).
 # Units are SI and in each field's name or in the schema (`comshift params show` prints both).
-# "paper" = stated in the paper; "assumed" = chosen in CONVENTIONS.md where the paper is silent.
+# "paper" = stated in the paper; "assumed" = chosen in docs/conventions.md where the paper is silent.
 name: hui2024-prototype
 gravity_m_s2: 9.81              # paper (as |g|)
 mass:

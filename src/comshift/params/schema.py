@@ -1,7 +1,7 @@
 """Typed, frozen parameter objects of the platform.
 
 Every field carries its unit and the origin of its bundled default value (``paper``: stated in
-Hui et al.; ``assumed``: chosen in ``CONVENTIONS.md`` because the paper omits it) as schema
+Hui et al.; ``assumed``: chosen in ``docs/conventions.md`` because the paper omits it) as schema
 metadata. Values are SI; angles in files are in degrees only in fields whose name ends in ``_deg``.
 The models hold no defaults: the bundled ``default.yaml`` is the single source of default values
 (see :mod:`comshift.params.load`).
@@ -69,7 +69,8 @@ class Inertia(_Frozen):
     """Inertia model I(l) = diag(I_xx, I_yy0 + s_y l^2, I_zz0 + s_z l^2) (paper eq. `inertia`).
 
     ``model = fit`` uses the paper's regression slopes; ``model = rigid_body`` replaces both slopes
-    by the parallel-axis value m_S (1 - m_S / m) about the system CoM (CONVENTIONS erratum 7).
+    by the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md,
+    erratum 7).
     """
 
     model: Annotated[Literal["fit", "rigid_body"], P("-", "paper", "which slopes to use")]

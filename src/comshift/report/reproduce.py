@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 
 from comshift import __version__
-from comshift.estimation.observer import attach_observer
 from comshift.params import PlatformParams, load_params
 from comshift.scenarios import load_scenario
-from comshift.sim.runner import RunResult, resolve, run, write_outputs
+from comshift.sim.run import run
+from comshift.sim.setup import resolve
+from comshift.sim.summary import RunResult, write_outputs
 
 #: The paper's measured push forces [N] per set-point depth dp [m] (Sec. V, figure reaction).
 PAPER_FORCES: dict[str, list[tuple[str, float, float, str]]] = {
@@ -85,7 +86,7 @@ def smoke_sets(name: str, cap_s: float = 1.0) -> dict[str, Any]:
 
 def _run_scenario(name: str, engine: str, out: Path, smoke: bool = False) -> RunResult:
     sets = smoke_sets(name) if smoke else None
-    res = attach_observer(run(resolve(load_scenario(name, sets), engine=engine)))
+    res = run(resolve(load_scenario(name, sets), engine=engine))
     write_outputs(res, out / "runs" / name)
     return res
 
@@ -185,7 +186,7 @@ def tracking_metrics(res: RunResult) -> dict[str, Any]:
 
 def sensitivity(engine: str, fast: bool, say: Callable[[str], None]) -> list[dict[str, Any]]:
     """Short reruns of the dp = 0.8 m push at l = 0 and l = 0.18 m under :data:`SENSITIVITY`."""
-    from comshift.sim.batch import make_specs, run_batch
+    from comshift.sim.pool import make_specs, run_batch
 
     hold = 6.0 if fast else 10.0
     base = {"phases.3.duration_s": hold}

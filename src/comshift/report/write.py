@@ -36,7 +36,7 @@ def blocks(data: dict[str, Any]) -> list[Block]:
               f"written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}. Paper: Hui "
               "et al., *Dynamic Center-of-Mass Displacement in Aerial Manipulation*. Parameters: "
               "the bundled default platform (paper values plus the assumed values of "
-              "CONVENTIONS.md); nothing was tuned to match the paper's numbers."),
+              "comshift's docs/conventions.md); nothing was tuned to match the paper's numbers."),
     ]
     if data.get("smoke"):
         b.append(("p", "**SMOKE TEST: every phase cut to 1 s. These numbers test the pipeline, "
@@ -219,8 +219,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
     items.append(
         "**Inertia.** The controller uses the paper's fits I_yy = 0.49 l^2 + 0.0538, "
         "I_zz = 0.52 l^2 + 0.0795; the MuJoCo plant's rigid bodies give slope "
-        "m_S (1 - m_S/m) = 0.63 kg (CONVENTIONS erratum 7). The mismatch is kept as real model "
-        "error; the plate moves slowly, so it matters little here.")
+        "m_S (1 - m_S/m) = 0.63 kg (docs/conventions.md, erratum 7). The mismatch is kept as "
+        "real model error; the plate moves slowly, so it matters little here.")
     items.append(
         "**Force estimate.** The estimated force is the momentum-based observer run offline on "
         "what the vehicle measured (rotor-speed feedback, encoders, motion capture), as the paper "
@@ -229,7 +229,7 @@ def differences(data: dict[str, Any]) -> list[Block]:
         "**Assumed values.** Plate mass 0.8775 kg, W = 0.16 m, L0 = 0.40 m, k_t = 1.2e-5, "
         "k_b/k_t = 0.017 m, Omega_max = 1000 rad/s, motor 0.03 s, servo 0.05 s and 5.5 rad/s, "
         "foam 3000 N/m, 30 N s/m, friction 0.4, motion capture 120 Hz, 0.5 mm, 0.1 deg, 5 ms "
-        "(CONVENTIONS.md; `comshift params show` lists every value and its source).")
+        "(docs/conventions.md; `comshift params show` lists every value and its source).")
     b.append(("ul", items))
     return b
 

@@ -2,15 +2,17 @@
 
 Commands arrive as rotor speeds, tilt and plate position, as for the reference plant: rotor speed
 commands become thrust controls k_t,i Omega^2 (MuJoCo filters them with the motor time constant),
-the tilt command is rate-limited here before MuJoCo's servo, and the plate target is rate-limited
-here (the lead screw's speed) before MuJoCo's stiff lead-screw actuator. The true contact force is
-read from MuJoCo's contact forces between the tip and the wall, expressed in W.
+the tilt command is rate-limited here before MuJoCo's servo, and the plate command is rate-limited
+here (the lead screw's speed) before MuJoCo's stiff lead-screw actuator (:func:`mj_controls`).
+The true state is read back by :func:`mj_truth`; the contact force from a MuJoCo contact sensor
+``tip_wall_force`` (the net force of the wall on the tip, in W) that the compiled model carries
+beyond the exported MJCF (:attr:`MujocoPlant.xml`). Sensors do not act on the dynamics;
+:meth:`MujocoPlant.contact_force_W` walks MuJoCo's contact list instead, and tests hold the two
+equal.
 
-With a wall, the compiled model carries one sensor more than the exported MJCF (:attr:`xml`):
-a MuJoCo contact sensor ``tip_wall_force`` (the net force of the wall on the tip, in W), which the
-compiled closed loop (:mod:`comshift.vec.mj`) reads instead of walking MuJoCo's contact list.
-Sensors do not act on the dynamics; :meth:`MujocoPlant.contact_force_W` stays the reference and
-tests hold the two equal.
+:func:`mj_controls` and :func:`mj_truth` are hot code (:mod:`comshift.jit`) over the rows
+:data:`MJ_CONFIG` and :data:`MJ_STATE`: :meth:`MujocoPlant.step` and the compiled closed loop
+(:mod:`comshift.sim.mujoco_loop`) call the same two functions.
 """
 
 from __future__ import annotations
@@ -21,18 +23,119 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from comshift.model.rotations import quat_to_R
+from comshift.jit import ijit
+from comshift.model.rotations import quat_to_R_into
 from comshift.model.wrench import thrust_coefficients
 from comshift.params.schema import PlatformParams
+from comshift.rows import Field, row
 from comshift.sim.contact import Wall
 from comshift.sim.mujoco_model import build_mjcf
-from comshift.sim.state import InitialState, TrueState
+from comshift.sim.state import TRUTH, InitialState, TrueState
 
 F64 = NDArray[np.float64]
 
 
 #: Name of the contact sensor added to the compiled model when there is a wall.
 CONTACT_SENSOR = "tip_wall_force"
+
+MJ_CONFIG = row(
+    "MuJoCo plant configuration",
+    Field("k_t", 8, "N/(rad/s)^2", "", "thrust coefficient of each rotor (lower rotors: eta k_t)"),
+    Field("thrust_max", 8, "N", "", "thrust limit of each rotor"),
+    Field("tilt_lo", 1, "rad", "B", "lower tilt limit"),
+    Field("tilt_hi", 1, "rad", "B", "upper tilt limit"),
+    Field("tilt_step", 1, "rad", "", "tilt rate limit times dt"),
+    Field("plate_hi", 1, "m", "B", "plate travel end"),
+    Field("plate_speed", 1, "m/s", "", "lead-screw speed (the platform's)"),
+    Field("dt", 1, "s", "", "physics step (MuJoCo's timestep)"),
+    Field("q_tilt", 1, "index", "", "qpos address of the tilt hinge"),
+    Field("q_plate", 1, "index", "", "qpos address of the plate slide"),
+    Field("sensor", 1, "index", "", "sensordata address of the tip-wall force, -1 without a wall"),
+    Field("n_W", 3, "-", "W", "wall outward normal"),
+)
+MJ_STATE = row(
+    "MuJoCo actuator ramps",
+    Field("tilt_cmd", 1, "rad", "B", "rate-limited tilt command sent to the servo"),
+    Field("plate_cmd", 1, "m", "B", "rate-limited plate command sent to the lead screw"),
+)
+_M, _MS, _T = MJ_CONFIG.ix, MJ_STATE.ix, TRUTH.ix
+
+
+@ijit
+def mj_controls(mc: np.ndarray, ms: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: float,
+                plate_cmd: float, has_speed: bool, speed: float, ctrl: np.ndarray) -> None:
+    """MuJoCo's controls for one physics step into ``ctrl`` (10,); the ramps in ``ms`` advance.
+
+    Args:
+        mc: (MJ_CONFIG.size,) configuration.
+        ms: (MJ_STATE.size,) actuator ramps, advanced by one step.
+        omega_cmd: (8,) rotor speed commands [rad/s]: thrust k_t Omega^2, at most thrust_max.
+        tilt_cmd: tilt command [rad]: clamped to the range, rate-limited.
+        plate_cmd: plate command [m]: clamped to the travel, rate-limited at the screw speed.
+        has_speed: a plate speed is given for this step (else the platform's).
+        speed: that speed [m/s].
+        ctrl: (10,) written: 8 thrusts [N], the servo's tilt [rad], the screw's position [m].
+    """
+    for i in range(8):
+        th = mc[_M.k_t + i] * (omega_cmd[i] * omega_cmd[i])
+        tmax = mc[_M.thrust_max + i]
+        ctrl[i] = tmax if tmax < th else th  # NaN propagating
+    lo, hi = mc[_M.tilt_lo], mc[_M.tilt_hi]
+    target = lo if lo > tilt_cmd else tilt_cmd
+    target = hi if hi < target else target
+    ts = mc[_M.tilt_step]
+    step = target - ms[_MS.tilt_cmd]
+    step = -ts if -ts > step else step
+    step = ts if ts < step else step
+    ms[_MS.tilt_cmd] += step
+    ctrl[8] = ms[_MS.tilt_cmd]
+    v = speed if has_speed else mc[_M.plate_speed]
+    phi = mc[_M.plate_hi]
+    target = 0.0 if 0.0 > plate_cmd else plate_cmd
+    target = phi if phi < target else target
+    ms_ = v * mc[_M.dt]
+    d = target - ms[_MS.plate_cmd]
+    d = -ms_ if -ms_ > d else d
+    d = ms_ if ms_ < d else d
+    ms[_MS.plate_cmd] += d
+    ctrl[9] = ms[_MS.plate_cmd]
+
+
+@ijit
+def mj_truth(mc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray,
+             sensordata: np.ndarray, t: float, tr: np.ndarray) -> None:
+    """The true state (TRUTH row ``tr``) of MuJoCo's state at time ``t`` [s].
+
+    Rotor speeds follow from the filtered thrusts (MuJoCo's actuator activations), Omega =
+    sqrt(max(act, 0) / k_t); the push force is the contact sensor's force along the wall normal.
+    """
+    quat_to_R_into(qpos[3], qpos[4], qpos[5], qpos[6], tr[_T.R_WB:_T.R_WB + 9])
+    tr[_T.t] = t
+    for i in range(3):
+        tr[_T.p_WB + i] = qpos[i]
+        tr[_T.v_WB_W + i] = qvel[i]
+        tr[_T.w_WB_B + i] = qvel[3 + i]  # free joint: angular velocity in the body frame
+    for i in range(8):
+        a = act[i]
+        a = 0.0 if 0.0 > a else a  # NaN propagating
+        tr[_T.omega + i] = math.sqrt(a / mc[_M.k_t + i])
+    tr[_T.tilt] = qpos[int(mc[_M.q_tilt])]
+    tr[_T.plate_l] = qpos[int(mc[_M.q_plate])]
+    k = int(mc[_M.sensor])
+    f_n = 0.0
+    for i in range(3):
+        f = sensordata[k + i] if k >= 0 else 0.0
+        tr[_T.f_C_W + i] = f
+        f_n += f * mc[_M.n_W + i]
+    if math.isfinite(f_n):
+        f_n = 0.0 if 0.0 > f_n else f_n
+    tr[_T.f_n] = f_n
+    tr[_T.in_contact] = 1.0 if f_n > 0.0 else 0.0
+
+
+def mujoco_config(plant: MujocoPlant) -> np.ndarray:
+    """The configuration row (:data:`MJ_CONFIG`) of a MuJoCo plant's model and parameters."""
+    return plant.config.copy()
 
 
 def with_contact_sensor(xml: str) -> str:
@@ -79,50 +182,46 @@ class MujocoPlant:
         self.params = params
         self.dt = dt
         self.xml = build_mjcf(params, wall=wall, timestep_s=dt, p_WB0=init.p_WB, friction=friction)
-        self.model = None
-        if wall is not None:
-            try:
-                self.model = mujoco.MjModel.from_xml_string(with_contact_sensor(self.xml))
-            except ValueError:  # a MuJoCo without contact sensors: the compiled loop is off
-                self.model = None
-        self.has_contact_sensor = self.model is not None
-        if self.model is None:
-            self.model = mujoco.MjModel.from_xml_string(self.xml)
+        xml = with_contact_sensor(self.xml) if wall is not None else self.xml
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
-        self.k_t = thrust_coefficients(params)
-        self._t_max = self.k_t * params.rotor.omega_max_rad_s**2
-        self._tilt_lo, self._tilt_hi = params.tilt_range_rad
-        self._tilt_step = params.tilt.rate_limit_rad_s * dt
-        self._plate_hi = float(m.jnt_range[m.joint("plate").id][1])
-        self._plate_speed = params.plate.speed_m_s
-        self._q_tilt = m.jnt_qposadr[m.joint("tilt").id]
-        self._q_plate = m.jnt_qposadr[m.joint("plate").id]
-        self._v_tilt = m.jnt_dofadr[m.joint("tilt").id]
+        k_t = thrust_coefficients(params)
+        q_tilt = int(m.jnt_qposadr[m.joint("tilt").id])
+        q_plate = int(m.jnt_qposadr[m.joint("plate").id])
         self._tip_geom = m.geom("tip").id
         self._wall_geom = m.geom("wall").id if wall is not None else -1
-        self._n_W = wall.n_W if wall is not None else np.zeros(3)
-        self._force6 = np.zeros(6)
-        self._thrust = np.zeros(8)
+        lo, hi = params.tilt_range_rad
+        #: (MJ_CONFIG.size,) the configuration row.
+        self.config = MJ_CONFIG.zeros()
+        MJ_CONFIG.pack(
+            self.config, k_t=k_t, thrust_max=k_t * params.rotor.omega_max_rad_s**2, tilt_lo=lo,
+            tilt_hi=hi, tilt_step=params.tilt.rate_limit_rad_s * dt,
+            plate_hi=float(m.jnt_range[m.joint("plate").id][1]),
+            plate_speed=params.plate.speed_m_s, dt=dt, q_tilt=q_tilt, q_plate=q_plate,
+            sensor=m.sensor_adr[m.sensor(CONTACT_SENSOR).id] if wall is not None else -1,
+            n_W=wall.n_W if wall is not None else np.zeros(3))
+        #: (MJ_STATE.size,) the actuator ramps (rate-limited tilt and plate commands).
+        self.actuator_row = MJ_STATE.zeros()
+        self._ctrl = np.zeros(m.nu)
         # initial state
         d.qpos[0:3] = init.p_WB
         d.qpos[3:7] = np.asarray(init.q_WB) / np.linalg.norm(init.q_WB)
         d.qvel[0:3] = init.v_WB_W
         d.qvel[3:6] = init.w_WB_B  # free joint: angular velocity in the body frame
-        d.qpos[self._q_tilt] = init.tilt_rad
-        d.qpos[self._q_plate] = init.plate_l_m
+        d.qpos[q_tilt] = init.tilt_rad
+        d.qpos[q_plate] = init.plate_l_m
         omega0 = np.zeros(8) if init.omega is None else np.asarray(init.omega, dtype=float)
-        thrust0 = np.minimum(self.k_t * omega0**2, self._t_max)
+        thrust0 = np.minimum(k_t * omega0**2, self.config[MJ_CONFIG.slice("thrust_max")])
         d.act[0:8] = thrust0
         d.ctrl[0:8] = thrust0
         d.act[8] = init.tilt_rad
         d.ctrl[8] = init.tilt_rad
         d.ctrl[9] = init.plate_l_m
-        self._tilt_cmd = init.tilt_rad
-        self._plate_cmd = init.plate_l_m
+        self.actuator_row[:] = (init.tilt_rad, init.plate_l_m)
         mujoco.mj_forward(m, d)
         self.state = TrueState()
-        self._update_state()
+        self._read_state()
 
     def step(
         self,
@@ -136,27 +235,21 @@ class MujocoPlant:
         Raises:
             MujocoError: if MuJoCo reports a warning (the state is kept as it was reached).
         """
-        d, dt = self.data, self.dt
-        np.multiply(self.k_t, omega_cmd * omega_cmd, out=self._thrust)
-        np.minimum(self._thrust, self._t_max, out=self._thrust)
-        d.ctrl[0:8] = self._thrust
-        target = min(max(tilt_cmd, self._tilt_lo), self._tilt_hi)
-        step = min(max(target - self._tilt_cmd, -self._tilt_step), self._tilt_step)
-        self._tilt_cmd += step
-        d.ctrl[8] = self._tilt_cmd
-        speed = self._plate_speed if plate_speed_m_s is None else plate_speed_m_s
-        target = min(max(plate_cmd, 0.0), self._plate_hi)
-        self._plate_cmd += min(max(target - self._plate_cmd, -speed * dt), speed * dt)
-        d.ctrl[9] = self._plate_cmd
+        d = self.data
+        speed = 0.0 if plate_speed_m_s is None else float(plate_speed_m_s)
+        mj_controls(self.config, self.actuator_row, np.asarray(omega_cmd, dtype=float),
+                    float(tilt_cmd), float(plate_cmd), plate_speed_m_s is not None, speed,
+                    self._ctrl)
+        d.ctrl[:10] = self._ctrl[:10]
         n_warn = int(d.warning.number.sum())
         mujoco.mj_step(self.model, d)
+        self._read_state()
         if int(d.warning.number.sum()) > n_warn:
-            self._update_state()
-            raise MujocoError(self._warning_text())
-        self._update_state()
+            raise MujocoError(self.warning_text())
         return self.state
 
-    def _warning_text(self) -> str:
+    def warning_text(self) -> str:
+        """The MuJoCo warnings raised so far, by name."""
         hits = []
         for i, w in enumerate(self.data.warning):
             if w.number > 0:
@@ -170,32 +263,18 @@ class MujocoPlant:
         """Total force (3,) of the wall on the tip, in W [N]."""
         m, d = self.model, self.data
         f = np.zeros(3)
+        force6 = np.zeros(6)
         for i in range(d.ncon):
             c = d.contact[i]
             pair = (c.geom1, c.geom2)
             if self._tip_geom not in pair or self._wall_geom not in pair:
                 continue
-            mujoco.mj_contactForce(m, d, i, self._force6)
+            mujoco.mj_contactForce(m, d, i, force6)
             frame = c.frame.reshape(3, 3)  # rows: normal, tangent1, tangent2 in W
-            f_W = frame.T @ self._force6[:3]  # force of geom1 on geom2, in W
+            f_W = frame.T @ force6[:3]  # force of geom1 on geom2, in W
             f += f_W if c.geom2 == self._tip_geom else -f_W
         return f
 
-    def _update_state(self) -> None:
-        d, s = self.data, self.state
-        q = d.qpos
-        R = quat_to_R(q[3:7])
-        s.t = float(d.time)
-        s.p_WB[:] = q[0:3]
-        s.R_WB[:] = R
-        s.v_WB_W[:] = d.qvel[0:3]
-        s.w_WB_B[:] = d.qvel[3:6]
-        thrust = np.maximum(d.act[0:8], 0.0)
-        s.omega[:] = np.sqrt(thrust / self.k_t)
-        s.tilt_rad = float(q[self._q_tilt])
-        s.plate_l_m = float(q[self._q_plate])
-        f = self.contact_force_W() if self._wall_geom >= 0 else np.zeros(3)
-        s.f_C_W[:] = f
-        f_n = float(f @ self._n_W)
-        s.f_n_N = max(f_n, 0.0) if math.isfinite(f_n) else f_n
-        s.in_contact = s.f_n_N > 0.0
+    def _read_state(self) -> None:
+        d = self.data
+        mj_truth(self.config, d.qpos, d.qvel, d.act, d.sensordata, float(d.time), self.state.row)

@@ -429,42 +429,6 @@ def reference_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_c
 # -------------------------------------------------------------------------------------------
 # Stateful wrapper
 # -------------------------------------------------------------------------------------------
-class _ActuatorView:
-    """The plant state's rotor speeds, tilt and plate under their former attribute names.
-
-    Compatibility for :mod:`comshift.vec.run` (``plant.motors.omega``, ``plant.servo.angle``,
-    ``plant.plate.position``) until it writes :attr:`ReferencePlant.ps` directly.
-    """
-
-    __slots__ = ("_ps",)
-
-    def __init__(self, ps: F64) -> None:
-        self._ps = ps
-
-    @property
-    def omega(self) -> F64:
-        """(8,) rotor speeds [rad/s] (a view)."""
-        return self._ps[_S.omega:_S.omega + 8]
-
-    @property
-    def angle(self) -> float:
-        """Tilt [rad]."""
-        return float(self._ps[_S.tilt])
-
-    @angle.setter
-    def angle(self, value: float) -> None:
-        self._ps[_S.tilt] = value
-
-    @property
-    def position(self) -> float:
-        """Plate position [m]."""
-        return float(self._ps[_S.plate_l])
-
-    @position.setter
-    def position(self, value: float) -> None:
-        self._ps[_S.plate_l] = value
-
-
 class ReferencePlant:
     """The paper's rigid-body model with motor lag, tilt servo, plate drive and wall contact.
 
@@ -505,7 +469,6 @@ class ReferencePlant:
         self.wk = PLANT_WORK.zeros()
         self.state = TrueState()
         plant_truth(self.pc, self.ps, self.state.row, True, self.wk)
-        self.motors = self.servo = self.plate = _ActuatorView(self.ps)
 
     @property
     def x(self) -> F64:

@@ -140,6 +140,23 @@ def sensor_config(params: PlatformParams, ideal: bool = False) -> F64:
     return sc
 
 
+@jit
+def noise_per_step(sc: np.ndarray) -> int:
+    """Standard normals one physics step may consume: 0 for an ideal suite."""
+    return 0 if sc[_C.ideal] != 0.0 else NOISE_PER_STEP
+
+
+@jit
+def noise_cursor(ss: np.ndarray) -> int:
+    """Index of the next standard normal the suite reads in its noise buffer."""
+    return int(ss[_S.cursor])
+
+
+def reset_noise_cursor(ss: np.ndarray) -> None:
+    """Point the suite at the start of a new noise buffer (after a refill)."""
+    ss[_S.cursor] = 0.0
+
+
 def sensor_state(config: F64) -> F64:
     """A new (unprimed) state row of the size ``config`` asks for."""
     return np.zeros(int(config[_C.state_size]))

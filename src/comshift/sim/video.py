@@ -29,7 +29,7 @@ def gl_unavailable_reason() -> str | None:
 
 
 class VideoRecorder:
-    """Callback for :func:`comshift.sim.runner.run` that renders frames of a MuJoCo plant.
+    """Callback for :func:`comshift.sim.run.run` that renders frames of a MuJoCo plant.
 
     Args:
         path: output ``.mp4`` file.

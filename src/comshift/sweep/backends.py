@@ -1,7 +1,7 @@
 """Where a sweep's runs execute: this machine's cores (``local``) or a Ray cluster (``ray``).
 
-Both backends take :class:`~comshift.sim.batch.RunSpec` lists and yield the rows of
-:func:`~comshift.sim.batch.run_one` as runs finish, so the tables they produce are the same.
+Both backends take :class:`~comshift.sim.pool.RunSpec` lists and yield the rows of
+:func:`~comshift.sim.pool.run_one` as runs finish, so the tables they produce are the same.
 
 ``ray`` submits one task per chunk of runs, streams each chunk's rows back as soon as it
 finishes (:func:`ray.wait`), and resubmits a failed task up to ``retries`` times, reporting every
@@ -23,7 +23,7 @@ from typing import Any
 
 from comshift.errors import ComshiftInputError
 from comshift.scenarios.load import library_names
-from comshift.sim.batch import RunSpec, chunked, iter_batch, run_chunk
+from comshift.sim.pool import RunSpec, chunked, iter_batch, run_chunk
 
 BACKENDS = ("local", "ray")
 RAY_INSTALL = (
@@ -53,7 +53,7 @@ def default_chunk(n_runs: int, workers: int, backend: str) -> int:
 def local_rows(
     specs: Sequence[RunSpec], *, workers: int | None = None, chunk: int = 1
 ) -> Iterator[dict[str, Any]]:
-    """Rows from a process pool on this machine (see :func:`comshift.sim.batch.iter_batch`)."""
+    """Rows from a process pool on this machine (see :func:`comshift.sim.pool.iter_batch`)."""
     yield from iter_batch(specs, workers=workers, chunk=chunk)
 
 

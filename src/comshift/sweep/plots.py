@@ -89,8 +89,8 @@ def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F6
     """
     from comshift.analysis.envelope import push_envelope
     from comshift.scenarios.load import load_scenario
-    from comshift.sim.batch import split_overrides
-    from comshift.sim.runner import resolve
+    from comshift.sim.pool import split_overrides
+    from comshift.sim.setup import resolve
 
     varied = [a.key for a in defn.axes if a.name not in ("plate", "dp")]
     varied += [d.key for d in defn.draws]

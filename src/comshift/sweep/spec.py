@@ -10,7 +10,7 @@ a key for every run.
 Keys are scenario keys (``phases.4.dp_m``, ``wall.friction``; a phase may be named instead of
 numbered: ``phases.hold.dp_m``), parameter keys (``params.X`` both copies, ``plant.X`` or
 ``controller.X`` one copy) or the aliases of :data:`ALIASES`. Every run is a
-:class:`~comshift.sim.batch.RunSpec` whose overrides are concrete keys, so any row can be rerun
+:class:`~comshift.sim.pool.RunSpec` whose overrides are concrete keys, so any row can be rerun
 with ``comshift simulate SCENARIO --set KEY=VALUE ...``.
 """
 
@@ -34,7 +34,7 @@ from comshift.errors import ComshiftInputError
 from comshift.params.load import parse_assignment
 from comshift.scenarios.load import library_names, load_scenario
 from comshift.scenarios.schema import Scenario
-from comshift.sim.batch import PARAM_HEADS, RunSpec, split_overrides
+from comshift.sim.pool import PARAM_HEADS, RunSpec, split_overrides
 
 #: Format version of ``sweep.json``.
 FORMAT = 1
@@ -318,7 +318,7 @@ class SweepRun:
     key: str
 
     def extras(self) -> dict[str, Any]:
-        """The columns a sweep adds to :func:`~comshift.sim.batch.run_one`'s row."""
+        """The columns a sweep adds to :func:`~comshift.sim.pool.run_one`'s row."""
         return {"cell": self.cell, "replicate": self.replicate, **self.labels, "key": self.key}
 
 
@@ -483,7 +483,7 @@ def check_overrides(
     Raises:
         ComshiftInputError: any unknown key or rule violated.
     """
-    from comshift.sim.runner import resolve
+    from comshift.sim.setup import resolve
 
     scn_sets, par_sets = split_overrides(overrides)
     scn = load_scenario(scenario, scn_sets)
@@ -533,7 +533,7 @@ def make_sweep(
         ComshiftInputError: bad syntax, an unknown key, a value a run would reject, or a key
             given twice; the message names the option text.
     """
-    from comshift.sim.runner import ENGINES
+    from comshift.sim.setup import ENGINES
 
     if engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
@@ -625,7 +625,7 @@ def make_sweep(
 
 def _plant_k_t(scn: Scenario, fixed: Mapping[str, Any], params_file: str | None,
                engine: str) -> float:
-    from comshift.sim.runner import resolve
+    from comshift.sim.setup import resolve
 
     par = {k: v for k, v in fixed.items() if k.split(".", 1)[0] in PARAM_HEADS}
     return float(resolve(scn, params_file=params_file, param_sets=par,

@@ -62,7 +62,8 @@ def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one :class:`RunSpec` and return its flat row (errors become an ``error`` row)."""
-    from comshift.sim.runner import resolve, run
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
 
     base = {"run": spec.index, "seed": spec.seed, **dict(spec.overrides)}
     try:

@@ -1,0 +1,454 @@
+"""Fleets: N closed loops in one kernel, every vehicle with its own parameters, seed and state.
+
+A :class:`Fleet` runs one scenario (phases, rates, wall) for N vehicles on the reference plant or
+on MuJoCo, controller, sensors and outcome monitor included, each vehicle exactly as
+:func:`comshift.sim.run.run` runs it alone (tested: same log to round-off), through the same
+kernels:
+
+* reference plant: :func:`comshift.sim.loop.run_reference` advances all vehicles in parallel
+  (Numba ``prange``, one vehicle per task), :data:`comshift.sim.run.CHUNK_S` of simulated time
+  per call;
+* MuJoCo: one ``mujoco.batch.Batch`` holds the N simulations (one ``MjModel`` per vehicle, or
+  per-simulation fields); per control period a kernel runs the N controllers and writes the
+  period's controls, ``Batch.rollout`` steps every simulation ``n_sub`` times on MuJoCo's thread
+  pool recording the state, and a kernel samples the sensors and runs the monitor.
+
+Vehicles come from full setups (:meth:`Fleet.from_setups`: any parameters) or from one base setup
+whose packed rows are varied per vehicle (:meth:`Fleet.perturbed`: controller gains, wall contact
+and friction, seed; built in milliseconds for thousands). A *vehicle-step* is one physics step of
+one vehicle with its share of control and sensing. (Process-pool batches of whole runs are
+:mod:`comshift.sim.pool`.)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from comshift.control import law
+from comshift.control.types import OUTPUT, REFERENCE
+from comshift.jit import jit
+from comshift.params import with_overrides
+from comshift.sim import loop as lp
+from comshift.sim import sensors as sn
+from comshift.sim.log import LOG
+from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
+from comshift.sim.outcomes import OC_COMPLETE, OC_WARNING, OUTCOMES
+from comshift.sim.reference import PLANT_CONFIG
+from comshift.sim.run import CHUNK_S, Vehicle, pack_vehicle
+from comshift.sim.setup import RunSetup, contact_params
+from comshift.sim.state import TRUTH
+
+_CONFIG_SIZE = law.CONFIG.size
+_LOOP_STATE_SIZE = lp.LOOP_STATE.size
+_MJ_CONFIG_SIZE = MJ_CONFIG.size
+_MJ_STATE_SIZE = MJ_STATE.size
+_OUTPUT_SIZE = OUTPUT.size
+_PLANT_CONFIG_SIZE = PLANT_CONFIG.size
+_REFERENCE_SIZE = REFERENCE.size
+_TRUTH_SIZE = TRUTH.size
+
+V, LS, O, RF = lp.V, lp.LS, OUTPUT.ix, REFERENCE.ix
+
+
+@dataclass
+class FleetResult:
+    """Outcome of a :class:`Fleet` run.
+
+    Attributes:
+        outcome: (N,) outcome values per vehicle.
+        outcome_time_s: (N,) time of the outcome event [s] (nan where complete).
+        sim_time_s: (N,) simulated time per vehicle [s] (up to its stop).
+        final: (N, _TRUTH_SIZE) true state rows at the end.
+        logs: (N, n_ctrl, LOG.size) logs when recorded, else None.
+        wall_time_s: wall time of the run, set-up excluded [s].
+        vehicle_steps: physics steps run, all vehicles together.
+    """
+
+    outcome: list[str]
+    outcome_time_s: np.ndarray
+    sim_time_s: np.ndarray
+    final: np.ndarray
+    logs: np.ndarray | None
+    wall_time_s: float
+    vehicle_steps: int
+
+    @property
+    def vehicle_steps_per_s(self) -> float:
+        """Throughput: physics steps of all vehicles per wall-clock second."""
+        return self.vehicle_steps / self.wall_time_s if self.wall_time_s > 0 else math.nan
+
+
+class Fleet:
+    """N vehicles of one scenario, packed for the fleet kernels.
+
+    Build with :meth:`from_setups` or :meth:`perturbed`, then :meth:`run`.
+    """
+
+    def __init__(self, engine: str, vehs: np.ndarray, base: Vehicle, rngs: list,
+                 record: bool, mj_models: Any = None, mj_states: np.ndarray | None = None,
+                 friction: np.ndarray | None = None, wmaps: list | None = None) -> None:
+        self.engine = engine
+        self.vehs = vehs
+        self.base = base
+        self.table = base.table
+        self.rngs = rngs
+        self.plans = base.plans
+        self.n_ctrl, self.ctrl_rate, self.n_sub = base.n_ctrl, base.rate, base.n_sub
+        self.record = record
+        self._mj_models = mj_models
+        self._mj_states = mj_states
+        self._friction = friction
+        self._wmaps = wmaps
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return self.vehs.shape[0]
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_setups(cls, setups: Sequence[RunSetup], *, record: bool = False) -> Fleet:
+        """One vehicle per setup (same scenario phases and rates; any parameters and seeds).
+
+        Args:
+            setups: from :func:`comshift.sim.setup.resolve`, one per vehicle, one engine.
+            record: keep every vehicle's log (memory: N x n_ctrl x LOG.size floats).
+
+        Raises:
+            ValueError: mixed engines, or vehicles with other phases, rates or sensor rows.
+        """
+        engines = {s.engine for s in setups}
+        if len(engines) != 1:
+            raise ValueError(f"one engine per fleet, got {sorted(engines)}")
+        vehs = [pack_vehicle(s, record=record) for s in setups]
+        first = vehs[0]
+        if any(v.n_ctrl != first.n_ctrl or v.n_sub != first.n_sub or v.row.size != first.row.size
+               or not np.array_equal(v.table, first.table) for v in vehs):
+            raise ValueError("the vehicles of a fleet must share the scenario's phases, rates "
+                             "and sensor delay lines")
+        models = [v.plant.model for v in vehs] if first.plant is not None else None
+        states = (np.stack([_mj_state(v.plant) for v in vehs])
+                  if first.plant is not None else None)
+        return cls(first.setup.engine, np.stack([v.row for v in vehs]), first,
+                   [v.rng for v in vehs], record, models, states,
+                   wmaps=[v.wmap for v in vehs])
+
+    @classmethod
+    def perturbed(cls, setup: RunSetup, n: int, *, seed: int = 0, spread: float = 0.1,
+                  record: bool = False) -> Fleet:
+        """N variants of one setup: gains, contact and noise seed per vehicle.
+
+        Each vehicle i gets, drawn from ``default_rng(seed)``: the controller gains K_p, D,
+        K_R, K_w, K_I scaled by factors in [1 - spread, 1 + spread] (per component); on the
+        reference plant the wall stiffness, damping and friction scaled likewise, on MuJoCo the
+        tip-wall friction; and the noise seed ``setup.seed + i``. The same vehicle built through
+        :meth:`from_setups` with these values as overrides (:func:`perturbed_setup`) runs
+        identically (tested).
+
+        Args:
+            setup: the base setup.
+            n: number of vehicles.
+            seed: seed of the variations.
+            spread: relative half-range of the scaled values.
+            record: keep every vehicle's log.
+        """
+        base = pack_vehicle(setup, record=record)
+        vehs = np.repeat(base.row[None, :], n, axis=0)
+        var = variations(n, seed=seed, spread=spread)
+        cc = vehs[:, V.cc:V.cc + _CONFIG_SIZE]
+        for key in ("K_p", "D", "K_R", "K_w", "K_I"):
+            cc[:, law.CONFIG.slice(key)] *= var[key]
+        friction = models = states = None
+        if setup.engine == "reference":
+            pc = vehs[:, V.pc:V.pc + _PLANT_CONFIG_SIZE]
+            x = PLANT_CONFIG.ix
+            if pc[0, x.has_wall]:
+                pc[:, x.k] *= var["stiffness"]
+                pc[:, x.c] *= var["damping"]
+                pc[:, x.mu] *= var["friction"]
+        else:  # one model for all, the friction expanded per simulation
+            friction = var["friction"] * contact_params(setup).contact.friction
+            states = np.repeat(_mj_state(base.plant)[None, :], n, axis=0)
+            models = base.plant.model
+        rngs = [np.random.default_rng(setup.seed + i) for i in range(n)]
+        return cls(setup.engine, vehs, base, rngs, record, models, states, friction,
+                   wmaps=[base.wmap] * n)
+
+    # ------------------------------------------------------------------ run
+    def run(self, *, max_steps: int | None = None) -> FleetResult:
+        """Run every vehicle to the end of the scenario (or its stop).
+
+        Args:
+            max_steps: run at most this many control steps (a shortened run).
+        """
+        n_ctrl = self.n_ctrl if max_steps is None else min(self.n_ctrl, max_steps)
+        logs = (np.full((self.n, n_ctrl, LOG.size), np.nan) if self.record
+                else np.zeros((self.n, 1, LOG.size)))
+        wall = (self._run_reference(n_ctrl, logs) if self.engine == "reference"
+                else self._run_mujoco(n_ctrl, logs))
+        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        codes = ls[:, LS.outcome].astype(int)
+        rows = ls[:, LS.rows]
+        t_event = np.where(codes == OC_COMPLETE, np.nan, ls[:, LS.t_event])
+        return FleetResult(
+            outcome=[OUTCOMES[c].value for c in codes], outcome_time_s=t_event,
+            sim_time_s=rows / self.ctrl_rate,
+            final=self.vehs[:, V.tr:V.tr + _TRUTH_SIZE].copy(),
+            logs=logs if self.record else None, wall_time_s=wall,
+            vehicle_steps=int(rows.sum()) * self.n_sub)
+
+    def _noise(self, periods: int) -> tuple[np.ndarray, int]:
+        """A fresh (N, M) noise block covering ``periods`` control periods per vehicle."""
+        sc = self.vehs[0, lp.V_SC:lp.V_SS]
+        m = periods * self.n_sub * sn.noise_per_step(sc)
+        return np.empty((self.n, m)), m
+
+    def _fill_noise(self, noise: np.ndarray, keep: np.ndarray) -> None:
+        """Per vehicle: keep its unread numbers, draw the rest of the row, reset its cursor."""
+        m = noise.shape[1]
+        for i in np.nonzero(keep)[0]:
+            ss = self.vehs[i, lp.V_SS:]
+            c = sn.noise_cursor(ss)
+            rest = m - c
+            noise[i, :rest] = noise[i, c:]
+            noise[i, rest:] = self.rngs[i].standard_normal(m - rest)
+            sn.reset_noise_cursor(ss)
+
+    def _fix_allocations(self, ids: np.ndarray) -> None:
+        """Hand the vehicles ``ids`` whose controller asked for it to the bounded allocator."""
+        for i in ids:
+            veh = replace(self.base, row=self.vehs[i], wmap=self._wmaps[i])
+            veh.fix_allocation()
+
+    def _run_reference(self, n_ctrl: int, logs: np.ndarray) -> float:
+        chunk = max(1, round(CHUNK_S * self.ctrl_rate))
+        noise, m = self._noise(chunk)
+        for i in range(self.n):
+            noise[i] = self.rngs[i].standard_normal(m)
+        status = np.zeros(self.n, dtype=np.int64)
+        lp.run_reference(self.vehs[:1].copy(), self.table, noise[:1].copy(), logs[:1].copy(), 0,
+                         status[:1].copy())  # load (or compile) before the clock starts
+        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        t0 = time.perf_counter()
+        k = 0
+        while k < n_ctrl:
+            k = min(k + chunk, n_ctrl)
+            while True:
+                lp.run_reference(self.vehs, self.table, noise, logs, k, status)
+                if (status == lp.ST_OK).all():
+                    break
+                self._fill_noise(noise, status == lp.ST_NEED_NOISE)
+                self._fix_allocations(np.nonzero(status == lp.ST_NEED_ALLOCATION)[0])
+            if (ls[:, LS.done] != 0.0).all():
+                break
+            if m:
+                self._fill_noise(noise, ls[:, LS.done] == 0.0)
+        return time.perf_counter() - t0
+
+    def _run_mujoco(self, n_ctrl: int, logs: np.ndarray) -> float:
+        import mujoco
+        from mujoco import batch as mjb
+
+        models = self._mj_models
+        model = models if isinstance(models, mujoco.MjModel) else models[0]
+        b = mjb.Batch(model, self.n, nthread=os.cpu_count() or 1)
+        if isinstance(models, list):
+            b.set_models(models)
+        if self._friction is not None:
+            f = b.expand("geom_friction")
+            for name in ("tip", "wall"):
+                f[:, model.geom(name).id, 0] = self._friction
+        b.state[:] = self._mj_states
+        n_sub, nu = self.n_sub, model.nu
+        spec_t = mujoco.mjtState.mjSTATE_TIME
+        records = ("qpos", "qvel", "act", "sensordata", spec_t)
+        out = {"qpos": np.empty((self.n, n_sub, model.nq)),
+               "qvel": np.empty((self.n, n_sub, model.nv)),
+               "act": np.empty((self.n, n_sub, model.na)),
+               "sensordata": np.empty((self.n, n_sub, model.nsensordata)),
+               spec_t: np.empty((self.n, n_sub, 1))}
+        control = np.empty((self.n, n_sub, nu))
+        noise, m = self._noise(1)
+        noise = np.empty((self.n, 2 * m)) if m else noise
+        for i in range(self.n):
+            noise[i] = self.rngs[i].standard_normal(noise.shape[1])
+        active = np.ones(self.n, dtype=np.int64)
+        needs = np.zeros(self.n, dtype=np.int64)
+        warn0 = np.empty(self.n, dtype=np.int64)
+        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        # load (or compile) before the clock starts
+        dry = self.vehs[:1].copy()
+        dry[:, V.lc + lp.LC.record] = 0.0
+        fleet_control(dry, self.table, logs[:1], np.zeros(1, np.int64), np.zeros(1, np.int64))
+        fleet_controls(dry, self.table, logs[:1], control[:1], np.zeros(1, np.int64))
+        fleet_sense(dry, self.table, noise[:1], out["qpos"][:1], out["qvel"][:1],
+                    out["act"][:1], out["sensordata"][:1], out[spec_t][:1],
+                    np.zeros(1, np.int64), np.zeros(1, np.int64))
+        t0 = time.perf_counter()
+        for _ in range(n_ctrl):
+            if m:
+                cur = np.array([sn.noise_cursor(self.vehs[i, lp.V_SS:]) for i in range(self.n)])
+                if (cur + m > noise.shape[1]).any():
+                    self._fill_noise(noise, ls[:, LS.done] == 0.0)
+            fleet_control(self.vehs, self.table, logs, active, needs)
+            if needs.any():
+                self._fix_allocations(np.nonzero(needs)[0])
+            fleet_controls(self.vehs, self.table, logs, control, active)
+            warn0[:] = b.warning[:, :, 1].sum(axis=1)
+            ids = None if active.all() else np.nonzero(active)[0]
+            if ids is not None and len(ids) == 0:
+                break
+            if ids is None:
+                b.rollout(n_sub, control, record=records, out=out)
+            else:
+                rec = b.rollout(n_sub, control[ids], record=records, ids=ids)
+                for key in records:
+                    out[key][ids] = rec[key]
+            warned = (b.warning[:, :, 1].sum(axis=1) > warn0).astype(np.int64)
+            fleet_sense(self.vehs, self.table, noise, out["qpos"], out["qvel"], out["act"],
+                        out["sensordata"], out[spec_t], warned, active)
+        return time.perf_counter() - t0
+
+
+def variations(n: int, *, seed: int = 0, spread: float = 0.1) -> dict[str, np.ndarray]:
+    """The per-vehicle variations of :meth:`Fleet.perturbed` (factors).
+
+    Returns:
+        ``K_p``, ``D``, ``K_R``, ``K_w``, ``K_I``: (n, 3) factors; ``stiffness``, ``damping``,
+        ``friction``: (n,) factors.
+    """
+    rng = np.random.default_rng(seed)
+
+    def f(*shape: int) -> np.ndarray:
+        return rng.uniform(1.0 - spread, 1.0 + spread, shape)
+
+    return {"K_p": f(n, 3), "D": f(n, 3), "K_R": f(n, 3), "K_w": f(n, 3), "K_I": f(n, 3),
+            "stiffness": f(n), "damping": f(n), "friction": f(n)}
+
+
+def perturbed_setup(setup: RunSetup, i: int, var: dict[str, np.ndarray]) -> RunSetup:
+    """The full setup of vehicle ``i`` of :meth:`Fleet.perturbed` (for checks)."""
+    c = setup.controller_params.control
+    ctrl = with_overrides(setup.controller_params, {
+        f"control.{k}": [float(v) for v in np.array(getattr(c, k)) * var[k][i]]
+        for k in ("K_p", "D", "K_R", "K_w", "K_I")})
+    pp = contact_params(setup)
+    scn = setup.scenario
+    wall = scn.wall.model_copy(update={"friction": float(pp.contact.friction
+                                                         * var["friction"][i])})
+    if setup.engine == "reference":
+        wall = wall.model_copy(update={
+            "stiffness_n_m": float(pp.contact.stiffness_n_m * var["stiffness"][i]),
+            "damping_ns_m": float(pp.contact.damping_ns_m * var["damping"][i])})
+    scn = scn.model_copy(update={"wall": wall})
+    return replace(setup, scenario=scn, controller_params=ctrl, seed=setup.seed + i)
+
+
+def _mj_state(plant: Any) -> np.ndarray:
+    import mujoco
+
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    st = np.empty(mujoco.mj_stateSize(plant.model, spec))
+    mujoco.mj_getState(plant.model, plant.data, st, spec)
+    return st
+
+
+# ------------------------------------------------------------------------------------------
+# MuJoCo fleet kernels: before and after the rollout of one control period
+# ------------------------------------------------------------------------------------------
+@jit
+def fleet_control(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, active: np.ndarray,
+                  needs: np.ndarray) -> None:
+    """Steps 1-2 of a period for every active vehicle (set point, estimate, controller).
+
+    Args:
+        vehs: (N, vehicle size) vehicle rows.
+        plans: (n_phases, PLAN.size) phase table.
+        logs: (N, n_ctrl, LOG.size) logs or (N, 1, LOG.size).
+        active: (N,) int64, written: 1 for vehicles still running.
+        needs: (N,) int64, written: 1 where the controller asks for the bounded allocator.
+    """
+    # serial: a parallel kernel here slows MuJoCo's own thread pool more than it gains
+    for i in range(vehs.shape[0]):
+        veh = vehs[i]
+        needs[i] = 0
+        if veh[V.ls + LS.done] != 0.0:
+            active[i] = 0
+            continue
+        active[i] = 1
+        if lp.period_control(veh, plans):
+            needs[i] = 1
+
+
+@jit
+def fleet_controls(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, control: np.ndarray,
+                   active: np.ndarray) -> None:
+    """Step 3 (the log row) and the period's MuJoCo controls (N, n_sub, nu) of active vehicles."""
+    for i in range(vehs.shape[0]):
+        if active[i] == 0:
+            continue
+        veh = vehs[i]
+        lp.period_log(veh, plans, logs[i])
+        ref, co = veh[V.ref:V.ref + _REFERENCE_SIZE], veh[V.co:V.co + _OUTPUT_SIZE]
+        mc, ms = veh[V.mc:V.mc + _MJ_CONFIG_SIZE], veh[V.ms:V.ms + _MJ_STATE_SIZE]
+        has_speed = ref[RF.has_plate_speed] != 0.0
+        omega = co[O.omega:O.omega + 8]
+        for j in range(control.shape[1]):
+            mj_controls(mc, ms, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
+                        ref[RF.plate_speed], control[i, j])
+
+
+@jit
+def fleet_sense(vehs: np.ndarray, plans: np.ndarray, noise: np.ndarray, qpos: np.ndarray,
+                qvel: np.ndarray, act: np.ndarray, sensordata: np.ndarray, t: np.ndarray,
+                warned: np.ndarray, active: np.ndarray) -> None:
+    """Steps 4-5 of a period from the rollout's records: true state, sensors, monitor.
+
+    Args:
+        vehs: (N, vehicle size) vehicle rows.
+        plans: (n_phases, PLAN.size) phase table.
+        noise: (N, M) noise rows, consumed.
+        qpos: (N, n_sub, nq) records after each physics step.
+        qvel: (N, n_sub, nv) records.
+        act: (N, n_sub, na) records.
+        sensordata: (N, n_sub, nsensordata) records.
+        t: (N, n_sub, 1) simulation time after each step [s].
+        warned: (N,) int64, 1 where MuJoCo raised a warning in this period's steps.
+        active: (N,) int64, the vehicles that ran this period.
+    """
+    for i in range(vehs.shape[0]):
+        if active[i] == 0:
+            continue
+        _sense_one(vehs[i], plans, noise[i], qpos[i], qvel[i], act[i], sensordata[i], t[i],
+                   warned[i] != 0)
+
+
+@jit
+def _sense_one(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, qpos: np.ndarray,
+               qvel: np.ndarray, act: np.ndarray, sensordata: np.ndarray, t: np.ndarray,
+               warned: bool) -> None:
+    mc = veh[V.mc:V.mc + _MJ_CONFIG_SIZE]
+    tr = veh[V.tr:V.tr + _TRUTH_SIZE]
+    sc, ss = veh[lp.V_SC:lp.V_SS], veh[lp.V_SS:]
+    ls = veh[V.ls:V.ls + lp._LOOP_STATE_SIZE]
+    n_sub = qpos.shape[0]
+    last = n_sub - 1
+    if warned:  # the records repeat after the step that raised the warning
+        last = 0
+        while last + 1 < n_sub and t[last + 1, 0] > t[last, 0]:
+            last += 1
+    for j in range(last + 1):
+        mj_truth(mc, qpos[j], qvel[j], act[j], sensordata[j], t[j, 0], tr)
+        if warned and j == last:
+            ls[LS.outcome], ls[LS.t_event], ls[LS.done] = OC_WARNING, t[j, 0], 1.0
+            ls[LS.k] += 1
+            return
+        sn.sensors_sample(sc, ss, tr, noise)
+    lp.period_monitor(veh, plans)

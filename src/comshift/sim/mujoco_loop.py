@@ -1,0 +1,138 @@
+"""The closed loop on MuJoCo: :mod:`comshift.sim.loop`'s control period around ``mj_step``.
+
+:func:`mujoco_vehicle` runs a chunk of control periods without returning to Python: per physics
+step it writes the controls (:func:`comshift.sim.mujoco_plant.mj_controls`), calls MuJoCo's C
+function ``mj_step`` on the ``MjModel``/``MjData`` addresses (the library shipped in the
+``mujoco`` package, linked by symbol name so a cached kernel stays valid in a new process; under
+``COMSHIFT_JIT=0`` the same function is called through ``ctypes``) and reads the true state back
+through the NumPy views the bindings give of ``qpos``, ``qvel``, ``act``, ``sensordata`` and
+``warning.number`` (:func:`comshift.sim.mujoco_plant.mj_truth`). MuJoCo advances ``time`` by the
+timestep in every step; the kernel keeps the same sum in the true state, and
+:class:`~comshift.sim.mujoco_plant.MujocoPlant` reads ``MjData.time`` through the bindings.
+Physics and results are MuJoCo's own; only the Python around them is gone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from comshift import jit as _jit
+from comshift.control.types import OUTPUT, REFERENCE
+from comshift.jit import jit
+from comshift.sim import sensors as sn
+from comshift.sim.loop import LC as _LC
+from comshift.sim.loop import (
+    LOOP_STATE,
+    ST_NEED_ALLOCATION,
+    ST_NEED_NOISE,
+    ST_OK,
+    ST_WARNING,
+    V_SC,
+    V_SS,
+    noise_short,
+    period_control,
+    period_log,
+    period_monitor,
+)
+from comshift.sim.loop import LS as _LS
+from comshift.sim.loop import V as _V
+from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
+from comshift.sim.state import TRUTH
+
+_LOOP_STATE_SIZE = LOOP_STATE.size
+_MJ_CONFIG_SIZE = MJ_CONFIG.size
+_MJ_STATE_SIZE = MJ_STATE.size
+_OUTPUT_SIZE = OUTPUT.size
+_REFERENCE_SIZE = REFERENCE.size
+_TRUTH_SIZE = TRUTH.size
+
+O, RF, M, T = OUTPUT.ix, REFERENCE.ix, MJ_CONFIG.ix, TRUTH.ix
+
+
+def _library() -> Path:
+    here = Path(mujoco.__file__).parent
+    libs = sorted(here.glob("libmujoco.so*")) or sorted(here.glob("libmujoco*.dylib"))
+    if not libs:
+        raise ImportError(f"no MuJoCo shared library in {here}")
+    return libs[0]
+
+
+if _jit.ENABLED:
+    import llvmlite.binding as llvm
+    from numba.core import types
+
+    llvm.load_library_permanently(str(_library()))
+    #: ``void mj_step(const mjModel* m, mjData* d)``, pointers passed as integers.
+    _mj_step = types.ExternalFunction("mj_step", types.void(types.int64, types.int64))
+else:
+    _c_mj_step = ctypes.CDLL(str(_library())).mj_step
+    _c_mj_step.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
+    _c_mj_step.restype = None
+
+    def _mj_step(m_addr: int, d_addr: int) -> None:
+        _c_mj_step(int(m_addr), int(d_addr))
+
+
+@jit
+def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: np.ndarray,
+                   k_end: int, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray,
+                   ctrl: np.ndarray, sensordata: np.ndarray, warning: np.ndarray,
+                   m_addr: int, d_addr: int) -> int:
+    """Advance one vehicle on MuJoCo to control step ``k_end`` (or its stop).
+
+    Args:
+        veh: vehicle row (:data:`comshift.sim.loop.VEHICLE` and the sensor rows).
+        plans: (n_phases, PLAN.size) phase table.
+        noise: (M,) standard normals, consumed from the sensor cursor.
+        log: (n_ctrl, LOG.size) log.
+        k_end: first control step not to run.
+        qpos: view of ``MjData.qpos``.
+        qvel: view of ``MjData.qvel``.
+        act: view of ``MjData.act``.
+        ctrl: view of ``MjData.ctrl``, written.
+        sensordata: view of ``MjData.sensordata``.
+        warning: int32 view of ``MjData.warning.number``.
+        m_addr: ``MjModel._address``.
+        d_addr: ``MjData._address`` (0 runs no physics step: a dry call that only loads).
+
+    Returns:
+        ST_OK, ST_NEED_NOISE, ST_NEED_ALLOCATION or ST_WARNING (a step raised a MuJoCo
+        warning: the true state is that step's; the vehicle stops).
+    """
+    ls = veh[_V.ls:_V.ls + _LOOP_STATE_SIZE]
+    ref, co = veh[_V.ref:_V.ref + _REFERENCE_SIZE], veh[_V.co:_V.co + _OUTPUT_SIZE]
+    mc, ms = veh[_V.mc:_V.mc + _MJ_CONFIG_SIZE], veh[_V.ms:_V.ms + _MJ_STATE_SIZE]
+    tr, sc, ss = veh[_V.tr:_V.tr + _TRUTH_SIZE], veh[V_SC:V_SS], veh[V_SS:]
+    n_sub = int(veh[_V.lc + _LC.n_sub])
+    if d_addr == 0:
+        return ST_OK
+    while ls[_LS.done] == 0.0 and ls[_LS.k] < k_end:
+        if ls[_LS.pending] == 0.0:
+            if noise_short(veh, noise):
+                return ST_NEED_NOISE
+            if period_control(veh, plans):
+                return ST_NEED_ALLOCATION
+        period_log(veh, plans, log)
+        has_speed = ref[RF.has_plate_speed] != 0.0
+        omega = co[O.omega:O.omega + 8]
+        for _ in range(n_sub):
+            mj_controls(mc, ms, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
+                        ref[RF.plate_speed], ctrl)
+            n_warn = 0
+            for w in warning:
+                n_warn += w
+            _mj_step(m_addr, d_addr)
+            n_after = 0
+            for w in warning:
+                n_after += w
+            mj_truth(mc, qpos, qvel, act, sensordata, tr[T.t] + mc[M.dt], tr)
+            if n_after > n_warn:
+                ls[_LS.done] = 1.0
+                return ST_WARNING
+            sn.sensors_sample(sc, ss, tr, noise)
+        period_monitor(veh, plans)
+    return ST_OK

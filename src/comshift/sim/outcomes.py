@@ -1,0 +1,85 @@
+"""How a run ends: the outcomes, their limits and the advice a person can act on.
+
+A run stops on a terminal outcome (``non_finite_state``, ``flipped``, ``diverged``,
+``physics_warning``, ``interrupted``); it records, and continues after, ``contact_lost`` (out of
+contact for :data:`CONTACT_LOST_S` while pushing, after the phase's ramp) and ``saturated`` (the
+allocation left the rotor box for :data:`SATURATED_S`). The closed-loop kernels report an outcome
+by its index in :data:`OUTCOMES`.
+"""
+
+from __future__ import annotations
+
+import enum
+
+
+class Outcome(enum.Enum):
+    """How a run ended, with a message a person can act on (:func:`advice`)."""
+
+    COMPLETE = "complete"
+    DIVERGED = "diverged"
+    NON_FINITE = "non_finite_state"
+    CONTACT_LOST = "contact_lost"
+    SATURATED = "saturated"
+    FLIPPED = "flipped"
+    PHYSICS_WARNING = "physics_warning"
+    INTERRUPTED = "interrupted"
+
+    @property
+    def terminal(self) -> bool:
+        """Whether the run stops at this event."""
+        return self in (Outcome.DIVERGED, Outcome.NON_FINITE, Outcome.FLIPPED,
+                        Outcome.PHYSICS_WARNING, Outcome.INTERRUPTED)
+
+
+#: Distance from the set point beyond which the run has diverged [m].
+DIVERGE_M = 3.0
+#: Tilt of z_B from vertical beyond which the vehicle has flipped [deg].
+FLIP_DEG = 60.0
+#: Time out of contact while pushing before ``contact_lost`` is recorded [s].
+CONTACT_LOST_S = 0.5
+#: Time of continuous rotor saturation before ``saturated`` is recorded [s].
+SATURATED_S = 1.0
+
+#: Outcomes in the order of the kernels' outcome codes (``OUTCOMES[code]``).
+OUTCOMES = (Outcome.COMPLETE, Outcome.DIVERGED, Outcome.NON_FINITE, Outcome.CONTACT_LOST,
+            Outcome.SATURATED, Outcome.FLIPPED, Outcome.PHYSICS_WARNING, Outcome.INTERRUPTED)
+#: The kernels' outcome codes.
+OC_COMPLETE, OC_DIVERGED, OC_NON_FINITE, OC_CONTACT_LOST, OC_SATURATED, OC_FLIPPED, OC_WARNING, \
+    OC_INTERRUPTED = range(8)
+
+_ADVICE = {
+    Outcome.COMPLETE: "run completed",
+    Outcome.DIVERGED: (
+        "position error exceeded {lim} m: the controller lost the vehicle; check gains, "
+        "controller/plant parameter differences and set points"
+    ),
+    Outcome.NON_FINITE: (
+        "the state became non-finite: the integration blew up; lower the physics step or soften "
+        "the contact (wall.stiffness_n_m)"
+    ),
+    Outcome.CONTACT_LOST: (
+        "the tip left the wall for more than {lim} s while pushing: push depth too small, "
+        "friction too low or the push bounced"
+    ),
+    Outcome.SATURATED: (
+        "rotors stayed saturated for more than {lim} s: the demand exceeds the thrust limits; "
+        "lower dp or raise rotor.omega_max_rad_s"
+    ),
+    Outcome.FLIPPED: (
+        "the vehicle tilted beyond {lim} deg: likely an over-displaced CoM or an unstable push"
+    ),
+    Outcome.PHYSICS_WARNING: (
+        "the physics engine reported a warning ({lim}): the simulation became unreliable; lower "
+        "the physics step or soften the contact"
+    ),
+    Outcome.INTERRUPTED: "interrupted by the user; the log up to this point was kept",
+}
+
+_LIMITS = {Outcome.DIVERGED: DIVERGE_M, Outcome.CONTACT_LOST: CONTACT_LOST_S,
+           Outcome.SATURATED: SATURATED_S, Outcome.FLIPPED: FLIP_DEG}
+
+
+def advice(outcome: Outcome, detail: str | None = None) -> str:
+    """The message of ``outcome``, with its limit, or ``detail`` (a MuJoCo warning) filled in."""
+    lim = detail if detail is not None else _LIMITS.get(outcome, "")
+    return _ADVICE[outcome].format(lim=lim)

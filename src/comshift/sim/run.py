@@ -1,0 +1,322 @@
+"""One closed-loop run: a scenario's phases, the controller at its rate over a plant at its own.
+
+:func:`run` packs the setup into one vehicle row (:func:`pack_vehicle`), advances it in chunks of
+:data:`CHUNK_S` through the kernels of :mod:`comshift.sim.loop` (reference plant) or
+:mod:`comshift.sim.mujoco_loop` (MuJoCo), hands the steps that need the bounded allocator to
+SciPy, then builds the log, the summary and the wrench observer's estimate. The controller sees
+only the sensors' estimate; the plant and the controller hold separate parameter copies. Ctrl-C
+keeps the log so far (outcome ``interrupted``).
+
+The data flow: scenario -> :func:`~comshift.sim.setup.resolve` (setup) -> :func:`pack_vehicle`
+(packed rows) -> loop kernels -> log (:mod:`comshift.sim.log`) -> summary
+(:mod:`comshift.sim.summary`) -> report.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from comshift.control import law
+from comshift.control.allocation import bounded_lambda
+from comshift.control.types import ESTIMATE, Mode
+from comshift.errors import ComshiftInputError
+from comshift.model.wrench import WrenchMap
+from comshift.params import with_overrides
+from comshift.sim import loop as lp
+from comshift.sim import sensors as sn
+from comshift.sim.log import LOG, frame, new_log
+from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES, Outcome, advice
+from comshift.sim.phases import PhasePlan, pack_plans, plan_phases, wall_of
+from comshift.sim.setup import RunSetup, contact_params, initial_state
+from comshift.sim.state import TRUTH, TrueState
+from comshift.sim.summary import RunResult, summarize
+
+#: Simulated time per kernel call [s] (Ctrl-C and the progress bar act between calls).
+CHUNK_S = 0.25
+
+V = lp.V
+
+
+@dataclass
+class Vehicle:
+    """One run packed for the loop kernels (see :func:`pack_vehicle`).
+
+    Attributes:
+        setup: the run's setup.
+        row: the vehicle row (:data:`comshift.sim.loop.VEHICLE` then the sensor rows).
+        plans: the phases.
+        table: (n_phases, PLAN.size) the packed phases.
+        n_ctrl: control steps of the run.
+        rate: control rate [Hz].
+        n_sub: physics steps per control step.
+        rng: the sensor noise generator (undrawn).
+        plant: the MuJoCo plant (model and data the kernel steps), or None on the reference.
+        wmap: the controller's wrench map, for the bounded allocator (None with ``pinv``).
+    """
+
+    setup: RunSetup
+    row: np.ndarray
+    plans: list[PhasePlan]
+    table: np.ndarray
+    n_ctrl: int
+    rate: float
+    n_sub: int
+    rng: np.random.Generator
+    plant: Any
+    wmap: WrenchMap | None
+
+    def part(self, name: str, size: int) -> np.ndarray:
+        """A view of the vehicle row's block ``name`` (of :data:`comshift.sim.loop.VEHICLE`)."""
+        off = lp.VEHICLE.offset(name)
+        return self.row[off:off + size]
+
+    @property
+    def truth(self) -> TrueState:
+        """The true state, a view of the vehicle row."""
+        return TrueState(self.part("tr", TRUTH.size))
+
+    def fix_allocation(self) -> None:
+        """Write the bounded allocator's solution into the output row (one step in SciPy)."""
+        assert self.wmap is not None
+        cc, co = self.part("cc", law.CONFIG.size), self.part("co", law.OUTPUT.size)
+        o = law.O
+        a = float(co[o.tilt_cmd])
+        wrench = co[o.wrench_des_B:o.wrench_des_B + 6]
+        lam = bounded_lambda(self.wmap, float(cc[law.C.lambda_max]), a, wrench)
+        co[o.lambda_cmd:o.lambda_cmd + 8] = lam
+        co[o.omega:o.omega + 8] = np.sqrt(lam)
+        law.allocation_residual(cc, a, wrench, co[o.lambda_cmd:o.lambda_cmd + 8],
+                                co[o.wrench_residual_B:o.wrench_residual_B + 6],
+                                self.part("cs", law.STATE.size)[law.S.scratch:])
+        co[o.needs_bounded] = 0.0
+
+
+def control_rate(setup: RunSetup) -> tuple[float, int]:
+    """(control rate [Hz], physics steps per control step) of a setup.
+
+    Raises:
+        ComshiftInputError: the physics rate is not an integer multiple of the control rate.
+    """
+    scn = setup.scenario
+    rate = scn.control_rate_hz or setup.controller_params.control.rate_hz
+    ratio = scn.physics_rate_hz / rate
+    if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+        raise ComshiftInputError(
+            f"physics_rate_hz = {scn.physics_rate_hz} must be an integer multiple of the control "
+            f"rate {rate} Hz"
+        )
+    return rate, round(ratio)
+
+
+def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
+    """Pack a setup into one vehicle row at the scenario's initial state.
+
+    Args:
+        setup: from :func:`~comshift.sim.setup.resolve`.
+        record: write log rows.
+
+    Raises:
+        ComshiftInputError: rates that do not divide, or sensor settings the loop rejects.
+    """
+    from comshift.sim.mujoco_plant import MujocoPlant, mujoco_config
+    from comshift.sim.reference import reference_config, reference_state
+
+    scn = setup.scenario
+    rate, n_sub = control_rate(setup)
+    dt = 1.0 / scn.physics_rate_hz
+    cparams = setup.controller_params
+    if scn.control_rate_hz is not None and scn.control_rate_hz != cparams.control.rate_hz:
+        cparams = with_overrides(cparams, {"control.rate_hz": scn.control_rate_hz})
+    plans = plan_phases(scn, setup.plant_params.tip_x_m)
+    n_ctrl = round(scn.duration_s * rate)
+    try:
+        sc = sn.sensor_config(setup.plant_params, scn.sensors == "ideal")
+    except ValueError as exc:
+        raise ComshiftInputError(f"sensors: {exc}") from None
+    ss = sn.sensor_state(sc)
+    row = np.zeros(lp.vehicle_size(ss.size))
+    row[lp.V_SC:lp.V_SS] = sc
+    row[lp.V_SS:] = ss
+    veh = Vehicle(setup, row, plans, pack_plans(plans), n_ctrl, rate, n_sub,
+                  np.random.default_rng(setup.seed), None,
+                  WrenchMap(cparams) if scn.allocator == "bounded" else None)
+    lp.LOOP_CONFIG.pack(veh.part("lc", lp.LOOP_CONFIG.size), rate=rate, n_sub=n_sub,
+                        n_ctrl=n_ctrl, record=record)
+    veh.part("cc", law.CONFIG.size)[:] = law.config(
+        cparams, bounded=scn.allocator == "bounded",
+        plate_requires_contact=scn.plate_requires_contact)
+    pp = contact_params(setup)
+    init = initial_state(setup)
+    wall = wall_of(scn) if scn.wall.enabled else None
+    tr = veh.part("tr", TRUTH.size)
+    if setup.engine == "mujoco":
+        plant = MujocoPlant(pp, dt, init, wall)
+        veh.part("mc", lp.MJ_CONFIG.size)[:] = mujoco_config(plant)
+        veh.part("ms", lp.MJ_STATE.size)[:] = plant.actuator_row
+        tr[:] = plant.state.row
+        plant.state = TrueState(tr)  # the kernel writes the plant's state in place
+        veh.plant = plant
+    else:
+        from comshift.sim.reference import plant_truth
+
+        pc = veh.part("pc", lp.PLANT_CONFIG.size)
+        c = pp.contact
+        pc[:] = reference_config(pp, dt, wall, stiffness_n_m=c.stiffness_n_m,
+                                 damping_ns_m=c.damping_ns_m, friction=c.friction,
+                                 v_eps_m_s=scn.wall.friction_v_eps_m_s)
+        ps = veh.part("ps", lp.PLANT_STATE.size)
+        ps[:] = reference_state(pp, init)
+        plant_truth(pc, ps, tr, True, veh.part("pw", lp.PLANT_WORK.size))
+    est = veh.part("est", ESTIMATE.size)
+    sn.sensors_estimate(row[lp.V_SC:lp.V_SS], row[lp.V_SS:], tr, est)
+    law.reset_state(veh.part("cs", law.STATE.size), veh.part("cc", law.CONFIG.size),
+                    plans[0].mode is Mode.INTERACTION, float(est[ESTIMATE.ix.plate_l]))
+    return veh
+
+
+class _Noise:
+    """Standard normals of the sensors' generator, drawn in blocks, read by a kernel's cursor."""
+
+    def __init__(self, rng: np.random.Generator, block: int) -> None:
+        self.rng = rng
+        self.block = block
+        self.data = rng.standard_normal(block)
+
+    def refill(self, ss: np.ndarray) -> None:
+        """Keep the unread numbers, draw a new block behind them, reset the cursor."""
+        cur = sn.noise_cursor(ss)
+        self.data = np.concatenate([self.data[cur:], self.rng.standard_normal(self.block)])
+        sn.reset_noise_cursor(ss)
+
+
+def _kernel(veh: Vehicle, noise: _Noise, log: np.ndarray) -> Callable[[int], int]:
+    """The engine's kernel as ``call(k_end) -> status``, loaded (or compiled) now."""
+    if veh.plant is None:
+        kernel = lp.reference_vehicle
+        kernel(veh.row, veh.table, noise.data, log, 0)
+        return lambda k_end: kernel(veh.row, veh.table, noise.data, log, k_end)
+    from comshift.sim.mujoco_loop import mujoco_vehicle
+
+    m, d = veh.plant.model, veh.plant.data
+    views = (d.qpos, d.qvel, d.act, d.ctrl, d.sensordata, d.warning.number)
+    mujoco_vehicle(veh.row, veh.table, noise.data, log, 0, *views, 0, 0)
+    return lambda k_end: mujoco_vehicle(veh.row, veh.table, noise.data, log, k_end, *views,
+                                        m._address, d._address)
+
+
+def run(
+    setup: RunSetup,
+    *,
+    progress: bool = False,
+    on_step: Callable[[Any, float], None] | None = None,
+    observer: bool = True,
+) -> RunResult:
+    """Run a scenario in closed loop.
+
+    Args:
+        setup: from :func:`~comshift.sim.setup.resolve`.
+        progress: show a progress bar on stderr (after 2 s of wall time).
+        on_step: optional callback ``(plant, t)`` after each control step (viewer, video); the
+            plant is the MuJoCo plant, or an object with the true ``state`` on the reference.
+        observer: add the wrench observer's estimate to the log and the summary
+            (:func:`comshift.sim.summary.attach_observer`).
+
+    Returns:
+        The log (one row per control step, columns :data:`comshift.sim.log.COLUMNS`), the
+        summary and the setup.
+    """
+    veh = pack_vehicle(setup)
+    log = new_log(veh.n_ctrl)
+    chunk = 1 if on_step is not None else max(1, round(CHUNK_S * veh.rate))
+    noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
+    call = _kernel(veh, noise, log)
+    ls = veh.part("ls", lp.LOOP_STATE.size)
+    ss = veh.row[lp.V_SS:]
+    LS = lp.LS
+    bar = _progress(veh.n_ctrl, setup.scenario.name, progress)
+    warning: str | None = None
+    interrupted = False
+    shown = _Shown(veh) if on_step is not None else None
+    wall_t0 = time.perf_counter()
+    try:
+        while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
+            k0 = int(ls[LS.k])
+            k_end = min(k0 + chunk, veh.n_ctrl)
+            status = call(k_end)
+            while status != lp.ST_OK and status != lp.ST_WARNING:
+                if status == lp.ST_NEED_NOISE:
+                    noise.refill(ss)
+                else:
+                    veh.fix_allocation()
+                status = call(k_end)
+            if bar is not None:
+                bar.update(int(ls[LS.k]) - k0)
+            if status == lp.ST_WARNING:
+                warning = veh.plant.warning_text()
+                break
+            if on_step is not None and not OUTCOMES[int(ls[LS.outcome])].terminal:
+                on_step(veh.plant if veh.plant is not None else shown,
+                        (int(ls[LS.k]) - 1) / veh.rate)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - wall_t0
+    return _result(veh, log, ls, wall, warning, interrupted, observer)
+
+
+@dataclass
+class _Shown:
+    """What ``on_step`` gets on the reference plant: the engine and the true state."""
+
+    veh: Vehicle
+    engine: str = "reference"
+
+    @property
+    def state(self) -> TrueState:
+        return self.veh.truth
+
+
+def _result(veh: Vehicle, log: np.ndarray, ls: np.ndarray, wall: float, warning: str | None,
+            interrupted: bool, observer: bool) -> RunResult:
+    """The log, the outcome and the summary of a finished (or stopped) vehicle."""
+    LS = lp.LS
+    rows = int(ls[LS.rows])
+    code = int(ls[LS.outcome])
+    outcome = OUTCOMES[code]
+    t_event: float | None = None if code == OC_COMPLETE else float(ls[LS.t_event])
+    detail = ""
+    if outcome in (Outcome.CONTACT_LOST, Outcome.SATURATED):
+        detail = advice(outcome) + f" (phase '{veh.plans[int(ls[LS.event_phase])].spec.name}')"
+    t_now = float(veh.truth.t)
+    if warning is not None:
+        outcome, t_event, detail = Outcome.PHYSICS_WARNING, t_now, advice(
+            Outcome.PHYSICS_WARNING, warning)
+    if interrupted:
+        outcome, t_event, detail = Outcome.INTERRUPTED, t_now, advice(Outcome.INTERRUPTED)
+    df = frame(log[:rows])
+    summary = summarize(df, veh.plans, veh.setup, outcome=outcome, detail=detail,
+                        t_event=t_event, wall_time_s=wall, sim_time_s=rows / veh.rate)
+    result = RunResult(df, summary, veh.setup)
+    if observer:
+        from comshift.sim.summary import attach_observer
+
+        result = attach_observer(result)
+    return result
+
+
+def _progress(total: int, name: str, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"simulate {name}", unit="step", delay=2.0, leave=False)
+
+
+__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run"]

@@ -1,0 +1,122 @@
+"""A run's setup: the scenario, the plant's and the controller's parameter copies, the engine.
+
+:func:`resolve` builds the two parameter copies (so model error can be studied: a scenario or an
+override may change one copy only); :func:`make_plant` builds the engine's plant at the
+scenario's initial state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from comshift.errors import ComshiftInputError
+from comshift.model.rotations import R_to_quat, rpy_to_R
+from comshift.model.wrench import hover_speeds
+from comshift.params import PlatformParams, load_params, with_overrides
+from comshift.scenarios.schema import Scenario
+from comshift.sim.phases import wall_of
+from comshift.sim.state import InitialState
+
+#: The physics engines a run can use; the first is the default.
+ENGINES = ("mujoco", "reference")
+
+
+@dataclass(frozen=True, slots=True)
+class RunSetup:
+    """Everything a run needs, resolved: the two parameter copies, the scenario, the engine."""
+
+    scenario: Scenario
+    plant_params: PlatformParams
+    controller_params: PlatformParams
+    engine: str
+    seed: int
+
+
+def resolve(
+    scenario: Scenario,
+    *,
+    params_file: str | Path | None = None,
+    param_sets: Mapping[str, Any] | None = None,
+    engine: str = ENGINES[0],
+    seed: int | None = None,
+) -> RunSetup:
+    """Build the plant's and the controller's parameter copies for a scenario.
+
+    Order: default, ``params_file``, scenario ``params`` (both copies), scenario ``plant`` or
+    ``controller`` (one copy), then ``param_sets`` (dotted keys ``params.X``, ``plant.X`` or
+    ``controller.X``).
+
+    Raises:
+        ComshiftInputError: an unknown engine, a bad key or an invalid value.
+    """
+    if engine not in ENGINES:
+        raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
+    both, plant, ctrl = dict(scenario.params), dict(scenario.plant), dict(scenario.controller)
+    for key, value in (param_sets or {}).items():
+        head, _, rest = key.partition(".")
+        target = {"params": both, "plant": plant, "controller": ctrl}.get(head)
+        if target is None or not rest:
+            raise ComshiftInputError(
+                f"override '{key}': parameter keys start with params., plant. or controller."
+            )
+        target[rest] = value
+    plant_params = load_params(params_file, {**both, **plant})
+    ctrl_params = load_params(params_file, {**both, **ctrl})
+    return RunSetup(scenario, plant_params, ctrl_params, engine,
+                    scenario.seed if seed is None else seed)
+
+
+def contact_params(setup: RunSetup) -> PlatformParams:
+    """The plant's parameters with the scenario's wall contact values folded in."""
+    w, pp = setup.scenario.wall, setup.plant_params
+    over = {f"contact.{k}": v for k, v in (("stiffness_n_m", w.stiffness_n_m),
+                                           ("damping_ns_m", w.damping_ns_m),
+                                           ("friction", w.friction)) if v is not None}
+    return with_overrides(pp, over) if over else pp
+
+
+def initial_state(setup: RunSetup) -> InitialState:
+    """The scenario's initial state (rotors at hover speed where it says ``hover``)."""
+    ini = setup.scenario.initial
+    pp = contact_params(setup)
+    R0 = rpy_to_R(*np.radians(ini.rpy_deg))
+    omega0 = hover_speeds(pp, ini.plate_l_m) if ini.hover else np.zeros(8)
+    return InitialState(
+        p_WB=tuple(ini.p_WB_m), q_WB=tuple(R_to_quat(R0)), v_WB_W=tuple(ini.v_WB_W_m_s),
+        plate_l_m=ini.plate_l_m, omega=tuple(omega0),
+    )
+
+
+def make_plant(setup: RunSetup, dt: float) -> Any:
+    """The plant of ``setup.engine`` at the scenario's initial state.
+
+    Args:
+        setup: the run's setup.
+        dt: physics step [s].
+
+    Returns:
+        A :class:`~comshift.sim.reference.ReferencePlant` or a
+        :class:`~comshift.sim.mujoco_plant.MujocoPlant`.
+    """
+    scn = setup.scenario
+    pp = contact_params(setup)
+    init = initial_state(setup)
+    wall = wall_of(scn) if scn.wall.enabled else None
+    if setup.engine == "mujoco":
+        from comshift.sim.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(pp, dt, init, wall)
+    from comshift.sim.contact import WallContact
+    from comshift.sim.reference import ReferencePlant
+
+    contact = None
+    if wall is not None:
+        c = pp.contact
+        contact = WallContact(wall, stiffness_n_m=c.stiffness_n_m, damping_ns_m=c.damping_ns_m,
+                              friction=c.friction, v_eps_m_s=scn.wall.friction_v_eps_m_s)
+    return ReferencePlant(pp, dt, init, contact)

@@ -1,0 +1,199 @@
+"""The summary of a run (``summary.json``): outcome and per-phase statistics; writing results.
+
+Phase statistics are taken over the settled part of each phase: from ``t_start + settle_s``
+(default: half its duration) to its end. While pushing, the position error counts only its
+tangential part (the normal offset dp is intended).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from comshift.control.types import Mode
+from comshift.sim.outcomes import Outcome, advice
+from comshift.sim.phases import PhasePlan, wall_of
+from comshift.sim.setup import RunSetup
+
+F64 = NDArray[np.float64]
+
+
+def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str, Any]:
+    """Statistics of one phase over its settled window [t_start + settle, t_end).
+
+    Args:
+        df: the run's log (:data:`comshift.sim.log.COLUMNS`).
+        plan: the phase.
+        n_W: (3,) the wall's outward normal, or None without a wall.
+    """
+    t0 = plan.t_start + plan.spec.stats_start_s
+    t = df.t_s.to_numpy()
+    win = df[(t >= t0 - 1e-9) & (t < plan.t_end - 1e-9)]
+    out: dict[str, Any] = {
+        "name": plan.spec.name,
+        "t_start_s": plan.t_start,
+        "t_end_s": plan.t_end,
+        "stats_from_s": t0,
+        "mode": plan.mode.value,
+        "dp_m": plan.dp,
+        "plate_l_m": None,
+        "f_contact_mean_N": None,
+        "f_contact_std_N": None,
+        "f_contact_max_N": None,
+        "contact_fraction": None,
+        "pos_rmse_m": None,
+        "att_rmse_rad": None,
+        "saturated_fraction": None,
+        "samples": len(win),
+    }
+    if win.empty:
+        return out
+    f = win.f_n_N.to_numpy()
+    e = win[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy() - win[
+        ["p_WD_W_x_m", "p_WD_W_y_m", "p_WD_W_z_m"]].to_numpy()
+    if n_W is not None and plan.mode is Mode.INTERACTION and plan.dp is not None and plan.dp > 0:
+        e = e - np.outer(e @ n_W, n_W)  # pushing: the normal offset is intended; tangential only
+    out.update(
+        plate_l_m=float(win.plate_l_m.mean()),
+        f_contact_mean_N=float(f.mean()),
+        f_contact_std_N=float(f.std()),
+        f_contact_max_N=float(f.max()),
+        contact_fraction=float(win.in_contact.to_numpy().mean()),
+        pos_rmse_m=float(np.sqrt(np.mean(np.sum(e * e, axis=1)))),
+        att_rmse_rad=float(np.sqrt(np.mean(win.att_err_rad.to_numpy() ** 2))),
+        saturated_fraction=float(win.rotor_saturated.to_numpy().mean()),
+    )
+    return out
+
+
+def summarize(
+    df: pd.DataFrame,
+    plans: Sequence[PhasePlan],
+    setup: RunSetup,
+    *,
+    outcome: Outcome,
+    detail: str,
+    t_event: float | None,
+    wall_time_s: float,
+    sim_time_s: float,
+) -> dict[str, Any]:
+    """The run summary (the ``summary.json`` schema).
+
+    Args:
+        df: the run's log.
+        plans: the scenario's phases.
+        setup: the run's setup.
+        outcome: how the run ended.
+        detail: the outcome's message ("" for the default one).
+        t_event: time of the outcome event [s], None when complete.
+        wall_time_s: wall-clock time of the loop [s].
+        sim_time_s: simulated time [s].
+    """
+    scn = setup.scenario
+    n_W = wall_of(scn).n_W if scn.wall.enabled else None
+    return {
+        "scenario": scn.name,
+        "fast": scn.fast,
+        "engine": setup.engine,
+        "seed": setup.seed,
+        "outcome": outcome.value,
+        "outcome_message": detail or advice(outcome),
+        "outcome_time_s": t_event,
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_time_s,
+        "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else None,
+        "stats_window": "each phase from t_start_s + settle_s (default: half its duration) to "
+        "t_end_s; pos_rmse_m is tangential only while pushing",
+        "phases": [phase_stats(df, p, n_W) for p in plans],
+    }
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    """Write through a temporary file in the same folder and rename it over ``path``."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class RunResult:
+    """A finished (or stopped) run: its log, summary and the setup that made it."""
+
+    log: pd.DataFrame
+    summary: dict[str, Any]
+    setup: RunSetup
+
+
+def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``log.parquet`` and ``summary.json`` of ``result`` to ``out_dir``, each atomically.
+
+    Returns:
+        The two paths.
+    """
+    log, summary = result.log, result.summary
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    log_path, sum_path = out / "log.parquet", out / "summary.json"
+    _atomic_write(log_path, lambda p: log.to_parquet(p, index=False))
+    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+    _atomic_write(sum_path, lambda p: Path(p).write_text(text))
+    return log_path, sum_path
+
+
+def attach_observer(result: RunResult, gain: float | None = None) -> RunResult:
+    """Run the observer offline on a finished run.
+
+    Adds the estimate columns to the log and, per phase, ``f_est_mean_N``, ``f_est_bias_N``
+    (mean of estimate minus truth) and ``f_est_rmse_N`` [N] over the phase's statistics window
+    [``stats_from_s``, ``t_end_s``); the summary gains ``observer``.
+
+    Args:
+        result: a finished run; its log is not modified.
+        gain: K_o [1/s]; None for the observer's default.
+
+    Returns:
+        A new result with the extended log and summary, the same setup.
+    """
+    from comshift.estimation.observer import DEFAULT_GAIN, add_estimates, nan_mean
+
+    gain = DEFAULT_GAIN if gain is None else gain
+    scn = result.setup.scenario
+    n_W = wall_of(scn).n_W if scn.wall.enabled else None
+    log = add_estimates(result.log, result.setup.controller_params, n_W, gain)
+    summary = dict(result.summary)
+    t = log.t_s.to_numpy()
+    f_est = log.f_n_est_N.to_numpy()
+    f_true = log.f_n_N.to_numpy() if n_W is not None else f_est
+    phases = []
+    for ph in summary["phases"]:
+        ph = dict(ph)
+        win = (t >= ph["stats_from_s"] - 1e-9) & (t < ph["t_end_s"] - 1e-9)
+        if n_W is None or not win.any():
+            ph.update(f_est_mean_N=None, f_est_bias_N=None, f_est_rmse_N=None)
+        else:
+            est = f_est[win]
+            err = est - f_true[win]
+            ph.update(f_est_mean_N=nan_mean(est), f_est_bias_N=float(err.mean()),
+                      f_est_rmse_N=float(np.sqrt(np.mean(err**2))))
+        phases.append(ph)
+    summary["phases"] = phases
+    summary["observer"] = {
+        "method": "momentum-based external wrench observer (Tomic et al. 2017), offline on the "
+        "measured log with the controller's parameter copy",
+        "gain_1_s": gain,
+    }
+    return RunResult(log, summary, result.setup)
