@@ -16,7 +16,7 @@ def test_batch_rows_equal_individual_runs():
     assert list(table.run) == [0, 1, 2, 3]
     for _, row in table.iterrows():
         scn = load_scenario("hover", SHORT)
-        ref = run(resolve(scn, param_sets={"params.mass.total_kg": row["params.mass.total_kg"]},
+        ref = run(resolve(scn, sets={"params.mass.total_kg": row["params.mass.total_kg"]},
                           engine="reference", seed=int(row.seed))).summary
         for ph in ref["phases"]:
             assert row[f"{ph['name']}.pos_rmse_m"] == pytest.approx(ph["pos_rmse_m"], rel=1e-12)

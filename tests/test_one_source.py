@@ -74,7 +74,7 @@ from comshift.sim.setup import resolve
 out = {{}}
 for engine in ("reference", "mujoco"):
     scn = golden_scenario().model_copy(update={{"allocator": {allocator!r}}})
-    res = run(resolve(scn, engine=engine, param_sets={sets!r}), observer=False)
+    res = run(resolve(scn, engine=engine, sets={sets!r}), observer=False)
     np.save({out!r} + "_" + engine + ".npy", res.log.to_numpy(dtype=float))
     out[engine] = res.summary["outcome"]
 print(json.dumps(out))
@@ -94,7 +94,7 @@ def test_interpreted_equals_compiled_on_both_engines(tmp_path, allocator, sets):
     outcomes = json.loads(proc.stdout.strip().splitlines()[-1])
     scn = golden_scenario().model_copy(update={"allocator": allocator})
     for engine in ("reference", "mujoco"):
-        res = run(resolve(scn, engine=engine, param_sets=sets), observer=False)
+        res = run(resolve(scn, engine=engine, sets=sets), observer=False)
         assert res.summary["outcome"] == outcomes[engine]
         assert_rows_close(np.load(f"{out}_{engine}.npy"), res.log.to_numpy(dtype=float),
                           COLUMNS)
@@ -106,7 +106,7 @@ def test_bounded_allocator_in_the_loop_hands_saturated_steps_to_scipy():
     sets = {"params.rotor.omega_max_rad_s": 600.0}
     scn = golden_scenario()
     runs = {a: run(resolve(scn.model_copy(update={"allocator": a}), engine="reference",
-                           param_sets=sets), observer=False) for a in ("pinv", "bounded")}
+                           sets=sets), observer=False) for a in ("pinv", "bounded")}
     log = runs["bounded"].log
     sat = log.rotor_saturated.to_numpy()
     assert sat.mean() > 0.05
@@ -156,7 +156,7 @@ def test_fleet_vehicles_equal_single_runs(engine):
 def test_fleet_stops_each_vehicle_at_its_own_event():
     base = resolve(short_push(dp=0.3, hold=3.0), engine="reference")
     weak = resolve(short_push(dp=0.3, hold=3.0), engine="reference",
-                   param_sets={"params.rotor.omega_max_rad_s": 575.0})
+                   sets={"params.rotor.omega_max_rad_s": 575.0})
     res = Fleet.from_setups([base, weak], record=True).run()
     for i, setup in enumerate((base, weak)):
         single = run(setup, observer=False)

@@ -29,7 +29,7 @@ def test_push_depth_is_measured_at_the_tip():
 def test_sets_override_scenario_and_params():
     scn = load_scenario("push", {"phases.2.dp_m": 0.3, "wall.x_m": 2.0})
     assert scn.phases[2].dp_m == 0.3 and scn.wall.x_m == 2.0
-    setup = resolve(scn, param_sets={"controller.mass.total_kg": 3.3,
+    setup = resolve(scn, sets={"controller.mass.total_kg": 3.3,
                                      "params.contact.friction": 0.1})
     assert setup.controller_params.mass.total_kg == 3.3
     assert setup.plant_params.mass.total_kg == 3.12  # model error: controller copy only
@@ -115,7 +115,7 @@ def test_saturated_fraction_follows_the_static_thrust_demand():
     for omega_max in (680.0, 1000.0):
         scn = load_scenario("sensitivity-v1", {"phases.3.duration_s": 5.0})
         res = run(resolve(scn, engine="reference",
-                          param_sets={"params.rotor.omega_max_rad_s": omega_max}))
+                          sets={"params.rotor.omega_max_rad_s": omega_max}))
         sat[omega_max] = res.summary["phases"][-1]["saturated_fraction"]
     assert sat[680.0] > 0.9
     assert sat[1000.0] == 0.0

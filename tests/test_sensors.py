@@ -162,7 +162,7 @@ def test_long_latency_runs_in_closed_loop():
 
     setup = resolve(load_scenario("hover", {"phases.0.duration_s": 0.5,
                                             "phases.1.duration_s": 0.5}),
-                    engine="reference", param_sets={"params.sensors.gyro.latency_s": 0.03})
+                    engine="reference", sets={"params.sensors.gyro.latency_s": 0.03})
     res = run(setup)
     assert res.summary["outcome"] == "complete"
     assert len(res.log) > 0

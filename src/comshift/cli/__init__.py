@@ -15,6 +15,22 @@ from comshift import __version__
 from comshift.errors import ComshiftInputError
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose epilog may be made when the help is shown.
+
+    A sub-command sets ``epilog_fn`` (a callable returning the text) where the epilog needs
+    heavy imports, so that ``comshift --help`` and parsing stay fast.
+    """
+
+    epilog_fn = None
+
+    def format_help(self) -> str:
+        """The help text, with the epilog of ``epilog_fn`` where one is set."""
+        if self.epilog_fn is not None:
+            self.epilog = self.epilog_fn()
+        return super().format_help()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser with every sub-command registered."""
     from comshift.cli import (
@@ -28,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
         sweep,
     )
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="comshift",
         description=(
             "Model, control, simulate and analyse aerial manipulators whose centre of mass moves "

@@ -7,11 +7,12 @@ import json
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from comshift.errors import ComshiftInputError
-from comshift.params import PlatformParams, load_params
-from comshift.params.load import parse_assignment
+
+if TYPE_CHECKING:
+    from comshift.params import PlatformParams
 
 
 def add_params_arg(p: argparse.ArgumentParser) -> None:
@@ -23,6 +24,9 @@ def add_params_arg(p: argparse.ArgumentParser) -> None:
 
 def params_from_args(args: argparse.Namespace, overrides: Sequence[str] = ()) -> PlatformParams:
     """Resolve the platform parameters named by ``--params`` plus ``key=value`` overrides."""
+    from comshift.params import load_params
+    from comshift.params.load import parse_assignment
+
     over = dict(parse_assignment(s) for s in overrides)
     return load_params(getattr(args, "params", None), over)
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from comshift.cli._common import add_params_arg, format_table, params_from_args, print_json
-from comshift.params import field_table, load_params
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _show(args: argparse.Namespace) -> int:
+    from comshift.params import field_table
+
     params = params_from_args(args)
     if args.json:
         print_json(params.model_dump(mode="json"))
@@ -35,6 +36,8 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from comshift.params import load_params
+
     params = load_params(args.file)
     print(f"{args.file}: ok ({params.name})")
     return 0

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from comshift.sim.engines import ENGINES
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``reproduce`` command."""
@@ -21,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", default="reproduction", help="output folder")
     p.add_argument("--fast", action="store_true",
                    help="fast forms: shorter holds, plate at 10 mm/s (labelled in the report)")
-    p.add_argument("--engine", default="mujoco", choices=("mujoco", "reference"))
+    p.add_argument("--engine", default=ENGINES[0], choices=ENGINES)
     p.set_defaults(func=_reproduce)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from comshift.cli._common import add_params_arg, format_table
 from comshift.errors import ComshiftInputError
-from comshift.params.load import parse_assignment
+from comshift.sim.engines import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO|FILE")
-    p.add_argument("--engine", default="mujoco", choices=("mujoco", "reference"),
+    p.add_argument("--engine", default=ENGINES[0], choices=ENGINES,
                    help="physics engine (default: mujoco)")
     add_params_arg(p)
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -37,20 +37,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from comshift.params.load import parse_assignment
     from comshift.scenarios import load_scenario
     from comshift.sim.outcomes import Outcome
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
     from comshift.sim.summary import write_outputs
 
-    param_sets, scn_sets = {}, {}
-    for text in args.sets:
-        key, value = parse_assignment(text)
-        head = key.split(".", 1)[0]
-        (param_sets if head in {"params", "plant", "controller"} else scn_sets)[key] = value
-    scenario = load_scenario(args.scenario, scn_sets)
-    setup = resolve(scenario, params_file=args.params, param_sets=param_sets,
+    sets = dict(parse_assignment(text) for text in args.sets)
+    setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
                     engine=args.engine, seed=args.seed)
+    scenario = setup.scenario
     recorder = None
     if args.video:
         if setup.engine != "mujoco":

@@ -10,6 +10,7 @@ from typing import Any
 
 from comshift.cli._common import format_table
 from comshift.errors import ComshiftInputError
+from comshift.sim.engines import ENGINES
 
 DESCRIPTION = """\
 Run a scenario over the cartesian product of --vary axes (each cell --seeds times), one summary row
@@ -51,15 +52,13 @@ OPTION_NAMES = {"scenario": "SCENARIO", "sets": "--set"}
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``sweep`` command."""
-    from comshift.sweep.spec import alias_help
-
     p = sub.add_parser(
         "sweep",
         help="run a scenario over a grid of keys (maps of push force and stability)",
         description=DESCRIPTION,
-        epilog=EPILOG_HEAD + alias_help() + "\n" + EPILOG_TAIL,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.epilog_fn = _epilog
     p.add_argument("scenario", metavar="SCENARIO|FILE", nargs="?",
                    help="bundled scenario (push_map for the plate x dp map) or a YAML file")
     p.add_argument("--study", metavar="FILE",
@@ -75,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="runs per cell, seeds scenario.seed .. + N - 1 (default 1)")
     p.add_argument("--draw-seed", dest="draw_seed", type=int, metavar="S",
                    help="seed of the --draw values (default 0)")
-    p.add_argument("--engine", choices=("mujoco", "reference"),
+    p.add_argument("--engine", choices=ENGINES,
                    help="physics engine (default: mujoco)")
     p.add_argument("--params", metavar="FILE", help="platform parameter YAML (partial)")
     p.add_argument("--phase", metavar="NAME",
@@ -100,6 +99,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plots", dest="plots", action="store_false", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="no progress and no tables")
     p.set_defaults(func=_sweep)
+
+
+def _epilog() -> str:
+    from comshift.scenarios.keys import alias_help
+
+    return EPILOG_HEAD + alias_help() + "\n" + EPILOG_TAIL
 
 
 def _pick(cli: Any, study: Any, default: Any) -> Any:
@@ -144,8 +149,8 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    from comshift.scenarios.keys import split_overrides
     from comshift.scenarios.load import load_scenario
-    from comshift.sim.pool import split_overrides
     from comshift.sweep.backends import import_ray
     from comshift.sweep.driver import run_sweep
     from comshift.sweep.plots import pick_keys

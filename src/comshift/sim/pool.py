@@ -20,7 +20,6 @@ import pandas as pd
 
 from comshift.scenarios.load import load_scenario
 
-PARAM_HEADS = ("params", "plant", "controller")
 PHASE_FIELDS = ("f_contact_mean_N", "f_contact_std_N", "f_contact_max_N", "contact_fraction",
                 "pos_rmse_m", "att_rmse_rad", "plate_l_m", "saturated_fraction")
 
@@ -35,14 +34,6 @@ class RunSpec:
     engine: str = "mujoco"
     params_file: str | None = None
     index: int = 0
-
-
-def split_overrides(overrides: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(scenario sets, parameter sets) from one dict of dotted keys."""
-    scn, par = {}, {}
-    for key, value in overrides.items():
-        (par if key.split(".", 1)[0] in PARAM_HEADS else scn)[key] = value
-    return scn, par
 
 
 def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -67,10 +58,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 
     base = {"run": spec.index, "seed": spec.seed, **dict(spec.overrides)}
     try:
-        scn_sets, par_sets = split_overrides(spec.overrides)
-        scenario = load_scenario(spec.scenario, scn_sets)
-        setup = resolve(scenario, params_file=spec.params_file, param_sets=par_sets,
-                        engine=spec.engine, seed=spec.seed)
+        setup = resolve(load_scenario(spec.scenario), params_file=spec.params_file,
+                        sets=spec.overrides, engine=spec.engine, seed=spec.seed)
         return {**base, **flatten_summary(run(setup).summary)}
     except Exception as exc:  # a failed run is a row, not a crash of the batch
         return {**base, "outcome": "error", "error": f"{type(exc).__name__}: {exc}"}

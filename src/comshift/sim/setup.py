@@ -18,12 +18,11 @@ from comshift.errors import ComshiftInputError
 from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import PlatformParams, load_params, with_overrides
+from comshift.scenarios.keys import apply_transform, concrete_sets, with_sets
 from comshift.scenarios.schema import Scenario
+from comshift.sim.engines import ENGINES
 from comshift.sim.phases import wall_of
 from comshift.sim.state import InitialState
-
-#: The physics engines a run can use; the first is the default.
-ENGINES = ("mujoco", "reference")
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,31 +40,49 @@ def resolve(
     scenario: Scenario,
     *,
     params_file: str | Path | None = None,
-    param_sets: Mapping[str, Any] | None = None,
+    sets: Mapping[str, Any] | None = None,
     engine: str = ENGINES[0],
     seed: int | None = None,
 ) -> RunSetup:
     """Build the plant's and the controller's parameter copies for a scenario.
 
-    Order: default, ``params_file``, scenario ``params`` (both copies), scenario ``plant`` or
-    ``controller`` (one copy), then ``param_sets`` (dotted keys ``params.X``, ``plant.X`` or
-    ``controller.X``).
+    Args:
+        scenario: the scenario.
+        params_file: platform parameter YAML (partial, over the bundled default) or None.
+        sets: keys of :mod:`comshift.scenarios.keys` and their values: scenario keys
+            (``phases.hold.dp_m``), parameter keys (``params.X`` both copies, ``plant.X`` or
+            ``controller.X`` one copy) or aliases (``thrust_max``, ``friction``, ...).
+        engine: one of :data:`ENGINES`.
+        seed: noise seed; None takes the scenario's.
+
+    Parameter order: default, ``params_file``, the scenario's ``params`` (both copies), its
+    ``plant`` or ``controller`` (one copy), then ``sets``.
 
     Raises:
         ComshiftInputError: an unknown engine, a bad key or an invalid value.
     """
     if engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
+    keyed = concrete_sets(scenario, sets or {})
+    scenario = with_sets(scenario, keyed.scenario)
     both, plant, ctrl = dict(scenario.params), dict(scenario.plant), dict(scenario.controller)
-    for key, value in (param_sets or {}).items():
+    copies = {"params": both, "plant": plant, "controller": ctrl}
+
+    def put(key: str, value: Any) -> None:
         head, _, rest = key.partition(".")
-        target = {"params": both, "plant": plant, "controller": ctrl}.get(head)
-        if target is None or not rest:
+        if not rest:
             raise ComshiftInputError(
                 f"override '{key}': parameter keys start with params., plant. or controller."
             )
-        target[rest] = value
+        copies[head][rest] = value
+
+    for key, value in keyed.params.items():
+        put(key, value)
     plant_params = load_params(params_file, {**both, **plant})
+    if keyed.converted:  # aliases in the plant's units (thrust_max: sqrt(T / k_t))
+        for key, transform, value in keyed.converted:
+            put(key, apply_transform(transform, value, plant_params.rotor.k_t))
+        plant_params = load_params(params_file, {**both, **plant})
     ctrl_params = load_params(params_file, {**both, **ctrl})
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed)

@@ -6,8 +6,9 @@
 and the plots. ``comshift sweep`` is the command-line face of these.
 """
 
+from comshift.scenarios.keys import ALIASES
 from comshift.sweep.driver import SweepResult, run_sweep, table_of
-from comshift.sweep.spec import ALIASES, SweepDef, make_sweep, parse_draw, parse_vary
+from comshift.sweep.spec import SweepDef, make_sweep, parse_draw, parse_vary
 from comshift.sweep.store import SweepDir
 from comshift.sweep.study import Study, load_study
 from comshift.sweep.verdict import VERDICTS, add_derived, cell_table, verdict

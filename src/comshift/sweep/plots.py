@@ -88,17 +88,16 @@ def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F6
     None when an axis or draw changes the platform (then no single envelope applies).
     """
     from comshift.analysis.envelope import push_envelope
+    from comshift.scenarios.keys import is_param_key
     from comshift.scenarios.load import load_scenario
-    from comshift.sim.pool import split_overrides
     from comshift.sim.setup import resolve
 
     varied = [a.key for a in defn.axes if a.name not in ("plate", "dp")]
     varied += [d.key for d in defn.draws]
-    if any(k.split(".", 1)[0] in ("params", "plant", "controller") for k in varied):
+    if any(is_param_key(k) for k in varied):
         return None
-    scn_sets, par_sets = split_overrides(defn.sets)
-    setup = resolve(load_scenario(defn.scenario, scn_sets), params_file=defn.params_file,
-                    param_sets=par_sets, engine=defn.engine)
+    setup = resolve(load_scenario(defn.scenario), params_file=defn.params_file, sets=defn.sets,
+                    engine=defn.engine)
     env = push_envelope(setup.plant_params, plate_l_m=list(plate_l_m))
     f = np.array([p.f_max_n for p in env.points], dtype=float)
     return f, f / setup.controller_params.control.K_p[0]
