@@ -1,4 +1,4 @@
-"""Regenerate the golden logs of tests/test_one_source.py (run only on purpose).
+"""Regenerate the golden logs of tests/test_sim_loop.py (run only on purpose).
 
     python tests/data/make_golden_logs.py
 

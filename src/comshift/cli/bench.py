@@ -33,7 +33,8 @@ def _bench(args: argparse.Namespace) -> int:
         return 0
     c, mj, ref = out["control_step"], out["mujoco"], out["reference"]
     print(f"control step (interaction): median {c['median_us']:.1f} us, p99 {c['p99_us']:.1f} us"
-          f" (plain implementation: median {c['plain_median_us']:.1f} us)")
+          f" through Controller.step; on packed rows (step_rows): median "
+          f"{c['rows_median_us']:.1f} us, p99 {c['rows_p99_us']:.1f} us")
     print(f"{mj['scenario']} on MuJoCo: real-time factor {mj['real_time_factor']:.0f}, MuJoCo "
           f"alone {mj['raw_real_time_factor']:.0f} ({mj['raw_steps_per_s']:.0f} steps/s), "
           f"ratio {mj['ratio']:.2f}; in contact throughout: {mj['contact_real_time_factor']:.0f}"

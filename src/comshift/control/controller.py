@@ -32,6 +32,10 @@ from comshift.control.types import (
 from comshift.model.wrench import WrenchMap
 from comshift.params import PlatformParams
 
+_OUT_SIZE = OUTPUT.size
+_OMEGA = OUTPUT.slice("omega")
+_TILT, _PLATE, _MODE = law.O.tilt_cmd, law.O.plate_cmd, law.RF.mode
+
 
 class Controller:
     """Interaction and navigation controller of the aerial manipulator.
@@ -134,8 +138,9 @@ class Controller:
         """
         pack_estimate(est, self._est)
         pack_reference(ref, self._ref)
-        out = OUTPUT.zeros()
-        self.step_rows(self._est, self._ref, out)
-        o = law.O
-        cmd = Command(out[o.omega:o.omega + 8], float(out[o.tilt_cmd]), float(out[o.plate_cmd]))
-        return cmd, Diagnostics(t, Mode(ref.mode), out)
+        out = np.empty(_OUT_SIZE)
+        if law.ctrl_step(self.config, self.state, self._est, self._ref, out):
+            self._bounded(out)
+        mode = Mode.INTERACTION if self._ref[_MODE] else Mode.NAVIGATION
+        cmd = Command(out[_OMEGA], out.item(_TILT), out.item(_PLATE))
+        return cmd, Diagnostics(t, mode, out)

@@ -427,7 +427,7 @@ def _solve_spd4(G: np.ndarray, z0: float, z1: float, z2: float, z3: float,
     y[0], y[1], y[2], y[3] = x0, x1, x2, x3
 
 
-@jit
+@ijit
 def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
                   wk: np.ndarray) -> None:
     """Lambda = H(a)^+ w (eq. `lambda`), min-norm least squares, by the rank factorisation.
@@ -470,7 +470,7 @@ def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
         lam[j] = ((y[0] * N[j] + y[1] * N[8 + j]) + y[2] * N[16 + j]) + y[3] * N[24 + j]
 
 
-@jit
+@ijit
 def allocation_residual(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
                         res: np.ndarray, wk: np.ndarray) -> None:
     """Demanded minus achieved wrench, w - H(a) lambda, into ``res`` (6,) [N, N m].
@@ -502,7 +502,7 @@ def allocation_residual(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.nd
     res[5] = wrench[5] - q3
 
 
-@jit
+@ijit
 def clip_to_box(cc: np.ndarray, lam: np.ndarray, lam_cmd: np.ndarray,
                 omega: np.ndarray) -> tuple[bool, bool]:
     """Clip lambda (8,) to [0, omega_max^2] into ``lam_cmd``, and omega = sqrt(lam_cmd).

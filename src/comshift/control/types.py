@@ -154,25 +154,31 @@ OUTPUT = row(
 
 
 
+_E, _R = ESTIMATE.ix, REFERENCE.ix
+_S_P, _S_V, _S_RWB, _S_W = (slice(_E.p_WB, _E.p_WB + 3), slice(_E.v_WB_W, _E.v_WB_W + 3),
+                            slice(_E.R_WB, _E.R_WB + 9), slice(_E.w_WB_B, _E.w_WB_B + 3))
+_S_PD = slice(_R.p_WD, _R.p_WD + 3)
+_S_FF = tuple((name, slice(getattr(_R, name), getattr(_R, name) + 3))
+              for name in ("v_WD", "a_WD", "w_WD_D", "dw_WD_D"))
+
+
 def pack_estimate(est: Estimate, out: np.ndarray) -> None:
     """Write ``est`` into an :data:`ESTIMATE` row ``out`` (overwritten)."""
-    e = ESTIMATE.ix
-    out[e.p_WB:e.p_WB + 3] = est.p_WB
-    out[e.v_WB_W:e.v_WB_W + 3] = est.v_WB_W
-    out[e.R_WB:e.R_WB + 9] = np.asarray(est.R_WB).reshape(9)
-    out[e.w_WB_B:e.w_WB_B + 3] = est.w_WB_B
-    out[e.plate_l] = est.plate_l_m
-    out[e.in_contact] = 1.0 if est.in_contact else 0.0
-    out[e.tilt] = est.tilt_rad
+    out[_S_P] = est.p_WB
+    out[_S_V] = est.v_WB_W
+    out[_S_RWB] = est.R_WB.reshape(9) if isinstance(est.R_WB, np.ndarray) else np.ravel(est.R_WB)
+    out[_S_W] = est.w_WB_B
+    out[_E.plate_l] = est.plate_l_m
+    out[_E.in_contact] = 1.0 if est.in_contact else 0.0
+    out[_E.tilt] = est.tilt_rad
 
 
 def estimate_of(row: np.ndarray) -> Estimate:
     """The :class:`Estimate` of an :data:`ESTIMATE` row (arrays are copies)."""
-    e = ESTIMATE.ix
-    return Estimate(p_WB=row[e.p_WB:e.p_WB + 3].copy(), v_WB_W=row[e.v_WB_W:e.v_WB_W + 3].copy(),
-                    R_WB=row[e.R_WB:e.R_WB + 9].reshape(3, 3).copy(),
-                    w_WB_B=row[e.w_WB_B:e.w_WB_B + 3].copy(), tilt_rad=float(row[e.tilt]),
-                    plate_l_m=float(row[e.plate_l]), in_contact=bool(row[e.in_contact] != 0.0))
+    return Estimate(p_WB=row[_S_P].copy(), v_WB_W=row[_S_V].copy(),
+                    R_WB=row[_S_RWB].reshape(3, 3).copy(), w_WB_B=row[_S_W].copy(),
+                    tilt_rad=float(row[_E.tilt]), plate_l_m=float(row[_E.plate_l]),
+                    in_contact=bool(row[_E.in_contact] != 0.0))
 
 
 def pack_reference(ref: Reference, out: np.ndarray) -> None:
@@ -181,20 +187,22 @@ def pack_reference(ref: Reference, out: np.ndarray) -> None:
     Raises:
         ValueError: ``ref.mode`` is not a :class:`Mode` nor one of its values.
     """
-    r = REFERENCE.ix
-    out[:] = 0.0
-    out[r.mode] = 1.0 if Mode(ref.mode) is Mode.INTERACTION else 0.0
-    out[r.p_WD:r.p_WD + 3] = ref.p_WD
-    for name, v in (("v_WD", ref.v_WD), ("a_WD", ref.a_WD), ("w_WD_D", ref.w_WD_D),
-                    ("dw_WD_D", ref.dw_WD_D)):
-        if v is not None:
-            out[REFERENCE.slice(name)] = v
-    out[r.yaw] = ref.yaw_rad
-    out[r.pitch] = ref.pitch_rad
-    out[r.plate_goal] = ref.plate_goal_m
-    if ref.plate_speed_m_s is not None:
-        out[r.has_plate_speed] = 1.0
-        out[r.plate_speed] = ref.plate_speed_m_s
+    mode = ref.mode
+    if mode is not Mode.INTERACTION and mode is not Mode.NAVIGATION:
+        mode = Mode(mode)
+    out[_R.mode] = 1.0 if mode is Mode.INTERACTION else 0.0
+    out[_S_PD] = ref.p_WD
+    for name, sl in _S_FF:
+        v = getattr(ref, name)
+        out[sl] = 0.0 if v is None else v
+    out[_R.yaw] = ref.yaw_rad
+    out[_R.pitch] = ref.pitch_rad
+    out[_R.plate_goal] = ref.plate_goal_m
+    if ref.plate_speed_m_s is None:
+        out[_R.has_plate_speed] = 0.0
+    else:
+        out[_R.has_plate_speed] = 1.0
+        out[_R.plate_speed] = ref.plate_speed_m_s
 
 
 @dataclass(slots=True)

@@ -33,14 +33,21 @@ def gravity_torque_yz(mgd: float, R: np.ndarray) -> tuple[float, float]:
 
 
 @ijit
-def body_accel_into(R: np.ndarray, x: np.ndarray, u: np.ndarray, m: float, I: np.ndarray,
-                    d: float, g: float, out: np.ndarray, k: int) -> None:
+def body_accel_into(R: np.ndarray, x: np.ndarray, u0: float, u1: float, u2: float, u3: float,
+                    u4: float, u5: float, m: float, I: np.ndarray, d: float, g: float,
+                    out: np.ndarray, k: int) -> None:
     """(v'_B, w'_B) into ``out[k:k + 6]`` (eq. `dyn_model` with errata 1-3).
 
     Args:
         R: (9,) R_WB, row-major.
         x: rigid-body state (13,): p_WB (3), q_WB (4), v_WB_B (3) [m/s], w_WB_B (3) [rad/s].
-        u: (6,) total non-gravity wrench [F; Gamma] in B, torque about O_B [N, N m].
+        u0: total non-gravity force along x_B [N] (actuation plus contact); u1, u2 along y_B,
+            z_B; u3..u5 the torque about O_B in B [N m].
+        u1: see u0.
+        u2: see u0.
+        u3: see u0.
+        u4: see u0.
+        u5: see u0.
         m: total mass [kg].
         I: (3,) principal inertia [kg m^2].
         d: CoM offset along x_B [m].
@@ -50,14 +57,14 @@ def body_accel_into(R: np.ndarray, x: np.ndarray, u: np.ndarray, m: float, I: np
     """
     v0, v1, v2 = x[7], x[8], x[9]
     w0, w1, w2 = x[10], x[11], x[12]
-    out[k] = u[0] / m - (w1 * v2 - w2 * v1) - g * R[6]
-    out[k + 1] = u[1] / m - (w2 * v0 - w0 * v2) - g * R[7]
-    out[k + 2] = u[2] / m - (w0 * v1 - w1 * v0) - g * R[8]
+    out[k] = u0 / m - (w1 * v2 - w2 * v1) - g * R[6]
+    out[k + 1] = u1 / m - (w2 * v0 - w0 * v2) - g * R[7]
+    out[k + 2] = u2 / m - (w0 * v1 - w1 * v0) - g * R[8]
     tgy, tgz = gravity_torque_yz(m * g * d, R)
     Iw0, Iw1, Iw2 = I[0] * w0, I[1] * w1, I[2] * w2
-    out[k + 3] = (u[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)) / I[0]
-    out[k + 4] = (u[4] + tgy - (w2 * Iw0 - w0 * Iw2)) / I[1]
-    out[k + 5] = (u[5] + tgz - (w0 * Iw1 - w1 * Iw0)) / I[2]
+    out[k + 3] = (u3 + 0.0 - (w1 * Iw2 - w2 * Iw1)) / I[0]
+    out[k + 4] = (u4 + tgy - (w2 * Iw0 - w0 * Iw2)) / I[1]
+    out[k + 5] = (u5 + tgz - (w0 * Iw1 - w1 * Iw0)) / I[2]
 
 
 def gravity_torque_B(R_WB: ArrayLike, d: float, m: float, g: float) -> F64:
@@ -102,7 +109,7 @@ def body_accelerations(
     x[7:10] = v_B
     x[10:13] = w_B
     out = np.empty(6)
-    body_accel_into(np.ascontiguousarray(R_WB, dtype=float).reshape(9), x,
-                    np.asarray(wrench_B, dtype=float), float(m),
+    u = np.asarray(wrench_B, dtype=float).tolist()
+    body_accel_into(np.ascontiguousarray(R_WB, dtype=float).reshape(9), x, *u, float(m),
                     np.asarray(I_diag, dtype=float), float(d), float(g), out, 0)
     return out[:3], out[3:]

@@ -83,10 +83,9 @@ def geodesic_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
 
 
 @ijit
-def quat_rate_into(q: np.ndarray, w0: float, w1: float, w2: float, out: np.ndarray,
-                   k: int) -> None:
-    """dq/dt = 0.5 q (x) (0, w_B) into ``out[k:k + 4]`` for q (4,) = (w, x, y, z), w_B [rad/s]."""
-    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+def quat_rate_into(qw: float, qx: float, qy: float, qz: float, w0: float, w1: float, w2: float,
+                   out: np.ndarray, k: int) -> None:
+    """dq/dt = 0.5 q (x) (0, w_B) into ``out[k:k + 4]`` for q = (w, x, y, z), w_B [rad/s]."""
     out[k] = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
     out[k + 1] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
     out[k + 2] = 0.5 * (qw * w1 - qx * w2 + qz * w0)
@@ -159,5 +158,6 @@ def quat_derivative(q: ArrayLike, w_B: ArrayLike) -> F64:
     """dq/dt (4,) for body angular velocity w_B (3,) [rad/s]: q' = 0.5 q (x) (0, w_B)."""
     out = np.empty(4)
     w0, w1, w2 = np.asarray(w_B, dtype=float).tolist()
-    quat_rate_into(np.asarray(q, dtype=float), w0, w1, w2, out, 0)
+    qw, qx, qy, qz = np.asarray(q, dtype=float).tolist()
+    quat_rate_into(qw, qx, qy, qz, w0, w1, w2, out, 0)
     return out

@@ -168,7 +168,7 @@ def _pool_chunk(specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
             rows.append(run_one(spec))
             if rows[-1]["outcome"] == "interrupted":
                 break
-    except KeyboardInterrupt:  # outside the runner's loop (setup, summary): nothing of it is kept
+    except KeyboardInterrupt:  # outside the run's loop (setup, summary): nothing of it is kept
         rows.append({"run": specs[min(len(rows), len(specs) - 1)].index, "outcome": "interrupted"})
     finally:
         signal.signal(signal.SIGINT, old)

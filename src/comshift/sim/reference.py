@@ -129,7 +129,6 @@ PLANT_WORK = row(
     Field("k3", 13, "", "", "RK4 stage derivative"),
     Field("k4", 13, "", "", "RK4 stage derivative"),
     Field("xs", 13, "", "", "RK4 stage state"),
-    Field("u_tot", 6, "N, N m", "B", "actuation plus contact wrench of a stage"),
 )
 
 _C, _S, _X, _K = PLANT_CONFIG.ix, PLANT_STATE.ix, BODY.ix, PLANT_WORK.ix
@@ -276,7 +275,7 @@ def tip_force(pc: np.ndarray, R: np.ndarray, x: np.ndarray, f: np.ndarray) -> fl
 
 @ijit
 def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float,
-           R: np.ndarray, f: np.ndarray, ut: np.ndarray, out: np.ndarray) -> None:
+           R: np.ndarray, f: np.ndarray, out: np.ndarray) -> None:
     """dx/dt (13,) into ``out`` (eq. `dyn_model`, errata 1-3) with the contact at the tip.
 
     Args:
@@ -287,7 +286,6 @@ def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float
         d: CoM offset along x_B [m].
         R: (9,) scratch: R_WB of ``x``.
         f: (3,) scratch: the contact force in W.
-        ut: (6,) scratch: actuation plus contact wrench in B.
         out: (13,) written: p' [m/s] in W, q' [1/s], v'_B [m/s^2], w'_B [rad/s^2].
     """
     xT = pc[_C.x_T]
@@ -297,15 +295,14 @@ def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float
     fb0 = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
     fb1 = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
     fb2 = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
-    ut[0], ut[1], ut[2] = u[0] + fb0, u[1] + fb1, u[2] + fb2
-    ut[3], ut[4], ut[5] = u[3] + 0.0, u[4] + -xT * fb2, u[5] + xT * fb1
     v0, v1, v2 = x[_X.v_WB_B], x[_X.v_WB_B + 1], x[_X.v_WB_B + 2]
     out[0] = R[0] * v0 + R[1] * v1 + R[2] * v2
     out[1] = R[3] * v0 + R[4] * v1 + R[5] * v2
     out[2] = R[6] * v0 + R[7] * v1 + R[8] * v2
-    quat_rate_into(x[_X.q_WB:_X.q_WB + 4], x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2],
-                   out, _X.q_WB)
-    body_accel_into(R, x, ut, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
+    quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
+                   x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
+    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + 0.0, u[4] + -xT * fb2,
+                    u[5] + xT * fb1, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
 
 
 @jit
@@ -327,7 +324,7 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     lam, u, I = wk[_K.lam:_K.lam + 8], wk[_K.u:_K.u + 6], wk[_K.I:_K.I + 3]
     k1, k2 = wk[_K.k1:_K.k1 + 13], wk[_K.k2:_K.k2 + 13]
     k3, k4, xs = wk[_K.k3:_K.k3 + 13], wk[_K.k4:_K.k4 + 13], wk[_K.xs:_K.xs + 13]
-    R, f, ut = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3], wk[_K.u_tot:_K.u_tot + 6]
+    R, f = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3]
     # motors: Omega <- c + (Omega - c) e^{-dt/tau_m}, c = clip(cmd, 0, Omega_max), NaN passes
     omax, decay = pc[_C.omega_max], pc[_C.motor_decay]
     for i in range(8):
@@ -360,17 +357,17 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     d = pc[_C.com_ratio] * l
     # RK4
     x = ps[_S.x:_S.x + 13]
-    _deriv(pc, x, u, I, d, R, f, ut, k1)
+    _deriv(pc, x, u, I, d, R, f, k1)
     h = 0.5 * dt
     for i in range(13):
         xs[i] = x[i] + h * k1[i]
-    _deriv(pc, xs, u, I, d, R, f, ut, k2)
+    _deriv(pc, xs, u, I, d, R, f, k2)
     for i in range(13):
         xs[i] = x[i] + h * k2[i]
-    _deriv(pc, xs, u, I, d, R, f, ut, k3)
+    _deriv(pc, xs, u, I, d, R, f, k3)
     for i in range(13):
         xs[i] = x[i] + dt * k3[i]
-    _deriv(pc, xs, u, I, d, R, f, ut, k4)
+    _deriv(pc, xs, u, I, d, R, f, k4)
     c6 = dt / 6.0
     for i in range(13):
         x[i] += c6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -4,7 +4,7 @@ Both plants (the reference plant, :mod:`comshift.sim.reference`, and MuJoCo,
 :mod:`comshift.sim.mujoco_plant`) publish their state after every physics step as one packed
 ``TRUTH`` row (:mod:`comshift.rows`): the sensors (:mod:`comshift.sim.sensors`), the log and the
 outcome monitor read it. :class:`TrueState` is the Python view of such a row: its attributes read
-and write the row in place, so a plant, a kernel and the runner share one copy.
+and write the row in place, so a plant, a kernel and the run driver share one copy.
 """
 
 from __future__ import annotations

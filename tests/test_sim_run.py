@@ -6,36 +6,13 @@ import pytest
 
 from comshift.model.wrench import BACK, FRONT
 from comshift.params import load_params
-from comshift.scenarios import Scenario, load_scenario
+from comshift.scenarios import load_scenario
 from comshift.sim.run import run
 from comshift.sim.setup import resolve
+from conftest import phase, push_scenario
 
 P = load_params()
 ENGINE = "reference"
-
-
-def push_scenario(*, plate=None, dp=0.6, hold=6.0, friction=None, sensors="realistic", seed=0,
-                  plate_speed=0.02):
-    phases = [
-        {"name": "approach", "duration_s": 4.0, "mode": "navigation", "dp_m": -0.1,
-         "position_m": [0.3, 0.0, 1.0], "ramp_s": 2.0},
-        {"name": "handover", "duration_s": 1.0, "mode": "interaction"},
-        {"name": "push", "duration_s": hold, "mode": "interaction", "dp_m": dp, "ramp_s": 1.5},
-    ]
-    if plate is not None:
-        phases.append({"name": "plate", "duration_s": plate / plate_speed + 5.0,
-                       "mode": "interaction", "plate_target_m": plate,
-                       "plate_speed_m_s": plate_speed, "settle_s": plate / plate_speed + 2.0})
-    wall = {"enabled": True, "x_m": 1.0}
-    if friction is not None:
-        wall["friction"] = friction
-    return Scenario.model_validate({"name": "test_push", "seed": seed, "wall": wall,
-                                    "initial": {"p_WB_m": [0.3, 0.0, 1.0]}, "phases": phases,
-                                    "sensors": sensors})
-
-
-def phase(summary, name):
-    return next(p for p in summary["phases"] if p["name"] == name)
 
 
 def test_hover_holds_position_without_steady_error():

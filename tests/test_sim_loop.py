@@ -14,10 +14,10 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from make_golden_logs import EVERY, GOLDEN, golden_run, golden_scenario
 
 from comshift.control import Allocator
 from comshift.model.rotations import R_to_quat, rpy_to_R
@@ -29,11 +29,7 @@ from comshift.sim.log import COLUMNS
 from comshift.sim.run import pack_vehicle, run
 from comshift.sim.setup import resolve
 from comshift.sim.state import InitialState
-
-DATA = Path(__file__).parent / "data"
-sys.path.insert(0, str(DATA))
-sys.path.insert(0, str(Path(__file__).parent))
-from make_golden_logs import EVERY, GOLDEN, golden_run, golden_scenario  # noqa: E402
+from conftest import DATA, push_scenario
 
 PARAMS = load_params()
 TOL = 1e-9
@@ -130,8 +126,6 @@ def test_bounded_allocator_in_the_loop_hands_saturated_steps_to_scipy():
 
 
 def short_push(**kw):
-    from test_closed_loop import push_scenario
-
     return push_scenario(**kw)
 
 

@@ -178,10 +178,9 @@ def test_interpreted_equals_compiled(tmp_path):
 
 
 def test_unbiased_in_steady_contact_on_the_reference_plant():
-    sys.path.insert(0, str(Path(__file__).parent))
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
-    from test_closed_loop import push_scenario
+    from conftest import push_scenario
 
     res = run(resolve(push_scenario(dp=0.6, hold=6.0), engine="reference"))
     ph = res.summary["phases"][-1]

@@ -146,13 +146,10 @@ def test_random_valid_params_compile_and_step_without_warnings(seed):
 
 def test_push_on_both_engines_gives_the_same_steady_force():
     """Same scenario, two plants: steady contact forces agree within 1 % and match K dp."""
-    import sys
-    from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).parent))
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
-    from test_closed_loop import push_scenario
+    from conftest import push_scenario
 
     forces = {}
     for engine in ("reference", "mujoco"):
@@ -167,13 +164,10 @@ def test_push_on_both_engines_gives_the_same_steady_force():
 
 
 def test_mujoco_warning_ends_the_run_and_keeps_the_log():
-    import sys
-    from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).parent))
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
-    from test_closed_loop import push_scenario
+    from conftest import push_scenario
 
     scn = push_scenario(dp=0.6, hold=3.0)
     scn = scn.model_copy(update={"wall": scn.wall.model_copy(update={"stiffness_n_m": 1e10})})

@@ -107,7 +107,7 @@ def test_interpreted_equals_compiled(tmp_path):
     code = (f"import sys; sys.path.insert(0, {str(HERE)!r})\n"
             "import numpy as np, comshift.jit\n"
             "assert not comshift.jit.ENABLED\n"
-            "from test_sensors import trajectory\n"
+            "from test_sim_sensors import trajectory\n"
             f"np.savez({str(out)!r}, **trajectory(150))\n")
     env = {**os.environ, "COMSHIFT_JIT": "0"}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=300)
