@@ -44,7 +44,7 @@ import numpy as np
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import ijit, jit
 from comshift.model.dynamics import gravity_torque_yz
-from comshift.model.inertia import inertia_diag
+from comshift.model.inertia import inertia_at, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
 from comshift.model.wrench import WrenchMap
 from comshift.params import PlatformParams
@@ -659,9 +659,9 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     # model at the measured plate position (eqs. `shift_com`, `inertia`; erratum 2)
     l = est[E.plate_l]
     d = cc[C.com_ratio] * l
-    I0 = cc[C.I0] + (l * l) * cc[C.I2]
-    I1 = cc[C.I0 + 1] + (l * l) * cc[C.I2 + 1]
-    I2 = cc[C.I0 + 2] + (l * l) * cc[C.I2 + 2]
+    I0 = inertia_at(cc[C.I0], cc[C.I2], l)
+    I1 = inertia_at(cc[C.I0 + 1], cc[C.I2 + 1], l)
+    I2 = inertia_at(cc[C.I0 + 2], cc[C.I2 + 2], l)
     tg1, tg2 = gravity_torque_yz(cc[C.m] * cc[C.g] * d, R)
 
     law = wk[_W_LAW:_W_LAW + 8]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from comshift.jit import ijit
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -23,12 +24,23 @@ def inertia_slopes(params: PlatformParams) -> tuple[float, float]:
     return params.inertia.iyy_slope_kg, params.inertia.izz_slope_kg
 
 
+@ijit
+def inertia_at(i0: float, i2: float, l: float) -> float:
+    """One principal inertia at plate position l: I(l) = I0 + I2 l^2 [kg m^2] (eq. `inertia`).
+
+    Args:
+        i0: the inertia at l = 0 [kg m^2].
+        i2: its coefficient of l^2 [kg] (0 for I_xx).
+        l: plate position [m] (a float, or an array in Python).
+    """
+    return i0 + (l * l) * i2
+
+
 def inertia_diag(l: ArrayLike, params: PlatformParams) -> F64:
     """Diag I(l): (..., 3) [kg m^2] for plate position l [m] of shape (...)."""
-    l2 = np.asarray(l, dtype=float) ** 2
+    la = np.asarray(l, dtype=float)
     s_y, s_z = inertia_slopes(params)
     i = params.inertia
-    return np.stack(
-        np.broadcast_arrays(i.ixx_kgm2 + 0.0 * l2, i.iyy0_kgm2 + s_y * l2, i.izz0_kgm2 + s_z * l2),
-        axis=-1,
-    )
+    return np.stack(np.broadcast_arrays(inertia_at(i.ixx_kgm2, 0.0, la),
+                                        inertia_at(i.iyy0_kgm2, s_y, la),
+                                        inertia_at(i.izz0_kgm2, s_z, la)), axis=-1)

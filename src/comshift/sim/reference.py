@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from comshift.jit import ijit, jit
 from comshift.model.dynamics import body_accel_into
-from comshift.model.inertia import inertia_slopes
+from comshift.model.inertia import inertia_at, inertia_slopes
 from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
 from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
@@ -351,9 +351,8 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     l = ps[_S.plate_l]
     # wrench, inertia I(l) = I0 + I2 l^2 and CoM offset d = (m_S/m) l, held over the step
     wrench_apply_into(pc, _C.H, tilt, lam, u)
-    l2 = l * l
     for i in range(3):
-        I[i] = pc[_C.I0 + i] + pc[_C.I2 + i] * l2
+        I[i] = inertia_at(pc[_C.I0 + i], pc[_C.I2 + i], l)
     d = pc[_C.com_ratio] * l
     # RK4
     x = ps[_S.x:_S.x + 13]
