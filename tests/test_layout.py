@@ -25,6 +25,8 @@ ALLOWED = {
               "rows", "errors"},
     "report": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis",
                "sweep", "jit", "rows", "errors"},
+    "flight": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
+               "errors"},
     "bench": {"params", "model", "control", "scenarios", "sim", "jit", "rows", "errors"},
 }
 

@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     from comshift.cli import (
         analyze,
         bench,
+        flight,
         mujoco_cmds,
         params,
         reproduce,
@@ -54,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"comshift {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios, sweep, bench):
+    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios, sweep, bench,
+                   flight):
         module.register(sub)
     return parser
 

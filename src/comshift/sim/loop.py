@@ -30,10 +30,9 @@ import numpy as np
 from comshift.control.law import CONFIG, STATE, ctrl_step
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import jit, pjit, prange
-from comshift.model.rotations import R_to_rpy_into, geodesic_angle, rpy_to_R_into
 from comshift.rows import Field, concat, row
 from comshift.sim import sensors as sn
-from comshift.sim.log import LOG
+from comshift.sim.log import LOG, write_log_row
 from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE
 from comshift.sim.outcomes import (
     CONTACT_LOST_S,
@@ -158,47 +157,12 @@ def period_log(veh: np.ndarray, plans: np.ndarray, log: np.ndarray) -> None:
     ls[LS.rows] = k + 1
     if lc[LC.record] == 0.0:
         return
-    kp = int(ls[LS.phase])
-    pl = plans[kp]
     est, ref = veh[V.est:V.est + _ESTIMATE_SIZE], veh[V.ref:V.ref + _REFERENCE_SIZE]
     co, tr = veh[V.co:V.co + _OUTPUT_SIZE], veh[V.tr:V.tr + _TRUTH_SIZE]
     r = log[k]
-    r[L.t], r[L.phase_index], r[L.mode_interaction] = k / lc[LC.rate], kp, pl[P.mode]
-    R = tr[T.R_WB:T.R_WB + 9]
-    for i in range(3):
-        r[L.p_WB_W + i] = tr[T.p_WB + i]
-        r[L.v_WB_W + i] = tr[T.v_WB_W + i]
-        r[L.w_WB_B + i] = tr[T.w_WB_B + i]
-        r[L.p_WD_W + i] = ref[RF.p_WD + i]
-        r[L.rpy_WD + i] = co[O.rpy_des + i]
-        r[L.f_C_W + i] = tr[T.f_C_W + i]
-        r[L.F_des_W + i] = co[O.F_des_W + i]
-        r[L.F_des_B + i] = co[O.F_des_B + i]
-        r[L.Gamma_des_B + i] = co[O.Gamma_des_B + i]
-        r[L.e_R + i] = co[O.e_R + i]
-        r[L.F_residual_B + i] = co[O.wrench_residual_B + i]
-        r[L.Gamma_residual_B + i] = co[O.wrench_residual_B + 3 + i]
-        r[L.est_p_WB_W + i] = est[_E.p_WB + i]
-        r[L.est_v_WB_W + i] = est[_E.v_WB_W + i]
-        r[L.est_w_WB_B + i] = est[_E.w_WB_B + i]
-    R_to_rpy_into(R, r, L.rpy_WB)
-    R_to_rpy_into(est[_E.R_WB:_E.R_WB + 9], r, L.est_rpy_WB)
-    r[L.dp] = pl[P.dp] if pl[P.has_dp] != 0.0 else np.nan
-    r[L.tilt], r[L.tilt_cmd] = tr[T.tilt], co[O.tilt_cmd]
-    r[L.plate_l], r[L.plate_cmd], r[L.plate_goal] = tr[T.plate_l], co[O.plate_cmd], \
-        ref[RF.plate_goal]
-    for i in range(8):
-        r[L.omega + i] = tr[T.omega + i]
-        r[L.omega_cmd + i] = co[O.omega + i]
-    r[L.f_n], r[L.in_contact] = tr[T.f_n], tr[T.in_contact]
-    r[L.rotor_saturated] = co[O.rotor_saturated]
-    r[L.tilt_saturated] = co[O.tilt_saturated]
-    r[L.plate_blocked] = co[O.plate_blocked]
-    R_D = veh[V.wk:V.wk + 9]
-    rpy_to_R_into(co[O.rpy_des], co[O.rpy_des + 1], co[O.rpy_des + 2], R_D)
-    r[L.att_err] = geodesic_angle(R_D, R)
+    kp = int(ls[LS.phase])
+    write_log_row(r, k / lc[LC.rate], kp, plans[kp], est, ref, co, tr, veh[V.wk:V.wk + 9])
     sn.readings(veh[V_SC:V_SS], veh[V_SS:], tr, r, L.meas_omega)
-    r[L.est_in_contact] = est[_E.in_contact]
 
 
 @jit

@@ -117,7 +117,7 @@ def summarize(
     }
 
 
-def _atomic_write(path: Path, write: Any) -> None:
+def atomic_write(path: Path, write: Any) -> None:
     """Write through a temporary file in the same folder and rename it over ``path``."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
@@ -148,9 +148,9 @@ def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_path, sum_path = out / "log.parquet", out / "summary.json"
-    _atomic_write(log_path, lambda p: log.to_parquet(p, index=False))
+    atomic_write(log_path, lambda p: log.to_parquet(p, index=False))
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
-    _atomic_write(sum_path, lambda p: Path(p).write_text(text))
+    atomic_write(sum_path, lambda p: Path(p).write_text(text))
     return log_path, sum_path
 
 

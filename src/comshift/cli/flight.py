@@ -1,0 +1,132 @@
+"""``comshift fly PLAN`` and ``comshift sitl SCENARIO``: fly a plan on PX4, or play PX4's part."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from comshift.cli._common import add_params_arg
+from comshift.errors import ComshiftInputError
+
+FLY_HELP = """\
+Fly a plan (a scenario file, the same YAML that `comshift simulate` runs) on a PX4 vehicle over
+PX4's uXRCE-DDS bridge (Cyclone DDS; no ROS 2 needed). Navigation phases are flown by PX4's
+position control (trajectory set points), interaction phases by comshift's controller at 250 Hz
+(direct actuator control); the supervisor hands the vehicle back to PX4 on stale or non-finite
+odometry, attitude or rate beyond limits, and retreats when contact is lost. Nothing arms without
+--arm; --dry-run runs everything but sends no actuator command or set point. Operator keys (on a
+terminal): h hold, r retreat, l land, k kill (motors off), q quit. Writes log.parquet (the
+columns of simulate plus the loop timing) and summary.json to --out.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``fly`` and ``sitl`` commands."""
+    p = sub.add_parser("fly", help="fly a plan on PX4 over DDS (the real-time control node)",
+                       description=FLY_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("plan", metavar="PLAN", help="bundled scenario name or a scenario YAML file")
+    add_params_arg(p)
+    p.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--arm", action="store_true", help="arm the vehicle and take offboard")
+    mode.add_argument("--dry-run", dest="dry_run", action="store_true",
+                      help="send no actuator command and no set point")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a plan or controller key (as simulate --set)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/fly_PLAN)")
+    p.add_argument("--quiet", action="store_true", help="no console")
+    p.set_defaults(func=_fly)
+
+    s = sub.add_parser("sitl", help="a simulated vehicle speaking PX4's DDS topics (MuJoCo)",
+                       description="Play PX4's part for `comshift fly`: the MuJoCo plant of the "
+                       "scenario in real time, odometry in NED/FRD with the motion-capture model, "
+                       "arming and offboard semantics, PX4's offboard-loss hold, a stand-in "
+                       "position controller. Start it first, then `comshift fly` in another "
+                       "terminal.")
+    s.add_argument("scenario", metavar="SCENARIO", help="bundled scenario name or YAML file")
+    add_params_arg(s)
+    s.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
+    s.add_argument("--duration", type=float, metavar="S",
+                   help="seconds to run (default: the scenario's duration plus 10 s)")
+    s.add_argument("--seed", type=int, metavar="N", help="sensor noise seed")
+    s.add_argument("--out", metavar="DIR", help="folder for the vehicle's truth (truth.parquet)")
+    s.set_defaults(func=_sitl)
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from comshift.flight.config import load_flight_config
+    from comshift.flight.node import FlightError, Node
+    from comshift.flight.supervisor import Supervisor, SupervisorConfig
+    from comshift.params.load import parse_assignment
+    from comshift.scenarios import load_scenario
+    from comshift.sim.setup import resolve
+    from comshift.sim.summary import write_outputs
+
+    cfg = load_flight_config(args.config)
+    sets = dict(parse_assignment(t) for t in args.sets)
+    setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
+                    engine="reference")
+    out = Path(args.out) if args.out else Path("runs") / f"fly_{setup.scenario.name}"
+    if out.exists() and not out.is_dir():
+        raise ComshiftInputError(f"--out {out}: exists and is not a folder")
+    sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))
+    try:
+        from comshift.flight.link import DdsLink
+
+        link = DdsLink(cfg)
+    except ImportError as exc:
+        raise ComshiftInputError(f"comshift fly needs the flight extra "
+                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    node = Node(setup.scenario, setup.controller_params, cfg, link, arm=args.arm,
+                dry_run=args.dry_run, supervisor=sup)
+    console = None
+    if not args.quiet and sys.stdin.isatty():
+        from comshift.flight.console import Console
+
+        console = Console()
+    try:
+        res = node.run(operator=console.key if console else None,
+                       on_cycle=console.show if console else None)
+    except FlightError as exc:
+        print(f"comshift: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if console is not None:
+            console.close()
+    log_path, sum_path = write_outputs(res, out)
+    s = res.summary
+    print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
+          f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
+    print(f"wrote {log_path} and {sum_path}")
+    return 0 if s["outcome"] == "complete" else 1
+
+
+def _sitl(args: argparse.Namespace) -> int:
+    from comshift.flight.config import load_flight_config
+    from comshift.flight.sitl import SitlVehicle, sitl_setup
+    from comshift.scenarios import load_scenario
+
+    cfg = load_flight_config(args.config)
+    setup = sitl_setup(load_scenario(args.scenario), params_file=args.params, seed=args.seed)
+    duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
+    if not 0.0 < duration <= 24 * 3600:
+        raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
+    try:
+        from comshift.flight.link import DdsBus
+
+        bus = DdsBus(cfg)
+    except ImportError as exc:
+        raise ComshiftInputError(f"comshift sitl needs the flight extra "
+                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    vehicle = SitlVehicle(setup, cfg, bus)
+    print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
+          f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
+    try:
+        vehicle.run(duration)
+    except KeyboardInterrupt:
+        pass
+    if args.out:
+        vehicle.write_truth(Path(args.out))
+    return 0

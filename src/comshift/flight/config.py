@@ -1,0 +1,175 @@
+"""The flight configuration (``comshift fly --config FLIGHT.yaml``): DDS, actuators, timing.
+
+Everything the flight node needs beyond the platform parameters and the plan: where PX4 is on DDS,
+how the paper's eight rotors and the tilt servo map onto PX4's actuator outputs, the loop rate,
+the failsafe thresholds and the plate servo. Every key is optional; a file holds only what differs
+from the defaults. Invalid files give one line naming the field and the rule (exit status 2).
+
+Example::
+
+    namespace: ""              # topics rt/fmu/... ; "uav1" gives rt/uav1/fmu/...
+    domain_id: 0               # default: $ROS_DOMAIN_ID, else 0
+    rate_hz: 250
+    motors:
+      index: [0, 1, 2, 3, 4, 5, 6, 7]  # PX4 motor output of paper rotor 1..8
+      thrust_model: normalized_thrust    # or throttle, with thr_mdl_fac as PX4's THR_MDL_FAC
+    servo: {index: 0, tilt_min_deg: -90, tilt_max_deg: 90}
+    contact_margin_m: 0.01     # the tip counts as touching within this distance of the wall
+    supervisor: {odometry_timeout_s: 0.1}
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from comshift.errors import ComshiftInputError
+from comshift.params.load import read_yaml, validate
+
+#: PX4's ``ActuatorMotors.control`` and ``ActuatorServos.control`` lengths.
+N_MOTOR_OUTPUTS = 12
+N_SERVO_OUTPUTS = 8
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MotorMap(_Frozen):
+    """Paper rotors onto PX4 motor outputs, and PX4's thrust model.
+
+    Attributes:
+        index: PX4 motor output (0..11) of each paper rotor 1..8 (docs/conventions.md, "Rotors").
+        thrust_model: ``normalized_thrust``: ``ActuatorMotors`` carries T / T_max and PX4 applies
+            its own thrust curve; ``throttle``: comshift inverts PX4's curve
+            T / T_max = f u^2 + (1 - f) u itself (f = ``thr_mdl_fac``) and sends u.
+        thr_mdl_fac: PX4's ``THR_MDL_FAC`` f in [0, 1].
+    """
+
+    index: Annotated[list[int], Field(min_length=8, max_length=8)] = list(range(8))
+    thrust_model: Literal["normalized_thrust", "throttle"] = "normalized_thrust"
+    thr_mdl_fac: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+
+    @field_validator("index")
+    @classmethod
+    def _outputs(cls, v: list[int]) -> list[int]:
+        if any(not 0 <= i < N_MOTOR_OUTPUTS for i in v) or len(set(v)) != len(v):
+            raise ValueError(f"motors.index = {v}: eight different outputs in 0..11")
+        return v
+
+
+class ServoMap(_Frozen):
+    """The back-rotor tilt onto a PX4 servo output (linear: -1 at ``tilt_min``, +1 at ``max``)."""
+
+    index: Annotated[int, Field(ge=0, lt=N_SERVO_OUTPUTS)] = 0
+    tilt_min_deg: float = -90.0
+    tilt_max_deg: float = 90.0
+
+    @model_validator(mode="after")
+    def _range(self) -> ServoMap:
+        if not self.tilt_min_deg < self.tilt_max_deg:
+            raise ValueError(f"servo: tilt_min_deg = {self.tilt_min_deg} must be below "
+                             f"tilt_max_deg = {self.tilt_max_deg}")
+        return self
+
+
+class FlightConfig(_Frozen):
+    """The flight node's configuration (module docstring)."""
+
+    namespace: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]*$")] = ""
+    domain_id: Annotated[int | None, Field(ge=0, le=232)] = None
+    interfaces: Literal["loopback", "default"] = "loopback"
+    rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = 250.0
+    wait_for_vehicle_s: Annotated[float, Field(gt=0.0, le=60.0)] = 3.0
+    heartbeat_hz: Annotated[float, Field(ge=2.0, le=1000.0)] = 250.0
+    motors: MotorMap = MotorMap()
+    servo: ServoMap = ServoMap()
+    contact_margin_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.01
+    supervisor: dict[str, Any] = {}
+    plate: dict[str, Any] | None = None
+
+    def resolved_domain_id(self) -> int:
+        """The DDS domain: this file's, else ``$ROS_DOMAIN_ID`` (as ROS 2), else 0.
+
+        Raises:
+            ComshiftInputError: ``ROS_DOMAIN_ID`` is not a whole number in 0..232.
+        """
+        if self.domain_id is not None:
+            return self.domain_id
+        raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        if not raw:
+            return 0
+        if not raw.isdigit() or int(raw) > 232:
+            raise ComshiftInputError(f"ROS_DOMAIN_ID = {raw!r}: must be a whole number 0..232")
+        return int(raw)
+
+
+def load_flight_config(path: str | Path | None) -> FlightConfig:
+    """The flight configuration of ``path`` (None: the defaults).
+
+    Raises:
+        ComshiftInputError: a missing or malformed file, an unknown key or a broken rule.
+    """
+    if path is None:
+        return FlightConfig()
+    p = Path(path)
+    return validate(FlightConfig, read_yaml(p), str(p))
+
+
+def motor_controls(omega: np.ndarray, k_t: np.ndarray, thrust_max: np.ndarray, cfg: MotorMap,
+                   out: np.ndarray) -> None:
+    """PX4 ``ActuatorMotors.control`` (12,) from the rotor speed commands of the controller.
+
+    Rotor i's thrust T_i = k_t,i Omega_i^2 as a fraction n_i = T_i / T_max,i in [0, 1] goes to
+    output ``cfg.index[i]`` (``normalized_thrust``), or the throttle u_i with
+    n_i = f u_i^2 + (1 - f) u_i (``throttle``); unused outputs are NaN (PX4: disarmed/off).
+
+    Args:
+        omega: (8,) rotor speed commands Omega_1..8 [rad/s].
+        k_t: (8,) thrust coefficients [N/(rad/s)^2] (the controller's rotor model).
+        thrust_max: (8,) thrust limits [N].
+        cfg: the motor map.
+        out: (12,) written, float32 or float64.
+    """
+    n = np.clip(k_t * omega * omega / thrust_max, 0.0, 1.0)
+    if cfg.thrust_model == "throttle":
+        f = cfg.thr_mdl_fac
+        n = n if f == 0.0 else (np.sqrt((1.0 - f) ** 2 + 4.0 * f * n) - (1.0 - f)) / (2.0 * f)
+    out[:] = math.nan
+    out[cfg.index] = n
+
+
+def servo_controls(tilt_rad: float, cfg: ServoMap, out: np.ndarray) -> None:
+    """PX4 ``ActuatorServos.control`` (8,): the tilt command a [rad] mapped to [-1, 1].
+
+    u = 2 (a - a_min) / (a_max - a_min) - 1, clipped; the other outputs NaN.
+    """
+    lo, hi = math.radians(cfg.tilt_min_deg), math.radians(cfg.tilt_max_deg)
+    out[:] = math.nan
+    out[cfg.index] = min(max(2.0 * (tilt_rad - lo) / (hi - lo) - 1.0, -1.0), 1.0)
+
+
+def tilt_of_servo(u: float, cfg: ServoMap) -> float:
+    """The tilt [rad] a servo output u in [-1, 1] commands (inverse of :func:`servo_controls`)."""
+    lo, hi = math.radians(cfg.tilt_min_deg), math.radians(cfg.tilt_max_deg)
+    return lo + 0.5 * (u + 1.0) * (hi - lo)
+
+
+def rotor_speeds(controls: np.ndarray, k_t: np.ndarray, thrust_max: np.ndarray,
+                 cfg: MotorMap) -> np.ndarray:
+    """Rotor speeds Omega (8,) [rad/s] commanded by ``ActuatorMotors.control`` (12,).
+
+    The inverse of :func:`motor_controls` (NaN outputs are stopped rotors), for a simulated
+    vehicle that receives PX4's messages.
+    """
+    u = np.nan_to_num(np.asarray(controls, dtype=float)[cfg.index], nan=0.0)
+    u = np.clip(u, 0.0, 1.0)
+    if cfg.thrust_model == "throttle":
+        f = cfg.thr_mdl_fac
+        u = f * u * u + (1.0 - f) * u
+    return np.sqrt(u * thrust_max / k_t)

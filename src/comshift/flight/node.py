@@ -1,0 +1,401 @@
+"""The flight node (``comshift fly``): the paper's controller at 250 Hz against PX4 over DDS.
+
+One cycle per control period, on a monotonic deadline clock:
+
+1. take what PX4 sent since the last cycle (odometry in NED/FRD, status, rotor speeds) through a
+   :class:`Link` and convert it to comshift's frames (:mod:`comshift.flight.frames`): the
+   controller's :data:`~comshift.control.types.ESTIMATE` row; the plate position from the plate
+   servo when there is one;
+2. the supervisor (:mod:`comshift.flight.supervisor`) decides the mode and the failsafes;
+3. the plan's set point (:func:`comshift.sim.phases.reference_at`: the plan is a scenario file,
+   what was simulated is what is flown) and the controller step
+   (:meth:`comshift.control.Controller.step_rows`, the same law ``simulate`` runs);
+4. the commands: in INTERACTION ``ActuatorMotors`` and ``ActuatorServos`` (with the offboard
+   heartbeat for direct actuator control), in NAVIGATION a ``TrajectorySetpoint`` (PX4 flies),
+   on a failsafe PX4's hold or land, on kill the motors off; in a dry run nothing but the
+   heartbeat-free monitoring;
+5. the log row (the columns of ``simulate``, the truth columns holding what the vehicle measured,
+   plus the timing of the cycle: compute time, period, odometry age, deadline misses).
+
+Contact: PX4 reports none, so the tip counts as touching the wall while the odometry puts it
+within ``contact_margin_m`` of the plan's wall plane (the foam compresses a few millimetres at the
+push forces of the paper). The plate moves only in contact, and the supervisor's contact-lost
+failsafe reads the same switch.
+
+Nothing arms unless ``arm=True``; ``dry_run=True`` runs everything but sends no actuator command
+and no set point.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import pandas as pd
+
+from comshift.control import Controller
+from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
+from comshift.flight.config import FlightConfig, motor_controls, servo_controls
+from comshift.model.wrench import thrust_coefficients
+from comshift.params import PlatformParams
+from comshift.scenarios.schema import Scenario
+from comshift.sim.log import LOG, frame, new_log, write_log_row
+from comshift.sim.phases import (
+    PLAN,
+    pack_plans,
+    phase_index,
+    plan_phases,
+    reference_at,
+    wall_of,
+)
+from comshift.sim.state import TRUTH
+
+E, RF, O, T, L, P = ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix, TRUTH.ix, LOG.ix, PLAN.ix
+
+#: Timing columns a flight log has beyond a simulated one.
+TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
+                  "supervisor_state")
+
+
+class FlightError(RuntimeError):
+    """The flight cannot start or go on (no vehicle on the domain, a lost link)."""
+
+
+@dataclass
+class Odometry:
+    """One odometry sample in comshift's frames (converted from PX4's NED/FRD).
+
+    Attributes:
+        t_s: sample time on the vehicle's clock [s].
+        p_WB: (3,) position of O_B in W [m].
+        v_WB_W: (3,) velocity in W [m/s].
+        R_WB: (3, 3) attitude.
+        w_WB_B: (3,) body rate in B [rad/s].
+    """
+
+    t_s: float
+    p_WB: np.ndarray
+    v_WB_W: np.ndarray
+    R_WB: np.ndarray
+    w_WB_B: np.ndarray
+
+
+@dataclass
+class Inputs:
+    """What arrived from the vehicle since the last cycle (None where nothing came)."""
+
+    odometry: Odometry | None = None
+    armed: bool | None = None
+    offboard: bool | None = None
+    rotor_speeds_rad_s: np.ndarray | None = None
+    plate_l_m: float | None = None
+    in_contact: bool | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Link(Protocol):
+    """The node's connection to the vehicle (PX4 over DDS, or a test double)."""
+
+    def poll(self) -> Inputs:
+        """Everything new since the last call (non-blocking)."""
+
+    def heartbeat(self, *, direct_actuator: bool, position: bool) -> None:
+        """PX4's ``OffboardControlMode``: which offboard set point this node streams."""
+
+    def actuators(self, motors: np.ndarray, servos: np.ndarray) -> None:
+        """``ActuatorMotors`` (12,) and ``ActuatorServos`` (8,) in PX4's normalised units."""
+
+    def setpoint(self, p_WD: np.ndarray, yaw_rad: float) -> None:
+        """``TrajectorySetpoint``: position of O_B in W [m] and yaw [rad] (PX4 flies)."""
+
+    def command(self, name: str) -> None:
+        """``VehicleCommand``: ``arm``, ``disarm``, ``offboard``, ``hold``, ``land``, ``kill``."""
+
+
+@dataclass
+class FlightResult:
+    """A finished (or stopped) flight: its log (the columns of simulate plus timing), summary."""
+
+    log: pd.DataFrame
+    summary: dict[str, Any]
+
+
+class Node:
+    """The control node for one plan (see the module docstring).
+
+    Args:
+        plan: the scenario to fly.
+        params: the controller's parameter copy (the vehicle's own model).
+        cfg: the flight configuration.
+        link: the connection to PX4.
+        arm: arm the vehicle and switch to offboard (never without it).
+        dry_run: send no actuator command and no set point.
+        supervisor: the failsafe supervisor, or None for none (tests of the loop only).
+        clock: monotonic clock [ns].
+        sleep: sleeps for a time [s] (a test runs the vehicle in lock step through it).
+    """
+
+    def __init__(self, plan: Scenario, params: PlatformParams, cfg: FlightConfig, link: Link,
+                 *, arm: bool = False, dry_run: bool = False, supervisor: Any = None,
+                 clock: Callable[[], int] = time.monotonic_ns,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        if arm and dry_run:
+            raise ValueError("--arm and --dry-run exclude each other")
+        self.plan, self.params, self.cfg, self.link = plan, params, cfg, link
+        self.arm, self.dry_run, self.clock, self.sleep = arm, dry_run, clock, sleep
+        self.supervisor = supervisor
+        rate = plan.control_rate_hz or cfg.rate_hz
+        self.dt = 1.0 / rate
+        self.controller = Controller(params, allocator=plan.allocator,
+                                     plate_requires_contact=plan.plate_requires_contact)
+        self.plans = plan_phases(plan, params.tip_x_m)
+        self.table = pack_plans(self.plans)
+        self.n_ctrl = round(plan.duration_s * rate)
+        self.est, self.ref, self.out = ESTIMATE.zeros(), REFERENCE.zeros(), OUTPUT.zeros()
+        self.truth = TRUTH.zeros()
+        self.wk = np.zeros(9)
+        n_rows = self.n_ctrl + round(cfg.wait_for_vehicle_s * 10 * rate)  # engaging takes time
+        self.log = new_log(n_rows)
+        self.timing = np.full((n_rows, len(TIMING_COLUMNS)), np.nan)
+        self.k_t = thrust_coefficients(params)
+        self.thrust_max = self.k_t * params.rotor.omega_max_rad_s**2
+        self.motors = np.full(12, math.nan, dtype=np.float32)
+        self.servos = np.full(8, math.nan, dtype=np.float32)
+        self.rows = 0
+        self.events: list[dict[str, Any]] = []
+        self._odom: Odometry | None = None
+        self._fresh = False
+        self._armed = self._offboard = False
+        self._plan_t = 0.0
+        self._kp = 0
+        w = wall_of(plan)
+        self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
+        self._t0 = clock()
+        self._rotor = np.zeros(8)
+
+    # ---------------------------------------------------------------- inputs
+    def wait_for_vehicle(self, timeout_s: float) -> None:
+        """Wait until odometry arrives.
+
+        Raises:
+            FlightError: nothing within ``timeout_s`` (one line: no vehicle on the domain).
+        """
+        t_end = self.clock() + int(timeout_s * 1e9)
+        while self.clock() < t_end:
+            self._take(self.link.poll())
+            if self._odom is not None:
+                return
+            self.sleep(0.01)
+        raise FlightError(f"no vehicle: no odometry on DDS domain {self.cfg.resolved_domain_id()}"
+                          f" (namespace '{self.cfg.namespace}') within {timeout_s:g} s")
+
+    def _take(self, inp: Inputs) -> None:
+        if inp.odometry is not None:  # stamped on arrival, on this node's clock
+            inp.odometry.t_s = (self.clock() - self._t0) * 1e-9
+            self._odom = inp.odometry
+            self._fresh = True
+        if inp.rotor_speeds_rad_s is not None:
+            self._rotor[:] = inp.rotor_speeds_rad_s
+        if inp.plate_l_m is not None:
+            self.est[E.plate_l] = inp.plate_l_m
+        if inp.in_contact is not None:
+            self.est[E.in_contact] = float(inp.in_contact)
+        if inp.armed is not None:
+            self._armed = inp.armed
+        if inp.offboard is not None:
+            self._offboard = inp.offboard
+
+    def _estimate(self) -> None:
+        """The ESTIMATE row (and the log's truth row) from the latest odometry."""
+        o = self._odom
+        assert o is not None
+        est, tr = self.est, self.truth
+        est[E.p_WB:E.p_WB + 3] = o.p_WB
+        est[E.v_WB_W:E.v_WB_W + 3] = o.v_WB_W
+        est[E.R_WB:E.R_WB + 9] = o.R_WB.reshape(9)
+        est[E.w_WB_B:E.w_WB_B + 3] = o.w_WB_B
+        tr[T.p_WB:T.p_WB + 3] = o.p_WB
+        tr[T.v_WB_W:T.v_WB_W + 3] = o.v_WB_W
+        tr[T.R_WB:T.R_WB + 9] = o.R_WB.reshape(9)
+        tr[T.w_WB_B:T.w_WB_B + 3] = o.w_WB_B
+        tr[T.omega:T.omega + 8] = self._rotor
+        tr[T.tilt] = est[E.tilt]
+        tr[T.plate_l] = est[E.plate_l]
+        if self._wall is not None and not np.isnan(o.p_WB).any():  # the tip near the plan's wall
+            p0, n_W = self._wall
+            p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
+            est[E.in_contact] = float(n_W @ (p0 - p_WT) > -self.cfg.contact_margin_m)
+        tr[T.f_C_W:T.f_C_W + 3] = math.nan  # not measured in flight: the observer estimates it
+        tr[T.f_n] = math.nan
+        tr[T.in_contact] = est[E.in_contact]
+
+    # ---------------------------------------------------------------- loop
+    def run(self, *, operator: Callable[[], Any] | None = None,
+            on_cycle: Callable[[Node, int], None] | None = None) -> FlightResult:
+        """Fly the plan to its end, a terminal failsafe or Ctrl-C; returns the log and summary.
+
+        Args:
+            operator: called every cycle; returns an operator command of the supervisor
+                (``Operator``) or None (the console's keys).
+            on_cycle: called after every cycle with the node and the cycle's index (console).
+        """
+        from comshift.flight.supervisor import (
+            Command,
+            Operator,
+            PlanState,
+            SupervisorInput,
+        )
+
+        self._t0 = self.clock()
+        self.wait_for_vehicle(self.cfg.wait_for_vehicle_s)
+        self.controller.reset(None, self.plans[0].mode)
+        self._estimate()
+        reference_at(self.table[0], 0.0, self.ref)
+        self.controller.step_rows(self.est, self.ref, self.out)  # load the kernels now
+        self.controller.reset(None, self.plans[0].mode)
+        if self.arm:
+            self.link.command("arm")
+        t0 = self.clock()  # the plan's t = 0
+        period_ns = round(self.dt * 1e9)
+        state = "idle"
+        interrupted = False
+        last = t0
+        k = 0
+        try:
+            k_max = self.n_ctrl + round(self.cfg.wait_for_vehicle_s * 10 / self.dt)
+            for k in range(k_max):
+                if self._plan_t >= self.plan.duration_s - 1e-9 or k >= len(self.log):
+                    break
+                deadline = t0 + k * period_ns
+                now = self.clock()
+                if deadline > now:
+                    self.sleep((deadline - now) * 1e-9)
+                elif now - deadline > period_ns:  # a whole period late: resynchronise
+                    t0 += now - deadline
+                    deadline = now
+                start = self.clock()
+                t = (start - self._t0) * 1e-9
+                inp = self.link.poll()
+                self._take(inp)
+                new_odom, self._fresh = self._fresh, False
+                self._estimate()
+                tau = self._plan_t  # the plan's clock: it starts when the vehicle engages
+                kp = phase_index(self.table, self._kp, tau)
+                self._kp = kp
+                pl, plan = self.table[kp], self.plans[kp]
+                reference_at(pl, tau, self.ref)
+                self.controller.step_rows(self.est, self.ref, self.out)
+                op = operator() if operator is not None else None
+                decision = None
+                if self.supervisor is not None:
+                    o = self._odom
+                    decision = self.supervisor.step(SupervisorInput(
+                        t=t, odom_stamp_s=o.t_s, odom_new=new_odom, p_WB=o.p_WB, R_WB=o.R_WB,
+                        w_WB_B=o.w_WB_B, in_contact=bool(self.est[E.in_contact]),
+                        plan=PlanState.of_phase(plan, t0_s=t - tau),
+                        plate_cmd_m=float(self.out[O.plate_cmd]),
+                        plate_meas_m=float(self.est[E.plate_l]),
+                        plate_fault=inp.extra.get("plate_fault"),
+                        saturated=bool(self.out[O.rotor_saturated]),
+                        operator=Operator(op) if op is not None else None,
+                        armed=self._armed, offboard=self._offboard))
+                    state = decision.state.value
+                    for ev in decision.events:
+                        self.events.append(ev.record())
+                self._send(decision, pl, Command)
+                if decision is None or decision.state.value != "idle":
+                    self._plan_t += self.dt
+                end = self.clock()
+                write_log_row(self.log[k], tau, kp, pl, self.est, self.ref, self.out,
+                              self.truth, self.wk)
+                self.log[k, L.meas_omega:L.meas_omega + 8] = self._rotor
+                self.log[k, L.meas_tilt] = self.est[E.tilt]
+                self.log[k, L.meas_plate_l] = self.est[E.plate_l]
+                odom_age = (t - self._odom.t_s) * 1e3
+                self.timing[k] = ((end - start) * 1e-3, (start - last) * 1e-3, odom_age,
+                                  float(end - deadline > period_ns),
+                                  _STATE_CODES.get(state, -1))
+                last = start
+                self.rows = k + 1
+                if on_cycle is not None:
+                    on_cycle(self, k)
+        except KeyboardInterrupt:
+            interrupted = True
+        return self._result(interrupted, state)
+
+    def _send(self, decision: Any, pl: np.ndarray, Command: Any) -> None:
+        """The commands of this cycle (none in a dry run but the mode requests of failsafes)."""
+        cmd = (Command.INTERACTION if pl[P.mode] else Command.NAVIGATION) \
+            if decision is None else decision.command
+        if decision is not None and decision.entered:
+            if cmd is Command.HOLD:
+                self.link.command("hold")
+            elif cmd is Command.LAND:
+                self.link.command("land")
+        if cmd is Command.KILL:
+            self.link.command("kill")
+            return
+        if cmd is Command.NONE and self.arm and not self.dry_run and decision is not None \
+                and decision.state.value == "idle":
+            # before offboard: PX4 takes offboard only while set points already stream
+            self.link.heartbeat(direct_actuator=False, position=True)
+            self.link.setpoint(self.ref[RF.p_WD:RF.p_WD + 3].copy(), float(self.ref[RF.yaw]))
+            if self.rows >= 10 and self.rows % 50 == 10:
+                self.link.command("offboard" if self._armed else "arm")
+            return
+        if self.dry_run or cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
+            return
+        if cmd is Command.INTERACTION:
+            self.link.heartbeat(direct_actuator=True, position=False)
+            motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
+                           self.cfg.motors, self.motors)
+            servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
+            self.link.actuators(self.motors, self.servos)
+        else:
+            self.link.heartbeat(direct_actuator=False, position=True)
+            p = decision.setpoint_W if cmd is Command.RETREAT else self.ref[RF.p_WD:RF.p_WD + 3]
+            self.link.setpoint(np.asarray(p, dtype=float), float(self.ref[RF.yaw]))
+
+    def _result(self, interrupted: bool, state: str) -> FlightResult:
+        rows = self.rows
+        df = frame(self.log[:rows])
+        for i, name in enumerate(TIMING_COLUMNS):
+            df[name] = self.timing[:rows, i]
+        df["deadline_missed"] = df["deadline_missed"].astype(bool)
+        period = df["period_us"].to_numpy()[1:]
+        compute = df["compute_us"].to_numpy()
+        summary = {
+            "plan": self.plan.name,
+            "outcome": "interrupted" if interrupted else (state if state in (
+                "hold", "land", "killed", "retreat", "px4") else "complete"),
+            "supervisor_state": state,
+            "armed_by_comshift": self.arm,
+            "dry_run": self.dry_run,
+            "rate_hz": 1.0 / self.dt,
+            "cycles": rows,
+            "flight_time_s": rows * self.dt,
+            "deadline_misses": int(df["deadline_missed"].sum()),
+            "period_us": _stats(period),
+            "period_jitter_p99_us": float(np.percentile(np.abs(period - self.dt * 1e6), 99))
+            if len(period) else None,
+            "compute_us": _stats(compute),
+            "odometry_age_ms": _stats(df["odometry_age_ms"].to_numpy()),
+            "events": self.events,
+        }
+        return FlightResult(df, summary)
+
+
+_STATE_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,
+                "land": 6, "killed": 7}
+
+
+def _stats(x: np.ndarray) -> dict[str, float] | None:
+    x = x[np.isfinite(x)]
+    if not len(x):
+        return None
+    return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99)),
+            "max": float(x.max())}

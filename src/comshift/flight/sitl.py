@@ -1,0 +1,242 @@
+"""The software-in-the-loop vehicle (``comshift sitl``): PX4's part, played against the flight node.
+
+A :class:`SitlVehicle` steps the MuJoCo plant of a scenario in real time (1 kHz) and answers as
+PX4 would on the same topics (:mod:`comshift.flight.link`):
+
+* **out**: ``VehicleOdometry`` in NED/FRD at the motion-capture rate, with its noise and latency
+  (the sensor model of ``simulate``), ``VehicleStatus`` (armed, navigation state) at 10 Hz,
+  ``EscStatus`` (rotor speeds) at 100 Hz;
+* **in**: ``OffboardControlMode`` (the heartbeat), ``ActuatorMotors`` and ``ActuatorServos``
+  (direct actuator control), ``TrajectorySetpoint`` (PX4's position control flies it: a stand-in,
+  comshift's navigation law on the plant's own parameter copy), ``VehicleCommand`` (arm, disarm,
+  offboard, hold, land, kill);
+* **PX4's semantics**: offboard is accepted only while the heartbeat streams; when it stops for
+  :data:`OFFBOARD_LOSS_S` the vehicle holds its position (PX4's offboard-loss failsafe); land
+  descends at :data:`LAND_SPEED_M_S` and disarms on the ground; kill stops the rotors.
+
+The vehicle starts armed-ready, hovering at the scenario's initial state (as if PX4 had taken
+off and held), disarmed from the node's point of view until it arms.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from comshift.control import Controller, Mode
+from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
+from comshift.flight.config import FlightConfig, rotor_speeds, tilt_of_servo
+from comshift.model.wrench import thrust_coefficients
+from comshift.sim import sensors as sn
+from comshift.sim.phases import wall_of
+from comshift.sim.setup import RunSetup, initial_state, resolve
+
+#: Time without a heartbeat after which an offboard vehicle holds [s] (PX4's COM_OF_LOSS_T).
+OFFBOARD_LOSS_S = 0.5
+#: Descent speed of PX4's land mode [m/s].
+LAND_SPEED_M_S = 0.5
+#: Navigation states reported (PX4's VehicleStatus.NAVIGATION_STATE_*).
+NAV_POSCTL, NAV_AUTO_LOITER, NAV_AUTO_LAND, NAV_OFFBOARD = 2, 4, 18, 14
+
+E, RF, O = ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix
+
+
+@dataclass
+class Commands:
+    """What the node sent since the last poll (None where nothing came)."""
+
+    heartbeat: tuple[bool, bool] | None = None  # (direct_actuator, position)
+    motors: np.ndarray | None = None  # (12,) normalised
+    servos: np.ndarray | None = None  # (8,) normalised
+    setpoint: tuple[np.ndarray, float] | None = None  # (p_WD (3,) in W [m], yaw [rad])
+    commands: list[str] = field(default_factory=list)
+
+
+class VehicleBus(Protocol):
+    """The SITL vehicle's side of the link (DDS, or an in-process double)."""
+
+    def poll_commands(self) -> Commands:
+        """Everything the node sent since the last call (non-blocking)."""
+
+    def odometry(self, t_s: float, p_WB: np.ndarray, v_WB_W: np.ndarray, R_WB: np.ndarray,
+                 w_WB_B: np.ndarray) -> None:
+        """Publish one odometry sample (given in comshift's frames; the bus converts)."""
+
+    def status(self, armed: bool, nav_state: int) -> None:
+        """Publish ``VehicleStatus``."""
+
+    def esc(self, omega_rad_s: np.ndarray) -> None:
+        """Publish the rotor speeds (``EscStatus``)."""
+
+
+class SitlVehicle:
+    """The simulated vehicle (see the module docstring).
+
+    Args:
+        setup: the scenario's setup (engine MuJoCo; its plant parameter copy is the vehicle).
+        cfg: the flight configuration (the actuator maps must match the node's).
+        bus: the link to the node.
+        plate: a plate servo emulator whose position drives the plate, or None (the plate then
+            stays where it starts).
+    """
+
+    def __init__(self, setup: RunSetup, cfg: FlightConfig, bus: VehicleBus,
+                 plate: Any = None) -> None:
+        from comshift.sim.mujoco_plant import MujocoPlant
+
+        self.setup, self.cfg, self.bus, self.plate = setup, cfg, bus, plate
+        scn = setup.scenario
+        self.dt = 1.0 / scn.physics_rate_hz
+        pp = setup.plant_params
+        wall = wall_of(scn) if scn.wall.enabled else None
+        from comshift.sim.setup import contact_params
+
+        self.plant = MujocoPlant(contact_params(setup), self.dt, initial_state(setup), wall)
+        self.sensors = sn.SensorSuite(pp, setup.seed, ideal=scn.sensors == "ideal")
+        self.k_t = thrust_coefficients(pp)
+        self.thrust_max = self.k_t * pp.rotor.omega_max_rad_s ** 2
+        # PX4's position control (a stand-in): the navigation law on the plant's own copy
+        self.position_control = Controller(pp)
+        self.position_control.reset(None, Mode.NAVIGATION)
+        self._est, self._ref, self._out = ESTIMATE.zeros(), REFERENCE.zeros(), OUTPUT.zeros()
+        self.armed = False
+        self.nav_state = NAV_POSCTL
+        self.hold_point = self.plant.state.p_WB.copy()
+        self.hold_yaw = 0.0
+        self.setpoint: tuple[np.ndarray, float] | None = None
+        self.direct = False
+        self.last_heartbeat = -math.inf
+        self.omega_cmd = self.plant.state.omega.copy()
+        self.tilt_cmd = 0.0
+        self.plate_cmd = self.plant.state.plate_l_m
+        self.t = 0.0
+        self._next_odom = 0.0
+        self._next_status = 0.0
+        self._next_esc = 0.0
+        self.killed = False
+        #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l.
+        self.record: list[tuple[float, float, float, float, float, float]] = []
+
+    # ---------------------------------------------------------------- PX4's part
+    def _handle(self, c: Commands) -> None:
+        if c.heartbeat is not None:
+            self.last_heartbeat = self.t
+            self.direct = c.heartbeat[0]
+        if c.motors is not None:
+            self.omega_cmd = rotor_speeds(c.motors, self.k_t, self.thrust_max, self.cfg.motors)
+        if c.servos is not None:
+            u = float(np.nan_to_num(c.servos[self.cfg.servo.index], nan=0.0))
+            self.tilt_cmd = tilt_of_servo(u, self.cfg.servo)
+        if c.setpoint is not None:
+            self.setpoint = c.setpoint
+        for name in c.commands:
+            self._command(name)
+
+    def _command(self, name: str) -> None:
+        s = self.plant.state
+        if name == "arm":
+            self.armed = True
+        elif name == "disarm":
+            self.armed = False
+        elif name == "offboard":
+            if self.t - self.last_heartbeat <= OFFBOARD_LOSS_S:
+                self.nav_state = NAV_OFFBOARD
+        elif name == "hold":
+            self.nav_state = NAV_AUTO_LOITER
+            self.hold_point = s.p_WB.copy()
+        elif name == "land":
+            self.nav_state = NAV_AUTO_LAND
+            self.hold_point = s.p_WB.copy()
+        elif name == "kill":
+            self.killed = True
+            self.armed = False
+
+    def _px4_control(self) -> None:
+        """PX4's failsafes and position control: the rotor and tilt commands of this step."""
+        s = self.plant.state
+        if self.nav_state == NAV_OFFBOARD and self.t - self.last_heartbeat > OFFBOARD_LOSS_S:
+            self.nav_state = NAV_AUTO_LOITER  # PX4's offboard-loss failsafe: hold position
+            self.hold_point = s.p_WB.copy()
+        if self.killed or (not self.armed and self.nav_state != NAV_POSCTL):
+            self.omega_cmd = np.zeros(8)
+            return
+        if self.nav_state == NAV_OFFBOARD and self.direct:
+            return  # the node's actuator commands stand
+        if self.nav_state == NAV_OFFBOARD and self.setpoint is not None:
+            p, yaw = self.setpoint
+        else:
+            if self.nav_state == NAV_AUTO_LAND:
+                self.hold_point[2] = max(self.hold_point[2] - LAND_SPEED_M_S * self.dt, 0.0)
+            p, yaw = self.hold_point, self.hold_yaw
+        self._position_control(p, yaw)
+
+    def _position_control(self, p_WD: np.ndarray, yaw: float) -> None:
+        est = self.sensors.estimate(self.plant.state)
+        from comshift.control.types import Reference
+
+        cmd, _ = self.position_control.step(self.t, est, Reference(
+            mode=Mode.NAVIGATION, p_WD=np.asarray(p_WD, float), yaw_rad=yaw,
+            plate_goal_m=self.plate_cmd))
+        self.omega_cmd = cmd.omega_rad_s
+        self.tilt_cmd = 0.0
+
+    # ---------------------------------------------------------------- stepping
+    def step(self) -> None:
+        """One physics step: commands in, PX4's part, MuJoCo, sensors, messages out."""
+        self._handle(self.bus.poll_commands())
+        if self.plate is not None:
+            self.plate_cmd = float(self.plate.position_m())
+        n_ctrl = max(1, round(1.0 / (self.setup.controller_params.control.rate_hz * self.dt)))
+        if round(self.t / self.dt) % n_ctrl == 0:
+            self._px4_control()
+        s = self.plant.step(self.omega_cmd, self.tilt_cmd, self.plate_cmd)
+        self.t = s.t
+        if round(self.t / self.dt) % n_ctrl == 0:
+            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m))
+        self.sensors.sample(s)
+        if self.t + 1e-12 >= self._next_odom:
+            est = self.sensors.estimate(s)
+            self.bus.odometry(self.t, est.p_WB, est.v_WB_W, est.R_WB, est.w_WB_B)
+            self._next_odom += 1.0 / self.setup.plant_params.sensors.mocap.rate_hz
+        if self.t + 1e-12 >= self._next_status:
+            self.bus.status(self.armed and not self.killed, self.nav_state)
+            self._next_status += 0.1
+        if self.t + 1e-12 >= self._next_esc:
+            self.bus.esc(s.omega)
+            self._next_esc += 0.01
+
+    def run(self, duration_s: float, *, realtime: bool = True) -> None:
+        """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``."""
+        n = round(duration_s / self.dt)
+        t0 = time.monotonic()
+        for k in range(n):
+            if realtime:
+                lag = t0 + k * self.dt - time.monotonic()
+                if lag > 0:
+                    time.sleep(lag)
+            self.step()
+
+
+    def write_truth(self, out_dir: Any) -> None:
+        """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``."""
+        from pathlib import Path
+
+        import pandas as pd
+
+        from comshift.sim.summary import atomic_write
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
+                                                "f_n_N", "plate_l_m"])
+        atomic_write(out / "truth.parquet", lambda p: df.to_parquet(p, index=False))
+
+
+def sitl_setup(scenario: Any, params_file: str | None = None, seed: int | None = None,
+               sets: dict[str, Any] | None = None) -> RunSetup:
+    """The MuJoCo setup the SITL vehicle simulates (the plant's copy of the parameters)."""
+    return resolve(scenario, params_file=params_file, sets=sets, engine="mujoco", seed=seed)
