@@ -1,0 +1,1 @@
+"""Flying comshift: the real-time node's parts (supervisor, transport, plate node)."""
