@@ -14,7 +14,8 @@ Example::
       index: [0, 1, 2, 3, 4, 5, 6, 7]  # PX4 motor output of paper rotor 1..8
       thrust_model: normalized_thrust    # or throttle, with thr_mdl_fac as PX4's THR_MDL_FAC
     servo: {index: 0, tilt_min_deg: -90, tilt_max_deg: 90}
-    contact_margin_m: 0.01     # the tip counts as touching within this distance of the wall
+    contact_margin_m: 0.01     # the tip touches from this distance before the wall ...
+    contact_max_compression_m: 0.03  # ... to this depth past it (deeper: no wall there)
     supervisor: {odometry_timeout_s: 0.1}
 """
 
@@ -90,6 +91,7 @@ class FlightConfig(_Frozen):
     motors: MotorMap = MotorMap()
     servo: ServoMap = ServoMap()
     contact_margin_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.01
+    contact_max_compression_m: Annotated[float, Field(gt=0.0, le=0.5)] = 0.03
     supervisor: dict[str, Any] = {}
     plate: dict[str, Any] | None = None
 

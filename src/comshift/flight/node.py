@@ -17,10 +17,13 @@ One cycle per control period, on a monotonic deadline clock:
 5. the log row (the columns of ``simulate``, the truth columns holding what the vehicle measured,
    plus the timing of the cycle: compute time, period, odometry age, deadline misses).
 
+Tilt: PX4 reports no servo position, so the measured tilt is the last tilt command (the servo is
+taken to follow it; the wrench observer reads it as the paper's pipeline would).
+
 Contact: PX4 reports none, so the tip counts as touching the wall while the odometry puts it
-within ``contact_margin_m`` of the plan's wall plane (the foam compresses a few millimetres at the
-push forces of the paper). The plate moves only in contact, and the supervisor's contact-lost
-failsafe reads the same switch.
+between ``contact_margin_m`` before the plan's wall plane and ``contact_max_compression_m`` past
+it (the foam compresses about 10 mm at 28 N; a tip much deeper means there is no wall). The plate
+moves only in contact, and the supervisor's contact-lost failsafe reads the same switch.
 
 Nothing arms unless ``arm=True``; ``dry_run=True`` runs everything but sends no actuator command
 and no set point.
@@ -172,6 +175,7 @@ class Node:
         self._armed = self._offboard = False
         self._plan_t = 0.0
         self._kp = 0
+        self._retreat: np.ndarray | None = None
         w = wall_of(plan)
         self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
         self._t0 = clock()
@@ -228,7 +232,9 @@ class Node:
         if self._wall is not None and not np.isnan(o.p_WB).any():  # the tip near the plan's wall
             p0, n_W = self._wall
             p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
-            est[E.in_contact] = float(n_W @ (p0 - p_WT) > -self.cfg.contact_margin_m)
+            depth = float(n_W @ (p0 - p_WT))
+            est[E.in_contact] = float(-self.cfg.contact_margin_m < depth
+                                      < self.cfg.contact_max_compression_m)
         tr[T.f_C_W:T.f_C_W + 3] = math.nan  # not measured in flight: the observer estimates it
         tr[T.f_n] = math.nan
         tr[T.in_contact] = est[E.in_contact]
@@ -289,6 +295,7 @@ class Node:
                 pl, plan = self.table[kp], self.plans[kp]
                 reference_at(pl, tau, self.ref)
                 self.controller.step_rows(self.est, self.ref, self.out)
+                self.est[E.tilt] = self.out[O.tilt_cmd]  # no servo feedback: it follows
                 op = operator() if operator is not None else None
                 decision = None
                 if self.supervisor is not None:
@@ -357,8 +364,28 @@ class Node:
             self.link.actuators(self.motors, self.servos)
         else:
             self.link.heartbeat(direct_actuator=False, position=True)
-            p = decision.setpoint_W if cmd is Command.RETREAT else self.ref[RF.p_WD:RF.p_WD + 3]
+            if cmd is Command.RETREAT:
+                p = self._retreat_point(decision)
+            else:
+                p = self.ref[RF.p_WD:RF.p_WD + 3]
             self.link.setpoint(np.asarray(p, dtype=float), float(self.ref[RF.yaw]))
+
+    def _retreat_point(self, decision: Any) -> np.ndarray:
+        """Where to retreat: the tip ``standoff_m`` before the plan's wall.
+
+        Taken once, from the position when the retreat began; the supervisor's own point where
+        the plan has no wall.
+        """
+        if self._retreat is None:
+            p = np.asarray(decision.setpoint_W, dtype=float)
+            if self._wall is not None and self._odom is not None:
+                p0, n_W = self._wall
+                o = self._odom
+                p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
+                depth = float(n_W @ (p0 - p_WT))
+                p = o.p_WB + (depth + self.supervisor.config.standoff_m) * n_W
+            self._retreat = p
+        return self._retreat
 
     def _result(self, interrupted: bool, state: str) -> FlightResult:
         rows = self.rows
