@@ -238,3 +238,64 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
     assert log[log.phase_index == 2].in_contact.tail(200).all()
+
+
+# ----------------------------------------------------------------------------- the plate servo
+PLATE = {"speed_m_s": 0.02, "pitch_m_per_rev": 0.008, "stall_time_s": 0.5, "timeout_s": 1.0}
+
+
+class YieldingLockstep(Lockstep):
+    """Lock step that lets the servo's threads (emulator, plate bus) run every period."""
+
+    def sleep(self, s: float) -> None:
+        import time
+
+        time.sleep(2e-4)
+        super().sleep(s)
+
+
+def fly_with_plate(scn, faults=None):
+    from comshift.flight.dxl_emulator import DxlEmulator
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.plate_thread import PlateThread
+
+    cfg = FlightConfig(plate={**PLATE, "port": "unused"})
+    link = LocalLink()
+    setup = sitl_setup(scn)
+    servo = PlateServoConfig.from_mapping({**PLATE, "port": "unused"})
+    with DxlEmulator(present_ticks=servo.ticks_of(0.0), velocity_limit=4000,
+                     speed_ticks_s=40000.0) as emu:
+        v = SitlVehicle(setup, cfg, link, plate=(emu, servo))
+        v.link, v.emulator = link, emu
+        ls = YieldingLockstep(v, faults)
+        plate = PlateThread(PlateServoConfig.from_mapping({**PLATE, "port": emu.path}))
+        try:
+            node = Node(scn, setup.controller_params, cfg, link, arm=True,
+                        supervisor=Supervisor(SupervisorConfig.from_mapping(
+                            {"plate_tolerance_m": 0.01, "plate_stall_s": 2.0})),
+                        clock=ls.clock, sleep=ls.sleep, plate=plate)
+            res = node.run()
+        finally:
+            plate.close()
+    return res, v
+
+
+def test_plate_servo_moves_the_simulated_plate_while_pushing():
+    sys.setswitchinterval(5e-4)
+    scn = push_scenario(dp=0.6, hold=4.0, plate=0.02, plate_speed=0.01)
+    res, v = fly_with_plate(scn)
+    assert res.summary["outcome"] == "complete", res.summary["events"]
+    assert causes(res) == ["engaged", "mode_switch"], res.summary["events"]
+    assert v.plant.state.plate_l_m == pytest.approx(0.02, abs=0.5e-3)
+    assert res.log.plate_l_m.iloc[-1] == pytest.approx(0.02, abs=0.5e-3)  # read back
+
+
+def test_plate_stall_stops_and_holds_the_plate():
+    def stall(v):
+        v.emulator.set_stall(True)
+
+    sys.setswitchinterval(5e-4)
+    scn = push_scenario(dp=0.6, hold=4.0, plate=0.03, plate_speed=0.01)
+    res, v = fly_with_plate(scn, faults={10.5: stall})
+    assert {"plate_fault", "plate_not_following"} & set(causes(res)), res.summary["events"]
+    assert v.plant.state.plate_l_m < 0.03 - 0.005

@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--duration", type=float, metavar="S",
                    help="seconds to run (default: the scenario's duration plus 10 s)")
     s.add_argument("--seed", type=int, metavar="N", help="sensor noise seed")
+    s.add_argument("--plate-link", dest="plate_link", metavar="PATH",
+                   help="emulate the plate's Dynamixel servo on a pseudo-terminal linked at PATH "
+                   "(give the same PATH as plate.port in the node's flight configuration)")
     s.add_argument("--out", metavar="DIR", help="folder for the vehicle's truth (truth.parquet)")
     s.set_defaults(func=_sitl)
 
@@ -79,8 +82,18 @@ def _fly(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise ComshiftInputError(f"comshift fly needs the flight extra "
                                  f"(pip install 'comshift[flight]'): {exc}") from None
+    plate = None
+    if cfg.plate is not None:
+        from comshift.flight.plate import PlateServoConfig, PlateServoError
+        from comshift.flight.plate_thread import PlateThread
+
+        try:
+            plate = PlateThread(PlateServoConfig.from_mapping(cfg.plate))
+        except PlateServoError as exc:
+            print(f"comshift: {exc}", file=sys.stderr)
+            return 1
     node = Node(setup.scenario, setup.controller_params, cfg, link, arm=args.arm,
-                dry_run=args.dry_run, supervisor=sup)
+                dry_run=args.dry_run, supervisor=sup, plate=plate)
     console = None
     if not args.quiet and sys.stdin.isatty():
         from comshift.flight.console import Console
@@ -95,6 +108,8 @@ def _fly(args: argparse.Namespace) -> int:
     finally:
         if console is not None:
             console.close()
+        if plate is not None:
+            plate.close()
     log_path, sum_path = write_outputs(res, out)
     s = res.summary
     print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
@@ -120,13 +135,31 @@ def _sitl(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise ComshiftInputError(f"comshift sitl needs the flight extra "
                                  f"(pip install 'comshift[flight]'): {exc}") from None
-    vehicle = SitlVehicle(setup, cfg, bus)
+    plate = None
+    if args.plate_link:
+        import os
+
+        from comshift.flight.dxl_emulator import DxlEmulator
+        from comshift.flight.plate import PlateServoConfig
+
+        servo = PlateServoConfig.from_mapping({**(cfg.plate or {}), "port": args.plate_link})
+        emulator = DxlEmulator(present_ticks=servo.ticks_of(setup.scenario.initial.plate_l_m))
+        emulator.start()
+        link = Path(args.plate_link)
+        if link.is_symlink():
+            link.unlink()
+        os.symlink(emulator.path, link)
+        plate = (emulator, servo)
+    vehicle = SitlVehicle(setup, cfg, bus, plate)
     print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
           f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
     try:
         vehicle.run(duration)
     except KeyboardInterrupt:
         pass
+    finally:
+        if plate is not None:
+            plate[0].stop()
     if args.out:
         vehicle.write_truth(Path(args.out))
     return 0

@@ -102,7 +102,8 @@ class DdsLink:
         if o is not None:
             w = frames.odometry_to_world(o.position, o.q, o.velocity, o.angular_velocity,
                                          o.velocity_frame)
-            inp.odometry = Odometry(o.timestamp_sample * 1e-6, w.p_W, w.v_W, w.R_WB, w.w_B)
+            inp.odometry = Odometry(o.timestamp_sample * 1e-6, w.p_W, w.v_W, w.R_WB, w.w_B,
+                                    int(o.timestamp))
         s = self.io.latest("vehicle_status")
         if s is not None:
             inp.armed = s.arming_state == msg.ARMING_STATE_ARMED
@@ -118,13 +119,18 @@ class DdsLink:
         self.io.write("offboard_control_mode", msg.OffboardControlMode(
             timestamp=_now_us(), position=position, direct_actuator=direct_actuator))
 
-    def actuators(self, motors: np.ndarray, servos: np.ndarray) -> None:
-        """``ActuatorMotors`` and ``ActuatorServos``."""
+    def actuators(self, motors: np.ndarray, servos: np.ndarray, sample_us: int = 0) -> None:
+        """``ActuatorMotors`` and ``ActuatorServos``.
+
+        ``timestamp_sample`` is ``sample_us``, the time stamp of the odometry they come from (the
+        vehicle measures the latency with it).
+        """
         t = _now_us()
+        ts = int(sample_us) or t
         self.io.write("actuator_motors", msg.ActuatorMotors(
-            timestamp=t, timestamp_sample=t, control=[float(x) for x in motors]))
+            timestamp=t, timestamp_sample=ts, control=[float(x) for x in motors]))
         self.io.write("actuator_servos", msg.ActuatorServos(
-            timestamp=t, timestamp_sample=t, control=[float(x) for x in servos]))
+            timestamp=t, timestamp_sample=ts, control=[float(x) for x in servos]))
 
     def setpoint(self, p_WD: np.ndarray, yaw_rad: float) -> None:
         """``TrajectorySetpoint``: position and yaw, the rest not controlled (NaN)."""
@@ -164,6 +170,8 @@ class DdsBus:
                                    "actuator_motors", "actuator_servos", "vehicle_command"),
                              ("vehicle_odometry", "vehicle_status", "esc_status"))
         self._index = list(cfg.motors.index)
+        #: Odometry-to-command latencies measured on the commands received [us].
+        self.latency_us: list[int] = []
 
     def poll_commands(self) -> Commands:
         """Everything the node sent since the last call, in comshift's frames."""
@@ -174,6 +182,8 @@ class DdsBus:
         m = self.io.latest("actuator_motors")
         if m is not None:
             c.motors = np.array(m.control, dtype=float)
+            if m.timestamp_sample:  # odometry published -> command received, one clock
+                self.latency_us.append(_now_us() - int(m.timestamp_sample))
         s = self.io.latest("actuator_servos")
         if s is not None:
             c.servos = np.array(s.control, dtype=float)

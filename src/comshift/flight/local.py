@@ -44,7 +44,7 @@ class LocalLink:
             self._commands.heartbeat = (direct_actuator, position)
             self._count("heartbeat")
 
-    def actuators(self, motors: np.ndarray, servos: np.ndarray) -> None:
+    def actuators(self, motors: np.ndarray, servos: np.ndarray, sample_us: int = 0) -> None:
         """Direct actuator commands (PX4's normalised units)."""
         with self._lock:
             self._commands.motors = np.array(motors, dtype=float)

@@ -43,6 +43,7 @@ import pandas as pd
 from comshift.control import Controller
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
+from comshift.flight.supervisor import Command, Operator, PlanState, PlateFault, SupervisorInput
 from comshift.model.wrench import thrust_coefficients
 from comshift.params import PlatformParams
 from comshift.scenarios.schema import Scenario
@@ -78,6 +79,8 @@ class Odometry:
         v_WB_W: (3,) velocity in W [m/s].
         R_WB: (3, 3) attitude.
         w_WB_B: (3,) body rate in B [rad/s].
+        stamp_us: the sender's time stamp [us] (PX4's ``timestamp``), echoed as the
+            ``timestamp_sample`` of the commands computed from this sample (latency).
     """
 
     t_s: float
@@ -85,6 +88,7 @@ class Odometry:
     v_WB_W: np.ndarray
     R_WB: np.ndarray
     w_WB_B: np.ndarray
+    stamp_us: int = 0
 
 
 @dataclass
@@ -109,8 +113,11 @@ class Link(Protocol):
     def heartbeat(self, *, direct_actuator: bool, position: bool) -> None:
         """PX4's ``OffboardControlMode``: which offboard set point this node streams."""
 
-    def actuators(self, motors: np.ndarray, servos: np.ndarray) -> None:
-        """``ActuatorMotors`` (12,) and ``ActuatorServos`` (8,) in PX4's normalised units."""
+    def actuators(self, motors: np.ndarray, servos: np.ndarray, sample_us: int = 0) -> None:
+        """``ActuatorMotors`` (12,) and ``ActuatorServos`` (8,) in PX4's normalised units.
+
+        ``sample_us`` is the time stamp of the odometry they were computed from.
+        """
 
     def setpoint(self, p_WD: np.ndarray, yaw_rad: float) -> None:
         """``TrajectorySetpoint``: position of O_B in W [m] and yaw [rad] (PX4 flies)."""
@@ -140,17 +147,20 @@ class Node:
         supervisor: the failsafe supervisor, or None for none (tests of the loop only).
         clock: monotonic clock [ns].
         sleep: sleeps for a time [s] (a test runs the vehicle in lock step through it).
+        plate: the plate servo (a :class:`~comshift.flight.plate_thread.PlateThread`), or None:
+            then the plate is taken to follow its command (a separate plate node moves it).
     """
 
     def __init__(self, plan: Scenario, params: PlatformParams, cfg: FlightConfig, link: Link,
                  *, arm: bool = False, dry_run: bool = False, supervisor: Any = None,
                  clock: Callable[[], int] = time.monotonic_ns,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep, plate: Any = None) -> None:
         if arm and dry_run:
             raise ValueError("--arm and --dry-run exclude each other")
         self.plan, self.params, self.cfg, self.link = plan, params, cfg, link
         self.arm, self.dry_run, self.clock, self.sleep = arm, dry_run, clock, sleep
         self.supervisor = supervisor
+        self.plate = plate
         rate = plan.control_rate_hz or cfg.rate_hz
         self.dt = 1.0 / rate
         self.controller = Controller(params, allocator=plan.allocator,
@@ -249,13 +259,6 @@ class Node:
                 (``Operator``) or None (the console's keys).
             on_cycle: called after every cycle with the node and the cycle's index (console).
         """
-        from comshift.flight.supervisor import (
-            Command,
-            Operator,
-            PlanState,
-            SupervisorInput,
-        )
-
         self._t0 = self.clock()
         self.wait_for_vehicle(self.cfg.wait_for_vehicle_s)
         self.controller.reset(None, self.plans[0].mode)
@@ -286,6 +289,10 @@ class Node:
                 start = self.clock()
                 t = (start - self._t0) * 1e-9
                 inp = self.link.poll()
+                if self.plate is not None:
+                    inp.plate_l_m = self.plate.l_m
+                    if self.plate.fault is not None:
+                        inp.extra["plate_fault"] = _PLATE_FAULTS[self.plate.fault]
                 self._take(inp)
                 new_odom, self._fresh = self._fresh, False
                 self._estimate()
@@ -296,6 +303,8 @@ class Node:
                 reference_at(pl, tau, self.ref)
                 self.controller.step_rows(self.est, self.ref, self.out)
                 self.est[E.tilt] = self.out[O.tilt_cmd]  # no servo feedback: it follows
+                if self.plate is None:  # no servo here: a plate node follows the command
+                    self.est[E.plate_l] = self.out[O.plate_cmd]
                 op = operator() if operator is not None else None
                 decision = None
                 if self.supervisor is not None:
@@ -314,6 +323,9 @@ class Node:
                     for ev in decision.events:
                         self.events.append(ev.record())
                 self._send(decision, pl, Command)
+                if self.plate is not None:
+                    self.plate.command(float(self.out[O.plate_cmd]),
+                                       decision is not None and decision.plate_hold)
                 if decision is None or decision.state.value != "idle":
                     self._plan_t += self.dt
                 end = self.clock()
@@ -361,7 +373,7 @@ class Node:
             motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
                            self.cfg.motors, self.motors)
             servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
-            self.link.actuators(self.motors, self.servos)
+            self.link.actuators(self.motors, self.servos, self._odom.stamp_us)
         else:
             self.link.heartbeat(direct_actuator=False, position=True)
             if cmd is Command.RETREAT:
@@ -415,6 +427,10 @@ class Node:
         }
         return FlightResult(df, summary)
 
+
+#: The plate servo's fault names -> the supervisor's plate faults.
+_PLATE_FAULTS = {"stall": PlateFault.STALL, "out_of_range": PlateFault.OUT_OF_RANGE,
+                 "hardware_error": PlateFault.HARDWARE_ERROR, "comm_loss": PlateFault.COMM_LOST}
 
 _STATE_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,
                 "land": 6, "killed": 7}

@@ -80,8 +80,9 @@ class SitlVehicle:
         setup: the scenario's setup (engine MuJoCo; its plant parameter copy is the vehicle).
         cfg: the flight configuration (the actuator maps must match the node's).
         bus: the link to the node.
-        plate: a plate servo emulator whose position drives the plate, or None (the plate then
-            stays where it starts).
+        plate: ``(emulator, servo config)``: a Dynamixel emulator whose present position,
+            through the servo configuration's lead screw, drives the plate; or None (the plate
+            then stays where it starts).
     """
 
     def __init__(self, setup: RunSetup, cfg: FlightConfig, bus: VehicleBus,
@@ -189,11 +190,14 @@ class SitlVehicle:
         """One physics step: commands in, PX4's part, MuJoCo, sensors, messages out."""
         self._handle(self.bus.poll_commands())
         if self.plate is not None:
-            self.plate_cmd = float(self.plate.position_m())
+            emulator, servo = self.plate
+            self.plate_cmd = float(servo.l_of(emulator.present_ticks))
         n_ctrl = max(1, round(1.0 / (self.setup.controller_params.control.rate_hz * self.dt)))
         if round(self.t / self.dt) % n_ctrl == 0:
             self._px4_control()
-        s = self.plant.step(self.omega_cmd, self.tilt_cmd, self.plate_cmd)
+        # with a servo emulator the servo sets the plate's pace; the screw follows it at once
+        s = self.plant.step(self.omega_cmd, self.tilt_cmd, self.plate_cmd,
+                            1.0 if self.plate is not None else None)
         self.t = s.t
         if round(self.t / self.dt) % n_ctrl == 0:
             self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m))
@@ -234,6 +238,14 @@ class SitlVehicle:
         df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
                                                 "f_n_N", "plate_l_m"])
         atomic_write(out / "truth.parquet", lambda p: df.to_parquet(p, index=False))
+        lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
+        if lat.size:
+            import json
+
+            text = json.dumps({"odometry_to_command_latency_us": {
+                "samples": int(lat.size), "median": float(np.median(lat)),
+                "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}}, indent=2)
+            atomic_write(out / "latency.json", lambda p: Path(p).write_text(text + "\n"))
 
 
 def sitl_setup(scenario: Any, params_file: str | None = None, seed: int | None = None,

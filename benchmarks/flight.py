@@ -1,0 +1,95 @@
+"""The flight node against the SITL vehicle over DDS: loop timing, latency and push force.
+
+Usage (from the repository root, with the flight extra installed)::
+
+    python benchmarks/flight.py [--minutes 5] [--out FILE.json]
+
+Starts ``comshift sitl`` and ``comshift fly --arm`` as two processes on a private DDS domain
+(loopback interface), flying a push: approach, hand-over, then a push at dp = 0.6 m held for the
+rest of ``--minutes``. Reports from the node's log: the control period (median, p99, p99 jitter
+against 4 ms), the compute time per cycle, deadline misses; from the vehicle: the latency from an
+odometry sample to the first actuator command computed from it, and the steady push force
+against ``comshift simulate`` of the same plan (MuJoCo).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+
+def plan(minutes: float) -> dict:
+    """The flown plan: approach 4 s, hand-over 1 s, push at dp = 0.6 m for the rest."""
+    hold = max(10.0, 60.0 * minutes - 5.0)
+    return {"name": "flight_bench", "seed": 0, "wall": {"enabled": True, "x_m": 1.0},
+            "initial": {"p_WB_m": [0.3, 0.0, 1.0]},
+            "phases": [
+                {"name": "approach", "duration_s": 4.0, "mode": "navigation", "dp_m": -0.1,
+                 "position_m": [0.3, 0.0, 1.0], "ramp_s": 2.0},
+                {"name": "handover", "duration_s": 1.0, "mode": "interaction"},
+                {"name": "push", "duration_s": hold, "mode": "interaction", "dp_m": 0.6,
+                 "ramp_s": 1.5}]}
+
+
+def main() -> None:
+    """Fly, measure, print and store."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=5.0)
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args()
+    env = {**os.environ, "ROS_DOMAIN_ID": str(100 + os.getpid() % 100)}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        scn = plan(args.minutes)
+        (d / "plan.yaml").write_text(yaml.safe_dump(scn))
+        (d / "flight.yaml").write_text("wait_for_vehicle_s: 30.0\n")
+        duration = sum(p["duration_s"] for p in scn["phases"]) + 20.0
+        sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(d / "plan.yaml"),
+                                 "--config", str(d / "flight.yaml"), "--duration", str(duration),
+                                 "--out", str(d / "sitl")], env=env)
+        subprocess.run([sys.executable, "-m", "comshift", "fly", str(d / "plan.yaml"), "--arm",
+                        "--config", str(d / "flight.yaml"), "--quiet", "--out", str(d / "fly")],
+                       env=env, check=False)
+        sitl.wait()
+        log = pd.read_parquet(d / "fly" / "log.parquet")
+        summary = json.loads((d / "fly" / "summary.json").read_text())
+        truth = pd.read_parquet(d / "sitl" / "truth.parquet")
+        latency = json.loads((d / "sitl" / "latency.json").read_text())
+        sim = subprocess.run([sys.executable, "-m", "comshift", "simulate", str(d / "plan.yaml"),
+                              "--quiet", "--out", str(d / "sim")], env=env, check=True)
+        del sim
+        sim_sum = json.loads((d / "sim" / "summary.json").read_text())
+    engaged = log[log.supervisor_state > 0]
+    period = engaged.period_us.to_numpy()[1:]
+    f_fly = truth[truth.t_s > truth.t_s.max() - 0.5 * (60 * args.minutes - 5)].f_n_N
+    f_sim = next(p for p in sim_sum["phases"] if p["name"] == "push")["f_contact_mean_N"]
+    out = {
+        "minutes": args.minutes, "outcome": summary["outcome"], "cycles": len(engaged),
+        "period_us": {"median": float(np.median(period)),
+                      "p99": float(np.percentile(period, 99))},
+        "period_jitter_p99_us": float(np.percentile(np.abs(period - 4000.0), 99)),
+        "compute_us": {"median": float(engaged.compute_us.median()),
+                       "p99": float(engaged.compute_us.quantile(0.99))},
+        "deadline_misses": int(engaged.deadline_missed.sum()),
+        "odometry_age_ms": {"median": float(engaged.odometry_age_ms.median()),
+                            "p99": float(engaged.odometry_age_ms.quantile(0.99))},
+        **latency,
+        "push_force_N": {"flown": float(f_fly.mean()), "simulated": float(f_sim),
+                         "relative_difference": float(f_fly.mean() / f_sim - 1.0)},
+    }
+    print(json.dumps(out, indent=2))
+    if args.out:
+        args.out.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
