@@ -45,10 +45,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--keep", type=Path, help="keep the runs' folders here")
     args = ap.parse_args()
     env = {**os.environ, "ROS_DOMAIN_ID": str(100 + os.getpid() % 100)}
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
+        d = args.keep or Path(tmp)
+        d.mkdir(parents=True, exist_ok=True)
         scn = plan(args.minutes)
         (d / "plan.yaml").write_text(yaml.safe_dump(scn))
         (d / "flight.yaml").write_text("wait_for_vehicle_s: 30.0\n")
@@ -70,10 +72,12 @@ def main() -> None:
         sim_sum = json.loads((d / "sim" / "summary.json").read_text())
     engaged = log[log.supervisor_state > 0]
     period = engaged.period_us.to_numpy()[1:]
-    f_fly = truth[truth.t_s > truth.t_s.max() - 0.5 * (60 * args.minutes - 5)].f_n_N
+    flown = truth[truth.node_flies > 0]  # while the node flew the vehicle (interaction)
+    f_fly = flown[flown.t_s > flown.t_s.max() - 0.5 * (60 * args.minutes - 5)].f_n_N
     f_sim = next(p for p in sim_sum["phases"] if p["name"] == "push")["f_contact_mean_N"]
     out = {
         "minutes": args.minutes, "outcome": summary["outcome"], "cycles": len(engaged),
+        "events": [(round(e["t_s"], 2), e["cause"]) for e in summary["events"]],
         "period_us": {"median": float(np.median(period)),
                       "p99": float(np.percentile(period, 99))},
         "period_jitter_p99_us": float(np.percentile(np.abs(period - 4000.0), 99)),

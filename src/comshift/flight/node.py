@@ -31,6 +31,7 @@ and no set point.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -273,6 +274,8 @@ class Node:
         state = "idle"
         interrupted = False
         last = t0
+        gc_was = gc.isenabled()
+        gc.disable()  # no collector pauses inside the real-time loop (nothing cyclic is made)
         k = 0
         try:
             k_max = self.n_ctrl + round(self.cfg.wait_for_vehicle_s * 10 / self.dt)
@@ -344,6 +347,11 @@ class Node:
                     on_cycle(self, k)
         except KeyboardInterrupt:
             interrupted = True
+        finally:
+            if gc_was:
+                gc.enable()
+            if self.arm and state in ("navigation", "interaction", "retreat"):
+                self.link.command("hold")  # the plan is over: PX4 holds the vehicle
         return self._result(interrupted, state)
 
     def _send(self, decision: Any, pl: np.ndarray, Command: Any) -> None:

@@ -20,6 +20,7 @@ off and held), disarmed from the node's point of view until it arms.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from dataclasses import dataclass, field
@@ -119,8 +120,9 @@ class SitlVehicle:
         self._next_status = 0.0
         self._next_esc = 0.0
         self.killed = False
-        #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l.
-        self.record: list[tuple[float, float, float, float, float, float]] = []
+        #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l,
+        #: and whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh).
+        self.record: list[tuple[float, ...]] = []
 
     # ---------------------------------------------------------------- PX4's part
     def _handle(self, c: Commands) -> None:
@@ -200,7 +202,9 @@ class SitlVehicle:
                             1.0 if self.plate is not None else None)
         self.t = s.t
         if round(self.t / self.dt) % n_ctrl == 0:
-            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m))
+            node_flies = (self.nav_state == NAV_OFFBOARD and self.direct
+                          and self.t - self.last_heartbeat <= OFFBOARD_LOSS_S)
+            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m, float(node_flies)))
         self.sensors.sample(s)
         if self.t + 1e-12 >= self._next_odom:
             est = self.sensors.estimate(s)
@@ -217,12 +221,18 @@ class SitlVehicle:
         """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``."""
         n = round(duration_s / self.dt)
         t0 = time.monotonic()
-        for k in range(n):
-            if realtime:
-                lag = t0 + k * self.dt - time.monotonic()
-                if lag > 0:
-                    time.sleep(lag)
-            self.step()
+        gc_was = gc.isenabled()
+        gc.disable()  # no collector pauses while the vehicle runs in real time
+        try:
+            for k in range(n):
+                if realtime:
+                    lag = t0 + k * self.dt - time.monotonic()
+                    if lag > 0:
+                        time.sleep(lag)
+                self.step()
+        finally:
+            if gc_was:
+                gc.enable()
 
 
     def write_truth(self, out_dir: Any) -> None:
@@ -236,7 +246,7 @@ class SitlVehicle:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
-                                                "f_n_N", "plate_l_m"])
+                                                "f_n_N", "plate_l_m", "node_flies"])
         atomic_write(out / "truth.parquet", lambda p: df.to_parquet(p, index=False))
         lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
         if lat.size:
