@@ -143,7 +143,9 @@ def _sitl(args: argparse.Namespace) -> int:
         from comshift.flight.plate import PlateServoConfig
 
         servo = PlateServoConfig.from_mapping({**(cfg.plate or {}), "port": args.plate_link})
-        emulator = DxlEmulator(present_ticks=servo.ticks_of(setup.scenario.initial.plate_l_m))
+        # a fast emulated servo (40,000 ticks/s): the servo configuration's speed sets the pace
+        emulator = DxlEmulator(present_ticks=servo.ticks_of(setup.scenario.initial.plate_l_m),
+                               speed_ticks_s=40000.0, velocity_limit=4000)
         emulator.start()
         link = Path(args.plate_link)
         if link.is_symlink():
