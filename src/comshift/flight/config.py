@@ -86,7 +86,7 @@ class FlightConfig(_Frozen):
     domain_id: Annotated[int | None, Field(ge=0, le=232)] = None
     interfaces: Literal["loopback", "default"] = "loopback"
     rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = 250.0
-    wait_for_vehicle_s: Annotated[float, Field(gt=0.0, le=60.0)] = 3.0
+    wait_for_vehicle_s: Annotated[float, Field(gt=0.0, le=60.0)] = 10.0
     heartbeat_hz: Annotated[float, Field(ge=2.0, le=1000.0)] = 250.0
     motors: MotorMap = MotorMap()
     servo: ServoMap = ServoMap()

@@ -61,6 +61,8 @@ from comshift.sim.state import TRUTH
 
 E, RF, O, T, L, P = ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix, TRUTH.ix, LOG.ix, PLAN.ix
 
+#: Longest the node waits for PX4 to arm and take offboard before giving up [s].
+ENGAGE_MAX_S = 30.0
 #: Timing columns a flight log has beyond a simulated one.
 TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
                   "supervisor_state")
@@ -172,7 +174,7 @@ class Node:
         self.est, self.ref, self.out = ESTIMATE.zeros(), REFERENCE.zeros(), OUTPUT.zeros()
         self.truth = TRUTH.zeros()
         self.wk = np.zeros(9)
-        n_rows = self.n_ctrl + round(cfg.wait_for_vehicle_s * 10 * rate)  # engaging takes time
+        n_rows = self.n_ctrl + round(ENGAGE_MAX_S * rate)  # engaging (arm, offboard) takes time
         self.log = new_log(n_rows)
         self.timing = np.full((n_rows, len(TIMING_COLUMNS)), np.nan)
         self.k_t = thrust_coefficients(params)
@@ -278,8 +280,7 @@ class Node:
         gc.disable()  # no collector pauses inside the real-time loop (nothing cyclic is made)
         k = 0
         try:
-            k_max = self.n_ctrl + round(self.cfg.wait_for_vehicle_s * 10 / self.dt)
-            for k in range(k_max):
+            for k in range(len(self.log)):
                 if self._plan_t >= self.plan.duration_s - 1e-9 or k >= len(self.log):
                     break
                 deadline = t0 + k * period_ns
@@ -329,8 +330,8 @@ class Node:
                 if self.plate is not None:
                     self.plate.command(float(self.out[O.plate_cmd]),
                                        decision is not None and decision.plate_hold)
-                if decision is None or decision.state.value != "idle":
-                    self._plan_t += self.dt
+                if decision is None or self.dry_run or decision.state.value != "idle":
+                    self._plan_t += self.dt  # (a dry run follows the plan from the start)
                 end = self.clock()
                 write_log_row(self.log[k], tau, kp, pl, self.est, self.ref, self.out,
                               self.truth, self.wk)
@@ -418,7 +419,8 @@ class Node:
         summary = {
             "plan": self.plan.name,
             "outcome": "interrupted" if interrupted else (state if state in (
-                "hold", "land", "killed", "retreat", "px4") else "complete"),
+                "hold", "land", "killed", "retreat", "px4") else "not_engaged"
+                if state == "idle" else "complete"),
             "supervisor_state": state,
             "armed_by_comshift": self.arm,
             "dry_run": self.dry_run,
