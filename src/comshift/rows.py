@@ -59,6 +59,7 @@ class Row:
         name: what the row holds, for messages and the docs.
         fields: the declared fields, in storage order.
         ix: named tuple of field offsets, and ``SIZE`` (for kernels).
+        n: named tuple of field sizes, and ``SIZE``.
         size: total number of slots.
     """
 
@@ -81,6 +82,7 @@ class Row:
         self._by_name = {f.name: (off, f) for off, f in zip(offsets, fields, strict=True)}
         cls = namedtuple("_".join(name.title().split()) + "Index", [*names, "SIZE"])  # type: ignore[misc]
         self.ix: Any = cls(*offsets, k)
+        self.n: Any = cls(*(f.size for f in fields), k)
 
     def offset(self, name: str) -> int:
         """Offset of field ``name``."""

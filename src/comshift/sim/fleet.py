@@ -38,23 +38,13 @@ from comshift.params import with_overrides
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
 from comshift.sim.log import LOG
-from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
+from comshift.sim.mujoco_plant import mj_controls, mj_truth
 from comshift.sim.outcomes import OC_COMPLETE, OC_WARNING, OUTCOMES
 from comshift.sim.reference import PLANT_CONFIG
 from comshift.sim.run import CHUNK_S, Vehicle, pack_vehicle
 from comshift.sim.setup import RunSetup, contact_params
-from comshift.sim.state import TRUTH
 
-_CONFIG_SIZE = law.CONFIG.size
-_LOOP_STATE_SIZE = lp.LOOP_STATE.size
-_MJ_CONFIG_SIZE = MJ_CONFIG.size
-_MJ_STATE_SIZE = MJ_STATE.size
-_OUTPUT_SIZE = OUTPUT.size
-_PLANT_CONFIG_SIZE = PLANT_CONFIG.size
-_REFERENCE_SIZE = REFERENCE.size
-_TRUTH_SIZE = TRUTH.size
-
-V, LS, O, RF = lp.V, lp.LS, OUTPUT.ix, REFERENCE.ix
+V, VN, LS, O, RF = lp.V, lp.VN, lp.LS, OUTPUT.ix, REFERENCE.ix
 
 
 @dataclass
@@ -65,7 +55,7 @@ class FleetResult:
         outcome: (N,) outcome values per vehicle.
         outcome_time_s: (N,) time of the outcome event [s] (nan where complete).
         sim_time_s: (N,) simulated time per vehicle [s] (up to its stop).
-        final: (N, _TRUTH_SIZE) true state rows at the end.
+        final: (N, TRUTH.size) true state rows at the end.
         logs: (N, n_ctrl, LOG.size) logs when recorded, else None.
         wall_time_s: wall time of the run, set-up excluded [s].
         vehicle_steps: physics steps run, all vehicles together.
@@ -162,12 +152,12 @@ class Fleet:
         base = pack_vehicle(setup, record=record)
         vehs = np.repeat(base.row[None, :], n, axis=0)
         var = variations(n, seed=seed, spread=spread)
-        cc = vehs[:, V.cc:V.cc + _CONFIG_SIZE]
+        cc = vehs[:, V.cc:V.cc + VN.cc]
         for key in ("K_p", "D", "K_R", "K_w", "K_I"):
             cc[:, law.CONFIG.slice(key)] *= var[key]
         friction = models = states = None
         if setup.engine == "reference":
-            pc = vehs[:, V.pc:V.pc + _PLANT_CONFIG_SIZE]
+            pc = vehs[:, V.pc:V.pc + VN.pc]
             x = PLANT_CONFIG.ix
             if pc[0, x.has_wall]:
                 pc[:, x.k] *= var["stiffness"]
@@ -193,14 +183,14 @@ class Fleet:
                 else np.zeros((self.n, 1, LOG.size)))
         wall = (self._run_reference(n_ctrl, logs) if self.engine == "reference"
                 else self._run_mujoco(n_ctrl, logs))
-        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        ls = self.vehs[:, V.ls:V.ls + VN.ls]
         codes = ls[:, LS.outcome].astype(int)
         rows = ls[:, LS.rows]
         t_event = np.where(codes == OC_COMPLETE, np.nan, ls[:, LS.t_event])
         return FleetResult(
             outcome=[OUTCOMES[c].value for c in codes], outcome_time_s=t_event,
             sim_time_s=rows / self.ctrl_rate,
-            final=self.vehs[:, V.tr:V.tr + _TRUTH_SIZE].copy(),
+            final=self.vehs[:, V.tr:V.tr + VN.tr].copy(),
             logs=logs if self.record else None, wall_time_s=wall,
             vehicle_steps=int(rows.sum()) * self.n_sub)
 
@@ -235,7 +225,7 @@ class Fleet:
         status = np.zeros(self.n, dtype=np.int64)
         lp.run_reference(self.vehs[:1].copy(), self.table, noise[:1].copy(), logs[:1].copy(), 0,
                          status[:1].copy())  # load (or compile) before the clock starts
-        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        ls = self.vehs[:, V.ls:V.ls + VN.ls]
         t0 = time.perf_counter()
         k = 0
         while k < n_ctrl:
@@ -282,7 +272,7 @@ class Fleet:
         active = np.ones(self.n, dtype=np.int64)
         needs = np.zeros(self.n, dtype=np.int64)
         warn0 = np.empty(self.n, dtype=np.int64)
-        ls = self.vehs[:, V.ls:V.ls + lp._LOOP_STATE_SIZE]
+        ls = self.vehs[:, V.ls:V.ls + VN.ls]
         # load (or compile) before the clock starts
         dry = self.vehs[:1].copy()
         dry[:, V.lc + lp.LC.record] = 0.0
@@ -396,8 +386,8 @@ def fleet_controls(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, contro
             continue
         veh = vehs[i]
         lp.period_log(veh, plans, logs[i])
-        ref, co = veh[V.ref:V.ref + _REFERENCE_SIZE], veh[V.co:V.co + _OUTPUT_SIZE]
-        mc, ms = veh[V.mc:V.mc + _MJ_CONFIG_SIZE], veh[V.ms:V.ms + _MJ_STATE_SIZE]
+        ref, co = veh[V.ref:V.ref + VN.ref], veh[V.co:V.co + VN.co]
+        mc, ms = veh[V.mc:V.mc + VN.mc], veh[V.ms:V.ms + VN.ms]
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for j in range(control.shape[1]):
@@ -434,10 +424,10 @@ def fleet_sense(vehs: np.ndarray, plans: np.ndarray, noise: np.ndarray, qpos: np
 def _sense_one(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, qpos: np.ndarray,
                qvel: np.ndarray, act: np.ndarray, sensordata: np.ndarray, t: np.ndarray,
                warned: bool) -> None:
-    mc = veh[V.mc:V.mc + _MJ_CONFIG_SIZE]
-    tr = veh[V.tr:V.tr + _TRUTH_SIZE]
+    mc = veh[V.mc:V.mc + VN.mc]
+    tr = veh[V.tr:V.tr + VN.tr]
     sc, ss = veh[lp.V_SC:lp.V_SS], veh[lp.V_SS:]
-    ls = veh[V.ls:V.ls + lp._LOOP_STATE_SIZE]
+    ls = veh[V.ls:V.ls + VN.ls]
     n_sub = qpos.shape[0]
     last = n_sub - 1
     if warned:  # the records repeat after the step that raised the warning

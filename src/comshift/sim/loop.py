@@ -50,15 +50,6 @@ from comshift.sim.phases import PLAN, phase_index, reference_at
 from comshift.sim.reference import PLANT_CONFIG, PLANT_STATE, PLANT_WORK, plant_step, plant_truth
 from comshift.sim.state import TRUTH
 
-_CONFIG_SIZE = CONFIG.size
-_ESTIMATE_SIZE = ESTIMATE.size
-_OUTPUT_SIZE = OUTPUT.size
-_PLANT_CONFIG_SIZE = PLANT_CONFIG.size
-_PLANT_STATE_SIZE = PLANT_STATE.size
-_PLANT_WORK_SIZE = PLANT_WORK.size
-_REFERENCE_SIZE = REFERENCE.size
-_STATE_SIZE = STATE.size
-_TRUTH_SIZE = TRUTH.size
 _E = ESTIMATE.ix
 
 #: Status of a kernel call: reached the requested step (or the vehicle stopped); the noise
@@ -90,8 +81,6 @@ LOOP_STATE = row(
     Field("rows", 1, "-", "", "log rows written"),
     Field("done", 1, "0/1", "", "the vehicle stopped"),
 )
-_LOOP_CONFIG_SIZE = LOOP_CONFIG.size
-_LOOP_STATE_SIZE = LOOP_STATE.size
 SCRATCH = row("loop scratch", Field("R_D", 9, "-", "W<-D", "desired attitude of the log row"))
 
 #: The fixed part of a vehicle row; the sensor configuration and state follow it.
@@ -101,13 +90,14 @@ VEHICLE = concat(
     ("ref", REFERENCE), ("co", OUTPUT), ("pc", PLANT_CONFIG), ("ps", PLANT_STATE),
     ("pw", PLANT_WORK), ("tr", TRUTH), ("mc", MJ_CONFIG), ("ms", MJ_STATE), ("wk", SCRATCH),
 )
+#: Sizes of the vehicle row's blocks (``veh[V.cc:V.cc + VN.cc]`` is the controller's config).
+VN = VEHICLE.n
 V, LC, LS, O, RF, T, L = (VEHICLE.ix, LOOP_CONFIG.ix, LOOP_STATE.ix, OUTPUT.ix, REFERENCE.ix,
                           TRUTH.ix, LOG.ix)
 P = PLAN.ix
-_SC_SIZE = sn.SENSOR_CONFIG.size
 #: Offset of the sensor configuration in a vehicle row; the sensor state follows it.
 V_SC = VEHICLE.size
-V_SS = VEHICLE.size + _SC_SIZE
+V_SS = VEHICLE.size + sn.SENSOR_CONFIG.size
 
 
 def vehicle_size(sensor_state_size: int) -> int:
@@ -134,9 +124,9 @@ def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     Returns:
         Whether the controller asks for the bounded allocator.
     """
-    lc, ls = veh[V.lc:V.lc + _LOOP_CONFIG_SIZE], veh[V.ls:V.ls + _LOOP_STATE_SIZE]
-    est, ref = veh[V.est:V.est + _ESTIMATE_SIZE], veh[V.ref:V.ref + _REFERENCE_SIZE]
-    tr = veh[V.tr:V.tr + _TRUTH_SIZE]
+    lc, ls = veh[V.lc:V.lc + VN.lc], veh[V.ls:V.ls + VN.ls]
+    est, ref = veh[V.est:V.est + VN.est], veh[V.ref:V.ref + VN.ref]
+    tr = veh[V.tr:V.tr + VN.tr]
     k = int(ls[LS.k])
     t = k / lc[LC.rate]
     kp = phase_index(plans, int(ls[LS.phase]), t)
@@ -144,21 +134,21 @@ def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     reference_at(plans[kp], t, ref)
     sn.sensors_estimate(veh[V_SC:V_SS], veh[V_SS:], tr, est)
     ls[LS.pending] = 1.0
-    return ctrl_step(veh[V.cc:V.cc + _CONFIG_SIZE], veh[V.cs:V.cs + _STATE_SIZE], est, ref,
-                     veh[V.co:V.co + _OUTPUT_SIZE])
+    return ctrl_step(veh[V.cc:V.cc + VN.cc], veh[V.cs:V.cs + VN.cs], est, ref,
+                     veh[V.co:V.co + VN.co])
 
 
 @jit
 def period_log(veh: np.ndarray, plans: np.ndarray, log: np.ndarray) -> None:
     """Step 3: the log row of the control step (when the loop records)."""
-    lc, ls = veh[V.lc:V.lc + _LOOP_CONFIG_SIZE], veh[V.ls:V.ls + _LOOP_STATE_SIZE]
+    lc, ls = veh[V.lc:V.lc + VN.lc], veh[V.ls:V.ls + VN.ls]
     k = int(ls[LS.k])
     ls[LS.pending] = 0.0
     ls[LS.rows] = k + 1
     if lc[LC.record] == 0.0:
         return
-    est, ref = veh[V.est:V.est + _ESTIMATE_SIZE], veh[V.ref:V.ref + _REFERENCE_SIZE]
-    co, tr = veh[V.co:V.co + _OUTPUT_SIZE], veh[V.tr:V.tr + _TRUTH_SIZE]
+    est, ref = veh[V.est:V.est + VN.est], veh[V.ref:V.ref + VN.ref]
+    co, tr = veh[V.co:V.co + VN.co], veh[V.tr:V.tr + VN.tr]
     r = log[k]
     kp = int(ls[LS.phase])
     write_log_row(r, k / lc[LC.rate], kp, plans[kp], est, ref, co, tr, veh[V.wk:V.wk + 9])
@@ -172,9 +162,9 @@ def period_monitor(veh: np.ndarray, plans: np.ndarray) -> bool:
     Returns:
         True when the run stops here (non-finite state, flipped, diverged).
     """
-    lc, ls = veh[V.lc:V.lc + _LOOP_CONFIG_SIZE], veh[V.ls:V.ls + _LOOP_STATE_SIZE]
-    tr, ref, co = (veh[V.tr:V.tr + _TRUTH_SIZE], veh[V.ref:V.ref + _REFERENCE_SIZE],
-                   veh[V.co:V.co + _OUTPUT_SIZE])
+    lc, ls = veh[V.lc:V.lc + VN.lc], veh[V.ls:V.ls + VN.ls]
+    tr, ref, co = (veh[V.tr:V.tr + VN.tr], veh[V.ref:V.ref + VN.ref],
+                   veh[V.co:V.co + VN.co])
     k = int(ls[LS.k])
     t = k / lc[LC.rate]
     ls[LS.k] = k + 1
@@ -248,10 +238,10 @@ def reference_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log
     Returns:
         :data:`ST_OK`, :data:`ST_NEED_NOISE` or :data:`ST_NEED_ALLOCATION`.
     """
-    ls = veh[V.ls:V.ls + _LOOP_STATE_SIZE]
-    pc, ps = veh[V.pc:V.pc + _PLANT_CONFIG_SIZE], veh[V.ps:V.ps + _PLANT_STATE_SIZE]
-    pw, tr = veh[V.pw:V.pw + _PLANT_WORK_SIZE], veh[V.tr:V.tr + _TRUTH_SIZE]
-    ref, co = veh[V.ref:V.ref + _REFERENCE_SIZE], veh[V.co:V.co + _OUTPUT_SIZE]
+    ls = veh[V.ls:V.ls + VN.ls]
+    pc, ps = veh[V.pc:V.pc + VN.pc], veh[V.ps:V.ps + VN.ps]
+    pw, tr = veh[V.pw:V.pw + VN.pw], veh[V.tr:V.tr + VN.tr]
+    ref, co = veh[V.ref:V.ref + VN.ref], veh[V.co:V.co + VN.co]
     sc, ss = veh[V_SC:V_SS], veh[V_SS:]
     n_sub = int(veh[V.lc + LC.n_sub])
     while ls[LS.done] == 0.0 and ls[LS.k] < k_end:

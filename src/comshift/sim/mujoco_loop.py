@@ -25,30 +25,23 @@ from comshift.control.types import OUTPUT, REFERENCE
 from comshift.jit import jit
 from comshift.sim import sensors as sn
 from comshift.sim.loop import LC as _LC
+from comshift.sim.loop import LS as _LS
 from comshift.sim.loop import (
-    LOOP_STATE,
     ST_NEED_ALLOCATION,
     ST_NEED_NOISE,
     ST_OK,
     ST_WARNING,
     V_SC,
     V_SS,
+    VN,
     noise_short,
     period_control,
     period_log,
     period_monitor,
 )
-from comshift.sim.loop import LS as _LS
 from comshift.sim.loop import V as _V
-from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
+from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
 from comshift.sim.state import TRUTH
-
-_LOOP_STATE_SIZE = LOOP_STATE.size
-_MJ_CONFIG_SIZE = MJ_CONFIG.size
-_MJ_STATE_SIZE = MJ_STATE.size
-_OUTPUT_SIZE = OUTPUT.size
-_REFERENCE_SIZE = REFERENCE.size
-_TRUTH_SIZE = TRUTH.size
 
 O, RF, M, T = OUTPUT.ix, REFERENCE.ix, MJ_CONFIG.ix, TRUTH.ix
 
@@ -103,10 +96,10 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
         ST_OK, ST_NEED_NOISE, ST_NEED_ALLOCATION or ST_WARNING (a step raised a MuJoCo
         warning: the true state is that step's; the vehicle stops).
     """
-    ls = veh[_V.ls:_V.ls + _LOOP_STATE_SIZE]
-    ref, co = veh[_V.ref:_V.ref + _REFERENCE_SIZE], veh[_V.co:_V.co + _OUTPUT_SIZE]
-    mc, ms = veh[_V.mc:_V.mc + _MJ_CONFIG_SIZE], veh[_V.ms:_V.ms + _MJ_STATE_SIZE]
-    tr, sc, ss = veh[_V.tr:_V.tr + _TRUTH_SIZE], veh[V_SC:V_SS], veh[V_SS:]
+    ls = veh[_V.ls:_V.ls + VN.ls]
+    ref, co = veh[_V.ref:_V.ref + VN.ref], veh[_V.co:_V.co + VN.co]
+    mc, ms = veh[_V.mc:_V.mc + VN.mc], veh[_V.ms:_V.ms + VN.ms]
+    tr, sc, ss = veh[_V.tr:_V.tr + VN.tr], veh[V_SC:V_SS], veh[V_SS:]
     n_sub = int(veh[_V.lc + _LC.n_sub])
     if d_addr == 0:
         return ST_OK
