@@ -299,3 +299,19 @@ def test_plate_stall_stops_and_holds_the_plate():
     res, v = fly_with_plate(scn, faults={10.5: stall})
     assert {"plate_fault", "plate_not_following"} & set(causes(res)), res.summary["events"]
     assert v.plant.state.plate_l_m < 0.03 - 0.005
+
+
+@pytest.mark.parametrize("dry_run", [True, False])
+def test_without_arm_or_in_a_dry_run_nothing_is_sent(dry_run):
+    scn = push_scenario(dp=0.6, hold=2.0)
+    link = LocalLink()
+    setup = sitl_setup(scn)
+    v = SitlVehicle(setup, FlightConfig(), link)
+    v.armed, v.nav_state, v.last_heartbeat = True, 14, math.inf  # armed and offboard by another hand
+    ls = Lockstep(v)
+    node = Node(scn, setup.controller_params, FlightConfig(), link, arm=False, dry_run=dry_run,
+                supervisor=Supervisor(), clock=ls.clock, sleep=ls.sleep)
+    res = node.run()
+    assert link.sent == {}
+    assert res.summary["flight_time_s"] == pytest.approx(scn.duration_s, abs=0.01)
+    assert np.isfinite(res.log.omega_cmd_1_rad_s).all()  # the controller ran all along

@@ -14,8 +14,9 @@ Fly a plan (a scenario file, the same YAML that `comshift simulate` runs) on a P
 PX4's uXRCE-DDS bridge (Cyclone DDS; no ROS 2 needed). Navigation phases are flown by PX4's
 position control (trajectory set points), interaction phases by comshift's controller at 250 Hz
 (direct actuator control); the supervisor hands the vehicle back to PX4 on stale or non-finite
-odometry, attitude or rate beyond limits, and retreats when contact is lost. Nothing arms without
---arm; --dry-run runs everything but sends no actuator command or set point. Operator keys (on a
+odometry, attitude or rate beyond limits, and retreats when contact is lost. Nothing arms and
+nothing is sent without --arm (the node only monitors); --dry-run also follows the plan from the
+start. Operator keys (on a
 terminal): h hold, r retreat, l land, k kill (motors off), q quit. Writes log.parquet (the
 columns of simulate plus the loop timing) and summary.json to --out.
 """

@@ -25,8 +25,8 @@ between ``contact_margin_m`` before the plan's wall plane and ``contact_max_comp
 it (the foam compresses about 10 mm at 28 N; a tip much deeper means there is no wall). The plate
 moves only in contact, and the supervisor's contact-lost failsafe reads the same switch.
 
-Nothing arms unless ``arm=True``; ``dry_run=True`` runs everything but sends no actuator command
-and no set point.
+Nothing arms and nothing is sent unless ``arm=True`` (but an operator's kill); ``dry_run=True``
+runs everything, following the plan from the start, and sends nothing.
 """
 
 from __future__ import annotations
@@ -330,7 +330,8 @@ class Node:
                 if self.plate is not None:
                     self.plate.command(float(self.out[O.plate_cmd]),
                                        decision is not None and decision.plate_hold)
-                if decision is None or self.dry_run or decision.state.value != "idle":
+                if decision is None or not self.arm or self.dry_run \
+                        or decision.state.value != "idle":
                     self._plan_t += self.dt  # (a dry run follows the plan from the start)
                 end = self.clock()
                 write_log_row(self.log[k], tau, kp, pl, self.est, self.ref, self.out,
@@ -356,9 +357,17 @@ class Node:
         return self._result(interrupted, state)
 
     def _send(self, decision: Any, pl: np.ndarray, Command: Any) -> None:
-        """The commands of this cycle (none in a dry run but the mode requests of failsafes)."""
+        """The commands of this cycle.
+
+        Without ``arm`` (and in a dry run) nothing is sent but the operator's kill: the node
+        monitors only, even if PX4 is armed and in offboard by another hand.
+        """
         cmd = (Command.INTERACTION if pl[P.mode] else Command.NAVIGATION) \
             if decision is None else decision.command
+        if not self.arm or self.dry_run:
+            if cmd is Command.KILL:
+                self.link.command("kill")
+            return
         if decision is not None and decision.entered:
             if cmd is Command.HOLD:
                 self.link.command("hold")
@@ -367,15 +376,14 @@ class Node:
         if cmd is Command.KILL:
             self.link.command("kill")
             return
-        if cmd is Command.NONE and self.arm and not self.dry_run and decision is not None \
-                and decision.state.value == "idle":
+        if cmd is Command.NONE and decision is not None and decision.state.value == "idle":
             # before offboard: PX4 takes offboard only while set points already stream
             self.link.heartbeat(direct_actuator=False, position=True)
             self.link.setpoint(self.ref[RF.p_WD:RF.p_WD + 3].copy(), float(self.ref[RF.yaw]))
             if self.rows >= 10 and self.rows % 50 == 10:
                 self.link.command("offboard" if self._armed else "arm")
             return
-        if self.dry_run or cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
+        if cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
             return
         if cmd is Command.INTERACTION:
             self.link.heartbeat(direct_actuator=True, position=False)
