@@ -307,7 +307,7 @@ def test_without_arm_or_in_a_dry_run_nothing_is_sent(dry_run):
     link = LocalLink()
     setup = sitl_setup(scn)
     v = SitlVehicle(setup, FlightConfig(), link)
-    v.armed, v.nav_state, v.last_heartbeat = True, 14, math.inf  # armed and offboard by another hand
+    v.armed, v.nav_state, v.last_heartbeat = True, 14, math.inf  # armed, offboard: another hand
     ls = Lockstep(v)
     node = Node(scn, setup.controller_params, FlightConfig(), link, arm=False, dry_run=dry_run,
                 supervisor=Supervisor(), clock=ls.clock, sleep=ls.sleep)
