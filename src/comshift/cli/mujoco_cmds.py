@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -34,6 +35,9 @@ def _export(args: argparse.Namespace) -> int:
     from comshift.sim.mujoco_model import build_mjcf
 
     params = params_from_args(args)
+    if not math.isfinite(args.wall_x) or abs(args.wall_x) > 1e3:
+        raise ComshiftInputError(f"--wall-x {args.wall_x}: must be a finite position within "
+                                 "1 km [m]")
     wall = None if args.no_wall else Wall((args.wall_x, 0.0, 0.0))
     out = Path(args.out)
     if not out.parent.exists():

@@ -24,7 +24,25 @@ M = TypeVar("M", bound=BaseModel)
 
 
 class _Loader(yaml.SafeLoader):
-    """Safe YAML loader that reads YAML 1.2 floats (``1e-5``, not only ``1.0e-5``) as numbers."""
+    """Safe YAML loader: YAML 1.2 floats (``1e-5``, not only ``1.0e-5``), duplicate keys refused.
+
+    A key given twice in one mapping is an error (PyYAML would silently keep the last).
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        """The mapping of ``node``; a key given twice raises a ConstructorError at the second."""
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                dup = key in seen
+            except TypeError:  # an unhashable key: the base class says so
+                break
+            if dup:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key '{key}'", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(

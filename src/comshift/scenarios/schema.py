@@ -87,7 +87,7 @@ class Scenario(_Frozen):
     title: str = ""  # one line for `comshift scenarios list`
     description: str = ""
     fast: bool = False  # a shortened form (for quick runs and tests), labelled wherever shown
-    seed: StrictInt = 0
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
     physics_rate_hz: Annotated[StrictFloat, Field(gt=0)] = 1000.0
     control_rate_hz: Annotated[StrictFloat | None, Field(gt=0)] = None  # None: params
     wall: WallSpec = WallSpec()

@@ -63,6 +63,8 @@ def resolve(
     """
     if engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ComshiftInputError(f"--seed {seed}: must be a whole number >= 0")
     keyed = concrete_sets(scenario, sets or {})
     scenario = with_sets(scenario, keyed.scenario)
     both, plant, ctrl = dict(scenario.params), dict(scenario.plant), dict(scenario.controller)

@@ -406,6 +406,8 @@ def make_sweep(
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
     if seeds < 1:
         raise ComshiftInputError(f"--seeds {seeds}: need at least 1 run per cell")
+    if draw_seed < 0:
+        raise ComshiftInputError(f"--draw-seed {draw_seed}: must be a whole number >= 0")
     base = load_scenario(scenario)
     if scenario not in library_names():  # a file: absolute, so --resume works from anywhere
         scenario = str(Path(scenario).resolve())
