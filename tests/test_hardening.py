@@ -37,3 +37,18 @@ def test_export_mjcf_refuses_a_wall_nowhere(tmp_path, capsys, x):
     assert main(["export-mjcf", "--wall-x", x, "--out", str(tmp_path / "m.xml")]) == 2
     assert "--wall-x" in capsys.readouterr().err
     assert not (tmp_path / "m.xml").exists()
+
+
+def test_plate_targets_beyond_the_limit_are_errors_not_clamps(tmp_path, capsys):
+    assert main(["simulate", "scenario1-fast-v1", "--set", "phases.3.plate_target_m=5",
+                 "--quiet", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "plate_target_m = 5" in err and "plate limit 0.18" in err
+    assert main(["simulate", "hover", "--set", "initial.plate_l_m=3.0", "--quiet",
+                 "--out", str(tmp_path / "r2")]) == 2
+    assert "initial.plate_l_m = 3.0" in capsys.readouterr().err
+    # a sweep stops before it runs (it used to label the cell 5.0 and "stable")
+    assert main(["sweep", "push_map_fast", "--vary", "plate=0,5", "--quiet",
+                 "--out", str(tmp_path / "sw")]) == 2
+    assert "plate limit" in capsys.readouterr().err
+    assert not (tmp_path / "sw" / "rows.jsonl").exists()

@@ -86,8 +86,28 @@ def resolve(
             put(key, apply_transform(transform, value, plant_params.rotor.k_t))
         plant_params = load_params(params_file, {**both, **plant})
     ctrl_params = load_params(params_file, {**both, **ctrl})
+    _check_plate(scenario, ctrl_params)
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed)
+
+
+def _check_plate(scenario: Scenario, params: PlatformParams) -> None:
+    """Plate positions beyond the controller's plate limit are errors, not silent clamps.
+
+    Raises:
+        ComshiftInputError: a phase's ``plate_target_m`` or ``initial.plate_l_m`` beyond
+            min(plate.operational_max_m, L m / m_S) (the CoM between the rotor rows).
+    """
+    from comshift.control.law import plate_limit_m
+
+    lim = plate_limit_m(params)
+    where = [("initial.plate_l_m", scenario.initial.plate_l_m)] + [
+        (f"phase '{p.name}': plate_target_m", p.plate_target_m) for p in scenario.phases]
+    for name, value in where:
+        if value is not None and value > lim + 1e-12:
+            raise ComshiftInputError(
+                f"scenario '{scenario.name}': {name} = {value} m is beyond the plate limit "
+                f"{lim:.4g} m (plate.operational_max_m, and d = (m_S/m) l <= L)")
 
 
 def contact_params(setup: RunSetup) -> PlatformParams:
