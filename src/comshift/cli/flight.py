@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from comshift.cli._common import add_params_arg
 from comshift.errors import ComshiftInputError
@@ -59,6 +60,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.set_defaults(func=_sitl)
 
 
+def _dds(kind: str, cfg: Any, command: str) -> Any:
+    """The DDS end ``kind`` of :mod:`comshift.flight.link`, or one line if the extra is missing."""
+    try:
+        from comshift.flight import link
+    except ImportError as exc:
+        raise ComshiftInputError(f"comshift {command} needs the flight extra "
+                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    return getattr(link, kind)(cfg)
+
+
 def _fly(args: argparse.Namespace) -> int:
     from comshift.flight.config import load_flight_config
     from comshift.flight.node import FlightError, Node
@@ -76,13 +87,7 @@ def _fly(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ComshiftInputError(f"--out {out}: exists and is not a folder")
     sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))
-    try:
-        from comshift.flight.link import DdsLink
-
-        link = DdsLink(cfg)
-    except ImportError as exc:
-        raise ComshiftInputError(f"comshift fly needs the flight extra "
-                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    link = _dds("DdsLink", cfg, "fly")
     plate = None
     if cfg.plate is not None:
         from comshift.flight.plate import PlateServoConfig, PlateServoError
@@ -129,13 +134,7 @@ def _sitl(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
     if not 0.0 < duration <= 24 * 3600:
         raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
-    try:
-        from comshift.flight.link import DdsBus
-
-        bus = DdsBus(cfg)
-    except ImportError as exc:
-        raise ComshiftInputError(f"comshift sitl needs the flight extra "
-                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    bus = _dds("DdsBus", cfg, "sitl")
     plate = None
     if args.plate_link:
         import os

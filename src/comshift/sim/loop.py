@@ -213,6 +213,26 @@ def period_monitor(veh: np.ndarray, plans: np.ndarray) -> bool:
 
 
 @jit
+def period_start(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: np.ndarray) -> int:
+    """Steps 1-3 of a control period, for any engine: set point, estimate, controller, log row.
+
+    A period whose controller step already ran (pending, after a bounded-allocator hand-over)
+    only logs.
+
+    Returns:
+        :data:`ST_OK` (go on with the physics steps), :data:`ST_NEED_NOISE` or
+        :data:`ST_NEED_ALLOCATION` (return to the caller, then call again).
+    """
+    if veh[V.ls + LS.pending] == 0.0:
+        if noise_short(veh, noise):
+            return ST_NEED_NOISE
+        if period_control(veh, plans):
+            return ST_NEED_ALLOCATION
+    period_log(veh, plans, log)
+    return ST_OK
+
+
+@jit
 def noise_short(veh: np.ndarray, noise: np.ndarray) -> bool:
     """Whether ``noise`` cannot cover the sensor samples of one more control period."""
     sc = veh[V_SC:V_SS]
@@ -245,12 +265,9 @@ def reference_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log
     sc, ss = veh[V_SC:V_SS], veh[V_SS:]
     n_sub = int(veh[V.lc + LC.n_sub])
     while ls[LS.done] == 0.0 and ls[LS.k] < k_end:
-        if ls[LS.pending] == 0.0:
-            if noise_short(veh, noise):
-                return ST_NEED_NOISE
-            if period_control(veh, plans):
-                return ST_NEED_ALLOCATION
-        period_log(veh, plans, log)
+        status = period_start(veh, plans, noise, log)
+        if status != ST_OK:
+            return status
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for j in range(n_sub):

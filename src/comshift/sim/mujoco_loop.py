@@ -27,17 +27,13 @@ from comshift.sim import sensors as sn
 from comshift.sim.loop import LC as _LC
 from comshift.sim.loop import LS as _LS
 from comshift.sim.loop import (
-    ST_NEED_ALLOCATION,
-    ST_NEED_NOISE,
     ST_OK,
     ST_WARNING,
     V_SC,
     V_SS,
     VN,
-    noise_short,
-    period_control,
-    period_log,
     period_monitor,
+    period_start,
 )
 from comshift.sim.loop import V as _V
 from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
@@ -104,12 +100,9 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
     if d_addr == 0:
         return ST_OK
     while ls[_LS.done] == 0.0 and ls[_LS.k] < k_end:
-        if ls[_LS.pending] == 0.0:
-            if noise_short(veh, noise):
-                return ST_NEED_NOISE
-            if period_control(veh, plans):
-                return ST_NEED_ALLOCATION
-        period_log(veh, plans, log)
+        status = period_start(veh, plans, noise, log)
+        if status != ST_OK:
+            return status
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for _ in range(n_sub):
