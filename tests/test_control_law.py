@@ -780,3 +780,32 @@ def test_invalid_arguments():
     assert diag.mode is Mode.INTERACTION
     with pytest.raises(ValueError):
         ctrl.step(0.0, make_est(), Reference(mode="hover", p_WD=np.zeros(3)))  # type: ignore[arg-type]
+
+
+def test_force_projection_switch_measured_fixes_the_force_in_W():
+    """``force_projection="measured"``: F* projected with the measured pitch and yaw (the
+    paper's equation read literally), the desired attitude keeping theta*, psi*; the default
+    projects with the desired angles."""
+    from comshift.control import law
+
+    assert law.config(PARAMS)[law.C.force_measured] == 0.0
+    with pytest.raises(ValueError, match="force_projection"):
+        law.config(PARAMS, force_projection="body")
+    rng = np.random.default_rng(4)
+    for projection in ("desired", "measured"):
+        ctrl = Controller(PARAMS)
+        ctrl.config[:] = law.config(PARAMS, force_projection=projection)
+        for _ in range(10):
+            rpy = rng.normal(size=3) * 0.05
+            est = make_est(p=rng.normal(size=3) * 0.05, v=np.zeros(3), rpy=rpy,
+                           w=np.zeros(3), l=0.0, in_contact=True)
+            ref = Reference(mode=Mode.INTERACTION, p_WD=np.zeros(3), yaw_rad=0.02,
+                            pitch_rad=-0.01)
+            ctrl.reset(est, Mode.INTERACTION)
+            _, diag = ctrl.step(0.0, est, ref)
+            F = impedance_force_W(est.p_WB - ref.p_WD, est.v_WB_W, np.zeros(3), m=M, g=G,
+                                  K_p=np.array(PARAMS.control.K_p), D=np.array(PARAMS.control.D))
+            pitch, yaw = (rpy[1], rpy[2]) if projection == "measured" else (-0.01, 0.02)
+            R_f = rpy_to_R(diag.rpy_des[0], pitch, yaw)
+            assert np.allclose(R_f @ diag.F_des_B, F, atol=1e-9)
+            assert diag.rpy_des[1] == -0.01 and diag.rpy_des[2] == 0.02

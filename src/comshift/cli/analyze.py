@@ -1,4 +1,4 @@
-"""``comshift analyze wrench|hf|envelope``: the paper's static analyses."""
+"""``comshift analyze wrench|hf|envelope|stability``: static analyses, linearised push."""
 
 from __future__ import annotations
 
@@ -17,12 +17,13 @@ from comshift.cli._common import (
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` command group."""
-    p = sub.add_parser("analyze", help="static analyses: wrench, hf, envelope")
+    p = sub.add_parser("analyze", help="analyses: wrench, hf, envelope, stability")
     psub = p.add_subparsers(dest="analyze_command", metavar="ANALYSIS")
     psub.required = True
     _register_wrench(psub)
     _register_hf(psub)
     _register_envelope(psub)
+    _register_stability(psub)
 
 
 def _add_output_args(p: argparse.ArgumentParser) -> None:
@@ -160,4 +161,117 @@ def _envelope(args: argparse.Namespace) -> int:
         from comshift.analysis.plots import plot_envelope
 
         plot_envelope(env, params, plot)
+    return 0
+
+
+def _register_stability(psub: argparse._SubParsersAction) -> None:
+    s = psub.add_parser(
+        "stability", help="closed loop linearised about a steady push: modes, critical forces")
+    add_params_arg(s)
+    s.add_argument("--projection", choices=("desired", "measured"), default="desired",
+                   help="angles of the desired-roll force projection (desired: as implemented)")
+    s.add_argument("--sensors", choices=("realistic", "ideal"), default="realistic",
+                   help="sensor suite (realistic: sampling, latency, filter; no noise)")
+    s.add_argument("--friction", type=float, metavar="MU",
+                   help="wall friction coefficient (default contact.friction)")
+    s.add_argument("--plate", type=float, default=0.0, metavar="M",
+                   help="plate position held during the push [m] (0)")
+    s.add_argument("--latency", type=float, default=0.0, metavar="S",
+                   help="latency added to every sensor channel [s] (0)")
+    s.add_argument("--v-eps", type=float, default=0.05, metavar="M_S",
+                   help="reference plant's friction regularisation speed [m/s] (0.05)")
+    s.add_argument("--forces", default="1:40:40", metavar="LO:HI:N",
+                   help="push-force grid [N], N points from LO to HI (1:40:40)")
+    s.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="critical forces against friction, plate, latency or v_eps (repeatable)")
+    s.add_argument("--csv", metavar="FILE.csv", help="also write the long-form table as CSV")
+    _add_output_args(s)
+    s.set_defaults(func=_stability)
+
+
+def _force_grid(text: str) -> tuple[float, ...]:
+    """``LO:HI:N`` -> N increasing forces from LO to HI [N]."""
+    import numpy as np
+
+    from comshift.errors import ComshiftInputError
+
+    try:
+        lo_s, hi_s, n_s = text.split(":")
+        lo, hi, n = float(lo_s), float(hi_s), int(n_s)
+    except ValueError:
+        raise ComshiftInputError(f"--forces {text}: must be LO:HI:N, e.g. 1:40:40") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi and 2 <= n <= 400):
+        raise ComshiftInputError(f"--forces {text}: must have 0 < LO < HI and 2 <= N <= 400")
+    return tuple(float(f) for f in np.linspace(lo, hi, n))
+
+
+def _sweeps(items: list[str]) -> dict[str, tuple[float, ...]]:
+    """``NAME=V1,V2`` items -> {name: values}."""
+    from comshift.analysis.stability import SWEEPS
+    from comshift.errors import ComshiftInputError
+
+    out: dict[str, tuple[float, ...]] = {}
+    for item in items:
+        name, _, vals = item.partition("=")
+        if name not in SWEEPS:
+            raise ComshiftInputError(f"--sweep {item}: NAME must be one of {', '.join(SWEEPS)}")
+        try:
+            values = tuple(float(v) for v in vals.split(","))
+        except ValueError:
+            raise ComshiftInputError(f"--sweep {item}: values must be numbers, "
+                                     "comma-separated") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ComshiftInputError(f"--sweep {item}: values must be finite")
+        out[name] = values
+    return out
+
+
+def _stability(args: argparse.Namespace) -> int:
+    import csv
+
+    from comshift.analysis.stability import STOPPED, StabilityCase, analyse, plot_stability
+    from comshift.errors import ComshiftInputError
+
+    plot = check_png_path(args.plot)
+    if args.csv is not None and not args.csv.endswith(".csv"):
+        raise ComshiftInputError(f"--csv {args.csv}: the file name must end in .csv")
+    params = params_from_args(args)
+    case = StabilityCase(friction=args.friction, plate_l_m=args.plate, latency_s=args.latency,
+                         projection=args.projection, sensors=args.sensors,
+                         v_eps_m_s=args.v_eps)
+    if not (math.isfinite(args.v_eps) and args.v_eps > 0):
+        raise ComshiftInputError(f"--v-eps {args.v_eps}: must be > 0")
+    res = analyse(params, case, _force_grid(args.forces), _sweeps(args.sweep))
+    data = res.as_json()
+    if args.json:
+        print_json(data)
+    else:
+        inp = data["inputs"]
+        print(f"# platform {inp['platform']}: reference plant, mu {inp['friction']:g}, "
+              f"plate {inp['plate_l_m']:g} m, {inp['projection']} angles in the force "
+              f"projection, {inp['sensors']} sensors (+{inp['latency_added_s']:g} s)")
+        cf = data["closed_forms_N"]
+        print(f"# frictionless closed forms (force fixed in W): yaw (K_R+K_I)/x_T = "
+              f"{cf['yaw_static_N']:.3g} N (Routh {cf['yaw_routh_N']:.3g}), pitch "
+              f"{cf['pitch_static_N']:.3g} N (Routh {cf['pitch_routh_N']:.3g})")
+
+        def crit(v: float | None) -> str:
+            if v is None:
+                return "none"
+            return f"< {-v:g} (grid start)" if v < 0 else f"{v:.2f}"
+
+        print(format_table(["mode", "critical_N"],
+                           [[m, crit(v)] for m, v in data["critical_N"].items()]))
+        for sw in data["sweeps"]:
+            body = ", ".join(f"{m} {crit(v)}" for m, v in sw["critical_N"].items()
+                             if v is not None or m == STOPPED)
+            print(f"# {sw['parameter']} = {sw['value']:g}: {body}")
+    if args.csv is not None:
+        rows = res.csv_rows()
+        with open(args.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    if plot is not None:
+        plot_stability(res, str(plot))
     return 0

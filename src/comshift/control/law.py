@@ -70,6 +70,9 @@ PLATE_TOL_M = 1e-9
 
 _TWO_PI = 2.0 * math.pi
 
+#: The angles the desired-roll step may project the impedance force with (:func:`config`).
+FORCE_PROJECTIONS = ("desired", "measured")
+
 CONFIG = row(
     "controller configuration",
     Field("m", 1, "kg", "", "total mass"),
@@ -103,6 +106,8 @@ CONFIG = row(
     Field("lambda_max", 1, "(rad/s)^2", "", "omega_max^2"),
     Field("box_tol", 1, "(rad/s)^2", "", "tolerance of the box before saturation counts"),
     Field("bounded", 1, "0/1", "", "hand saturated steps to the bounded allocator"),
+    Field("force_measured", 1, "0/1", "",
+          "project the impedance force with the measured pitch and yaw (else the desired)"),
     Field("N_thrust", 16, "N/(rad/s)^2", "B", "(2, 8) rows of N: back and front thrust sums"),
     Field("N_0", 16, "N m/(rad/s)^2", "B", "(2, 8) Gamma_x, Gamma_z rows of N, constant part"),
     Field("N_c", 16, "N m/(rad/s)^2", "B", "(2, 8) their cos(a) part"),
@@ -137,6 +142,7 @@ def config(
     bounded: bool = False,
     plate_requires_contact: bool = True,
     blend_time_s: float = 0.25,
+    force_projection: str = "desired",
 ) -> np.ndarray:
     """The configuration row (:data:`CONFIG`) of a controller with parameters ``params``.
 
@@ -145,16 +151,25 @@ def config(
         bounded: saturated steps are handed to the bounded allocator (erratum 6).
         plate_requires_contact: move the plate only while the tip is in contact.
         blend_time_s: time constant of the bumpless mode-switch blend [s]; 0 switches hard.
+        force_projection: the angles with which the desired-roll step (eq. `desired_roll` and
+            the two after it) projects the impedance force F_W* on the body axes: ``"desired"``
+            (theta*, psi*, the default and the behaviour of every earlier release: the rotor
+            force turns with the body) or ``"measured"`` (theta, psi of the measured R_WB, the
+            paper's equation read literally: the force stays fixed in W). See
+            docs/conventions.md, "Force projection".
 
     Returns:
         (CONFIG.size,) float64 row.
 
     Raises:
-        ValueError: a negative or non-finite blend time, or a wrench map the structured
-            pseudo-inverse cannot factor.
+        ValueError: a negative or non-finite blend time, an unknown force projection, or a
+            wrench map the structured pseudo-inverse cannot factor.
     """
     if blend_time_s < 0.0 or not math.isfinite(blend_time_s):
         raise ValueError(f"blend_time_s = {blend_time_s}: must be finite and >= 0")
+    if force_projection not in FORCE_PROJECTIONS:
+        raise ValueError(f"force_projection = {force_projection!r}: choose one of "
+                         f"{', '.join(FORCE_PROJECTIONS)}")
     c = params.control
     m, g = params.mass.total_kg, params.gravity_m_s2
     dt = 1.0 / c.rate_hz
@@ -177,7 +192,8 @@ def config(
         plate_max=plate_limit_m(params), plate_speed=params.plate.speed_m_s,
         blend_decay=math.exp(-dt / blend_time_s) if blend_time_s > 0.0 else 0.0, dt=dt,
         plate_requires_contact=plate_requires_contact, lambda_max=lam_max,
-        box_tol=BOX_TOL * lam_max, bounded=bounded, **fac,
+        box_tol=BOX_TOL * lam_max, bounded=bounded,
+        force_measured=force_projection == "measured", **fac,
     )
     return cc
 
@@ -567,7 +583,9 @@ def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, inter
     """The mode's force law: F_law_W (3), phi, theta, psi, F1, F3 into ``out`` (8,).
 
     INTERACTION: selective impedance (eq. `impedance`, errata 1 and 3) and the desired roll
-    (eq. `desired_roll`), with the pitch and yaw switch offsets. NAVIGATION: F_W* = m a_D - K_p e_p
+    (eq. `desired_roll`), with the pitch and yaw switch offsets; the force is projected with the
+    desired theta*, psi* or, with ``force_measured``, the measured ones (the desired attitude
+    keeps theta*, psi* either way). NAVIGATION: F_W* = m a_D - K_p e_p
     - K_d e_v - K_i int(e_p) + m g e3, roll and pitch from its direction, F3* its projection on
     the measured thrust axis R_WB e3, F1* = 0.
 
@@ -582,7 +600,12 @@ def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, inter
         b = cs[S.blend]
         theta = ref[RF.pitch] + cs[S.pre] * b
         psi = ref[RF.yaw] + cs[S.pre + 1] * b
-        phi, F1, F3, limited = roll_and_body_force(out[0], out[1], out[2], theta, psi,
+        theta_f, psi_f = theta, psi  # the projection's angles: desired, or measured (ZYX)
+        if cc[C.force_measured] != 0.0:
+            R = est[E.R_WB:E.R_WB + 9]
+            theta_f = -math.asin(_clamp(R[6], -1.0, 1.0))
+            psi_f = math.atan2(R[3], R[0])
+        phi, F1, F3, limited = roll_and_body_force(out[0], out[1], out[2], theta_f, psi_f,
                                                    cc[C.roll_max], cc[C.min_vertical])
         out[3], out[4], out[5], out[6], out[7] = phi, theta, psi, F1, F3
         return limited

@@ -1,0 +1,926 @@
+"""The closed loop linearised about a steady push: eigenvalues, modes and critical forces.
+
+Nothing is re-derived here. The map that is linearised is the compiled closed loop itself
+(:func:`comshift.sim.loop.reference_vehicle`): the set point, the sensors
+(:mod:`comshift.sim.sensors`: sampling, latency, the mocap velocity filter), the control law
+(:func:`comshift.control.law.ctrl_step`, with its force-projection switch), the reference plant
+(:func:`comshift.sim.reference.plant_step`: motor lag, servo lag, foam and friction at the tip)
+and the integrators. Sensor noise is zero.
+
+1. The push: a scenario with one INTERACTION phase holding the depth dp that gives the requested
+   normal force in statics, f = K_x (dp - f / k), with the tip on a wall at yaw 0; the vehicle
+   starts at that equilibrium guess with its rotors and tilt at the controller's command.
+2. The state z of the loop: the reference plant's state (position, attitude as a rotation vector
+   about the equilibrium attitude, body velocities, rotor speeds, tilt and any state the plant
+   adds; not the plate, whose rate-limited lead screw holds its position), the attitude integral
+   e_I, and the sensors' state (the velocity filter, the last mocap sample, every delivered value
+   and every sample still in flight, oldest first).
+3. The map Phi: z -> z after one period of the sensor schedule, T = the least common multiple of
+   the control and sensor periods (0.1 s for 250 Hz control and 120 Hz mocap; one control period
+   with ideal sensors). The schedule (which samples are in flight) is the same at both ends.
+4. The equilibrium z*: the loop settled for 1 s, then Newton on Phi(z) = z.
+5. The Jacobian A = dPhi/dz at z* by central differences; its eigenvalues mu give the
+   continuous-time exponents s = ln(mu) / T (real parts exact; imaginary parts modulo 2 pi / T).
+
+Mode names (:func:`mode_label`) come from the eigenvector's body motion: the pose part (position
+of O_B, rotation times x_T) decides among ``x``, ``y``, ``z``, ``roll``, ``pitch``, ``yaw``; a slow
+lateral mode (|s| below :data:`CREEP_RATE` and the tip sliding along the wall more than the body
+turns) is ``creep``. The critical force of a mode is where its largest growth rate crosses zero
+(bisection in the push force).
+
+The closed forms the tests hold this against (no friction, force projected with the measured
+angles, the wall force fixed in W): the tip's normal force f at x_T ahead of O_B gives a
+destabilising stiffness f x_T in yaw and in pitch, against K_R + K_I (the integral of e_w gives K_I
+e_R); the integral's c2 part lowers the threshold by I K_I c2 / K_w (Routh on I s^3 + K_w s^2 +
+(K_R + K_I - f x_T) s + K_I c2). With the desired angles and the tip pinned by friction the rotor
+force turns with the body and cancels f x_T: no force threshold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from comshift.control import law
+from comshift.errors import ComshiftInputError
+from comshift.params import PlatformParams, with_overrides
+from comshift.scenarios.schema import InitialSpec, PhaseSpec, Scenario, WallSpec
+from comshift.sim import loop as lp
+from comshift.sim import sensors as sn
+from comshift.sim.reference import BODY, PLANT_STATE, plant_truth
+from comshift.sim.state import TRUTH
+
+F64 = NDArray[np.float64]
+
+#: Wall position along x_W of the analysed push [m] (the result does not depend on it).
+WALL_X_M = 1.0
+#: Height of O_B during the push [m].
+HEIGHT_M = 1.0
+#: Settling time before the Newton iteration [s].
+SETTLE_S = 0.5
+#: Growth rate below which a lateral slow mode counts as creep [1/s] (|s| bound).
+CREEP_RATE = 1.0
+#: Mode names, in the order of tables and plots (``internal``: no motion of the body, such as
+#: the roll integral when K_I,x = 0; never counted as a mode of the push).
+MODES = ("x", "y", "z", "roll", "pitch", "yaw", "creep")
+INTERNAL = "internal"
+#: Pseudo-mode of a push the loop cannot hold at all (:class:`LoopStoppedError`).
+STOPPED = "stopped"
+#: Pose content below which an eigenvector is ``internal`` (of its largest component) [-].
+POSE_FLOOR = 1e-6
+#: Central-difference step of each kind of coordinate [its unit].
+FD_STEP = {"rotor": 1e-4, "default": 1e-6}
+#: Newton iterations at most, and the tolerance on |Phi(z) - z|.
+NEWTON_ITERS, NEWTON_TOL = 8, 1e-11
+#: Eigenvalue magnitude below which a direction is not a mode (redundant coordinates) [-].
+MU_FLOOR = 1e-9
+
+_CH = sn.CHANNEL.ix
+_SC = sn.SENSOR_CONFIG.ix
+_SS = sn.SENSOR_STATE.ix
+_PS = PLANT_STATE.ix
+_X = BODY.ix
+_T = TRUTH.ix
+V, VN, LS = lp.V, lp.VN, lp.LS
+
+
+class LoopStoppedError(RuntimeError):
+    """The analysed push stopped (diverged, flipped) while settling or within one map period.
+
+    On the reference plant this is also how its explicit integration fails when the friction's
+    damping mu f_n / v_eps outgrows the 1 kHz step (the light tip); a sweep reports the force
+    where it happens as the critical force of :data:`STOPPED`.
+    """
+
+
+@dataclass(frozen=True)
+class StabilityCase:
+    """One steady push to linearise about.
+
+    Attributes:
+        push_N: normal force the push depth is set for, in statics [N] (the equilibrium's own
+            force is reported as ``f_n_N``).
+        friction: wall friction coefficient mu [-]; None = the plant's ``contact.friction``.
+        plate_l_m: plate position l (held) [m].
+        latency_s: latency added to every sensor channel's ``latency_s`` [s].
+        projection: ``"desired"`` or ``"measured"`` angles in the force projection
+            (:func:`comshift.control.law.config`).
+        sensors: ``"realistic"`` (sampling, latency, filter; no noise) or ``"ideal"``.
+        v_eps_m_s: the reference plant's friction regularisation speed [m/s].
+        overrides: parameter overrides of both copies (``{"control.K_R": [5, 5, 3]}``).
+    """
+
+    push_N: float = 10.0
+    friction: float | None = None
+    plate_l_m: float = 0.0
+    latency_s: float = 0.0
+    projection: str = "desired"
+    sensors: str = "realistic"
+    v_eps_m_s: float = 0.05
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """The loop linearised about one push.
+
+    Attributes:
+        case: the push.
+        f_n_N: normal force at the equilibrium [N].
+        period_s: T, the period of the map [s].
+        mu: (n,) eigenvalues of the map's Jacobian (modes with |mu| < MU_FLOOR dropped).
+        s: (n,) continuous-time exponents ln(mu) / T [1/s].
+        labels: (n,) mode name of each eigenvalue.
+        A: (N, N) the Jacobian.
+        residual: |Phi(z*) - z*| at the equilibrium.
+    """
+
+    case: StabilityCase
+    f_n_N: float
+    period_s: float
+    mu: NDArray[np.complex128]
+    s: NDArray[np.complex128]
+    labels: tuple[str, ...]
+    A: F64
+    residual: float
+
+    def growth(self, mode: str | None = None) -> float:
+        """Largest growth rate Re(s) [1/s] of the mode named ``mode`` (all modes: None).
+
+        -inf where no eigenvalue carries that name; ``internal`` directions never count.
+        """
+        r = [float(s.real) for s, lb in zip(self.s, self.labels, strict=True)
+             if (mode is None and lb != INTERNAL) or lb == mode]
+        return max(r) if r else -math.inf
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per eigenvalue: mode, Re s [1/s], Im s [rad/s], |mu| (slowest decay first)."""
+        order = np.argsort(-self.s.real)
+        return [{"mode": self.labels[i], "re_s_1_s": float(self.s[i].real),
+                 "im_s_rad_s": float(self.s[i].imag), "abs_mu": float(abs(self.mu[i]))}
+                for i in order]
+
+
+# -------------------------------------------------------------------------------------------
+# The push as a packed vehicle
+# -------------------------------------------------------------------------------------------
+def case_params(params: PlatformParams, case: StabilityCase) -> PlatformParams:
+    """The parameters of a case: its overrides, and its added latency on every channel."""
+    over = dict(case.overrides)
+    if case.latency_s:
+        for ch in ("mocap", "gyro", "rotor_speed", "tilt_encoder", "plate_encoder"):
+            over[f"sensors.{ch}.latency_s"] = getattr(params.sensors, ch).latency_s + case.latency_s
+    return with_overrides(params, over) if over else params
+
+
+def push_depth_m(params: PlatformParams, push_N: float) -> float:
+    """The push depth dp [m] whose static normal force is ``push_N``: f = K_x (dp - f / k)."""
+    return push_N * (1.0 / params.control.K_p[0] + 1.0 / params.contact.stiffness_n_m)
+
+
+def push_scenario(params: PlatformParams, case: StabilityCase, duration_s: float) -> Scenario:
+    """A scenario holding the case's push from t = 0, started at its static equilibrium guess."""
+    dp = push_depth_m(params, case.push_N)
+    x_T = params.tip_x_m
+    x0 = WALL_X_M - x_T + case.push_N / params.contact.stiffness_n_m
+    return Scenario(
+        name="stability", sensors=case.sensors,  # type: ignore[arg-type]
+        wall=WallSpec(x_m=WALL_X_M, friction=case.friction, friction_v_eps_m_s=case.v_eps_m_s),
+        initial=InitialSpec(p_WB_m=(x0, 0.0, HEIGHT_M), plate_l_m=case.plate_l_m, hover=True),
+        phases=[PhaseSpec(name="push", duration_s=duration_s, mode="interaction",
+                          position_m=(0.0, 0.0, HEIGHT_M), dp_m=dp,
+                          plate_target_m=case.plate_l_m)],
+    )
+
+
+def check_case(params: PlatformParams, case: StabilityCase) -> None:
+    """Refuse a case the analysis cannot linearise (one line naming the field and the rule).
+
+    Raises:
+        ComshiftInputError: a non-positive or non-finite force, a negative friction or latency,
+            a plate outside [0, the controller's limit], an unknown projection or sensor suite.
+    """
+    checks = [
+        ("push force", case.push_N, math.isfinite(case.push_N) and case.push_N > 0, "> 0 N"),
+        ("friction", case.friction, case.friction is None
+         or (math.isfinite(case.friction) and case.friction >= 0), ">= 0"),
+        ("latency", case.latency_s, math.isfinite(case.latency_s) and case.latency_s >= 0,
+         ">= 0 s"),
+        ("plate", case.plate_l_m, 0.0 <= case.plate_l_m <= law.plate_limit_m(params),
+         f"in [0, {law.plate_limit_m(params):.4g}] m"),
+        ("projection", case.projection, case.projection in law.FORCE_PROJECTIONS,
+         " or ".join(law.FORCE_PROJECTIONS)),
+        ("sensors", case.sensors, case.sensors in ("realistic", "ideal"), "realistic or ideal"),
+    ]
+    for name, value, ok, rule in checks:
+        if not ok:
+            raise ComshiftInputError(f"stability {name} = {value}: must be {rule}")
+
+
+def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 1e5) -> Any:
+    """The case as a packed vehicle (:class:`comshift.sim.run.Vehicle`) at its equilibrium guess.
+
+    The rotors and the tilt start at the controller's command at that state (twice: the tilt
+    changes the allocation), so the settling transient is small.
+    """
+    from comshift.sim.run import pack_vehicle
+    from comshift.sim.setup import resolve
+
+    check_case(params, case)
+    p = case_params(params, case)
+    setup = resolve(push_scenario(p, case, duration_s), engine="reference")
+    setup = replace(setup, plant_params=p, controller_params=p)
+    veh = pack_vehicle(setup, record=False)
+    cc = veh.part("cc", law.CONFIG.size)
+    cc[law.C.force_measured] = 1.0 if case.projection == "measured" else 0.0
+    row = veh.row
+    pc, ps = row[V.pc:V.pc + VN.pc], row[V.ps:V.ps + VN.ps]
+    pw, tr = row[V.pw:V.pw + VN.pw], row[V.tr:V.tr + VN.tr]
+    co, cs = row[V.co:V.co + VN.co], row[V.cs:V.cs + VN.cs]
+    sc, ss = lp.sensor_rows(row)
+    for _ in range(2):
+        lp.period_control(row, veh.table)
+        ps[_PS.omega:_PS.omega + 8] = co[law.O.omega:law.O.omega + 8]
+        ps[_PS.tilt] = co[law.O.tilt_cmd]
+        plant_truth(pc, ps, tr, True, pw)
+        row[V.ls:V.ls + VN.ls] = 0.0
+        law.reset_state(cs, cc, True, float(ps[_PS.plate_l]))
+        ss[:] = sn.sensor_state(sc)
+    return veh
+
+
+def _noise() -> F64:
+    return np.zeros(200_000)
+
+
+def advance(row: F64, plans: F64, k_end: int, noise: F64) -> None:
+    """Run the vehicle ``row`` to control step ``k_end`` with zero sensor noise, in place."""
+    log = np.zeros((1, lp.LOG.size))
+    ss = row[lp.V_SS:]
+    while True:
+        st = lp.reference_vehicle(row, plans, noise, log, k_end)
+        if st == lp.ST_OK:
+            return
+        if st == lp.ST_NEED_NOISE:
+            sn.reset_noise_cursor(ss)
+        else:
+            raise RuntimeError("the analysed push needs the bounded allocator (rotors saturated)")
+
+
+def map_period(row: F64) -> tuple[float, int]:
+    """(T [s], control steps in T): the least common multiple of the control and sensor periods.
+
+    Raises:
+        ComshiftInputError: rates whose periods have no common multiple below 10 s.
+    """
+    rate = float(row[V.lc + lp.LC.rate])
+    dt = Fraction(1.0 / rate).limit_denominator(10**6)
+    sc, _ = lp.sensor_rows(row)
+    T = dt
+    if sc[_SC.ideal] == 0.0:
+        for ch in range(5):
+            p = Fraction(float(sc[_SC.period + ch])).limit_denominator(10**6)
+            T = _lcm(T, p)
+    if T > 10:
+        raise ComshiftInputError("stability: the control and sensor rates have no common period "
+                                 "below 10 s; choose commensurate rates")
+    return float(T), round(T / dt)
+
+
+def _lcm(a: Fraction, b: Fraction) -> Fraction:
+    """Least common multiple of two positive rationals."""
+    num = math.lcm(a.numerator * b.denominator, b.numerator * a.denominator)
+    return Fraction(num, a.denominator * b.denominator)
+
+
+# -------------------------------------------------------------------------------------------
+# The loop's state as coordinates
+# -------------------------------------------------------------------------------------------
+class Coordinates:
+    """The loop's continuous state in a vehicle row, as a vector z about a reference row.
+
+    Plain slots are differences; the attitude quaternion is a rotation vector in B about the
+    reference attitude; sensor samples in flight are read oldest first, so two rows with the
+    same schedule (the ends of one map period) give comparable vectors.
+
+    Args:
+        ref: the reference vehicle row (z = 0).
+    """
+
+    def __init__(self, ref: F64) -> None:
+        self.ref = ref.copy()
+        ps0 = V.ps
+        self.q_at = ps0 + _PS.x + _X.q_WB
+        plain: list[int] = []
+        kinds: list[str] = []
+        names: list[str] = []
+        for f in PLANT_STATE.fields:
+            off = ps0 + PLANT_STATE.offset(f.name)
+            if f.name in ("t", "plate_l"):
+                continue
+            if f.name == "x":
+                for sub in BODY.fields:
+                    if sub.name == "q_WB":
+                        continue
+                    for i in range(sub.size):
+                        plain.append(off + BODY.offset(sub.name) + i)
+                        kinds.append("default")
+                        names.append(f"{sub.name}[{i}]")
+                continue
+            for i in range(f.size):
+                plain.append(off + i)
+                kinds.append("rotor" if f.name == "omega" else "default")
+                names.append(f"{f.name}[{i}]")
+        for i in range(3):
+            plain.append(V.cs + law.S.e_I + i)
+            kinds.append("default")
+            names.append(f"e_I[{i}]")
+        self.n_plain_fixed = len(plain)
+        self.plain = np.array(plain, dtype=np.int64)
+        self.kinds = kinds
+        self.names = names
+        self.sensor_slots = self._sensor_slots(ref)
+        self.n = 3 + len(self.plain) + len(self.sensor_slots)
+        # index of the pose coordinates in z: position (3) then rotation vector (3)
+        self.i_p = [3 + self.names.index(f"p_WB[{i}]") for i in range(3)]
+        self.i_rot = [0, 1, 2]
+
+    def _sensor_slots(self, row: F64) -> list[int]:
+        """Absolute indices of the sensor values in flight or delivered, oldest first."""
+        sc, ss = lp.sensor_rows(row)
+        if sc[_SC.ideal] != 0.0:
+            return []
+        base = lp.V_SS
+        out = [base + _SS.v_WB_W + i for i in range(3)]
+        out += [base + _SS.prev_p + i for i in range(3)]
+        nv = _CH.SIZE
+        for ch, n in enumerate(sn.CH_DIMS):
+            b = int(sc[_SC.base + ch])
+            cap = int(sc[_SC.capacity + ch])
+            out += [base + b + nv + i for i in range(n)]
+            head, count = int(ss[b + _CH.head]), int(ss[b + _CH.count])
+            for j in range(count):
+                e = b + nv + n + ((head + j) % cap) * (1 + n)
+                out += [base + e + 1 + i for i in range(n)]
+        return out
+
+    def steps(self) -> F64:
+        """(n,) central-difference step of each coordinate."""
+        h = [FD_STEP["default"]] * 3 + [FD_STEP[k] for k in self.kinds]
+        h += [FD_STEP["default"]] * len(self.sensor_slots)
+        return np.array(h)
+
+    def extract(self, row: F64) -> F64:
+        """The coordinates z (n,) of ``row`` relative to the reference.
+
+        Raises:
+            RuntimeError: the row's sensor schedule differs from the reference's.
+        """
+        slots = self._sensor_slots(row)
+        if len(slots) != len(self.sensor_slots):
+            raise RuntimeError("the sensor schedule is not periodic over the map period")
+        q0 = self.ref[self.q_at:self.q_at + 4]
+        q = row[self.q_at:self.q_at + 4]
+        e = _quat_mul(_quat_conj(q0), q)
+        rot = 2.0 * e[1:] * (1.0 if e[0] >= 0.0 else -1.0)
+        ref_vals = self.ref[self.sensor_slots] if slots else np.zeros(0)
+        return np.concatenate([rot, row[self.plain] - self.ref[self.plain],
+                               row[slots] - ref_vals])
+
+    def insert(self, z: F64, out: F64) -> None:
+        """Write the reference row displaced by ``z`` into ``out`` (same length)."""
+        out[:] = self.ref
+        rot = z[:3]
+        ang = float(np.linalg.norm(rot))
+        if ang > 0.0:
+            dq = np.concatenate([[math.cos(0.5 * ang)], math.sin(0.5 * ang) * rot / ang])
+        else:
+            dq = np.array([1.0, 0.0, 0.0, 0.0])
+        out[self.q_at:self.q_at + 4] = _quat_mul(self.ref[self.q_at:self.q_at + 4], dq)
+        k = 3 + len(self.plain)
+        out[self.plain] += z[3:k]
+        if self.sensor_slots:
+            out[self.sensor_slots] += z[k:]
+
+
+def _quat_mul(a: F64, b: F64) -> F64:
+    """Hamilton product of scalar-first quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+def _quat_conj(q: F64) -> F64:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+# -------------------------------------------------------------------------------------------
+# Linearisation
+# -------------------------------------------------------------------------------------------
+def refresh_truth(row: F64) -> None:
+    """Rewrite the vehicle's TRUTH row from its plant state (after the state was displaced)."""
+    plant_truth(row[V.pc:V.pc + VN.pc], row[V.ps:V.ps + VN.ps], row[V.tr:V.tr + VN.tr], True,
+                row[V.pw:V.pw + VN.pw])
+
+
+class PeriodMap:
+    """Phi: z -> z after T, the compiled loop run from a reference row displaced by z.
+
+    Args:
+        row: the vehicle at a control-period boundary (the reference, z = 0).
+        plans: the phase table.
+    """
+
+    def __init__(self, row: F64, plans: F64) -> None:
+        self.coords = Coordinates(row)
+        self.plans = plans
+        self.T, self.n_steps = map_period(row)
+        self.k0 = int(row[V.ls + LS.k])
+        self.buf = row.copy()
+        self.noise = _noise()
+
+    def __call__(self, z: F64) -> F64:
+        """Phi(z) (n,)."""
+        self.coords.insert(z, self.buf)
+        refresh_truth(self.buf)
+        sn.reset_noise_cursor(self.buf[lp.V_SS:])
+        advance(self.buf, self.plans, self.k0 + self.n_steps, self.noise)
+        if self.buf[V.ls + LS.done] != 0.0:
+            raise LoopStoppedError("the analysed push stopped (diverged or flipped) within one "
+                                   "period")
+        return self.coords.extract(self.buf)
+
+    def jacobian(self, z: F64) -> F64:
+        """dPhi/dz (n, n) at ``z`` by central differences."""
+        h = self.coords.steps()
+        n = len(z)
+        A = np.empty((n, n))
+        for i in range(n):
+            dz = np.zeros(n)
+            dz[i] = h[i]
+            A[:, i] = (self(z + dz) - self(z - dz)) / (2.0 * h[i])
+        return A
+
+    def rebase(self, z: F64) -> PeriodMap:
+        """The same map about the reference displaced by ``z``."""
+        row = self.buf.copy()
+        self.coords.insert(z, row)
+        refresh_truth(row)
+        out = PeriodMap.__new__(PeriodMap)
+        out.coords = Coordinates(row)
+        out.plans, out.T, out.n_steps, out.k0 = self.plans, self.T, self.n_steps, self.k0
+        out.buf, out.noise = row.copy(), self.noise
+        return out
+
+
+def equilibrium(pm: PeriodMap) -> tuple[PeriodMap, F64, float]:
+    """The map rebased at its fixed point (Newton), the Jacobian there and the residual."""
+    z = np.zeros(pm.coords.n)
+    A = pm.jacobian(z)
+    res = math.inf
+    for _ in range(NEWTON_ITERS):
+        g = pm(z) - z
+        res = float(np.abs(g).max())
+        if res < NEWTON_TOL:
+            break
+        dz = np.linalg.lstsq(A - np.eye(len(z)), -g, rcond=1e-12)[0]
+        z = z + dz
+    pm2 = pm.rebase(z)
+    A = pm2.jacobian(np.zeros(pm2.coords.n))
+    res = float(np.abs(pm2(np.zeros(pm2.coords.n))).max())
+    return pm2, A, res
+
+
+def mode_label(v: NDArray[np.complex128], s: complex, coords: Coordinates, x_T: float) -> str:
+    """The name of the mode with eigenvector ``v`` and exponent ``s`` (module docstring).
+
+    Pose: the position of O_B (3) [m] and the rotation vector times x_T [m]; the largest of the
+    six names the mode (``internal`` where the body does not move); a lateral one (y or yaw)
+    slower than :data:`CREEP_RATE` whose tip moves along the wall more than x_T times its yaw
+    is ``creep``.
+    """
+    p = np.abs(v[coords.i_p])
+    r = np.abs(v[coords.i_rot]) * x_T
+    pose = np.concatenate([p, r])
+    if pose.max() <= POSE_FLOOR * np.abs(v).max():
+        return INTERNAL
+    name = ("x", "y", "z", "roll", "pitch", "yaw")[int(np.argmax(pose))]
+    if name in ("y", "yaw") and abs(s) < CREEP_RATE:
+        tip_y = abs(v[coords.i_p[1]] + x_T * v[coords.i_rot[2]])
+        if tip_y > r[2]:
+            return "creep"
+    return name
+
+
+def linearise(params: PlatformParams, case: StabilityCase) -> Linearisation:
+    """The closed loop of ``case`` linearised about its steady push (module docstring).
+
+    Args:
+        params: the platform (both copies: plant and controller).
+        case: the push.
+
+    Raises:
+        ComshiftInputError: a case :func:`check_case` refuses.
+        RuntimeError: the loop saturates, stops, or has no periodic sensor schedule.
+    """
+    veh = pack_push(params, case)
+    row = veh.row
+    rate = float(row[V.lc + lp.LC.rate])
+    noise = _noise()
+    advance(row, veh.table, round(SETTLE_S * rate), noise)
+    if row[V.ls + LS.done] != 0.0:
+        raise LoopStoppedError(f"push at {case.push_N} N: the loop stopped while settling")
+    pm, A, res = equilibrium(PeriodMap(row, veh.table))
+    mu, vecs = np.linalg.eig(A)
+    keep = np.abs(mu) > MU_FLOOR
+    mu, vecs = mu[keep], vecs[:, keep]
+    s = np.log(mu.astype(complex)) / pm.T
+    x_T = params.tip_x_m
+    labels = tuple(mode_label(vecs[:, i], complex(s[i]), pm.coords, x_T) for i in range(len(mu)))
+    f_n = float(pm.buf[V.tr + _T.f_n])
+    return Linearisation(case, f_n, pm.T, mu, s, labels, A, res)
+
+
+# -------------------------------------------------------------------------------------------
+# Critical forces and sweeps
+# -------------------------------------------------------------------------------------------
+#: Push forces of the default force sweep [N].
+DEFAULT_FORCES = tuple(float(f) for f in np.arange(1.0, 40.5, 1.0))
+#: Bisection tolerance of a critical force [N].
+FORCE_TOL_N = 0.01
+#: The parameters a sweep may vary, by name: the case field each sets.
+SWEEPS = {"friction": "friction", "plate": "plate_l_m", "latency": "latency_s",
+          "v_eps": "v_eps_m_s"}
+
+
+def force_sweep(params: PlatformParams, base: StabilityCase,
+                forces: tuple[float, ...] = DEFAULT_FORCES) -> list[Linearisation | None]:
+    """The loop linearised at each push force of ``forces`` [N] (the rest of ``base`` kept).
+
+    None where the loop stops (:class:`LoopStoppedError`); the forces after it are not tried.
+    """
+    out: list[Linearisation | None] = []
+    for f in forces:
+        lin = _try(params, replace(base, push_N=f))
+        out.append(lin)
+        if lin is None:
+            out += [None] * (len(forces) - len(out))
+            break
+    return out
+
+
+def _try(params: PlatformParams, case: StabilityCase) -> Linearisation | None:
+    try:
+        return linearise(params, case)
+    except LoopStoppedError:
+        return None
+
+
+def critical_forces(params: PlatformParams, base: StabilityCase,
+                    forces: tuple[float, ...] = DEFAULT_FORCES,
+                    sweep: list[Linearisation | None] | None = None) -> dict[str, float | None]:
+    """The critical push force of every mode: where its growth rate first turns positive [N].
+
+    The first sign change on the grid ``forces`` is refined by bisection to
+    :data:`FORCE_TOL_N`. None: the mode is stable on the whole grid (or absent, or the loop
+    stopped first); ``-forces[0]``: unstable already at the grid's first force. :data:`STOPPED`
+    holds the force where the loop itself stops (None: it never does on the grid).
+
+    Args:
+        params: the platform.
+        base: the case (its ``push_N`` is replaced).
+        forces: increasing grid of push forces [N].
+        sweep: :func:`force_sweep` on that grid, when already computed.
+    """
+    lins = sweep if sweep is not None else force_sweep(params, base, forces)
+    n_ok = next((i for i, lin in enumerate(lins) if lin is None), len(lins))
+    out: dict[str, float | None] = {}
+    for mode in MODES:
+        out[mode] = None
+        if n_ok == 0:
+            continue
+        g = [lin.growth(mode) for lin in lins[:n_ok] if lin is not None]
+        if g[0] > 0.0:
+            out[mode] = -forces[0]
+            continue
+        for i in range(1, n_ok):
+            if g[i] > 0.0 and g[i - 1] <= 0.0:
+                out[mode] = _bisect(params, base, mode, forces[i - 1], forces[i])
+                break
+    out[STOPPED] = None
+    if n_ok < len(lins):
+        out[STOPPED] = (-forces[0] if n_ok == 0
+                        else _bisect(params, base, STOPPED, forces[n_ok - 1], forces[n_ok]))
+    return out
+
+
+def _bisect(params: PlatformParams, base: StabilityCase, mode: str, lo: float,
+            hi: float) -> float:
+    """The force in [lo, hi] where ``mode``'s growth rate crosses zero (stable at lo) [N].
+
+    :data:`STOPPED` bisects on whether the loop holds the push at all.
+    """
+    while hi - lo > FORCE_TOL_N:
+        mid = 0.5 * (lo + hi)
+        lin = _try(params, replace(base, push_N=mid))
+        # a stopped loop counts as unstable in every mode (conservative)
+        unstable = lin is None or (mode != STOPPED and lin.growth(mode) > 0.0)
+        if unstable:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
+                    values: tuple[float, ...],
+                    forces: tuple[float, ...] = DEFAULT_FORCES) -> list[dict[str, Any]]:
+    """Critical forces of every mode at each value of one parameter of the case.
+
+    Args:
+        params: the platform.
+        base: the case the others keep.
+        name: a key of :data:`SWEEPS` (friction [-], plate [m], latency [s], v_eps [m/s]).
+        values: the values.
+        forces: the force grid of :func:`critical_forces`.
+
+    Returns:
+        One dict per value: ``{"parameter", "value", "critical_N": {mode: N or None}}``.
+
+    Raises:
+        ComshiftInputError: an unknown parameter name or a value :func:`check_case` refuses.
+    """
+    if name not in SWEEPS:
+        raise ComshiftInputError(f"stability sweep '{name}': choose one of {', '.join(SWEEPS)}")
+    rows = []
+    for v in values:
+        case = replace(base, **{SWEEPS[name]: float(v)})
+        check_case(params, case)
+        rows.append({"parameter": name, "value": float(v),
+                     "critical_N": critical_forces(params, case, forces)})
+    return rows
+
+
+# -------------------------------------------------------------------------------------------
+# Simulation: the same push run in closed loop (nonlinear), from a kick
+# -------------------------------------------------------------------------------------------
+#: Pose coordinates a simulated run can be kicked in and watched by, with their truth slots.
+KICKS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class SimulatedPush:
+    """A simulated push after a kick (see :func:`simulate_push`).
+
+    Attributes:
+        t: (n,) time since the kick [s].
+        deviation: (n,) the kicked coordinate's deviation from the equilibrium guess
+            [m or rad].
+        stopped: the run stopped (diverged or flipped).
+    """
+
+    t: F64
+    deviation: F64
+    stopped: bool
+
+    def amplification(self) -> float:
+        """Largest |deviation| over the last quarter over that over the first quarter [-].
+
+        inf when the run stopped.
+        """
+        if self.stopped:
+            return math.inf
+        n = len(self.t)
+        q = max(1, n // 4)
+        first = float(np.abs(self.deviation[:q]).max())
+        last = float(np.abs(self.deviation[-q:]).max())
+        return last / first if first > 0.0 else math.inf
+
+
+def pose_of(tr: F64) -> F64:
+    """(6,) x, y, z [m] and roll, pitch, yaw [rad] of a TRUTH row."""
+    from comshift.model.rotations import R_to_rpy
+
+    R = tr[_T.R_WB:_T.R_WB + 9]
+    return np.concatenate([tr[_T.p_WB:_T.p_WB + 3], R_to_rpy(R)])
+
+
+def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: float,
+                  duration_s: float) -> SimulatedPush:
+    """The case's push simulated by the closed loop after a kick of one pose coordinate.
+
+    The vehicle settles for :data:`SETTLE_S` from the equilibrium guess, then its true pose is
+    displaced by ``size`` in ``kick`` (a rotation about the body axis for roll, pitch, yaw) and
+    the run continues for ``duration_s`` with zero sensor noise; the deviation of that
+    coordinate from its value before the kick is recorded every control step.
+
+    Args:
+        params: the platform.
+        case: the push.
+        kick: one of :data:`KICKS`.
+        size: the kick [m or rad].
+        duration_s: simulated time after the kick [s].
+    """
+    if kick not in KICKS:
+        raise ComshiftInputError(f"stability kick '{kick}': choose one of {', '.join(KICKS)}")
+    veh = pack_push(params, case)
+    row = veh.row
+    rate = float(row[V.lc + lp.LC.rate])
+    noise = _noise()
+    k = round(SETTLE_S * rate)
+    advance(row, veh.table, k, noise)
+    i = KICKS.index(kick)
+    tr = row[V.tr:V.tr + VN.tr]
+    ref = pose_of(tr)[i]
+    ps = row[V.ps:V.ps + VN.ps]
+    if i < 3:
+        ps[_PS.x + _X.p_WB + i] += size
+    else:
+        axis = np.zeros(3)
+        axis[i - 3] = 1.0
+        dq = np.concatenate([[math.cos(0.5 * size)], math.sin(0.5 * size) * axis])
+        q = ps[_PS.x + _X.q_WB:_PS.x + _X.q_WB + 4]
+        q[:] = _quat_mul(q.copy(), dq)
+    refresh_truth(row)
+    n = round(duration_s * rate)
+    dev = np.full(n, np.nan)
+    stopped = False
+    for j in range(n):
+        advance(row, veh.table, k + j + 1, noise)
+        if row[V.ls + LS.done] != 0.0:
+            stopped = True
+            break
+        dev[j] = pose_of(tr)[i] - ref
+    t = np.arange(1, n + 1) / rate
+    keep = ~np.isnan(dev)
+    return SimulatedPush(t[keep], dev[keep], stopped)
+
+
+# -------------------------------------------------------------------------------------------
+# Closed forms, the whole analysis, tables and the figure
+# -------------------------------------------------------------------------------------------
+def closed_forms(params: PlatformParams) -> dict[str, float]:
+    """Hand-derived thresholds of the frictionless push, force fixed in W (measured angles) [N].
+
+    Yaw and pitch each obey I s^3 + K_w s^2 + (K_R + K_I - f x_T) s + K_I c2 = 0 (rigid body,
+    no lags): the static threshold is (K_R + K_I) / x_T, and Routh's condition
+    K_w (K_R + K_I - f x_T) > I K_I c2 lowers it by I K_I c2 / (K_w x_T). ``I`` at l = 0.
+    """
+    from comshift.model.inertia import inertia_diag
+
+    c, x_T = params.control, params.tip_x_m
+    I0 = inertia_diag(0.0, params)
+    out = {}
+    for name, k in (("pitch", 1), ("yaw", 2)):
+        static = (c.K_R[k] + c.K_I[k]) / x_T
+        out[f"{name}_static_N"] = static
+        out[f"{name}_routh_N"] = static - float(I0[k]) * c.K_I[k] * c.c2 / (c.K_w[k] * x_T)
+    return out
+
+
+@dataclass
+class StabilityAnalysis:
+    """A force sweep, the critical forces, and sweeps of other parameters (for one platform).
+
+    Attributes:
+        params: the platform.
+        base: the case every sweep starts from.
+        forces: the force grid [N].
+        lins: the linearisations on that grid (None where the loop stopped).
+        critical: critical force per mode at ``base`` [N] (see :func:`critical_forces`).
+        sweeps: rows of :func:`parameter_sweep`.
+    """
+
+    params: PlatformParams
+    base: StabilityCase
+    forces: tuple[float, ...]
+    lins: list[Linearisation | None]
+    critical: dict[str, float | None]
+    sweeps: list[dict[str, Any]]
+
+    def growth_table(self) -> list[dict[str, Any]]:
+        """Per force: the equilibrium's f_n [N] and the largest growth rate of each mode [1/s]."""
+        rows = []
+        for f, lin in zip(self.forces, self.lins, strict=True):
+            g = {m: (None if lin is None or lin.growth(m) == -math.inf else lin.growth(m))
+                 for m in MODES}
+            rows.append({"push_N": f, "f_n_N": None if lin is None else lin.f_n_N,
+                         "stopped": lin is None, "growth_1_s": g})
+        return rows
+
+    def as_json(self) -> dict[str, Any]:
+        """Everything as JSON-ready values."""
+        b = self.base
+        return {
+            "inputs": {"platform": self.params.name, "friction": b.friction
+                       if b.friction is not None else self.params.contact.friction,
+                       "plate_l_m": b.plate_l_m, "latency_added_s": b.latency_s,
+                       "projection": b.projection, "sensors": b.sensors,
+                       "v_eps_m_s": b.v_eps_m_s, "tip_x_m": self.params.tip_x_m,
+                       "K_R": list(self.params.control.K_R), "K_I": list(self.params.control.K_I),
+                       "K_w": list(self.params.control.K_w), "c2": self.params.control.c2,
+                       "engine": "reference"},
+            "closed_forms_N": closed_forms(self.params),
+            "critical_N": self.critical,
+            "force_sweep": self.growth_table(),
+            "sweeps": self.sweeps,
+        }
+
+    def csv_rows(self) -> list[dict[str, Any]]:
+        """Long-form table: one row per (table, parameter, value, mode)."""
+        out = []
+        for r in self.growth_table():
+            for m, g in r["growth_1_s"].items():
+                out.append({"table": "growth", "parameter": "push_N", "value": r["push_N"],
+                            "mode": m, "re_s_1_s": g, "critical_N": None})
+        for m, f in self.critical.items():
+            out.append({"table": "critical", "parameter": "base", "value": None, "mode": m,
+                        "re_s_1_s": None, "critical_N": f})
+        for sw in self.sweeps:
+            for m, f in sw["critical_N"].items():
+                out.append({"table": "critical", "parameter": sw["parameter"],
+                            "value": sw["value"], "mode": m, "re_s_1_s": None, "critical_N": f})
+        return out
+
+
+def analyse(params: PlatformParams, base: StabilityCase,
+            forces: tuple[float, ...] = DEFAULT_FORCES,
+            sweeps: dict[str, tuple[float, ...]] | None = None) -> StabilityAnalysis:
+    """Force sweep, critical forces and parameter sweeps of ``base`` (see the module docstring).
+
+    Args:
+        params: the platform.
+        base: the case.
+        forces: increasing push forces [N].
+        sweeps: parameter name (:data:`SWEEPS`) -> values.
+
+    Raises:
+        ComshiftInputError: a bad case, force grid or sweep.
+    """
+    if not forces or any(not math.isfinite(f) or f <= 0 for f in forces) or list(forces) != sorted(
+            set(forces)):
+        raise ComshiftInputError("stability forces: must be increasing, positive and finite")
+    check_case(params, base)
+    lins = force_sweep(params, base, forces)
+    crit = critical_forces(params, base, forces, lins)
+    rows: list[dict[str, Any]] = []
+    for name, values in (sweeps or {}).items():
+        rows += parameter_sweep(params, base, name, values, forces)
+    return StabilityAnalysis(params, base, tuple(forces), lins, crit, rows)
+
+
+def plot_stability(res: StabilityAnalysis, path: str) -> None:
+    """The figure: growth rate per mode against push force; critical forces against each sweep.
+
+    Args:
+        res: from :func:`analyse`.
+        path: PNG file to write.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    names = sorted({sw["parameter"] for sw in res.sweeps}, key=list(SWEEPS).index)
+    fig = Figure(figsize=(6.4 + 3.6 * len(names), 4.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 1 + len(names), squeeze=False)[0]
+    ax = axes[0]
+    table = res.growth_table()
+    f = np.array([r["push_N"] for r in table])
+    for m in MODES:
+        g = np.array([np.nan if r["growth_1_s"][m] is None else r["growth_1_s"][m]
+                      for r in table])
+        if np.isfinite(g).any():
+            ax.plot(f, g, marker=".", label=m)
+    ax.axhline(0.0, color="k", lw=0.8)
+    for m, fc in res.critical.items():
+        if fc is not None and fc > 0:
+            ax.axvline(fc, color="0.6", ls=":", lw=0.8)
+            ax.annotate(f"{m} {fc:.1f} N", (fc, 0.0), rotation=90, fontsize=7, va="bottom")
+    ax.set_xlabel("push force f [N]")
+    ax.set_ylabel("largest Re(s) of the mode [1/s]")
+    b = res.base
+    mu = b.friction if b.friction is not None else res.params.contact.friction
+    ax.set_title(f"linearised push: mu {mu:g}, l {b.plate_l_m:g} m, {b.projection} angles",
+                 fontsize=9)
+    ax.set_ylim(max(ax.get_ylim()[0], -3.0), ax.get_ylim()[1])
+    ax.legend(fontsize=7)
+    units = {"friction": "mu [-]", "plate": "plate l [m]", "latency": "added latency [s]",
+             "v_eps": "v_eps [m/s]"}
+    for ax, name in zip(axes[1:], names, strict=True):
+        rows = [sw for sw in res.sweeps if sw["parameter"] == name]
+        x = np.array([sw["value"] for sw in rows])
+        for m in (*MODES, STOPPED):
+            y = np.array([np.nan if (v := sw["critical_N"].get(m)) is None or v < 0 else v
+                          for sw in rows])
+            if np.isfinite(y).any():
+                ax.plot(x, y, marker="o", label=m)
+        ax.set_xlabel(units[name])
+        ax.set_ylabel("critical force [N]")
+        ax.legend(fontsize=7)
+    fig.savefig(path, format="png", dpi=120)

@@ -1,0 +1,141 @@
+"""Tests of comshift.analysis.stability: the linearised push against hand-derived closed forms
+(for gains other than the paper's) and against simulated runs bracketing each threshold."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from comshift.analysis import stability as st
+from comshift.errors import ComshiftInputError
+from comshift.params import load_params, with_overrides
+
+PARAMS = load_params()
+X_T = PARAMS.tip_x_m
+#: Gains with yaw the first mode to buckle (frictionless, measured angles).
+YAW_FIRST = {"control.K_R": [5.0, 6.0, 4.0], "control.K_I": [0.0, 2.0, 1.0],
+             "control.K_w": [1.0, 1.6, 0.5]}
+#: Gains with pitch first.
+PITCH_FIRST = {"control.K_R": [5.0, 4.0, 8.0], "control.K_I": [0.0, 1.5, 0.5],
+               "control.K_w": [1.0, 1.2, 0.6]}
+FORCES = tuple(float(f) for f in range(2, 24, 2))
+
+
+def hand_thresholds(over: dict, axis: int, inertia_kgm2: float) -> tuple[float, float]:
+    """(static, Routh) frictionless thresholds of one axis, written out by hand [N].
+
+    Rigid body about the tip's lever x_T, world-fixed normal force f, attitude law
+    K_R e + K_w e' + K_I (e + c2 int e):  I s^3 + K_w s^2 + (K_R + K_I - f x_T) s + K_I c2 = 0.
+    Static: K_R + K_I = f x_T. Routh: K_w (K_R + K_I - f x_T) = I K_I c2.
+    """
+    K_R, K_I, K_w = (over[f"control.{k}"][axis] for k in ("K_R", "K_I", "K_w"))
+    c2 = PARAMS.control.c2
+    static = (K_R + K_I) / X_T
+    return static, (K_R + K_I - inertia_kgm2 * K_I * c2 / K_w) / X_T
+
+
+@pytest.mark.parametrize("over, mode, axis, inertia", [
+    (YAW_FIRST, "yaw", 2, PARAMS.inertia.izz0_kgm2),
+    (PITCH_FIRST, "pitch", 1, PARAMS.inertia.iyy0_kgm2),
+])
+def test_frictionless_measured_angles_buckle_at_the_closed_form(over, mode, axis, inertia):
+    """Ideal sensors (motor and servo lags only): within 2 % below Routh's threshold; with the
+    realistic sensors' delays a little lower still, and above the lag-free bound minus 8 %."""
+    params = with_overrides(PARAMS, over)
+    static, routh = hand_thresholds(over, axis, inertia)
+    ideal = st.critical_forces(params, st.StabilityCase(friction=0.0, projection="measured",
+                                                        sensors="ideal"), FORCES)
+    assert routh * 0.98 < ideal[mode] < routh * 1.002, (ideal, routh)
+    real = st.critical_forces(params, st.StabilityCase(friction=0.0, projection="measured"),
+                              FORCES)
+    assert routh * 0.92 < real[mode] <= ideal[mode] + st.FORCE_TOL_N, (real, routh)
+    # the other axis's threshold is higher for these gains: this one is the first to buckle
+    other = "pitch" if mode == "yaw" else "yaw"
+    assert real[other] is None or real[other] > real[mode]
+    assert static > routh
+
+
+@pytest.mark.parametrize("over, mode", [(YAW_FIRST, "yaw"), (PITCH_FIRST, "pitch")])
+def test_thresholds_bracketed_by_simulated_runs(over, mode):
+    """The nonlinear closed loop kicked by 0.01 rad: the kick decays at 0.9 f_c and grows (or
+    the run diverges) at 1.1 f_c."""
+    params = with_overrides(PARAMS, over)
+    case = st.StabilityCase(friction=0.0, projection="measured")
+    fc = st.critical_forces(params, case, FORCES)[mode]
+    assert fc is not None and fc > 0
+    below = st.simulate_push(params, st.StabilityCase(push_N=0.9 * fc, friction=0.0,
+                                                      projection="measured"), mode, 0.01, 12.0)
+    above = st.simulate_push(params, st.StabilityCase(push_N=1.1 * fc, friction=0.0,
+                                                      projection="measured"), mode, 0.01, 12.0)
+    assert not below.stopped and below.amplification() < 0.5
+    assert above.stopped or above.amplification() > 2.0
+
+
+def test_linearisation_matches_the_simulated_growth_rate():
+    """Well above the yaw threshold (a real unstable root) a tiny simulated kick grows at the
+    predicted rate (within 5 %)."""
+    params = with_overrides(PARAMS, YAW_FIRST)
+    case = st.StabilityCase(push_N=13.0, friction=0.0, projection="measured")
+    rate = st.linearise(params, case).growth("yaw")
+    sim = st.simulate_push(params, case, "yaw", 1e-7, 3.0)
+    k = sim.t > 1.0  # after the faster modes have decayed
+    fit = np.polyfit(sim.t[k], np.log(np.abs(sim.deviation[k])), 1)[0]
+    assert rate > 1.0 and abs(fit - rate) < 0.05 * rate, (fit, rate)
+
+
+def test_equilibrium_is_the_static_push():
+    """The fixed point pushes with K_x (dp - f/k) = f, level, no friction force (v_t = 0)."""
+    lin = st.linearise(PARAMS, st.StabilityCase(push_N=12.0))
+    assert abs(lin.f_n_N - 12.0) < 1e-6 and lin.residual < 1e-9
+    # the sensor schedule of 250 Hz control and 120 Hz mocap repeats every 0.1 s
+    assert lin.period_s == pytest.approx(0.1)
+
+
+def test_default_push_creeps_on_the_regularised_friction():
+    """Desired angles, mu 0.4, v_eps 0.05 m/s: a slow lateral oscillation (period near a
+    minute) that becomes unstable near 9 N (the reference plant's damper never holds the tip),
+    while yaw itself has no threshold up to 22 N."""
+    crit = st.critical_forces(PARAMS, st.StabilityCase(), FORCES)
+    assert crit["yaw"] is None and 7.0 < crit["creep"] < 11.0
+    lin = st.linearise(PARAMS, st.StabilityCase(push_N=12.0))
+    creep = [s for s, lb in zip(lin.s, lin.labels, strict=True) if lb == "creep"]
+    period = 2 * math.pi / abs(max(creep, key=lambda s: s.real).imag)
+    assert 30.0 < period < 120.0
+
+
+def test_more_latency_lowers_the_yaw_threshold():
+    params = with_overrides(PARAMS, YAW_FIRST)
+    base = st.StabilityCase(friction=0.0, projection="measured")
+    rows = st.parameter_sweep(params, base, "latency", (0.0, 0.03), FORCES)
+    assert rows[1]["critical_N"]["yaw"] < rows[0]["critical_N"]["yaw"] - 0.05
+
+
+def test_bad_cases_are_refused_with_one_line():
+    for case, word in [(st.StabilityCase(push_N=-1.0), "push force"),
+                       (st.StabilityCase(plate_l_m=0.5), "plate"),
+                       (st.StabilityCase(projection="body"), "projection"),
+                       (st.StabilityCase(friction=-0.1), "friction")]:
+        with pytest.raises(ComshiftInputError, match=word):
+            st.check_case(PARAMS, case)
+    with pytest.raises(ComshiftInputError, match="sweep"):
+        st.parameter_sweep(PARAMS, st.StabilityCase(), "gravity", (1.0,))
+
+
+def test_cli_json_table_csv_and_plot(tmp_path):
+    png, csv = tmp_path / "s.png", tmp_path / "s.csv"
+    out = subprocess.run(
+        [sys.executable, "-m", "comshift", "analyze", "stability", "--forces", "4:12:3",
+         "--friction", "0", "--projection", "measured", "--sensors", "ideal", "--json",
+         "--plot", str(png), "--csv", str(csv)], capture_output=True, text=True, check=True)
+    data = json.loads(out.stdout)
+    assert data["inputs"]["projection"] == "measured"
+    assert 5.0 < data["critical_N"]["yaw"] < 6.6  # paper's gains: (K_R,z + K_I,z)/x_T = 6.5 N
+    assert png.stat().st_size > 1000 and csv.read_text().startswith("table,parameter")
+    bad = subprocess.run([sys.executable, "-m", "comshift", "analyze", "stability",
+                          "--forces", "5:1:3"], capture_output=True, text=True)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
