@@ -190,3 +190,52 @@ def test_unbiased_in_steady_contact_on_the_reference_plant():
     win = (res.log.t_s >= ph["stats_from_s"] - 1e-9) & (res.log.t_s < ph["t_end_s"] - 1e-9)
     err = res.log.f_n_est_N[win] - res.log.f_n_N[win]
     assert ph["f_est_rmse_N"] == pytest.approx(float(np.sqrt((err**2).mean())), rel=1e-12)
+
+
+def test_observer_map_with_per_rotor_thrust_coefficients():
+    """With eta = 1 the stand vector is the model's own (same map, bit for bit); a per-rotor
+    vector k gives u = A(a) (k lambda) plus the model's drag torque, A the unit-thrust map."""
+    from comshift.estimation.observer import observer_wrench_map, stand_coefficients
+    from comshift.model.wrench import thrust_coefficients, thrust_wrench_map, wrench_apply_into
+
+    np.testing.assert_array_equal(observer_wrench_map(P, stand_coefficients(P)),
+                                  observer_wrench_map(P))
+    g = P.geometry
+    k = P.rotor.k_t * np.linspace(0.5, 1.2, 8)
+    lam = np.linspace(1e5, 3e5, 8)
+    a = 0.3
+    A = thrust_wrench_map(a, g.arm_x_m, g.arm_y_m, 0.0)
+    drag = wrench_map(a, P) @ lam - A @ (thrust_coefficients(P) * lam)
+    u = np.empty(6)
+    wrench_apply_into(observer_wrench_map(P, k), 0, a, lam, u)
+    np.testing.assert_allclose(u, A @ (k * lam) + drag, rtol=1e-12, atol=1e-9)
+    with pytest.raises(ValueError, match="thrust_coefficients"):
+        observer_wrench_map(P, np.ones(7))
+
+
+@pytest.mark.parametrize("eta", [0.85, 0.7])
+def test_stand_coefficients_read_two_over_one_plus_eta_of_the_true_force(eta):
+    """The paper's pipeline: lower rotors at eta on the plant, the controller and the observer
+    with the stand's k_t on all eight (pairs spin alike). The stand estimate reads
+    2 / (1 + eta) of the contact force (+8.1 % at 0.85); the plant's true model reads it right."""
+    from comshift.estimation.observer import stand_bias, stand_coefficients
+    from comshift.params import with_overrides
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+    from conftest import push_scenario
+
+    scn = push_scenario(dp=0.6, hold=6.0).model_copy(
+        update={"plant": {"rotor.coaxial_efficiency": eta}})
+    res = run(resolve(scn, engine="reference"))
+    log, ph = res.log, res.summary["phases"][-1]
+    win = (log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)
+    cp = res.setup.controller_params
+    assert cp.rotor.coaxial_efficiency == 1.0
+    n_W = np.array([-1.0, 0.0, 0.0])
+    stand = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
+    truth_model = add_estimates(log, with_overrides(cp, {"rotor.coaxial_efficiency": eta}), n_W)
+    f_true = float(log.f_n_N[win].mean())
+    ratio = float(stand.f_n_est_N[win].mean()) / f_true
+    assert stand_bias(eta) == pytest.approx(2.0 / (1.0 + eta))
+    assert ratio == pytest.approx(2.0 / (1.0 + eta), rel=0.01)
+    assert float(truth_model.f_n_est_N[win].mean()) == pytest.approx(f_true, rel=0.01)

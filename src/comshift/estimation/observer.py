@@ -11,6 +11,15 @@ so that w_hat' = K_o (w_ext - w_hat): a first-order estimate of the external wre
 [F_ext_W (3); Gamma_ext_B (3)] with time constant 1/K_o. Only what the vehicle knows is used:
 the controller's parameter copy, mocap pose and differenced velocity, the gyro, the encoders.
 
+The rotor model that turns measured speeds into thrusts is the controller's copy by default
+(``k_t`` with ``rotor.coaxial_efficiency`` on the lower rotors, :func:`observer_wrench_map`). The
+paper's pipeline read thrust-stand coefficients, measured on one isolated rotor, for all eight
+rotors: :func:`stand_coefficients` gives that vector, and ``thrust_coefficients=`` of
+:func:`estimate_wrench` and :func:`add_estimates` takes it (or any per-rotor vector). Where the
+lower rotors of the real vehicle give eta times the stand's thrust at the same speed, and both
+rotors of a pair spin alike (a controller with the stand's model), the thrust-based estimate reads
+2 / (1 + eta) times the true force (+8 % at eta = 0.85; :func:`stand_bias`).
+
 The recursion is one kernel, :func:`observer_kernel` (:mod:`comshift.jit`: compiled, or
 interpreted under ``COMSHIFT_JIT=0``), over the whole time series; it builds R_WB from the logged
 roll/pitch/yaw and the actuation wrench with the model's own kernels
@@ -29,10 +38,12 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from comshift.jit import jit
+from comshift.model import wrench as wr
 from comshift.model.dynamics import gravity_torque_yz
 from comshift.model.inertia import com_offset, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
 from comshift.model.wrench import WrenchMap, wrench_apply_into
+from comshift.params import with_overrides
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -186,8 +197,56 @@ def observer_kernel(t: np.ndarray, rpy: np.ndarray, v_W: np.ndarray, w_B: np.nda
             out[k + 1, i] = w_hat[i]
 
 
+def stand_coefficients(params: PlatformParams) -> F64:
+    """(8,) the thrust-stand coefficient ``rotor.k_t`` for every rotor [N/(rad/s)^2].
+
+    What the paper's pipeline applied to all eight rotors: one isolated rotor on a stand, so no
+    coaxial loss on the lower rotors.
+    """
+    return np.full(8, params.rotor.k_t)
+
+
+def stand_bias(eta: float) -> float:
+    """The stand estimate over the true force, 2 / (1 + eta) [-], for equal speeds in a pair.
+
+    A pair at speed Omega gives k_t (1 + eta) Omega^2; the stand model reads 2 k_t Omega^2, and
+    the push force is the (tilted) back pairs' thrust, so the ratio carries over to it.
+    """
+    return 2.0 / (1.0 + eta)
+
+
+def observer_wrench_map(params: PlatformParams,
+                        thrust_coefficients: F64 | None = None) -> F64:
+    """(144,) the packed wrench map (:meth:`WrenchMap.packed`) the observer applies to Omega^2.
+
+    Args:
+        params: the controller's parameter copy (geometry, k_b, and k_t, eta by default).
+        thrust_coefficients: (8,) k_t,i per rotor [N/(rad/s)^2], e.g.
+            :func:`stand_coefficients`; None = the model's (``k_t``, lower rotors times
+            ``rotor.coaxial_efficiency``).
+
+    The thrust part of H scales column by column with k_t,i and the drag part does not, so the
+    map is the model's drag part plus its thrust part rescaled per rotor; the thrust part is
+    H(2 k_t) - H(k_t) (H is linear in k_t).
+
+    Raises:
+        ValueError: a vector of the wrong shape, or a negative or non-finite coefficient.
+    """
+    H = WrenchMap(params).packed()
+    if thrust_coefficients is None:
+        return H
+    k = np.asarray(thrust_coefficients, dtype=np.float64)
+    if k.shape != (8,) or not np.all(np.isfinite(k)) or np.any(k < 0):
+        raise ValueError(f"thrust_coefficients must be (8,) finite and >= 0, got {k!r}")
+    thrust = WrenchMap(with_overrides(params, {"rotor.k_t": 2.0 * params.rotor.k_t})).packed() - H
+    k_model = wr.thrust_coefficients(params)
+    ratio = np.divide(k, k_model, out=np.zeros(8), where=k_model > 0.0)
+    return (H - thrust) + thrust * np.tile(ratio, 18)  # (144,): 18 rows of 8 columns
+
+
 def estimate_wrench(
-    inp: ObserverInput, params: PlatformParams, gain: float | tuple[float, ...] = DEFAULT_GAIN
+    inp: ObserverInput, params: PlatformParams, gain: float | tuple[float, ...] = DEFAULT_GAIN,
+    *, thrust_coefficients: F64 | None = None,
 ) -> F64:
     """External wrench estimates w_hat: (n, 6) = [F_ext_W [N]; Gamma_ext_B about O_B [N m]].
 
@@ -197,6 +256,8 @@ def estimate_wrench(
         inp: measured time series (n samples).
         params: the vehicle's own model (the controller's copy), not the plant's.
         gain: K_o [1/s], scalar or (6,) (forces, then torques).
+        thrust_coefficients: (8,) per-rotor k_t,i [N/(rad/s)^2] for the measured speeds
+            (:func:`stand_coefficients`: the paper's pipeline); None = the model's.
 
     Raises:
         ValueError: an input array of the wrong shape.
@@ -214,7 +275,7 @@ def estimate_wrench(
         np.ascontiguousarray(inertia_diag(plate, params)),
         np.ascontiguousarray(com_offset(plate, params)),
         float(params.mass.total_kg), float(params.gravity_m_s2), K,
-        WrenchMap(params).packed(), out,
+        observer_wrench_map(params, thrust_coefficients), out,
     )
     return out
 
@@ -231,7 +292,7 @@ def push_force_estimate(w_hat: F64, n_W: F64) -> F64:
 
 def add_estimates(
     log: pd.DataFrame, params: PlatformParams, n_W: F64 | None,
-    gain: float = DEFAULT_GAIN,
+    gain: float = DEFAULT_GAIN, *, thrust_coefficients: F64 | None = None,
 ) -> pd.DataFrame:
     """A copy of ``log`` with the observer's columns.
 
@@ -242,8 +303,10 @@ def add_estimates(
         params: the controller's parameter copy.
         n_W: (3,) the wall's unit outward normal in W, or None without a wall.
         gain: K_o [1/s].
+        thrust_coefficients: see :func:`estimate_wrench`.
     """
-    w_hat = estimate_wrench(input_from_log(log), params, gain)
+    w_hat = estimate_wrench(input_from_log(log), params, gain,
+                            thrust_coefficients=thrust_coefficients)
     # Under copy-on-write (always on from pandas 3) a shallow copy is an independent copy.
     out = log.copy(deep=int(pd.__version__.split(".")[0]) < 3)
     for i in range(3):  # F_ext_W_x_N, Gamma_ext_B_x_Nm, F_ext_W_y_N, ... (the log's order)
