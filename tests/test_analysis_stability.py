@@ -139,3 +139,28 @@ def test_cli_json_table_csv_and_plot(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "comshift", "analyze", "stability",
                           "--forces", "5:1:3"], capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_mujoco_pinned_tip_measured_angles_buckle_at_the_closed_form():
+    """MuJoCo's contact pins the tip: the body turns about it and the lateral impedance adds
+    K_y x_T^2, so with the measured angles yaw buckles at (K_R,z + K_I,z + K_y x_T^2) / x_T
+    (other gains than the paper's), within 3 %."""
+    over = {"control.K_R": [5.0, 5.0, 2.0], "control.K_I": [0.0, 3.25, 1.0],
+            "control.K_p": [22.0, 30.0, 80.0]}
+    params = with_overrides(PARAMS, over)
+    pred = (2.0 + 1.0 + 30.0 * X_T**2) / X_T
+    grid = tuple(round(pred * f, 3) for f in (0.8, 0.95, 1.05, 1.2))
+    crit = st.critical_forces(params, st.StabilityCase(engine="mujoco", projection="measured"),
+                              grid)
+    assert crit["yaw"] == pytest.approx(pred, rel=0.03), (crit, pred)
+
+
+def test_mujoco_pinned_tip_desired_angles_have_no_yaw_threshold():
+    """With the desired angles the rotor force turns with the body: no yaw threshold (yaw and
+    pitch stable at 10, 25 and 40 N), while the measured reading buckles in yaw below 25 N."""
+    for f in (10.0, 25.0, 40.0):
+        lin = st.linearise(PARAMS, st.StabilityCase(push_N=f, engine="mujoco"))
+        assert lin.growth("yaw") < 0 and lin.growth("pitch") < 0, (f, lin.rows()[:3])
+    meas = st.linearise(PARAMS, st.StabilityCase(push_N=25.0, engine="mujoco",
+                                                 projection="measured"))
+    assert meas.growth("yaw") > 0

@@ -5,7 +5,10 @@ Nothing is re-derived here. The map that is linearised is the compiled closed lo
 (:mod:`comshift.sim.sensors`: sampling, latency, the mocap velocity filter), the control law
 (:func:`comshift.control.law.ctrl_step`, with its force-projection switch), the reference plant
 (:func:`comshift.sim.reference.plant_step`: motor lag, servo lag, foam and friction at the tip)
-and the integrators. Sensor noise is zero.
+and the integrators, or the same loop on MuJoCo (:func:`comshift.sim.mujoco_loop.mujoco_vehicle`:
+its rigid bodies, actuator filters and soft contact, whose friction holds the tip; the state then
+includes ``MjData``'s qpos, qvel and act, copied whole, warm start included, for every
+evaluation). Sensor noise is zero.
 
 1. The push: a scenario with one INTERACTION phase holding the depth dp that gives the requested
    normal force in statics, f = K_x (dp - f / k), with the tip on a wall at yaw 0; the vehicle
@@ -32,8 +35,10 @@ The closed forms the tests hold this against (no friction, force projected with 
 angles, the wall force fixed in W): the tip's normal force f at x_T ahead of O_B gives a
 destabilising stiffness f x_T in yaw and in pitch, against K_R + K_I (the integral of e_w gives K_I
 e_R); the integral's c2 part lowers the threshold by I K_I c2 / K_w (Routh on I s^3 + K_w s^2 +
-(K_R + K_I - f x_T) s + K_I c2). With the desired angles and the tip pinned by friction the rotor
-force turns with the body and cancels f x_T: no force threshold.
+(K_R + K_I - f x_T) s + K_I c2). With the tip pinned (MuJoCo) the body turns about the tip and
+the impedance adds K_y x_T^2: yaw buckles near (K_R,z + K_I,z + K_y x_T^2) / x_T with the measured
+angles, while with the desired angles the rotor force turns with the body and cancels f x_T: no
+force threshold.
 """
 
 from __future__ import annotations
@@ -74,7 +79,7 @@ STOPPED = "stopped"
 #: Pose content below which an eigenvector is ``internal`` (of its largest component) [-].
 POSE_FLOOR = 1e-6
 #: Central-difference step of each kind of coordinate [its unit].
-FD_STEP = {"rotor": 1e-4, "default": 1e-6}
+FD_STEP = {"rotor": 1e-4, "thrust": 1e-6, "default": 1e-6}
 #: Newton iterations at most, and the tolerance on |Phi(z) - z|.
 NEWTON_ITERS, NEWTON_TOL = 8, 1e-11
 #: Eigenvalue magnitude below which a direction is not a mode (redundant coordinates) [-].
@@ -113,6 +118,8 @@ class StabilityCase:
         sensors: ``"realistic"`` (sampling, latency, filter; no noise) or ``"ideal"``.
         v_eps_m_s: the reference plant's friction regularisation speed [m/s].
         overrides: parameter overrides of both copies (``{"control.K_R": [5, 5, 3]}``).
+        engine: ``"reference"`` (the paper's rigid body, regularised friction) or ``"mujoco"``
+            (its rigid bodies and soft contact, which holds the tip).
     """
 
     push_N: float = 10.0
@@ -123,6 +130,7 @@ class StabilityCase:
     sensors: str = "realistic"
     v_eps_m_s: float = 0.05
     overrides: dict[str, Any] = field(default_factory=dict)
+    engine: str = "reference"
 
 
 @dataclass(frozen=True)
@@ -216,14 +224,15 @@ def check_case(params: PlatformParams, case: StabilityCase) -> None:
         ("projection", case.projection, case.projection in law.FORCE_PROJECTIONS,
          " or ".join(law.FORCE_PROJECTIONS)),
         ("sensors", case.sensors, case.sensors in ("realistic", "ideal"), "realistic or ideal"),
+        ("engine", case.engine, case.engine in ("reference", "mujoco"), "reference or mujoco"),
     ]
     for name, value, ok, rule in checks:
         if not ok:
             raise ComshiftInputError(f"stability {name} = {value}: must be {rule}")
 
 
-def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 1e5) -> Any:
-    """The case as a packed vehicle (:class:`comshift.sim.run.Vehicle`) at its equilibrium guess.
+def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 1e5) -> LoopState:
+    """The case as a loop state at its equilibrium guess, on the case's engine.
 
     The rotors and the tilt start at the controller's command at that state (twice: the tilt
     changes the allocation), so the settling transient is small.
@@ -233,43 +242,214 @@ def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 1
 
     check_case(params, case)
     p = case_params(params, case)
-    setup = resolve(push_scenario(p, case, duration_s), engine="reference")
+    setup = resolve(push_scenario(p, case, duration_s), engine=case.engine)
     setup = replace(setup, plant_params=p, controller_params=p)
     veh = pack_vehicle(setup, record=False)
     cc = veh.part("cc", law.CONFIG.size)
     cc[law.C.force_measured] = 1.0 if case.projection == "measured" else 0.0
+    state = LoopState(veh.row, veh.table, veh.plant)
     row = veh.row
-    pc, ps = row[V.pc:V.pc + VN.pc], row[V.ps:V.ps + VN.ps]
-    pw, tr = row[V.pw:V.pw + VN.pw], row[V.tr:V.tr + VN.tr]
     co, cs = row[V.co:V.co + VN.co], row[V.cs:V.cs + VN.cs]
     sc, ss = lp.sensor_rows(row)
     for _ in range(2):
         lp.period_control(row, veh.table)
-        ps[_PS.omega:_PS.omega + 8] = co[law.O.omega:law.O.omega + 8]
-        ps[_PS.tilt] = co[law.O.tilt_cmd]
-        plant_truth(pc, ps, tr, True, pw)
+        state.set_actuators(co[law.O.omega:law.O.omega + 8], float(co[law.O.tilt_cmd]))
+        state.refresh_truth()
         row[V.ls:V.ls + VN.ls] = 0.0
-        law.reset_state(cs, cc, True, float(ps[_PS.plate_l]))
+        law.reset_state(cs, cc, True, float(row[V.tr + _T.plate_l]))
         ss[:] = sn.sensor_state(sc)
-    return veh
+    return state
 
 
 def _noise() -> F64:
     return np.zeros(200_000)
 
 
-def advance(row: F64, plans: F64, k_end: int, noise: F64) -> None:
-    """Run the vehicle ``row`` to control step ``k_end`` with zero sensor noise, in place."""
-    log = np.zeros((1, lp.LOG.size))
-    ss = row[lp.V_SS:]
-    while True:
-        st = lp.reference_vehicle(row, plans, noise, log, k_end)
-        if st == lp.ST_OK:
+class LoopState:
+    """One closed loop's whole state: the vehicle row and, on MuJoCo, the plant's ``MjData``.
+
+    Args:
+        row: the vehicle row (:data:`comshift.sim.loop.VEHICLE` and the sensor rows).
+        plans: the phase table.
+        plant: the :class:`~comshift.sim.mujoco_plant.MujocoPlant` (None: reference plant).
+    """
+
+    def __init__(self, row: F64, plans: F64, plant: Any = None) -> None:
+        self.row = row
+        self.plans = plans
+        self.plant = plant
+        self.noise = _noise()
+        self._log = np.zeros((1, lp.LOG.size))
+        if plant is not None:
+            m = plant.model
+            self.q_tilt = int(m.jnt_qposadr[m.joint("tilt").id])
+            self.q_plate = int(m.jnt_qposadr[m.joint("plate").id])
+
+    @property
+    def engine(self) -> str:
+        """``"reference"`` or ``"mujoco"``."""
+        return "reference" if self.plant is None else "mujoco"
+
+    def copy(self) -> LoopState:
+        """An independent copy (the MuJoCo data copied whole, warm start included)."""
+        out = LoopState.__new__(LoopState)
+        out.__dict__.update(self.__dict__)
+        out.row = self.row.copy()
+        out._log = np.zeros((1, lp.LOG.size))
+        if self.plant is not None:
+            import copy
+
+            import mujoco
+
+            plant = copy.copy(self.plant)
+            plant.data = mujoco.MjData(self.plant.model)
+            mujoco.mj_copyData(plant.data, self.plant.model, self.plant.data)
+            out.plant = plant
+        return out
+
+    def assign(self, other: LoopState) -> None:
+        """Make this state equal to ``other`` (same engine and sizes), in place."""
+        self.row[:] = other.row
+        if self.plant is not None:
+            import mujoco
+
+            mujoco.mj_copyData(self.plant.data, self.plant.model, other.plant.data)
+
+    @property
+    def quat(self) -> F64:
+        """View of the attitude quaternion (w, x, y, z) of B in W."""
+        if self.plant is None:
+            q0 = V.ps + _PS.x + _X.q_WB
+            return self.row[q0:q0 + 4]
+        return self.plant.data.qpos[3:7]
+
+    def plant_values(self) -> F64:
+        """The plant's continuous state but the attitude (see :class:`Coordinates`)."""
+        if self.plant is None:
+            return self.row[_reference_slots()]
+        d = self.plant.data
+        keep = [i for i in range(len(d.qpos)) if not 3 <= i < 7]
+        return np.concatenate([d.qpos[keep], d.qvel, d.act,
+                               [self.row[V.ms + lp.MJ_STATE.ix.tilt_cmd]]])
+
+    def set_plant_values(self, z: F64) -> None:
+        """Inverse of :meth:`plant_values`."""
+        if self.plant is None:
+            self.row[_reference_slots()] = z
             return
-        if st == lp.ST_NEED_NOISE:
-            sn.reset_noise_cursor(ss)
+        d = self.plant.data
+        keep = [i for i in range(len(d.qpos)) if not 3 <= i < 7]
+        n1, n2, n3 = len(keep), len(d.qvel), len(d.act)
+        d.qpos[keep] = z[:n1]
+        d.qvel[:] = z[n1:n1 + n2]
+        d.act[:] = z[n1 + n2:n1 + n2 + n3]
+        self.row[V.ms + lp.MJ_STATE.ix.tilt_cmd] = z[n1 + n2 + n3]
+
+    def plant_names(self) -> list[str]:
+        """Names of :meth:`plant_values`, ``p_WB[i]`` for the body position."""
+        if self.plant is None:
+            return _reference_names()
+        d = self.plant.data
+        names = [f"p_WB[{i}]" for i in range(3)]
+        names += [f"qpos[{i}]" for i in range(7, len(d.qpos))]
+        return names + [f"qvel[{i}]" for i in range(len(d.qvel))] + [
+            f"act[{i}]" for i in range(len(d.act))] + ["tilt_cmd"]
+
+    def plant_kinds(self) -> list[str]:
+        """Kind of each plant value, for the difference step (rotor speeds and thrusts)."""
+        if self.plant is None:
+            return [("rotor" if n.startswith("omega") else "default") for n in _reference_names()]
+        return [("thrust" if n.startswith("act[") and int(n[4:-1]) < 8 else "default")
+                for n in self.plant_names()]
+
+    def set_actuators(self, omega: F64, tilt: float) -> None:
+        """Rotors at speed ``omega`` (8,) [rad/s] and the tilt at ``tilt`` [rad], settled."""
+        if self.plant is None:
+            ps = self.row[V.ps:V.ps + VN.ps]
+            ps[_PS.omega:_PS.omega + 8] = omega
+            ps[_PS.tilt] = tilt
+            return
+        d, mc = self.plant.data, self.row[V.mc:V.mc + VN.mc]
+        k_t = mc[lp.MJ_CONFIG.slice("k_t")]
+        d.act[0:8] = k_t * np.asarray(omega) ** 2
+        d.act[8] = tilt
+        d.qpos[self.q_tilt] = tilt
+        self.row[V.ms + lp.MJ_STATE.ix.tilt_cmd] = tilt
+
+    def refresh_truth(self) -> None:
+        """Rewrite the TRUTH row from the plant's state (after the state was displaced)."""
+        tr = self.row[V.tr:V.tr + VN.tr]
+        if self.plant is None:
+            plant_truth(self.row[V.pc:V.pc + VN.pc], self.row[V.ps:V.ps + VN.ps], tr, True,
+                        self.row[V.pw:V.pw + VN.pw])
+            return
+        import mujoco
+
+        from comshift.sim.mujoco_plant import mj_truth
+
+        m, d = self.plant.model, self.plant.data
+        mujoco.mj_forward(m, d)
+        mj_truth(self.row[V.mc:V.mc + VN.mc], d.qpos, d.qvel, d.act, d.sensordata,
+                 float(tr[_T.t]), tr)
+
+    @property
+    def stopped(self) -> bool:
+        """The loop stopped (diverged, flipped, non-finite, a MuJoCo warning)."""
+        return bool(self.row[V.ls + LS.done] != 0.0)
+
+    @property
+    def k(self) -> int:
+        """The next control step."""
+        return int(self.row[V.ls + LS.k])
+
+    def advance(self, k_end: int) -> None:
+        """Run the loop to control step ``k_end`` with zero sensor noise, in place."""
+        ss = self.row[lp.V_SS:]
+        while True:
+            if self.plant is None:
+                st = lp.reference_vehicle(self.row, self.plans, self.noise, self._log, k_end)
+            else:
+                from comshift.sim.mujoco_loop import mujoco_vehicle
+
+                m, d = self.plant.model, self.plant.data
+                st = mujoco_vehicle(self.row, self.plans, self.noise, self._log, k_end, d.qpos,
+                                    d.qvel, d.act, d.ctrl, d.sensordata, d.warning.number,
+                                    m._address, d._address)
+            if st == lp.ST_OK or st == lp.ST_WARNING:
+                return
+            if st == lp.ST_NEED_NOISE:
+                sn.reset_noise_cursor(ss)
+            else:
+                raise LoopStoppedError("the analysed push needs the bounded allocator (rotors "
+                                       "saturated)")
+
+
+def _reference_slots() -> NDArray[np.int64]:
+    """Vehicle-row slots of the reference plant's state but the attitude, the plate, time."""
+    out = []
+    for f in PLANT_STATE.fields:
+        off = V.ps + PLANT_STATE.offset(f.name)
+        if f.name in ("t", "plate_l"):
+            continue
+        if f.name == "x":
+            out += [off + BODY.offset(sub.name) + i for sub in BODY.fields
+                    if sub.name != "q_WB" for i in range(sub.size)]
         else:
-            raise RuntimeError("the analysed push needs the bounded allocator (rotors saturated)")
+            out += [off + i for i in range(f.size)]
+    return np.array(out, dtype=np.int64)
+
+
+def _reference_names() -> list[str]:
+    out = []
+    for f in PLANT_STATE.fields:
+        if f.name in ("t", "plate_l"):
+            continue
+        if f.name == "x":
+            out += [f"{sub.name}[{i}]" for sub in BODY.fields if sub.name != "q_WB"
+                    for i in range(sub.size)]
+        else:
+            out += [f"{f.name}[{i}]" for i in range(f.size)]
+    return out
 
 
 def map_period(row: F64) -> tuple[float, int]:
@@ -301,111 +481,88 @@ def _lcm(a: Fraction, b: Fraction) -> Fraction:
 # -------------------------------------------------------------------------------------------
 # The loop's state as coordinates
 # -------------------------------------------------------------------------------------------
-class Coordinates:
-    """The loop's continuous state in a vehicle row, as a vector z about a reference row.
+def sensor_slots(row: F64) -> list[int]:
+    """Vehicle-row slots of the sensor values in flight or delivered, oldest first."""
+    sc, ss = lp.sensor_rows(row)
+    if sc[_SC.ideal] != 0.0:
+        return []
+    base = lp.V_SS
+    out = [base + _SS.v_WB_W + i for i in range(3)]
+    out += [base + _SS.prev_p + i for i in range(3)]
+    nv = _CH.SIZE
+    for ch, n in enumerate(sn.CH_DIMS):
+        b = int(sc[_SC.base + ch])
+        cap = int(sc[_SC.capacity + ch])
+        out += [base + b + nv + i for i in range(n)]
+        head, count = int(ss[b + _CH.head]), int(ss[b + _CH.count])
+        for j in range(count):
+            e = b + nv + n + ((head + j) % cap) * (1 + n)
+            out += [base + e + 1 + i for i in range(n)]
+    return out
 
-    Plain slots are differences; the attitude quaternion is a rotation vector in B about the
-    reference attitude; sensor samples in flight are read oldest first, so two rows with the
-    same schedule (the ends of one map period) give comparable vectors.
+
+class Coordinates:
+    """The loop's continuous state as a vector z about a reference state.
+
+    z = [rotation vector of the attitude about the reference (3), the plant's other continuous
+    state (:meth:`LoopState.plant_values`: position, velocities, rotor speeds or thrusts, tilt,
+    and on MuJoCo the hinge and slide joints), the attitude integral e_I (3), the sensor values
+    (oldest first)]. Two states with the same sensor schedule (the ends of one map period) give
+    comparable vectors.
 
     Args:
-        ref: the reference vehicle row (z = 0).
+        ref: the reference state (z = 0).
     """
 
-    def __init__(self, ref: F64) -> None:
+    def __init__(self, ref: LoopState) -> None:
         self.ref = ref.copy()
-        ps0 = V.ps
-        self.q_at = ps0 + _PS.x + _X.q_WB
-        plain: list[int] = []
-        kinds: list[str] = []
-        names: list[str] = []
-        for f in PLANT_STATE.fields:
-            off = ps0 + PLANT_STATE.offset(f.name)
-            if f.name in ("t", "plate_l"):
-                continue
-            if f.name == "x":
-                for sub in BODY.fields:
-                    if sub.name == "q_WB":
-                        continue
-                    for i in range(sub.size):
-                        plain.append(off + BODY.offset(sub.name) + i)
-                        kinds.append("default")
-                        names.append(f"{sub.name}[{i}]")
-                continue
-            for i in range(f.size):
-                plain.append(off + i)
-                kinds.append("rotor" if f.name == "omega" else "default")
-                names.append(f"{f.name}[{i}]")
-        for i in range(3):
-            plain.append(V.cs + law.S.e_I + i)
-            kinds.append("default")
-            names.append(f"e_I[{i}]")
-        self.n_plain_fixed = len(plain)
-        self.plain = np.array(plain, dtype=np.int64)
-        self.kinds = kinds
-        self.names = names
-        self.sensor_slots = self._sensor_slots(ref)
-        self.n = 3 + len(self.plain) + len(self.sensor_slots)
-        # index of the pose coordinates in z: position (3) then rotation vector (3)
-        self.i_p = [3 + self.names.index(f"p_WB[{i}]") for i in range(3)]
+        self.q0 = ref.quat.copy()
+        self.plant0 = ref.plant_values().copy()
+        self.ctrl_slots = np.array([V.cs + law.S.e_I + i for i in range(3)], dtype=np.int64)
+        self.sensor_slots = sensor_slots(ref.row)
+        self.names = (["rot[0]", "rot[1]", "rot[2]"] + ref.plant_names()
+                      + [f"e_I[{i}]" for i in range(3)]
+                      + [f"sensor[{i}]" for i in range(len(self.sensor_slots))])
+        self.kinds = (["default"] * 3 + ref.plant_kinds() + ["default"] * 3
+                      + ["default"] * len(self.sensor_slots))
+        self.n = len(self.names)
         self.i_rot = [0, 1, 2]
-
-    def _sensor_slots(self, row: F64) -> list[int]:
-        """Absolute indices of the sensor values in flight or delivered, oldest first."""
-        sc, ss = lp.sensor_rows(row)
-        if sc[_SC.ideal] != 0.0:
-            return []
-        base = lp.V_SS
-        out = [base + _SS.v_WB_W + i for i in range(3)]
-        out += [base + _SS.prev_p + i for i in range(3)]
-        nv = _CH.SIZE
-        for ch, n in enumerate(sn.CH_DIMS):
-            b = int(sc[_SC.base + ch])
-            cap = int(sc[_SC.capacity + ch])
-            out += [base + b + nv + i for i in range(n)]
-            head, count = int(ss[b + _CH.head]), int(ss[b + _CH.count])
-            for j in range(count):
-                e = b + nv + n + ((head + j) % cap) * (1 + n)
-                out += [base + e + 1 + i for i in range(n)]
-        return out
+        self.i_p = [self.names.index(f"p_WB[{i}]") for i in range(3)]
+        self.n_plant = len(self.plant0)
 
     def steps(self) -> F64:
         """(n,) central-difference step of each coordinate."""
-        h = [FD_STEP["default"]] * 3 + [FD_STEP[k] for k in self.kinds]
-        h += [FD_STEP["default"]] * len(self.sensor_slots)
-        return np.array(h)
+        return np.array([FD_STEP[k] for k in self.kinds])
 
-    def extract(self, row: F64) -> F64:
-        """The coordinates z (n,) of ``row`` relative to the reference.
+    def extract(self, st: LoopState) -> F64:
+        """The coordinates z (n,) of ``st`` relative to the reference.
 
         Raises:
-            RuntimeError: the row's sensor schedule differs from the reference's.
+            RuntimeError: the state's sensor schedule differs from the reference's.
         """
-        slots = self._sensor_slots(row)
+        slots = sensor_slots(st.row)
         if len(slots) != len(self.sensor_slots):
             raise RuntimeError("the sensor schedule is not periodic over the map period")
-        q0 = self.ref[self.q_at:self.q_at + 4]
-        q = row[self.q_at:self.q_at + 4]
-        e = _quat_mul(_quat_conj(q0), q)
+        e = _quat_mul(_quat_conj(self.q0), st.quat)
         rot = 2.0 * e[1:] * (1.0 if e[0] >= 0.0 else -1.0)
-        ref_vals = self.ref[self.sensor_slots] if slots else np.zeros(0)
-        return np.concatenate([rot, row[self.plain] - self.ref[self.plain],
-                               row[slots] - ref_vals])
+        r0 = self.ref.row
+        return np.concatenate([rot, st.plant_values() - self.plant0,
+                               st.row[self.ctrl_slots] - r0[self.ctrl_slots],
+                               st.row[slots] - r0[self.sensor_slots]])
 
-    def insert(self, z: F64, out: F64) -> None:
-        """Write the reference row displaced by ``z`` into ``out`` (same length)."""
-        out[:] = self.ref
+    def insert(self, z: F64, out: LoopState) -> None:
+        """Make ``out`` the reference state displaced by ``z``."""
+        out.assign(self.ref)
         rot = z[:3]
         ang = float(np.linalg.norm(rot))
-        if ang > 0.0:
-            dq = np.concatenate([[math.cos(0.5 * ang)], math.sin(0.5 * ang) * rot / ang])
-        else:
-            dq = np.array([1.0, 0.0, 0.0, 0.0])
-        out[self.q_at:self.q_at + 4] = _quat_mul(self.ref[self.q_at:self.q_at + 4], dq)
-        k = 3 + len(self.plain)
-        out[self.plain] += z[3:k]
+        dq = (np.concatenate([[math.cos(0.5 * ang)], math.sin(0.5 * ang) * rot / ang])
+              if ang > 0.0 else np.array([1.0, 0.0, 0.0, 0.0]))
+        out.quat[:] = _quat_mul(self.q0, dq)
+        k = 3 + self.n_plant
+        out.set_plant_values(self.plant0 + z[3:k])
+        out.row[self.ctrl_slots] += z[k:k + 3]
         if self.sensor_slots:
-            out[self.sensor_slots] += z[k:]
+            out.row[self.sensor_slots] += z[k + 3:]
 
 
 def _quat_mul(a: F64, b: F64) -> F64:
@@ -423,37 +580,28 @@ def _quat_conj(q: F64) -> F64:
 # -------------------------------------------------------------------------------------------
 # Linearisation
 # -------------------------------------------------------------------------------------------
-def refresh_truth(row: F64) -> None:
-    """Rewrite the vehicle's TRUTH row from its plant state (after the state was displaced)."""
-    plant_truth(row[V.pc:V.pc + VN.pc], row[V.ps:V.ps + VN.ps], row[V.tr:V.tr + VN.tr], True,
-                row[V.pw:V.pw + VN.pw])
-
-
 class PeriodMap:
-    """Phi: z -> z after T, the compiled loop run from a reference row displaced by z.
+    """Phi: z -> z after T, the compiled loop run from a reference state displaced by z.
 
     Args:
-        row: the vehicle at a control-period boundary (the reference, z = 0).
-        plans: the phase table.
+        ref: the loop at a control-period boundary (the reference, z = 0).
     """
 
-    def __init__(self, row: F64, plans: F64) -> None:
-        self.coords = Coordinates(row)
-        self.plans = plans
-        self.T, self.n_steps = map_period(row)
-        self.k0 = int(row[V.ls + LS.k])
-        self.buf = row.copy()
-        self.noise = _noise()
+    def __init__(self, ref: LoopState) -> None:
+        self.coords = Coordinates(ref)
+        self.T, self.n_steps = map_period(ref.row)
+        self.k0 = ref.k
+        self.buf = ref.copy()
 
     def __call__(self, z: F64) -> F64:
         """Phi(z) (n,)."""
         self.coords.insert(z, self.buf)
-        refresh_truth(self.buf)
-        sn.reset_noise_cursor(self.buf[lp.V_SS:])
-        advance(self.buf, self.plans, self.k0 + self.n_steps, self.noise)
-        if self.buf[V.ls + LS.done] != 0.0:
-            raise LoopStoppedError("the analysed push stopped (diverged or flipped) within one "
-                                   "period")
+        self.buf.refresh_truth()
+        sn.reset_noise_cursor(self.buf.row[lp.V_SS:])
+        self.buf.advance(self.k0 + self.n_steps)
+        if self.buf.stopped:
+            raise LoopStoppedError("the analysed push stopped (diverged, flipped or warned) "
+                                   "within one period")
         return self.coords.extract(self.buf)
 
     def jacobian(self, z: F64) -> F64:
@@ -469,28 +617,21 @@ class PeriodMap:
 
     def rebase(self, z: F64) -> PeriodMap:
         """The same map about the reference displaced by ``z``."""
-        row = self.buf.copy()
-        self.coords.insert(z, row)
-        refresh_truth(row)
-        out = PeriodMap.__new__(PeriodMap)
-        out.coords = Coordinates(row)
-        out.plans, out.T, out.n_steps, out.k0 = self.plans, self.T, self.n_steps, self.k0
-        out.buf, out.noise = row.copy(), self.noise
-        return out
+        st = self.buf.copy()
+        self.coords.insert(z, st)
+        st.refresh_truth()
+        return PeriodMap(st)
 
 
 def equilibrium(pm: PeriodMap) -> tuple[PeriodMap, F64, float]:
     """The map rebased at its fixed point (Newton), the Jacobian there and the residual."""
     z = np.zeros(pm.coords.n)
     A = pm.jacobian(z)
-    res = math.inf
     for _ in range(NEWTON_ITERS):
         g = pm(z) - z
-        res = float(np.abs(g).max())
-        if res < NEWTON_TOL:
+        if float(np.abs(g).max()) < NEWTON_TOL:
             break
-        dz = np.linalg.lstsq(A - np.eye(len(z)), -g, rcond=1e-12)[0]
-        z = z + dz
+        z = z + np.linalg.lstsq(A - np.eye(len(z)), -g, rcond=1e-12)[0]
     pm2 = pm.rebase(z)
     A = pm2.jacobian(np.zeros(pm2.coords.n))
     res = float(np.abs(pm2(np.zeros(pm2.coords.n))).max())
@@ -518,6 +659,20 @@ def mode_label(v: NDArray[np.complex128], s: complex, coords: Coordinates, x_T: 
     return name
 
 
+def settled(params: PlatformParams, case: StabilityCase) -> LoopState:
+    """The case's loop after :data:`SETTLE_S` from its equilibrium guess.
+
+    Raises:
+        LoopStoppedError: the loop stopped while settling.
+    """
+    st = pack_push(params, case)
+    rate = float(st.row[V.lc + lp.LC.rate])
+    st.advance(round(SETTLE_S * rate))
+    if st.stopped:
+        raise LoopStoppedError(f"push at {case.push_N} N: the loop stopped while settling")
+    return st
+
+
 def linearise(params: PlatformParams, case: StabilityCase) -> Linearisation:
     """The closed loop of ``case`` linearised about its steady push (module docstring).
 
@@ -527,23 +682,17 @@ def linearise(params: PlatformParams, case: StabilityCase) -> Linearisation:
 
     Raises:
         ComshiftInputError: a case :func:`check_case` refuses.
-        RuntimeError: the loop saturates, stops, or has no periodic sensor schedule.
+        LoopStoppedError: the loop stops (diverges, saturates) before or during the analysis.
+        RuntimeError: the sensor schedule is not periodic.
     """
-    veh = pack_push(params, case)
-    row = veh.row
-    rate = float(row[V.lc + lp.LC.rate])
-    noise = _noise()
-    advance(row, veh.table, round(SETTLE_S * rate), noise)
-    if row[V.ls + LS.done] != 0.0:
-        raise LoopStoppedError(f"push at {case.push_N} N: the loop stopped while settling")
-    pm, A, res = equilibrium(PeriodMap(row, veh.table))
+    pm, A, res = equilibrium(PeriodMap(settled(params, case)))
     mu, vecs = np.linalg.eig(A)
     keep = np.abs(mu) > MU_FLOOR
     mu, vecs = mu[keep], vecs[:, keep]
     s = np.log(mu.astype(complex)) / pm.T
     x_T = params.tip_x_m
     labels = tuple(mode_label(vecs[:, i], complex(s[i]), pm.coords, x_T) for i in range(len(mu)))
-    f_n = float(pm.buf[V.tr + _T.f_n])
+    f_n = float(pm.buf.row[V.tr + _T.f_n])
     return Linearisation(case, f_n, pm.T, mu, s, labels, A, res)
 
 
@@ -729,31 +878,29 @@ def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: 
     """
     if kick not in KICKS:
         raise ComshiftInputError(f"stability kick '{kick}': choose one of {', '.join(KICKS)}")
-    veh = pack_push(params, case)
-    row = veh.row
+    st = settled(params, case)
+    row = st.row
     rate = float(row[V.lc + lp.LC.rate])
-    noise = _noise()
-    k = round(SETTLE_S * rate)
-    advance(row, veh.table, k, noise)
+    k = st.k
     i = KICKS.index(kick)
     tr = row[V.tr:V.tr + VN.tr]
     ref = pose_of(tr)[i]
-    ps = row[V.ps:V.ps + VN.ps]
     if i < 3:
-        ps[_PS.x + _X.p_WB + i] += size
+        plant = st.plant_values()
+        plant[i] += size  # p_WB leads the plant values on both engines
+        st.set_plant_values(plant)
     else:
         axis = np.zeros(3)
         axis[i - 3] = 1.0
         dq = np.concatenate([[math.cos(0.5 * size)], math.sin(0.5 * size) * axis])
-        q = ps[_PS.x + _X.q_WB:_PS.x + _X.q_WB + 4]
-        q[:] = _quat_mul(q.copy(), dq)
-    refresh_truth(row)
+        st.quat[:] = _quat_mul(st.quat.copy(), dq)
+    st.refresh_truth()
     n = round(duration_s * rate)
     dev = np.full(n, np.nan)
     stopped = False
     for j in range(n):
-        advance(row, veh.table, k + j + 1, noise)
-        if row[V.ls + LS.done] != 0.0:
+        st.advance(k + j + 1)
+        if st.stopped:
             stopped = True
             break
         dev[j] = pose_of(tr)[i] - ref
@@ -825,7 +972,7 @@ class StabilityAnalysis:
                        "v_eps_m_s": b.v_eps_m_s, "tip_x_m": self.params.tip_x_m,
                        "K_R": list(self.params.control.K_R), "K_I": list(self.params.control.K_I),
                        "K_w": list(self.params.control.K_w), "c2": self.params.control.c2,
-                       "engine": "reference"},
+                       "engine": b.engine},
             "closed_forms_N": closed_forms(self.params),
             "critical_N": self.critical,
             "force_sweep": self.growth_table(),

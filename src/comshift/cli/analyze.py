@@ -170,6 +170,8 @@ def _register_stability(psub: argparse._SubParsersAction) -> None:
     add_params_arg(s)
     s.add_argument("--projection", choices=("desired", "measured"), default="desired",
                    help="angles of the desired-roll force projection (desired: as implemented)")
+    s.add_argument("--engine", choices=("reference", "mujoco"), default="reference",
+                   help="plant: reference (regularised friction) or mujoco (soft contact)")
     s.add_argument("--sensors", choices=("realistic", "ideal"), default="realistic",
                    help="sensor suite (realistic: sampling, latency, filter; no noise)")
     s.add_argument("--friction", type=float, metavar="MU",
@@ -238,7 +240,7 @@ def _stability(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     case = StabilityCase(friction=args.friction, plate_l_m=args.plate, latency_s=args.latency,
                          projection=args.projection, sensors=args.sensors,
-                         v_eps_m_s=args.v_eps)
+                         v_eps_m_s=args.v_eps, engine=args.engine)
     if not (math.isfinite(args.v_eps) and args.v_eps > 0):
         raise ComshiftInputError(f"--v-eps {args.v_eps}: must be > 0")
     res = analyse(params, case, _force_grid(args.forces), _sweeps(args.sweep))
@@ -247,7 +249,7 @@ def _stability(args: argparse.Namespace) -> int:
         print_json(data)
     else:
         inp = data["inputs"]
-        print(f"# platform {inp['platform']}: reference plant, mu {inp['friction']:g}, "
+        print(f"# platform {inp['platform']}: {inp['engine']} plant, mu {inp['friction']:g}, "
               f"plate {inp['plate_l_m']:g} m, {inp['projection']} angles in the force "
               f"projection, {inp['sensors']} sensors (+{inp['latency_added_s']:g} s)")
         cf = data["closed_forms_N"]

@@ -1,7 +1,9 @@
 """``comshift reproduce``: re-run the paper's analyses and experiments and write a report.
 
 Stages: the wrench analysis, the free-flight tests, Scenario 1, Scenario 2, a small set of
-sensitivity reruns (what would make the simulation disagree less with the paper), the h_f table,
+sensitivity reruns (what would make the simulation disagree less with the paper), the linearised
+push (critical force per mode), Scenario 2's approach transient and the force-estimate bias
+hypothesis (the paper's stand coefficients), the h_f table,
 then ``report.md``, ``report.html`` (figures embedded, no server needed) and ``results.json``.
 A failing stage is reported and the others still run.
 """
@@ -13,7 +15,7 @@ import math
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -233,18 +235,174 @@ def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     return rows
 
 
-def pitch_stiffness(params: PlatformParams) -> dict[str, float]:
-    """Pitch stiffnesses of a level push [N m/rad] and the force where the wall's wins.
+#: Cases of the linearised push the report shows: (key, label, projection, friction or None
+#: for the platform's, engine).
+STABILITY_CASES: list[tuple[str, str, str, float | None, str]] = [
+    ("implemented", "as implemented: desired angles, wall friction", "desired", None,
+     "reference"),
+    ("frictionless", "desired angles, frictionless wall", "desired", 0.0, "reference"),
+    ("measured_frictionless", "measured angles (literal), frictionless wall", "measured", 0.0,
+     "reference"),
+    ("measured", "measured angles (literal), wall friction", "measured", None, "reference"),
+    ("mujoco_implemented", "MuJoCo, as implemented", "desired", None, "mujoco"),
+    ("mujoco_measured", "MuJoCo, measured angles (literal)", "measured", None, "mujoco"),
+]
+#: The lower-rotor efficiency of the bias hypothesis [-] (issue 12: thrust stand at eta 0.85).
+BIAS_ETA = 0.85
+#: The position offset the paper's Scenario 1 points fit about as well [m].
+BIAS_OFFSET_M = 0.067
 
-    The normal force f at the tip, (L + L0) ahead of O_B, gives a destabilising pitch stiffness
-    f (L + L0) (pitching tilts its lever arm); the attitude law's K_R,y resists. With the tip pinned
-    by friction, pitching must also lift O_B against the impedance K_z: K_z (L + L0)^2 more.
+
+def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> dict[str, Any]:
+    """The linearised push (:mod:`comshift.analysis.stability`) for :data:`STABILITY_CASES`.
+
+    Both plants (the reference plant's regularised friction, MuJoCo's soft contact), the sensors
+    without noise, the controller as compiled. Per case: the
+    critical force of each mode [N] (None: stable on the grid) and, for the implemented case,
+    the slow creep mode's period at 20 N [s]; the frictionless closed forms; the figure of the
+    implemented case (growth rate against force, critical force against friction).
     """
-    x_T = params.tip_x_m
-    k_R = params.control.K_R[1]
-    return {"K_R_pitch_Nm_rad": k_R, "tip_x_m": x_T,
-            "critical_force_frictionless_N": k_R / x_T,
-            "friction_pinned_extra_Nm_rad": params.control.K_p[2] * x_T**2}
+    from comshift.analysis import stability as sa
+
+    if smoke:
+        forces: tuple[float, ...] = (4.0, 8.0, 12.0)
+    elif fast:
+        forces = tuple(float(f) for f in range(2, 42, 2))
+    else:
+        forces = sa.DEFAULT_FORCES
+    out: dict[str, Any] = {"forces_N": list(forces), "K_y_N_m": params.control.K_p[1],
+                           "tip_x_m": params.tip_x_m,
+                           "closed_forms_N": sa.closed_forms(params), "cases": {}}
+    for key, label, projection, mu, engine in (STABILITY_CASES[:1] if smoke
+                                               else STABILITY_CASES):
+        case = sa.StabilityCase(projection=projection, friction=mu, engine=engine)
+        sweeps = {"friction": (0.0, 0.2, 0.4, 0.8)} if key == "implemented" and not smoke else {}
+        res = sa.analyse(params, case, forces, sweeps)
+        entry: dict[str, Any] = {"label": label, "projection": projection, "engine": engine,
+                                 "friction": params.contact.friction if mu is None else mu,
+                                 "critical_N": res.critical}
+        if key == "implemented":
+            sa.plot_stability(res, str(figure))
+            if not smoke:
+                lin = sa.linearise(params, replace(case, push_N=20.0))
+                creep = [z for z, lb in zip(lin.s, lin.labels, strict=True) if lb == "creep"]
+                if creep:
+                    z = max(creep, key=lambda c: c.real)
+                    entry["creep_at_20N"] = {"re_s_1_s": float(z.real),
+                                             "period_s": (2 * math.pi / abs(z.imag)
+                                                          if z.imag else None)}
+                entry["friction_sweep"] = res.sweeps
+        out["cases"][key] = entry
+    return out
+
+
+def impact(res: RunResult, phase: str = "dp_0.2") -> dict[str, Any]:
+    """The approach transient of a push phase: first contact, approach speed, peak force.
+
+    Args:
+        res: a run whose phase ``phase`` brings the tip onto the wall.
+        phase: the phase's name.
+
+    Returns:
+        ``t_contact_s`` (first contact at or after the phase start), ``approach_speed_m_s`` (the
+        tip's speed into the wall then, from O_B's velocity along -n_W), ``peak_N`` and
+        ``peak_t_s`` (the largest normal force within 3 s of the contact), ``steady_N`` (the
+        phase's settled mean), ``set_point_speed_m_s`` (the depth ramp's rate).
+    """
+    ph = next(p for p in res.summary["phases"] if p["name"] == phase)
+    log = res.log
+    seg = log[(log.t_s >= ph["t_start_s"]) & (log.t_s < ph["t_end_s"])]
+    touch = seg[seg.in_contact > 0.5]
+    if touch.empty:
+        return {"t_contact_s": None}
+    t0 = float(touch.t_s.iloc[0])
+    i0 = touch.index[0]
+    wall = res.setup.scenario.wall
+    n_W = np.array([-math.cos(math.radians(wall.yaw_deg)), -math.sin(math.radians(wall.yaw_deg)),
+                    0.0])
+    v = log.loc[max(i0 - 1, log.index[0]), [f"v_WB_W_{a}_m_s" for a in "xyz"]].to_numpy(float)
+    win = seg[(seg.t_s >= t0) & (seg.t_s < t0 + 3.0)]
+    k = int(np.argmax(win.f_n_N.to_numpy()))
+    spec = next(p for p in res.setup.scenario.phases if p.name == phase)
+    rate = None
+    if spec.ramp_s > 0:  # the set point's speed along -n_W over the depth ramp
+        p_D = seg[[f"p_WD_W_{a}_m" for a in "xyz"]].to_numpy(float)
+        t = seg.t_s.to_numpy(float)
+        j = int(np.searchsorted(t, t[0] + spec.ramp_s - 1e-9))
+        j = min(j, len(t) - 1)
+        rate = float(-(p_D[j] - p_D[0]) @ n_W / (t[j] - t[0])) if t[j] > t[0] else None
+    return {"t_contact_s": t0, "approach_speed_m_s": float(-(v @ n_W)),
+            "peak_N": float(win.f_n_N.iloc[k]), "peak_t_s": float(win.t_s.iloc[k]),
+            "steady_N": ph.get("f_contact_mean_N"), "set_point_speed_m_s": rate,
+            "foam_k_N_m": res.setup.plant_params.contact.stiffness_n_m,
+            "mass_kg": res.setup.plant_params.mass.total_kg}
+
+
+def bias_hypothesis(rows: list[dict[str, Any]], params: PlatformParams) -> dict[str, Any]:
+    """The paper's Scenario 1 points against two explanations of their excess over K_x dp.
+
+    Per row: paper / simulated; the stand-coefficient bias 2 / (1 + eta) at eta =
+    :data:`BIAS_ETA`; and (f + K_x dz / (1 + K_x / k)) / f for a :data:`BIAS_OFFSET_M` offset.
+    The RMS of log(paper / (simulated x hypothesis)) over the rows says which fits better.
+    """
+    from comshift.estimation.observer import stand_bias
+
+    K, k = params.control.K_p[0], params.contact.stiffness_n_m
+    df = K * BIAS_OFFSET_M / (1 + K / k)
+    out_rows, e_stand, e_offset, e_none = [], [], [], []
+    bias = stand_bias(BIAS_ETA)
+    for r in rows:
+        f, fp = r.get("f_sim_mean_N"), r.get("f_paper_N")
+        if r["scenario"] != "scenario1" or not f or r["phase"] == "plate_to_0.18":
+            continue
+        off = (f + df) / f
+        out_rows.append({"phase": r["phase"], "dp_m": r["dp_m"], "paper_over_sim": fp / f,
+                         "stand_bias": bias, "offset_ratio": off})
+        e_stand.append(math.log(fp / (f * bias)))
+        e_offset.append(math.log(fp / (f + df)))
+        e_none.append(math.log(fp / f))
+
+    def rms(e: list[float]) -> float | None:
+        return math.sqrt(sum(x * x for x in e) / len(e)) if e else None
+
+    return {"eta": BIAS_ETA, "stand_bias": bias, "offset_m": BIAS_OFFSET_M,
+            "offset_force_N": df, "rows": out_rows, "rms_log_error": {
+                "none": rms(e_none), "stand": rms(e_stand), "offset": rms(e_offset)}}
+
+
+def pipeline_reading(engine: str, fast: bool, smoke: bool) -> dict[str, Any]:
+    """What the paper's pipeline would have read: the dp = 0.8 m push with lower rotors at eta.
+
+    The plant's lower rotors give :data:`BIAS_ETA` of the stand's thrust; the controller keeps
+    the stand's model (eta = 1, pairs spin alike); the observer runs twice on the same log, with
+    the stand coefficients on all eight rotors (the paper's pipeline) and with the plant's true
+    rotor model. Means over the settled push [N].
+    """
+    from comshift.estimation.observer import add_estimates, stand_coefficients
+    from comshift.params import with_overrides
+
+    name = "sensitivity-v1"
+    sets: dict[str, Any] = smoke_sets(name) if smoke else {}
+    if fast and not smoke:
+        sets["phases.3.duration_s"] = 6.0
+    sets["plant.rotor.coaxial_efficiency"] = BIAS_ETA
+    res = run(resolve(load_scenario(name), sets=sets, engine=engine), observer=False)
+    ph = next(p for p in res.summary["phases"] if p["name"] == "push")
+    log = res.log
+    win = (log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)
+    cp = res.setup.controller_params
+    wall = res.setup.scenario.wall
+    n_W = np.array([-math.cos(math.radians(wall.yaw_deg)), -math.sin(math.radians(wall.yaw_deg)),
+                    0.0])
+    stand = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
+    true_model = add_estimates(log, with_overrides(cp, {"rotor.coaxial_efficiency": BIAS_ETA}),
+                               n_W)
+    K, k = cp.control.K_p[0], cp.contact.stiffness_n_m
+    return {"eta": BIAS_ETA, "dp_m": 0.8, "outcome": res.summary["outcome"],
+            "f_true_N": float(log.f_n_N[win].mean()),
+            "f_stand_estimate_N": float(stand.f_n_est_N[win].mean()),
+            "f_true_model_estimate_N": float(true_model.f_n_est_N[win].mean()),
+            "f_impedance_N": K * 0.8 / (1 + K / k)}
 
 
 def reproduce(
@@ -328,7 +486,16 @@ def reproduce(
         data["envelope"] = {"nominal": env.rows(),
                             "thrust_limit_5.55N": push_envelope(low, points=2).rows()}
         data["static_demand_dp_0.8"] = static_demand(params, 0.8)
-        data["pitch_stiffness"] = pitch_stiffness(params)
+
+    def stab(st: Stage) -> None:
+        data["stability"] = stability(params, fast, smoke, out / "figures" / "stability.png")
+        data["figures"]["stability"] = "figures/stability.png"
+
+    def bias(st: Stage) -> None:
+        if "scenario2" in results:
+            data["impact"] = impact(results["scenario2"])
+        data["bias"] = bias_hypothesis(data.get("forces", []), params)
+        data["bias"]["pipeline"] = pipeline_reading(engine, fast, smoke)
 
     def hf(st: Stage) -> None:
         data["hf"] = hf_rows(results, params)
@@ -339,6 +506,8 @@ def reproduce(
     _stage(stages, f"Scenario 2 ({names['scenario2']})", scenario("scenario2"), say)
     _stage(stages, "push forces against the paper (figure reaction)", reaction, say)
     _stage(stages, "sensitivity reruns and envelope", sens, say)
+    _stage(stages, "linearised stability (comshift analyze stability)", stab, say)
+    _stage(stages, "approach transient and force-estimate bias", bias, say)
     _stage(stages, "h_f comparison table", hf, say)
     data["stages"] = [{"name": s.name, "ok": s.ok and not s.message.startswith("outcome"),
                        "seconds": s.seconds, "message": s.message} for s in stages]

@@ -148,12 +148,7 @@ def differences(data: dict[str, Any]) -> list[Block]:
     if s2:
         r02 = next((r for r in s2 if r["dp_m"] == 0.2), None)
         if r02 and r02["f_impedance_N"]:
-            items.append(
-                f"**Scenario 2 forces.** The paper reports {r02['f_paper_N']:.0f} N at "
-                f"dp = 0.2 m, {r02['f_paper_N'] / r02['f_impedance_N']:.1f} times "
-                f"K_x dp = {r02['f_impedance_N']:.1f} N; the simulation gives "
-                f"{r02['f_sim_mean_N']:.1f} N. No parameter of the model explains a factor of "
-                "two at a small depth; we report the disagreement rather than tune for it.")
+            items.append(_scenario2_text(r02, data.get("impact")))
         r08 = next((r for r in s2 if r["dp_m"] == 0.8), None)
         if r08 and r08["stable"]:
             items.append(
@@ -167,16 +162,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
                 "**Scenario 2 at dp = 0.8 m** is unstable in the simulation too (contact "
                 f"fraction {_f(r08['contact_fraction'])}, force std {_f(r08['f_sim_std_N'])} N, "
                 f"peak {_f(r08['f_sim_max_N'])} N), as the paper reports.")
-    ps = data.get("pitch_stiffness")
-    if ps:
-        items.append(
-            "**Wall friction stabilises the push.** The normal force f at the tip, "
-            f"{ps['tip_x_m']:.3f} m ahead of O_B, adds a destabilising pitch stiffness "
-            f"f (L + L0), which exceeds the attitude gain K_R,y = {ps['K_R_pitch_Nm_rad']:.1f} "
-            f"N m/rad above f = {ps['critical_force_frictionless_N']:.1f} N. With friction the "
-            "tip is pinned, and pitching must lift O_B against K_z: "
-            f"{ps['friction_pinned_extra_Nm_rad']:.0f} N m/rad more. The frictionless and "
-            "low-friction reruns below show the consequence, for either CoM position.")
+    items += _stability_items(data.get("stability"))
+    items += _bias_items(data.get("bias"))
     sens = data.get("sensitivity")
     if sens:
         by = {}
@@ -224,7 +211,10 @@ def differences(data: dict[str, Any]) -> list[Block]:
     items.append(
         "**Force estimate.** The estimated force is the momentum-based observer run offline on "
         "what the vehicle measured (rotor-speed feedback, encoders, motion capture), as the paper "
-        "did; its bias per phase is in results.json (`f_est_bias_N`).")
+        "did, with the controller's rotor model; its bias per phase is in results.json "
+        "(`f_est_bias_N`). The paper's own pipeline (stand coefficients on all eight rotors) is "
+        "the observer option `thrust_coefficients=stand_coefficients(params)`; see the bias "
+        "item above.")
     items.append(
         "**Assumed values.** Plate mass 0.8775 kg, W = 0.16 m, L0 = 0.40 m, k_t = 1.2e-5, "
         "k_b/k_t = 0.017 m, Omega_max = 1000 rad/s, motor 0.03 s, servo 0.05 s and 5.5 rad/s, "
@@ -232,6 +222,135 @@ def differences(data: dict[str, Any]) -> list[Block]:
         "(docs/conventions.md; `comshift params show` lists every value and its source).")
     b.append(("ul", items))
     return b
+
+
+def _scenario2_text(r02: dict[str, Any], imp: dict[str, Any] | None) -> str:
+    """Scenario 2's 10 N at dp = 0.2 m against the steady push and the approach transient."""
+    text = (f"**Scenario 2 at dp = 0.2 m.** The paper reports {r02['f_paper_N']:.0f} N, "
+            f"{r02['f_paper_N'] / r02['f_impedance_N']:.1f} times K_x dp / (1 + K_x / k) = "
+            f"{r02['f_impedance_N']:.1f} N; the simulated steady force is "
+            f"{_f(r02['f_sim_mean_N'])} N. ")
+    if not imp or imp.get("t_contact_s") is None:
+        return text + "The approach transient was not measured (no contact in the phase)."
+    v, k, m = imp["approach_speed_m_s"], imp["foam_k_N_m"], imp["mass_kg"]
+    spring_mass = v * (k * m) ** 0.5
+    peak = imp["peak_N"]
+    where = ("between the steady force and the impact peak" if r02["f_sim_mean_N"] is not None
+             and r02["f_sim_mean_N"] <= r02["f_paper_N"] <= peak else
+             "above the impact peak too" if r02["f_paper_N"] > peak else "below the impact peak")
+    return text + (
+        f"In the approach transient the tip reaches the wall at {v:.3f} m/s (the depth ramp "
+        f"moves the set point at {_f(imp['set_point_speed_m_s'], 3)} m/s) and the normal force "
+        f"peaks at {peak:.1f} N, {imp['peak_t_s'] - imp['t_contact_s']:.2f} s after first "
+        f"contact (a rigid {m:.2f} kg body on the {k:.0f} N/m foam would peak at "
+        f"v sqrt(k m) = {spring_mass:.1f} N; the impedance softens it). The paper's value lies "
+        f"{where}: a reading taken during the impact, not in the settled push, would explain it.")
+
+
+def _stability_items(stab: dict[str, Any] | None) -> list[str]:
+    """The stability items, from the linearised push (data['stability'])."""
+    if not stab:
+        return []
+    cf, cases = stab["closed_forms_N"], stab["cases"]
+    top = stab["forces_N"][-1]
+
+    def crit(key: str, mode: str) -> str:
+        """``mode buckles at X N`` in words, for one case."""
+        c = cases.get(key)
+        if c is None:
+            return f"{mode}: not computed"
+        v = c["critical_N"].get(mode)
+        if v is None:
+            return f"{mode} does not buckle up to {top:.0f} N"
+        return (f"{mode} is unstable already at {-v:.0f} N" if v < 0
+                else f"{mode} buckles at {v:.1f} N")
+
+    impl = cases.get("implemented", {})
+    mu = impl.get("friction")
+    K_y, x_T = stab.get("K_y_N_m"), stab.get("tip_x_m")
+    pinned = (cf["yaw_static_N"] + K_y * x_T) if K_y is not None and x_T else None
+    text = (
+        "**Stability of the push (the closed loop linearised about a steady push, `comshift "
+        "analyze stability`: sensor delays, actuator lags and the controller as compiled).** "
+        f"Reference plant without friction: {crit('frictionless', 'yaw')} (closed form "
+        f"(K_R,z + K_I,z) / x_T = {cf['yaw_static_N']:.2f} N, {cf['yaw_routh_N']:.2f} N with the "
+        f"integral's c2 share by Routh's criterion), {crit('frictionless', 'pitch')} "
+        f"((K_R,y + K_I,y) / x_T = {cf['pitch_static_N']:.2f} N, Routh "
+        f"{cf['pitch_routh_N']:.2f} N): yaw goes first. An earlier version of this report said "
+        "the normal force's pitch stiffness f (L + L0) beats K_R,y above 9.3 N: that drops "
+        "K_I's share (the integral of e_w contributes K_I e_R) and misses yaw. As implemented, "
+        "the desired-roll step projects F* with the desired theta*, psi*: where friction holds "
+        "the tip the rotor force turns with the body and cancels the f x_T moment, leaving "
+        "K_R + K_I + K_y x_T^2 with no force threshold (MuJoCo, whose contact holds the tip: "
+        f"{crit('mujoco_implemented', 'yaw')}). Read literally (measured angles) the force stays"
+        " fixed in W and the pinned tip only adds K_y x_T^2: MuJoCo gives "
+        f"{crit('mujoco_measured', 'yaw')}"
+        + (f" against the closed form (K_R,z + K_I,z + K_y x_T^2) / x_T = {pinned:.2f} N"
+           if pinned else "")
+        + f"; on the reference plant (mu = {_f(mu)}) {crit('measured', 'yaw')}. The choice of "
+        "reading is documented in docs/conventions.md; the implemented one is the stable one.")
+    creep = impl.get("creep_at_20N")
+    text2 = (
+        "**The reference plant's friction does not hold the tip.** Its regularised Coulomb "
+        "friction is a damper of mu f_n / v_eps; the linearised push has a slow lateral creep "
+        f"mode (as implemented: {crit('implemented', 'creep')}"
+        + (f"; at 20 N growth {creep['re_s_1_s']:.4f} 1/s, period "
+           f"{_f(creep['period_s'], 0)} s" if creep and creep.get("period_s") else "")
+        + f"), and {crit('implemented', 'pitch')} as the tip slides vertically: the tip drifts "
+        "sideways and yaw creeps during long pushes above the creep threshold while the "
+        "force-based verdict calls the phase stable. On MuJoCo, "
+        f"{crit('mujoco_implemented', 'creep').replace('creep', 'its slow lateral mode')}.")
+    sweep = impl.get("friction_sweep") or []
+    if sweep:
+        cells = [f"mu {r['value']:g}: creep {_crit_cell(r['critical_N'].get('creep'))}, yaw "
+                 f"{_crit_cell(r['critical_N'].get('yaw'))}, pitch "
+                 f"{_crit_cell(r['critical_N'].get('pitch'))}"
+                 + (f", the explicit integration fails from "
+                    f"{_crit_cell(r['critical_N']['stopped'])}"
+                    if r["critical_N"].get("stopped") else "") for r in sweep]
+        text2 += (" Reference plant, critical forces against friction: " + "; ".join(cells)
+                  + ".")
+    return [text, text2]
+
+
+def _crit_cell(v: float | None) -> str:
+    if v is None:
+        return "none"
+    return f"< {-v:.0f} N" if v < 0 else f"{v:.1f} N"
+
+
+def _bias_items(bias: dict[str, Any] | None) -> list[str]:
+    """The force-estimate bias hypothesis with numbers (data['bias'])."""
+    if not bias:
+        return []
+    rows = bias["rows"]
+    ratios = ", ".join(f"{r['paper_over_sim']:.2f} (dp {r['dp_m']:g})" for r in rows)
+    e = bias["rms_log_error"]
+
+    def pct(x: float | None) -> str:
+        return "-" if x is None else f"{100 * x:.1f} %"
+
+    text = (
+        "**Why the paper's forces sit above K_x dp: a bias of its force estimate.** Paper over "
+        f"simulated force in Scenario 1: {ratios or '-'}. The paper's pipeline estimated the force"
+        " from rotor thrusts with thrust-stand coefficients on all eight rotors; if the lower "
+        f"rotor of each coaxial pair gives eta = {bias['eta']:g} of the stand's thrust at the "
+        f"same speed, the estimate reads 2 / (1 + eta) = {bias['stand_bias']:.3f} of the true "
+        f"force. A position offset of {100 * bias['offset_m']:.1f} cm in dp adds "
+        f"{bias['offset_force_N']:.2f} N instead. RMS log error of the paper's points: "
+        f"{pct(e['none'])} as simulated, {pct(e['stand'])} with the stand bias, "
+        f"{pct(e['offset'])} with the offset.")
+    pl = bias.get("pipeline")
+    if pl:
+        text += (
+            f" Rerun at dp = {pl['dp_m']:g} m with the plant's lower rotors at {pl['eta']:g} and "
+            f"the controller on the stand's model (outcome {pl['outcome']}): the true force is "
+            f"{pl['f_true_N']:.2f} N (K_x dp in series with the foam: {pl['f_impedance_N']:.2f} N:"
+            " the lost lower-rotor thrust lowers the push), the paper's pipeline would read "
+            f"{pl['f_stand_estimate_N']:.2f} N ({pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} "
+            f"of it; closed form {bias['stand_bias']:.3f}), the true rotor model "
+            f"{pl['f_true_model_estimate_N']:.2f} N.")
+    return [text]
 
 
 def _demand_text(rows: list[dict[str, float]] | None) -> str:
