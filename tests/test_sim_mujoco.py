@@ -31,9 +31,12 @@ def set_state(m, d, *, tilt=0.0, plate=0.0, thrust=None, rpy_quat=(1, 0, 0, 0)):
     mujoco.mj_forward(m, d)
 
 
-@pytest.mark.parametrize("eta", [1.0, 0.8])
-def test_actuator_wrench_equals_analytic_map(eta):
-    p = with_overrides(P, {"rotor.coaxial_efficiency": eta})
+@pytest.mark.parametrize("over", [
+    {"rotor.coaxial_efficiency": 1.0}, {"rotor.coaxial_efficiency": 0.8},
+    {"rotor.coaxial_efficiency": 0.9, "aero.pair_efficiency": [0.95, 0.9, 0.85, 0.8],
+     "aero.pair_drag_factor": [1.2, 0.9, 1.1, 1.3]}])
+def test_actuator_wrench_equals_analytic_map(over):
+    p = with_overrides(P, over)
     m, d = compile_model(p)
     rng = np.random.default_rng(1)
     k_t = thrust_coefficients(p)

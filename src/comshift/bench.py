@@ -140,7 +140,7 @@ def mujoco_closed_and_raw(setup: Any) -> dict[str, Any]:
         v = speeds[phase[k]]
         for j in range(n_sub):
             mj_controls(plant.config, ms, omega[k], tilt[k], plate[k], v is not None,
-                        0.0 if v is None else v, controls[k * n_sub + j])
+                        0.0 if v is None else v, plant.state.row, controls[k * n_sub + j])
     m, d = plant.model, plant.data
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.empty(mujoco.mj_stateSize(m, spec))

@@ -1,5 +1,6 @@
 """The paper's analytic model: wrench map, CoM and inertia, equations of motion."""
 
+from comshift.model.aero import drag_coefficients, thrust_coefficients
 from comshift.model.dynamics import body_accelerations, gravity_torque_B
 from comshift.model.inertia import com_offset, inertia_diag
 from comshift.model.wrench import (
@@ -20,10 +21,12 @@ __all__ = [
     "SPIN_SIGN",
     "body_accelerations",
     "com_offset",
+    "drag_coefficients",
     "gravity_torque_B",
     "inertia_diag",
     "rotor_axes",
     "rotor_positions",
+    "thrust_coefficients",
     "thrust_wrench_map",
     "wrench_map",
 ]

@@ -5,6 +5,7 @@ Rotor i (1-based) sits at p_BRi in B: front rotors at x = +L, back rotors at x =
 Front thrust axes are z_B; the back rotors 3, 4, 5, 8 tilt together about y_B to the axis
 (sin a, 0, cos a). The drag torque of rotor i is (-1)^i k_b Omega_i^2 along its thrust axis.
 Torques are taken about O_B (the centre of geometry). Arrays index rotors 0..7 for rotors 1..8.
+The per-rotor coefficients k_t,i and k_b,i (coaxial pairs) come from :mod:`comshift.model.aero`.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from comshift.jit import ijit
+from comshift.model.aero import drag_coefficients, thrust_coefficients
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -67,25 +69,22 @@ def thrust_wrench_map(alpha: ArrayLike, L: float, W: float, drag_ratio: float) -
     return np.concatenate([np.swapaxes(u, -1, -2), np.swapaxes(torque, -1, -2)], axis=-2)
 
 
-def thrust_coefficients(params: PlatformParams, coaxial_efficiency: float | None = None) -> F64:
-    """k_t,i: (8,) per-rotor thrust coefficients [N/(rad/s)^2]; lower rotors scaled by eta."""
-    eta = params.rotor.coaxial_efficiency if coaxial_efficiency is None else coaxial_efficiency
-    return params.rotor.k_t * np.where(IS_LOWER, eta, 1.0)
-
-
 def wrench_map(alpha: ArrayLike, params: PlatformParams) -> F64:
     """H(a): (..., 6, 8) with [F_a; Gamma_a] = H(a) lambda, lambda = Omega^2 [(rad/s)^2].
 
-    Paper eqs. `f_a`, `t_a` (erratum 4: 6 x 8, F_y row zero). Drag torque uses k_b of the
-    rotor; the lower rotors' thrust is scaled by ``rotor.coaxial_efficiency``.
+    Paper eqs. `f_a`, `t_a` (erratum 4: 6 x 8, F_y row zero). Column i is k_t,i times rotor i's
+    thrust axis and moment arm plus (-1)^i k_b,i times its axis (drag torque), with the
+    per-rotor coefficients of :func:`comshift.model.aero.thrust_coefficients` and
+    :func:`comshift.model.aero.drag_coefficients` (coaxial pairs).
     """
     g = params.geometry
     k_t = thrust_coefficients(params)
     A = thrust_wrench_map(alpha, g.arm_x_m, g.arm_y_m, 0.0)
-    # Thrust part scales with k_t,i; drag part uses k_b irrespective of efficiency.
+    # Thrust part scales with k_t,i; drag part with k_b,i.
     H = A * k_t
     u = rotor_axes(alpha)
-    H[..., 3:, :] += np.swapaxes(params.rotor.k_b * SPIN_SIGN[:, None] * u, -1, -2)
+    k_b = drag_coefficients(params)
+    H[..., 3:, :] += np.swapaxes((k_b * SPIN_SIGN)[:, None] * u, -1, -2)
     return H
 
 

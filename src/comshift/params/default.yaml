@@ -36,6 +36,14 @@ contact:
   stiffness_n_m: 3000.0         # assumed: foam, much stiffer than K_x
   damping_ns_m: 30.0            # assumed
   friction: 0.4                 # assumed
+aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 12); defaults off
+  pair_efficiency: [1.0, 1.0, 1.0, 1.0]   # assumed: lower-rotor thrust x this, pairs (1,6) (2,7) (3,8) (4,5)
+  pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs
+  battery_sag_per_s: 0.0        # assumed: thrust ceiling falls by this fraction per second (0 = off)
+  battery_sag_floor: 0.7        # assumed: the ceiling never falls below this fraction
+  wake_loss: 0.0                # assumed: back-rotor thrust x (1 - c_w sin^2 a) (0 = off)
+  wall_effect_gain: 0.0         # assumed: front rotors x 1 / (1 - g (R/4d)^2) (0 = off, 1 = full)
+  rotor_radius_m: 0.127         # assumed: 10" propeller
 control:
   rate_hz: 250.0                # paper
   K_p: [22.0, 22.0, 80.0]       # paper, N/m

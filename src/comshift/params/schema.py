@@ -15,6 +15,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, model_validator
 
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
+#: One value per coaxial pair, in the order (1,6), (2,7), (3,8), (4,5).
+Vec4 = tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat]
 
 
 def P(unit: str, source: str, description: str, **constraints: Any) -> Any:
@@ -130,6 +132,41 @@ class Contact(_Frozen):
     friction: Annotated[StrictFloat, P("-", "assumed", "Coulomb friction coefficient", ge=0)]
 
 
+class Aero(_Frozen):
+    """Rotor aerodynamics beyond T = k_t Omega^2 (docs/conventions.md, "Rotor aerodynamics").
+
+    Per coaxial pair j (pairs (1,6), (2,7), (3,8), (4,5)) the lower rotor's thrust coefficient is
+    k_t rotor.coaxial_efficiency pair_efficiency[j] and its drag coefficient k_b
+    pair_drag_factor[j]. The optional effects below are off at their defaults (0).
+    """
+
+    pair_efficiency: Annotated[
+        Vec4, P("-", "assumed", "lower-rotor thrust factor per pair (times coaxial_efficiency)")]
+    pair_drag_factor: Annotated[
+        Vec4, P("-", "assumed", "lower-rotor drag-torque factor per pair")]
+    battery_sag_per_s: Annotated[StrictFloat, P(
+        "1/s", "assumed", "fall of the thrust ceiling per second, fraction of the fresh one",
+        ge=0)]
+    battery_sag_floor: Annotated[StrictFloat, P(
+        "-", "assumed", "lowest thrust ceiling, fraction of the fresh one", gt=0, le=1)]
+    wake_loss: Annotated[StrictFloat, P(
+        "-", "assumed", "back-rotor thrust loss c_w sin^2(a) of the tilted wake", ge=0, lt=1)]
+    wall_effect_gain: Annotated[StrictFloat, P(
+        "-", "assumed", "front rotors near the wall: T / T_inf = 1 / (1 - g (R / 4 d)^2)",
+        ge=0, le=1)]
+    rotor_radius_m: Annotated[StrictFloat, P("m", "assumed", "propeller radius R", gt=0)]
+
+    @model_validator(mode="after")
+    def _factors(self) -> Aero:
+        for name in ("pair_efficiency", "pair_drag_factor"):
+            for i, x in enumerate(getattr(self, name)):
+                if not (math.isfinite(x) and 0.0 < x <= (1.0 if name == "pair_efficiency"
+                                                           else 10.0)):
+                    rule = "in (0, 1]" if name == "pair_efficiency" else "in (0, 10]"
+                    raise ValueError(f"aero.{name}[{i}] = {x} must be {rule}")
+        return self
+
+
 class Control(_Frozen):
     """Controller gains and rate (paper "Experiment Setup"), plus navigation-mode gains."""
 
@@ -198,6 +235,7 @@ class PlatformParams(_Frozen):
     tilt: Tilt
     plate: Plate
     contact: Contact
+    aero: Aero
     control: Control
     sensors: Sensors
 

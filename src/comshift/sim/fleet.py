@@ -388,11 +388,12 @@ def fleet_controls(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, contro
         lp.period_log(veh, plans, logs[i])
         ref, co = veh[V.ref:V.ref + VN.ref], veh[V.co:V.co + VN.co]
         mc, ms = veh[V.mc:V.mc + VN.mc], veh[V.ms:V.ms + VN.ms]
+        tr = veh[V.tr:V.tr + VN.tr]
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for j in range(control.shape[1]):
             mj_controls(mc, ms, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
-                        ref[RF.plate_speed], control[i, j])
+                        ref[RF.plate_speed], tr, control[i, j])
 
 
 @jit

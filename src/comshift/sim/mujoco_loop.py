@@ -107,7 +107,7 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
         omega = co[O.omega:O.omega + 8]
         for _ in range(n_sub):
             mj_controls(mc, ms, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
-                        ref[RF.plate_speed], ctrl)
+                        ref[RF.plate_speed], tr, ctrl)
             n_warn = 0
             for w in warning:
                 n_warn += w

@@ -14,8 +14,9 @@ Bodies (frame B of the airframe = the free joint's frame, origin O_B at the cent
   touches the wall through a stiff MuJoCo contact with the configured friction.
 
 Rotor actuators act at sites whose z axis is the thrust axis: control = thrust [N] in
-[0, eta_i k_t Omega_max^2], gear (0, 0, 1, 0, 0, (-1)^i k_b / (eta_i k_t)) so the reaction torque
-is the drag torque, with first-order dynamics (``dyntype=filterexact``, tau = motor time constant;
+[0, k_t,i Omega_max^2] (k_t,i, k_b,i: :mod:`comshift.model.aero`; the range leaves room for the
+wall effect's largest factor 1 / (1 - g / 4)), gear (0, 0, 1, 0, 0, (-1)^i k_b,i / k_t,i) so the
+reaction torque is the drag torque, with first-order dynamics (``dyntype=filterexact``, tau = motor time constant;
 on thrust, where the reference plant lags the speed).
 """
 
@@ -28,6 +29,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from comshift.errors import ComshiftInputError
+from comshift.model.aero import drag_coefficients
 from comshift.model.wrench import IS_BACK, SPIN_SIGN, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.sim.contact import Wall
@@ -124,8 +126,9 @@ def build_mjcf(
     lay = mass_layout(params)
     g, r = params.geometry, params.rotor
     L, xT = g.arm_x_m, params.tip_x_m
-    k_t = thrust_coefficients(params)
-    t_max = k_t * r.omega_max_rad_s**2
+    k_t, k_b = thrust_coefficients(params), drag_coefficients(params)
+    # room above the ceiling for the wall effect's largest factor 1 / (1 - g / 4)
+    t_max = k_t * r.omega_max_rad_s**2 / (1.0 - 0.25 * params.aero.wall_effect_gain)
     mu = params.contact.friction if friction is None else friction
     lo, hi = params.tilt.min_deg, params.tilt.max_deg
     plate_hi = g.arm_x_m + g.frame_length_m - 0.5 * g.plate_length_m
@@ -142,7 +145,7 @@ def build_mjcf(
             sites_back.append(f'<site name="{name}" pos="0 {pos[i, 1]:.10g} 0" size="0.01"/>')
         else:
             sites_front.append(f'<site name="{name}" pos="{_v(pos[i])}" size="0.01"/>')
-        ratio = SPIN_SIGN[i] * r.k_b / k_t[i]
+        ratio = SPIN_SIGN[i] * k_b[i] / k_t[i]
         actuators.append(
             f'<general name="thrust{i + 1}" site="{name}" gear="0 0 1 0 0 {ratio:.10g}" '
             f'ctrllimited="true" ctrlrange="0 {t_max[i]:.10g}" dyntype="filterexact" '

@@ -24,8 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comshift.jit import ijit
+from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
 from comshift.model.rotations import quat_to_R_into
-from comshift.model.wrench import thrust_coefficients
+from comshift.model.wrench import rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall
@@ -52,6 +53,8 @@ MJ_CONFIG = row(
     Field("q_plate", 1, "index", "", "qpos address of the plate slide"),
     Field("sensor", 1, "index", "", "sensordata address of the tip-wall force, -1 without a wall"),
     Field("n_W", 3, "-", "W", "wall outward normal"),
+    Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
+          "(comshift.model.aero)"),
 )
 MJ_STATE = row(
     "MuJoCo actuator ramps",
@@ -63,23 +66,31 @@ _M, _MS, _T = MJ_CONFIG.ix, MJ_STATE.ix, TRUTH.ix
 
 @ijit
 def mj_controls(mc: np.ndarray, ms: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: float,
-                plate_cmd: float, has_speed: bool, speed: float, ctrl: np.ndarray) -> None:
+                plate_cmd: float, has_speed: bool, speed: float, tr: np.ndarray,
+                ctrl: np.ndarray) -> None:
     """MuJoCo's controls for one physics step into ``ctrl`` (10,); the ramps in ``ms`` advance.
 
     Args:
         mc: (MJ_CONFIG.size,) configuration.
         ms: (MJ_STATE.size,) actuator ramps, advanced by one step.
-        omega_cmd: (8,) rotor speed commands [rad/s]: thrust k_t Omega^2, at most thrust_max.
+        omega_cmd: (8,) rotor speed commands [rad/s]: thrust f_i min(k_t,i Omega^2, s(t)
+            thrust_max_i) with the aerodynamic factors f_i and the battery-sag ceiling s(t) of
+            :mod:`comshift.model.aero` at the true state ``tr``.
         tilt_cmd: tilt command [rad]: clamped to the range, rate-limited.
         plate_cmd: plate command [m]: clamped to the travel, rate-limited at the screw speed.
         has_speed: a plate speed is given for this step (else the platform's).
         speed: that speed [m/s].
+        tr: (TRUTH.size,) the true state at the step's start; its ``rotor_factor`` field is
+            written (what this step applies).
         ctrl: (10,) written: 8 thrusts [N], the servo's tilt [rad], the screw's position [m].
     """
+    s = thrust_ceiling(mc, _M.aero, tr[_T.t])
+    rotor_factors_into(mc, _M.aero, tr[_T.tilt], tr, _T.p_WB, tr, _T.R_WB, tr, _T.rotor_factor)
     for i in range(8):
         th = mc[_M.k_t + i] * (omega_cmd[i] * omega_cmd[i])
-        tmax = mc[_M.thrust_max + i]
-        ctrl[i] = tmax if tmax < th else th  # NaN propagating
+        tmax = mc[_M.thrust_max + i] * s
+        th = tmax if tmax < th else th  # NaN propagating
+        ctrl[i] = th * tr[_T.rotor_factor + i]
     lo, hi = mc[_M.tilt_lo], mc[_M.tilt_hi]
     target = lo if lo > tilt_cmd else tilt_cmd
     target = hi if hi < target else target
@@ -107,7 +118,8 @@ def mj_truth(mc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray
     """The true state (TRUTH row ``tr``) of MuJoCo's state at time ``t`` [s].
 
     Rotor speeds follow from the filtered thrusts (MuJoCo's actuator activations), Omega =
-    sqrt(max(act, 0) / k_t); the push force is the contact sensor's force along the wall normal.
+    sqrt(max(act, 0) / (k_t f)) with the aerodynamic factor f that :func:`mj_controls` applied;
+    the push force is the contact sensor's force along the wall normal.
     """
     quat_to_R_into(qpos[3], qpos[4], qpos[5], qpos[6], tr[_T.R_WB:_T.R_WB + 9])
     tr[_T.t] = t
@@ -118,7 +130,10 @@ def mj_truth(mc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray
     for i in range(8):
         a = act[i]
         a = 0.0 if 0.0 > a else a  # NaN propagating
-        tr[_T.omega + i] = math.sqrt(a / mc[_M.k_t + i])
+        f = tr[_T.rotor_factor + i]
+        f = 1.0 if not f > 0.0 else f  # a row no control step has written yet
+        tr[_T.omega + i] = math.sqrt(a / (mc[_M.k_t + i] * f))
+    tr[_T.thrust_ceiling] = thrust_ceiling(mc, _M.aero, t)
     tr[_T.tilt] = qpos[int(mc[_M.q_tilt])]
     tr[_T.plate_l] = qpos[int(mc[_M.q_plate])]
     k = int(mc[_M.sensor])
@@ -200,7 +215,11 @@ class MujocoPlant:
             plate_hi=float(m.jnt_range[m.joint("plate").id][1]),
             plate_speed=params.plate.speed_m_s, dt=dt, q_tilt=q_tilt, q_plate=q_plate,
             sensor=m.sensor_adr[m.sensor(CONTACT_SENSOR).id] if wall is not None else -1,
-            n_W=wall.n_W if wall is not None else np.zeros(3))
+            n_W=wall.n_W if wall is not None else np.zeros(3),
+            aero=aero_config(params, rotor_positions(params.geometry.arm_x_m,
+                                                     params.geometry.arm_y_m),
+                             None if wall is None else wall.n_W,
+                             None if wall is None else wall.p_W0))
         #: (MJ_STATE.size,) the actuator ramps (rate-limited tilt and plate commands).
         self.actuator_row = MJ_STATE.zeros()
         self._ctrl = np.zeros(m.nu)
@@ -239,7 +258,7 @@ class MujocoPlant:
         speed = 0.0 if plate_speed_m_s is None else float(plate_speed_m_s)
         mj_controls(self.config, self.actuator_row, np.asarray(omega_cmd, dtype=float),
                     float(tilt_cmd), float(plate_cmd), plate_speed_m_s is not None, speed,
-                    self._ctrl)
+                    self.state.row, self._ctrl)
         d.ctrl[:10] = self._ctrl[:10]
         n_warn = int(d.warning.number.sum())
         mujoco.mj_step(self.model, d)

@@ -5,11 +5,13 @@ interpreted (:mod:`comshift.jit`):
 
 1. actuators, each discretised exactly under a zero-order-hold command and saturated as the
    hardware would: eight first-order motors on the rotor speed, ``Omega <- c + (Omega - c)
-   e^{-dt/tau_m}`` with ``c = clip(Omega_cmd, 0, Omega_max)``; the back-rotor tilt servo, a
+   e^{-dt/tau_m}`` with ``c = clip(Omega_cmd, 0, Omega_max sqrt(s(t)))`` (s: the battery-sag
+   ceiling of :func:`comshift.model.aero.thrust_ceiling`); the back-rotor tilt servo, a
    first-order lag with a rate limit inside its mechanical range; the lead-screw plate, moving
    toward its target at most at its speed (self-locking: its own dynamics are neglected, as in
    the paper);
-2. the actuation wrench ``u = H(a) Omega^2`` (eqs. `f_a`, `t_a`,
+2. the actuation wrench ``u = H(a) (f * Omega^2)`` with the rotors' aerodynamic output factors
+   f (wake, wall: :func:`comshift.model.aero.rotor_factors_into`, 1 by default) (eqs. `f_a`, `t_a`,
    :func:`comshift.model.wrench.wrench_apply_into`), inertia ``I(l)`` and CoM offset
    ``d = (m_S/m) l`` (eqs. `inertia`, `shift_com`), held over the step;
 3. one RK4 step of x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)]
@@ -39,10 +41,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comshift.jit import ijit, jit
+from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
 from comshift.model.dynamics import body_accel_into
 from comshift.model.inertia import inertia_at, inertia_slopes
 from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
-from comshift.model.wrench import WrenchMap, wrench_apply_into
+from comshift.model.wrench import WrenchMap, rotor_positions, wrench_apply_into
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, WallContact
@@ -94,6 +97,8 @@ PLANT_CONFIG = row(
     Field("c", 1, "N s/m", "", "foam damping"),
     Field("mu", 1, "-", "", "Coulomb friction coefficient"),
     Field("v_eps2", 1, "m^2/s^2", "", "square of the friction regularisation speed v_eps"),
+    Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
+          "(comshift.model.aero)"),
 )
 
 #: Rigid-body state x of eq. `dyn_model` (the order :func:`body_accel_into` reads).
@@ -129,6 +134,7 @@ PLANT_WORK = row(
     Field("k3", 13, "", "", "RK4 stage derivative"),
     Field("k4", 13, "", "", "RK4 stage derivative"),
     Field("xs", 13, "", "", "RK4 stage state"),
+    Field("fac", 8, "-", "", "aerodynamic output factor of each rotor over the step"),
 )
 
 _C, _S, _X, _K = PLANT_CONFIG.ix, PLANT_STATE.ix, BODY.ix, PLANT_WORK.ix
@@ -180,6 +186,10 @@ def reference_config(
         tilt_step=params.tilt.rate_limit_rad_s * dt, plate_hi=plate_travel_m(params),
         plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
         I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
+        aero=aero_config(params, rotor_positions(params.geometry.arm_x_m,
+                                                 params.geometry.arm_y_m),
+                         None if wall is None else wall.n_W,
+                         None if wall is None else wall.p_W0),
     )
     if wall is not None:
         c = params.contact
@@ -325,8 +335,10 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     k1, k2 = wk[_K.k1:_K.k1 + 13], wk[_K.k2:_K.k2 + 13]
     k3, k4, xs = wk[_K.k3:_K.k3 + 13], wk[_K.k4:_K.k4 + 13], wk[_K.xs:_K.xs + 13]
     R, f = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3]
-    # motors: Omega <- c + (Omega - c) e^{-dt/tau_m}, c = clip(cmd, 0, Omega_max), NaN passes
-    omax, decay = pc[_C.omega_max], pc[_C.motor_decay]
+    # motors: Omega <- c + (Omega - c) e^{-dt/tau_m}, c = clip(cmd, 0, Omega_max), NaN passes;
+    # battery sag lowers the ceiling to Omega_max sqrt(s(t)) (comshift.model.aero)
+    omax = pc[_C.omega_max] * math.sqrt(thrust_ceiling(pc, _C.aero, ps[_S.t]))
+    decay = pc[_C.motor_decay]
     for i in range(8):
         c = omega_cmd[i]
         if c < 0.0:
@@ -349,13 +361,18 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     target = _clamp(plate_cmd, 0.0, pc[_C.plate_hi])
     ps[_S.plate_l] += _clamp(target - ps[_S.plate_l], -max_step, max_step)
     l = ps[_S.plate_l]
+    # aerodynamic factors (wake, wall) at the step's start, held over the step
+    x = ps[_S.x:_S.x + 13]
+    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
+    rotor_factors_into(pc, _C.aero, tilt, x, _X.p_WB, R, 0, wk, _K.fac)
+    for i in range(8):
+        lam[i] *= wk[_K.fac + i]
     # wrench, inertia I(l) = I0 + I2 l^2 and CoM offset d = (m_S/m) l, held over the step
     wrench_apply_into(pc, _C.H, tilt, lam, u)
     for i in range(3):
         I[i] = inertia_at(pc[_C.I0 + i], pc[_C.I2 + i], l)
     d = pc[_C.com_ratio] * l
     # RK4
-    x = ps[_S.x:_S.x + 13]
     _deriv(pc, x, u, I, d, R, f, k1)
     h = 0.5 * dt
     for i in range(13):
@@ -405,6 +422,8 @@ def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
         tr[_T.omega + i] = ps[_S.omega + i]
     tr[_T.tilt] = ps[_S.tilt]
     tr[_T.plate_l] = ps[_S.plate_l]
+    rotor_factors_into(pc, _C.aero, ps[_S.tilt], x, _X.p_WB, R, 0, tr, _T.rotor_factor)
+    tr[_T.thrust_ceiling] = thrust_ceiling(pc, _C.aero, ps[_S.t])
     if contact:
         f_n = tip_force(pc, R, x, f)
         for i in range(3):
