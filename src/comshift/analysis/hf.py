@@ -11,14 +11,14 @@ formula: 30 / (9.8 * 4.0 * 1) = 0.765, which rounds to 0.77. Both values are kep
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from comshift.errors import ComshiftInputError
+from comshift.params.load import read_text_file, read_yaml_any
 
 #: Gravity constant the paper uses in h_f [m/s^2].
 G_HF = 9.8
@@ -137,8 +137,8 @@ def row_from_mapping(data: Any, where: str) -> HfRow:
 
 def _records_csv(path: Path) -> list[Any]:
     """Rows of a CSV file with a header line, as dicts."""
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
+    reader = csv.DictReader(io.StringIO(read_text_file(path), newline=""))
+    try:
         header = [h.strip() for h in (reader.fieldnames or [])]
         missing = [c for c in COLUMNS if c not in header]
         if missing:
@@ -146,14 +146,13 @@ def _records_csv(path: Path) -> list[Any]:
                 f"{path}: missing column '{missing[0]}' (header: {', '.join(header) or 'empty'})"
             )
         return [{(k or "").strip(): v for k, v in rec.items()} for rec in reader]
+    except csv.Error as exc:
+        raise ComshiftInputError(f"{path}: not a valid CSV file ({exc})") from None
 
 
 def _records_yaml(path: Path) -> list[Any]:
     """Rows of a YAML file: a list of mappings, or a mapping with key ``rows``."""
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError:
-        raise ComshiftInputError(f"{path}: not valid YAML") from None
+    data = read_yaml_any(path)  # the one safe reader: size, depth and alias limits
     if isinstance(data, dict) and "rows" in data:
         data = data["rows"]
     if not isinstance(data, list):

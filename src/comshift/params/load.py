@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import re
+import reprlib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -23,11 +24,78 @@ from comshift.params.schema import PlatformParams
 M = TypeVar("M", bound=BaseModel)
 
 
+#: Limits of every YAML input (parameters, scenarios, studies, flight configs, override values).
+MAX_YAML_BYTES = 1 << 20
+#: Deepest nesting of sequences and mappings.
+MAX_YAML_DEPTH = 64
+#: Alias references (``*name``) in one document.
+MAX_YAML_ALIASES = 1000
+#: Nodes of the document with every alias expanded (what a consumer walking it would visit).
+MAX_YAML_NODES = 100_000
+#: Characters of a value quoted in an error message.
+MAX_REPR = 120
+
+
+def short_repr(value: Any, limit: int = MAX_REPR) -> str:
+    """``repr(value)`` bounded in size and time: nested containers are elided, long text cut.
+
+    Args:
+        value: any value read from a file or the command line.
+        limit: the most characters returned.
+    """
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxdict, r.maxtuple, r.maxset = 3, 6, 6, 6, 6
+    r.maxstring = r.maxother = r.maxlong = limit
+    text = r.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class _Loader(yaml.SafeLoader):
     """Safe YAML loader: YAML 1.2 floats (``1e-5``, not only ``1.0e-5``), duplicate keys refused.
 
-    A key given twice in one mapping is an error (PyYAML would silently keep the last).
+    A key given twice in one mapping is an error (PyYAML would silently keep the last). Nesting
+    deeper than :data:`MAX_YAML_DEPTH`, more than :data:`MAX_YAML_ALIASES` alias references or a
+    document that expands (aliases followed) to more than :data:`MAX_YAML_NODES` nodes is refused
+    while it is composed, before any value is built: deep files used to end in a RecursionError,
+    alias bombs in gigabytes of memory.
     """
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
+        self._size: dict[int, int] = {}  # id(node) -> nodes under it, aliases expanded
+
+    def _limit(self, what: str) -> yaml.composer.ComposerError:
+        return yaml.composer.ComposerError(None, None, what, self.peek_event().start_mark)
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        """Compose one node, counting depth, alias references and expanded nodes."""
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise self._limit(f"more than {MAX_YAML_ALIASES} alias references")
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            raise self._limit(f"nested deeper than {MAX_YAML_DEPTH} levels")
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if isinstance(node, yaml.SequenceNode):
+            kids = node.value
+        elif isinstance(node, yaml.MappingNode):
+            kids = [n for pair in node.value for n in pair]
+        else:
+            kids = []
+        size = 1 + sum(self._size.get(id(k), 1) for k in kids)
+        if size > MAX_YAML_NODES:
+            raise yaml.composer.ComposerError(
+                None, None, f"expands to more than {MAX_YAML_NODES} values (aliases followed)",
+                node.start_mark)
+        self._size[id(node)] = size
+        return node
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         """The mapping of ``node``; a key given twice raises a ConstructorError at the second."""
@@ -40,7 +108,7 @@ class _Loader(yaml.SafeLoader):
                 break
             if dup:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key '{key}'", key_node.start_mark)
+                    None, None, f"duplicate key {short_repr(key)}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
@@ -60,26 +128,75 @@ _Loader.add_implicit_resolver(
 
 
 def load_yaml_text(text: str) -> Any:
-    """Parse YAML text with :class:`_Loader` (safe, YAML 1.2 floats)."""
-    return yaml.load(text, Loader=_Loader)
+    """Parse YAML text with :class:`_Loader` (safe, YAML 1.2 floats, the limits above).
+
+    Raises:
+        yaml.YAMLError: malformed text, a duplicate key or a limit passed (see
+            :func:`yaml_problem` for a one-line description).
+    """
+    if len(text) > MAX_YAML_BYTES:
+        raise yaml.YAMLError(f"longer than {MAX_YAML_BYTES} characters")
+    loader = _Loader(text)
+    try:
+        return loader.get_single_data()
+    except RecursionError:  # a limit above should come first; never a traceback
+        raise yaml.YAMLError(f"nested deeper than {MAX_YAML_DEPTH} levels") from None
+    finally:
+        loader.dispose()
+
+
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """One line for a YAML error: ``at line L, column C: problem`` (or the problem alone)."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f"at line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+    problem = getattr(exc, "problem", None) or (str(exc) if type(exc) is yaml.YAMLError
+                                                 else "not valid YAML")
+    return f"{where}{problem}"
+
+
+def read_text_file(path: str | Path, limit: int = MAX_YAML_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes.
+
+    Raises:
+        ComshiftInputError: missing, not a regular file, too large, unreadable or not UTF-8.
+    """
+    p = Path(path)
+    try:
+        if not p.exists():
+            raise ComshiftInputError(f"{p}: no such file")
+        if not p.is_file():
+            raise ComshiftInputError(f"{p}: not a regular file")
+        with p.open("rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ComshiftInputError(f"{p}: cannot read ({exc.strerror})") from None
+    if len(data) > limit:
+        raise ComshiftInputError(f"{p}: larger than the limit of {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ComshiftInputError(f"{p}: not a UTF-8 text file ({exc.reason} at byte "
+                                 f"{exc.start})") from None
+
+
+def read_yaml_any(path: str | Path) -> Any:
+    """Any YAML document from ``path`` (see :func:`read_yaml`), one-line errors."""
+    p = Path(path)
+    text = read_text_file(p)
+    try:
+        return load_yaml_text(text)
+    except yaml.YAMLError as exc:
+        raise ComshiftInputError(f"{p}: YAML error {yaml_problem(exc)}") from None
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping from ``path``; one-line errors for missing or malformed files."""
+    """Read a YAML mapping from ``path``; one-line errors for missing or malformed files.
+
+    The one reader of every YAML input file: size, depth and alias limits, duplicate keys
+    refused (:class:`_Loader`).
+    """
     p = Path(path)
-    if not p.is_file():
-        raise ComshiftInputError(f"{p}: no such file")
-    try:
-        data = load_yaml_text(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ComshiftInputError(f"{p}: not a UTF-8 text file ({exc.reason})") from None
-    except OSError as exc:
-        raise ComshiftInputError(f"{p}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "not valid YAML"
-        raise ComshiftInputError(f"{p}: YAML error{where}: {problem}") from None
+    data = read_yaml_any(p)
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -105,9 +222,9 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any], where: str = ""
         path = f"{where}{key}"
         if key in out and isinstance(out[key], dict):
             if not isinstance(val, dict):
+                keys = ", ".join(out[key])
                 raise ComshiftInputError(
-                    f"{path} = {val!r}: must be a mapping with keys {', '.join(out[key])}"
-                )
+                    f"{path} = {short_repr(val)}: must be a mapping with keys {keys}")
             out[key] = deep_merge(out[key], val, f"{path}.")
         else:
             out[key] = copy.deepcopy(val)
@@ -141,8 +258,9 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise ComshiftInputError(f"override '{text}' has an empty key")
     try:
         value = load_yaml_text(raw) if raw.strip() else ""
-    except yaml.YAMLError:
-        raise ComshiftInputError(f"override '{text}': value is not valid YAML") from None
+    except yaml.YAMLError as exc:
+        raise ComshiftInputError(
+            f"override '{key}': value is not valid YAML ({yaml_problem(exc)})") from None
     return key, value
 
 
@@ -163,7 +281,7 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
         elif kind == "value_error":
             msgs.append(msg)  # our validators name their fields in full
         else:
-            msgs.append(f"{loc} = {err.get('input')!r}: {msg}")
+            msgs.append(f"{loc} = {short_repr(err.get('input'))}: {msg}")
     more = f" (and {len(msgs) - 1} more: {'; '.join(msgs[1:])})" if len(msgs) > 1 else ""
     return f"{source}: {msgs[0]}{more}"
 

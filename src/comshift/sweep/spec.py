@@ -30,7 +30,7 @@ import yaml
 
 from comshift import __version__
 from comshift.errors import ComshiftInputError
-from comshift.params.load import parse_assignment
+from comshift.params.load import load_yaml_text, parse_assignment
 from comshift.scenarios.keys import (
     apply_transform,
     clean,
@@ -96,7 +96,7 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
         values = [clean(v) for v in np.linspace(start, stop, n)] if n > 1 else [clean(start)]
     else:
         try:
-            values = [yaml.safe_load(v) for v in rhs.split(",")]
+            values = [load_yaml_text(v) for v in rhs.split(",")]
         except yaml.YAMLError:
             raise ComshiftInputError(f"--vary '{text}': a value is not valid YAML") from None
         if any(v is None or v == "" for v in values):
