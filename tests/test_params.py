@@ -1,5 +1,6 @@
 import json
 
+import numpy as np
 import pytest
 from pydantic import ValidationError
 
@@ -24,6 +25,9 @@ def test_every_field_has_unit_and_source():
     assert len(rows) > 50
     for key, _value, unit, source in rows:
         assert unit, key
+        if key == "rotor.thrust_max_n":  # an input key: derived from k_t and Omega_max
+            assert source.startswith("derived"), key
+            continue
         assert source in {"paper", "assumed"}, key
 
 
@@ -144,3 +148,103 @@ def test_section_given_a_scalar_names_the_file(tmp_path):
     f.write_text("mass: 3\n")
     with pytest.raises(ComshiftInputError, match=str(f)):
         load_params(f)
+
+
+# --- issue 14: platform-first keys -------------------------------------------------------
+def test_thrust_limit_in_newton_gives_speed_sqrt_T_over_kt(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("rotor:\n  thrust_max_n: 9\n  k_t: 1.5e-5\n")
+    p = load_params(f)
+    assert p.rotor.omega_max_rad_s == pytest.approx((9 / 1.5e-5) ** 0.5, rel=1e-14)
+    assert p.thrust_max_n == pytest.approx(9.0, rel=1e-12)
+    # the same as an override, with k_t from the file below it
+    q = load_params(f, {"rotor.thrust_max_n": 4.0})
+    assert q.rotor.omega_max_rad_s == pytest.approx((4 / 1.5e-5) ** 0.5, rel=1e-14)
+    # a later layer naming the speed wins over the file's thrust
+    assert load_params(f, {"rotor.omega_max_rad_s": 700.0}).rotor.omega_max_rad_s == 700.0
+    assert with_overrides(p, {"rotor.thrust_max_n": 12.0}).thrust_max_n == pytest.approx(12.0)
+
+
+def test_thrust_and_speed_limit_together_is_an_error(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("rotor: {thrust_max_n: 9, omega_max_rad_s: 900.0}\n")
+    with pytest.raises(ComshiftInputError, match="give exactly one"):
+        load_params(f)
+    with pytest.raises(ComshiftInputError, match="give exactly one"):
+        load_params(None, {"rotor.thrust_max_n": 9, "rotor.omega_max_rad_s": 900.0})
+    with pytest.raises(ComshiftInputError, match="thrust_max_n = -1"):
+        load_params(None, {"rotor.thrust_max_n": -1})
+
+
+def test_unknown_keys_get_a_did_you_mean_hint(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("rotor: {thrust_max: 9}\n")
+    with pytest.raises(ComshiftInputError, match=r"did you mean 'rotor\.thrust_max_n'"):
+        load_params(f)
+    with pytest.raises(ComshiftInputError, match=r"did you mean 'mass\.plate_kg'"):
+        load_params(None, {"mass.plate_mass": 1.0})
+    with pytest.raises(ComshiftInputError) as exc:
+        load_params(None, {"zzz.qqq": 1.0})
+    assert "did you mean" not in str(exc.value)
+
+
+def _parallel_axis_inertia(p, l):
+    """Independent: every body of the layout as a tensor, shifted to the system CoM at l."""
+    m, ms = p.mass.total_kg, p.mass.plate_kg
+    L, W, lS = p.geometry.arm_x_m, p.geometry.arm_y_m, p.geometry.plate_length_m
+    fr, c = p.inertia.rotor_mass_fraction, p.inertia.core_box_per_frame
+    rest = m - ms
+    bodies = []  # (mass, position (3,), central inertia (3, 3))
+    for sx in (1, -1):
+        for sy in (1, -1):
+            bodies.append((fr * rest / 4, np.array([sx * L, sy * W, 0.0]), np.zeros((3, 3))))
+    a, b, h = c[0] * 2 * L, c[1] * 2 * W, c[2] * 2 * W
+    mc = (1 - fr) * rest
+    bodies.append((mc, np.zeros(3), np.diag([mc * (b * b + h * h), mc * (a * a + h * h),
+                                             mc * (a * a + b * b)]) / 12))
+    bodies.append((ms, np.array([l, 0.0, 0.0]), np.diag([0.0, ms * lS**2 / 12, ms * lS**2 / 12])))
+    com = sum(mi * r for mi, r, _ in bodies) / m
+    J = np.zeros((3, 3))
+    for mi, r, Jc in bodies:
+        d = r - com
+        J += Jc + mi * (d @ d * np.eye(3) - np.outer(d, d))
+    return J
+
+
+def test_layout_inertia_is_the_parallel_axis_sum_of_its_bodies(tmp_path):
+    from comshift.model.inertia import inertia_diag
+
+    f = tmp_path / "p.yaml"
+    f.write_text("mass: {total_kg: 4.2, plate_kg: 1.2}\ngeometry: {arm_x_m: 0.15, arm_y_m: 0.2}\n")
+    p = load_params(f)
+    assert p.inertia.model == "layout"  # auto: another vehicle
+    for l in (0.0, 0.07, 0.18):
+        J = _parallel_axis_inertia(p, l)
+        assert np.abs(J - np.diag(np.diag(J))).max() < 1e-15  # principal axes along B
+        np.testing.assert_allclose(inertia_diag(l, p), np.diag(J), rtol=1e-12)
+
+
+def test_layout_reproduces_the_paper_inertia_on_the_paper_vehicle():
+    p = load_params(None, {"inertia.model": "layout"})
+    np.testing.assert_allclose([p.inertia.ixx_kgm2, p.inertia.iyy0_kgm2, p.inertia.izz0_kgm2],
+                               [0.0444, 0.0538, 0.0795], rtol=2e-5)
+    assert p.inertia.iyy_slope_kg == pytest.approx(0.8775 * (1 - 0.8775 / 3.12))
+    d = load_params()  # auto on the paper's vehicle: the paper's fits, unchanged
+    assert (d.inertia.model, d.inertia.iyy_slope_kg, d.inertia.izz_slope_kg) == ("fit", 0.49, 0.52)
+
+
+def test_paper_inertia_kept_for_another_vehicle_warns(tmp_path):
+    from comshift.errors import ComshiftWarning
+
+    with pytest.warns(ComshiftWarning, match="keep the paper's values"):
+        p = load_params(None, {"mass.total_kg": 4.2, "inertia.model": "fit"})
+    assert p.inertia.ixx_kgm2 == 0.0444
+    own = tmp_path / "own.yaml"
+    own.write_text("mass: {total_kg: 4.2}\ninertia: {ixx_kgm2: 0.06, iyy0_kgm2: 0.07, "
+                   "izz0_kgm2: 0.1, iyy_slope_kg: 0.8, izz_slope_kg: 0.8}\n")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ComshiftWarning)
+        q = load_params(own)  # own values: auto keeps them, no warning
+    assert (q.inertia.model, q.inertia.ixx_kgm2) == ("fit", 0.06)

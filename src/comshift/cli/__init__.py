@@ -65,6 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``comshift`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _show_warnings_as_lines()
     try:
         return int(args.func(args) or 0)
     except ComshiftInputError as exc:
@@ -76,6 +77,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `comshift analyze wrench | head`
         sys.stderr.close()
         return 0
+
+
+def _show_warnings_as_lines() -> None:
+    """Print :class:`~comshift.errors.ComshiftWarning` as ``comshift: warning: ...``, once each."""
+    import warnings
+
+    from comshift.errors import ComshiftWarning
+
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+        if issubclass(category, ComshiftWarning):
+            print(f"comshift: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    warnings.simplefilter("once", ComshiftWarning)
 
 
 if __name__ == "__main__":  # pragma: no cover

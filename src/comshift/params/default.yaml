@@ -12,12 +12,15 @@ geometry:
   frame_length_m: 0.40          # assumed: plate must reach (m/m_S) L = 0.48 m
   plate_length_m: 0.10          # assumed
 inertia:
-  model: fit                    # paper's regression (eq. inertia); rigid_body = parallel axis
+  model: auto                   # auto: the paper's fits for the paper's masses and geometry,
+                                #   else layout (computed); fit | rigid_body | layout by name
   ixx_kgm2: 0.0444              # paper
   iyy0_kgm2: 0.0538             # paper
   izz0_kgm2: 0.0795             # paper
   iyy_slope_kg: 0.49            # paper
   izz_slope_kg: 0.52            # paper
+  rotor_mass_fraction: 0.5      # assumed (layout): share of m - m_S at the rotors
+  core_box_per_frame: [1.848860, 0.814403, 0.988542]  # assumed (layout): fitted to the paper's I0
 rotor:
   k_t: 1.2e-5                   # assumed, N/(rad/s)^2: 10" propeller
   k_b: 2.04e-7                  # assumed, N m/(rad/s)^2: k_b/k_t = 0.017 m

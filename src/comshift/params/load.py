@@ -8,7 +8,10 @@ that names the field, the value and the rule.
 from __future__ import annotations
 
 import copy
+import difflib
+import math
 import re
+import warnings
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -17,7 +20,8 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from comshift.errors import ComshiftInputError
+from comshift.errors import ComshiftInputError, ComshiftWarning
+from comshift.params.layout import layout_inertia
 from comshift.params.schema import PlatformParams
 
 M = TypeVar("M", bound=BaseModel)
@@ -120,15 +124,62 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node, dict) or part not in node:
-            raise ComshiftInputError(f"unknown key '{'.'.join(parts[: i + 1])}' in '{key}'")
+            raise ComshiftInputError(f"unknown key '{'.'.join(parts[: i + 1])}' in '{key}'"
+                                     f"{did_you_mean(key, dotted_keys(data))}")
         node = node[part]
     if not isinstance(node, dict) or parts[-1] not in node:
         allowed = ", ".join(node) if isinstance(node, dict) else "none"
-        raise ComshiftInputError(f"unknown key '{key}' (keys here: {allowed})")
+        raise ComshiftInputError(f"unknown key '{key}' (keys here: {allowed})"
+                                 f"{did_you_mean(key, dotted_keys(data))}")
     if isinstance(node[parts[-1]], dict) and isinstance(value, dict):
         node[parts[-1]] = deep_merge(node[parts[-1]], value, f"{key}.")  # a partial section
     else:
         node[parts[-1]] = value
+
+
+def dotted_keys(data: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Every dotted path of a nested mapping (sections and leaves), plus the input-only keys."""
+    out: list[str] = []
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        out.append(key)
+        if isinstance(v, Mapping):
+            out += dotted_keys(v, f"{key}.")
+    if not prefix and "rotor" in data:
+        out.append(THRUST_KEY)
+    return out
+
+
+def model_keys(model: type[BaseModel], prefix: str = "") -> list[str]:
+    """Every dotted field path of a pydantic model (nested models followed, lists not)."""
+    out: list[str] = []
+    for name, info in model.model_fields.items():
+        key = f"{prefix}{name}"
+        out.append(key)
+        ann = info.annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            out += model_keys(ann, f"{key}.")
+    if model is PlatformParams:
+        out.append(THRUST_KEY)
+    return out
+
+
+def did_you_mean(key: str, candidates: list[str]) -> str:
+    """``"; did you mean 'x'?"`` for the candidate closest to ``key``, or "" when none is close.
+
+    The whole dotted key is compared first, then its last part against the candidates' last
+    parts (``thrust_max`` finds ``rotor.thrust_max_n``).
+    """
+    cands = [c for c in candidates if c != key]
+    hit = difflib.get_close_matches(key, cands, n=1, cutoff=0.75)
+    if not hit:
+        leaf = key.rsplit(".", 1)[-1]
+        by_leaf: dict[str, str] = {}
+        for c in cands:
+            by_leaf.setdefault(c.rsplit(".", 1)[-1], c)
+        near = difflib.get_close_matches(leaf, list(by_leaf), n=1, cutoff=0.75)
+        hit = [by_leaf[near[0]]] if near else []
+    return f"; did you mean '{hit[0]}'?" if hit else ""
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -146,15 +197,20 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One line for a pydantic error: ``source: field = value: rule`` (and how many more)."""
+def format_validation_error(exc: ValidationError, source: str,
+                            model: type[BaseModel] | None = None) -> str:
+    """One line for a pydantic error: ``source: field = value: rule`` (and how many more).
+
+    With ``model``, an unknown key gets the closest known key as a hint.
+    """
     msgs = []
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"])
         msg = err["msg"].removeprefix("Value error, ")
         kind = err["type"]
         if kind == "extra_forbidden":
-            msgs.append(f"unknown key '{loc}'")
+            hint = did_you_mean(loc, model_keys(model)) if model is not None else ""
+            msgs.append(f"unknown key '{loc}'{hint}")
         elif kind == "missing" and str(err["loc"][-1]).isdigit():
             head = ".".join(str(p) for p in err["loc"][:-1])
             msgs.append(f"{head}: needs {int(err['loc'][-1]) + 1} values")
@@ -173,13 +229,131 @@ def validate(model: type[M], data: Mapping[str, Any], source: str) -> M:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ComshiftInputError(format_validation_error(exc, source)) from None
+        raise ComshiftInputError(format_validation_error(exc, source, model)) from None
+
+
+#: Input-only key: a per-rotor thrust limit [N] given instead of ``rotor.omega_max_rad_s``;
+#: loading converts it to Omega_max = sqrt(T / k_t) (with the final k_t).
+THRUST_KEY = "rotor.thrust_max_n"
+OMEGA_KEY = "rotor.omega_max_rad_s"
+
+
+def _take_thrust(layer: Mapping[str, Any], dotted: bool,
+                 source: str) -> tuple[dict[str, Any], Any, bool]:
+    """(``layer`` without the thrust key, the thrust given or None, the speed limit named).
+
+    Raises:
+        ComshiftInputError: the layer names both the thrust and the speed limit.
+    """
+    out = dict(layer)
+    thrust, omega = None, False
+    rotor = out.get("rotor")
+    if isinstance(rotor, Mapping):
+        rotor = dict(rotor)
+        if "thrust_max_n" in rotor:
+            thrust = rotor.pop("thrust_max_n")
+            if thrust is None:
+                raise ComshiftInputError(f"{source}: {THRUST_KEY} has no value (a number [N])")
+        omega = "omega_max_rad_s" in rotor
+        out["rotor"] = rotor
+    if dotted:
+        if THRUST_KEY in out:
+            thrust = out.pop(THRUST_KEY)
+        omega = omega or OMEGA_KEY in out
+    if thrust is not None and omega:
+        raise ComshiftInputError(
+            f"{source}: {THRUST_KEY} and {OMEGA_KEY} both given; give exactly one (the other "
+            "is derived: T_max = k_t Omega_max^2)")
+    return out, thrust, omega
+
+
+def _thrust_to_speed(data: dict[str, Any], thrust: Any, source: str) -> None:
+    """Write Omega_max = sqrt(T / k_t) into ``data`` for a thrust limit ``thrust`` [N]."""
+    if isinstance(thrust, bool) or not isinstance(thrust, int | float) \
+            or not math.isfinite(thrust) or thrust <= 0:
+        raise ComshiftInputError(
+            f"{source}: {THRUST_KEY} = {thrust!r}: must be a positive finite number [N]")
+    k_t = data.get("rotor", {}).get("k_t")
+    if isinstance(k_t, int | float) and not isinstance(k_t, bool) and k_t > 0:
+        data["rotor"]["omega_max_rad_s"] = math.sqrt(float(thrust) / float(k_t))
+    # else: validation names the bad k_t
+
+
+def _names_inertia(layer: Mapping[str, Any], dotted: bool) -> bool:
+    """Whether a layer gives inertia values of its own (not only the model)."""
+    sec = layer.get("inertia")
+    if isinstance(sec, Mapping) and any(k != "model" for k in sec):
+        return True
+    return dotted and any(k.startswith("inertia.") and k != "inertia.model" for k in layer)
+
+
+_VEHICLE = ("mass", "geometry")
+_PAPER_INERTIA = ("ixx_kgm2", "iyy0_kgm2", "izz0_kgm2", "iyy_slope_kg", "izz_slope_kg")
+
+
+def _same_vehicle(params: PlatformParams, default: Mapping[str, Any]) -> bool:
+    """Whether ``params`` has the bundled (paper's) masses and geometry."""
+    dump = params.model_dump(mode="json")
+    return all(dump[s] == default[s] for s in _VEHICLE)
+
+
+def resolve_inertia(params: PlatformParams, source: str, own_values: bool = False
+                    ) -> PlatformParams:
+    """Resolve ``inertia.model`` (auto, layout) into values; warn on paper values kept.
+
+    ``auto`` becomes ``fit`` for the paper's masses and geometry, or where ``own_values`` (the
+    user gave inertia values), and ``layout`` otherwise; ``layout`` writes I_xx, I_yy0, I_zz0
+    and both slopes from :func:`comshift.params.layout.layout_inertia`. A ``fit`` or
+    ``rigid_body`` set that keeps the bundled (the paper's prototype's) values for other masses
+    or geometry issues a :class:`~comshift.errors.ComshiftWarning`.
+
+    Args:
+        params: validated parameters.
+        source: where they came from (for the warning).
+        own_values: the user's layers gave inertia values.
+
+    Returns:
+        Parameters whose ``inertia.model`` is ``fit``, ``rigid_body`` or ``layout``.
+    """
+    inertia = params.inertia
+    model = inertia.model
+    default = default_params_dict()
+    same = _same_vehicle(params, default)
+    if model == "auto":
+        model = "fit" if same or own_values else "layout"
+    if model == "layout":
+        lay = layout_inertia(params.mass.total_kg, params.mass.plate_kg, params.geometry.arm_x_m,
+                             params.geometry.arm_y_m, params.geometry.plate_length_m,
+                             inertia.rotor_mass_fraction, inertia.core_box_per_frame)
+        new = inertia.model_copy(update={
+            "model": "layout", "ixx_kgm2": lay.i0_kgm2[0], "iyy0_kgm2": lay.i0_kgm2[1],
+            "izz0_kgm2": lay.i0_kgm2[2], "iyy_slope_kg": lay.slope_kg,
+            "izz_slope_kg": lay.slope_kg})
+        return params.model_copy(update={"inertia": new})
+    if not same:
+        kept = [k for k in _PAPER_INERTIA[:3 if model == "rigid_body" else 5]
+                if getattr(inertia, k) == default["inertia"][k]]
+        if kept:
+            m = params.mass.total_kg
+            warnings.warn(
+                f"{source}: inertia.{', inertia.'.join(kept)} keep the paper's values for its "
+                f"{default['mass']['total_kg']:g} kg prototype on this {m:g} kg vehicle "
+                f"(inertia.model: {model}); set inertia.model: layout (or auto) to compute them "
+                "from the masses and geometry, or give your own", ComshiftWarning, stacklevel=3)
+    if model != inertia.model:
+        params = params.model_copy(update={"inertia": inertia.model_copy(update={"model": model})})
+    return params
 
 
 def load_params(
     path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
 ) -> PlatformParams:
     """Resolve parameters: default, then the partial file at ``path``, then dotted overrides.
+
+    Input-only keys: ``rotor.thrust_max_n`` (a per-rotor thrust limit [N]) may replace
+    ``rotor.omega_max_rad_s`` in a file or an override (never both in one; the later layer
+    wins); it is converted to Omega_max = sqrt(T / k_t). ``inertia.model: auto`` is resolved
+    (:func:`resolve_inertia`).
 
     Args:
         path: YAML file with any subset of the keys of ``default.yaml``; None for the default.
@@ -193,33 +367,52 @@ def load_params(
     """
     data = default_params_dict()
     source = "default parameters"
+    thrust: Any = None
+    own_inertia = False
     if path is not None:
         source = str(path)
         try:
-            data = deep_merge(data, read_yaml(path))
+            user, thrust, _ = _take_thrust(read_yaml(path), False, source)
+            own_inertia = _names_inertia(user, False)
+            data = deep_merge(data, user)
         except ComshiftInputError as exc:
             msg = str(exc) if str(exc).startswith(source) else f"{source}: {exc}"
             raise ComshiftInputError(msg) from None
-    for key, value in (overrides or {}).items():
+    over, t_over, omega_over = _take_thrust(overrides or {}, True, "overrides")
+    if t_over is not None or omega_over:
+        thrust = t_over
+    own_inertia = own_inertia or _names_inertia(over, True)
+    for key, value in over.items():
         set_dotted(data, key, value)
     if overrides:
         source = f"{source} with overrides {', '.join(overrides)}"
-    return validate(PlatformParams, data, source)
+    if thrust is not None:
+        _thrust_to_speed(data, thrust, source)
+    return resolve_inertia(validate(PlatformParams, data, source), source, own_inertia)
 
 
 def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> PlatformParams:
-    """A validated copy of ``params`` with dotted-key ``overrides`` applied."""
+    """A validated copy of ``params`` with dotted-key ``overrides`` applied.
+
+    ``rotor.thrust_max_n`` is accepted as in :func:`load_params`; an ``inertia.model: layout``
+    set is computed again from the new masses and geometry.
+    """
     data = params.model_dump(mode="json")
-    for key, value in overrides.items():
+    over, thrust, _ = _take_thrust(overrides, True, "overrides")
+    for key, value in over.items():
         set_dotted(data, key, value)
-    return validate(PlatformParams, data, "overrides")
+    if thrust is not None:
+        _thrust_to_speed(data, thrust, "overrides")
+    return resolve_inertia(validate(PlatformParams, data, "overrides"), "overrides",
+                           _names_inertia(over, True))
 
 
 def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
     """Rows (dotted key, value, unit, source) for every leaf field.
 
     ``source`` is ``paper`` or ``assumed`` for bundled defaults and ``override`` where the value
-    differs from the bundled default.
+    differs from the bundled default; ``layout`` for inertia values computed by the layout,
+    ``auto (...)`` for the resolved inertia model, ``derived`` for ``rotor.thrust_max_n``.
     """
     default = default_params_dict()
     rows: list[tuple[str, Any, str, str]] = []
@@ -237,7 +430,15 @@ def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
             plain = list(value) if isinstance(value, tuple) else value
             if d is not None and plain != d:
                 src = "override"
+            if key == "inertia.model" and d == "auto":
+                if src == "override" and plain in ("fit", "layout"):
+                    src = str(extra.get("source", "-")) if plain == "fit" else "auto: layout"
+            elif key.startswith("inertia.") and name in _PAPER_INERTIA \
+                    and params.inertia.model == "layout":
+                src = "layout"
             rows.append((key, plain, str(extra.get("unit", "-")), src))
+            if key == OMEGA_KEY:
+                rows.append((THRUST_KEY, params.thrust_max_n, "N", "derived: k_t Omega_max^2"))
 
     walk(params, "", default)
     return rows

@@ -68,17 +68,33 @@ class Geometry(_Frozen):
 class Inertia(_Frozen):
     """Inertia model I(l) = diag(I_xx, I_yy0 + s_y l^2, I_zz0 + s_z l^2) (paper eq. `inertia`).
 
-    ``model = fit`` uses the paper's regression slopes; ``model = rigid_body`` replaces both slopes
-    by the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md,
-    erratum 7).
+    ``model = fit`` uses the values given here (the bundled ones are the paper's regression fits
+    of its prototype); ``model = rigid_body`` keeps I_xx, I_yy0, I_zz0 and replaces both slopes by
+    the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md, erratum
+    7); ``model = layout`` computes all five from the masses and geometry
+    (:mod:`comshift.params.layout`); ``model = auto`` (the default) resolves, when loading, to
+    ``fit`` for the paper's masses and geometry (or inertia values of one's own) and to
+    ``layout`` otherwise. A loaded parameter set never holds ``auto``.
     """
 
-    model: Annotated[Literal["fit", "rigid_body"], P("-", "paper", "which slopes to use")]
+    model: Annotated[Literal["auto", "fit", "rigid_body", "layout"],
+                     P("-", "assumed", "auto | fit (the paper's) | rigid_body | layout")]
     ixx_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_xx (constant)", gt=0)]
     iyy0_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_yy at l = 0", gt=0)]
     izz0_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_zz at l = 0", gt=0)]
     iyy_slope_kg: Annotated[StrictFloat, P("kg", "paper", "fit slope of I_yy in l^2", ge=0)]
     izz_slope_kg: Annotated[StrictFloat, P("kg", "paper", "fit slope of I_zz in l^2", ge=0)]
+    rotor_mass_fraction: Annotated[
+        StrictFloat,
+        P("-", "assumed", "layout: share of m - m_S at the four rotor pairs", ge=0, le=1),
+    ]
+    core_box_per_frame: Annotated[
+        Vec3, P("-", "assumed", "layout: core box sides in units of (2L, 2W, 2W)")]
+
+    @model_validator(mode="after")
+    def _box(self) -> Inertia:
+        _check_vec("inertia.core_box_per_frame", self.core_box_per_frame, positive=True)
+        return self
 
 
 class Rotor(_Frozen):

@@ -74,13 +74,24 @@ def _names(fast: bool) -> dict[str, str]:
 
 
 def smoke_sets(name: str, cap_s: float = 1.0) -> dict[str, Any]:
-    """Overrides that cut every phase of a scenario to at most ``cap_s`` (smoke tests only)."""
+    """Overrides that cut every phase of a scenario to at most ``cap_s`` (smoke tests only).
+
+    A cut phase that moves the plate gets the plate speed that still covers its travel (a phase
+    too short for its plate travel is an error).
+    """
     sets: dict[str, Any] = {}
-    for i, ph in enumerate(load_scenario(name).phases):
+    scn = load_scenario(name)
+    speed0 = load_params().plate.speed_m_s
+    goal = scn.initial.plate_l_m
+    for i, ph in enumerate(scn.phases):
         d = min(ph.duration_s, cap_s)
         sets[f"phases.{i}.duration_s"] = d
         sets[f"phases.{i}.ramp_s"] = min(ph.ramp_s, 0.5 * d)
         sets[f"phases.{i}.settle_s"] = None
+        if ph.plate_target_m is not None:
+            travel, goal = abs(ph.plate_target_m - goal), ph.plate_target_m
+            if travel > (ph.plate_speed_m_s or speed0) * d:
+                sets[f"phases.{i}.plate_speed_m_s"] = travel / d
     return sets
 
 

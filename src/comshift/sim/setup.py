@@ -87,6 +87,7 @@ def resolve(
         plant_params = load_params(params_file, {**both, **plant})
     ctrl_params = load_params(params_file, {**both, **ctrl})
     _check_plate(scenario, ctrl_params)
+    _check_plate_time(scenario, ctrl_params)
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed)
 
@@ -108,6 +109,38 @@ def _check_plate(scenario: Scenario, params: PlatformParams) -> None:
             raise ComshiftInputError(
                 f"scenario '{scenario.name}': {name} = {value} m is beyond the plate limit "
                 f"{lim:.4g} m (plate.operational_max_m, and d = (m_S/m) l <= L)")
+
+
+def _check_plate_time(scenario: Scenario, params: PlatformParams) -> None:
+    """A phase that moves the plate must last long enough for the travel it commands.
+
+    The plate goal of a phase is reached at the phase's plate speed (``plate_speed_m_s``, else
+    the controller's ``plate.speed_m_s``) from the previous goal; a phase shorter than
+    travel / speed would leave the plate moving into the next phase.
+
+    Raises:
+        ComshiftInputError: naming the phase, the travel, the speed and the time it needs.
+    """
+    goal = scenario.initial.plate_l_m
+    for ph in scenario.phases:
+        if ph.plate_target_m is None:
+            continue
+        travel = abs(ph.plate_target_m - goal)
+        goal = ph.plate_target_m
+        if travel == 0.0:
+            continue
+        if ph.mode != "interaction":
+            raise ComshiftInputError(
+                f"scenario '{scenario.name}': phase '{ph.name}' moves the plate "
+                f"{travel:.4g} m in {ph.mode} mode; the plate moves only in interaction phases")
+        speed = ph.plate_speed_m_s or params.plate.speed_m_s
+        need = travel / speed
+        if need > ph.duration_s * (1.0 + 1e-9):
+            raise ComshiftInputError(
+                f"scenario '{scenario.name}': phase '{ph.name}' is too short for its plate "
+                f"travel: {travel:.4g} m at {speed:.4g} m/s needs {need:.4g} s, duration_s = "
+                f"{ph.duration_s:g} (lengthen the phase or raise plate_speed_m_s to "
+                f"{travel / ph.duration_s:.4g} m/s)")
 
 
 def contact_params(setup: RunSetup) -> PlatformParams:
