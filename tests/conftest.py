@@ -37,3 +37,68 @@ def push_scenario(*, plate=None, dp=0.6, hold=6.0, friction=None, sensors="reali
 def phase(summary: dict, name: str) -> dict:
     """The summary of the phase called ``name``."""
     return next(p for p in summary["phases"] if p["name"] == name)
+
+
+def unit_in_brackets(label: str) -> bool:
+    """Whether an axis label names its unit in brackets, e.g. ``push force [N]``."""
+    import re
+
+    return re.search(r"\[[^\]]+\]", label) is not None
+
+
+def axis_label_problems(fig) -> list[str]:
+    """Labels missing a [unit] on the figure's axes: each y label, and each x label drawn.
+
+    Axes without ticks (legends, blank panels) are skipped; x labels are checked on the axes
+    whose x tick labels are shown (the bottom row when x is shared).
+    """
+    fig.canvas.draw()  # tick labels get their text when drawn
+    out = []
+    for k, ax in enumerate(fig.axes):
+        if not ax.get_visible() or not ax.axison:
+            continue
+        name = ax.get_title() or f"axes {k}"
+        if ax.get_yticks().size and not unit_in_brackets(ax.get_ylabel()):
+            out.append(f"{name}: y label {ax.get_ylabel()!r}")
+        shown = any(t.get_visible() and t.get_text() for t in ax.get_xticklabels())
+        if shown and not unit_in_brackets(ax.get_xlabel()):
+            out.append(f"{name}: x label {ax.get_xlabel()!r}")
+    return out
+
+
+def synthetic_log(n: int = 4000, dt: float = 0.008):
+    """A run log with every column: a hover, then a push with one bounce at t = 10 s."""
+    import numpy as np
+    import pandas as pd
+
+    from comshift.model.wrench import hover_speeds
+    from comshift.params import load_params
+    from comshift.sim.log import COLUMNS
+
+    p = load_params()
+    t = np.arange(n) * dt
+    df = pd.DataFrame(0.0, index=np.arange(n), columns=COLUMNS)
+    df["t_s"] = t
+    df["p_WB_W_z_m"] = df["p_WD_W_z_m"] = 1.0
+    df["rpy_WD_roll_rad"] = 0.01 * np.random.default_rng(0).standard_normal(n)
+    om = hover_speeds(p)
+    for i in range(8):
+        df[f"omega_{i + 1}_rad_s"] = om[i]
+    push = t >= 10.0
+    contact = push & ~((t > 10.2) & (t < 10.3))
+    df["in_contact"] = contact
+    df["mode_interaction"] = push
+    df["dp_m"] = np.where(push, 0.6, np.nan)
+    df["f_n_N"] = np.where(contact, 13.0 + 20.0 * np.exp(-(t - 10.0) / 0.05), 0.0)
+    df["f_n_est_N"] = df["f_n_N"] + 0.5
+    df["plate_l_m"] = df["plate_cmd_m"] = np.clip((t - 15.0) * 0.01, 0.0, 0.18)
+    df["rotor_saturated"] = (t > 20) & (t < 21)
+    for c in ("in_contact", "mode_interaction", "rotor_saturated"):
+        df[c] = df[c].astype(bool)
+    return df
+
+
+#: A summary for :func:`synthetic_log`.
+SUMMARY = {"scenario": "synthetic", "engine": "reference", "outcome": "complete",
+           "phases": [{"name": "hover", "t_start_s": 0.0, "t_end_s": 10.0},
+                      {"name": "push", "t_start_s": 10.0, "t_end_s": 32.0}]}

@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
         flight,
         mujoco_cmds,
         params,
+        plot,
         reproduce,
         scenarios,
         simulate,
@@ -55,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"comshift {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (params, analyze, simulate, reproduce, mujoco_cmds, scenarios, sweep, bench,
+    for module in (params, analyze, simulate, plot, reproduce, mujoco_cmds, scenarios, sweep, bench,
                    flight):
         module.register(sub)
     return parser

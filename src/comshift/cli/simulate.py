@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/SCENARIO)")
     p.add_argument("--video", metavar="FILE.mp4",
                    help="render offscreen to an MP4 (mujoco engine; needs MUJOCO_GL=egl or osmesa)")
+    p.add_argument("--no-figures", action="store_true",
+                   help="do not write figures.png (comshift plot RUN_DIR draws it later)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.set_defaults(func=_simulate)
 
@@ -62,6 +64,10 @@ def _simulate(args: argparse.Namespace) -> int:
             recorder.close()
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     log_path, sum_path = write_outputs(result, out)
+    if not args.no_figures:
+        from comshift.cli.plot import write_figures
+
+        print(f"wrote {write_figures(result.log, result.summary, setup, out / 'figures.png')}")
     s = result.summary
     if not args.quiet:
         rows = [

@@ -1,0 +1,311 @@
+"""``figures.png`` of one run: everything a person checks first, from its log and summary.
+
+Six panels over time, the scenario's phases marked: position of O_B and attitude against their
+set points, the push force (true, the offline observer's estimate, and the impedance law's
+K_x dp) with each contact's impact peak marked, the plate (true, command, goal and the operational
+limit), the back-rotor tilt (true and command) and the per-rotor thrust in N against its limit.
+
+Per-rotor thrust is T_i = k_t,i Omega_i^2 with the thrust coefficients of
+:func:`comshift.model.wrench.thrust_coefficients` (lower rotors 5..8 scaled by
+``rotor.coaxial_efficiency``) and the true speeds of the log; the limit of rotor i is
+k_t,i Omega_max^2. Matplotlib is imported only when a figure is drawn (Agg canvas, no pyplot).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from comshift.model.wrench import IS_LOWER, N_ROTORS, thrust_coefficients
+from comshift.params.schema import PlatformParams
+
+F64 = NDArray[np.float64]
+
+#: Window after a contact onset in which its impact peak is searched [s].
+IMPACT_WINDOW_S = 1.0
+#: Width and height of ``figures.png`` [in] (at :data:`DPI`: 1320 x 1100 px).
+SIZE_IN = (12.0, 10.0)
+DPI = 110
+#: Window of the centred moving mean drawn for the (noisy) attitude set points [s].
+SET_POINT_MEAN_S = 0.25
+#: Samples drawn per line at most (min/max per bin keeps every peak).
+MAX_POINTS = 1200
+_AXES = "xyz"
+_RPY = ("roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class Wall:
+    """The wall plane for the set-point depth: a point and the outward normal, in W.
+
+    Attributes:
+        p_W0: (3,) a point of the wall's surface in W [m].
+        n_W: (3,) outward unit normal in W (-x_W at yaw 0).
+    """
+
+    p_W0: tuple[float, float, float]
+    n_W: tuple[float, float, float]
+
+
+def rotor_thrusts_n(omega_rad_s: F64, params: PlatformParams) -> F64:
+    """Per-rotor thrusts T_i = k_t,i Omega_i^2 (paper eq. `f_a`'s thrust model).
+
+    Args:
+        omega_rad_s: (n_steps, 8) rotor speeds [rad/s], rotors 1..8.
+        params: the plant's parameters (k_t and the coaxial efficiency).
+
+    Returns:
+        (n_steps, 8) thrusts [N].
+    """
+    w = np.asarray(omega_rad_s, dtype=float)
+    return thrust_coefficients(params) * w * w
+
+
+def rotor_thrust_limits_n(params: PlatformParams) -> F64:
+    """(8,) per-rotor thrust limits k_t,i Omega_max^2 [N] (lower rotors scaled by eta)."""
+    return thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
+
+
+def set_point_depth_m(log: pd.DataFrame, wall: Wall, tip_x_m: float) -> F64:
+    """(n_steps,) depth of the set point's tip inside the wall [m] (dp > 0 inside).
+
+    The tip of the set point is p_WD + (L + L0) b1(yaw_D), b1 = (cos yaw, sin yaw, 0); its depth
+    is -(p_tip - p_W0) . n_W (``docs/develop.md``, "Frames": dp = 0 on the surface).
+
+    Args:
+        log: the run's log (``p_WD_W_*_m``, ``rpy_WD_yaw_rad``).
+        wall: the wall plane.
+        tip_x_m: x_B of the tip, L + L0 [m].
+    """
+    p = log[[f"p_WD_W_{a}_m" for a in _AXES]].to_numpy(dtype=float)
+    yaw = log["rpy_WD_yaw_rad"].to_numpy(dtype=float)
+    tip = p + tip_x_m * np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
+    return -(tip - np.asarray(wall.p_W0)) @ np.asarray(wall.n_W)
+
+
+def impact_peaks(t_s: F64, f_n: F64, in_contact: NDArray[np.bool_],
+                 window_s: float = IMPACT_WINDOW_S) -> list[tuple[float, float]]:
+    """(time [s], force [N]) of the largest normal force within ``window_s`` of each contact onset.
+
+    A contact onset is a step where ``in_contact`` turns true (or the first step, if it starts
+    true).
+
+    Args:
+        t_s: (n,) time [s].
+        f_n: (n,) normal force [N].
+        in_contact: (n,) contact flag.
+        window_s: search window after each onset [s].
+    """
+    c = np.asarray(in_contact, dtype=bool)
+    if c.size == 0:
+        return []
+    onsets = np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
+    out = []
+    for k in onsets:
+        seg = slice(k, int(np.searchsorted(t_s, t_s[k] + window_s, side="right")))
+        j = k + int(np.nanargmax(f_n[seg]))
+        out.append((float(t_s[j]), float(f_n[j])))
+    return out
+
+
+def _thin(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
+    """At most about n samples of a line: the min and the max of each bin (peaks kept)."""
+    y = np.asarray(y, dtype=float)
+    if t.size <= n:
+        return t, y
+    m = -(-t.size // (n // 2))  # samples per bin
+    pad = np.full(m * -(-t.size // m), np.nan)
+    pad[: t.size] = y
+    b = pad.reshape(-1, m)
+    finite = np.isfinite(b)
+    lo = np.argmin(np.where(finite, b, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, b, -np.inf), axis=1)
+    base = np.arange(b.shape[0]) * m
+    keep = np.unique(np.minimum(np.concatenate([base + lo, base + hi]), t.size - 1))
+    return t[keep], y[keep]
+
+
+def _line(ax: Any, t: F64, y: F64, *args: Any, **kw: Any) -> None:
+    ax.plot(*_thin(t, y), *args, **kw)
+
+
+def _moving_mean(y: F64, n: int) -> F64:
+    """Centred moving mean over n samples (shorter at the ends); NaN samples are skipped."""
+    if n <= 1 or y.size == 0:
+        return y
+    ok = np.isfinite(y)
+    k = np.ones(n)
+    num = np.convolve(np.where(ok, y, 0.0), k, mode="same")
+    den = np.convolve(ok.astype(float), k, mode="same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / np.maximum(den, 1.0), np.nan)
+
+
+def _phases(fig: Any, axes: Sequence[Any], phases: Sequence[Mapping[str, Any]]) -> None:
+    """Phase boundaries as faint vertical lines, numbered above the top panels, named below."""
+    for ax in axes:
+        for ph in phases[1:]:
+            ax.axvline(ph["t_start_s"], color="0.75", lw=0.6, zorder=0)
+    for ax in axes[:2]:
+        for k, ph in enumerate(phases):
+            mid = 0.5 * (ph["t_start_s"] + ph["t_end_s"])
+            ax.text(mid, 1.005, str(k + 1), transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=7, color="0.35", clip_on=False)
+    if phases:
+        names = "   ".join(f"{k + 1} {ph['name']}" for k, ph in enumerate(phases))
+        fig.text(0.5, 0.008, "phases: " + names, ha="center", va="bottom", fontsize=7,
+                 color="0.35", wrap=True)
+
+
+def run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: PlatformParams,
+               path: str | Path, *, wall: Wall | None = None, k_x_n_m: float | None = None,
+               title: str | None = None) -> Path:
+    """Write the run's ``figures.png`` (:func:`draw_run_figure`) and return its path."""
+    fig = draw_run_figure(log, summary, params, wall=wall, k_x_n_m=k_x_n_m, title=title)
+    p = Path(path)
+    fig.savefig(p, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
+    return p
+
+
+def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: PlatformParams, *,
+                    wall: Wall | None = None, k_x_n_m: float | None = None,
+                    title: str | None = None) -> Any:
+    """The run's figure (module docstring) as a Matplotlib ``Figure`` on an Agg canvas.
+
+    Args:
+        log: the run's ``log.parquet`` table (:data:`comshift.sim.log.COLUMNS`; the observer's
+            ``f_n_est_N`` is drawn where present).
+        summary: the run's ``summary.json`` (scenario, engine, outcome, phases).
+        params: the plant's parameters (thrust coefficients and limits, plate limit, tip).
+        wall: the wall plane, for the ramped set-point depth of K_x dp; None uses the phase's
+            final depth dp (a step at each phase start).
+        k_x_n_m: the controller's impedance stiffness K_x [N/m]; None takes ``params``'.
+        title: the figure's title; default: scenario, engine, outcome.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    t = log["t_s"].to_numpy(dtype=float)
+    fig = Figure(figsize=SIZE_IN)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 2, sharex=True)
+    fig.subplots_adjust(left=0.06, right=0.985, bottom=0.075, top=0.925, wspace=0.16,
+                        hspace=0.12)
+    ax_p, ax_a, ax_f, ax_l, ax_t, ax_r = axes.ravel()
+
+    for i, a in enumerate(_AXES):
+        _line(ax_p, t, log[f"p_WD_W_{a}_m"].to_numpy(), "--", color=f"C{i}", lw=1.0,
+              label=f"{a} set point")
+        _line(ax_p, t, log[f"p_WB_W_{a}_m"].to_numpy(), color=f"C{i}", lw=1.4, label=f"{a}")
+    ax_p.set_ylabel("position of $O_B$ in W [m]")
+    ax_p.legend(fontsize=7, ncols=3, loc="best")
+
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    n_mean = max(1, round(SET_POINT_MEAN_S / max(dt, 1e-6)))
+    for i, a in enumerate(_RPY):
+        # the controller's desired roll and pitch (eq. `desired_roll`, navigation) carry the
+        # sensors' noise: their centred mean keeps the response visible
+        y_d = _moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
+        _line(ax_a, t, y_d, "--", color=f"C{i}", lw=0.9, label=f"{a} set point")
+        _line(ax_a, t, np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy()), color=f"C{i}", lw=1.4,
+              label=a)
+    ax_a.set_ylabel("attitude (ZYX) [deg]")
+    ax_a.legend(fontsize=7, ncols=3, loc="best",
+                title=f"set points: centred {SET_POINT_MEAN_S:g} s mean", title_fontsize=7)
+
+    k_x = params.control.K_p[0] if k_x_n_m is None else k_x_n_m
+    _force_panel(ax_f, log, t, params, wall, k_x)
+
+    _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate $l$")
+    _line(ax_l, t, log["plate_cmd_m"].to_numpy(), "--", color="k", lw=0.8,
+          label="command (rate-limited)")
+    _line(ax_l, t, log["plate_goal_m"].to_numpy(), ":", color="C3", lw=1.0, label="phase goal")
+    l_max = params.plate.operational_max_m
+    ax_l.axhline(l_max, color="C3", lw=0.8, alpha=0.5)
+    ax_l.text(t[0] if t.size else 0.0, l_max, f" operational limit {l_max:g} m", fontsize=7,
+              va="bottom", color="C3")
+    l_top = max(l_max, float(np.nanmax(log["plate_l_m"].to_numpy(), initial=0.0)))
+    ax_l.set_ylim(-0.05 * l_max, 1.2 * l_top)
+    ax_l.set_ylabel("plate position $l$ [m]")
+    ax_l.legend(fontsize=7, loc="center left")
+
+    _line(ax_t, t, np.degrees(log["tilt_cmd_rad"].to_numpy()), color="0.6", lw=0.6,
+          label="command")
+    _line(ax_t, t, np.degrees(log["tilt_rad"].to_numpy()), color="C4", lw=1.4, label="tilt $a$")
+    ax_t.set_ylabel("back-rotor tilt $a$ [deg]")
+    ax_t.legend(fontsize=7, loc="best")
+
+    _thrust_panel(ax_r, log, t, params)
+
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    _phases(fig, axes.ravel(), summary.get("phases", []))
+    if title is None:
+        title = (f"{summary.get('scenario', 'run')} on {summary.get('engine', '?')}: "
+                 f"{summary.get('outcome', '?')}")
+        if summary.get("outcome_time_s") is not None:
+            title += f" at t = {summary['outcome_time_s']:.2f} s"
+    fig.suptitle(title, fontsize=11)
+    return fig
+
+
+def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
+                 wall: Wall | None, k_x: float) -> None:
+    f = log["f_n_N"].to_numpy(dtype=float)
+    _line(ax, t, f, color="C0", lw=1.4, label="true $f_n$", zorder=3)
+    if "f_n_est_N" in log:
+        _line(ax, t, log["f_n_est_N"].to_numpy(dtype=float), color="C1", lw=0.8, alpha=0.8,
+              label="estimated (observer)", zorder=2)
+    inter = log["mode_interaction"].to_numpy(dtype=bool)
+    if wall is not None:
+        dp = set_point_depth_m(log, wall, params.tip_x_m)
+    else:
+        dp = log["dp_m"].to_numpy(dtype=float)
+    kdp = np.where(inter & (dp > 0), k_x * dp, np.nan)
+    if np.isfinite(kdp).any():
+        ax.plot(t, kdp, "--", color="k", lw=1.0, zorder=5,
+                label=f"$K_x$ dp ($K_x$ = {k_x:g} N/m)")
+    peaks = impact_peaks(t, f, log["in_contact"].to_numpy(dtype=bool))
+    if peaks:
+        tp, fp = zip(*peaks, strict=True)
+        k = int(np.argmax(fp))
+        ax.plot(tp, fp, "v", color="C3", ms=6, zorder=6,
+                label=f"impact peaks ({len(peaks)} contacts): largest {fp[k]:.1f} N "
+                f"at {tp[k]:.2f} s")
+        ax.set_ylim(top=1.1 * max(float(np.nanmax(f)), fp[k]))
+    if not log["in_contact"].any():
+        ax.text(0.5, 0.5, "no contact", transform=ax.transAxes, ha="center", color="0.4")
+    ax.set_ylabel("push force $f_n$ [N]")
+    ax.legend(fontsize=7, loc="best", framealpha=0.7)
+
+
+def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) -> None:
+    cols = [f"omega_{i + 1}_rad_s" for i in range(N_ROTORS)]
+    thrust = rotor_thrusts_n(log[cols].to_numpy(dtype=float), params)
+    limit = rotor_thrust_limits_n(params)
+    for i in range(N_ROTORS):
+        _line(ax, t, thrust[:, i], color=f"C{i}", lw=0.9, ls="--" if IS_LOWER[i] else "-",
+              label=f"{i + 1}")
+    upper, lower = float(limit[~IS_LOWER].max()), float(limit[IS_LOWER].max())
+    lims = {upper: "limit, every rotor"} if np.isclose(upper, lower) else {
+        upper: "limit, upper rotors 1-4", lower: "limit, lower rotors 5-8"}
+    for lim, name in lims.items():
+        ax.axhline(lim, color="C3", lw=1.0)
+        ax.text(t[-1] if t.size else 1.0, lim, f"{name}: {lim:.3g} N ", fontsize=7,
+                ha="right", va="bottom", color="C3")
+    sat = log["rotor_saturated"].to_numpy(dtype=bool)
+    if sat.any():
+        ax.fill_between(t, 0, 1, where=sat, transform=ax.get_xaxis_transform(), color="C3",
+                        alpha=0.15, lw=0, label="allocation saturated")
+    ax.set_ylim(0.0, 1.15 * float(max(limit.max(), np.nanmax(thrust, initial=0.0))))
+    ax.set_ylabel("rotor thrust $k_{t,i} \\Omega_i^2$ [N]")
+    ax.legend(fontsize=6, ncols=5, loc="lower left", title="rotor (dashed: lower)",
+              title_fontsize=6)

@@ -1,0 +1,112 @@
+"""``comshift plot RUN_DIR``: draw ``figures.png`` of a run from its log and summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from comshift.cli._common import add_params_arg, check_png_path
+from comshift.errors import ComshiftInputError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from comshift.sim.setup import RunSetup
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``plot`` command."""
+    p = sub.add_parser(
+        "plot",
+        help="draw figures.png of a run folder (log.parquet + summary.json)",
+        description=(
+            "Draw a run's figures.png: position and attitude against their set points, push force "
+            "(true, estimated, K_x dp) with each contact's impact peak, plate position, tilt and "
+            "per-rotor thrust in N against its limit. The platform and the wall are those of the "
+            "run's scenario (bundled, or --scenario FILE) with --params and --set as given to "
+            "simulate; pass the same ones, or the rotor limits and K_x dp are the default "
+            "platform's."
+        ),
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by comshift simulate")
+    p.add_argument("--scenario", metavar="SCENARIO|FILE",
+                   help="the run's scenario (default: the one named in summary.json)")
+    add_params_arg(p)
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="the run's overrides, as given to simulate (repeatable)")
+    p.add_argument("--out", metavar="FILE.png", help="output file (default: RUN_DIR/figures.png)")
+    p.set_defaults(func=_plot)
+
+
+def write_figures(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup,
+                  path: str | Path) -> Path:
+    """``figures.png`` of a run (:func:`comshift.analysis.run_figures.run_figure`).
+
+    Rotor thrusts and limits come from the plant's parameter copy, K_x from the controller's, the
+    wall from the scenario (none when it is disabled).
+    """
+    from comshift.analysis.run_figures import Wall, run_figure
+    from comshift.sim.phases import wall_of
+
+    scn = setup.scenario
+    wall = None
+    if scn.wall.enabled:
+        w = wall_of(scn)
+        wall = Wall(tuple(float(v) for v in w.p_W0), tuple(float(v) for v in w.n_W))
+    return run_figure(log, summary, setup.plant_params, path, wall=wall,
+                      k_x_n_m=setup.controller_params.control.K_p[0])
+
+
+def _read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    import pandas as pd
+
+    if not run_dir.is_dir():
+        raise ComshiftInputError(f"RUN_DIR {run_dir}: not a folder")
+    log_path, sum_path = run_dir / "log.parquet", run_dir / "summary.json"
+    for f in (log_path, sum_path):
+        if not f.is_file():
+            raise ComshiftInputError(f"RUN_DIR {run_dir}: no {f.name} (write one with simulate)")
+    try:
+        summary = json.loads(sum_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ComshiftInputError(f"{sum_path}: not readable JSON ({exc})") from None
+    if not isinstance(summary, dict):
+        raise ComshiftInputError(f"{sum_path}: must hold a JSON object")
+    try:
+        log = pd.read_parquet(log_path)
+    except Exception as exc:  # any parquet failure: truncated file, wrong format
+        raise ComshiftInputError(f"{log_path}: not a readable parquet file ({exc})") from None
+    needed = {"t_s", "p_WB_W_x_m", "f_n_N", "omega_1_rad_s", "plate_l_m", "tilt_rad"}
+    missing = sorted(needed - set(log.columns))
+    if missing:
+        raise ComshiftInputError(f"{log_path}: not a comshift log (no {', '.join(missing)})")
+    return log, summary
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from comshift.params.load import parse_assignment
+    from comshift.scenarios import load_scenario
+    from comshift.sim.setup import resolve
+
+    run_dir = Path(args.run_dir)
+    out = check_png_path(args.out) or run_dir / "figures.png"
+    log, summary = _read_run(run_dir)
+    name = args.scenario or summary.get("scenario")
+    if not name:
+        raise ComshiftInputError(f"{run_dir}/summary.json names no scenario: pass --scenario")
+    sets = dict(parse_assignment(text) for text in args.sets)
+    try:
+        scenario = load_scenario(name)
+    except ComshiftInputError as exc:
+        raise ComshiftInputError(
+            f"{exc}; pass the run's scenario file with --scenario FILE"
+        ) from None
+    engine = summary.get("engine", "mujoco")
+    setup = resolve(scenario, params_file=args.params, sets=sets,
+                    engine=engine if isinstance(engine, str) else "mujoco")
+    path = write_figures(log, summary, setup, out)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,92 @@
+"""figures.png of a run: per-rotor thrust, impact peaks, set-point depth, and the figure itself."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from comshift.analysis.run_figures import (
+    Wall,
+    draw_run_figure,
+    impact_peaks,
+    rotor_thrust_limits_n,
+    rotor_thrusts_n,
+    run_figure,
+    set_point_depth_m,
+)
+from comshift.model.wrench import hover_speeds
+from comshift.params import load_params
+from conftest import SUMMARY, axis_label_problems, synthetic_log
+
+
+def test_hover_thrusts_from_logged_speeds_carry_the_weight():
+    p = load_params(overrides={"rotor.coaxial_efficiency": 0.8})
+    T = rotor_thrusts_n(hover_speeds(p)[None, :], p)[0]
+    assert T.sum() == pytest.approx(p.mass.total_kg * p.gravity_m_s2, rel=1e-9)
+    lim = rotor_thrust_limits_n(p)
+    assert lim[:4] == pytest.approx([p.rotor.k_t * p.rotor.omega_max_rad_s**2] * 4)
+    assert lim[4:] == pytest.approx(0.8 * lim[:4])  # lower rotors of the coaxial pairs
+    full = rotor_thrusts_n(np.full((1, 8), p.rotor.omega_max_rad_s), p)[0]
+    np.testing.assert_allclose(full, lim, rtol=1e-12)
+
+
+def test_impact_peaks_one_per_contact_onset():
+    t = np.arange(0.0, 5.0, 0.01)
+    c = ((t > 1.0) & (t < 1.5)) | (t > 3.0)
+    f = np.where(c, 5.0, 0.0)
+    f[np.argmin(abs(t - 1.2))] = 40.0
+    f[np.argmin(abs(t - 3.5))] = 22.0
+    f[np.argmin(abs(t - 4.5))] = 90.0  # beyond the 1 s window of the second contact
+    peaks = impact_peaks(t, f, c)
+    assert [round(tp, 2) for tp, _ in peaks] == [1.2, 3.5]
+    assert [fp for _, fp in peaks] == [40.0, 22.0]
+    assert impact_peaks(t, f, np.zeros_like(c)) == []
+    assert len(impact_peaks(t, f, np.ones_like(c))) == 1  # in contact from the start
+
+
+def test_set_point_depth_at_a_yawed_wall():
+    p = load_params()
+    yaw = math.radians(30.0)
+    n_W = np.array([-math.cos(yaw), -math.sin(yaw), 0.0])
+    p0 = np.array([1.0, 0.5, 0.0])
+    b1 = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    dps = np.array([-0.1, 0.0, 0.6])
+    # the phase planner's set point for depth dp: p0 - dp n - (L + L0) b1, plus a tangential move
+    tangent = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    pts = [p0 - dp * n_W - p.tip_x_m * b1 + 0.3 * tangent + [0, 0, 1.0] for dp in dps]
+    log = pd.DataFrame({f"p_WD_W_{a}_m": [q[i] for q in pts] for i, a in enumerate("xyz")})
+    log["rpy_WD_yaw_rad"] = yaw
+    got = set_point_depth_m(log, Wall(tuple(p0), tuple(n_W)), p.tip_x_m)
+    np.testing.assert_allclose(got, dps, atol=1e-12)
+
+
+def test_run_figure_has_every_panel_with_units(tmp_path):
+    log = synthetic_log()
+    p = load_params()
+    fig = draw_run_figure(log, SUMMARY, p, wall=None)
+    assert axis_label_problems(fig) == []
+    labels = " ".join(ax.get_ylabel() for ax in fig.axes)
+    for what in ("position", "attitude", "push force", "plate", "tilt", "thrust"):
+        assert what in labels
+    thrust_ax = next(ax for ax in fig.axes if "thrust" in ax.get_ylabel())
+    limit_lines = [ln for ln in thrust_ax.get_lines()
+                   if np.ptp(ln.get_ydata()) == 0 and len(ln.get_xdata()) == 2]
+    assert [ln.get_ydata()[0] for ln in limit_lines] == pytest.approx([p.thrust_max_n])
+    force_ax = next(ax for ax in fig.axes if "push force" in ax.get_ylabel())
+    legend = [t.get_text() for t in force_ax.get_legend().get_texts()]
+    assert any("2 contacts" in s and "33.0 N" in s for s in legend), legend
+    assert any("K_x" in s for s in legend) and any("observer" in s for s in legend)
+    out = run_figure(log, SUMMARY, p, tmp_path / "figures.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_lower_rotor_limit_drawn_apart_when_the_efficiency_differs():
+    p = load_params(overrides={"rotor.coaxial_efficiency": 0.8})
+    fig = draw_run_figure(synthetic_log(500), SUMMARY, p)
+    ax = next(ax for ax in fig.axes if "thrust" in ax.get_ylabel())
+    flat = sorted(ln.get_ydata()[0] for ln in ax.get_lines()
+                  if len(ln.get_xdata()) == 2 and np.ptp(ln.get_ydata()) == 0)
+    assert flat == pytest.approx(sorted([p.thrust_max_n, 0.8 * p.thrust_max_n]))
