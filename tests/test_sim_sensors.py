@@ -92,7 +92,10 @@ def test_plant_and_sensors_match_the_golden_values(contact):
     gold = np.load(HERE / "data" / "reference_sensors_golden.npz")
     key = "contact" if contact else "free"
     got = trajectory(400, contact)
-    np.testing.assert_allclose(got["truth"][::10], gold[f"{key}_truth"], rtol=1e-12, atol=1e-12)
+    n_tr = gold[f"{key}_truth"].shape[-1]  # fields added since (rotor factors, ceiling) follow
+    np.testing.assert_allclose(got["truth"][::10, :n_tr], gold[f"{key}_truth"], rtol=1e-12,
+                               atol=1e-12)
+    assert np.all(got["truth"][:, n_tr:] == 1.0)  # no aerodynamic factor, no sag by default
     n_est = gold[f"{key}_est"].shape[-1]  # the old rows had no tilt slot
     np.testing.assert_allclose(got["est"][::10, :, :n_est], gold[f"{key}_est"], rtol=1e-12,
                                atol=1e-12)
