@@ -38,7 +38,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from comshift.jit import jit
-from comshift.model import wrench as wr
+from comshift.model import aero
 from comshift.model.dynamics import gravity_torque_yz
 from comshift.model.inertia import com_offset, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
@@ -222,8 +222,9 @@ def observer_wrench_map(params: PlatformParams,
     Args:
         params: the controller's parameter copy (geometry, k_b, and k_t, eta by default).
         thrust_coefficients: (8,) k_t,i per rotor [N/(rad/s)^2], e.g.
-            :func:`stand_coefficients`; None = the model's (``k_t``, lower rotors times
-            ``rotor.coaxial_efficiency``).
+            :func:`stand_coefficients`; None = the model's
+            (:func:`comshift.model.aero.thrust_coefficients`: lower rotors times
+            ``rotor.coaxial_efficiency`` and ``aero.pair_efficiency``).
 
     The thrust part of H scales column by column with k_t,i and the drag part does not, so the
     map is the model's drag part plus its thrust part rescaled per rotor; the thrust part is
@@ -239,7 +240,7 @@ def observer_wrench_map(params: PlatformParams,
     if k.shape != (8,) or not np.all(np.isfinite(k)) or np.any(k < 0):
         raise ValueError(f"thrust_coefficients must be (8,) finite and >= 0, got {k!r}")
     thrust = WrenchMap(with_overrides(params, {"rotor.k_t": 2.0 * params.rotor.k_t})).packed() - H
-    k_model = wr.thrust_coefficients(params)
+    k_model = aero.thrust_coefficients(params)
     ratio = np.divide(k, k_model, out=np.zeros(8), where=k_model > 0.0)
     return (H - thrust) + thrust * np.tile(ratio, 18)  # (144,): 18 rows of 8 columns
 

@@ -15,6 +15,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, model_validator
 
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
+#: One value per coaxial pair, in the order (1,6), (2,7), (3,8), (4,5).
+Vec4 = tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat]
 
 
 def P(unit: str, source: str, description: str, **constraints: Any) -> Any:
@@ -68,17 +70,33 @@ class Geometry(_Frozen):
 class Inertia(_Frozen):
     """Inertia model I(l) = diag(I_xx, I_yy0 + s_y l^2, I_zz0 + s_z l^2) (paper eq. `inertia`).
 
-    ``model = fit`` uses the paper's regression slopes; ``model = rigid_body`` replaces both slopes
-    by the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md,
-    erratum 7).
+    ``model = fit`` uses the values given here (the bundled ones are the paper's regression fits
+    of its prototype); ``model = rigid_body`` keeps I_xx, I_yy0, I_zz0 and replaces both slopes by
+    the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md, erratum
+    7); ``model = layout`` computes all five from the masses and geometry
+    (:mod:`comshift.params.layout`); ``model = auto`` (the default) resolves, when loading, to
+    ``fit`` for the paper's masses and geometry (or inertia values of one's own) and to
+    ``layout`` otherwise. A loaded parameter set never holds ``auto``.
     """
 
-    model: Annotated[Literal["fit", "rigid_body"], P("-", "paper", "which slopes to use")]
+    model: Annotated[Literal["auto", "fit", "rigid_body", "layout"],
+                     P("-", "assumed", "auto | fit (the paper's) | rigid_body | layout")]
     ixx_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_xx (constant)", gt=0)]
     iyy0_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_yy at l = 0", gt=0)]
     izz0_kgm2: Annotated[StrictFloat, P("kg m^2", "paper", "I_zz at l = 0", gt=0)]
     iyy_slope_kg: Annotated[StrictFloat, P("kg", "paper", "fit slope of I_yy in l^2", ge=0)]
     izz_slope_kg: Annotated[StrictFloat, P("kg", "paper", "fit slope of I_zz in l^2", ge=0)]
+    rotor_mass_fraction: Annotated[
+        StrictFloat,
+        P("-", "assumed", "layout: share of m - m_S at the four rotor pairs", ge=0, le=1),
+    ]
+    core_box_per_frame: Annotated[
+        Vec3, P("-", "assumed", "layout: core box sides in units of (2L, 2W, 2W)")]
+
+    @model_validator(mode="after")
+    def _box(self) -> Inertia:
+        _check_vec("inertia.core_box_per_frame", self.core_box_per_frame, positive=True)
+        return self
 
 
 class Rotor(_Frozen):
@@ -128,6 +146,41 @@ class Contact(_Frozen):
     stiffness_n_m: Annotated[StrictFloat, P("N/m", "assumed", "foam normal stiffness", gt=0)]
     damping_ns_m: Annotated[StrictFloat, P("N s/m", "assumed", "foam normal damping", ge=0)]
     friction: Annotated[StrictFloat, P("-", "assumed", "Coulomb friction coefficient", ge=0)]
+
+
+class Aero(_Frozen):
+    """Rotor aerodynamics beyond T = k_t Omega^2 (docs/conventions.md, "Rotor aerodynamics").
+
+    Per coaxial pair j (pairs (1,6), (2,7), (3,8), (4,5)) the lower rotor's thrust coefficient is
+    k_t rotor.coaxial_efficiency pair_efficiency[j] and its drag coefficient k_b
+    pair_drag_factor[j]. The optional effects below are off at their defaults (0).
+    """
+
+    pair_efficiency: Annotated[
+        Vec4, P("-", "assumed", "lower-rotor thrust factor per pair (times coaxial_efficiency)")]
+    pair_drag_factor: Annotated[
+        Vec4, P("-", "assumed", "lower-rotor drag-torque factor per pair")]
+    battery_sag_per_s: Annotated[StrictFloat, P(
+        "1/s", "assumed", "fall of the thrust ceiling per second, fraction of the fresh one",
+        ge=0)]
+    battery_sag_floor: Annotated[StrictFloat, P(
+        "-", "assumed", "lowest thrust ceiling, fraction of the fresh one", gt=0, le=1)]
+    wake_loss: Annotated[StrictFloat, P(
+        "-", "assumed", "back-rotor thrust loss c_w sin^2(a) of the tilted wake", ge=0, lt=1)]
+    wall_effect_gain: Annotated[StrictFloat, P(
+        "-", "assumed", "front rotors near the wall: T / T_inf = 1 / (1 - g (R / 4 d)^2)",
+        ge=0, le=1)]
+    rotor_radius_m: Annotated[StrictFloat, P("m", "assumed", "propeller radius R", gt=0)]
+
+    @model_validator(mode="after")
+    def _factors(self) -> Aero:
+        for name in ("pair_efficiency", "pair_drag_factor"):
+            for i, x in enumerate(getattr(self, name)):
+                if not (math.isfinite(x) and 0.0 < x <= (1.0 if name == "pair_efficiency"
+                                                           else 10.0)):
+                    rule = "in (0, 1]" if name == "pair_efficiency" else "in (0, 10]"
+                    raise ValueError(f"aero.{name}[{i}] = {x} must be {rule}")
+        return self
 
 
 class Control(_Frozen):
@@ -198,6 +251,7 @@ class PlatformParams(_Frozen):
     tilt: Tilt
     plate: Plate
     contact: Contact
+    aero: Aero
     control: Control
     sensors: Sensors
 
