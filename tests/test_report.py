@@ -29,6 +29,15 @@ def test_reproduce_end_to_end_smoke(tmp_path):
     for link in re.findall(r"\]\(([^)]+)\)", md):
         assert (tmp_path / link).exists(), link
     assert "SMOKE TEST" in md and "FAST-FORM" in md
+    # the stability section comes from the linearised push, not from a fixed formula
+    assert "9.3 N: that drops" in md and "Stability of the push" in md
+    crit = res["stability"]["cases"]["implemented"]["critical_N"]
+    assert set(crit) >= {"yaw", "pitch", "creep"}
+    assert (tmp_path / "figures" / "stability.png").exists()
+    # the approach transient and the bias hypothesis, with numbers
+    assert res["impact"]["t_contact_s"] is not None and res["impact"]["peak_N"] > 0
+    assert abs(res["bias"]["stand_bias"] - 2 / 1.85) < 1e-12 and "pipeline" in res["bias"]
+    assert "2 / (1 + eta)" in md and "approach transient" in md
 
 
 def test_a_failing_stage_is_reported_and_the_rest_runs(tmp_path, monkeypatch):

@@ -706,6 +706,9 @@ FORCE_TOL_N = 0.01
 #: The parameters a sweep may vary, by name: the case field each sets.
 SWEEPS = {"friction": "friction", "plate": "plate_l_m", "latency": "latency_s",
           "v_eps": "v_eps_m_s"}
+#: Prefix of a sweep over any scalar parameter of both copies (``params.contact.stiffness_n_m``;
+#: a contact patch's span once the plants have one).
+PARAM_SWEEP = "params."
 
 
 def force_sweep(params: PlatformParams, base: StabilityCase,
@@ -795,7 +798,9 @@ def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
     Args:
         params: the platform.
         base: the case the others keep.
-        name: a key of :data:`SWEEPS` (friction [-], plate [m], latency [s], v_eps [m/s]).
+        name: a key of :data:`SWEEPS` (friction [-], plate [m], latency [s], v_eps [m/s]), or
+            ``params.<key>`` for any scalar parameter of both copies (such as the contact
+            patch's span, once the plants have one).
         values: the values.
         forces: the force grid of :func:`critical_forces`.
 
@@ -805,11 +810,16 @@ def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
     Raises:
         ComshiftInputError: an unknown parameter name or a value :func:`check_case` refuses.
     """
-    if name not in SWEEPS:
-        raise ComshiftInputError(f"stability sweep '{name}': choose one of {', '.join(SWEEPS)}")
+    if name not in SWEEPS and not name.startswith(PARAM_SWEEP):
+        raise ComshiftInputError(f"stability sweep '{name}': choose one of {', '.join(SWEEPS)}"
+                                 f" or a parameter key {PARAM_SWEEP}<key>")
     rows = []
     for v in values:
-        case = replace(base, **{SWEEPS[name]: float(v)})
+        if name in SWEEPS:
+            case = replace(base, **{SWEEPS[name]: float(v)})
+        else:  # any parameter of both copies, e.g. a contact patch's span once it exists
+            case = replace(base, overrides={**base.overrides, name[len(PARAM_SWEEP):]: float(v)})
+            case_params(params, case)  # an unknown key or a bad value: one line, exit 2
         check_case(params, case)
         rows.append({"parameter": name, "value": float(v),
                      "critical_N": critical_forces(params, case, forces)})
@@ -1032,7 +1042,8 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    names = sorted({sw["parameter"] for sw in res.sweeps}, key=list(SWEEPS).index)
+    names = sorted({sw["parameter"] for sw in res.sweeps},
+                   key=lambda n: (list(SWEEPS).index(n) if n in SWEEPS else len(SWEEPS), n))
     fig = Figure(figsize=(6.4 + 3.6 * len(names), 4.4), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 1 + len(names), squeeze=False)[0]
@@ -1055,7 +1066,9 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
     mu = b.friction if b.friction is not None else res.params.contact.friction
     ax.set_title(f"linearised push: mu {mu:g}, l {b.plate_l_m:g} m, {b.projection} angles",
                  fontsize=9)
-    ax.set_ylim(max(ax.get_ylim()[0], -3.0), ax.get_ylim()[1])
+    finite = [g for r in table for g in r["growth_1_s"].values() if g is not None]
+    top = max([0.0, *finite])
+    ax.set_ylim(-3.0 if not finite else max(min(finite), -3.0) - 0.1, 1.3 * top + 0.2)
     ax.legend(fontsize=7)
     units = {"friction": "mu [-]", "plate": "plate l [m]", "latency": "added latency [s]",
              "v_eps": "v_eps [m/s]"}
@@ -1067,7 +1080,7 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
                           for sw in rows])
             if np.isfinite(y).any():
                 ax.plot(x, y, marker="o", label=m)
-        ax.set_xlabel(units[name])
+        ax.set_xlabel(units.get(name, name))
         ax.set_ylabel("critical force [N]")
         ax.legend(fontsize=7)
     fig.savefig(path, format="png", dpi=120)

@@ -185,7 +185,8 @@ def _register_stability(psub: argparse._SubParsersAction) -> None:
     s.add_argument("--forces", default="1:40:40", metavar="LO:HI:N",
                    help="push-force grid [N], N points from LO to HI (1:40:40)")
     s.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2,...",
-                   help="critical forces against friction, plate, latency or v_eps (repeatable)")
+                   help="critical forces against friction, plate, latency, v_eps or any scalar "
+                        "parameter params.<key> (repeatable)")
     s.add_argument("--csv", metavar="FILE.csv", help="also write the long-form table as CSV")
     _add_output_args(s)
     s.set_defaults(func=_stability)
@@ -209,14 +210,15 @@ def _force_grid(text: str) -> tuple[float, ...]:
 
 def _sweeps(items: list[str]) -> dict[str, tuple[float, ...]]:
     """``NAME=V1,V2`` items -> {name: values}."""
-    from comshift.analysis.stability import SWEEPS
+    from comshift.analysis.stability import PARAM_SWEEP, SWEEPS
     from comshift.errors import ComshiftInputError
 
     out: dict[str, tuple[float, ...]] = {}
     for item in items:
         name, _, vals = item.partition("=")
-        if name not in SWEEPS:
-            raise ComshiftInputError(f"--sweep {item}: NAME must be one of {', '.join(SWEEPS)}")
+        if name not in SWEEPS and not name.startswith(PARAM_SWEEP):
+            raise ComshiftInputError(f"--sweep {item}: NAME must be one of {', '.join(SWEEPS)} "
+                                     f"or {PARAM_SWEEP}<key>")
         try:
             values = tuple(float(v) for v in vals.split(","))
         except ValueError:

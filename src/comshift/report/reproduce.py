@@ -288,7 +288,8 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
                                                else STABILITY_CASES):
         case = sa.StabilityCase(projection=projection, friction=mu, engine=engine)
         sweeps = {"friction": (0.0, 0.2, 0.4, 0.8)} if key == "implemented" and not smoke else {}
-        res = sa.analyse(params, case, forces, sweeps)
+        grid = forces if engine == "reference" or smoke else forces[1::2]  # MuJoCo: coarser
+        res = sa.analyse(params, case, grid, sweeps)
         entry: dict[str, Any] = {"label": label, "projection": projection, "engine": engine,
                                  "friction": params.contact.friction if mu is None else mu,
                                  "critical_N": res.critical}

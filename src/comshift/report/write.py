@@ -136,10 +136,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
                 f"{100 * max(dev):.1f} %) for either CoM position; Scenario 1 differs from the "
                 f"paper by {min(d):+.1f} to {max(d):+.1f} N. The selective impedance controller "
                 "sets the steady force through K and dp alone; moving the CoM changes how the "
-                "thrust is shared, not the force. The paper's values sit above K_x dp (28 N "
-                "against 26.2 N at dp = 1.2 m), which the impedance law cannot produce without a "
-                "position offset, a different effective stiffness or a bias in the paper's "
-                "offline force estimate.")
+                "thrust is shared, not the force. "
+                + _above_text(s1))
         else:
             items.append(
                 "**Force levels.** The simulated steady forces depart from the impedance "
@@ -222,6 +220,17 @@ def differences(data: dict[str, Any]) -> list[Block]:
         "(docs/conventions.md; `comshift params show` lists every value and its source).")
     b.append(("ul", items))
     return b
+
+
+def _above_text(s1: list[dict[str, Any]]) -> str:
+    """How far the paper's deepest Scenario 1 point sits above the impedance law."""
+    deep = max(s1, key=lambda r: r["dp_m"], default=None)
+    if not deep or not deep["f_impedance_N"]:
+        return ""
+    return (f"The paper's values sit above K_x dp ({deep['f_paper_N']:.0f} N against "
+            f"{deep['f_impedance_N']:.1f} N at dp = {deep['dp_m']:g} m), which the impedance law "
+            "cannot produce without a position offset, a different effective stiffness or a bias "
+            "in the paper's offline force estimate (tested below).")
 
 
 def _scenario2_text(r02: dict[str, Any], imp: dict[str, Any] | None) -> str:
