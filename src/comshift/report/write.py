@@ -277,6 +277,9 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
     impl = cases.get("implemented", {})
     mu = impl.get("friction")
     K_y, x_T = stab.get("K_y_N_m"), stab.get("tip_x_m")
+    y, p = _value(cases, "frictionless", "yaw"), _value(cases, "frictionless", "pitch")
+    first = ("" if y is None or y < 0 else ": yaw goes first" if p is None or p > y
+             else ": pitch goes first")
     pinned = (cf["yaw_static_N"] + K_y * x_T) if K_y is not None and x_T else None
     text = (
         "**Stability of the push (the closed loop linearised about a steady push, `comshift "
@@ -285,7 +288,7 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
         f"(K_R,z + K_I,z) / x_T = {cf['yaw_static_N']:.2f} N, {cf['yaw_routh_N']:.2f} N with the "
         f"integral's c2 share by Routh's criterion), {crit('frictionless', 'pitch')} "
         f"((K_R,y + K_I,y) / x_T = {cf['pitch_static_N']:.2f} N, Routh "
-        f"{cf['pitch_routh_N']:.2f} N): yaw goes first. An earlier version of this report said "
+        f"{cf['pitch_routh_N']:.2f} N){first}. An earlier version of this report said "
         "the normal force's pitch stiffness f (L + L0) beats K_R,y above 9.3 N: that drops "
         "K_I's share (the integral of e_w contributes K_I e_R) and misses yaw. As implemented, "
         "the desired-roll step projects F* with the desired theta*, psi*: where friction holds "
@@ -297,7 +300,10 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
         + (f" against the closed form (K_R,z + K_I,z + K_y x_T^2) / x_T = {pinned:.2f} N"
            if pinned else "")
         + f"; on the reference plant (mu = {_f(mu)}) {crit('measured', 'yaw')}. The choice of "
-        "reading is documented in docs/conventions.md; the implemented one is the stable one.")
+        "reading is documented in docs/conventions.md" + (
+            "; the implemented one is the stable one." if _value(cases, "mujoco_implemented",
+                                                                  "yaw") is None
+            and _value(cases, "mujoco_measured", "yaw") is not None else "."))
     creep = impl.get("creep_at_20N")
     text2 = (
         "**The reference plant's friction does not hold the tip.** Its regularised Coulomb "
@@ -320,6 +326,11 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
         text2 += (" Reference plant, critical forces against friction: " + "; ".join(cells)
                   + ".")
     return [text, text2]
+
+
+def _value(cases: dict[str, Any], key: str, mode: str) -> float | None:
+    """A case's critical force of a mode [N] (None: not computed or stable on the grid)."""
+    return (cases.get(key) or {}).get("critical_N", {}).get(mode)
 
 
 def _crit_cell(v: float | None) -> str:
