@@ -139,6 +139,10 @@ def test_cli_json_table_csv_and_plot(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "comshift", "analyze", "stability",
                           "--forces", "5:1:3"], capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    bad = subprocess.run([sys.executable, "-m", "comshift", "analyze", "stability",
+                          "--sweep", "params.contact.span_m=0.1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "span_m" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
 
 
 def test_mujoco_pinned_tip_measured_angles_buckle_at_the_closed_form():

@@ -815,15 +815,22 @@ def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
                                  f" or a parameter key {PARAM_SWEEP}<key>")
     rows = []
     for v in values:
-        if name in SWEEPS:
-            case = replace(base, **{SWEEPS[name]: float(v)})
-        else:  # any parameter of both copies, e.g. a contact patch's span once it exists
-            case = replace(base, overrides={**base.overrides, name[len(PARAM_SWEEP):]: float(v)})
-            case_params(params, case)  # an unknown key or a bad value: one line, exit 2
-        check_case(params, case)
+        case = _sweep_case(params, base, name, float(v))
         rows.append({"parameter": name, "value": float(v),
                      "critical_N": critical_forces(params, case, forces)})
     return rows
+
+
+def _sweep_case(params: PlatformParams, base: StabilityCase, name: str,
+                value: float) -> StabilityCase:
+    """The case of one sweep value, checked (ComshiftInputError: one line naming it)."""
+    if name in SWEEPS:
+        case = replace(base, **{SWEEPS[name]: value})
+    else:  # any parameter of both copies, e.g. a contact patch's span once it exists
+        case = replace(base, overrides={**base.overrides, name[len(PARAM_SWEEP):]: value})
+        case_params(params, case)  # an unknown key or a bad value
+    check_case(params, case)
+    return case
 
 
 # -------------------------------------------------------------------------------------------
@@ -1024,6 +1031,10 @@ def analyse(params: PlatformParams, base: StabilityCase,
             set(forces)):
         raise ComshiftInputError("stability forces: must be increasing, positive and finite")
     check_case(params, base)
+    for name, values in (sweeps or {}).items():  # refuse a bad sweep before any work
+        parameter_sweep(params, base, name, (), forces)
+        for v in values:
+            _sweep_case(params, base, name, float(v))
     lins = force_sweep(params, base, forces)
     crit = critical_forces(params, base, forces, lins)
     rows: list[dict[str, Any]] = []
