@@ -108,6 +108,18 @@ def test_default_push_creeps_on_the_regularised_friction():
     assert 30.0 < period < 120.0
 
 
+def test_creep_threshold_bracketed_by_long_simulated_runs():
+    """The creep mode's threshold (as implemented, regularised friction) bracketed by 300 s
+    runs kicked sideways by 5 mm: the kick dies out at 0.75 f_c; at 1.35 f_c it grows into the
+    slow limit cycle (the tip sliding some centimetres, the friction saturating at mu f_n)."""
+    fc = st.critical_forces(PARAMS, st.StabilityCase(), FORCES)["creep"]
+    runs = [st.simulate_push(PARAMS, st.StabilityCase(push_N=f * fc), "y", 0.005, 300.0)
+            for f in (0.75, 1.35)]
+    late = [float(np.abs(r.deviation[r.t > 200.0]).max()) for r in runs]
+    assert not runs[0].stopped and late[0] < 0.1 * 0.005
+    assert runs[1].stopped or late[1] > 2.0 * 0.005
+
+
 def test_more_latency_lowers_the_yaw_threshold():
     params = with_overrides(PARAMS, YAW_FIRST)
     base = st.StabilityCase(friction=0.0, projection="measured")
@@ -157,6 +169,12 @@ def test_mujoco_pinned_tip_measured_angles_buckle_at_the_closed_form():
     crit = st.critical_forces(params, st.StabilityCase(engine="mujoco", projection="measured"),
                               grid)
     assert crit["yaw"] == pytest.approx(pred, rel=0.03), (crit, pred)
+    # bracketed by MuJoCo runs kicked by 0.01 rad in yaw
+    runs = [st.simulate_push(params, st.StabilityCase(push_N=f * crit["yaw"], engine="mujoco",
+                                                      projection="measured"), "yaw", 0.01, 10.0)
+            for f in (0.85, 1.15)]
+    assert not runs[0].stopped and runs[0].amplification() < 0.5
+    assert runs[1].stopped or runs[1].amplification() > 2.0
 
 
 def test_mujoco_pinned_tip_desired_angles_have_no_yaw_threshold():

@@ -846,7 +846,7 @@ class SimulatedPush:
 
     Attributes:
         t: (n,) time since the kick [s].
-        deviation: (n,) the kicked coordinate's deviation from the equilibrium guess
+        deviation: (n,) the watched coordinate's deviation from its value before the kick
             [m or rad].
         stopped: the run stopped (diverged or flipped).
     """
@@ -878,7 +878,7 @@ def pose_of(tr: F64) -> F64:
 
 
 def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: float,
-                  duration_s: float) -> SimulatedPush:
+                  duration_s: float, watch: str | None = None) -> SimulatedPush:
     """The case's push simulated by the closed loop after a kick of one pose coordinate.
 
     The vehicle settles for :data:`SETTLE_S` from the equilibrium guess, then its true pose is
@@ -892,16 +892,20 @@ def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: 
         kick: one of :data:`KICKS`.
         size: the kick [m or rad].
         duration_s: simulated time after the kick [s].
+        watch: the coordinate recorded (one of :data:`KICKS`); None = the kicked one.
     """
-    if kick not in KICKS:
-        raise ComshiftInputError(f"stability kick '{kick}': choose one of {', '.join(KICKS)}")
+    watch = kick if watch is None else watch
+    if kick not in KICKS or watch not in KICKS:
+        raise ComshiftInputError(f"stability kick '{kick}', watch '{watch}': choose among "
+                                 f"{', '.join(KICKS)}")
     st = settled(params, case)
     row = st.row
     rate = float(row[V.lc + lp.LC.rate])
     k = st.k
     i = KICKS.index(kick)
     tr = row[V.tr:V.tr + VN.tr]
-    ref = pose_of(tr)[i]
+    w = KICKS.index(watch)
+    ref = pose_of(tr)[w]
     if i < 3:
         plant = st.plant_values()
         plant[i] += size  # p_WB leads the plant values on both engines
@@ -920,7 +924,7 @@ def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: 
         if st.stopped:
             stopped = True
             break
-        dev[j] = pose_of(tr)[i] - ref
+        dev[j] = pose_of(tr)[w] - ref
     t = np.arange(1, n + 1) / rate
     keep = ~np.isnan(dev)
     return SimulatedPush(t[keep], dev[keep], stopped)
