@@ -28,8 +28,11 @@ evaluation). Sensor noise is zero.
 Mode names (:func:`mode_label`) come from the eigenvector's body motion: the pose part (position
 of O_B, rotation times x_T) decides among ``x``, ``y``, ``z``, ``roll``, ``pitch``, ``yaw``; a slow
 lateral mode (|s| below :data:`CREEP_RATE` and the tip sliding along the wall more than the body
-turns) is ``creep``. The critical force of a mode is where its largest growth rate crosses zero
-(bisection in the push force).
+turns) is ``creep``; a mode faster than the control rate's Nyquist frequency (its velocities over
+its displacements) is ``fast``, and an unstable fast mode is the reference plant's explicit step
+failing on the stiff friction damper, not a mode of the vehicle: the push then counts as one the
+loop cannot hold (:class:`LoopStoppedError`, critical force ``stopped``). The critical force of a
+mode is where its largest growth rate crosses zero (bisection in the push force).
 
 The closed forms the tests hold this against (no friction, force projected with the measured
 angles, the wall force fixed in W): the tip's normal force f at x_T ahead of O_B gives a
@@ -74,6 +77,13 @@ CREEP_RATE = 1.0
 #: the roll integral when K_I,x = 0; never counted as a mode of the push).
 MODES = ("x", "y", "z", "roll", "pitch", "yaw", "creep")
 INTERNAL = "internal"
+#: Ratio |velocity| / |displacement| of an eigenvector above which its mode is ``fast``: faster
+#: than the control rate's Nyquist frequency (contact and actuator modes); an unstable one is no
+#: closed-loop mode but the reference plant's explicit step failing on a stiff term (its friction
+#: damper mu f_n / v_eps on the light tip) [-, times pi x control rate].
+INTEGRATION_NYQUIST = 1.0
+#: Name of such a mode (stable ones are listed, never counted as modes of the push).
+FAST = "fast"
 #: Pseudo-mode of a push the loop cannot hold at all (:class:`LoopStoppedError`).
 STOPPED = "stopped"
 #: Pose content below which an eigenvector is ``internal`` (of its largest component) [-].
@@ -98,8 +108,9 @@ class LoopStoppedError(RuntimeError):
     """The analysed push stopped (diverged, flipped) while settling or within one map period.
 
     On the reference plant this is also how its explicit integration fails when the friction's
-    damping mu f_n / v_eps outgrows the 1 kHz step (the light tip); a sweep reports the force
-    where it happens as the critical force of :data:`STOPPED`.
+    damping mu f_n / v_eps outgrows the 1 kHz step (the light tip): an unstable ``fast`` mode, or
+    the run blowing up; a sweep reports the force where it happens as the critical force of
+    :data:`STOPPED`.
     """
 
 
@@ -160,10 +171,11 @@ class Linearisation:
     def growth(self, mode: str | None = None) -> float:
         """Largest growth rate Re(s) [1/s] of the mode named ``mode`` (all modes: None).
 
-        -inf where no eigenvalue carries that name; ``internal`` directions never count.
+        -inf where no eigenvalue carries that name; ``internal`` and ``fast`` directions never
+        count.
         """
         r = [float(s.real) for s, lb in zip(self.s, self.labels, strict=True)
-             if (mode is None and lb != INTERNAL) or lb == mode]
+             if (mode is None and lb not in (INTERNAL, FAST)) or lb == mode]
         return max(r) if r else -math.inf
 
     def rows(self) -> list[dict[str, Any]]:
@@ -528,6 +540,11 @@ class Coordinates:
         self.n = len(self.names)
         self.i_rot = [0, 1, 2]
         self.i_p = [self.names.index(f"p_WB[{i}]") for i in range(3)]
+        # body velocities: linear (3) then angular (3), in B (reference) or as MuJoCo's qvel
+        vel = ([f"v_WB_B[{i}]" for i in range(3)] + [f"w_WB_B[{i}]" for i in range(3)]
+               if ref.plant is None else [f"qvel[{i}]" for i in range(6)])
+        self.i_v = [self.names.index(n) for n in vel]
+        self.nyquist = math.pi * float(ref.row[V.lc + lp.LC.rate])
         self.n_plant = len(self.plant0)
 
     def steps(self) -> F64:
@@ -644,13 +661,18 @@ def mode_label(v: NDArray[np.complex128], s: complex, coords: Coordinates, x_T: 
     Pose: the position of O_B (3) [m] and the rotation vector times x_T [m]; the largest of the
     six names the mode (``internal`` where the body does not move); a lateral one (y or yaw)
     slower than :data:`CREEP_RATE` whose tip moves along the wall more than x_T times its yaw
-    is ``creep``.
+    is ``creep``; one whose velocity over displacement exceeds the control rate's Nyquist
+    frequency is ``fast`` (:data:`INTEGRATION_NYQUIST`; its own velocities give its true
+    frequency, which the map's period aliases).
     """
     p = np.abs(v[coords.i_p])
     r = np.abs(v[coords.i_rot]) * x_T
     pose = np.concatenate([p, r])
     if pose.max() <= POSE_FLOOR * np.abs(v).max():
         return INTERNAL
+    vel = np.abs(v[coords.i_v]) * np.array([1.0, 1.0, 1.0, x_T, x_T, x_T])
+    if np.linalg.norm(vel) > INTEGRATION_NYQUIST * coords.nyquist * np.linalg.norm(pose):
+        return FAST
     name = ("x", "y", "z", "roll", "pitch", "yaw")[int(np.argmax(pose))]
     if name in ("y", "yaw") and abs(s) < CREEP_RATE:
         tip_y = abs(v[coords.i_p[1]] + x_T * v[coords.i_rot[2]])
@@ -692,6 +714,9 @@ def linearise(params: PlatformParams, case: StabilityCase) -> Linearisation:
     s = np.log(mu.astype(complex)) / pm.T
     x_T = params.tip_x_m
     labels = tuple(mode_label(vecs[:, i], complex(s[i]), pm.coords, x_T) for i in range(len(mu)))
+    if any(lb == FAST and z.real > 0.0 for lb, z in zip(labels, s, strict=True)):
+        raise LoopStoppedError(f"push at {case.push_N} N: a mode faster than the control rate's "
+                               "Nyquist frequency grows (the plant's explicit step fails)")
     f_n = float(pm.buf.row[V.tr + _T.f_n])
     return Linearisation(case, f_n, pm.T, mu, s, labels, A, res)
 
