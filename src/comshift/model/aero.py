@@ -11,10 +11,11 @@ allocation and the wrench observer read them through :func:`thrust_coefficients`
 
 State-dependent factors (the plants only; :func:`rotor_factors_into`, one kernel both plants call):
 
-- **Battery sag.** The thrust ceiling falls linearly with time, s(t) = max(1 - r t, s_min) times the
-  fresh ceiling k_t,i Omega_max^2 (a LiPo's voltage falls about linearly over the middle of its
-  discharge and the largest speed with it; ``aero.battery_sag_per_s`` r, ``battery_sag_floor``
-  s_min). Commands below the ceiling are reached as before (a speed-controlled ESC).
+- **Battery sag.** The thrust ceiling falls linearly with time, s(t) = max(1 - r (t - t_0)^+,
+  s_min) times the fresh ceiling k_t,i Omega_max^2 (a LiPo's voltage falls about linearly over
+  the middle of its discharge and the largest speed with it; ``aero.battery_sag_per_s`` r,
+  ``battery_sag_floor`` s_min). Commands below the ceiling are reached as before
+  (a speed-controlled ESC).
 - **Wake of the tilted back rotors.** The back rotors' output is scaled by 1 - c_w sin^2(a): the
   part of the wake that the tilt turns onto the airframe, the plate and the front rotors' inflow
   is lost as download (airframe download, Leishman, *Principles of Helicopter Aerodynamics*, 2nd
@@ -57,6 +58,7 @@ AERO_CONFIG = row(
     "rotor aerodynamics of a plant",
     Field("sag_rate", 1, "1/s", "", "battery sag r: ceiling s(t) = max(1 - r t, s_min)"),
     Field("sag_floor", 1, "-", "", "s_min, the lowest ceiling fraction"),
+    Field("sag_t0", 1, "s", "", "time the sag starts (0; an injected battery-sag fault: later)"),
     Field("wake", 1, "-", "", "c_w: back-rotor output x (1 - c_w sin^2 a)"),
     Field("wall_gain", 1, "-", "", "g: front-rotor output x 1 / (1 - g (R / 4 d)^2)"),
     Field("radius", 1, "m", "", "propeller radius R"),
@@ -127,14 +129,17 @@ def aero_config(params: PlatformParams, p_BR: ArrayLike, n_W: ArrayLike | None =
 
 @ijit
 def thrust_ceiling(ac: np.ndarray, k: int, t: float) -> float:
-    """Battery sag: the thrust ceiling s(t) = max(1 - r t, s_min) as a fraction of the fresh one.
+    """Battery sag: the thrust ceiling s(t) = max(1 - r (t - t_0)^+, s_min) over the fresh one.
+
+    t_0 is ``sag_t0``: 0 for the parameters' sag, later for an injected battery-sag fault.
 
     Args:
         ac: a row holding :data:`AERO_CONFIG` at offset ``k``.
         k: that offset.
         t: time since the start of the run [s].
     """
-    s = 1.0 - ac[k + _A.sag_rate] * t
+    dt = t - ac[k + _A.sag_t0]
+    s = 1.0 - ac[k + _A.sag_rate] * (dt if dt > 0.0 else 0.0)
     lo = ac[k + _A.sag_floor]
     return lo if lo > s else s
 

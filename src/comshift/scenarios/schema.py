@@ -15,6 +15,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, model_validator
 
+from comshift.scenarios.faults import FaultSpec
+
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
 
 
@@ -99,6 +101,7 @@ class Scenario(_Frozen):
     plate_requires_contact: bool = True
     allocator: Literal["pinv", "bounded"] = "pinv"
     sensors: Literal["realistic", "ideal"] = "realistic"  # ideal: the controller sees the truth
+    faults: Annotated[list[FaultSpec], Field(max_length=16)] = []  # comshift.scenarios.faults
 
     @model_validator(mode="after")
     def _checks(self) -> Scenario:
@@ -109,7 +112,29 @@ class Scenario(_Frozen):
         for p in self.phases:
             if p.dp_m is not None and not self.wall.enabled:
                 raise ValueError(f"phase '{p.name}' sets dp_m but wall.enabled is false")
+        starts = self.phase_starts_s
+        for i, fault in enumerate(self.faults):
+            if fault.phase is not None and fault.phase not in starts:
+                raise ValueError(f"faults.{i}: unknown phase '{fault.phase}' (phases: "
+                                 f"{', '.join(names)})")
+            if fault.start_s(starts) >= self.duration_s:
+                raise ValueError(f"faults.{i}: starts at {fault.start_s(starts):g} s, after the "
+                                 f"run's end ({self.duration_s:g} s)")
+            if fault.kind in ("mocap_dropout", "mocap_freeze", "mocap_latency", "gyro_bias") \
+                    and self.sensors == "ideal":
+                raise ValueError(f"faults.{i}: a sensor fault needs sensors: realistic")
+            if fault.kind == "wall" and not self.wall.enabled:
+                raise ValueError(f"faults.{i}: a wall fault needs wall.enabled")
         return self
+
+    @property
+    def phase_starts_s(self) -> dict[str, float]:
+        """Start time of each phase from the run's start [s], by name."""
+        out, t = {}, 0.0
+        for p in self.phases:
+            out[p.name] = t
+            t += p.duration_s
+        return out
 
     @property
     def duration_s(self) -> float:

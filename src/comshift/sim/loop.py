@@ -80,6 +80,8 @@ LOOP_STATE = row(
     Field("event_phase", 1, "-", "", "phase of the outcome event"),
     Field("rows", 1, "-", "", "log rows written"),
     Field("done", 1, "0/1", "", "the vehicle stopped"),
+    Field("tilt_stall", 1, "0/1", "", "injected fault: the tilt servo holds (comshift.sim.faults)"),
+    Field("plate_stall", 1, "0/1", "", "injected fault: the screw holds (comshift.sim.faults)"),
 )
 SCRATCH = row("loop scratch", Field("R_D", 9, "-", "W<-D", "desired attitude of the log row"))
 
@@ -95,6 +97,7 @@ VN = VEHICLE.n
 V, LC, LS, O, RF, T, L = (VEHICLE.ix, LOOP_CONFIG.ix, LOOP_STATE.ix, OUTPUT.ix, REFERENCE.ix,
                           TRUTH.ix, LOG.ix)
 P = PLAN.ix
+_PS = PLANT_STATE.ix
 #: Offset of the sensor configuration in a vehicle row; the sensor state follows it.
 V_SC = VEHICLE.size
 V_SS = VEHICLE.size + sn.SENSOR_CONFIG.size
@@ -271,8 +274,10 @@ def reference_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for j in range(n_sub):
-            plant_step(pc, ps, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
-                       ref[RF.plate_speed], pw)
+            # a stalled actuator is commanded to where it is (comshift.sim.faults)
+            tilt_cmd = ps[_PS.tilt] if ls[LS.tilt_stall] != 0.0 else co[O.tilt_cmd]
+            plate_cmd = ps[_PS.plate_l] if ls[LS.plate_stall] != 0.0 else co[O.plate_cmd]
+            plant_step(pc, ps, omega, tilt_cmd, plate_cmd, has_speed, ref[RF.plate_speed], pw)
             plant_truth(pc, ps, tr, j == n_sub - 1, pw)
             sn.sensors_sample(sc, ss, tr, noise)
         period_monitor(veh, plans)

@@ -36,10 +36,10 @@ from comshift.sim.loop import (
     period_start,
 )
 from comshift.sim.loop import V as _V
-from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
+from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
 from comshift.sim.state import TRUTH
 
-O, RF, M, T = OUTPUT.ix, REFERENCE.ix, MJ_CONFIG.ix, TRUTH.ix
+O, RF, M, T, _MS = OUTPUT.ix, REFERENCE.ix, MJ_CONFIG.ix, TRUTH.ix, MJ_STATE.ix
 
 
 def _library() -> Path:
@@ -106,7 +106,10 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for _ in range(n_sub):
-            mj_controls(mc, ms, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
+            # a stalled actuator's ramp holds (comshift.sim.faults)
+            tilt_cmd = ms[_MS.tilt_cmd] if ls[_LS.tilt_stall] != 0.0 else co[O.tilt_cmd]
+            plate_cmd = ms[_MS.plate_cmd] if ls[_LS.plate_stall] != 0.0 else co[O.plate_cmd]
+            mj_controls(mc, ms, omega, tilt_cmd, plate_cmd, has_speed,
                         ref[RF.plate_speed], tr, ctrl)
             n_warn = 0
             for w in warning:

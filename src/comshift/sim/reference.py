@@ -99,6 +99,8 @@ PLANT_CONFIG = row(
     Field("v_eps2", 1, "m^2/s^2", "", "square of the friction regularisation speed v_eps"),
     Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
           "(comshift.model.aero)"),
+    Field("f_ext_W", 3, "N", "W", "injected external force (comshift.sim.faults), 0 = none"),
+    Field("f_ext_at_tip", 1, "0/1", "", "it acts at the tip T (else at O_B)"),
 )
 
 #: Rigid-body state x of eq. `dyn_model` (the order :func:`body_accel_into` reads).
@@ -301,18 +303,28 @@ def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float
     xT = pc[_C.x_T]
     quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
     tip_force(pc, R, x, f)
-    # contact force in B, its torque about O_B at p_BT = (x_T, 0, 0)
-    fb0 = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
-    fb1 = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
-    fb2 = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
+    # contact force in B, its torque about O_B at p_BT = (x_T, 0, 0); an injected force at
+    # the tip joins it, one at O_B only the force sum
+    e = pc[_C.f_ext_at_tip]
+    ft0, ft1, ft2 = f[0] + e * pc[_C.f_ext_W], f[1] + e * pc[_C.f_ext_W + 1], f[2] + e * pc[
+        _C.f_ext_W + 2]
+    fb0 = R[0] * ft0 + R[3] * ft1 + R[6] * ft2
+    fb1 = R[1] * ft0 + R[4] * ft1 + R[7] * ft2
+    fb2 = R[2] * ft0 + R[5] * ft1 + R[8] * ft2
+    tq1, tq2 = -xT * fb2, xT * fb1  # torque of the tip forces about O_B (y, z)
+    o = 1.0 - e
+    fo0, fo1, fo2 = o * pc[_C.f_ext_W], o * pc[_C.f_ext_W + 1], o * pc[_C.f_ext_W + 2]
+    fb0 += R[0] * fo0 + R[3] * fo1 + R[6] * fo2
+    fb1 += R[1] * fo0 + R[4] * fo1 + R[7] * fo2
+    fb2 += R[2] * fo0 + R[5] * fo1 + R[8] * fo2
     v0, v1, v2 = x[_X.v_WB_B], x[_X.v_WB_B + 1], x[_X.v_WB_B + 2]
     out[0] = R[0] * v0 + R[1] * v1 + R[2] * v2
     out[1] = R[3] * v0 + R[4] * v1 + R[5] * v2
     out[2] = R[6] * v0 + R[7] * v1 + R[8] * v2
     quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
                    x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
-    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + 0.0, u[4] + -xT * fb2,
-                    u[5] + xT * fb1, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
+    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + 0.0, u[4] + tq1,
+                    u[5] + tq2, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
 
 
 @jit

@@ -29,6 +29,8 @@ from comshift.model.wrench import WrenchMap
 from comshift.params import with_overrides
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
+from comshift.sim.faults import FaultInjector, max_extra_mocap_latency_s
+from comshift.sim.faults import record as record_faults
 from comshift.sim.log import LOG, frame, new_log
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES, Outcome, advice
 from comshift.sim.phases import PhasePlan, pack_plans, plan_phases, wall_of
@@ -135,7 +137,8 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     plans = plan_phases(scn, setup.plant_params.tip_x_m)
     n_ctrl = round(scn.duration_s * rate)
     try:
-        sc = sn.sensor_config(setup.plant_params, scn.sensors == "ideal")
+        sc = sn.sensor_config(setup.plant_params, scn.sensors == "ideal",
+                              max_extra_mocap_latency_s(scn))
     except ValueError as exc:
         raise ComshiftInputError(f"sensors: {exc}") from None
     ss = sn.sensor_state(sc)
@@ -235,6 +238,9 @@ def run(
     chunk = 1 if on_step is not None else max(1, round(CHUNK_S * veh.rate))
     noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
     call = _kernel(veh, noise, log)
+    faults = FaultInjector(veh) if setup.scenario.faults else None
+    if faults is not None:
+        faults.apply(0)
     ls = veh.part("ls", lp.LOOP_STATE.size)
     ss = veh.row[lp.V_SS:]
     LS = lp.LS
@@ -247,6 +253,8 @@ def run(
         while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
             k0 = int(ls[LS.k])
             k_end = min(k0 + chunk, veh.n_ctrl)
+            if faults is not None:
+                k_end = faults.stop(k0, k_end)
             status = call(k_end)
             while status != lp.ST_OK and status != lp.ST_WARNING:
                 if status == lp.ST_NEED_NOISE:
@@ -254,6 +262,8 @@ def run(
                 else:
                     veh.fix_allocation()
                 status = call(k_end)
+            if faults is not None:
+                faults.apply(int(ls[LS.k]))
             if bar is not None:
                 bar.update(int(ls[LS.k]) - k0)
             if status == lp.ST_WARNING:
@@ -268,7 +278,10 @@ def run(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall_t0
-    return _result(veh, log, ls, wall, warning, interrupted, observer)
+    result = _result(veh, log, ls, wall, warning, interrupted, observer)
+    if faults is not None:
+        record_faults(result, faults.events, veh.rate)
+    return result
 
 
 @dataclass

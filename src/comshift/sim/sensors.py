@@ -69,7 +69,13 @@ SENSOR_CONFIG = row(
     Field("capacity", 5, "-", "", "samples each delay line holds, ceil(latency x rate) + 2"),
     Field("base", 5, "-", "", "offset of each channel's block in the state row"),
     Field("state_size", 1, "-", "", "length of the state row"),
+    Field("fault_mocap", 1, "-", "", "injected mocap fault: 0 none, 1 dropout, 2 freeze "
+          "(written by comshift.sim.faults)"),
+    Field("fault_latency", 1, "s", "", "injected extra mocap latency (comshift.sim.faults)"),
+    Field("fault_gyro_bias", 3, "rad/s", "B", "injected gyro bias (comshift.sim.faults)"),
 )
+#: Values of ``fault_mocap``.
+MOCAP_OK, MOCAP_DROPOUT, MOCAP_FREEZE = 0, 1, 2
 
 #: Fixed part of a sensor state row; the channel blocks follow it.
 SENSOR_STATE = row(
@@ -109,7 +115,8 @@ def channel_capacity(rate_hz: float, latency_s: float) -> int:
     return math.ceil(latency_s * rate_hz) + 2
 
 
-def sensor_config(params: PlatformParams, ideal: bool = False) -> F64:
+def sensor_config(params: PlatformParams, ideal: bool = False,
+                  extra_mocap_latency_s: float = 0.0) -> F64:
     """The configuration row (:data:`SENSOR_CONFIG`) of the sensors of ``params``.
 
     The delay lines are sized here (any latency fits); :func:`sensor_state` allocates them.
@@ -117,6 +124,8 @@ def sensor_config(params: PlatformParams, ideal: bool = False) -> F64:
     Args:
         params: the plant's parameters (sensor rates, noise, latency).
         ideal: pass the true state through.
+        extra_mocap_latency_s: the largest extra mocap latency a fault may inject [s] (the mocap
+            delay line is sized for the sum).
 
     Returns:
         ``(SENSOR_CONFIG.size,)`` float64 row.
@@ -124,7 +133,9 @@ def sensor_config(params: PlatformParams, ideal: bool = False) -> F64:
     s = params.sensors
     chans = [getattr(s, name) for name in _NAMES]
     sc = SENSOR_CONFIG.zeros()
-    caps = [channel_capacity(ch.rate_hz, ch.latency_s) for ch in chans]
+    caps = [channel_capacity(ch.rate_hz, ch.latency_s + (extra_mocap_latency_s if i == MOCAP
+                                                          else 0.0))
+            for i, ch in enumerate(chans)]
     base, k = [], SENSOR_STATE.size
     for n, cap in zip(CH_DIMS, caps, strict=True):
         base.append(k)
@@ -267,19 +278,28 @@ def sensors_sample(sc: np.ndarray, ss: np.ndarray, tr: np.ndarray, noise: np.nda
         for i in range(3):
             pose[i] = tr[_T.p_WB + i] + sp * noise[k + 3 + i]
         k += 6
-        RdR = ss[_WK + 23:_WK + 32]
-        R = _T.R_WB
-        for i in range(3):
-            for j in range(3):
-                RdR[3 * i + j] = (tr[R + 3 * i] * dR[0 + j] + tr[R + 3 * i + 1] * dR[3 + j]
-                                  + tr[R + 3 * i + 2] * dR[6 + j])
-        R_to_rpy_into(RdR, pose, 3)
-        _push(ss, b, 6, _cap(sc, MOCAP), sc[_C.period + MOCAP], t, pose)
+        mode = sc[_C.fault_mocap]
+        if mode == MOCAP_DROPOUT:  # nothing sent: only the schedule moves on
+            nxt = ss[b + _H.next_t] + sc[_C.period + MOCAP]
+            ss[b + _H.next_t] = t + sc[_C.period + MOCAP] if nxt <= t else nxt
+        else:
+            if mode == MOCAP_FREEZE:  # fresh stamps, the last delivered pose
+                for i in range(6):
+                    pose[i] = ss[b + _V + i]
+            else:
+                RdR = ss[_WK + 23:_WK + 32]
+                R = _T.R_WB
+                for i in range(3):
+                    for j in range(3):
+                        RdR[3 * i + j] = (tr[R + 3 * i] * dR[0 + j] + tr[R + 3 * i + 1] * dR[3 + j]
+                                          + tr[R + 3 * i + 2] * dR[6 + j])
+                R_to_rpy_into(RdR, pose, 3)
+            _push(ss, b, 6, _cap(sc, MOCAP), sc[_C.period + MOCAP], t, pose)
     b = _base(sc, GYRO)
     if t + 1e-12 >= ss[b + _H.next_t]:
         sg = sc[_C.sig_gyro]
         for i in range(3):
-            vals[i] = tr[_T.w_WB_B + i] + sg * noise[k + i]
+            vals[i] = tr[_T.w_WB_B + i] + sg * noise[k + i] + sc[_C.fault_gyro_bias + i]
         k += 3
         _push(ss, b, 3, _cap(sc, GYRO), sc[_C.period + GYRO], t, vals)
     b = _base(sc, ROTOR)
@@ -307,7 +327,7 @@ def sensors_sample(sc: np.ndarray, ss: np.ndarray, tr: np.ndarray, noise: np.nda
     _deliver(ss, _base(sc, TILT), 1, _cap(sc, TILT), sc[_C.latency + TILT], t)
     _deliver(ss, _base(sc, PLATE), 1, _cap(sc, PLATE), sc[_C.latency + PLATE], t)
     b = _base(sc, MOCAP)
-    if _deliver(ss, b, 6, _cap(sc, MOCAP), sc[_C.latency + MOCAP], t):
+    if _deliver(ss, b, 6, _cap(sc, MOCAP), sc[_C.latency + MOCAP] + sc[_C.fault_latency], t):
         # velocity: first-order low-pass of the differenced delivered positions
         tv = ss[b + _H.value_t]
         if ss[_S.has_prev] != 0.0 and tv > ss[_S.prev_t]:
