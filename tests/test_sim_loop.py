@@ -58,6 +58,15 @@ def test_golden_logs(stem, engine):
     assert rows[-1, c["plate_l_m"]] == pytest.approx(0.02, abs=1e-4)
 
 
+def test_regularised_friction_option_is_the_former_reference_plant():
+    """``foam.friction_model: regularised`` reproduces the golden log of the reference plant as
+    it was before stick-slip friction (kept in golden_push_reference_regularised.npz)."""
+    d = np.load(DATA / "golden_push_reference_regularised.npz")
+    log = run(resolve(golden_scenario(), engine="reference",
+                      sets={"params.foam.friction_model": "regularised"}), observer=False).log
+    assert_rows_close(log.to_numpy(dtype=float)[::EVERY], d["rows"], list(log.columns), tol=1e-8)
+
+
 _INTERPRETED = """
 import json, sys
 import numpy as np

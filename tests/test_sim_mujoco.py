@@ -147,8 +147,10 @@ def test_random_valid_params_compile_and_step_without_warnings(seed):
     assert np.isfinite(d.qpos).all()
 
 
-def test_push_on_both_engines_gives_the_same_steady_force():
-    """Same scenario, two plants: steady contact forces agree within 1 % and match K dp."""
+@pytest.mark.parametrize("sets", [{}, {"params.foam.patch_span_m": 0.2}])
+def test_push_on_both_engines_gives_the_same_steady_force(sets):
+    """Same scenario, two plants: steady contact forces agree within 1 % and match K dp (with a
+    contact patch too: its four corners share the foam's stiffness)."""
 
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
@@ -156,7 +158,7 @@ def test_push_on_both_engines_gives_the_same_steady_force():
 
     forces = {}
     for engine in ("reference", "mujoco"):
-        res = run(resolve(push_scenario(dp=0.6, hold=6.0), engine=engine))
+        res = run(resolve(push_scenario(dp=0.6, hold=6.0), engine=engine, sets=sets))
         assert res.summary["outcome"] == "complete", (engine, res.summary["outcome_message"])
         ph = res.summary["phases"][-1]
         assert ph["contact_fraction"] == 1.0
@@ -164,6 +166,61 @@ def test_push_on_both_engines_gives_the_same_steady_force():
     K, k = P.control.K_p[0], P.contact.stiffness_n_m
     assert forces["mujoco"] == pytest.approx(K * 0.6 / (1 + K / k), rel=0.02)
     assert forces["mujoco"] == pytest.approx(forces["reference"], rel=0.01)
+
+
+def creep_scenario(hold=60.0, dp=1.2, plate=0.18):
+    """Scenario-1 style: plate at 0.18 m, a push at dp = 1.2 m held ``hold`` s."""
+    from comshift.scenarios import Scenario
+
+    return Scenario.model_validate({
+        "name": "creep", "seed": 3, "wall": {"enabled": True, "x_m": 1.0},
+        "initial": {"p_WB_m": [0.3, 0.0, 1.0], "plate_l_m": plate},
+        "phases": [
+            {"name": "approach", "duration_s": 4.0, "mode": "navigation", "dp_m": -0.1,
+             "position_m": [0.3, 0.0, 1.0], "ramp_s": 2.0},
+            {"name": "handover", "duration_s": 1.0, "mode": "interaction"},
+            {"name": "push", "duration_s": hold, "mode": "interaction", "dp_m": dp,
+             "ramp_s": 3.0, "settle_s": 10.0}]})
+
+
+def tip_track(res):
+    """(t, p_WT (n, 3), rpy (n, 3)) of the alignment-frame tip from a run's log."""
+    from comshift.model.rotations import rpy_to_R
+
+    log = res.log
+    p = log[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy()
+    rpy = log[["rpy_WB_roll_rad", "rpy_WB_pitch_rad", "rpy_WB_yaw_rad"]].to_numpy()
+    x_T = res.setup.plant_params.tip_x_m
+    tip = p + np.array([rpy_to_R(*r)[:, 0] * x_T for r in rpy])
+    return log.t_s.to_numpy(), tip, rpy
+
+
+def test_both_plants_hold_the_tip_over_a_long_push():
+    """60 s at dp = 1.2 m (about 26 N): neither plant lets the tip creep along the wall.
+
+    From 10 s into the push to its end the tangential tip drift stays below 3 mm and yaw and
+    pitch below 0.3 deg on both plants, and they agree within those bounds. The former
+    regularised friction of the reference plant (a damper, no stick) slid 13 mm and yawed
+    0.84 deg here while MuJoCo drifted 1.5 mm and 0.17 deg.
+    """
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+
+    drift = {}
+    for engine in ("reference", "mujoco"):
+        res = run(resolve(creep_scenario(), engine=engine), observer=False)
+        assert res.summary["outcome"] == "complete", (engine, res.summary["outcome_message"])
+        t, tip, rpy = tip_track(res)
+        k0 = np.searchsorted(t, 15.0)
+        d = tip[k0:] - tip[k0]
+        drift[engine] = (np.abs(d[:, 1:]).max(), abs(rpy[-1, 2] - rpy[k0, 2]),
+                         abs(rpy[-1, 1] - rpy[k0, 1]))
+        assert res.log.f_n_N.to_numpy()[-1] == pytest.approx(26.2, abs=1.0)
+    for engine, (slip, yaw, pitch) in drift.items():
+        assert slip < 3e-3, (engine, slip)
+        assert yaw < np.radians(0.3) and pitch < np.radians(0.3), (engine, yaw, pitch)
+    ref, mj = drift["reference"], drift["mujoco"]
+    assert abs(ref[0] - mj[0]) < 3e-3 and abs(ref[1] - mj[1]) < np.radians(0.3)
 
 
 def test_mujoco_warning_ends_the_run_and_keeps_the_log():
@@ -178,3 +235,81 @@ def test_mujoco_warning_ends_the_run_and_keeps_the_log():
     assert res.summary["outcome"] in ("physics_warning", "non_finite_state")
     assert 0 < len(res.log) < 250 * scn.duration_s
     assert res.summary["outcome_time_s"] is not None
+
+
+def _patch_torque_mujoco(p, angle, axis, depth=0.005):
+    """MuJoCo: the airframe held at a small yaw or pitch ``angle`` about the tip, its tip ``depth``
+    inside the wall; the carriers settle; the wall's torque about the tip centre T [N m] (3,)."""
+    from comshift.model.rotations import R_to_quat, rpy_to_R
+    from comshift.sim.mujoco_plant import MujocoPlant
+    from comshift.sim.state import InitialState
+
+    wall = Wall(p_W0=(1.0, 0.0, 0.0))
+    R = rpy_to_R(0.0, angle if axis == "pitch" else 0.0, angle if axis == "yaw" else 0.0)
+    p_WT = np.array([1.0 + depth, 0.0, 1.0])
+    p_WB = p_WT - R @ np.array([p.tip_x_m, 0.0, 0.0])
+    plant = MujocoPlant(p, 1e-3, InitialState(p_WB=tuple(p_WB), q_WB=tuple(R_to_quat(R))), wall)
+    m, d = plant.model, plant.data
+    m.opt.gravity[:] = 0.0
+    from comshift.sim.contact import contact_points
+    from comshift.sim.mujoco_model import tip_names
+
+    for name, p_BC in zip(tip_names(len(contact_points(p))), contact_points(p), strict=True):
+        joint = m.joint("foam" if name == "tip" else f"foam_{name[4:]}")
+        d.qpos[m.jnt_qposadr[joint.id]] = -((p_WB + R @ p_BC)[0] - 1.0)  # start compressed
+    q0 = d.qpos[:7].copy()
+    for _ in range(400):  # hold the airframe, let the foam carriers settle on the wall
+        d.qpos[:7], d.qvel[:6] = q0, 0.0
+        mujoco.mj_step(m, d)
+    d.qpos[:7], d.qvel[:6] = q0, 0.0
+    mujoco.mj_forward(m, d)
+    tau = np.zeros(3)
+    force6 = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        mujoco.mj_contactForce(m, d, i, force6)
+        f_W = c.frame.reshape(3, 3).T @ force6[:3]
+        f_W = f_W if c.geom1 == plant._wall_geom else -f_W  # the force on the carrier (geom2)
+        tau += np.cross(c.pos - p_WT, f_W)
+    return tau
+
+
+def _patch_torque_reference(p, angle, axis, depth=0.005):
+    """Reference plant: the same pose; the wall's torque about T [N m] (3,) (no anchors yet)."""
+    from comshift.model.rotations import R_to_quat, rpy_to_R
+    from comshift.sim.reference import BODY, PLANT_STATE, contact_wrench, reference_config
+
+    R = rpy_to_R(0.0, angle if axis == "pitch" else 0.0, angle if axis == "yaw" else 0.0)
+    p_WT = np.array([1.0 + depth, 0.0, 1.0])
+    x = BODY.zeros()
+    BODY.pack(x, p_WB=p_WT - R @ np.array([p.tip_x_m, 0.0, 0.0]), q_WB=R_to_quat(R))
+    f, tau_B = np.zeros(3), np.zeros(3)
+    contact_wrench(reference_config(p, 1e-3, Wall(p_W0=(1.0, 0.0, 0.0))), PLANT_STATE.zeros(),
+                   R.ravel(), x, f, tau_B)
+    # about T instead of O_B: tau_T = tau_O - p_BT x f_B, in W
+    return R @ (tau_B - np.cross([p.tip_x_m, 0.0, 0.0], R.T @ f))
+
+
+@pytest.mark.parametrize("span", [0.1, 0.2])
+def test_contact_patch_rotational_stiffness_is_k_s2_over_4(span):
+    """A square patch of side s: -d tau / d angle = k s^2 / 4 about z (yaw) and y (pitch).
+
+    Reference plant: exactly (its contact points are body points). MuJoCo: its spheres of radius
+    r touch the wall on their surface, r + delta behind the body point along x_B, which adds the
+    normal force's lever f (r + delta) (f = k delta, delta the compression): the closed form there
+    is k s^2 / 4 + k delta (r + delta), also for the point tip (s = 0).
+    """
+    from comshift.sim.mujoco_model import TIP_RADIUS_M
+
+    p = with_overrides(P, {"foam.patch_span_m": span})
+    k, depth = p.contact.stiffness_n_m, 0.005
+    sphere = k * depth * (TIP_RADIUS_M + depth)
+    h = 0.01  # rad; below 2 delta / s, every corner stays pressed
+    for params, patch in ((p, k * span**2 / 4), (P, 0.0)):
+        for axis, col in (("yaw", 2), ("pitch", 1)):
+            for torque, extra in ((_patch_torque_reference, 0.0), (_patch_torque_mujoco, sphere)):
+                stiff = -(torque(params, h, axis, depth)[col]
+                          - torque(params, -h, axis, depth)[col]) / (2 * h)
+                # the point tip: MuJoCo's soft friction keeps a trace of the settling (0.04)
+                assert stiff == pytest.approx(patch + extra, rel=0.03, abs=0.05), (
+                    axis, torque.__name__, params.foam.patch_span_m)

@@ -16,13 +16,17 @@ from comshift.sim.contact import Wall, WallContact
 from comshift.sim.reference import (
     BODY,
     PLANT_CONFIG,
+    PLANT_STATE,
     InitialState,
     ReferencePlant,
+    contact_wrench,
     reference_config,
-    tip_force,
+    update_anchors,
 )
 
 P = load_params()
+#: The former regularised Coulomb friction (the option foam.friction_model: regularised).
+P_REG = with_overrides(P, {"foam.friction_model": "regularised"})
 DT = 1e-3
 
 
@@ -70,19 +74,23 @@ def test_rotation_stays_orthonormal():
     np.testing.assert_allclose(s.R_WB.T @ s.R_WB, np.eye(3), atol=1e-12)
 
 
-def wall_force(pc, p_WT, v_WT):
-    """tip_force for a level vehicle at rest in rotation whose tip is at p_WT, moving at v_WT."""
+def wall_force(pc, p_WT, v_WT, ps=None):
+    """contact_wrench for a level vehicle at rest in rotation whose tip is at p_WT, moving at
+    v_WT; ``ps`` holds the anchors (none by default)."""
     x = BODY.zeros()
     BODY.pack(x, p_WB=np.asarray(p_WT) - pc[PLANT_CONFIG.ix.x_T] * np.array([1.0, 0.0, 0.0]),
               q_WB=(1.0, 0.0, 0.0, 0.0), v_WB_B=v_WT)
-    f = np.zeros(3)
-    fn = tip_force(pc, np.eye(3).ravel(), x, f)
+    f, tau = np.zeros(3), np.zeros(3)
+    fn = contact_wrench(pc, PLANT_STATE.zeros() if ps is None else ps, np.eye(3).ravel(), x, f,
+                        tau)
+    # the torque about O_B of the force at the tip (x_T, 0, 0)
+    np.testing.assert_allclose(tau, np.cross([pc[PLANT_CONFIG.ix.x_T], 0, 0], f), atol=1e-12)
     return f, fn
 
 
 def test_contact_force_closed_forms():
     wall = Wall(p_W0=(1.0, 0.0, 0.0))
-    c = reference_config(P, DT, wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=0.4,
+    c = reference_config(P_REG, DT, wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=0.4,
                          v_eps_m_s=0.01)
     # tip 5 mm inside, at rest: f = k delta along -x_W (the wall pushes the vehicle back)
     f, fn = wall_force(c, [1.005, 0.0, 1.0], np.zeros(3))
@@ -113,15 +121,70 @@ def test_contact_force_closed_forms():
 def test_tip_velocity_includes_the_rotation():
     """A yaw rate moves the tip sideways (v_T = v + w x p_BT): friction opposes it."""
     wall = Wall(p_W0=(1.0, 0.0, 0.0))
-    pc = reference_config(P, DT, wall, stiffness_n_m=1000.0, damping_ns_m=0.0, friction=0.5,
-                          v_eps_m_s=1e-6)
+    pc = reference_config(P_REG, DT, wall, stiffness_n_m=1000.0, damping_ns_m=0.0,
+                          friction=0.5, v_eps_m_s=1e-6)
     x = BODY.zeros()
     BODY.pack(x, p_WB=(1.01 - P.tip_x_m, 0.0, 1.0), q_WB=(1.0, 0.0, 0.0, 0.0),
               w_WB_B=(0.0, 0.0, 1.0))
-    f = np.zeros(3)
-    fn = tip_force(pc, np.eye(3).ravel(), x, f)
+    f, tau = np.zeros(3), np.zeros(3)
+    fn = contact_wrench(pc, PLANT_STATE.zeros(), np.eye(3).ravel(), x, f, tau)
     assert fn == pytest.approx(10.0)
     np.testing.assert_allclose(f, [-10.0, -5.0, 0.0], rtol=1e-9)  # tip moves +y_W
+
+
+TIP0 = np.array([1.005, 0.0, 1.0])  # a tip 5 mm inside the wall at x = 1 m
+
+
+def test_stick_slip_spring_holds_then_slips_at_mu_fn():
+    """A stuck tip pulled from its anchor: -k_s e up to mu f_n, then mu f_n against e."""
+    wall = Wall(p_W0=(1.0, 0.0, 0.0))
+    ks, mu = P.foam.shear_stiffness_n_m, 0.4
+    pc = reference_config(P, DT, wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=mu)
+    ps = PLANT_STATE.zeros()
+    S = PLANT_STATE.ix
+    ps[S.anchor:S.anchor + 3] = TIP0
+    ps[S.stuck] = 1.0
+    # 1 mm up and 0.5 mm sideways of the anchor, 5 mm deep: f_n = 15 N, mu f_n = 6 N
+    e = np.array([0.0, 0.0005, 0.001])
+    f, fn = wall_force(pc, TIP0 + e, np.zeros(3), ps)
+    assert fn == pytest.approx(15.0)
+    np.testing.assert_allclose(f, [-15.0, -ks * e[1], -ks * e[2]], rtol=1e-12)
+    # 5 mm away: k_s |e| = 15 N > 6 N: slips, |f_t| = mu f_n, against e
+    e = np.array([0.0, 0.003, 0.004])
+    f, fn = wall_force(pc, TIP0 + e, np.zeros(3), ps)
+    np.testing.assert_allclose(f[1:], -mu * 15.0 * e[1:] / np.linalg.norm(e), rtol=1e-12)
+    # the depth offset of the anchor does not count (tangential part only)
+    ps[S.anchor] = 1.002
+    f2, _ = wall_force(pc, TIP0 + e, np.zeros(3), ps)
+    np.testing.assert_allclose(f2, f, rtol=1e-12)
+    # no anchor yet (first touch): only the shear damping acts
+    ps[S.stuck] = 0.0
+    f, _ = wall_force(pc, [1.005, 0.0, 1.0], [0.0, 0.01, 0.0], ps)
+    assert f[1] == pytest.approx(-P.foam.shear_damping_ns_m * 0.01)
+
+
+def test_anchor_set_on_touch_dragged_at_slip_and_dropped_off_the_wall():
+    wall = Wall(p_W0=(1.0, 0.0, 0.0))
+    ks, mu = P.foam.shear_stiffness_n_m, 0.4
+    pc = reference_config(P, DT, wall, stiffness_n_m=3000.0, damping_ns_m=0.0, friction=mu)
+    S = PLANT_STATE.ix
+    ps = PLANT_STATE.zeros()
+    x_T = P.tip_x_m
+
+    def put(p_WT):
+        ps[S.x:S.x + 3] = np.asarray(p_WT) - (x_T, 0.0, 0.0)
+        ps[S.x + 3:S.x + 7] = (1.0, 0.0, 0.0, 0.0)
+        update_anchors(pc, ps, np.zeros(9))
+
+    put([1.005, 0.0, 1.0])  # touches: anchored where it is
+    assert ps[S.stuck] == 1.0
+    np.testing.assert_allclose(ps[S.anchor:S.anchor + 3], [1.005, 0.0, 1.0])
+    put([1.005, 0.001, 1.0])  # 1 mm: 3 N < mu f_n = 6 N, stays
+    np.testing.assert_allclose(ps[S.anchor:S.anchor + 3], [1.005, 0.0, 1.0])
+    put([1.005, 0.010, 1.0])  # 10 mm: slipped; the anchor trails by mu f_n / k_s = 2 mm
+    np.testing.assert_allclose(ps[S.anchor:S.anchor + 3], [1.005, 0.010 - mu * 15.0 / ks, 1.0])
+    put([0.99, 0.0, 1.0])  # off the wall: the anchor is dropped
+    assert ps[S.stuck] == 0.0
 
 
 def test_wall_contact_holds_the_values_the_plant_uses():

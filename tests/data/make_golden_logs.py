@@ -8,6 +8,10 @@ moving while pushing; realistic sensors), every :data:`EVERY`-th control step st
 float64 with its column names. A change that
 moves them is a change of the physics, the controller or the sensors: look at why before you
 regenerate.
+
+``golden_push_reference_regularised.npz`` is not written here: it is the reference plant's golden
+log from before stick-slip friction (issue 12), which the option
+``foam.friction_model: regularised`` must keep reproducing.
 """
 
 from __future__ import annotations

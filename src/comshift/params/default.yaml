@@ -36,6 +36,11 @@ contact:
   stiffness_n_m: 3000.0         # assumed: foam, much stiffer than K_x
   damping_ns_m: 30.0            # assumed
   friction: 0.4                 # assumed
+foam:                           # the tip's friction law and contact patch (issue 12)
+  friction_model: stick_slip    # assumed: tangential spring anchored where it stuck, slips at mu f_n
+  shear_stiffness_n_m: 3000.0   # assumed: foam shear, as stiff as its compression
+  shear_damping_ns_m: 30.0      # assumed: about 0.6 of critical on the tip's tangential modes
+  patch_span_m: 0.0             # assumed: 0 = a point tip; s > 0: four corners (+-s/2, +-s/2) in (y_B, z_B)
 aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 12); defaults off
   pair_efficiency: [1.0, 1.0, 1.0, 1.0]   # assumed: lower-rotor thrust x this, pairs (1,6) (2,7) (3,8) (4,5)
   pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs

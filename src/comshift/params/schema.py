@@ -132,6 +132,28 @@ class Contact(_Frozen):
     friction: Annotated[StrictFloat, P("-", "assumed", "Coulomb friction coefficient", ge=0)]
 
 
+class Foam(_Frozen):
+    """The alignment frame's foam beyond its normal law (conventions.md, "Tip friction").
+
+    ``friction_model = stick_slip``: each contact point holds a tangential spring-damper
+    (``shear_stiffness_n_m``, ``shear_damping_ns_m``) anchored where it stuck, slipping at
+    mu f_n (the anchor then follows); ``regularised``: the former regularised Coulomb law with
+    the scenario's ``wall.friction_v_eps_m_s``. ``patch_span_m`` s > 0 spreads the foam over four
+    points at (+-s/2, +-s/2) in (y_B, z_B) around the tip, each with a quarter of every
+    stiffness and damping (rotational stiffness k s^2 / 4 about y_B and z_B).
+    """
+
+    friction_model: Annotated[
+        Literal["stick_slip", "regularised"], P("-", "assumed", "tangential contact law")]
+    shear_stiffness_n_m: Annotated[
+        StrictFloat, P("N/m", "assumed", "tangential (shear) stiffness of the stuck foam", gt=0)]
+    shear_damping_ns_m: Annotated[
+        StrictFloat, P("N s/m", "assumed", "tangential damping of the stuck foam", ge=0)]
+    patch_span_m: Annotated[StrictFloat, P(
+        "m", "assumed", "side s of the square foam patch (0 = one point at the tip)", ge=0,
+        le=1.0)]
+
+
 class Aero(_Frozen):
     """Rotor aerodynamics beyond T = k_t Omega^2 (docs/conventions.md, "Rotor aerodynamics").
 
@@ -235,6 +257,7 @@ class PlatformParams(_Frozen):
     tilt: Tilt
     plate: Plate
     contact: Contact
+    foam: Foam
     aero: Aero
     control: Control
     sensors: Sensors

@@ -1,9 +1,10 @@
 """The wall and the foam's contact values at the alignment-frame tip.
 
 The wall is a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
-vehicle); the default faces -x_W. The force law (spring-damper foam, regularised Coulomb
-friction) is the reference plant's kernel :func:`comshift.sim.reference.tip_force`; MuJoCo
-models the same foam with a slide joint (:mod:`comshift.sim.mujoco_model`).
+vehicle); the default faces -x_W. The force law (spring-damper foam at one or four contact
+points, stick-slip or regularised Coulomb friction) is the reference plant's kernel
+:func:`comshift.sim.reference.contact_wrench`; MuJoCo models the same foam with slide joints
+(:mod:`comshift.sim.mujoco_model`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
 
@@ -41,7 +44,8 @@ class WallContact:
         stiffness_n_m: foam stiffness k [N/m].
         damping_ns_m: foam damping c [N s/m].
         friction: Coulomb friction coefficient mu [-].
-        v_eps_m_s: friction regularisation speed v_eps [m/s].
+        v_eps_m_s: friction regularisation speed v_eps [m/s] (``foam.friction_model:
+            regularised`` only).
     """
 
     __slots__ = ("c", "k", "mu", "v_eps", "wall")
@@ -57,3 +61,16 @@ class WallContact:
     def __repr__(self) -> str:
         return (f"WallContact({self.wall}, stiffness_n_m={self.k}, damping_ns_m={self.c}, "
                 f"friction={self.mu}, v_eps_m_s={self.v_eps})")
+
+
+def contact_points(params: PlatformParams) -> F64:
+    """p_BC: (n, 3) the foam's contact points in B [m] (1 point at the tip or 4 patch corners).
+
+    The tip is p_BT = (L + L0, 0, 0); a patch of side s = ``foam.patch_span_m`` > 0 puts its
+    corners at p_BT + (0, +-s/2, +-s/2).
+    """
+    p_BT = np.array([params.tip_x_m, 0.0, 0.0])
+    h = 0.5 * params.foam.patch_span_m
+    if h == 0.0:
+        return p_BT[None, :]
+    return p_BT + np.array([[0.0, y, z] for y in (h, -h) for z in (h, -h)])

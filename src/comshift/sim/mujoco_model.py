@@ -11,7 +11,10 @@ Bodies (frame B of the airframe = the free joint's frame, origin O_B at the cent
   position actuator.
 - ``tip``: a light foam carrier on a slide along x_B at the end of the alignment frame; a spring-
   damper on that slide is the foam (stiffness and damping from ``contact``), and its sphere geom
-  touches the wall through a stiff MuJoCo contact with the configured friction.
+  touches the wall through a stiff MuJoCo contact with the configured friction. With a contact
+  patch (``foam.patch_span_m`` > 0) four carriers ``tip``, ``tip_2`` .. ``tip_4`` at the patch
+  corners (:func:`comshift.sim.contact.contact_points`) share the mass and each holds a quarter
+  of the foam, inside a fixed body ``patch``.
 
 Rotor actuators act at sites whose z axis is the thrust axis: control = thrust [N] in
 [0, k_t,i Omega_max^2] (k_t,i, k_b,i: :mod:`comshift.model.aero`; the range leaves room for the
@@ -32,7 +35,7 @@ from comshift.errors import ComshiftInputError
 from comshift.model.aero import drag_coefficients
 from comshift.model.wrench import IS_BACK, SPIN_SIGN, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
-from comshift.sim.contact import Wall
+from comshift.sim.contact import Wall, contact_points
 
 #: Share of the non-plate mass in the tilting assembly and in the foam carrier.
 TILT_MASS_FRACTION = 0.15
@@ -79,17 +82,20 @@ def mass_layout(params: PlatformParams) -> MassLayout:
     g = params.geometry
     L, W, xT = g.arm_x_m, g.arm_y_m, params.tip_x_m
     target = np.array([params.inertia.ixx_kgm2, params.inertia.iyy0_kgm2, params.inertia.izz0_kgm2])
+    pts = contact_points(params)
     plate_I = _box_inertia(m_s, g.plate_length_m, g.plate_length_m, PLATE_THICKNESS_M)
     frac_t, frac_tip = TILT_MASS_FRACTION, TIP_MASS_FRACTION
     for _ in range(30):
         m_t, m_tip = frac_t * (m - m_s), frac_tip * (m - m_s)
         m_a = m - m_s - m_t - m_tip
-        x_tip = xT - TIP_RADIUS_M  # the foam carrier's centre
+        x_tip = xT - TIP_RADIUS_M  # the foam carriers' centres, at (x_tip, y_j, z_j)
         x_a = (m_t * L - m_tip * x_tip) / m_a  # airframe CoM: total CoM at O_B at l = 0
         r2 = TILT_GYRATION_M**2
         tilt_I = np.array([m_t * (W * W + r2), m_t * r2, m_t * (W * W + r2)])
         others = plate_I + tilt_I + m_t * np.array([0.0, L * L, L * L])
-        others = others + m_tip * np.array([0.0, x_tip * x_tip, x_tip * x_tip]) + TIP_INERTIA
+        for p in pts:  # each carrier: m_tip / n at its point, its own central inertia
+            q = np.array([x_tip, p[1], p[2]])
+            others = others + m_tip / len(pts) * (q @ q - q * q) + TIP_INERTIA
         air = target - others - m_a * np.array([0.0, x_a * x_a, x_a * x_a])
         if np.all(air > 0) and all(air[i] + air[j] >= air[k] * (1 + 1e-9)
                                    for i, j, k in ((0, 1, 2), (1, 2, 0), (0, 2, 1))):
@@ -134,9 +140,8 @@ def build_mjcf(
     plate_hi = g.arm_x_m + g.frame_length_m - 0.5 * g.plate_length_m
     pos = rotor_positions(L, g.arm_y_m)
     # foam spring in series with the stiff contact: correct the spring so the series is exact
-    k_c = contact_stiffness(lay.tip_kg)
-    k_foam = params.contact.stiffness_n_m
-    k_spring = 1.0 / (1.0 / k_foam - 1.0 / k_c) if k_c > k_foam * 10 else k_foam
+    pts = contact_points(params)
+    tips = _tip_bodies(params, lay, pts, mu)
 
     sites_front, sites_back, actuators = [], [], []
     for i in range(8):
@@ -210,16 +215,11 @@ def build_mjcf(
         <inertial pos="0 0 0" mass="{lay.plate_kg:.10g}" diaginertia="{_v(lay.plate_inertia)}"/>
         <geom class="visual" type="box" size="{g.plate_length_m / 2:.10g} {g.plate_length_m / 2:.10g} {PLATE_THICKNESS_M / 2:.10g}" rgba="0.2 0.7 0.3 1"/>
       </body>
-      <body name="tip" pos="{xT - TIP_RADIUS_M:.10g} 0 0">
-        <joint name="foam" type="slide" axis="1 0 0" stiffness="{k_spring:.10g}" damping="{params.contact.damping_ns_m:.10g}" range="-0.1 0.02"/>
-        <inertial pos="0 0 0" mass="{lay.tip_kg:.10g}" diaginertia="{TIP_INERTIA} {TIP_INERTIA} {TIP_INERTIA}"/>
-        <geom name="tip" type="sphere" size="{TIP_RADIUS_M}" rgba="1 0.8 0.2 1" friction="{mu:.10g} 0.005 0.0001" solref="{_v(CONTACT_SOLREF)}" solimp="{_v(CONTACT_SOLIMP)}"/>
-        <site name="tip" pos="{TIP_RADIUS_M}  0 0" size="0.005"/>
-      </body>
+      {tips}
     </body>
   </worldbody>
   <contact>
-    <exclude body1="airframe" body2="tip"/>
+    {"".join(f'<exclude body1="airframe" body2="{n}"/>' for n in tip_names(len(pts)))}
   </contact>
   <actuator>
     {"".join(actuators)}
@@ -234,6 +234,37 @@ def build_mjcf(
   </keyframe>
 </mujoco>
 """
+
+
+def tip_names(n: int) -> list[str]:
+    """Names of the foam carriers (bodies, geoms, sites): ``tip``, then ``tip_2`` .. ``tip_n``."""
+    return ["tip"] + [f"tip_{j + 1}" for j in range(1, n)]
+
+
+def _tip_bodies(params: PlatformParams, lay: MassLayout, pts: np.ndarray, mu: float) -> str:
+    """MJCF of the foam carriers: one per contact point, each on a slide along x_B.
+
+    Each carrier holds 1/n of the foam: its slide's spring, corrected for the stiff MuJoCo contact
+    in series, and damper; its sphere touches the wall at the contact point. With a patch
+    (n = 4) the carriers sit in a fixed body ``patch`` that the contact sensor names.
+    """
+    n = len(pts)
+    k_c = contact_stiffness(lay.tip_kg / n)
+    k_foam = params.contact.stiffness_n_m / n
+    k_spring = 1.0 / (1.0 / k_foam - 1.0 / k_c) if k_c > k_foam * 10 else k_foam
+    c_foam = params.contact.damping_ns_m / n
+    out = []
+    for name, p in zip(tip_names(n), pts, strict=True):
+        joint = "foam" if name == "tip" else f"foam_{name[4:]}"
+        out.append(f"""<body name="{name}" pos="{p[0] - TIP_RADIUS_M:.10g} {p[1]:.10g} {p[2]:.10g}">
+        <joint name="{joint}" type="slide" axis="1 0 0" stiffness="{k_spring:.10g}" damping="{c_foam:.10g}" range="-0.1 0.02"/>
+        <inertial pos="0 0 0" mass="{lay.tip_kg / n:.10g}" diaginertia="{TIP_INERTIA} {TIP_INERTIA} {TIP_INERTIA}"/>
+        <geom name="{name}" type="sphere" size="{TIP_RADIUS_M}" rgba="1 0.8 0.2 1" friction="{mu:.10g} 0.005 0.0001" solref="{_v(CONTACT_SOLREF)}" solimp="{_v(CONTACT_SOLIMP)}"/>
+        <site name="{name}" pos="{TIP_RADIUS_M}  0 0" size="0.005"/>
+      </body>""")
+    if n == 1:
+        return out[0]
+    return f'<body name="patch" pos="0 0 0">{"".join(out)}</body>'
 
 
 def contact_stiffness(tip_mass_kg: float) -> float:

@@ -29,8 +29,8 @@ from comshift.model.rotations import quat_to_R_into
 from comshift.model.wrench import rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
-from comshift.sim.contact import Wall
-from comshift.sim.mujoco_model import build_mjcf
+from comshift.sim.contact import Wall, contact_points
+from comshift.sim.mujoco_model import build_mjcf, tip_names
 from comshift.sim.state import TRUTH, InitialState, TrueState
 
 F64 = NDArray[np.float64]
@@ -160,9 +160,11 @@ def with_contact_sensor(xml: str) -> str:
         xml: MJCF from :func:`comshift.sim.mujoco_model.build_mjcf` with a wall.
 
     Returns:
-        The MJCF text with ``<contact name="tip_wall_force" .../>`` after the other sensors.
+        The MJCF text with ``<contact name="tip_wall_force" .../>`` after the other sensors
+        (the wall against the tip geom, or against every carrier of a contact patch).
     """
-    sensor = (f'<contact name="{CONTACT_SENSOR}" geom1="wall" geom2="tip" data="force" '
+    other = 'subtree2="patch"' if '<body name="patch"' in xml else 'geom2="tip"'
+    sensor = (f'<contact name="{CONTACT_SENSOR}" geom1="wall" {other} data="force" '
               'reduce="netforce" num="1"/>')
     if "</sensor>" in xml:
         return xml.replace("</sensor>", f"  {sensor}\n  </sensor>", 1)
@@ -204,7 +206,7 @@ class MujocoPlant:
         k_t = thrust_coefficients(params)
         q_tilt = int(m.jnt_qposadr[m.joint("tilt").id])
         q_plate = int(m.jnt_qposadr[m.joint("plate").id])
-        self._tip_geom = m.geom("tip").id
+        self._tip_geoms = {m.geom(n).id for n in tip_names(len(contact_points(params)))}
         self._wall_geom = m.geom("wall").id if wall is not None else -1
         lo, hi = params.tilt_range_rad
         #: (MJ_CONFIG.size,) the configuration row.
@@ -279,19 +281,19 @@ class MujocoPlant:
         return "MuJoCo warning: " + ", ".join(hits)
 
     def contact_force_W(self) -> F64:
-        """Total force (3,) of the wall on the tip, in W [N]."""
+        """Total force (3,) of the wall on the tip (all carriers of a patch), in W [N]."""
         m, d = self.model, self.data
         f = np.zeros(3)
         force6 = np.zeros(6)
         for i in range(d.ncon):
             c = d.contact[i]
             pair = (c.geom1, c.geom2)
-            if self._tip_geom not in pair or self._wall_geom not in pair:
+            if self._wall_geom not in pair or not self._tip_geoms & set(pair):
                 continue
             mujoco.mj_contactForce(m, d, i, force6)
             frame = c.frame.reshape(3, 3)  # rows: normal, tangent1, tangent2 in W
             f_W = frame.T @ force6[:3]  # force of geom1 on geom2, in W
-            f += f_W if c.geom2 == self._tip_geom else -f_W
+            f += f_W if c.geom2 in self._tip_geoms else -f_W
         return f
 
     def _read_state(self) -> None:

@@ -17,14 +17,20 @@ interpreted (:mod:`comshift.jit`):
 3. one RK4 step of x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)]
    (:func:`comshift.model.dynamics.body_accel_into`,
    :func:`comshift.model.rotations.quat_rate_into`) with the wall contact at the
-   alignment-frame tip evaluated in every stage (:func:`tip_force`), then the quaternion
-   renormalised.
+   foam's contact points evaluated in every stage (:func:`contact_wrench`, the anchors held
+   over the step), then the quaternion renormalised and the anchors updated.
 
 Wall contact: a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
-vehicle). The tip T at ``p_WT = p_WB + x_T R_WB e1`` penetrates by ``delta = n . (p_W0 - p_WT)``;
-the foam gives ``f_n = k delta - c (n . v_WT)`` for ``delta > 0`` (clipped at 0) and regularised
-Coulomb friction ``f_t = -mu f_n v_t / sqrt(|v_t|^2 + v_eps^2)`` against the tangential tip
-velocity ``v_t``.
+vehicle), touched by the foam's contact points p_BC,j (:func:`contact_points`: the tip
+p_BT = (x_T, 0, 0), or the four corners of a patch of side s around it). Point j at
+``p_WC = p_WB + R_WB p_BC,j`` penetrates by ``delta = n . (p_W0 - p_WC)``; with n points, each
+carries 1/n of every stiffness and damping: the foam gives ``f_n = k delta - c (n . v_WC)`` for
+``delta > 0`` (clipped at 0) and, by default, stick-slip friction: a tangential spring-damper
+``f_t = -k_s e_t - c_s v_t`` from the point's anchor (where it stuck), capped at ``mu f_n``; after
+each step the anchors follow a slipping point to the slip limit (:func:`update_anchors`). The
+former regularised Coulomb law ``f_t = -mu f_n v_t / sqrt(|v_t|^2 + v_eps^2)`` is the option
+``foam.friction_model: regularised`` (:func:`contact_wrench`; docs/conventions.md, "Tip friction
+and the contact patch").
 
 Rows: :data:`PLANT_CONFIG` (from :func:`reference_config`), :data:`PLANT_STATE` (from
 :func:`reference_state`; its first 13 slots are the rigid-body state :data:`BODY`),
@@ -48,7 +54,7 @@ from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
 from comshift.model.wrench import WrenchMap, rotor_positions, wrench_apply_into
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
-from comshift.sim.contact import Wall, WallContact
+from comshift.sim.contact import Wall, WallContact, contact_points
 from comshift.sim.state import TRUTH, InitialState, TrueState
 
 __all__ = [
@@ -60,12 +66,14 @@ __all__ = [
     "InitialState",
     "ReferencePlant",
     "TrueState",
+    "contact_points",
+    "contact_wrench",
     "plant_step",
     "plant_truth",
     "reference_config",
     "reference_state",
     "reference_step",
-    "tip_force",
+    "update_anchors",
 ]
 
 F64 = NDArray[np.float64]
@@ -97,6 +105,11 @@ PLANT_CONFIG = row(
     Field("c", 1, "N s/m", "", "foam damping"),
     Field("mu", 1, "-", "", "Coulomb friction coefficient"),
     Field("v_eps2", 1, "m^2/s^2", "", "square of the friction regularisation speed v_eps"),
+    Field("stick", 1, "0/1", "", "1: stick-slip friction; 0: regularised Coulomb friction"),
+    Field("ks", 1, "N/m", "", "tangential (shear) stiffness of the stuck foam, all points"),
+    Field("cs", 1, "N s/m", "", "tangential damping of the stuck foam, all points"),
+    Field("n_pts", 1, "-", "", "number of contact points (1: the tip; 4: the patch corners)"),
+    Field("p_BC", 3 * 4, "m", "B", "contact points p_BC (4, 3) row-major; the first n_pts used"),
     Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
           "(comshift.model.aero)"),
 )
@@ -119,6 +132,8 @@ PLANT_STATE = row(
     Field("tilt", 1, "rad", "B", "back-rotor tilt a"),
     Field("plate_l", 1, "m", "B", "plate position l along +x_B"),
     Field("t", 1, "s", "", "time"),
+    Field("anchor", 3 * 4, "m", "W", "stick points of the contact points (4, 3) row-major"),
+    Field("stuck", 4, "0/1", "", "contact point j holds an anchor (touching since a step)"),
 )
 
 #: Scratch of one physics step (no allocation per step); not state.
@@ -129,6 +144,7 @@ PLANT_WORK = row(
     Field("I", 3, "kg m^2", "B", "principal inertia I(l)"),
     Field("R", 9, "-", "W<-B", "R_WB of a stage, row-major"),
     Field("f", 3, "N", "W", "contact force of a stage"),
+    Field("tau", 3, "N m", "B", "contact torque about O_B of a stage"),
     Field("k1", 13, "", "", "RK4 stage derivative"),
     Field("k2", 13, "", "", "RK4 stage derivative"),
     Field("k3", 13, "", "", "RK4 stage derivative"),
@@ -191,6 +207,11 @@ def reference_config(
                          None if wall is None else wall.n_W,
                          None if wall is None else wall.p_W0),
     )
+    pts = contact_points(params)
+    fo = params.foam
+    PLANT_CONFIG.pack(pc, stick=1.0 if fo.friction_model == "stick_slip" else 0.0,
+                      ks=fo.shear_stiffness_n_m, cs=fo.shear_damping_ns_m, n_pts=len(pts))
+    pc[PLANT_CONFIG.offset("p_BC"):PLANT_CONFIG.offset("p_BC") + pts.size] = pts.ravel()
     if wall is not None:
         c = params.contact
         PLANT_CONFIG.pack(
@@ -240,68 +261,163 @@ def _clamp(x: float, lo: float, hi: float) -> float:
 
 
 @ijit
-def tip_force(pc: np.ndarray, R: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
-    """Wall force on the vehicle at the tip (spring-damper foam, regularised friction).
+def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray, f: np.ndarray,
+                   tau: np.ndarray) -> float:
+    """Wall force and torque on the vehicle from the foam's contact points (module docstring).
+
+    Each point j at p_BC,j (1 at the tip, or 4 patch corners, each with 1/n of every stiffness
+    and damping) penetrating the wall by delta_j gives the normal force
+    f_n,j = k_j delta_j - c_j (n . v_C) (none when delta_j <= 0 or f_n,j <= 0: no adhesion) and a
+    tangential force: stick-slip, f_t = -k_s,j e_t - c_s,j v_t with e_t the tangential offset of
+    the point from its anchor (:data:`PLANT_STATE` ``anchor``; 0 on the first touch), capped at
+    mu f_n,j along itself (slip); or regularised Coulomb, f_t = -mu f_n,j v_t /
+    sqrt(|v_t|^2 + v_eps^2).
 
     Args:
         pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row (its anchors; the rigid body is ``x``).
         R: (9,) R_WB of ``x``, row-major.
         x: (13,) rigid-body state (:data:`BODY`).
-        f: (3,) written: the force of the wall on the vehicle, in W [N] (zero without contact).
+        f: (3,) written: the total force of the wall on the vehicle, in W [N].
+        tau: (3,) written: its torque about O_B, in B [N m].
 
     Returns:
-        The normal force f_n >= 0 [N].
+        The total normal force sum f_n,j >= 0 [N].
     """
     f[0] = f[1] = f[2] = 0.0
+    tau[0] = tau[1] = tau[2] = 0.0
     if pc[_C.has_wall] == 0.0:
         return 0.0
-    xT = pc[_C.x_T]
-    pT0 = x[_X.p_WB] + xT * R[0]
-    pT1 = x[_X.p_WB + 1] + xT * R[3]
-    pT2 = x[_X.p_WB + 2] + xT * R[6]
+    n_pts = int(pc[_C.n_pts])
+    share = 1.0 / n_pts
     n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
-    delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
-             + n2 * (pc[_C.p_W0 + 2] - pT2))
-    if delta <= 0.0:
-        return 0.0
-    # tip velocity v_T_B = v_B + w x (x_T e1) in B, then in W; delta' = -n . v_WT
-    b0 = x[_X.v_WB_B]
-    b1 = x[_X.v_WB_B + 1] + x[_X.w_WB_B + 2] * xT
-    b2 = x[_X.v_WB_B + 2] - x[_X.w_WB_B + 1] * xT
-    v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
-    v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
-    v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
-    vn = n0 * v0 + n1 * v1 + n2 * v2
-    f_n = pc[_C.k] * delta - pc[_C.c] * vn
-    if f_n <= 0.0:
-        return 0.0
-    t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
-    scale = -pc[_C.mu] * f_n / math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + pc[_C.v_eps2])
-    f[0] = f_n * n0 + scale * t0
-    f[1] = f_n * n1 + scale * t1
-    f[2] = f_n * n2 + scale * t2
-    return f_n
+    w0, w1, w2 = x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2]
+    f_n_sum = 0.0
+    for j in range(n_pts):
+        r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
+        pT0 = x[_X.p_WB] + R[0] * r0 + R[1] * r1 + R[2] * r2
+        pT1 = x[_X.p_WB + 1] + R[3] * r0 + R[4] * r1 + R[5] * r2
+        pT2 = x[_X.p_WB + 2] + R[6] * r0 + R[7] * r1 + R[8] * r2
+        delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
+                 + n2 * (pc[_C.p_W0 + 2] - pT2))
+        if delta <= 0.0:
+            continue
+        # point velocity v_C_B = v_B + w x p_BC in B, then in W; delta' = -n . v_WC
+        b0 = x[_X.v_WB_B] + (w1 * r2 - w2 * r1)
+        b1 = x[_X.v_WB_B + 1] + (w2 * r0 - w0 * r2)
+        b2 = x[_X.v_WB_B + 2] + (w0 * r1 - w1 * r0)
+        v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
+        v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
+        v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
+        vn = n0 * v0 + n1 * v1 + n2 * v2
+        f_n = (pc[_C.k] * delta - pc[_C.c] * vn) * share
+        if f_n <= 0.0:
+            continue
+        t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+        if pc[_C.stick] != 0.0:
+            e0 = e1 = e2 = 0.0
+            if ps[_S.stuck + j] != 0.0:
+                a = _S.anchor + 3 * j
+                e0, e1, e2 = pT0 - ps[a], pT1 - ps[a + 1], pT2 - ps[a + 2]
+                en = n0 * e0 + n1 * e1 + n2 * e2
+                e0, e1, e2 = e0 - en * n0, e1 - en * n1, e2 - en * n2
+            ks, cs = pc[_C.ks] * share, pc[_C.cs] * share
+            ft0, ft1, ft2 = -ks * e0 - cs * t0, -ks * e1 - cs * t1, -ks * e2 - cs * t2
+            mag = math.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
+            lim = pc[_C.mu] * f_n
+            if mag > lim:
+                scale = lim / mag
+                ft0, ft1, ft2 = ft0 * scale, ft1 * scale, ft2 * scale
+        else:
+            scale = -pc[_C.mu] * f_n / math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + pc[_C.v_eps2])
+            ft0, ft1, ft2 = scale * t0, scale * t1, scale * t2
+        fw0, fw1, fw2 = f_n * n0 + ft0, f_n * n1 + ft1, f_n * n2 + ft2
+        f[0] += fw0
+        f[1] += fw1
+        f[2] += fw2
+        # torque about O_B in B: p_BC x (R^T f_W)
+        fb0 = R[0] * fw0 + R[3] * fw1 + R[6] * fw2
+        fb1 = R[1] * fw0 + R[4] * fw1 + R[7] * fw2
+        fb2 = R[2] * fw0 + R[5] * fw1 + R[8] * fw2
+        tau[0] += r1 * fb2 - r2 * fb1
+        tau[1] += r2 * fb0 - r0 * fb2
+        tau[2] += r0 * fb1 - r1 * fb0
+        f_n_sum += f_n
+    return f_n_sum
 
 
 @ijit
-def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float,
-           R: np.ndarray, f: np.ndarray, out: np.ndarray) -> None:
-    """dx/dt (13,) into ``out`` (eq. `dyn_model`, errata 1-3) with the contact at the tip.
+def update_anchors(pc: np.ndarray, ps: np.ndarray, R: np.ndarray) -> None:
+    """Stick-slip bookkeeping after a step: anchors set on touch, dragged while slipping.
+
+    A point out of contact drops its anchor; a point that touches without one anchors where it
+    is; a point whose spring force k_s,j |e_t| exceeds mu f_n,j moves its anchor toward it until
+    the spring is at the slip limit (the foam slid).
 
     Args:
         pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row after the step (its ``anchor`` and ``stuck`` are updated).
+        R: (9,) scratch.
+    """
+    if pc[_C.has_wall] == 0.0 or pc[_C.stick] == 0.0:
+        return
+    x = ps[_S.x:_S.x + 13]
+    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
+    n_pts = int(pc[_C.n_pts])
+    share = 1.0 / n_pts
+    n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
+    w0, w1, w2 = x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2]
+    for j in range(n_pts):
+        r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
+        pT0 = x[_X.p_WB] + R[0] * r0 + R[1] * r1 + R[2] * r2
+        pT1 = x[_X.p_WB + 1] + R[3] * r0 + R[4] * r1 + R[5] * r2
+        pT2 = x[_X.p_WB + 2] + R[6] * r0 + R[7] * r1 + R[8] * r2
+        delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
+                 + n2 * (pc[_C.p_W0 + 2] - pT2))
+        b0 = x[_X.v_WB_B] + (w1 * r2 - w2 * r1)
+        b1 = x[_X.v_WB_B + 1] + (w2 * r0 - w0 * r2)
+        b2 = x[_X.v_WB_B + 2] + (w0 * r1 - w1 * r0)
+        vn = (n0 * (R[0] * b0 + R[1] * b1 + R[2] * b2) + n1 * (R[3] * b0 + R[4] * b1 + R[5] * b2)
+              + n2 * (R[6] * b0 + R[7] * b1 + R[8] * b2))
+        f_n = (pc[_C.k] * delta - pc[_C.c] * vn) * share
+        a = _S.anchor + 3 * j
+        if delta <= 0.0 or f_n <= 0.0:
+            ps[_S.stuck + j] = 0.0
+            continue
+        if ps[_S.stuck + j] == 0.0:
+            ps[a], ps[a + 1], ps[a + 2] = pT0, pT1, pT2
+            ps[_S.stuck + j] = 1.0
+            continue
+        e0, e1, e2 = pT0 - ps[a], pT1 - ps[a + 1], pT2 - ps[a + 2]
+        en = n0 * e0 + n1 * e1 + n2 * e2
+        e0, e1, e2 = e0 - en * n0, e1 - en * n1, e2 - en * n2
+        mag = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        reach = pc[_C.mu] * f_n / (pc[_C.ks] * share)  # the spring's length at the slip limit
+        if mag > reach:
+            back = reach / mag
+            ps[a], ps[a + 1], ps[a + 2] = pT0 - back * e0, pT1 - back * e1, pT2 - back * e2
+
+
+@ijit
+def _deriv(pc: np.ndarray, ps: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray,
+           d: float, R: np.ndarray, f: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
+    """dx/dt (13,) into ``out`` (eq. `dyn_model`, errata 1-3) with the wall contact.
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row.
+        ps: :data:`PLANT_STATE` row (the contact's anchors, held over the step).
         x: (13,) rigid-body state (:data:`BODY`).
         u: (6,) actuation wrench [F; Gamma] in B, torque about O_B [N, N m].
         I: (3,) principal inertia [kg m^2].
         d: CoM offset along x_B [m].
         R: (9,) scratch: R_WB of ``x``.
         f: (3,) scratch: the contact force in W.
+        tau: (3,) scratch: the contact torque about O_B in B.
         out: (13,) written: p' [m/s] in W, q' [1/s], v'_B [m/s^2], w'_B [rad/s^2].
     """
-    xT = pc[_C.x_T]
     quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
-    tip_force(pc, R, x, f)
-    # contact force in B, its torque about O_B at p_BT = (x_T, 0, 0)
+    contact_wrench(pc, ps, R, x, f, tau)
+    # contact force in B
     fb0 = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
     fb1 = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
     fb2 = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
@@ -311,8 +427,8 @@ def _deriv(pc: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.ndarray, d: float
     out[2] = R[6] * v0 + R[7] * v1 + R[8] * v2
     quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
                    x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
-    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + 0.0, u[4] + -xT * fb2,
-                    u[5] + xT * fb1, pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
+    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + tau[0], u[4] + tau[1],
+                    u[5] + tau[2], pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
 
 
 @jit
@@ -334,7 +450,7 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     lam, u, I = wk[_K.lam:_K.lam + 8], wk[_K.u:_K.u + 6], wk[_K.I:_K.I + 3]
     k1, k2 = wk[_K.k1:_K.k1 + 13], wk[_K.k2:_K.k2 + 13]
     k3, k4, xs = wk[_K.k3:_K.k3 + 13], wk[_K.k4:_K.k4 + 13], wk[_K.xs:_K.xs + 13]
-    R, f = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3]
+    R, f, tau = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3], wk[_K.tau:_K.tau + 3]
     # motors: Omega <- c + (Omega - c) e^{-dt/tau_m}, c = clip(cmd, 0, Omega_max), NaN passes;
     # battery sag lowers the ceiling to Omega_max sqrt(s(t)) (comshift.model.aero)
     omax = pc[_C.omega_max] * math.sqrt(thrust_ceiling(pc, _C.aero, ps[_S.t]))
@@ -373,17 +489,17 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
         I[i] = inertia_at(pc[_C.I0 + i], pc[_C.I2 + i], l)
     d = pc[_C.com_ratio] * l
     # RK4
-    _deriv(pc, x, u, I, d, R, f, k1)
+    _deriv(pc, ps, x, u, I, d, R, f, tau, k1)
     h = 0.5 * dt
     for i in range(13):
         xs[i] = x[i] + h * k1[i]
-    _deriv(pc, xs, u, I, d, R, f, k2)
+    _deriv(pc, ps, xs, u, I, d, R, f, tau, k2)
     for i in range(13):
         xs[i] = x[i] + h * k2[i]
-    _deriv(pc, xs, u, I, d, R, f, k3)
+    _deriv(pc, ps, xs, u, I, d, R, f, tau, k3)
     for i in range(13):
         xs[i] = x[i] + dt * k3[i]
-    _deriv(pc, xs, u, I, d, R, f, k4)
+    _deriv(pc, ps, xs, u, I, d, R, f, tau, k4)
     c6 = dt / 6.0
     for i in range(13):
         x[i] += c6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -392,6 +508,7 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     for i in range(q, q + 4):
         x[i] /= nq
     ps[_S.t] += dt
+    update_anchors(pc, ps, R)
 
 
 @jit
@@ -408,7 +525,7 @@ def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
         wk: :data:`PLANT_WORK` row (scratch).
     """
     x = ps[_S.x:_S.x + 13]
-    R, f = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3]
+    R, f, tau = wk[_K.R:_K.R + 9], wk[_K.f:_K.f + 3], wk[_K.tau:_K.tau + 3]
     quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
     tr[_T.t] = ps[_S.t]
     for i in range(3):
@@ -425,7 +542,7 @@ def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
     rotor_factors_into(pc, _C.aero, ps[_S.tilt], x, _X.p_WB, R, 0, tr, _T.rotor_factor)
     tr[_T.thrust_ceiling] = thrust_ceiling(pc, _C.aero, ps[_S.t])
     if contact:
-        f_n = tip_force(pc, R, x, f)
+        f_n = contact_wrench(pc, ps, R, x, f, tau)
         for i in range(3):
             tr[_T.f_C_W + i] = f[i]
         tr[_T.f_n] = f_n
