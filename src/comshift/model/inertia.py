@@ -16,6 +16,16 @@ def com_offset(l: ArrayLike, params: PlatformParams) -> F64:
     return params.com_ratio * np.asarray(l, dtype=float)
 
 
+def com_B(l: ArrayLike, params: PlatformParams) -> F64:
+    """p_B,CoM: (..., 3) the CoM in B [m]: (d(l), 0, z_c), z_c = ``vertical.com_z_m``.
+
+    The plate moves along x_B, so only d depends on l (eq. `shift_com`); z_c is the vehicle's CoM
+    height at l = 0 (the plate's own height ``vertical.plate_z_m`` is inside it).
+    """
+    d = com_offset(l, params)
+    return np.stack(np.broadcast_arrays(d, 0.0 * d, 0.0 * d + params.vertical.com_z_m), axis=-1)
+
+
 def inertia_slopes(params: PlatformParams) -> tuple[float, float]:
     """(s_y, s_z) [kg]: coefficients of l^2 in I_yy and I_zz for the configured model."""
     if params.inertia.model == "rigid_body":

@@ -33,12 +33,22 @@ SPIN_SIGN = np.array([(-1.0) ** i for i in range(1, N_ROTORS + 1)])
 IS_LOWER = np.arange(N_ROTORS) >= 4
 
 
-def rotor_positions(L: float, W: float) -> F64:
-    """p_BRi_B: (8, 3) rotor centres in B [m] for half-length L and half-width W [m]."""
+def rotor_positions(L: float, W: float, z_front: float = 0.0, z_back: float = 0.0) -> F64:
+    """p_BRi_B: (8, 3) rotor centres in B [m] for half-length L and half-width W [m].
+
+    ``z_front``, ``z_back``: heights of the front rotor centres and of the back rotors' hinge
+    along z_B [m] (``params.vertical``; 0 = the paper's planar layout).
+    """
     x = np.where(IS_BACK, -L, L)
     y_of_pair = {0: -W, 1: W, 2: W, 3: -W, 4: -W, 5: -W, 6: W, 7: W}
     y = np.array([y_of_pair[i] for i in range(N_ROTORS)])
-    return np.column_stack([x, y, np.zeros(N_ROTORS)])
+    return np.column_stack([x, y, np.where(IS_BACK, z_back, z_front)])
+
+
+def params_rotor_positions(params: PlatformParams) -> F64:
+    """p_BRi_B: (8, 3) rotor centres of a parameter copy, with its vertical offsets [m]."""
+    g, v = params.geometry, params.vertical
+    return rotor_positions(g.arm_x_m, g.arm_y_m, v.rotor_front_z_m, v.rotor_back_z_m)
 
 
 def rotor_axes(alpha: ArrayLike) -> F64:
@@ -51,7 +61,8 @@ def rotor_axes(alpha: ArrayLike) -> F64:
     return axes
 
 
-def thrust_wrench_map(alpha: ArrayLike, L: float, W: float, drag_ratio: float) -> F64:
+def thrust_wrench_map(alpha: ArrayLike, L: float, W: float, drag_ratio: float,
+                      z_front: float = 0.0, z_back: float = 0.0) -> F64:
     """A(a): (..., 6, 8) with [F_a; Gamma_a] = A(a) T for rotor thrusts T [N].
 
     Args:
@@ -59,27 +70,36 @@ def thrust_wrench_map(alpha: ArrayLike, L: float, W: float, drag_ratio: float) -
         L: rotor offset along x_B [m].
         W: rotor offset along y_B [m].
         drag_ratio: k_b / k_t [m]; drag torque of rotor i is (-1)^i drag_ratio T_i.
+        z_front: height of the front rotors along z_B [m] (no moment: their thrust is along z_B).
+        z_back: height of the back rotors' hinge [m]: their F_x acts z_back above O_B.
 
     Returns:
         Rows F_x, F_y, F_z [N] and Gamma_x, Gamma_y, Gamma_z about O_B [N m], in B.
     """
     u = rotor_axes(alpha)  # (..., 8, 3)
-    r = rotor_positions(L, W)  # (8, 3)
+    r = rotor_positions(L, W, z_front, z_back)  # (8, 3)
     torque = np.cross(r, u) + (drag_ratio * SPIN_SIGN)[:, None] * u
     return np.concatenate([np.swapaxes(u, -1, -2), np.swapaxes(torque, -1, -2)], axis=-2)
 
 
-def wrench_map(alpha: ArrayLike, params: PlatformParams) -> F64:
+def wrench_map(alpha: ArrayLike, params: PlatformParams, *, vertical: bool = False) -> F64:
     """H(a): (..., 6, 8) with [F_a; Gamma_a] = H(a) lambda, lambda = Omega^2 [(rad/s)^2].
 
     Paper eqs. `f_a`, `t_a` (erratum 4: 6 x 8, F_y row zero). Column i is k_t,i times rotor i's
     thrust axis and moment arm plus (-1)^i k_b,i times its axis (drag torque), with the
     per-rotor coefficients of :func:`comshift.model.aero.thrust_coefficients` and
     :func:`comshift.model.aero.drag_coefficients` (coaxial pairs).
+
+    Args:
+        alpha: tilt [rad], scalar or (...).
+        params: a parameter copy.
+        vertical: use the rotor heights of ``params.vertical`` (the plants' map); False keeps
+            the paper's planar layout, which the controller's allocation and tilt formula assume.
     """
-    g = params.geometry
+    g, v = params.geometry, params.vertical
     k_t = thrust_coefficients(params)
-    A = thrust_wrench_map(alpha, g.arm_x_m, g.arm_y_m, 0.0)
+    zf, zb = (v.rotor_front_z_m, v.rotor_back_z_m) if vertical else (0.0, 0.0)
+    A = thrust_wrench_map(alpha, g.arm_x_m, g.arm_y_m, 0.0, zf, zb)
     # Thrust part scales with k_t,i; drag part with k_b,i.
     H = A * k_t
     u = rotor_axes(alpha)
@@ -93,12 +113,12 @@ class WrenchMap:
 
     Only the back-rotor columns depend on a, and linearly in (sin a, cos a). Precomputing the
     three (6, 8) parts makes H(a) and H(a) lambda cheap in hot loops; :func:`wrench_map` is the
-    reference it is tested against.
+    reference it is tested against. ``vertical`` as in :func:`wrench_map` (the plants: True).
     """
 
-    def __init__(self, params: PlatformParams) -> None:
-        H0 = wrench_map(0.0, params)
-        H90 = wrench_map(0.5 * np.pi, params)
+    def __init__(self, params: PlatformParams, *, vertical: bool = False) -> None:
+        H0 = wrench_map(0.0, params, vertical=vertical)
+        H90 = wrench_map(0.5 * np.pi, params, vertical=vertical)
         self.H_0 = np.where(IS_BACK, 0.0, H0)
         self.H_c = np.where(IS_BACK, H0, 0.0)
         self.H_s = np.where(IS_BACK, H90, 0.0)

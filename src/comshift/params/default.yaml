@@ -52,6 +52,12 @@ aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 1
   wake_loss: 0.0                # assumed: back-rotor thrust x (1 - c_w sin^2 a) (0 = off)
   wall_effect_gain: 0.0         # assumed: front rotors x 1 / (1 - g (R/4d)^2) (0 = off, 1 = full)
   rotor_radius_m: 0.127         # assumed: 10" propeller
+vertical:                       # heights along z_B above O_B (issue 12); 0 = the paper's planar model
+  com_z_m: 0.0                  # assumed: the CoM at l = 0 (negative: below the rotors)
+  rotor_front_z_m: 0.0          # assumed: front rotor centres
+  rotor_back_z_m: 0.0           # assumed: back rotors' tilt hinge and centres
+  plate_z_m: 0.0                # assumed: the plate's slide
+  tip_z_m: 0.0                  # assumed: the alignment-frame tip (contact point, patch centre)
 control:
   rate_hz: 250.0                # paper
   K_p: [22.0, 22.0, 80.0]       # paper, N/m

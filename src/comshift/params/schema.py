@@ -170,6 +170,25 @@ class Foam(_Frozen):
         le=1.0)]
 
 
+class Vertical(_Frozen):
+    """Heights along z_B above O_B (docs/conventions.md, "Vertical geometry"); 0 = planar.
+
+    The plants and the analytic model (wrench-map moment arms, gravity torque, the CoM) use them;
+    the controller's allocation and the observer keep the paper's planar model.
+    """
+
+    com_z_m: Annotated[StrictFloat, P("m", "assumed", "z_B of the vehicle's CoM at l = 0",
+                                      ge=-0.5, le=0.5)]
+    rotor_front_z_m: Annotated[StrictFloat, P("m", "assumed", "z_B of the front rotor centres",
+                                              ge=-0.5, le=0.5)]
+    rotor_back_z_m: Annotated[StrictFloat, P(
+        "m", "assumed", "z_B of the back rotors' tilt hinge and rotor centres", ge=-0.5, le=0.5)]
+    plate_z_m: Annotated[StrictFloat, P("m", "assumed", "z_B of the plate's slide",
+                                        ge=-0.5, le=0.5)]
+    tip_z_m: Annotated[StrictFloat, P("m", "assumed", "z_B of the alignment-frame tip",
+                                      ge=-0.5, le=0.5)]
+
+
 class Aero(_Frozen):
     """Rotor aerodynamics beyond T = k_t Omega^2 (docs/conventions.md, "Rotor aerodynamics").
 
@@ -275,6 +294,7 @@ class PlatformParams(_Frozen):
     contact: Contact
     foam: Foam
     aero: Aero
+    vertical: Vertical
     control: Control
     sensors: Sensors
 

@@ -66,10 +66,10 @@ class WallContact:
 def contact_points(params: PlatformParams) -> F64:
     """p_BC: (n, 3) the foam's contact points in B [m] (1 point at the tip or 4 patch corners).
 
-    The tip is p_BT = (L + L0, 0, 0); a patch of side s = ``foam.patch_span_m`` > 0 puts its
-    corners at p_BT + (0, +-s/2, +-s/2).
+    The tip is p_BT = (L + L0, 0, z_T) (z_T = ``vertical.tip_z_m``, 0 in the paper); a patch of
+    side s = ``foam.patch_span_m`` > 0 puts its corners at p_BT + (0, +-s/2, +-s/2).
     """
-    p_BT = np.array([params.tip_x_m, 0.0, 0.0])
+    p_BT = np.array([params.tip_x_m, 0.0, params.vertical.tip_z_m])
     h = 0.5 * params.foam.patch_span_m
     if h == 0.0:
         return p_BT[None, :]

@@ -33,7 +33,7 @@ import numpy as np
 
 from comshift.errors import ComshiftInputError
 from comshift.model.aero import drag_coefficients
-from comshift.model.wrench import IS_BACK, SPIN_SIGN, rotor_positions, thrust_coefficients
+from comshift.model.wrench import IS_BACK, SPIN_SIGN, params_rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.sim.contact import Wall, contact_points
 
@@ -62,9 +62,14 @@ class MassLayout:
     tip_kg: float
     plate_kg: float
     airframe_com_x_m: float
+    airframe_com_z_m: float
     airframe_inertia: tuple[float, float, float]
     tilt_inertia: tuple[float, float, float]
     plate_inertia: tuple[float, float, float]
+
+
+#: The (x, y) diagonal of a parallel-axis term of a height along z_B: (z^2, z^2, 0).
+ZZ = np.array([1.0, 1.0, 0.0])
 
 
 def _box_inertia(m: float, a: float, b: float, c: float) -> np.ndarray:
@@ -79,7 +84,7 @@ def mass_layout(params: PlatformParams) -> MassLayout:
         ComshiftInputError: if the paper's inertia cannot hold the bodies at their positions.
     """
     m, m_s = params.mass.total_kg, params.mass.plate_kg
-    g = params.geometry
+    g, v = params.geometry, params.vertical
     L, W, xT = g.arm_x_m, g.arm_y_m, params.tip_x_m
     target = np.array([params.inertia.ixx_kgm2, params.inertia.iyy0_kgm2, params.inertia.izz0_kgm2])
     pts = contact_points(params)
@@ -96,10 +101,17 @@ def mass_layout(params: PlatformParams) -> MassLayout:
         for p in pts:  # each carrier: m_tip / n at its point, its own central inertia
             q = np.array([x_tip, p[1], p[2]])
             others = others + m_tip / len(pts) * (q @ q - q * q) + TIP_INERTIA
-        air = target - others - m_a * np.array([0.0, x_a * x_a, x_a * x_a])
+        # vertical offsets: the airframe's CoM height puts the total CoM at (0, 0, z_c) at l = 0;
+        # parallel-axis terms about O_B of the heights, the target moved from the CoM to O_B
+        # (products of inertia of the x-z offsets are not compensated: diagonal bodies)
+        z_a = (m * v.com_z_m - m_t * v.rotor_back_z_m - m_s * v.plate_z_m
+               - m_tip * v.tip_z_m) / m_a
+        zz = (m * v.com_z_m**2 - m_t * v.rotor_back_z_m**2 - m_s * v.plate_z_m**2
+              - m_a * z_a * z_a)
+        air = target - others - m_a * np.array([0.0, x_a * x_a, x_a * x_a]) + zz * ZZ
         if np.all(air > 0) and all(air[i] + air[j] >= air[k] * (1 + 1e-9)
                                    for i, j, k in ((0, 1, 2), (1, 2, 0), (0, 2, 1))):
-            return MassLayout(m_a, m_t, m_tip, m_s, x_a, tuple(air), tuple(tilt_I),
+            return MassLayout(m_a, m_t, m_tip, m_s, x_a, z_a, tuple(air), tuple(tilt_I),
                               tuple(plate_I))
         frac_t, frac_tip = 0.7 * frac_t, 0.7 * frac_tip
     raise ComshiftInputError(
@@ -138,7 +150,7 @@ def build_mjcf(
     mu = params.contact.friction if friction is None else friction
     lo, hi = params.tilt.min_deg, params.tilt.max_deg
     plate_hi = g.arm_x_m + g.frame_length_m - 0.5 * g.plate_length_m
-    pos = rotor_positions(L, g.arm_y_m)
+    pos = params_rotor_positions(params)
     # foam spring in series with the stiff contact: correct the spring so the series is exact
     pts = contact_points(params)
     tips = _tip_bodies(params, lay, pts, mu)
@@ -194,7 +206,7 @@ def build_mjcf(
     {wall_xml}
     <body name="airframe" pos="{_v(p_WB0)}">
       <freejoint name="root"/>
-      <inertial pos="{lay.airframe_com_x_m:.10g} 0 0" mass="{lay.airframe_kg:.10g}" diaginertia="{_v(lay.airframe_inertia)}"/>
+      <inertial pos="{lay.airframe_com_x_m:.10g} 0 {lay.airframe_com_z_m:.10g}" mass="{lay.airframe_kg:.10g}" diaginertia="{_v(lay.airframe_inertia)}"/>
       <geom class="visual" type="box" size="{L:.10g} 0.015 0.01" rgba="0.1 0.1 0.1 1"/>
       <geom class="visual" type="box" size="0.015 {g.arm_y_m:.10g} 0.01" pos="{L:.10g} 0 0" rgba="0.1 0.1 0.1 1"/>
       <geom class="visual" type="box" size="0.015 {g.arm_y_m:.10g} 0.01" pos="{-L:.10g} 0 0" rgba="0.1 0.1 0.1 1"/>
@@ -202,7 +214,7 @@ def build_mjcf(
       <geom class="collision" type="box" size="{L + 0.05:.10g} {g.arm_y_m + 0.05:.10g} 0.04"/>
       {"".join(props)}
       {"".join(sites_front)}
-      <body name="tilt" pos="{-L:.10g} 0 0">
+      <body name="tilt" pos="{-L:.10g} 0 {params.vertical.rotor_back_z_m:.10g}">
         <joint name="tilt" type="hinge" axis="0 1 0" range="{math.radians(lo):.10g} {math.radians(hi):.10g}" damping="0.01"/>
         <inertial pos="0 0 0" mass="{lay.tilt_kg:.10g}" diaginertia="{_v(lay.tilt_inertia)}"/>
         <geom class="visual" type="cylinder" size="0.01 {g.arm_y_m:.10g}" euler="1.5708 0 0" rgba="0.5 0.1 0.1 1"/>
@@ -210,7 +222,7 @@ def build_mjcf(
         <geom class="visual" type="cylinder" size="0.12 0.003" pos="0 {-g.arm_y_m:.10g} 0.03" rgba="0.9 0.4 0.2 0.4"/>
         {"".join(sites_back)}
       </body>
-      <body name="plate" pos="0 0 0">
+      <body name="plate" pos="0 0 {params.vertical.plate_z_m:.10g}">
         <joint name="plate" type="slide" axis="1 0 0" range="0 {plate_hi:.10g}" damping="1"/>
         <inertial pos="0 0 0" mass="{lay.plate_kg:.10g}" diaginertia="{_v(lay.plate_inertia)}"/>
         <geom class="visual" type="box" size="{g.plate_length_m / 2:.10g} {g.plate_length_m / 2:.10g} {PLATE_THICKNESS_M / 2:.10g}" rgba="0.2 0.7 0.3 1"/>

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from comshift.jit import ijit
 from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
 from comshift.model.rotations import quat_to_R_into
-from comshift.model.wrench import rotor_positions, thrust_coefficients
+from comshift.model.wrench import params_rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, contact_points
@@ -218,8 +218,7 @@ class MujocoPlant:
             plate_speed=params.plate.speed_m_s, dt=dt, q_tilt=q_tilt, q_plate=q_plate,
             sensor=m.sensor_adr[m.sensor(CONTACT_SENSOR).id] if wall is not None else -1,
             n_W=wall.n_W if wall is not None else np.zeros(3),
-            aero=aero_config(params, rotor_positions(params.geometry.arm_x_m,
-                                                     params.geometry.arm_y_m),
+            aero=aero_config(params, params_rotor_positions(params),
                              None if wall is None else wall.n_W,
                              None if wall is None else wall.p_W0))
         #: (MJ_STATE.size,) the actuator ramps (rate-limited tilt and plate commands).

@@ -51,7 +51,7 @@ from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, th
 from comshift.model.dynamics import body_accel_into
 from comshift.model.inertia import inertia_at, inertia_slopes
 from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
-from comshift.model.wrench import WrenchMap, rotor_positions, wrench_apply_into
+from comshift.model.wrench import WrenchMap, params_rotor_positions, wrench_apply_into
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, WallContact, contact_points
@@ -97,6 +97,7 @@ PLANT_CONFIG = row(
     Field("I0", 3, "kg m^2", "B", "principal inertia at l = 0 (eq. `inertia`)"),
     Field("I2", 3, "kg", "B", "coefficients of l^2 in I(l) (x: 0)"),
     Field("com_ratio", 1, "-", "", "m_S / m: CoM offset d = (m_S/m) l (eq. `shift_com`)"),
+    Field("com_z", 1, "m", "B", "CoM height z_c along z_B (vertical.com_z_m)"),
     Field("dt", 1, "s", "", "physics step"),
     Field("has_wall", 1, "0/1", "", "a wall is present (else free flight)"),
     Field("n_W", 3, "-", "W", "unit outward wall normal, toward the vehicle"),
@@ -196,14 +197,14 @@ def reference_config(
     lo, hi = params.tilt_range_rad
     PLANT_CONFIG.pack(
         pc, m=params.mass.total_kg, g=params.gravity_m_s2, x_T=params.tip_x_m,
-        H=WrenchMap(params).packed(), omega_max=params.rotor.omega_max_rad_s,
+        H=WrenchMap(params, vertical=True).packed(), omega_max=params.rotor.omega_max_rad_s,
         motor_decay=math.exp(-dt / params.rotor.time_constant_s), tilt_lo=lo, tilt_hi=hi,
         tilt_gain=1.0 - math.exp(-dt / params.tilt.time_constant_s),
         tilt_step=params.tilt.rate_limit_rad_s * dt, plate_hi=plate_travel_m(params),
         plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
         I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
-        aero=aero_config(params, rotor_positions(params.geometry.arm_x_m,
-                                                 params.geometry.arm_y_m),
+        com_z=params.vertical.com_z_m,
+        aero=aero_config(params, params_rotor_positions(params),
                          None if wall is None else wall.n_W,
                          None if wall is None else wall.p_W0),
     )
@@ -428,7 +429,7 @@ def _deriv(pc: np.ndarray, ps: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.n
     quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
                    x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
     body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + tau[0], u[4] + tau[1],
-                    u[5] + tau[2], pc[_C.m], I, d, pc[_C.g], out, _X.v_WB_B)
+                    u[5] + tau[2], pc[_C.m], I, d, pc[_C.com_z], pc[_C.g], out, _X.v_WB_B)
 
 
 @jit
