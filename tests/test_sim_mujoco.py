@@ -223,6 +223,30 @@ def test_both_plants_hold_the_tip_over_a_long_push():
     assert abs(ref[0] - mj[0]) < 3e-3 and abs(ref[1] - mj[1]) < np.radians(0.3)
 
 
+def test_the_verdict_sees_the_former_friction_creep():
+    """The summary's creep metrics and the sweep verdict: the reference plant's stick-slip push
+    is stable; with the former regularised friction the same steady push creeps."""
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+    from comshift.sweep.verdict import TIP_SLIP_MAX_M, creep_within_limits, verdict
+
+    labels = {}
+    for model in ("stick_slip", "regularised"):
+        res = run(resolve(creep_scenario(), engine="reference",
+                          sets={"params.foam.friction_model": model}), observer=False)
+        ph = res.summary["phases"][-1]
+        t, tip, _ = tip_track(res)
+        k = t >= ph["drift_from_s"] - 1e-9
+        d = tip[k] - tip[k][0]
+        # the summary's slip is the tip's tangential excursion (the wall faces -x_W)
+        assert ph["tip_slip_m"] == pytest.approx(np.hypot(d[:, 1], d[:, 2]).max(), rel=1e-6)
+        row = {"outcome": res.summary["outcome"], **{f"push.{k}": v for k, v in ph.items()}}
+        labels[model] = (verdict(row, "push"), creep_within_limits(ph), ph["tip_slip_m"])
+    assert labels["stick_slip"][:2] == ("stable", True)
+    assert labels["regularised"][:2] == ("creeping", False)
+    assert labels["regularised"][2] > 2 * TIP_SLIP_MAX_M
+
+
 def test_mujoco_warning_ends_the_run_and_keeps_the_log():
 
     from comshift.sim.run import run

@@ -2,7 +2,8 @@
 
 Phase statistics are taken over the settled part of each phase: from ``t_start + settle_s``
 (default: half its duration) to its end. While pushing, the position error counts only its
-tangential part (the normal offset dp is intended).
+tangential part (the normal offset dp is intended). The creep metrics (tip slip along the wall,
+yaw and pitch drift, :func:`creep_stats`) are taken from the end of the phase's ramp to its end.
 """
 
 from __future__ import annotations
@@ -27,13 +28,58 @@ from comshift.sim.setup import RunSetup
 F64 = NDArray[np.float64]
 
 
-def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str, Any]:
-    """Statistics of one phase over its settled window [t_start + settle, t_end).
+def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
+                p_BT: F64 | None) -> dict[str, Any]:
+    """Creep of one phase: tip slip and attitude drift from the end of its ramp to its end.
+
+    Over [t_start + ramp_s, t_end) (the set point is constant there), each the largest excursion
+    from the window's first sample:
+
+    - ``tip_slip_m``: the tangential displacement of the alignment-frame tip along the wall,
+      |P (p_WT(t) - p_WT(t0))| with p_WT = p_WB + R_WB p_BT and P the projection on the wall
+      plane [m] (None without a wall, or when the tip never touched in the window);
+    - ``yaw_drift_rad``, ``pitch_drift_rad``: |psi(t) - psi(t0)| (wrapped), |theta(t) -
+      theta(t0)| [rad].
+
+    Args:
+        df: the run's log.
+        plan: the phase.
+        n_W: (3,) the wall's outward normal, or None without a wall.
+        p_BT: (3,) the tip in B [m] (the plant's), or None.
+    """
+    from comshift.model.rotations import rpy_to_R
+
+    t = df.t_s.to_numpy()
+    t0 = plan.t_start + plan.spec.ramp_s
+    win = df[(t >= t0 - 1e-9) & (t < plan.t_end - 1e-9)]
+    out: dict[str, Any] = {"drift_from_s": t0, "tip_slip_m": None, "yaw_drift_rad": None,
+                           "pitch_drift_rad": None}
+    if win.empty:
+        return out
+    rpy = win[["rpy_WB_roll_rad", "rpy_WB_pitch_rad", "rpy_WB_yaw_rad"]].to_numpy()
+    dyaw = np.angle(np.exp(1j * (rpy[:, 2] - rpy[0, 2])))
+    out.update(yaw_drift_rad=float(np.abs(dyaw).max()),
+               pitch_drift_rad=float(np.abs(rpy[:, 1] - rpy[0, 1]).max()))
+    if n_W is not None and p_BT is not None and win.in_contact.to_numpy().any():
+        p = win[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy()
+        tip = p + np.array([rpy_to_R(*r) @ p_BT for r in rpy])
+        d = tip - tip[0]
+        d = d - np.outer(d @ n_W, n_W)
+        out["tip_slip_m"] = float(np.sqrt(np.sum(d * d, axis=1)).max())
+    return out
+
+
+def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
+                p_BT: F64 | None = None) -> dict[str, Any]:
+    """Statistics of one phase over its settled window [t_start + settle, t_end), and its creep.
+
+    The creep metrics come from :func:`creep_stats`.
 
     Args:
         df: the run's log (:data:`comshift.sim.log.COLUMNS`).
         plan: the phase.
         n_W: (3,) the wall's outward normal, or None without a wall.
+        p_BT: (3,) the tip in B [m] (the plant's), or None: no tip slip.
     """
     t0 = plan.t_start + plan.spec.stats_start_s
     t = df.t_s.to_numpy()
@@ -54,6 +100,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
         "att_rmse_rad": None,
         "saturated_fraction": None,
         "samples": len(win),
+        **creep_stats(df, plan, n_W, p_BT),
     }
     if win.empty:
         return out
@@ -100,6 +147,8 @@ def summarize(
     """
     scn = setup.scenario
     n_W = wall_of(scn).n_W if scn.wall.enabled else None
+    pp = setup.plant_params
+    tip = np.array([pp.tip_x_m, 0.0, pp.vertical.tip_z_m])
     return {
         "scenario": scn.name,
         "fast": scn.fast,
@@ -112,8 +161,9 @@ def summarize(
         "wall_time_s": wall_time_s,
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else None,
         "stats_window": "each phase from t_start_s + settle_s (default: half its duration) to "
-        "t_end_s; pos_rmse_m is tangential only while pushing",
-        "phases": [phase_stats(df, p, n_W) for p in plans],
+        "t_end_s; pos_rmse_m is tangential only while pushing; tip_slip_m, yaw_drift_rad and "
+        "pitch_drift_rad: largest excursion from drift_from_s (the end of the ramp) to t_end_s",
+        "phases": [phase_stats(df, p, n_W, tip) for p in plans],
     }
 
 

@@ -7,10 +7,16 @@ A run is **stable** when all of these hold:
 * the tip touched the wall in every control step of the steady phase's statistics window
   (``contact_fraction`` = 1);
 * the push force was steady there: its standard deviation is at most
-  max(:data:`STD_ABS_N`, :data:`STD_REL` x its mean).
+  max(:data:`STD_ABS_N`, :data:`STD_REL` x its mean);
+* the tip held on the wall and the attitude did not creep (issue 12): from the end of the steady
+  phase's ramp to its end the tip slid along the wall at most :data:`TIP_SLIP_MAX_M` and yaw and
+  pitch drifted at most :data:`YAW_DRIFT_MAX_RAD` and :data:`PITCH_DRIFT_MAX_RAD`
+  (:func:`comshift.sim.summary.creep_stats`; a row without these metrics, from an older sweep,
+  passes this test).
 
 Verdicts, in the order of the outcome map's legend: ``stable``; ``unsteady`` (complete, but the
-contact chattered or the force oscillated beyond the bound); ``contact_lost``; ``saturated``;
+contact chattered or the force oscillated beyond the bound); ``creeping`` (complete and steady,
+but the tip slid or the attitude drifted beyond its limit); ``contact_lost``; ``saturated``;
 ``flipped``; ``failed`` (diverged, non-finite state or physics warning); ``error`` (the run could
 not be set up or raised).
 """
@@ -30,11 +36,20 @@ STD_ABS_N = 0.5
 STD_REL = 0.05
 #: Contact fraction that counts as "always in contact" (1 up to rounding).
 CONTACT_FULL = 1.0 - 1e-9
+#: Largest tangential slip of the tip along the wall in a steady phase [m]. The stuck foam
+#: deflects f_t / k_s (0.3 mm per newton at 3000 N/m): 5 mm is sliding, not shear.
+TIP_SLIP_MAX_M = 0.005
+#: Largest yaw drift in a steady phase [rad] (1 deg; attitude noise is 0.1 deg).
+YAW_DRIFT_MAX_RAD = math.radians(1.0)
+#: Largest pitch drift in a steady phase [rad] (1 deg).
+PITCH_DRIFT_MAX_RAD = math.radians(1.0)
 
-VERDICTS = ("stable", "unsteady", "contact_lost", "saturated", "flipped", "failed", "error")
+VERDICTS = ("stable", "unsteady", "creeping", "contact_lost", "saturated", "flipped", "failed",
+            "error")
 COLORS = {
     "stable": "#2ca02c",
     "unsteady": "#bcbd22",
+    "creeping": "#17becf",
     "contact_lost": "#ff7f0e",
     "saturated": "#d62728",
     "flipped": "#9467bd",
@@ -52,6 +67,24 @@ def _num(v: Any) -> float:
     return x
 
 
+def creep_within_limits(phase: dict[str, Any] | pd.Series, prefix: str = "") -> bool:
+    """Whether a phase's tip slip and yaw and pitch drift are within their limits.
+
+    The limits are :data:`TIP_SLIP_MAX_M`, :data:`YAW_DRIFT_MAX_RAD` and
+    :data:`PITCH_DRIFT_MAX_RAD`; a missing or None metric passes.
+
+    Args:
+        phase: a phase of ``summary.json`` (``tip_slip_m``, ...) or a sweep row.
+        prefix: the keys' prefix in a sweep row (``"hold."``); "" for a summary's phase.
+    """
+    for key, limit in (("tip_slip_m", TIP_SLIP_MAX_M), ("yaw_drift_rad", YAW_DRIFT_MAX_RAD),
+                       ("pitch_drift_rad", PITCH_DRIFT_MAX_RAD)):
+        v = _num(phase.get(prefix + key))
+        if math.isfinite(v) and v > limit:
+            return False
+    return True
+
+
 def verdict(row: pd.Series | dict[str, Any], phase: str) -> str:
     """The verdict of one row (module docstring) from the statistics of ``phase``."""
     outcome = row.get("outcome")
@@ -62,7 +95,9 @@ def verdict(row: pd.Series | dict[str, Any], phase: str) -> str:
         if not (math.isfinite(cf) and math.isfinite(mean) and math.isfinite(std)):
             return "unsteady"
         steady = std <= max(STD_ABS_N, STD_REL * abs(mean))
-        return "stable" if cf >= CONTACT_FULL and steady else "unsteady"
+        if not (cf >= CONTACT_FULL and steady):
+            return "unsteady"
+        return "stable" if creep_within_limits(row, f"{phase}.") else "creeping"
     if outcome in ("contact_lost", "saturated", "flipped", "error"):
         return str(outcome)
     if outcome in _FAILED:
