@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from comshift.cli import main
@@ -162,3 +164,320 @@ def test_error_messages_quote_values_briefly():
     assert len(str(exc.value)) < 300 and "mass = [[0, 1, 2" in str(exc.value)
     e = ComshiftInputError("a\nb" + "x" * 10 * MAX_MESSAGE)
     assert "\n" not in str(e) and len(str(e)) == MAX_MESSAGE
+
+
+# --- C. output paths, --force, atomic writes ---------------------------------------------------
+SHORT = ["--set", "phases.0.duration_s=0.2", "--set", "phases.1.duration_s=0.2", "--quiet"]
+
+
+def _no_run(monkeypatch):
+    """Make a run an error: a bad path must be refused before anything runs."""
+    import comshift.sim.run as run_mod
+
+    def boom(*a, **k):
+        raise AssertionError("the run started before the output path was checked")
+
+    monkeypatch.setattr(run_mod, "run", boom)
+
+
+@pytest.mark.parametrize("where", ["file", "under a file", "unwritable"])
+def test_bad_out_is_refused_before_the_run(tmp_path, capsys, monkeypatch, where):
+    _no_run(monkeypatch)
+    f = tmp_path / "afile"
+    f.write_text("x")
+    out = {"file": f, "under a file": f / "sub" / "deeper", "unwritable": Path("/proc/x/y")}[where]
+    assert main(["simulate", "hover", *SHORT, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"comshift: error: --out {out}"), err
+    assert f.read_text() == "x"
+
+
+def test_plot_and_video_targets_are_checked_first(tmp_path, capsys, monkeypatch):
+    _no_run(monkeypatch)
+    assert main(["analyze", "wrench", "--plot", str(tmp_path)]) == 2  # a folder
+    assert "--plot" in capsys.readouterr().err
+    assert main(["analyze", "wrench", "--plot", str(tmp_path / "no" / "f.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["simulate", "hover", *SHORT, "--out", str(tmp_path / "r"),
+                 "--video", str(tmp_path / "nofolder" / "v.mp4")]) == 2
+    assert "--video" in capsys.readouterr().err
+
+
+def test_scenario_names_never_escape_runs(tmp_path, capsys, monkeypatch):
+    from comshift.cli._common import safe_name
+
+    for name in ["../../x", "/abs", "..", ".", "a/../../b", "", "ok-name_1.2"]:
+        s = safe_name(name)
+        assert "/" not in s and not s.startswith(".") and s, name
+        assert (Path("runs") / s).resolve().parent == Path("runs").resolve()
+    assert safe_name("ok-name_1.2") == "ok-name_1.2"  # harmless names are kept
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    scn = work / "s.yaml"
+    scn.write_text("name: /abs/evil\nphases: [{name: a, duration_s: 0.2}]\n")
+    assert main(["simulate", "hover", *SHORT, "--set", "name=../../x", "--engine",
+                 "reference"]) == 0
+    assert main(["simulate", str(scn), "--quiet", "--engine", "reference"]) == 0
+    capsys.readouterr()
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert written == ["a/b/runs/_.._x/log.parquet", "a/b/runs/_.._x/summary.json",
+                       "a/b/runs/_abs_evil/log.parquet", "a/b/runs/_abs_evil/summary.json",
+                       "a/b/s.yaml"]
+
+
+def test_results_are_not_overwritten_without_force(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = ["simulate", "hover", *SHORT, "--engine", "reference", "--out", str(out)]
+    assert main(argv) == 0
+    before = (out / "summary.json").read_bytes()
+    assert main(argv) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "summary.json").read_bytes() == before
+    assert main([*argv, "--force"]) == 0
+    xml = tmp_path / "m.xml"
+    assert main(["export-mjcf", "--out", str(xml)]) == 0
+    xml.write_text("mine")
+    assert main(["export-mjcf", "--out", str(xml)]) == 2
+    assert "--force" in capsys.readouterr().err and xml.read_text() == "mine"
+    assert main(["export-mjcf", "--out", str(xml), "--force"]) == 0
+    assert xml.read_text().startswith("<mujoco")
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "results.json").write_text("{}")
+    assert main(["reproduce", "--out", str(rep), "--fast"]) == 2
+    assert "--force" in capsys.readouterr().err and (rep / "results.json").read_text() == "{}"
+
+
+def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
+    from comshift.sim.summary import atomic_write
+
+    target = tmp_path / "log.parquet"
+    target.write_text("old")
+
+    def torn(p):
+        Path(p).write_text("half")
+        raise KeyboardInterrupt  # killed in the middle of the write
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, torn)
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == [target.name]
+    atomic_write(target, lambda p: Path(p).write_text("new"))
+    assert target.read_text() == "new" and len(list(tmp_path.iterdir())) == 1
+    assert target.stat().st_mode & 0o044  # the usual mode, not a private temporary file's
+
+
+def test_sweep_tables_and_definition_are_written_atomically(tmp_path, monkeypatch):
+    """Every write of the sweep store goes through atomic_write (no file written in place)."""
+    import pandas as pd
+
+    from comshift.sweep import store as st
+    from comshift.sweep.spec import make_sweep
+
+    seen = []
+    real = st.atomic_write
+
+    def spy(path, write):
+        seen.append(Path(path).name)
+        return real(path, write)
+
+    monkeypatch.setattr(st, "atomic_write", spy)
+    monkeypatch.setattr(st, "atomic_write_text",
+                        lambda p, t: spy(p, lambda q: Path(q).write_text(t)))
+    d = st.SweepDir(tmp_path / "s")
+    d.create(make_sweep("push_map_fast", ["dp=0.3,0.4"]))
+    d.write_tables(pd.DataFrame({"run": [0]}), pd.DataFrame({"cell": [0]}))
+    assert seen == ["sweep.json", "table.parquet", "table.csv", "cells.csv"]
+
+
+# --- D. signals, workers, resume files ---------------------------------------------------------
+@pytest.mark.parametrize("first", ["SIGINT", "SIGTERM"])
+def test_a_stop_signal_then_more_keep_the_partial_run(tmp_path, capsys, monkeypatch, first):
+    """First signal mid-run, a second and a third while the result is built: all is written."""
+    import os
+    import signal
+
+    import comshift.sim.run as run_mod
+    import comshift.sim.summary as summary_mod
+
+    real_kernel, real_observer = run_mod._kernel, summary_mod.attach_observer
+    calls = {"n": 0}
+
+    def kernel(veh, noise, log):
+        call = real_kernel(veh, noise, log)
+
+        def counted(k_end):
+            calls["n"] += 1
+            if calls["n"] == 3:
+                os.kill(os.getpid(), getattr(signal, first))
+            return call(k_end)
+        return counted
+
+    def observer(result, gain=None):
+        os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while the summary is made
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real_observer(result, gain)
+
+    monkeypatch.setattr(run_mod, "_kernel", kernel)
+    monkeypatch.setattr(summary_mod, "attach_observer", observer)
+    out = tmp_path / "r"
+    assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "writing what was done" in err
+    import json
+
+    s = json.loads((out / "summary.json").read_text())
+    assert s["outcome"] == "interrupted" and 0 < s["sim_time_s"] < 10
+    import pandas as pd
+
+    log = pd.read_parquet(out / "log.parquet")
+    assert len(log) > 0 and log.t_s.iloc[-1] < s["sim_time_s"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_pool_workers_die_with_their_parent(tmp_path):
+    """SIGKILL of a sweep's parent: its workers end too (they used to be orphaned)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("import time\n"
+            "from concurrent.futures import ProcessPoolExecutor\n"
+            "from comshift.sim.pool import _init_worker\n"
+            "import os\n"
+            "pool = ProcessPoolExecutor(2, initializer=_init_worker,\n"
+            "                           initargs=(False, os.getpid()))\n"
+            "futs = [pool.submit(time.sleep, 300) for _ in range(2)]\n"
+            "time.sleep(1.0)\n"
+            "print(' '.join(str(p) for p in pool._processes), flush=True)\n"
+            "time.sleep(300)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    pids = [int(p) for p in proc.stdout.readline().split()]
+    assert len(pids) == 2
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    deadline = time.monotonic() + 10
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_ray_tasks_remove_their_temporary_folders(tmp_path, monkeypatch):
+    import tempfile
+
+    from comshift.sim import pool
+    from comshift.sim.pool import RunSpec
+    from comshift.sweep import backends
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    scn = tmp_path / "s.yaml"
+    scn.write_text("name: s\nphases: [{name: a, duration_s: 0.1}]\n")
+    seen = []
+    monkeypatch.setattr(backends, "run_chunk",
+                        lambda specs: seen.extend(Path(s.scenario).exists() for s in specs) or [])
+    spec = RunSpec(str(scn), {}, 0, "reference")
+    backends.ray_chunk([spec], backends.portable([spec]))
+    assert seen == [True]  # the shipped file was there for the run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]  # and is gone after it
+    assert pool.RunSpec is RunSpec
+
+
+def _sweep_dir(tmp_path):
+    from comshift.sweep import SweepDir, make_sweep
+
+    d = SweepDir(tmp_path / "s")
+    d.create(make_sweep("push_map_fast", ["dp=0.3,0.4"], engine="reference"))
+    return d
+
+
+def test_resume_cuts_a_torn_last_line_and_says_so(tmp_path, capsys):
+    import json
+
+    d = _sweep_dir(tmp_path)
+    assert main(["sweep", "--resume", str(d.path), "--workers", "1", "--quiet",
+                 "--no-plots"]) == 0
+    lines = d.rows_path.read_text().splitlines()
+    assert len(lines) == 2
+    d.rows_path.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # killed mid-write
+    assert main(["sweep", "--resume", str(d.path), "--workers", "1", "--quiet",
+                 "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "torn last line" in err
+    rows = [json.loads(x) for x in d.rows_path.read_text().splitlines()]
+    assert sorted(r["run"] for r in rows) == [0, 1]  # the torn run was run again, nothing lost
+
+
+@pytest.mark.parametrize(("what", "content", "needle"), [
+    ("sweep.json", b"[1, 2]", "must be a JSON object"),
+    ("sweep.json", bytes(range(256)), "not a UTF-8"),
+    ("sweep.json", b"{" * 100_000, "not valid JSON"),
+    ("rows.jsonl", b'{"run": 0, "key": "k"}\n\xff\xfe\n', "line 2: not UTF-8"),
+    ("rows.jsonl", b'{"run": "abc", "key": "k"}\n', "run = 'abc'"),
+    ("rows.jsonl", b'[1, 2]\n', "must be a JSON object"),
+    ("rows.jsonl", b'{"run": 0, "key": "k"}\ngarbage\n{"run": 1, "key": "j"}\n', "line 2"),
+])
+def test_tampered_sweep_files_give_one_line(tmp_path, capsys, what, content, needle):
+    d = _sweep_dir(tmp_path)
+    (d.path / what).write_bytes(content)
+    assert main(["sweep", "--resume", str(d.path), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0] and str(d.path) in err[0], err
+
+
+@pytest.mark.parametrize(("field", "value", "needle"), [
+    ("engine", "bullet", "engine = 'bullet'"),
+    ("seeds", -3, "seeds = -3"),
+    ("seeds", "3", "seeds = '3'"),
+    ("axes", [{"text": "x", "name": "x", "key": "x", "transform": "identity",
+               "values": list(range(1000))}] * 3, "more than the limit"),
+    ("sets", {"nosuch.key": 1}, "nosuch"),
+    ("draws", [{"text": "d", "name": "wall.friction", "key": "wall.friction",
+                "transform": "identity", "dist": "normal", "a": 0.5, "b": -1}], "draws.0"),
+])
+def test_ill_typed_sweep_definitions_stop_before_any_run(tmp_path, capsys, field, value, needle):
+    import json
+
+    d = _sweep_dir(tmp_path)
+    data = json.loads((d.path / "sweep.json").read_text())
+    data[field] = value
+    (d.path / "sweep.json").write_text(json.dumps(data))
+    assert main(["sweep", "--resume", str(d.path), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert d.rows_path.read_text() == ""  # nothing ran
+
+
+# --- E. messages name the right thing ------------------------------------------------------------
+def test_messages_name_the_option_the_phase_and_the_file(tmp_path, capsys):
+    bad = tmp_path / "p.yaml"
+    bad.write_text("mass:\n  total_kg: -1\n")
+    assert main(["sweep", "push_map_fast", "--vary", "dp=0.3,0.4", "--params", str(bad),
+                 "--quiet", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert f"--params {bad}: mass.total_kg" in err and "--set" not in err
+    from comshift.errors import ComshiftInputError
+    from comshift.scenarios.load import load_scenario
+
+    with pytest.raises(ComshiftInputError, match=r"unknown phase 'nosuch' \(phases: hover_nav"):
+        load_scenario("hover", {"phases.nosuch.dp_m": 0.1})
+    assert load_scenario("hover", {"phases.hover_int.duration_s": 2.0}).phases[1].duration_s == 2
+    for section in ("params", "plant", "controller"):
+        scn = tmp_path / f"{section}.yaml"
+        scn.write_text(f"name: s\nphases: [{{name: a, duration_s: 1.0}}]\n"
+                       f"{section}:\n  mass.total_kg: -3\n")
+        assert main(["simulate", str(scn), "--quiet", "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err
+        assert f"{scn}: {section}: mass.total_kg = -3" in err, err
+        assert "default parameters" not in err

@@ -2,7 +2,8 @@
 
 Each sub-command module exposes ``register(subparsers)``, which adds its parser and sets
 ``func(args) -> int`` as the handler. Invalid input raises :class:`ComshiftInputError`, printed as
-one line with exit status 2.
+one line with exit status 2. SIGINT and SIGTERM stop a command once and keep what it did
+(:mod:`comshift.sim.interrupts`); the exit status is then 130.
 """
 
 from __future__ import annotations
@@ -63,10 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``comshift`` console script; returns the exit status."""
+    from comshift.sim import interrupts
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with interrupts.stop_signals():  # SIGINT and SIGTERM stop once and keep what was done
+            rc = int(args.func(args) or 0)
+            return 130 if interrupts.stop_requested() else rc
     except ComshiftInputError as exc:
         print(f"comshift: error: {exc}", file=sys.stderr)
         return 2

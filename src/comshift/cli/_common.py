@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -56,12 +58,106 @@ def format_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
 
 
 def check_png_path(path: str | None) -> Path | None:
-    """Validate a ``--plot`` target: it must end in .png and its folder must exist."""
+    """Validate a ``--plot`` target before any work: a .png name in an existing, writable folder.
+
+    An existing PNG is overwritten (a figure, rewritten atomically).
+    """
     if path is None:
         return None
+    return check_out_file(path, "--plot", suffix=".png")
+
+
+def add_force_arg(p: argparse.ArgumentParser, what: str) -> None:
+    """Add ``--force``: overwrite ``what`` where it exists already."""
+    p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")
+
+
+def safe_name(name: str) -> str:
+    """``name`` as one harmless path component (scenario names become folder names).
+
+    Characters other than letters, digits, ``.``, ``_`` and ``-`` become ``_``; leading dots are
+    dropped (no ``..``, no hidden folders); an empty result is ``run``. So ``../../x`` is
+    ``_.._x`` and ``/abs`` is ``_abs``: a default output folder stays under ``runs/``.
+    """
+    text = re.sub(r"[^A-Za-z0-9._-]", "_", str(name))[:100].lstrip(".")
+    return text or "run"
+
+
+def _probe_writable(folder: Path, option: str, path: Path) -> None:
+    """Create and remove a temporary folder in ``folder``: can this process write there?"""
+    try:
+        tempfile.TemporaryDirectory(dir=folder, prefix=".comshift-probe-").cleanup()
+    except OSError as exc:
+        raise ComshiftInputError(
+            f"{option} {path}: cannot write in {folder} ({exc.strerror})") from None
+
+
+def _existing_ancestor(path: Path, option: str) -> Path:
+    """The nearest existing folder above ``path``; a file on the way is an error."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ComshiftInputError(f"{option} {path}: {parent} is a file, not a folder")
+    return parent
+
+
+def check_out_dir(path: str | Path, option: str = "--out", *, results: Sequence[str] = (),
+                  force: bool = False) -> Path:
+    """Validate an output folder before any work is done; creates nothing.
+
+    Args:
+        path: the folder (it may not exist yet; missing parents are made later).
+        option: the option's name for messages.
+        results: file names that mark a finished result there (``summary.json``).
+        force: whether such results may be overwritten.
+
+    Returns:
+        ``path`` as a Path.
+
+    Raises:
+        ComshiftInputError: ``path`` or a folder above it is a file, the place is not writable,
+            or it holds results and ``force`` is false.
+    """
     p = Path(path)
-    if p.suffix.lower() != ".png":
-        raise ComshiftInputError(f"--plot {path}: the file name must end in .png")
+    if p.exists() and not p.is_dir():
+        raise ComshiftInputError(f"{option} {p}: is a file, not a folder")
+    if p.is_dir():
+        found = [r for r in results if (p / r).exists()]
+        if found and not force:
+            raise ComshiftInputError(
+                f"{option} {p}: holds results already ({', '.join(found)}); pass --force to "
+                "overwrite them or choose another folder")
+        _probe_writable(p, option, p)
+    else:
+        _probe_writable(_existing_ancestor(p, option), option, p)
+    return p
+
+
+def check_out_file(path: str | Path, option: str, *, suffix: str | None = None,
+                   force: bool = True) -> Path:
+    """Validate an output file before any work is done; creates nothing.
+
+    Args:
+        path: the file.
+        option: the option's name for messages.
+        suffix: the suffix the name must end in (``.xml``), or None.
+        force: whether an existing file may be overwritten.
+
+    Raises:
+        ComshiftInputError: a folder of that name, a missing or unwritable folder, a file on the
+            way, the wrong suffix, or an existing file without ``force``.
+    """
+    p = Path(path)
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise ComshiftInputError(f"{option} {path}: the file name must end in {suffix}")
+    if p.is_dir():
+        raise ComshiftInputError(f"{option} {p}: is a folder, not a file")
     if not p.parent.exists():
-        raise ComshiftInputError(f"--plot {path}: folder {p.parent} does not exist")
+        raise ComshiftInputError(f"{option} {p}: folder {p.parent} does not exist")
+    if not p.parent.is_dir():
+        raise ComshiftInputError(f"{option} {p}: {p.parent} is a file, not a folder")
+    if p.exists() and not force:
+        raise ComshiftInputError(f"{option} {p}: exists already; pass --force to overwrite it")
+    _probe_writable(p.parent, option, p)
     return p

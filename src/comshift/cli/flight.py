@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from comshift.cli._common import add_params_arg
+from comshift.cli._common import add_force_arg, add_params_arg, check_out_dir, safe_name
 from comshift.errors import ComshiftInputError
 
 FLY_HELP = """\
@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="override a plan or controller key (as simulate --set)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/fly_PLAN)")
     p.add_argument("--quiet", action="store_true", help="no console")
+    add_force_arg(p, "the flight log in the output folder")
     p.set_defaults(func=_fly)
 
     s = sub.add_parser("sitl", help="a simulated vehicle speaking PX4's DDS topics (MuJoCo)",
@@ -83,9 +84,8 @@ def _fly(args: argparse.Namespace) -> int:
     sets = dict(parse_assignment(t) for t in args.sets)
     setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
                     engine="reference")
-    out = Path(args.out) if args.out else Path("runs") / f"fly_{setup.scenario.name}"
-    if out.exists() and not out.is_dir():
-        raise ComshiftInputError(f"--out {out}: exists and is not a folder")
+    out = Path(args.out) if args.out else Path("runs") / safe_name(f"fly_{setup.scenario.name}")
+    check_out_dir(out, results=("summary.json", "log.parquet"), force=args.force)
     sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))
     link = _dds("DdsLink", cfg, "fly")
     plate = None
@@ -116,7 +116,10 @@ def _fly(args: argparse.Namespace) -> int:
             console.close()
         if plate is not None:
             plate.close()
-    log_path, sum_path = write_outputs(res, out)
+    from comshift.sim import interrupts
+
+    with interrupts.saving():
+        log_path, sum_path = write_outputs(res, out)
     s = res.summary
     print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
           f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
@@ -134,6 +137,8 @@ def _sitl(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
     if not 0.0 < duration <= 24 * 3600:
         raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
+    if args.out:
+        check_out_dir(args.out)
     bus = _dds("DdsBus", cfg, "sitl")
     plate = None
     if args.plate_link:

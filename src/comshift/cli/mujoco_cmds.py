@@ -7,9 +7,8 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 
-from comshift.cli._common import add_params_arg, params_from_args
+from comshift.cli._common import add_force_arg, add_params_arg, check_out_file, params_from_args
 from comshift.errors import ComshiftInputError
 
 
@@ -22,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-x", type=float, default=1.0, metavar="M",
                    help="x_W of the wall face [m] (default 1.0)")
     p.add_argument("--no-wall", action="store_true", help="free flight scene")
+    add_force_arg(p, "the output file")
     p.set_defaults(func=_export)
 
     v = sub.add_parser("view", help="run a scenario in MuJoCo's viewer (needs a display)")
@@ -33,16 +33,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _export(args: argparse.Namespace) -> int:
     from comshift.sim.contact import Wall
     from comshift.sim.mujoco_model import build_mjcf
+    from comshift.sim.summary import atomic_write_text
 
+    out = check_out_file(args.out, "--out", force=args.force)
     params = params_from_args(args)
     if not math.isfinite(args.wall_x) or abs(args.wall_x) > 1e3:
         raise ComshiftInputError(f"--wall-x {args.wall_x}: must be a finite position within "
                                  "1 km [m]")
     wall = None if args.no_wall else Wall((args.wall_x, 0.0, 0.0))
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise ComshiftInputError(f"--out {out}: folder {out.parent} does not exist")
-    out.write_text(build_mjcf(params, wall=wall))
+    atomic_write_text(out, build_mjcf(params, wall=wall))
     print(f"wrote {out} ({params.name}; load it with mujoco.MjModel.from_xml_path or simulate)")
     return 0
 

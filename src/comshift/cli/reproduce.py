@@ -6,7 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from comshift.cli._common import add_force_arg, check_out_dir
 from comshift.sim.engines import ENGINES
+
+#: Files of an earlier reproduction; a folder holding one is not overwritten without --force.
+RESULTS = ("results.json", "report.md", "report.html", "runs")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,12 +28,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fast", action="store_true",
                    help="fast forms: shorter holds, plate at 10 mm/s (labelled in the report)")
     p.add_argument("--engine", default=ENGINES[0], choices=ENGINES)
+    add_force_arg(p, "an earlier report in the output folder")
     p.set_defaults(func=_reproduce)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from comshift.report.reproduce import reproduce
 
+    check_out_dir(args.out, results=RESULTS, force=args.force)  # before hours of runs
     data = reproduce(Path(args.out), fast=args.fast, engine=args.engine,
                      say=lambda s: print(s, file=sys.stderr, flush=True))
     failed = [s["name"] for s in data["stages"] if not s["ok"]]

@@ -6,9 +6,19 @@ import argparse
 import sys
 from pathlib import Path
 
-from comshift.cli._common import add_params_arg, format_table
+from comshift.cli._common import (
+    add_force_arg,
+    add_params_arg,
+    check_out_dir,
+    check_out_file,
+    format_table,
+    safe_name,
+)
 from comshift.errors import ComshiftInputError
 from comshift.sim.engines import ENGINES
+
+#: Files of a finished run; an output folder holding one is not overwritten without --force.
+RESULTS = ("summary.json", "log.parquet")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,12 +43,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--video", metavar="FILE.mp4",
                    help="render offscreen to an MP4 (mujoco engine; needs MUJOCO_GL=egl or osmesa)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    add_force_arg(p, "the results in the output folder")
     p.set_defaults(func=_simulate)
 
 
 def _simulate(args: argparse.Namespace) -> int:
     from comshift.params.load import parse_assignment
     from comshift.scenarios import load_scenario
+    from comshift.sim import interrupts
     from comshift.sim.outcomes import Outcome
     from comshift.sim.run import run
     from comshift.sim.setup import resolve
@@ -48,10 +60,13 @@ def _simulate(args: argparse.Namespace) -> int:
     setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
                     engine=args.engine, seed=args.seed)
     scenario = setup.scenario
+    out = Path(args.out) if args.out else Path("runs") / safe_name(scenario.name)
+    check_out_dir(out, results=RESULTS, force=args.force)  # before the run, not after it
     recorder = None
     if args.video:
         if setup.engine != "mujoco":
             raise ComshiftInputError("--video needs --engine mujoco")
+        check_out_file(args.video, "--video", suffix=".mp4")
         from comshift.sim.video import VideoRecorder
 
         recorder = VideoRecorder(args.video)
@@ -60,8 +75,8 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
-    log_path, sum_path = write_outputs(result, out)
+    with interrupts.saving():
+        log_path, sum_path = write_outputs(result, out)
     s = result.summary
     if not args.quiet:
         rows = [

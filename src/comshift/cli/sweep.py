@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from comshift.cli._common import format_table
+from comshift.cli._common import check_out_dir, format_table, safe_name
 from comshift.errors import ComshiftInputError
 from comshift.sim.engines import ENGINES
 
@@ -143,7 +143,7 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
         out = Path(args.out)
     else:
         stem = Path(args.study).stem if args.study else Path(scenario).stem
-        out = Path("runs") / f"sweep_{stem}"
+        out = Path("runs") / safe_name(f"sweep_{stem}")
         out.parent.mkdir(parents=True, exist_ok=True)
     return defn, out
 
@@ -154,7 +154,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from comshift.sweep.backends import import_ray
     from comshift.sweep.driver import run_sweep
     from comshift.sweep.plots import pick_keys
-    from comshift.sweep.spec import scenario_hash
+    from comshift.sweep.spec import check_overrides, scenario_hash
     from comshift.sweep.store import SweepDir
 
     for opt, v in (("--workers", args.workers), ("--chunk", args.chunk)):
@@ -175,11 +175,16 @@ def _sweep(args: argparse.Namespace) -> int:
         defn = store.load()
         scn_sets, _ = split_overrides(defn.sets)
         now = scenario_hash(load_scenario(defn.scenario, scn_sets))
+        first = defn.runs()[0].spec  # a tampered definition stops here, not as error rows
+        check_overrides(defn.scenario, first.overrides, defn.params_file, defn.engine)
         if defn.scenario_hash and now != defn.scenario_hash:
             print(f"comshift: warning: scenario '{defn.scenario}' changed since the sweep began; "
                   "new rows may not match the old ones", file=sys.stderr)
     else:
+        if args.out:
+            check_out_dir(args.out)
         defn, out = _definition(args)
+        check_out_dir(out)
         store = SweepDir(out)
     x, y, line = pick_keys(defn, args.x, args.y, args.line)
     if not args.resume:

@@ -295,13 +295,16 @@ def validate(model: type[M], data: Mapping[str, Any], source: str) -> M:
 
 
 def load_params(
-    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
+    source: str | None = None,
 ) -> PlatformParams:
     """Resolve parameters: default, then the partial file at ``path``, then dotted overrides.
 
     Args:
         path: YAML file with any subset of the keys of ``default.yaml``; None for the default.
         overrides: ``{"mass.plate_kg": 0.5, ...}`` applied last.
+        source: where the overrides come from, for messages (a scenario file's section);
+            None: "... with overrides KEYS".
 
     Returns:
         The validated, frozen :class:`PlatformParams`.
@@ -310,19 +313,23 @@ def load_params(
         ComshiftInputError: one line naming the field, the value and the rule.
     """
     data = default_params_dict()
-    source = "default parameters"
+    source_file = "default parameters"
     if path is not None:
-        source = str(path)
+        source_file = str(path)
         try:
             data = deep_merge(data, read_yaml(path))
         except ComshiftInputError as exc:
-            msg = str(exc) if str(exc).startswith(source) else f"{source}: {exc}"
+            msg = str(exc) if str(exc).startswith(source_file) else f"{source_file}: {exc}"
             raise ComshiftInputError(msg) from None
-    for key, value in (overrides or {}).items():
-        set_dotted(data, key, value)
-    if overrides:
-        source = f"{source} with overrides {', '.join(overrides)}"
-    return validate(PlatformParams, data, source)
+    label = source
+    if label is None:
+        label = f"{source_file} with overrides {', '.join(overrides)}" if overrides else source_file
+    try:
+        for key, value in (overrides or {}).items():
+            set_dotted(data, key, value)
+    except ComshiftInputError as exc:
+        raise ComshiftInputError(f"{label}: {exc}" if source else str(exc)) from None
+    return validate(PlatformParams, data, label)
 
 
 def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> PlatformParams:

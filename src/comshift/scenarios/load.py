@@ -36,22 +36,39 @@ def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
     )
 
 
+def _list_index(node: list[Any], part: str, where: str, key: str) -> int:
+    """The index ``part`` names in ``node``: a number, or the ``name`` of one of its mappings."""
+    names = [x.get("name") for x in node if isinstance(x, dict)]
+    if part.isdigit() and int(part) < len(node):
+        return int(part)
+    if not part.isdigit() and part in names:
+        return names.index(part)
+    head = where.rsplit(".", 1)[0] if "." in where else where
+    if not part.isdigit() and any(isinstance(n, str) for n in names):
+        known = ", ".join(str(n) for n in names)
+        what = "phase" if head.endswith("phases") else "entry"
+        raise ComshiftInputError(f"'{where}' in '{key}': unknown {what} '{part}' ({head}: "
+                                 f"{known})")
+    raise ComshiftInputError(f"'{where}' in '{key}': index out of range (0..{len(node) - 1})")
+
+
 def set_path(data: Any, key: str, value: Any) -> None:
-    """Set ``data`` at dotted ``key`` in place; integers index lists (``phases.2.dp_m``)."""
+    """Set ``data`` at dotted ``key`` in place; integers or ``name`` values index lists.
+
+    ``phases.2.dp_m`` and ``phases.hold.dp_m`` (the phase named ``hold``) both work; an unknown
+    name is reported as an unknown phase, with the names there.
+    """
     parts = key.split(".")
     node = data
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         where = ".".join(parts[: i + 1])
         if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise ComshiftInputError(
-                    f"'{where}' in '{key}': index out of range (0..{len(node) - 1})"
-                )
+            i = _list_index(node, part, where, key)
             if last:
-                node[int(part)] = value
+                node[i] = value
             else:
-                node = node[int(part)]
+                node = node[i]
         elif isinstance(node, dict):
             if last:
                 node[part] = value
@@ -72,4 +89,29 @@ def load_scenario(name_or_path: str, sets: dict[str, Any] | None = None) -> Scen
     data, label = scenario_dict(name_or_path)
     for key, value in (sets or {}).items():
         set_path(data, key, value)
-    return validate(Scenario, data, label)
+    scn = validate(Scenario, data, label)
+    check_param_sections(scn, label)
+    return scn
+
+
+def check_param_sections(scn: Scenario, label: str) -> None:
+    """Check a scenario's ``params``, ``plant`` and ``controller`` sections over the defaults.
+
+    An unknown key or a bad value there is reported against the scenario's file (``label``),
+    naming the section, not as an anonymous override.
+
+    Raises:
+        ComshiftInputError: ``label: params: <the parameter error>``.
+    """
+    from comshift.params.load import load_params
+
+    for section, over in (("params", scn.params), ("plant", {**scn.params, **scn.plant}),
+                          ("controller", {**scn.params, **scn.controller})):
+        if section != "params" and not getattr(scn, section):
+            continue
+        if not over:
+            continue
+        try:
+            load_params(None, over, source=f"{label}: {section}")
+        except ComshiftInputError as exc:
+            raise ComshiftInputError(str(exc)) from None

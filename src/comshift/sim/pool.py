@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -144,15 +147,54 @@ def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 _INTERRUPTIBLE = False  # in a pool worker: whether Ctrl-C may stop a running simulation
 
 
-def _init_worker(interruptible: bool) -> None:
+#: PR_SET_PDEATHSIG of Linux's prctl(2): a signal the kernel sends when the parent exits.
+_PR_SET_PDEATHSIG = 1
+#: Seconds between two looks at the parent process (where prctl is not available).
+PARENT_POLL_S = 1.0
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """Make this (worker) process end when the process ``parent_pid`` ends, however it ends.
+
+    On Linux the kernel kills it when its parent exits (``prctl(PR_SET_PDEATHSIG, SIGKILL)``);
+    a daemon thread that checks the parent every :data:`PARENT_POLL_S` seconds covers the other
+    systems and the race where the parent died before the call. A killed sweep (SIGKILL of its
+    parent) so leaves no worker behind holding memory and the caller's pipes.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="comshift-parent-watch", daemon=True).start()
+
+
+def _init_worker(interruptible: bool, parent_pid: int | None = None) -> None:
     """Pool initializer: an idle worker ignores Ctrl-C (the parent decides what stops).
 
     A running one is interrupted only if the parent itself reacts to Ctrl-C (a parent started
     with SIGINT ignored, e.g. in the background of a script, keeps its workers running too).
+    SIGTERM ends a worker at once (a handler inherited from the parent is dropped), and the
+    worker ends with its parent (:func:`exit_with_parent`).
     """
     global _INTERRUPTIBLE
     _INTERRUPTIBLE = interruptible
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
 
 
 def _pool_chunk(specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
@@ -211,7 +253,7 @@ def iter_batch(
         return
     interruptible = signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                               initargs=(interruptible,))
+                               initargs=(interruptible, os.getpid()))
     pending: set[Future[list[dict[str, Any]]]] = set()
     finished = False
     try:

@@ -5,7 +5,8 @@
 :mod:`comshift.sim.mujoco_loop` (MuJoCo), hands the steps that need the bounded allocator to
 SciPy, then builds the log, the summary and the wrench observer's estimate. The controller sees
 only the sensors' estimate; the plant and the controller hold separate parameter copies. Ctrl-C
-keeps the log so far (outcome ``interrupted``).
+(or SIGTERM under the CLI) keeps the log so far (outcome ``interrupted``); later signals wait
+until the result is built (:mod:`comshift.sim.interrupts`).
 
 The data flow: scenario -> :func:`~comshift.sim.setup.resolve` (setup) -> :func:`pack_vehicle`
 (packed rows) -> loop kernels -> log (:mod:`comshift.sim.log`) -> summary
@@ -27,6 +28,7 @@ from comshift.control.types import ESTIMATE, Mode
 from comshift.errors import ComshiftInputError
 from comshift.model.wrench import WrenchMap
 from comshift.params import with_overrides
+from comshift.sim import interrupts
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
 from comshift.sim.log import LOG, frame, new_log
@@ -268,7 +270,8 @@ def run(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall_t0
-    return _result(veh, log, ls, wall, warning, interrupted, observer)
+    with interrupts.saving():  # a second Ctrl-C (or SIGTERM) must not lose the partial run
+        return _result(veh, log, ls, wall, warning, interrupted, observer)
 
 
 @dataclass

@@ -117,16 +117,43 @@ def summarize(
     }
 
 
-def atomic_write(path: Path, write: Any) -> None:
-    """Write through a temporary file in the same folder and rename it over ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+def atomic_write(path: str | Path, write: Any) -> None:
+    """Write ``path`` whole or not at all: a temporary file in the same folder, then a rename.
+
+    ``write(tmp)`` writes the content to the path ``tmp`` (it keeps ``path``'s suffix, so
+    writers that infer the format from it still do); the file is flushed to disk and renamed over
+    ``path`` (``os.replace``, atomic on one file system). A process killed at any moment leaves
+    either the old file or the new one, never a truncated one; the temporary file is removed on
+    any error. The file gets the usual mode (0666 less the umask), not the private mode of a
+    temporary file.
+
+    Args:
+        path: the file to write.
+        write: ``callable(tmp: str)`` that writes the content to ``tmp``.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
+                               dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """:func:`atomic_write` of UTF-8 ``text``."""
+    atomic_write(path, lambda p: Path(p).write_text(text, encoding="utf-8"))
 
 
 @dataclass
@@ -150,7 +177,7 @@ def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
     log_path, sum_path = out / "log.parquet", out / "summary.json"
     atomic_write(log_path, lambda p: log.to_parquet(p, index=False))
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
-    atomic_write(sum_path, lambda p: Path(p).write_text(text))
+    atomic_write_text(sum_path, text)
     return log_path, sum_path
 
 

@@ -32,6 +32,8 @@ RAY_INSTALL = (
 )
 
 Event = Callable[[str], None]
+#: Name prefix of a Ray task's temporary folder (removed when the task ends).
+TMP_PREFIX = "comshift-sweep-"
 
 
 @dataclass
@@ -84,11 +86,18 @@ def portable(specs: Sequence[RunSpec]) -> dict[str, str]:
     return files
 
 
-def materialize(specs: Sequence[RunSpec], files: Mapping[str, str]) -> list[RunSpec]:
-    """On a worker: write shipped files to a private folder and point the specs at them."""
+def materialize(specs: Sequence[RunSpec], files: Mapping[str, str],
+                folder: str | Path | None = None) -> list[RunSpec]:
+    """On a worker: write shipped files to a private folder and point the specs at them.
+
+    Args:
+        specs: the chunk's runs.
+        files: path -> text, from :func:`portable`.
+        folder: where to write them (default: a new temporary folder, the caller's to remove).
+    """
     if not files:
         return list(specs)
-    folder = Path(tempfile.mkdtemp(prefix="comshift-sweep-"))
+    folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix=TMP_PREFIX))
     local = {}
     for i, (path, text) in enumerate(files.items()):
         target = folder / f"{i}{Path(path).suffix or '.yaml'}"
@@ -100,8 +109,14 @@ def materialize(specs: Sequence[RunSpec], files: Mapping[str, str]) -> list[RunS
 
 
 def ray_chunk(specs: Sequence[RunSpec], files: Mapping[str, str]) -> list[dict[str, Any]]:
-    """The Ray task: run a chunk of specs on a worker (files as :func:`portable` shipped them)."""
-    return run_chunk(materialize(specs, files))
+    """The Ray task: run a chunk of specs on a worker (files as :func:`portable` shipped them).
+
+    The shipped files live in a temporary folder for the task's duration only.
+    """
+    if not files:
+        return run_chunk(list(specs))
+    with tempfile.TemporaryDirectory(prefix=TMP_PREFIX) as folder:
+        return run_chunk(materialize(specs, files, folder))
 
 
 def _one_line(exc: BaseException) -> str:

@@ -18,6 +18,7 @@ from typing import Any
 import pandas as pd
 
 from comshift.errors import ComshiftInputError
+from comshift.sim import interrupts
 from comshift.sweep.backends import (
     BACKENDS,
     BackendReport,
@@ -169,12 +170,18 @@ def run_sweep(
         ``interrupted`` is True after Ctrl-C; the finished rows are kept either way.
 
     Raises:
-        ComshiftInputError: an unknown backend, or Ray missing or unreachable.
+        ComshiftInputError: an unknown backend, Ray missing or unreachable, or a stored row
+            that is not one (``rows.jsonl`` changed outside comshift). A torn last line of
+            ``rows.jsonl`` is cut off first, and ``on_event`` says so.
     """
     if backend not in BACKENDS:
         raise ComshiftInputError(f"--backend {backend}: choose one of {', '.join(BACKENDS)}")
     if address is not None and backend != "ray":
         raise ComshiftInputError("--address needs --backend ray")
+    cut = store.repair()
+    if cut and on_event is not None:
+        on_event(f"{store.rows_path}: cut off a torn last line ({cut} bytes, a row whose write "
+                 "was cut short); its run is run again")
     runs = defn.runs()
     by_index: dict[int, SweepRun] = {r.spec.index: r for r in runs}
     done = store.finished(r.key for r in runs)
@@ -211,13 +218,14 @@ def run_sweep(
             rows.close()
         bar.close()
         store.close()
-    finished = store.finished(r.key for r in runs)
-    table = table_of(list(finished.values()), defn)
-    cells = cell_table(table, defn.names) if len(table) else pd.DataFrame()
-    files = store.write_tables(table, cells)
-    if plots and len(table):
-        from comshift.sweep.plots import make_plots
+    with interrupts.saving():  # a second Ctrl-C (or SIGTERM) waits for the tables
+        finished = store.finished(r.key for r in runs)
+        table = table_of(list(finished.values()), defn)
+        cells = cell_table(table, defn.names) if len(table) else pd.DataFrame()
+        files = store.write_tables(table, cells)
+        if plots and len(table):
+            from comshift.sweep.plots import make_plots
 
-        files += make_plots(table, cells, defn, store.path, **dict(plot_keys or {}))
+            files += make_plots(table, cells, defn, store.path, **dict(plot_keys or {}))
     return SweepResult(store.path, defn, table, cells, len(runs), len(done), n_ran,
                        interrupted, report, files)

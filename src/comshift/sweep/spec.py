@@ -44,6 +44,10 @@ from comshift.sim.pool import RunSpec
 #: Format version of ``sweep.json``.
 FORMAT = 1
 DISTRIBUTIONS = ("uniform", "normal", "loguniform")
+#: Most values of one ``--vary`` axis (checked before any value is made).
+MAX_AXIS_VALUES = 10_000
+#: Most runs of one sweep (cells times ``--seeds``), checked before any run is listed.
+MAX_RUNS = 100_000
 
 
 # -------------------------------------------------------------------------------------------
@@ -93,6 +97,9 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
             ) from None
         if n < 1:
             raise ComshiftInputError(f"--vary '{text}': N = {n} must be at least 1")
+        if n > MAX_AXIS_VALUES:
+            raise ComshiftInputError(
+                f"--vary '{text}': N = {n} is more than the limit of {MAX_AXIS_VALUES} values")
         values = [clean(v) for v in np.linspace(start, stop, n)] if n > 1 else [clean(start)]
     else:
         try:
@@ -404,10 +411,16 @@ def make_sweep(
 
     if engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
-    if seeds < 1:
-        raise ComshiftInputError(f"--seeds {seeds}: need at least 1 run per cell")
+    if not 1 <= seeds <= MAX_RUNS:
+        raise ComshiftInputError(f"--seeds {seeds}: need 1..{MAX_RUNS} runs per cell")
     if draw_seed < 0:
         raise ComshiftInputError(f"--draw-seed {draw_seed}: must be a whole number >= 0")
+    parsed = [parse_vary(text) for text in vary]  # sizes first: nothing is built for a huge grid
+    n_runs = math.prod(len(v) for _, v in parsed) * seeds
+    if n_runs > MAX_RUNS:
+        raise ComshiftInputError(
+            f"--vary/--seeds: {n_runs:.4g} runs ({' x '.join(str(len(v)) for _, v in parsed)} "
+            f"cells x {seeds} seeds) is more than the limit of {MAX_RUNS}")
     base = load_scenario(scenario)
     if scenario not in library_names():  # a file: absolute, so --resume works from anywhere
         scenario = str(Path(scenario).resolve())
@@ -434,10 +447,17 @@ def make_sweep(
             fixed[key] = clean(value)
         else:
             pending.append((text, key, transform, value))
+    if params_file is not None:  # its errors are the file's, not --set's
+        from comshift.params import load_params
+
+        try:
+            load_params(params_file)
+        except ComshiftInputError as exc:
+            raise ComshiftInputError(f"--params {exc}") from None
     try:
         base_scn = check_overrides(scenario, fixed, params_file, engine)
     except ComshiftInputError as exc:
-        raise ComshiftInputError(f"--set: {exc}") from None
+        raise ComshiftInputError(f"--set: {exc}" if sets else str(exc)) from None
     k_t = _plant_k_t(base_scn, fixed, params_file, engine)
     for text, key, transform, value in pending:
         try:
@@ -446,8 +466,7 @@ def make_sweep(
             raise _with_option(text, "--set", exc) from None
 
     axes = []
-    for text in vary:
-        name, values = parse_vary(text)
+    for text, (name, values) in zip(vary, parsed, strict=True):
         if name in (a.name for a in axes):
             raise ComshiftInputError(f"--vary '{text}': {name} is varied twice")
         try:
