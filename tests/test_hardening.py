@@ -167,7 +167,8 @@ def test_error_messages_quote_values_briefly():
 
 
 # --- C. output paths, --force, atomic writes ---------------------------------------------------
-SHORT = ["--set", "phases.0.duration_s=0.2", "--set", "phases.1.duration_s=0.2", "--quiet"]
+SHORT = ["--set", "phases.0.duration_s=0.2", "--set", "phases.1.duration_s=0.2", "--quiet",
+         "--no-figures"]
 
 
 def _no_run(monkeypatch):
@@ -218,7 +219,7 @@ def test_scenario_names_never_escape_runs(tmp_path, capsys, monkeypatch):
     scn.write_text("name: /abs/evil\nphases: [{name: a, duration_s: 0.2}]\n")
     assert main(["simulate", "hover", *SHORT, "--set", "name=../../x", "--engine",
                  "reference"]) == 0
-    assert main(["simulate", str(scn), "--quiet", "--engine", "reference"]) == 0
+    assert main(["simulate", str(scn), "--quiet", "--engine", "reference", "--no-figures"]) == 0
     capsys.readouterr()
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
     assert written == ["a/b/runs/_.._x/log.parquet", "a/b/runs/_.._x/summary.json",
@@ -321,7 +322,8 @@ def test_a_stop_signal_then_more_keep_the_partial_run(tmp_path, capsys, monkeypa
     monkeypatch.setattr(run_mod, "_kernel", kernel)
     monkeypatch.setattr(summary_mod, "attach_observer", observer)
     out = tmp_path / "r"
-    assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--out", str(out)]) == 130
+    assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--no-figures",
+                 "--out", str(out)]) == 130
     err = capsys.readouterr().err
     assert "Traceback" not in err and "writing what was done" in err
     import json

@@ -17,3 +17,11 @@ class ComshiftInputError(ValueError):
         if len(text) > MAX_MESSAGE:
             text = text[: MAX_MESSAGE - 3] + "..."
         super().__init__(text)
+
+
+class ComshiftWarning(UserWarning):
+    """A value kept that may not fit the user's vehicle (the CLI prints it as one line).
+
+    Issued with :func:`warnings.warn`; ``comshift`` prints ``comshift: warning: ...`` on stderr
+    and records the text in the run's provenance.
+    """
