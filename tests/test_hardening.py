@@ -483,3 +483,69 @@ def test_messages_name_the_option_the_phase_and_the_file(tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"{scn}: {section}: mass.total_kg = -3" in err, err
         assert "default parameters" not in err
+
+
+# --- B. sizes and feasibility checked before any work --------------------------------------------
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["analyze", "wrench", "--points", "1000000000"], "--points 1000000000: must be in 2..100000"),
+    (["analyze", "envelope", "--points", "5000"], "--points 5000: must be in 2..1000"),
+    (["sweep", "push_map_fast", "--vary", "dp=0.2:1:100000000"], "more than the limit"),
+    (["sweep", "push_map_fast", "--vary", "dp=0.2:1:10000", "--vary", "plate=0:0.18:10000"],
+     "1e+08 runs"),
+    (["sweep", "push_map_fast", "--vary", "dp=0.2,0.4", "--seeds", "100000000"], "--seeds"),
+    (["simulate", "hover", "--set", "phases.0.duration_s=1e12"], "log rows, more than"),
+    (["simulate", "hover", "--set", "physics_rate_hz=1e9"], "physics steps per control step"),
+    (["simulate", "hover", "--set", "params.sensors.mocap.latency_s=1e6"],
+     "sensors.mocap.latency_s = 1e+06 s is not shorter than the run"),
+    (["simulate", "hover", "--set", "params.sensors.gyro.rate_hz=1e9",
+      "--set", "params.sensors.gyro.latency_s=5"], "samples in flight"),
+    (["simulate", "hover", "--set", "thrust_max=3"], "cannot hover"),
+    (["simulate", "scenario1-fast-v1", "--set", "phases.3.plate_speed_m_s=100"],
+     "above the platform's plate speed limit"),
+])
+def test_sizes_and_feasibility_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv,
+                                                           needle):
+    import comshift.sim.pool as pool_mod
+    import comshift.sim.run as run_mod
+
+    def boom(*a, **k):
+        raise AssertionError("work started before the check")
+
+    monkeypatch.setattr(run_mod, "run", boom)
+    monkeypatch.setattr(pool_mod, "run_one", boom)
+    extra = ["--quiet", "--out", str(tmp_path / "o")] if argv[0] in ("simulate", "sweep") else []
+    assert main([*argv, *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_hover_check_matches_the_closed_form():
+    """The hover limit is where 8 rotors' thrust k_t Omega^2 equals the weight (plate at 0)."""
+    from comshift.errors import ComshiftInputError
+    from comshift.params import load_params
+    from comshift.scenarios.load import load_scenario
+    from comshift.sim.setup import resolve
+
+    p = load_params()
+    t_hover = p.mass.total_kg * p.gravity_m_s2 / 8  # equal rotors, coaxial efficiency 1
+    resolve(load_scenario("hover"), sets={"thrust_max": 1.001 * t_hover})
+    with pytest.raises(ComshiftInputError, match="cannot hover"):
+        resolve(load_scenario("hover"), sets={"thrust_max": 0.999 * t_hover})
+
+
+def test_every_bundled_scenario_and_study_passes_the_checks():
+    from comshift.scenarios.load import library_names, load_scenario
+    from comshift.sim.setup import resolve
+
+    for name in library_names():
+        resolve(load_scenario(name))
+    from comshift.sweep.spec import make_sweep
+    from comshift.sweep.study import load_study
+
+    studies = sorted((Path(__file__).parents[1] / "studies").glob("*.yaml"))
+    assert studies
+    for f in studies:
+        s = load_study(f)
+        make_sweep(s.scenario, s.vary, draws=s.draw, sets=s.set, seeds=s.seeds,
+                   draw_seed=s.draw_seed, engine=s.engine, params_file=s.params, phase=s.phase)

@@ -13,6 +13,18 @@ from comshift.cli._common import (
     params_from_args,
     print_json,
 )
+from comshift.errors import ComshiftInputError
+
+#: Most grid points of ``analyze wrench`` (closed forms: the table is the cost).
+MAX_WRENCH_POINTS = 100_000
+#: Most plate positions of ``analyze envelope`` (one optimisation each, about 0.2 s).
+MAX_ENVELOPE_POINTS = 1000
+
+
+def _check_points(option: str, points: int, limit: int, least: int = 2) -> None:
+    """Refuse a grid size outside [least, limit] before any work (one line)."""
+    if not least <= points <= limit:
+        raise ComshiftInputError(f"{option} {points}: must be in {least}..{limit}")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,6 +78,7 @@ def _register_envelope(psub: argparse._SubParsersAction) -> None:
 def _wrench(args: argparse.Namespace) -> int:
     from comshift.analysis.static_wrench import wrench_analysis
 
+    _check_points("--points", args.points, MAX_WRENCH_POINTS)
     plot = check_png_path(args.plot)
     res = wrench_analysis(args.g0, args.t2, args.spacing, args.points)
     if args.json:
@@ -136,6 +149,7 @@ def _envelope_table(rows: list[dict[str, Any]], planar: list[float] | None) -> s
 def _envelope(args: argparse.Namespace) -> int:
     from comshift.analysis.envelope import planar_envelope, push_envelope
 
+    _check_points("--points", args.points, MAX_ENVELOPE_POINTS)
     plot = check_png_path(args.plot)
     params = params_from_args(args)
     env = push_envelope(params, friction=args.friction, points=args.points)

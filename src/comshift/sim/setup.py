@@ -88,6 +88,8 @@ def resolve(
     ctrl_params = load_params(params_file, {**both, **ctrl})
     _check_plate(scenario, ctrl_params)
     _check_plate_time(scenario, ctrl_params)
+    check_run_size(scenario, plant_params, ctrl_params)
+    check_feasible(scenario, plant_params)
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed)
 
@@ -141,6 +143,91 @@ def _check_plate_time(scenario: Scenario, params: PlatformParams) -> None:
                 f"travel: {travel:.4g} m at {speed:.4g} m/s needs {need:.4g} s, duration_s = "
                 f"{ph.duration_s:g} (lengthen the phase or raise plate_speed_m_s to "
                 f"{travel / ph.duration_s:.4g} m/s)")
+
+
+#: Most log rows of one run (control steps): about 1.5 GB of log in memory [rows].
+MAX_LOG_ROWS = 2_000_000
+#: Most physics steps per control step.
+MAX_SUBSTEPS = 1000
+#: Most samples a sensor's delay line may hold (latency x rate).
+MAX_DELAY_SAMPLES = 1_000_000
+#: A phase may move the plate at most this many times the plant's lead-screw speed
+#: (``plate.speed_m_s``). Assumed: the bundled fast forms use up to 50 times the paper's 1 mm/s.
+PLATE_SPEED_FACTOR = 100.0
+
+
+def check_run_size(scenario: Scenario, plant: PlatformParams, ctrl: PlatformParams) -> None:
+    """Refuse a run whose size would exhaust memory, before anything is allocated.
+
+    Rules: log rows (duration x control rate) at most :data:`MAX_LOG_ROWS`; physics steps per
+    control step at most :data:`MAX_SUBSTEPS`; each sensor's latency shorter than the run (a
+    controller that never sees a measurement flies blind, and used to end "complete") and its
+    delay line (latency x rate) at most :data:`MAX_DELAY_SAMPLES` samples.
+
+    Raises:
+        ComshiftInputError: one line naming the field, its value and the limit.
+    """
+    name = scenario.name
+    rate = scenario.control_rate_hz or ctrl.control.rate_hz
+    duration = scenario.duration_s
+    rows = duration * rate
+    if rows > MAX_LOG_ROWS:
+        raise ComshiftInputError(
+            f"scenario '{name}': duration {duration:.6g} s at the control rate {rate:g} Hz is "
+            f"{rows:.4g} log rows, more than the limit of {MAX_LOG_ROWS} (shorten the phases' "
+            "duration_s)")
+    if scenario.physics_rate_hz > MAX_SUBSTEPS * rate:
+        raise ComshiftInputError(
+            f"scenario '{name}': physics_rate_hz = {scenario.physics_rate_hz:g} is more than "
+            f"{MAX_SUBSTEPS} physics steps per control step at {rate:g} Hz")
+    for ch_name in type(plant.sensors).model_fields:
+        ch = getattr(plant.sensors, ch_name)
+        latency, ch_rate = getattr(ch, "latency_s", None), getattr(ch, "rate_hz", None)
+        if latency is None:
+            continue
+        if latency >= duration:
+            raise ComshiftInputError(
+                f"scenario '{name}': sensors.{ch_name}.latency_s = {latency:g} s is not shorter "
+                f"than the run ({duration:g} s): the controller would never see a measurement")
+        if ch_rate is not None and latency * ch_rate > MAX_DELAY_SAMPLES:
+            raise ComshiftInputError(
+                f"scenario '{name}': sensors.{ch_name}: latency_s x rate_hz = "
+                f"{latency * ch_rate:.4g} samples in flight, more than {MAX_DELAY_SAMPLES}")
+
+
+def check_feasible(scenario: Scenario, plant: PlatformParams) -> None:
+    """Refuse a run the vehicle cannot fly, before it runs.
+
+    Rules: the plant's rotors can hold level hover (:func:`~comshift.model.wrench.hover_speeds`
+    within ``rotor.omega_max_rad_s``) at the initial plate position and at every plate target
+    (a thrust limit below hover used to end "diverged", rotors saturated from t = 0); a phase's
+    ``plate_speed_m_s`` is at most :data:`PLATE_SPEED_FACTOR` times the plant's
+    ``plate.speed_m_s``.
+
+    Raises:
+        ComshiftInputError: one line naming the rule, the value and the limit.
+    """
+    name = scenario.name
+    omega_max = plant.rotor.omega_max_rad_s
+    plates = [scenario.initial.plate_l_m] + [p.plate_target_m for p in scenario.phases
+                                             if p.plate_target_m is not None]
+    for l_m in sorted(set(plates)):
+        need = hover_speeds(plant, l_m)
+        i = int(np.argmax(need))
+        if need[i] > omega_max * (1.0 + 1e-9):
+            t_need = plant.rotor.k_t * need[i] ** 2
+            raise ComshiftInputError(
+                f"scenario '{name}': cannot hover: at plate l = {l_m:g} m rotor {i + 1} needs "
+                f"{need[i]:.4g} rad/s ({t_need:.4g} N at k_t), above the plant's "
+                f"rotor.omega_max_rad_s = {omega_max:.4g} (thrust limit {plant.thrust_max_n:.4g} "
+                "N); raise the thrust limit or lighten the vehicle")
+    top = PLATE_SPEED_FACTOR * plant.plate.speed_m_s
+    for ph in scenario.phases:
+        if ph.plate_speed_m_s is not None and ph.plate_speed_m_s > top * (1.0 + 1e-12):
+            raise ComshiftInputError(
+                f"scenario '{name}': phase '{ph.name}': plate_speed_m_s = {ph.plate_speed_m_s:g} "
+                f"is above the platform's plate speed limit {top:.4g} m/s "
+                f"({PLATE_SPEED_FACTOR:g} x plate.speed_m_s = {plant.plate.speed_m_s:g})")
 
 
 def contact_params(setup: RunSetup) -> PlatformParams:
