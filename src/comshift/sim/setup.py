@@ -152,8 +152,9 @@ MAX_SUBSTEPS = 1000
 #: Most samples a sensor's delay line may hold (latency x rate).
 MAX_DELAY_SAMPLES = 1_000_000
 #: A phase may move the plate at most this many times the plant's lead-screw speed
-#: (``plate.speed_m_s``). Assumed: the bundled fast forms use up to 50 times the paper's 1 mm/s.
-PLATE_SPEED_FACTOR = 100.0
+#: (``plate.speed_m_s``): 1 m/s with the paper's 1 mm/s. Assumed: the bundled fast forms use up to
+#: 50 times the paper's speed and the shortened smoke runs of ``reproduce`` up to 450 times.
+PLATE_SPEED_FACTOR = 1000.0
 
 
 def check_run_size(scenario: Scenario, plant: PlatformParams, ctrl: PlatformParams) -> None:
