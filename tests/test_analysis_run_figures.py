@@ -90,3 +90,13 @@ def test_lower_rotor_limit_drawn_apart_when_the_efficiency_differs():
     flat = sorted(ln.get_ydata()[0] for ln in ax.get_lines()
                   if len(ln.get_xdata()) == 2 and np.ptp(ln.get_ydata()) == 0)
     assert flat == pytest.approx(sorted([p.thrust_max_n, 0.8 * p.thrust_max_n]))
+
+
+def test_thrust_limit_follows_the_battery_sag():
+    p = load_params(overrides={"aero.battery_sag_per_s": 0.01, "aero.battery_sag_floor": 0.7})
+    lim = rotor_thrust_limits_n(p, np.array([0.0, 10.0, 100.0]))
+    fresh = rotor_thrust_limits_n(p)
+    np.testing.assert_allclose(lim, np.outer([1.0, 0.9, 0.7], fresh), rtol=1e-12)
+    fig = draw_run_figure(synthetic_log(500), SUMMARY, p)
+    ax = next(ax for ax in fig.axes if "thrust" in ax.get_ylabel())
+    assert any("battery sag" in t.get_text() for t in ax.texts)

@@ -22,7 +22,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from comshift.model.wrench import IS_LOWER, N_ROTORS, thrust_coefficients
+from comshift.model.aero import aero_config, thrust_ceiling
+from comshift.model.wrench import IS_LOWER, N_ROTORS, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -67,9 +68,25 @@ def rotor_thrusts_n(omega_rad_s: F64, params: PlatformParams) -> F64:
     return thrust_coefficients(params) * w * w
 
 
-def rotor_thrust_limits_n(params: PlatformParams) -> F64:
-    """(8,) per-rotor thrust limits k_t,i Omega_max^2 [N] (lower rotors scaled by eta)."""
-    return thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
+def rotor_thrust_limits_n(params: PlatformParams, t_s: F64 | None = None) -> F64:
+    """Per-rotor thrust limits s(t) k_t,i Omega_max^2 [N] (lower rotors scaled by their eta).
+
+    s(t) is the battery sag's ceiling (:func:`comshift.model.aero.thrust_ceiling`, 1 without
+    sag).
+
+    Args:
+        params: the plant's parameters.
+        t_s: (n,) times [s], or None for the fresh battery.
+
+    Returns:
+        (8,) limits, or (n, 8) at the times ``t_s``.
+    """
+    fresh = thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
+    if t_s is None:
+        return fresh
+    ac = aero_config(params, rotor_positions(params.geometry.arm_x_m, params.geometry.arm_y_m))
+    s = np.array([thrust_ceiling(ac, 0, float(t)) for t in np.asarray(t_s, dtype=float)])
+    return s[:, None] * fresh
 
 
 def set_point_depth_m(log: pd.DataFrame, wall: Wall, tip_x_m: float) -> F64:
@@ -294,11 +311,20 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
     for i in range(N_ROTORS):
         _line(ax, t, thrust[:, i], color=f"C{i}", lw=0.9, ls="--" if IS_LOWER[i] else "-",
               label=f"{i + 1}")
-    upper, lower = float(limit[~IS_LOWER].max()), float(limit[IS_LOWER].max())
-    lims = {upper: "limit, every rotor"} if np.isclose(upper, lower) else {
-        upper: "limit, upper rotors 1-4", lower: "limit, lower rotors 5-8"}
-    for lim, name in lims.items():
-        ax.axhline(lim, color="C3", lw=1.0)
+    lims: dict[float, str] = {}
+    for i in range(N_ROTORS):  # one line per distinct limit, naming its rotors
+        key = next((v for v in lims if np.isclose(v, limit[i])), float(limit[i]))
+        lims[key] = f"{lims[key]}, {i + 1}" if key in lims else f"{i + 1}"
+    sag = params.aero.battery_sag_per_s > 0 and t.size > 1
+    t_lim = np.linspace(t[0], t[-1], 200) if sag else None
+    scale = rotor_thrust_limits_n(params, t_lim)[:, 0] / limit[0] if sag else None
+    for lim, rotors in lims.items():
+        name = "limit, every rotor" if len(lims) == 1 else f"limit, rotors {rotors}"
+        if sag:
+            ax.plot(t_lim, lim * scale, color="C3", lw=1.0)
+            name += " (battery sag)"
+        else:
+            ax.axhline(lim, color="C3", lw=1.0)
         ax.text(t[-1] if t.size else 1.0, lim, f"{name}: {lim:.3g} N ", fontsize=7,
                 ha="right", va="bottom", color="C3")
     sat = log["rotor_saturated"].to_numpy(dtype=bool)
