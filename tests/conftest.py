@@ -47,22 +47,28 @@ def unit_in_brackets(label: str) -> bool:
 
 
 def axis_label_problems(fig) -> list[str]:
-    """Labels missing a [unit] on the figure's axes: each y label, and each x label drawn.
+    """Labels missing a [unit] on the figure's numeric axes (categorical ones need a label only).
 
-    Axes without ticks (legends, blank panels) are skipped; x labels are checked on the axes
-    whose x tick labels are shown (the bottom row when x is shared).
+    An axis counts when its tick labels are drawn (the bottom row when x is shared); its label
+    must name a unit in brackets where the tick labels are numbers, and must not be empty.
     """
+    import re
+
+    number = re.compile(r"^[\u2212\-+]?[\d.]+(e[\u2212\-+]?\d+)?%?$")
     fig.canvas.draw()  # tick labels get their text when drawn
     out = []
     for k, ax in enumerate(fig.axes):
         if not ax.get_visible() or not ax.axison:
             continue
         name = ax.get_title() or f"axes {k}"
-        if ax.get_yticks().size and not unit_in_brackets(ax.get_ylabel()):
-            out.append(f"{name}: y label {ax.get_ylabel()!r}")
-        shown = any(t.get_visible() and t.get_text() for t in ax.get_xticklabels())
-        if shown and not unit_in_brackets(ax.get_xlabel()):
-            out.append(f"{name}: x label {ax.get_xlabel()!r}")
+        for which, ticks, label in (("x", ax.get_xticklabels(), ax.get_xlabel()),
+                                    ("y", ax.get_yticklabels(), ax.get_ylabel())):
+            texts = [t.get_text() for t in ticks if t.get_visible() and t.get_text()]
+            if not texts:
+                continue
+            numeric = all(number.match(t.replace(",", "")) for t in texts)
+            if not label or (numeric and not unit_in_brackets(label)):
+                out.append(f"{name}: {which} label {label!r}")
     return out
 
 

@@ -1,15 +1,20 @@
 """Figures of a sweep: heat maps over two axes and line plots over one.
 
-``map.png``: the steady push force (mean over the runs of a cell that reached the steady phase)
-and the outcome (the verdict; where a cell holds several runs, the most common verdict of those
-that were not stable, with their count) over two axes, plus the success rate (stable runs / runs)
-when cells hold several runs. Other axes are pooled. When the axes
-are the ``plate`` and ``dp`` aliases and the platform is the same in every run, the static
-envelope (:func:`comshift.analysis.envelope.push_envelope`, frictionless) is drawn as the depth
-dp* = f_max(l) / K_x at which the impedance law's steady force K_x dp reaches it.
+``map.png``: the steady push force (mean over the runs of a cell that reached the steady phase;
+only cells whose most common verdict is ``stable`` are coloured by the force's colour map, the
+others are grey and hatched, so a failure never looks like a strong push) and the outcome (the
+verdict; where a cell holds several runs, the most common verdict of those that were not stable,
+with their count) over two axes, plus the success rate (stable runs / runs) when cells hold several
+runs. Other axes are pooled. When the axes are the ``plate`` and ``dp`` aliases and the platform is
+the same in every run, the static envelope (:func:`comshift.analysis.envelope.push_envelope`,
+frictionless) is drawn as the depth dp* = f_max(l) / K_x at which the impedance law's steady force
+K_x dp reaches it.
 
 ``lines.png``: the force and the success rate against one axis, a curve per value of the other
-heat-map axis. No pyplot state is touched: each figure has its own Agg canvas.
+heat-map axis; the success rate is drawn as markers joined by horizontal steps (no diagonals
+between values that were never measured). Axis labels carry units (:func:`axis_label`), titles
+name the platform. Cell numbers are black or white by the cell colour's luminance. No pyplot state
+is touched: each figure has its own Agg canvas.
 """
 
 from __future__ import annotations
@@ -25,13 +30,108 @@ from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
 
 from comshift.errors import ComshiftInputError
 from comshift.sweep.spec import SweepDef
 from comshift.sweep.verdict import COLORS, VERDICTS, modal_verdict
 
 F64 = np.ndarray
+
+#: Face colour of cells that are not coloured by the force (their verdict is not stable).
+NOT_ON_SCALE = "#d9d9d9"
+#: Relative luminance above which a cell's number is black, else white: where the two contrast
+#: ratios (L + 0.05) / 0.05 and 1.05 / (L + 0.05) are equal (WCAG 2), so either is at least 4.58.
+LUMINANCE_BLACK_TEXT = 0.179
+_SUFFIX_UNITS = (("_n_m", "N/m"), ("_ns_m", "N s/m"), ("_rad_s", "rad/s"), ("_m_s", "m/s"),
+                 ("_deg", "deg"), ("_rad", "rad"), ("_kg", "kg"), ("_s", "s"), ("_m", "m"),
+                 ("_n", "N"), ("_hz", "Hz"))
+
+
+def relative_luminance(rgba: Sequence[float]) -> float:
+    """WCAG relative luminance [-] of an sRGB colour with components in [0, 1]."""
+    lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgba[:3]]
+    return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+
+
+def text_color(rgba: Sequence[float]) -> str:
+    """Black or white, whichever reads better on a cell of colour ``rgba``."""
+    return "black" if relative_luminance(rgba) > LUMINANCE_BLACK_TEXT else "white"
+
+
+def _param_unit(key: str) -> str | None:
+    """Unit of a parameter key (``params.rotor.omega_max_rad_s``, ``controller.control.K_p.0``)."""
+    from comshift.params.schema import PlatformParams
+
+    head, _, rest = key.partition(".")
+    if head not in ("params", "plant", "controller"):
+        return None
+    model: Any = PlatformParams
+    for part in rest.split("."):
+        info = getattr(model, "model_fields", {}).get(part)
+        if info is None:
+            return None
+        if not hasattr(info.annotation, "model_fields"):  # a leaf (a vector's index may follow)
+            extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+            return str(extra["unit"]) if "unit" in extra else None
+        model = info.annotation
+    return None
+
+
+def axis_label(name: str, key: str | None = None) -> str:
+    """A label with the unit in brackets for a sweep axis called ``name`` (key ``key``).
+
+    Aliases take the text of their help (``plate position l [m]``); parameter keys the unit of
+    the parameter schema; other keys the unit their name ends in (``_m``, ``_s``, ``_n_m``, ...);
+    else ``[-]``.
+    """
+    from comshift.scenarios.keys import ALIASES
+
+    alias = ALIASES.get(name)
+    if alias is not None and "[" in alias.help:
+        return alias.help[: alias.help.index("]") + 1]
+    for k in (key, name):
+        if k:
+            unit = _param_unit(k)
+            if unit:
+                return f"{name} [{unit}]"
+    low = (key or name).lower()
+    for suffix, unit in _SUFFIX_UNITS:
+        if low.endswith(suffix):
+            return f"{name} [{unit}]"
+    return f"{name} [-]"
+
+
+def _unit(label: str) -> str:
+    """The unit in a label's brackets ("" for [-])."""
+    u = label[label.rindex("[") + 1:-1] if label.endswith("]") and "[" in label else ""
+    return "" if u == "-" else u
+
+
+def platform_name(defn: SweepDef) -> str | None:
+    """The plant's parameter-set name of the sweep's runs (None if it cannot be resolved)."""
+    from comshift.scenarios.load import load_scenario
+    from comshift.sim.setup import resolve
+
+    try:
+        setup = resolve(load_scenario(defn.scenario), params_file=defn.params_file,
+                        sets=defn.sets, engine=defn.engine)
+    except Exception:  # the figure does not depend on it
+        return None
+    return setup.plant_params.name
+
+
+def _title(defn: SweepDef) -> str:
+    """The sweep's title, naming the platform and the fixed settings."""
+    head = defn.title or f"sweep of {Path(defn.scenario).stem} on {defn.engine}"
+    name = platform_name(defn)
+    bits = [f"platform {name}" if name else "platform: see sweep.json"]
+    if defn.params_file:
+        bits[0] += f" ({Path(defn.params_file).name})"
+    if defn.set_texts:
+        bits.append("set " + ", ".join(defn.set_texts))
+    bits.append(f"engine {defn.engine}")
+    return f"{head}\n" + "; ".join(bits)
 
 
 def pick_keys(defn: SweepDef, x: str | None, y: str | None,
@@ -58,13 +158,15 @@ def pick_keys(defn: SweepDef, x: str | None, y: str | None,
 def grid(table: pd.DataFrame, x: str, y: str) -> dict[str, Any]:
     """Per (x, y) cell: mean force, success rate, modal verdict, runs (other axes pooled).
 
-    ``failure`` is the most common verdict among the cell's runs that were not stable
-    (``stable`` where all were).
+    ``force`` is the mean over the cell's runs that reached the steady phase, ``force_stable``
+    over its stable runs only. ``failure`` is the most common verdict among the cell's runs that
+    were not stable (``stable`` where all were).
     """
     xs = sorted(table[x].dropna().unique())
     ys = sorted(table[y].dropna().unique())
     shape = (len(ys), len(xs))
     force, success = np.full(shape, np.nan), np.full(shape, np.nan)
+    force_stable = np.full(shape, np.nan)
     n, n_ok = np.zeros(shape, int), np.zeros(shape, int)
     verdict = np.full(shape, "", dtype=object)
     failure = np.full(shape, "", dtype=object)
@@ -73,12 +175,16 @@ def grid(table: pd.DataFrame, x: str, y: str) -> dict[str, Any]:
         f = g["f_steady_N"].to_numpy(dtype=float)
         f = f[np.isfinite(f)]
         force[i, j] = f.mean() if f.size else np.nan
+        fs = g.loc[g["stable"].astype(bool), "f_steady_N"].to_numpy(dtype=float)
+        fs = fs[np.isfinite(fs)]
+        force_stable[i, j] = fs.mean() if fs.size else np.nan
         n[i, j], n_ok[i, j] = len(g), int(g["stable"].sum())
         success[i, j] = n_ok[i, j] / n[i, j]
         verdict[i, j] = modal_verdict(list(g["verdict"]))
         bad = [v for v in g["verdict"] if v != "stable"]
         failure[i, j] = modal_verdict(bad) if bad else "stable"
-    return {"xs": xs, "ys": ys, "force": force, "success": success, "n": n, "n_ok": n_ok,
+    return {"xs": xs, "ys": ys, "force": force, "force_stable": force_stable,
+            "success": success, "n": n, "n_ok": n_ok,
             "verdict": verdict, "failure": failure}
 
 
@@ -114,6 +220,10 @@ def _ticks(ax: Any, xs: Sequence[Any], ys: Sequence[Any], x: str, y: str) -> Non
     ax.set_ylabel(y)
 
 
+def _keys(defn: SweepDef) -> dict[str, str]:
+    return {a.name: a.key for a in defn.axes}
+
+
 def _value_to_index(values: Sequence[float], v: F64) -> F64:
     """Axis values to fractional cell indices (linear between cells)."""
     return np.interp(v, np.asarray(values, dtype=float), np.arange(len(values)),
@@ -135,10 +245,20 @@ def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64] | None) -> str | N
     return f"static envelope f_max/K_x = {dp_star.min():.2f}..{dp_star.max():.2f} m: off the map"
 
 
+def _cell_texts(ax: Any, im: Any, values: F64, fmt: Any, fontsize: float = 7) -> None:
+    """Write fmt(v) on each finite cell, black or white by the cell's rendered colour."""
+    for (i, j), v in np.ndenumerate(values):
+        if math.isfinite(v):
+            ax.text(j, i, fmt(v), ha="center", va="center", fontsize=fontsize,
+                    color=text_color(im.cmap(im.norm(v))))
+
+
 def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) -> Path:
     """The force and outcome heat maps over ``x`` and ``y`` (module docstring)."""
     g = grid(table, x, y)
     xs, ys = g["xs"], g["ys"]
+    keys = _keys(defn)
+    xl, yl = axis_label(x, keys.get(x)), axis_label(y, keys.get(y))
     multi = bool((g["n"] > 1).any())
     env = None
     if {x, y} == {"plate", "dp"} and x == "plate":
@@ -147,23 +267,37 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
         except Exception:  # the figure does not depend on it
             env = None
     ncols = 3 if multi else 2
-    fig = Figure(figsize=(5.6 * ncols, 0.3 * len(ys) + 3.4), layout="constrained")
+    fig = Figure(figsize=(5.6 * ncols, 0.3 * len(ys) + 3.8), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, ncols)
-    # force
+    # force: only cells whose most common verdict is stable are on the colour scale
     ax = axes[0]
-    im = ax.imshow(np.ma.masked_invalid(g["force"]), origin="lower", cmap="viridis",
-                   aspect="auto")
-    ax.set_facecolor("#cccccc")
-    fig.colorbar(im, ax=ax, label="steady push force [N]")
-    fmax = np.nanmax(g["force"]) if np.isfinite(g["force"]).any() else 1.0
-    for (i, j), v in np.ndenumerate(g["force"]):
-        if math.isfinite(v):
-            ax.text(j, i, f"{v:.1f}", ha="center", va="center", fontsize=7,
-                    color="white" if v < 0.6 * fmax else "black")
-    _ticks(ax, xs, ys, x, y)
+    on_scale = (g["verdict"] == "stable") & np.isfinite(g["force_stable"])
+    shown_f = np.where(on_scale, g["force_stable"], np.nan)
+    vals = shown_f[np.isfinite(shown_f)]
+    vmin, vmax = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 1.0)
+    ax.set_facecolor(NOT_ON_SCALE)
+    im = ax.imshow(np.ma.masked_invalid(shown_f), origin="lower", cmap="viridis",
+                   aspect="auto", vmin=vmin, vmax=vmax if vmax > vmin else vmin + 1.0)
+    off = ~on_scale & (g["n"] > 0)
+    for i, j in zip(*np.nonzero(off), strict=True):
+        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, facecolor=NOT_ON_SCALE,
+                               edgecolor="#8c8c8c", hatch="///", lw=0))
+        v, verdict = g["force"][i, j], g["verdict"][i, j]
+        txt = verdict if not math.isfinite(v) else f"{v:.1f}\n{verdict}"
+        ax.text(j, i, txt, ha="center", va="center", fontsize=6, color="black",
+                bbox={"boxstyle": "round,pad=0.1", "fc": NOT_ON_SCALE, "ec": "none"})
+    fig.colorbar(im, ax=ax, label="steady push force of the stable runs [N]")
+    _cell_texts(ax, im, shown_f, lambda v: f"{v:.1f}")
+    partly = on_scale & (g["n_ok"] < g["n"])
+    for i, j in zip(*np.nonzero(partly), strict=True):  # stable mostly, not always
+        ax.text(j, i - 0.32, f"{g['n_ok'][i, j]}/{g['n'][i, j]} stable", ha="center",
+                va="center", fontsize=5.5, color=text_color(im.cmap(im.norm(shown_f[i, j]))))
+    _ticks(ax, xs, ys, xl, yl)
     note = _overlay(ax, g, env)
     title = f"steady push force ('{defn.steady_phase}' phase)"
+    if off.any():
+        title += "\ngrey, hatched: not stable (force and verdict written)"
     if env is not None and note is None:
         title += "\ndashed: static envelope $f_{max}(l)/K_x$ (no friction)"
     ax.set_title(title, fontsize=10)
@@ -172,40 +306,43 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
     shown = g["failure"] if multi else g["verdict"]
     codes = np.vectorize(lambda v: VERDICTS.index(v) if v in VERDICTS else np.nan,
                          otypes=[float])(shown)
-    ax.imshow(np.ma.masked_invalid(codes), origin="lower", aspect="auto",
-              cmap=ListedColormap([COLORS[v] for v in VERDICTS]), vmin=-0.5,
-              vmax=len(VERDICTS) - 0.5)
+    im_v = ax.imshow(np.ma.masked_invalid(codes), origin="lower", aspect="auto",
+                     cmap=ListedColormap([COLORS[v] for v in VERDICTS]), vmin=-0.5,
+                     vmax=len(VERDICTS) - 0.5)
     if multi:
         for (i, j), k in np.ndenumerate(g["n"]):
-            if k:
+            if k and math.isfinite(codes[i, j]):
                 ax.text(j, i, f"{k - g['n_ok'][i, j]}/{k}", ha="center", va="center",
-                        fontsize=7, color="white")
+                        fontsize=7, color=text_color(im_v.cmap(im_v.norm(codes[i, j]))))
     present = [v for v in VERDICTS if (shown == v).any()]
     ax.legend(handles=[Patch(color=COLORS[v], label=v) for v in present], loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
-    _ticks(ax, xs, ys, x, y)
+    _ticks(ax, xs, ys, xl, yl)
     ax.set_title("most common failure (not stable / runs)" if multi else "outcome (verdict)",
                  fontsize=10)
     _overlay(ax, g, env)
     if multi:
         ax = axes[2]
         im = ax.imshow(g["success"], origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
-        fig.colorbar(im, ax=ax, label="success rate (stable runs / runs)")
-        for (i, j), v in np.ndenumerate(g["success"]):
-            if math.isfinite(v):
-                ax.text(j, i, f"{100 * v:.0f}%", ha="center", va="center", fontsize=7)
-        _ticks(ax, xs, ys, x, y)
+        fig.colorbar(im, ax=ax, label="success rate, stable runs / runs [-]")
+        _cell_texts(ax, im, g["success"], lambda v: f"{100 * v:.0f}%")
+        _ticks(ax, xs, ys, xl, yl)
         ax.set_title("success rate per cell", fontsize=10)
     pooled = [n for n in defn.names if n not in (x, y)]
-    sub = defn.title or f"sweep of {Path(defn.scenario).stem} on {defn.engine}"
     extra = [f"pooled over {', '.join(pooled)}"] if pooled else []
     if defn.draws:
         extra.append("drawn per run: " + ", ".join(d.text for d in defn.draws))
     if note:
         extra.append(note)
-    fig.suptitle(sub + ("\n" + "; ".join(extra) if extra else ""), fontsize=10)
+    fig.suptitle(_title(defn) + ("\n" + "; ".join(extra) if extra else ""), fontsize=10)
     fig.savefig(path, dpi=120)
     return path
+
+
+def _steps(ax: Any, xs: Sequence[float], ys: Sequence[float], **kw: Any) -> None:
+    """Markers at the measured points joined by horizontal steps halfway between them."""
+    ax.step(xs, ys, where="mid", lw=1.0, alpha=0.8, color=kw.get("color"))
+    ax.plot(xs, ys, "o", ls="none", ms=4, **kw)
 
 
 def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
@@ -214,13 +351,17 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
 
     Against ``dp`` with a fixed platform, the impedance law's steady force K_x dp is drawn, and
     with ``plate`` as ``hue`` the static envelope f_max(l) of each plate position (where it lies
-    near the forces shown).
+    near the forces shown). The success rate is drawn as steps between the measured values
+    (each value held halfway to its neighbours), slightly offset per curve so that equal rates
+    stay visible.
     """
-    fig = Figure(figsize=(7.0, 6.4), layout="constrained")
+    keys = _keys(defn)
+    fig = Figure(figsize=(7.0, 6.6), layout="constrained")
     FigureCanvasAgg(fig)
-    a1, a2 = fig.subplots(2, 1, sharex=True)
+    a1, a2 = fig.subplots(2, 1, sharex=True, height_ratios=(1.6, 1.0))
     groups = [(None, table)] if hue is None else list(table.groupby(hue, sort=True))
     cmap = colormaps["viridis"]
+    hue_unit = _unit(axis_label(hue, keys.get(hue))) if hue is not None else ""
     refs = None
     if key == "dp":
         plates = [float(v) for v, _ in groups] if hue == "plate" else [0.0]
@@ -229,6 +370,7 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         except Exception:  # the figure does not depend on it
             refs = None
     f_top = float(np.nanmax(table["f_steady_N"])) if table["f_steady_N"].notna().any() else 1.0
+    spread = 0.012 * max(len(groups) - 1, 0)
     for k, (hv, g) in enumerate(groups):
         color = cmap(k / max(len(groups) - 1, 1))
         xs, mean, std, succ, verd = [], [], [], [], []
@@ -240,11 +382,12 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
             std.append(f.std() if f.size > 1 else 0.0)
             succ.append(float(gg["stable"].mean()))
             verd.append(modal_verdict(list(gg["verdict"])))
-        label = None if hue is None else f"{hue} = {_fmt(hv)}"
+        label = None if hue is None else f"{hue} = {_fmt(hv)} {hue_unit}".rstrip()
         a1.errorbar(xs, mean, yerr=std, color=color, label=label, capsize=2, lw=1.2)
         a1.scatter(xs, mean, c=[COLORS.get(v, "#000") for v in verd], edgecolors=[color],
                    s=36, zorder=3)
-        a2.plot(xs, succ, "o-", color=color, label=label, ms=4)
+        offset = (k / max(len(groups) - 1, 1) - 0.5) * spread if len(groups) > 1 else 0.0
+        _steps(a2, xs, [s_ + offset for s_ in succ], color=color, label=label)
         if refs is not None and hue == "plate" and refs[0][k] < 1.3 * f_top:
             a1.axhline(refs[0][k], color=color, ls=":", lw=1)
     if refs is not None:
@@ -254,17 +397,19 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         if hue == "plate" and (refs[0] < 1.3 * f_top).any():
             a1.plot([], [], "k:", lw=1, label="static envelope $f_{max}(l)$")
     a1.set_ylabel("steady push force [N]")
-    a1.set_title(f"'{defn.steady_phase}' phase; marker colour: most common verdict")
-    a2.set_ylabel("success rate")
-    a2.set_ylim(-0.05, 1.05)
-    a2.set_xlabel(key)
+    a1.set_title(f"'{defn.steady_phase}' phase; marker colour: most common verdict", fontsize=10)
+    a2.set_ylabel("success rate, stable / runs [-]")
+    a2.set_ylim(-0.08, 1.08)
+    a2.set_xlabel(axis_label(key, keys.get(key)))
     if hue is not None or refs is not None:
-        a1.legend(fontsize=7, ncols=2)
+        a1.legend(fontsize=7, ncols=2, loc="upper left")
     present = [v for v in VERDICTS if (table["verdict"] == v).any()]
     a2.legend(handles=[Patch(color=COLORS[v], label=v) for v in present], fontsize=7,
-              loc="lower left")
-    fig.suptitle(defn.title or f"sweep of {Path(defn.scenario).stem} on {defn.engine}",
-                 fontsize=10)
+              loc="lower left", title="marker colour (force panel)", title_fontsize=7)
+    if spread:
+        a2.set_title(f"curves offset by up to \u00b1{spread / 2:.3f} to stay visible",
+                     loc="right", fontsize=7, color="0.4")
+    fig.suptitle(_title(defn), fontsize=10)
     fig.savefig(path, dpi=120)
     return path
 
