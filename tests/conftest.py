@@ -108,3 +108,32 @@ def synthetic_log(n: int = 4000, dt: float = 0.008):
 SUMMARY = {"scenario": "synthetic", "engine": "reference", "outcome": "complete",
            "phases": [{"name": "hover", "t_start_s": 0.0, "t_end_s": 10.0},
                       {"name": "push", "t_start_s": 10.0, "t_end_s": 32.0}]}
+
+
+def capture_figures(monkeypatch, module) -> list:
+    """Keep every Figure that ``module`` makes (it must build them as ``Figure(...)``)."""
+    from matplotlib.figure import Figure
+
+    figs: list = []
+
+    class Keep(Figure):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            figs.append(self)
+
+    monkeypatch.setattr(module, "Figure", Keep)
+    return figs
+
+
+def texts_outside(fig) -> list[str]:
+    """What ``fig`` draws past its edges (labels, annotations, legends): [] when nothing.
+
+    Uses the tight bounding box of everything drawn (ticks out of view are not drawn).
+    """
+    fig.canvas.draw()
+    tb = fig.get_tightbbox(fig.canvas.get_renderer())  # inches
+    w, h = fig.get_size_inches()
+    tol = 0.01
+    if tb.x0 < -tol or tb.y0 < -tol or tb.x1 > w + tol or tb.y1 > h + tol:
+        return [f"drawn extent {tb.bounds} beyond the {w} x {h} in figure"]
+    return []

@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.figure import Figure
 
 import comshift.sweep.plots as sp
 from comshift.sweep import make_sweep
-from conftest import axis_label_problems
+from conftest import axis_label_problems, capture_figures
 
 
 def contrast(a, b) -> float:
@@ -21,14 +20,7 @@ def contrast(a, b) -> float:
 @pytest.fixture
 def captured(monkeypatch):
     """plot_map / plot_lines with their Figure kept (and no envelope or platform look-ups)."""
-    figs = []
-
-    class Keep(Figure):
-        def __init__(self, *a, **k):
-            super().__init__(*a, **k)
-            figs.append(self)
-
-    monkeypatch.setattr(sp, "Figure", Keep)
+    figs = capture_figures(monkeypatch, sp)
     monkeypatch.setattr(sp, "envelope_depths", lambda *a, **k: None)
     monkeypatch.setattr(sp, "platform_name", lambda defn: "test-rig")
     return figs

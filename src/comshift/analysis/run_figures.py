@@ -131,8 +131,17 @@ def impact_peaks(t_s: F64, f_n: F64, in_contact: NDArray[np.bool_],
     return out
 
 
-def _thin(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
-    """At most about n samples of a line: the min and the max of each bin (peaks kept)."""
+def thin_minmax(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
+    """At most about n samples of a line: the min and the max of each bin (peaks kept).
+
+    Args:
+        t: (m,) abscissa.
+        y: (m,) ordinate (NaN allowed).
+        n: samples kept at most (about).
+
+    Returns:
+        The kept samples of t and y, in order.
+    """
     y = np.asarray(y, dtype=float)
     if t.size <= n:
         return t, y
@@ -149,11 +158,11 @@ def _thin(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
 
 
 def _line(ax: Any, t: F64, y: F64, *args: Any, **kw: Any) -> None:
-    ax.plot(*_thin(t, y), *args, **kw)
+    ax.plot(*thin_minmax(t, y), *args, **kw)
 
 
-def _moving_mean(y: F64, n: int) -> F64:
-    """Centred moving mean over n samples (shorter at the ends); NaN samples are skipped."""
+def moving_mean(y: F64, n: int) -> F64:
+    """Centred moving mean of y (m,) over n samples (fewer at the ends); NaN samples skipped."""
     if n <= 1 or y.size == 0:
         return y
     ok = np.isfinite(y)
@@ -228,7 +237,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
     for i, a in enumerate(_RPY):
         # the controller's desired roll and pitch (eq. `desired_roll`, navigation) carry the
         # sensors' noise: their centred mean keeps the response visible
-        y_d = _moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
+        y_d = moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
         _line(ax_a, t, y_d, "--", color=f"C{i}", lw=0.9, label=f"{a} set point")
         _line(ax_a, t, np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy()), color=f"C{i}", lw=1.4,
               label=a)

@@ -1,0 +1,79 @@
+"""The report's figures on small synthetic data: distinct ticks, units, colours, no overlaps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgb
+
+import comshift.report.figures as rf
+from comshift.report.reproduce import force_rows
+from conftest import axis_label_problems, capture_figures, synthetic_log
+
+
+@pytest.fixture
+def figs(monkeypatch):
+    return capture_figures(monkeypatch, rf)
+
+
+def test_force_comparison_ticks_are_distinct_and_axes_labelled(figs, tmp_path):
+    rows = force_rows({})  # the paper's phases; scenario 1 has dp = 0.6 m twice
+    for r in rows:
+        r["f_sim_mean_N"], r["f_sim_std_N"], r["f_impedance_N"] = 10.0, 0.1, 9.9
+    rf.force_comparison(rows, tmp_path / "forces.png", "forces")
+    ax = figs[0].axes[0]
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert len(ticks) == len(rows) and len(set(ticks)) == len(ticks), ticks
+    assert ax.get_xlabel() and axis_label_problems(figs[0]) == []
+    assert (tmp_path / "forces.png").stat().st_size > 0
+
+
+def two_runs():
+    a = synthetic_log(3000)
+    b = synthetic_log(2000)
+    b["f_n_N"] *= 0.5
+    return {"scenario1": a, "scenario2": b}
+
+
+def test_reaction_keeps_the_scenarios_apart_and_the_spike_clear(figs, tmp_path):
+    logs = two_runs()
+    rf.reaction(logs, tmp_path / "reaction.png", "reaction", {k: (1.0, 0.53) for k in logs})
+    fig = figs[0]
+    assert axis_label_problems(fig) == []
+    force_axes = [ax for ax in fig.axes if ax.get_legend() is not None]
+    assert len(force_axes) == 2  # one panel per scenario: neither lies over the other
+    colors = []
+    for ax in force_axes:
+        colors += [to_rgb(ln.get_color()) for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+    assert len(colors) == 4
+    # every pair of traces (true, estimated, per scenario) differs clearly in colour
+    for i in range(4):
+        for j in range(i + 1, 4):
+            assert np.abs(np.subtract(colors[i], colors[j])).sum() > 0.3, (i, j)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in force_axes:
+        box = ax.get_legend().get_window_extent(r)
+        marker = next(ln for ln in ax.get_lines() if ln.get_marker() == "v")
+        x, y = ax.transData.transform((marker.get_xdata()[0], marker.get_ydata()[0]))
+        assert not box.contains(x, y)  # the legend does not cover the impact peak
+
+
+def test_attitude_roll_set_point_is_thin_and_the_response_on_top(figs, tmp_path):
+    log = synthetic_log(3000)
+    log["rpy_WB_roll_rad"] = 0.003 * np.sin(log.t_s)
+    rf.tracking_attitude(log, tmp_path / "att.png", "attitude")
+    fig = figs[0]
+    assert axis_label_problems(fig) == []
+    roll = fig.axes[0]
+    raw = next(ln for ln in roll.get_lines() if "raw" in ln.get_label())
+    mean = next(ln for ln in roll.get_lines() if "mean" in ln.get_label())
+    resp = next(ln for ln in roll.get_lines() if "response" in ln.get_label())
+    assert raw.get_linewidth() <= 0.5 and resp.get_zorder() > raw.get_zorder()
+    # the drawn mean is far less noisy than the raw set point
+    assert np.std(np.diff(mean.get_ydata())) < 0.2 * np.std(np.diff(raw.get_ydata()))
+
+
+def test_position_figure_has_units(figs, tmp_path):
+    rf.tracking_position(synthetic_log(500), tmp_path / "lin.png", "position")
+    assert axis_label_problems(figs[0]) == []
