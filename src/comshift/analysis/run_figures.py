@@ -6,9 +6,10 @@ K_x dp) with each contact's impact peak marked, the plate (true, command, goal a
 limit), the back-rotor tilt (true and command) and the per-rotor thrust in N against its limit.
 
 Per-rotor thrust is T_i = k_t,i Omega_i^2 with the thrust coefficients of
-:func:`comshift.model.wrench.thrust_coefficients` (lower rotors 5..8 scaled by
-``rotor.coaxial_efficiency``) and the true speeds of the log; the limit of rotor i is
-k_t,i Omega_max^2. Matplotlib is imported only when a figure is drawn (Agg canvas, no pyplot).
+:func:`comshift.model.aero.thrust_coefficients` (the lower rotors' coaxial efficiency and pair
+factors) and the true speeds of the log; the limit of rotor i is k_t,i
+Omega_max^2. Matplotlib is imported only when a figure is drawn (Agg canvas, no pyplot); the labels
+are plain text, not mathtext, whose parser costs a few tenths of a second to start.
 """
 
 from __future__ import annotations
@@ -175,9 +176,11 @@ def moving_mean(y: F64, n: int) -> F64:
 
 def _phases(fig: Any, axes: Sequence[Any], phases: Sequence[Mapping[str, Any]]) -> None:
     """Phase boundaries as faint vertical lines, numbered above the top panels, named below."""
+    starts = [ph["t_start_s"] for ph in phases[1:]]
     for ax in axes:
-        for ph in phases[1:]:
-            ax.axvline(ph["t_start_s"], color="0.75", lw=0.6, zorder=0)
+        if starts:  # one collection per panel (cheaper than a line each)
+            ax.vlines(starts, 0, 1, transform=ax.get_xaxis_transform(), colors="0.75", lw=0.6,
+                      zorder=0)
     for ax in axes[:2]:
         for k, ph in enumerate(phases):
             mid = 0.5 * (ph["t_start_s"] + ph["t_end_s"])
@@ -229,7 +232,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
         _line(ax_p, t, log[f"p_WD_W_{a}_m"].to_numpy(), "--", color=f"C{i}", lw=1.0,
               label=f"{a} set point")
         _line(ax_p, t, log[f"p_WB_W_{a}_m"].to_numpy(), color=f"C{i}", lw=1.4, label=f"{a}")
-    ax_p.set_ylabel("position of $O_B$ in W [m]")
+    ax_p.set_ylabel("position of O_B in W [m]")
     ax_p.legend(fontsize=7, ncols=3, loc="best")
 
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
@@ -248,7 +251,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
     k_x = params.control.K_p[0] if k_x_n_m is None else k_x_n_m
     _force_panel(ax_f, log, t, params, wall, k_x)
 
-    _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate $l$")
+    _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate l")
     _line(ax_l, t, log["plate_cmd_m"].to_numpy(), "--", color="k", lw=0.8,
           label="command (rate-limited)")
     _line(ax_l, t, log["plate_goal_m"].to_numpy(), ":", color="C3", lw=1.0, label="phase goal")
@@ -258,13 +261,13 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
               va="bottom", color="C3")
     l_top = max(l_max, float(np.nanmax(log["plate_l_m"].to_numpy(), initial=0.0)))
     ax_l.set_ylim(-0.05 * l_max, 1.2 * l_top)
-    ax_l.set_ylabel("plate position $l$ [m]")
+    ax_l.set_ylabel("plate position l [m]")
     ax_l.legend(fontsize=7, loc="center left")
 
     _line(ax_t, t, np.degrees(log["tilt_cmd_rad"].to_numpy()), color="0.6", lw=0.6,
           label="command")
-    _line(ax_t, t, np.degrees(log["tilt_rad"].to_numpy()), color="C4", lw=1.4, label="tilt $a$")
-    ax_t.set_ylabel("back-rotor tilt $a$ [deg]")
+    _line(ax_t, t, np.degrees(log["tilt_rad"].to_numpy()), color="C4", lw=1.4, label="tilt a")
+    ax_t.set_ylabel("back-rotor tilt a [deg]")
     ax_t.legend(fontsize=7, loc="best")
 
     _thrust_panel(ax_r, log, t, params)
@@ -286,7 +289,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
 def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
                  wall: Wall | None, k_x: float) -> None:
     f = log["f_n_N"].to_numpy(dtype=float)
-    _line(ax, t, f, color="C0", lw=1.4, label="true $f_n$", zorder=3)
+    _line(ax, t, f, color="C0", lw=1.4, label="true f_n", zorder=3)
     if "f_n_est_N" in log:
         _line(ax, t, log["f_n_est_N"].to_numpy(dtype=float), color="C1", lw=0.8, alpha=0.8,
               label="estimated (observer)", zorder=2)
@@ -298,7 +301,7 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
     kdp = np.where(inter & (dp > 0), k_x * dp, np.nan)
     if np.isfinite(kdp).any():
         ax.plot(t, kdp, "--", color="k", lw=1.0, zorder=5,
-                label=f"$K_x$ dp ($K_x$ = {k_x:g} N/m)")
+                label=f"K_x dp (K_x = {k_x:g} N/m)")
     peaks = impact_peaks(t, f, log["in_contact"].to_numpy(dtype=bool))
     if peaks:
         tp, fp = zip(*peaks, strict=True)
@@ -309,7 +312,7 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
         ax.set_ylim(top=1.1 * max(float(np.nanmax(f)), fp[k]))
     if not log["in_contact"].any():
         ax.text(0.5, 0.5, "no contact", transform=ax.transAxes, ha="center", color="0.4")
-    ax.set_ylabel("push force $f_n$ [N]")
+    ax.set_ylabel("push force f_n [N]")
     ax.legend(fontsize=7, loc="best", framealpha=0.7)
 
 
@@ -341,6 +344,6 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
         ax.fill_between(t, 0, 1, where=sat, transform=ax.get_xaxis_transform(), color="C3",
                         alpha=0.15, lw=0, label="allocation saturated")
     ax.set_ylim(0.0, 1.15 * float(max(limit.max(), np.nanmax(thrust, initial=0.0))))
-    ax.set_ylabel("rotor thrust $k_{t,i} \\Omega_i^2$ [N]")
+    ax.set_ylabel("rotor thrust k_t,i \u03a9_i\u00b2 [N]")
     ax.legend(fontsize=6, ncols=5, loc="lower left", title="rotor (dashed: lower)",
               title_fontsize=6)
