@@ -49,3 +49,25 @@ def test_plot_refuses_bad_folders_with_one_line(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
     assert "--scenario" in capsys.readouterr().err
     assert main(["plot", str(tmp_path), "--scenario", "hover", "--out", "x.pdf"]) == 2
+
+
+def test_plot_takes_the_platform_the_run_recorded(tmp_path, capsys):
+    import argparse
+
+    import pytest
+
+    import comshift.sim.setup as setup_mod
+    from comshift.cli.plot import _read_run, _setup_of
+
+    if not hasattr(setup_mod, "setup_from_provenance"):
+        pytest.skip("summary.json records no provenance in this version")
+    run = tmp_path / "run"
+    assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--no-figures",
+                 "--out", str(run), "--set", "phases.0.duration_s=0.5",
+                 "--set", "phases.1.duration_s=0.5", "--set", "thrust_max=7"]) == 0
+    _, summary = _read_run(run)
+    plain = argparse.Namespace(scenario=None, params=None, sets=[])
+    assert _setup_of(summary, plain, run).plant_params.thrust_max_n == pytest.approx(7.0)
+    again = argparse.Namespace(scenario="hover", params=None, sets=[])
+    assert _setup_of(summary, again, run).plant_params.thrust_max_n == pytest.approx(12.0)
+    assert main(["plot", str(run)]) == 0

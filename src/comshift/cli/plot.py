@@ -25,10 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Draw a run's figures.png: position and attitude against their set points, push force "
             "(true, estimated, K_x dp) with each contact's impact peak, plate position, tilt and "
-            "per-rotor thrust in N against its limit. The platform and the wall are those of the "
-            "run's scenario (bundled, or --scenario FILE) with --params and --set as given to "
-            "simulate; pass the same ones, or the rotor limits and K_x dp are the default "
-            "platform's."
+            "per-rotor thrust in N against its limit. The platform and the wall are the run's own "
+            "where summary.json records them (its provenance); otherwise, or when --scenario, "
+            "--params or --set is given, those of the run's scenario (bundled, or --scenario "
+            "FILE) with --params and --set as given to simulate."
         ),
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by comshift simulate")
@@ -86,14 +86,18 @@ def _read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     return log, summary
 
 
-def _plot(args: argparse.Namespace) -> int:
+def _setup_of(summary: Mapping[str, Any], args: argparse.Namespace,
+              run_dir: Path) -> RunSetup:
+    """The run's setup: its recorded provenance, or the scenario with --params and --set."""
     from comshift.params.load import parse_assignment
     from comshift.scenarios import load_scenario
     from comshift.sim.setup import resolve
 
-    run_dir = Path(args.run_dir)
-    out = check_png_path(args.out) or run_dir / "figures.png"
-    log, summary = _read_run(run_dir)
+    prov = summary.get("provenance")
+    if isinstance(prov, dict) and not (args.scenario or args.params or args.sets):
+        from comshift.sim.setup import setup_from_provenance
+
+        return setup_from_provenance(prov)
     name = args.scenario or summary.get("scenario")
     if not name:
         raise ComshiftInputError(f"{run_dir}/summary.json names no scenario: pass --scenario")
@@ -105,8 +109,15 @@ def _plot(args: argparse.Namespace) -> int:
             f"{exc}; pass the run's scenario file with --scenario FILE"
         ) from None
     engine = summary.get("engine", "mujoco")
-    setup = resolve(scenario, params_file=args.params, sets=sets,
-                    engine=engine if isinstance(engine, str) else "mujoco")
+    return resolve(scenario, params_file=args.params, sets=sets,
+                   engine=engine if isinstance(engine, str) else "mujoco")
+
+
+def _plot(args: argparse.Namespace) -> int:
+    run_dir = Path(args.run_dir)
+    out = check_png_path(args.out) or run_dir / "figures.png"
+    log, summary = _read_run(run_dir)
+    setup = _setup_of(summary, args, run_dir)
     path = write_figures(log, summary, setup, out)
     print(f"wrote {path}")
     return 0
