@@ -27,7 +27,10 @@ ALLOWED = {
                "sweep", "jit", "rows", "errors"},
     "flight": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
                "errors"},
-    "bench": {"params", "model", "control", "scenarios", "sim", "jit", "rows", "errors"},
+    "envs": {"params", "model", "control", "scenarios", "estimation", "sim", "sweep", "jit",
+             "rows", "errors"},
+    "bench": {"params", "model", "control", "scenarios", "sim", "envs", "jit", "rows",
+              "errors"},
 }
 
 

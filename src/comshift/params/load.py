@@ -8,6 +8,7 @@ that names the field, the value and the rule.
 from __future__ import annotations
 
 import copy
+import functools
 import re
 from collections.abc import Mapping
 from importlib import resources
@@ -89,8 +90,14 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 
 
 def default_params_dict() -> dict[str, Any]:
-    """The bundled default parameter set as a plain nested dict."""
+    """The bundled default parameter set as a plain nested dict (a fresh copy per call)."""
     text = resources.files("comshift.params").joinpath("default.yaml").read_text(encoding="utf-8")
+    return copy.deepcopy(_parsed(text))
+
+
+@functools.lru_cache(maxsize=4)
+def _parsed(text: str) -> Any:
+    """``text`` parsed once (a resolve per episode of an environment parses it many times)."""
     return load_yaml_text(text)
 
 

@@ -32,6 +32,7 @@ from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import jit, pjit, prange
 from comshift.rows import Field, concat, row
 from comshift.sim import sensors as sn
+from comshift.sim.action import ACTION, action_output, action_reference
 from comshift.sim.log import LOG, write_log_row
 from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE
 from comshift.sim.outcomes import (
@@ -89,6 +90,7 @@ VEHICLE = concat(
     ("lc", LOOP_CONFIG), ("ls", LOOP_STATE), ("cc", CONFIG), ("cs", STATE), ("est", ESTIMATE),
     ("ref", REFERENCE), ("co", OUTPUT), ("pc", PLANT_CONFIG), ("ps", PLANT_STATE),
     ("pw", PLANT_WORK), ("tr", TRUTH), ("mc", MJ_CONFIG), ("ms", MJ_STATE), ("wk", SCRATCH),
+    ("act", ACTION),
 )
 #: Sizes of the vehicle row's blocks (``veh[V.cc:V.cc + VN.cc]`` is the controller's config).
 VN = VEHICLE.n
@@ -117,6 +119,9 @@ def sensor_rows(veh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     """Steps 1-2 of a control period: set point, estimate, controller.
 
+    An external action (the vehicle's ``act`` block, :mod:`comshift.sim.action`; none by
+    default) changes the set point before the controller and its command after it.
+
     Args:
         veh: vehicle row; its output row holds the command afterwards.
         plans: (n_phases, PLAN.size) phase table.
@@ -132,10 +137,12 @@ def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     kp = phase_index(plans, int(ls[LS.phase]), t)
     ls[LS.phase] = kp
     reference_at(plans[kp], t, ref)
+    act = veh[V.act:V.act + VN.act]
+    action_reference(act, plans[kp], ref)
     sn.sensors_estimate(veh[V_SC:V_SS], veh[V_SS:], tr, est)
     ls[LS.pending] = 1.0
-    return ctrl_step(veh[V.cc:V.cc + VN.cc], veh[V.cs:V.cs + VN.cs], est, ref,
-                     veh[V.co:V.co + VN.co])
+    cc, co = veh[V.cc:V.cc + VN.cc], veh[V.co:V.co + VN.co]
+    return action_output(act, cc, co, ctrl_step(cc, veh[V.cs:V.cs + VN.cs], est, ref, co))
 
 
 @jit

@@ -209,6 +209,37 @@ def _kernel(veh: Vehicle, noise: _Noise, log: np.ndarray) -> Callable[[int], int
                                         m._address, d._address)
 
 
+def stepper(veh: Vehicle, log: np.ndarray, chunk: int) -> Callable[[int], int]:
+    """The engine's kernel for one vehicle as ``advance(k_end) -> status``, loaded now.
+
+    ``advance`` runs the vehicle to control step ``k_end`` (or its stop), refilling the sensor
+    noise from ``veh.rng`` and handing the steps that need it to the bounded allocator, and
+    returns :data:`comshift.sim.loop.ST_OK` or :data:`comshift.sim.loop.ST_WARNING` (MuJoCo
+    raised a warning). :func:`run` and the environments of :mod:`comshift.envs` drive a vehicle
+    through it.
+
+    Args:
+        veh: from :func:`pack_vehicle`.
+        log: (n_ctrl, LOG.size) log (or (1, LOG.size) when the vehicle does not record).
+        chunk: control steps per call the noise buffer is sized for.
+    """
+    noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
+    call = _kernel(veh, noise, log)
+    ss = veh.row[lp.V_SS:]
+
+    def advance(k_end: int) -> int:
+        status = call(k_end)
+        while status != lp.ST_OK and status != lp.ST_WARNING:
+            if status == lp.ST_NEED_NOISE:
+                noise.refill(ss)
+            else:
+                veh.fix_allocation()
+            status = call(k_end)
+        return status
+
+    return advance
+
+
 def run(
     setup: RunSetup,
     *,
@@ -233,10 +264,8 @@ def run(
     veh = pack_vehicle(setup)
     log = new_log(veh.n_ctrl)
     chunk = 1 if on_step is not None else max(1, round(CHUNK_S * veh.rate))
-    noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
-    call = _kernel(veh, noise, log)
+    advance = stepper(veh, log, chunk)
     ls = veh.part("ls", lp.LOOP_STATE.size)
-    ss = veh.row[lp.V_SS:]
     LS = lp.LS
     bar = _progress(veh.n_ctrl, setup.scenario.name, progress)
     warning: str | None = None
@@ -247,13 +276,7 @@ def run(
         while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
             k0 = int(ls[LS.k])
             k_end = min(k0 + chunk, veh.n_ctrl)
-            status = call(k_end)
-            while status != lp.ST_OK and status != lp.ST_WARNING:
-                if status == lp.ST_NEED_NOISE:
-                    noise.refill(ss)
-                else:
-                    veh.fix_allocation()
-                status = call(k_end)
+            status = advance(k_end)
             if bar is not None:
                 bar.update(int(ls[LS.k]) - k0)
             if status == lp.ST_WARNING:
@@ -319,4 +342,4 @@ def _progress(total: int, name: str, enabled: bool) -> Any:
     return tqdm(total=total, desc=f"simulate {name}", unit="step", delay=2.0, leave=False)
 
 
-__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run"]
+__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run", "stepper"]
