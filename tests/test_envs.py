@@ -1,0 +1,195 @@
+"""The Gymnasium environments: API conformance, determinism, equality with simulate and fleets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import comshift  # noqa: E402
+from comshift.control.law import CONFIG  # noqa: E402
+from comshift.envs import core  # noqa: E402
+from comshift.envs.single import ComshiftEnv  # noqa: E402
+from comshift.errors import ComshiftInputError  # noqa: E402
+from comshift.scenarios import load_scenario  # noqa: E402
+from comshift.sim import loop as lp  # noqa: E402
+
+#: push_map shortened: 2 s of plate travel (to 0.02 m at 10 mm/s) and 2 s of hold.
+SHORT = {"phases.plate.duration_s": 2.0, "phases.plate.settle_s": 1.0,
+         "phases.plate.plate_target_m": 0.02, "phases.hold.duration_s": 2.0,
+         "phases.hold.settle_s": 1.0}
+#: The robustness study's randomisation (studies/push_map_robust.yaml).
+ROBUST = ("friction=uniform:0.2:0.8", "thrust_max=uniform:6:12", "latency=uniform:0.005:0.04")
+
+
+def test_registered_ids_make_both_envs():
+    for env_id in ("comshift/Push-v1", "comshift/Hover-v1"):
+        env = gym.make(env_id, action="residual", periods=5)
+        obs, info = env.reset(seed=0)
+        assert obs.shape == (core.OBS_SIZE,) and info["outcome"] == "complete"
+        env.close()
+    assert gym.make("comshift/Push-v1").unwrapped.task.pushing
+    assert not gym.make("comshift/Hover-v1").unwrapped.task.pushing
+
+
+@pytest.mark.parametrize("scenario", ["push_map", "hover"])
+@pytest.mark.parametrize("action", core.ACTIONS)
+def test_check_env_passes(scenario, action):
+    env = ComshiftEnv(scenario, action, periods=10, draws=ROBUST[:1] if scenario == "push_map"
+                      else ())
+    check_env(env, skip_render_check=True)
+
+
+def test_bad_keywords_are_input_errors():
+    for kw in ({"action": "mid"}, {"engine": "bullet"}, {"periods": 0},
+               {"draws": ["friction=uniform:0.8:0.2"]}, {"draws": ["nope=uniform:0:1"]},
+               {"sets": {"thrust_max": -1.0}}):
+        with pytest.raises(ComshiftInputError):
+            ComshiftEnv("push_map", **kw)
+
+
+def _episode(env, seed, n_steps):
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(n_steps):
+        obs, r, te, tr, info = env.step(env.action_space.sample())
+        out.append(np.r_[obs, r, te, tr])
+        if te or tr:
+            break
+    return np.concatenate(out), info
+
+
+def test_same_seed_same_episode_other_seed_other_draws():
+    env = ComshiftEnv("push_map", "residual", sets=SHORT, draws=ROBUST, periods=50)
+    a, ia = _episode(env, 7, 40)
+    b, ib = _episode(env, 7, 40)
+    c, ic = _episode(env, 8, 40)
+    assert np.array_equal(a, b) and ia["draws"] == ib["draws"]
+    assert ia["draws"] != ic["draws"] and not np.array_equal(a[:100], c[:100])
+    lo_hi = {"friction": (0.2, 0.8), "thrust_max": (6, 12), "latency": (0.005, 0.04)}
+    for k, (lo, hi) in lo_hi.items():
+        assert lo <= ia["draws"][k] <= hi
+
+
+def _simulate_log(scenario, sets):
+    setup = comshift.resolve(load_scenario(scenario), sets=sets, engine="reference")
+    return comshift.run(setup, observer=False).log
+
+
+def _assert_logs_equal(got, want):
+    assert len(got) == len(want) and list(got.columns) == list(want.columns)
+    for col in want.columns:  # every column: truth, estimate, set point, command, diagnostics
+        np.testing.assert_allclose(got[col].to_numpy(float), want[col].to_numpy(float), rtol=0,
+                                   atol=1e-9, err_msg=col)
+
+
+def test_high_interface_with_the_schedule_reproduces_simulate():
+    env = ComshiftEnv("push_map", "high", periods=1)
+    seed = env.task.scenario.seed
+    env.reset(seed=0, options={"noise_seed": seed})
+    done = False
+    steps = 0
+    while not done:
+        _, _, te, tr, info = env.step(env.scheduled_action())
+        done = te or tr
+        steps += 1
+    assert tr and info["outcome"] == "complete"
+    assert steps == round(env.task.scenario.duration_s * 250)
+    _assert_logs_equal(env.log(), _simulate_log("push_map", {}))
+
+
+def test_zero_residual_reproduces_simulate_at_any_step_length():
+    env = ComshiftEnv("push_map", "residual", periods=37, sets=SHORT)
+    env.reset(seed=0, options={"noise_seed": env.task.scenario.seed})
+    while True:
+        _, _, te, tr, _ = env.step(np.zeros(4))
+        if te or tr:
+            break
+    _assert_logs_equal(env.log(), _simulate_log("push_map", SHORT))
+
+
+def test_high_push_depth_sets_the_steady_force():
+    """In steady contact the impedance gives f_n = K_x dp (friction acts along the wall)."""
+    k_x = None
+    forces = {}
+    for dp in (0.3, 0.5):
+        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=25)
+        env.reset(seed=1)
+        k_x = float(env.unwrapped._veh.part("cc", CONFIG.size)[CONFIG.ix.K_p])
+        f = []
+        while True:
+            sched = env.scheduled_action()
+            t = env.unwrapped._veh.row[lp.V.ls + lp.LS.k] / 250.0
+            a = np.array([dp if t >= 8.0 else sched[0], sched[1]])
+            _, _, te, tr, info = env.step(a)
+            if info["t"] > 10.0:
+                f.append(info["f_n"])
+            if te or tr:
+                break
+        assert not te
+        forces[dp] = np.mean(f[-5:])
+    for dp, f in forces.items():
+        assert f == pytest.approx(k_x * dp, rel=0.03)
+
+
+def test_low_interface_bypasses_the_controller():
+    env = ComshiftEnv("hover", "low", periods=5)
+    env.reset(seed=0)
+    u = np.array([0.5, 0.6, 0.7, 0.55, 0.65, 0.45, 0.5, 0.6, 0.5])
+    env.step(u)
+    log = env.log()
+    cc = env.unwrapped._veh.part("cc", CONFIG.size)
+    w_max = np.sqrt(cc[CONFIG.ix.lambda_max])
+    a_min, a_max = cc[CONFIG.ix.a_min], cc[CONFIG.ix.a_max]
+    for i in range(8):
+        np.testing.assert_allclose(log[f"omega_cmd_{i + 1}_rad_s"], u[i] * w_max, rtol=1e-14)
+    np.testing.assert_allclose(log["tilt_cmd_rad"], a_min + 0.75 * (a_max - a_min), rtol=1e-14)
+
+
+def test_high_plate_target_moves_the_plate():
+    end = {}
+    for goal in (None, 0.1):
+        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=250)
+        env.reset(seed=0)
+        while True:
+            a = env.scheduled_action()
+            _, _, te, tr, info = env.step(np.array([a[0], a[1] if goal is None else goal]))
+            if te or tr:
+                break
+        end[goal] = info["plate_l"]
+    assert end[None] == pytest.approx(0.02, abs=2e-3)  # the schedule's target
+    assert end[0.1] > end[None] + 1e-3  # further, within the rate limit
+
+
+def test_render_gives_an_rgb_frame():
+    from comshift.sim.video import gl_unavailable_reason
+
+    reason = gl_unavailable_reason()
+    if reason is not None:
+        pytest.skip(reason)
+    env = ComshiftEnv("hover", "residual", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    env.close()
+
+
+def test_packed_vehicle_reuse_equals_a_fresh_pack():
+    """Episodes without draws copy one packed vehicle: the same row as resolve + pack."""
+    from comshift.sim.run import pack_vehicle
+
+    task = core.make_task("push_map", sets=SHORT)
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        veh, draws = core.new_vehicle(task, rng)
+        fresh = pack_vehicle(comshift.resolve(task.scenario, sets=SHORT, engine="reference",
+                                              seed=draws["noise_seed"]), record=False)
+        same = np.ones(veh.row.size, bool)  # the env writes the action and first set point
+        for block in ("act", "ref"):
+            same[lp.VEHICLE.slice(block)] = False
+        assert np.array_equal(veh.row[same], fresh.row[same])
+        assert veh.rng.standard_normal() == fresh.rng.standard_normal()
