@@ -13,6 +13,7 @@ import comshift  # noqa: E402
 from comshift.control.law import CONFIG  # noqa: E402
 from comshift.envs import core  # noqa: E402
 from comshift.envs.single import ComshiftEnv  # noqa: E402
+from comshift.envs.vector import ComshiftVectorEnv  # noqa: E402
 from comshift.errors import ComshiftInputError  # noqa: E402
 from comshift.scenarios import load_scenario  # noqa: E402
 from comshift.sim import loop as lp  # noqa: E402
@@ -49,6 +50,8 @@ def test_bad_keywords_are_input_errors():
                {"sets": {"thrust_max": -1.0}}):
         with pytest.raises(ComshiftInputError):
             ComshiftEnv("push_map", **kw)
+    with pytest.raises(ComshiftInputError):
+        ComshiftVectorEnv(2, engine="mujoco")
 
 
 def _episode(env, seed, n_steps):
@@ -165,6 +168,46 @@ def test_high_plate_target_moves_the_plate():
     assert end[0.1] > end[None] + 1e-3  # further, within the rate limit
 
 
+def _single_run(seed, kw, actions, n_env_steps):
+    """One single env driven as a NEXT_STEP autoreset vector slot."""
+    env = ComshiftEnv(**kw, record=False)
+    obs, _ = env.reset(seed=seed)
+    rows, done = [np.r_[obs, 0.0, 0.0, 0.0]], False
+    for a in actions[:n_env_steps]:
+        if done:
+            obs, _ = env.reset()
+            rows.append(np.r_[obs, 0.0, 0.0, 0.0])
+            done = False
+            continue
+        obs, r, te, tr, _ = env.step(a)
+        rows.append(np.r_[obs, r, te, tr])
+        done = te or tr
+    return rows
+
+
+def test_vector_env_equals_single_envs_step_for_step():
+    kw = {"scenario": "push_map", "action": "high", "sets": SHORT, "draws": ROBUST,
+          "periods": 250}
+    n, steps = 3, 40
+    venv = ComshiftVectorEnv(n, **kw)
+    rng = np.random.default_rng(5)
+    lo, hi = venv.task.action_low_high
+    actions = rng.uniform(lo, hi, (steps, n, lo.size))
+    actions[:, :, 0] = rng.uniform(0.0, 1.4, (steps, n))  # some pushes saturate, some hold
+    obs, _ = venv.reset(seed=11)
+    got = [[np.r_[o, 0.0, 0.0, 0.0]] for o in obs]
+    resets = 0
+    for k in range(steps):
+        obs, r, te, tr, _ = venv.step(actions[k])
+        resets += int((te | tr).sum())
+        for i in range(n):
+            got[i].append(np.r_[obs[i], r[i], te[i], tr[i]])
+    assert resets >= n  # every slot ended an episode at least once
+    for i in range(n):
+        want = _single_run(11 + i, kw, actions[:, i], steps)
+        np.testing.assert_array_equal(np.array(got[i]), np.array(want))
+
+
 def test_render_gives_an_rgb_frame():
     from comshift.sim.video import gl_unavailable_reason
 
@@ -193,3 +236,13 @@ def test_packed_vehicle_reuse_equals_a_fresh_pack():
             same[lp.VEHICLE.slice(block)] = False
         assert np.array_equal(veh.row[same], fresh.row[same])
         assert veh.rng.standard_normal() == fresh.rng.standard_normal()
+
+
+def test_make_vec_uses_the_compiled_vector_env():
+    venv = gym.make_vec("comshift/Push-v1", num_envs=4, vectorization_mode="vector_entry_point",
+                        action="residual", sets=SHORT, periods=100)
+    assert isinstance(venv.unwrapped, ComshiftVectorEnv)
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (4, core.OBS_SIZE)
+    obs, r, _, _, info = venv.step(np.zeros((4, 4)))
+    assert obs.shape == (4, core.OBS_SIZE) and r.shape == (4,) and info["f_n"].shape == (4,)

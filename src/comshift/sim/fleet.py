@@ -33,7 +33,7 @@ import numpy as np
 
 from comshift.control import law
 from comshift.control.types import OUTPUT, REFERENCE
-from comshift.jit import jit
+from comshift.jit import jit, pjit, prange
 from comshift.params import with_overrides
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
@@ -348,6 +348,26 @@ def _mj_state(plant: Any) -> np.ndarray:
     st = np.empty(mujoco.mj_stateSize(plant.model, spec))
     mujoco.mj_getState(plant.model, plant.data, st, spec)
     return st
+
+
+@pjit
+def run_reference_to(vehs: np.ndarray, plans: np.ndarray, noise: np.ndarray, logs: np.ndarray,
+                     k_end: np.ndarray, status: np.ndarray) -> None:
+    """:func:`comshift.sim.loop.reference_vehicle` for N vehicles, each to its own step.
+
+    :func:`comshift.sim.loop.run_reference` with a control step per vehicle (vehicles that
+    restart at different times, as in the vector environment of :mod:`comshift.envs`).
+
+    Args:
+        vehs: (N, vehicle size) vehicle rows.
+        plans: (n_phases, PLAN.size) phase table, shared.
+        noise: (N, M) standard normals, one row per vehicle.
+        logs: (N, n_ctrl, LOG.size) logs, or (N, 1, LOG.size) when not recording.
+        k_end: (N,) int64, first control step not to run, per vehicle.
+        status: (N,) int64, written: the status of each vehicle.
+    """
+    for i in prange(vehs.shape[0]):
+        status[i] = lp.reference_vehicle(vehs[i], plans, noise[i], logs[i], k_end[i])
 
 
 # ------------------------------------------------------------------------------------------

@@ -1,0 +1,183 @@
+"""N vehicles as one Gymnasium ``VectorEnv``, stepped inside the compiled batch loop.
+
+The vehicles' rows are stacked into one (N, width) array and every step advances all of them
+in one parallel kernel (:func:`comshift.sim.fleet.run_reference_to`: the loop of
+:func:`comshift.sim.loop.reference_vehicle` under ``prange``), not N Python environments. Each
+vehicle has its own parameters, draws and sensor-noise generator; environment i seeded ``s + i``
+(``reset(seed=s)``) is the single environment :class:`~comshift.envs.single.ComshiftEnv`
+seeded ``s + i``, step for step (tested). Vehicles whose sensor delay lines differ (a drawn
+latency) are padded to the widest row (the sensor kernels index their own layout).
+
+Autoreset: Gymnasium's ``NEXT_STEP`` mode; the step after a vehicle's episode ended resets it
+(its own generator, its next draws) and returns its first observation with reward 0.
+Reference plant only (MuJoCo's batches step whole control periods in ``mujoco.batch``; not
+wired here).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from comshift.envs import core
+from comshift.errors import ComshiftInputError
+from comshift.sim import loop as lp
+from comshift.sim import sensors as sn
+from comshift.sim.fleet import run_reference_to
+from comshift.sim.log import LOG
+
+V, LS = lp.V, lp.LS
+
+
+class ComshiftVectorEnv(VectorEnv):
+    """``num_envs`` vehicles of one task in one compiled kernel (reference plant).
+
+    Args:
+        num_envs: number of vehicles N.
+        scenario, action, periods, sets, draws, params_file, residual_m, residual_plate_m:
+            as :class:`~comshift.envs.single.ComshiftEnv`.
+        engine: ``reference`` only.
+
+    Raises:
+        ComshiftInputError: a bad keyword, or another engine.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.NEXT_STEP,
+                                          "render_modes": []}
+
+    def __init__(self, num_envs: int, scenario: str = "push_map", action: str = "high", *,
+                 engine: str = "reference", periods: int = core.STEP_PERIODS,
+                 sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
+                 params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
+                 residual_plate_m: float = core.RESIDUAL_PLATE_M,
+                 render_mode: str | None = None) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number >= 1")
+        if engine != "reference":
+            raise ComshiftInputError(f"engine={engine!r}: the vector environment runs the "
+                                     "reference plant only")
+        self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
+                                   sets=sets, draws=draws, params_file=params_file,
+                                   residual_m=residual_m, residual_plate_m=residual_plate_m)
+        self.num_envs = num_envs
+        lo, hi = self.task.action_low_high
+        self.single_action_space = spaces.Box(lo, hi, dtype=np.float64)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.OBS_SIZE,),
+                                                   dtype=np.float64)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.render_mode = render_mode
+        self._rngs: list[np.random.Generator] = []
+        self._vehicles: list[Any] = []
+        self.vehs = np.zeros((0, 0))
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._draws: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start every vehicle's episode.
+
+        Args:
+            seed: an int s seeds environment i with s + i; a list seeds each; None draws.
+            options: as the single environment's (``sets``, ``noise_seed``), for every
+                vehicle; ``mask`` ((N,) bool) resets only those vehicles.
+        """
+        options = dict(options or {})
+        mask = options.pop("mask", None)
+        if seed is None or isinstance(seed, int):
+            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ComshiftInputError(f"reset(seed=...): {len(seeds)} seeds for "
+                                         f"{self.num_envs} environments")
+        first = not self._rngs
+        if first:
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            self._vehicles = [None] * self.num_envs
+        ids = range(self.num_envs) if mask is None or first else np.nonzero(mask)[0]
+        for i in ids:
+            if not first and seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+            self._new(int(i), options)
+        self._autoreset[:] = False
+        return core.observe(self.vehs), self._info(np.zeros(self.num_envs, bool))
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray, dict[str, Any]]:
+        """Advance every vehicle ``periods`` control periods (those due an autoreset restart)."""
+        restart = np.nonzero(self._autoreset)[0]
+        for i in restart:
+            self._new(int(i), {})
+        core.set_action(self.vehs, self.task, actions)
+        k_end = core.step_end(self.vehs, self.task)
+        k_end[restart] = self.vehs[restart, V.ls + LS.k].astype(np.int64)
+        self._advance(k_end)
+        warned = np.zeros(self.num_envs, bool)
+        terminated, truncated = core.finished(self.vehs, warned)
+        rew = core.reward(self.vehs, self.task, terminated)
+        rew[restart] = 0.0
+        terminated[restart] = False
+        truncated[restart] = False
+        self._autoreset = terminated | truncated
+        return core.observe(self.vehs), rew, terminated, truncated, self._info(warned)
+
+    # ------------------------------------------------------------------ internals
+    def _new(self, i: int, options: Mapping[str, Any]) -> None:
+        """A new episode's vehicle in slot i (from its own generator), with a fresh noise row."""
+        veh, self._draws[i] = core.new_vehicle(self.task, self._rngs[i], options)
+        width = max(veh.row.size, self.vehs.shape[1] if self.vehs.size else 0)
+        if not self.vehs.size:
+            self.vehs = np.zeros((self.num_envs, width))
+            self._noise = np.zeros((self.num_envs, self._noise_size(veh)))
+            self._table = veh.table
+            self._status = np.zeros(self.num_envs, dtype=np.int64)
+            self._logs = np.zeros((self.num_envs, 1, LOG.size))
+        elif width > self.vehs.shape[1]:
+            self.vehs = np.pad(self.vehs, ((0, 0), (0, width - self.vehs.shape[1])))
+        if not np.array_equal(veh.table, self._table):
+            raise ComshiftInputError("the vehicles of a vector environment must share the "
+                                     "scenario's phases (a draw or set changed them)")
+        self.vehs[i] = 0.0
+        self.vehs[i, :veh.row.size] = veh.row
+        self._vehicles[i] = veh
+        self._noise[i] = veh.rng.standard_normal(self._noise.shape[1])
+        sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
+
+    def _noise_size(self, veh: Any) -> int:
+        return 2 * self.task.periods * veh.n_sub * sn.NOISE_PER_STEP
+
+    def _advance(self, k_end: np.ndarray) -> None:
+        """Run the kernel to ``k_end`` (N,), refilling noise and allocating where asked."""
+        while True:
+            run_reference_to(self.vehs, self._table, self._noise, self._logs, k_end,
+                             self._status)
+            if (self._status == lp.ST_OK).all():
+                return
+            for i in np.nonzero(self._status == lp.ST_NEED_NOISE)[0]:
+                self._refill(int(i))
+            for i in np.nonzero(self._status == lp.ST_NEED_ALLOCATION)[0]:
+                veh = self._vehicles[i]
+                replace(veh, row=self.vehs[i]).fix_allocation()
+
+    def _refill(self, i: int) -> None:
+        """Vehicle i's noise row: its unread numbers, then new ones from its generator."""
+        ss = self.vehs[i, lp.V_SS:]
+        c = sn.noise_cursor(ss)
+        m = self._noise.shape[1]
+        self._noise[i, :m - c] = self._noise[i, c:]
+        self._noise[i, m - c:] = self._vehicles[i].rng.standard_normal(c)
+        sn.reset_noise_cursor(ss)
+
+    def _info(self, warned: np.ndarray) -> dict[str, Any]:
+        info: dict[str, Any] = core.truth_info(self.vehs)
+        info["outcome"] = np.array(core.outcome_names(self.vehs, warned))
+        return info
