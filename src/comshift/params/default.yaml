@@ -12,12 +12,15 @@ geometry:
   frame_length_m: 0.40          # assumed: plate must reach (m/m_S) L = 0.48 m
   plate_length_m: 0.10          # assumed
 inertia:
-  model: fit                    # paper's regression (eq. inertia); rigid_body = parallel axis
+  model: auto                   # auto: the paper's fits for the paper's masses and geometry,
+                                #   else layout (computed); fit | rigid_body | layout by name
   ixx_kgm2: 0.0444              # paper
   iyy0_kgm2: 0.0538             # paper
   izz0_kgm2: 0.0795             # paper
   iyy_slope_kg: 0.49            # paper
   izz_slope_kg: 0.52            # paper
+  rotor_mass_fraction: 0.5      # assumed (layout): share of m - m_S at the rotors
+  core_box_per_frame: [1.848860, 0.814403, 0.988542]  # assumed (layout): fitted to the paper's I0
 rotor:
   k_t: 1.2e-5                   # assumed, N/(rad/s)^2: 10" propeller
   k_b: 2.04e-7                  # assumed, N m/(rad/s)^2: k_b/k_t = 0.017 m
@@ -36,6 +39,14 @@ contact:
   stiffness_n_m: 3000.0         # assumed: foam, much stiffer than K_x
   damping_ns_m: 30.0            # assumed
   friction: 0.4                 # assumed
+aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 12); defaults off
+  pair_efficiency: [1.0, 1.0, 1.0, 1.0]   # assumed: lower-rotor thrust x this, pairs (1,6) (2,7) (3,8) (4,5)
+  pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs
+  battery_sag_per_s: 0.0        # assumed: thrust ceiling falls by this fraction per second (0 = off)
+  battery_sag_floor: 0.7        # assumed: the ceiling never falls below this fraction
+  wake_loss: 0.0                # assumed: back-rotor thrust x (1 - c_w sin^2 a) (0 = off)
+  wall_effect_gain: 0.0         # assumed: front rotors x 1 / (1 - g (R/4d)^2) (0 = off, 1 = full)
+  rotor_radius_m: 0.127         # assumed: 10" propeller
 control:
   rate_hz: 250.0                # paper
   K_p: [22.0, 22.0, 80.0]       # paper, N/m
