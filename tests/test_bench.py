@@ -47,3 +47,15 @@ def test_bench_command_is_registered(capsys):
     except SystemExit as exc:
         assert exc.code == 0
     assert "--quick" in capsys.readouterr().out
+
+
+def test_gym_bench_rows():
+    import pytest
+
+    pytest.importorskip("gymnasium")
+    rows = bench.bench_gym((1, 3), {1: 0.2, 3: 0.1})
+    assert [r["n"] for r in rows] == [1, 3]
+    assert [r["steps"] for r in rows] == [2, 1]  # 0.1 s per environment step
+    for r in rows:
+        assert r["complete_fraction"] == 1.0
+        assert r["vehicle_steps_per_s"] == pytest.approx(100 * r["env_steps_per_s"])

@@ -27,6 +27,13 @@
     included: ``reference`` and ``mujoco``, each a list of ``{"n", "vehicle_steps_per_s",
     "sim_time_s", "wall_time_s", "complete_fraction"}``. A vehicle-step is one 1 ms physics step
     of one vehicle (with a quarter of a 250 Hz control step).
+``gym``
+    The vector environment (:class:`comshift.envs.vector.ComshiftVectorEnv`, ``high`` actions
+    holding the batch scenario's dp = 0.4 m, 25 control periods per environment step) on the
+    same scenario and sizes as ``batch.reference``, timed in the same run: ``reference``, a
+    list of ``{"n", "env_steps_per_s", "vehicle_steps_per_s", "steps", "reset_s",
+    "complete_fraction"}`` (``reset_s``: the wall time of the first ``reset``, not in the
+    rates); None without Gymnasium (``pip install 'comshift[gym]'``).
 ``targets``
     Each target of the speed issue: ``value``, ``target``, ``met``.
 ``machine``
@@ -223,6 +230,43 @@ def bench_batch(engine: str, sizes: tuple[int, ...], sim_s: dict[int, float]) ->
     return rows
 
 
+def bench_gym(sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict] | None:
+    """Throughput of the vector environment at each N (see ``gym`` in the module docstring).
+
+    Returns:
+        One row per N, or None when Gymnasium is not installed.
+    """
+    try:
+        from comshift.envs.vector import ComshiftVectorEnv
+    except ImportError:
+        return None
+    from comshift.sim.run import control_rate
+    from comshift.sim.setup import resolve
+
+    rate, n_sub = control_rate(resolve(batch_scenario(1.0), engine="reference"))
+    rows = []
+    for n in sizes:
+        venv = ComshiftVectorEnv(n, batch_scenario(1.0), "high")
+        h = venv.task.periods / rate  # one environment step [s]
+        steps = max(1, round(sim_s[n] / h))
+        # a warm-up step (loads the kernel), then the timed ones, all before the scenario ends
+        venv = ComshiftVectorEnv(n, batch_scenario((steps + 2) * h), "high")
+        t0 = time.perf_counter()
+        venv.reset(seed=n)
+        reset_s = time.perf_counter() - t0
+        act = np.tile([0.4, 0.0], (n, 1))
+        venv.step(act)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            info = venv.step(act)[4]
+        wall = time.perf_counter() - t0
+        rows.append({"n": n, "env_steps_per_s": n * steps / wall,
+                     "vehicle_steps_per_s": n * steps * venv.task.periods * n_sub / wall,
+                     "steps": steps, "reset_s": reset_s,
+                     "complete_fraction": float(np.mean(info["outcome"] == "complete"))})
+    return rows
+
+
 def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
     """All benchmarks (see the module docstring for the keys)."""
     import mujoco
@@ -245,6 +289,7 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
         mj_s = {1: 2.0, 100: 1.0, 1000: 0.5, 10000: 0.2}
     out["batch"] = {"reference": bench_batch("reference", ref_sizes, ref_s),
                     "mujoco": bench_batch("mujoco", mj_sizes, mj_s)}
+    out["gym"] = {"reference": bench_gym(ref_sizes, ref_s)}
     out["targets"] = targets(out)
     return out
 

@@ -130,6 +130,14 @@ class ComshiftVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         return core.observe(self.vehs), rew, terminated, truncated, self._info(warned)
 
+    def scheduled_actions(self) -> np.ndarray:
+        """(N, action size): each vehicle's high-level action of the scenario's own schedule.
+
+        See :meth:`comshift.envs.single.ComshiftEnv.scheduled_action`.
+        """
+        return np.stack([core.scheduled_action(self.vehs[i], self._table, self.task)
+                         for i in range(self.num_envs)])
+
     # ------------------------------------------------------------------ internals
     def _new(self, i: int, options: Mapping[str, Any]) -> None:
         """A new episode's vehicle in slot i (from its own generator), with a fresh noise row."""
