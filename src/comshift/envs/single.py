@@ -48,6 +48,9 @@ class ComshiftEnv(gym.Env):
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    #: Tracking camera of :meth:`render`: distance [m], azimuth [deg], elevation [deg] (from
+    #: the vehicle's side of the wall, which faces -x_W).
+    camera: ClassVar[tuple[float, float, float]] = (2.5, -60.0, -20.0)
 
     def __init__(self, scenario: str = "push_map", action: str = "high", *,
                  engine: str = "reference", periods: int = core.STEP_PERIODS,
@@ -131,7 +134,7 @@ class ComshiftEnv(gym.Env):
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = plant.model.body("airframe").id
-        cam.distance, cam.azimuth, cam.elevation = 2.5, -120.0, -20.0
+        cam.distance, cam.azimuth, cam.elevation = self.camera
         self._renderer.update_scene(plant.data, cam)
         return self._renderer.render()
 
