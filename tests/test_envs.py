@@ -44,6 +44,11 @@ def test_check_env_passes(scenario, action):
     check_env(env, skip_render_check=True)
 
 
+def test_check_env_passes_on_mujoco():
+    check_env(ComshiftEnv("push_map", "high", engine="mujoco", periods=10),
+              skip_render_check=True)
+
+
 def test_bad_keywords_are_input_errors():
     for kw in ({"action": "mid"}, {"engine": "bullet"}, {"periods": 0},
                {"draws": ["friction=uniform:0.8:0.2"]}, {"draws": ["nope=uniform:0:1"]},
