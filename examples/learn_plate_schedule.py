@@ -20,9 +20,11 @@ is one vehicle of one :class:`~comshift.envs.vector.ComshiftVectorEnv` (one comp
 
 The comparison, on ``N_TEST`` held-out draws (other seeds): the paper's fixed plate (0.18 m), the
 best fixed plate of the grid 0, 0.03, ..., 0.18 m (chosen on the training draws, as the learned
-schedule is) and the learned schedule.
+schedule is), the most robust plate of the robustness map (0.15 m, README) and the learned
+schedule; with ``--mujoco-test N`` all of them again on the first N
+held-out draws on MuJoCo (single environments: a transfer test, trained on the reference plant).
 
-    PYTHONPATH=src python examples/learn_plate_schedule.py [--quick] [--out results.json]
+    PYTHONPATH=src python examples/learn_plate_schedule.py [--quick] [--mujoco-test N] [--out F]
 """
 
 from __future__ import annotations
@@ -48,6 +50,9 @@ DRAWS = ("friction=uniform:0.2:0.8", "latency=uniform:0.005:0.04")
 KNOTS_DP = np.linspace(0.4, DP_TOP, 4)
 PLATE_MAX = 0.18
 PERIODS = 25  # 0.1 s per environment step
+#: The most robust plate position for the largest pushes of the robustness map (README,
+#: "Robustness": ``comshift sweep --study studies/push_map_robust.yaml``, MuJoCo).
+ROBUST_MAP_BEST = ("robustness_map_best_0.15", 0.15)
 
 
 def evaluate(schedules: np.ndarray, seeds: list[int]) -> dict[str, np.ndarray]:
@@ -150,12 +155,12 @@ def summary(res: dict[str, np.ndarray], i: int, dps: tuple[float, ...]) -> dict:
 
 
 def main() -> None:
-    """Train, pick the best fixed plate, evaluate all three on held-out draws, print JSON."""
+    """Train, pick the best fixed plate, evaluate the policies on held-out draws, print JSON."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small populations (a smoke test)")
     ap.add_argument("--out", help="write the results as JSON here")
     ap.add_argument("--mujoco-test", type=int, default=0, metavar="N",
-                    help="also evaluate the three policies on the first N held-out draws on "
+                    help="also evaluate the policies on the first N held-out draws on "
                          "MuJoCo (trained on the reference plant: a transfer test)")
     args = ap.parse_args()
     n_train, n_test = (4, 6) if args.quick else (12, 40)
@@ -169,7 +174,8 @@ def main() -> None:
     train_fixed = evaluate(np.repeat(fixed[:, None], 4, axis=1), train)
     best_fixed = float(fixed[np.argmax(train_fixed["largest_push_N"].mean(axis=1))])
     policies = {"paper_fixed_0.18": np.full(4, 0.18), f"best_fixed_{best_fixed:g}":
-                np.full(4, best_fixed), "learned": learned}
+                np.full(4, best_fixed), ROBUST_MAP_BEST[0]: np.full(4, ROBUST_MAP_BEST[1]),
+                "learned": learned}
     res = evaluate(np.stack(list(policies.values())), test)
     dps = (1.0, 1.1, 1.2, 1.3)
     out = {"train_draws": n_train, "test_draws": n_test, "schedule_dp_m": KNOTS_DP.tolist(),

@@ -59,3 +59,5 @@ def test_gym_bench_rows():
     for r in rows:
         assert r["complete_fraction"] == 1.0
         assert r["vehicle_steps_per_s"] == pytest.approx(100 * r["env_steps_per_s"])
+    (mj,) = bench.bench_gym_mujoco(0.2)
+    assert mj["n"] == 1 and mj["steps"] == 2 and mj["complete_fraction"] == 1.0

@@ -251,3 +251,17 @@ def test_make_vec_uses_the_compiled_vector_env():
     assert obs.shape == (4, core.OBS_SIZE)
     obs, r, _, _, info = venv.step(np.zeros((4, 4)))
     assert obs.shape == (4, core.OBS_SIZE) and r.shape == (4,) and info["f_n"].shape == (4,)
+
+
+def test_draws_reach_one_copy_for_model_error():
+    """A controller-only draw changes the controller's mass, not the plant's (model error)."""
+    task = core.make_task("push_map", draws=["controller.mass.total_kg=uniform:3.0:3.6"])
+    rng = np.random.default_rng(0)
+    masses = set()
+    for _ in range(3):
+        veh, draws = core.new_vehicle(task, rng)
+        m_ctrl = veh.part("cc", CONFIG.size)[CONFIG.ix.m]
+        assert m_ctrl == pytest.approx(draws["controller.mass.total_kg"], rel=1e-12)
+        assert veh.setup.plant_params.mass.total_kg != m_ctrl
+        masses.add(m_ctrl)
+    assert len(masses) == 3

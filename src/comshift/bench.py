@@ -33,7 +33,9 @@
     same scenario and sizes as ``batch.reference``, timed in the same run: ``reference``, a
     list of ``{"n", "env_steps_per_s", "vehicle_steps_per_s", "steps", "reset_s",
     "complete_fraction"}`` (``reset_s``: the wall time of the first ``reset``, not in the
-    rates); None without Gymnasium (``pip install 'comshift[gym]'``).
+    rates); ``mujoco``, the same for one single environment on MuJoCo (N = 1; the vector
+    environment runs the reference plant only); None without Gymnasium
+    (``pip install 'comshift[gym]'``).
 ``targets``
     Each target of the speed issue: ``value``, ``target``, ``met``.
 ``machine``
@@ -267,6 +269,40 @@ def bench_gym(sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict] | N
     return rows
 
 
+def bench_gym_mujoco(sim_s: float) -> list[dict] | None:
+    """One single environment on MuJoCo (no vector environment there): a one-row ``gym`` list.
+
+    Returns:
+        ``[{"n": 1, "env_steps_per_s", "vehicle_steps_per_s", "steps", "reset_s",
+        "complete_fraction"}]``, or None when Gymnasium is not installed.
+    """
+    try:
+        from comshift.envs.single import ComshiftEnv
+    except ImportError:
+        return None
+    from comshift.sim.run import control_rate
+    from comshift.sim.setup import resolve
+
+    rate, n_sub = control_rate(resolve(batch_scenario(1.0), engine="mujoco"))
+    periods = 25
+    h = periods / rate
+    steps = max(1, round(sim_s / h))
+    env = ComshiftEnv(batch_scenario((steps + 2) * h), "high", engine="mujoco",
+                      periods=periods, record=False)
+    t0 = time.perf_counter()
+    env.reset(seed=0)
+    reset_s = time.perf_counter() - t0
+    act = np.array([0.4, 0.0])
+    env.step(act)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        info = env.step(act)[4]
+    wall = time.perf_counter() - t0
+    return [{"n": 1, "env_steps_per_s": steps / wall,
+             "vehicle_steps_per_s": steps * periods * n_sub / wall, "steps": steps,
+             "reset_s": reset_s, "complete_fraction": float(info["outcome"] == "complete")}]
+
+
 def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
     """All benchmarks (see the module docstring for the keys)."""
     import mujoco
@@ -289,7 +325,8 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
         mj_s = {1: 2.0, 100: 1.0, 1000: 0.5, 10000: 0.2}
     out["batch"] = {"reference": bench_batch("reference", ref_sizes, ref_s),
                     "mujoco": bench_batch("mujoco", mj_sizes, mj_s)}
-    out["gym"] = {"reference": bench_gym(ref_sizes, ref_s)}
+    out["gym"] = {"reference": bench_gym(ref_sizes, ref_s),
+                  "mujoco": bench_gym_mujoco(mj_s[1])}
     out["targets"] = targets(out)
     return out
 

@@ -48,9 +48,9 @@ def _bench(args: argparse.Namespace) -> int:
                          r["complete_fraction"]))
     print(format_table(["batch", "N", "vehicle_steps_per_s", "sim_time_s", "complete"], rows))
     if out["gym"]["reference"] is not None:
-        rows = [("reference", r["n"], f"{r['env_steps_per_s']:.3g}",
+        rows = [(engine, r["n"], f"{r['env_steps_per_s']:.3g}",
                  f"{r['vehicle_steps_per_s']:.3g}", r["steps"], f"{r['reset_s']:.2f}")
-                for r in out["gym"]["reference"]]
+                for engine in ("reference", "mujoco") for r in out["gym"][engine] or []]
         print(format_table(["vector env", "N", "env_steps_per_s", "vehicle_steps_per_s",
                             "steps", "reset_s"], rows))
     rows = [(k, f"{v['value']:.4g}" if v["value"] is not None else "-", v["target"],
