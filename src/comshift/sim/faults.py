@@ -70,6 +70,15 @@ class FaultEvent:
                 "spec": self.spec.model_dump(exclude_defaults=True)}
 
 
+def _has(model: Any, kind: str, name: str) -> bool:
+    """Whether the MuJoCo model has a ``kind`` ('geom', 'body') called ``name``."""
+    try:
+        getattr(model, kind)(name)
+    except KeyError:
+        return False
+    return True
+
+
 def schedule(scenario: Scenario) -> list[FaultEvent]:
     """The scenario's faults with absolute start and end times [s]."""
     starts = scenario.phase_starts_s
@@ -186,15 +195,18 @@ class FaultInjector:
             self._mc0 = self.mc.copy()
             self._gear0 = m.actuator_gear[:8].copy()
             self._wall_geom = m.geom("wall").id if veh.setup.scenario.wall.enabled else -1
-            self._tip = m.geom("tip").id
+            from comshift.sim.mujoco_model import tip_names
+
+            names = [n for n in tip_names(4) if _has(m, "geom", n)]
+            self._tips = [m.geom(n).id for n in names]  # one carrier, or a patch's four
             if self._wall_geom >= 0:
                 self._wall_pos0 = m.geom_pos[self._wall_geom].copy()
                 self._wall_type0 = (int(m.geom_contype[self._wall_geom]),
                                     int(m.geom_conaffinity[self._wall_geom]))
                 self._fric0 = (float(m.geom_friction[self._wall_geom, 0]),
-                               float(m.geom_friction[self._tip, 0]))
+                               [float(m.geom_friction[g, 0]) for g in self._tips])
             self._frame = m.body("airframe").id
-            self._tip_body = m.body("tip").id
+            self._tip_bodies = [m.body(n).id for n in names]
         self._force_active = False
 
     @property
@@ -322,14 +334,15 @@ class FaultInjector:
             m.geom_pos[self._wall_geom] = self._wall_pos0 - dx * n
             mu_w, mu_t = self._fric0
             m.geom_friction[self._wall_geom, 0] = mu_w if mu is None else mu
-            m.geom_friction[self._tip, 0] = mu_t if mu is None else mu
+            for g, mu_g in zip(self._tips, mu_t, strict=True):
+                m.geom_friction[g, 0] = mu_g if mu is None else mu
         self._aero(self.mc, self._mc0, MJ_CONFIG.ix.aero, act, present, dx)
         d.xfrc_applied[self._frame] = 0.0
-        d.xfrc_applied[self._tip_body] = 0.0
+        d.xfrc_applied[self._tip_bodies] = 0.0
         for spec in forces:
             f = np.asarray(spec.f_W_N, dtype=float)
-            if spec.at == "tip":
-                d.xfrc_applied[self._tip_body, :3] += f
+            if spec.at == "tip":  # shared by the foam carriers (the patch's centre)
+                d.xfrc_applied[self._tip_bodies, :3] += f / len(self._tip_bodies)
             else:  # at O_B: the force on the airframe's CoM plus the torque of moving it there
                 r = d.xpos[self._frame] - d.xipos[self._frame]
                 d.xfrc_applied[self._frame, :3] += f
