@@ -231,7 +231,7 @@ def check_case(params: PlatformParams, case: StabilityCase) -> None:
             raise ComshiftInputError(f"stability {name} = {value}: must be {rule}")
 
 
-def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 1e5) -> LoopState:
+def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 7000.0) -> LoopState:
     """The case as a loop state at its equilibrium guess, on the case's engine.
 
     The rotors and the tilt start at the controller's command at that state (twice: the tilt
