@@ -96,25 +96,68 @@ def test_equilibrium_is_the_static_push():
     assert lin.period_s == pytest.approx(0.1)
 
 
-def test_default_push_creeps_on_the_regularised_friction():
-    """Desired angles, mu 0.4, v_eps 0.05 m/s: a slow lateral oscillation (period near a
-    minute) that becomes unstable near 9 N (the reference plant's damper never holds the tip),
-    while yaw itself has no threshold up to 22 N."""
-    crit = st.critical_forces(PARAMS, st.StabilityCase(), FORCES)
+REGULARISED = {"foam.friction_model": "regularised"}
+
+
+def test_regularised_friction_creeps():
+    """The former regularised friction (desired angles, mu 0.4, v_eps 0.05 m/s): a slow lateral
+    oscillation (period near a minute) that becomes unstable near 9 N (the damper never holds
+    the tip), while yaw itself has no threshold up to 22 N."""
+    base = st.StabilityCase(overrides=REGULARISED)
+    crit = st.critical_forces(PARAMS, base, FORCES)
     assert crit["yaw"] is None and 7.0 < crit["creep"] < 11.0
-    lin = st.linearise(PARAMS, st.StabilityCase(push_N=12.0))
+    lin = st.linearise(PARAMS, st.StabilityCase(push_N=12.0, overrides=REGULARISED))
     creep = [s for s, lb in zip(lin.s, lin.labels, strict=True) if lb == "creep"]
     period = 2 * math.pi / abs(max(creep, key=lambda s: s.real).imag)
     assert 30.0 < period < 120.0
 
 
+def test_stick_slip_pins_the_tip_closed_forms():
+    """The default stick-slip foam holds the tip: the body turns about it and the lateral
+    impedance adds K_y x_T^2. Measured angles: yaw buckles near (K_R,z + K_I,z + K_y x_T^2) / x_T
+    (other gains than the paper's; within 3 % below); desired angles: no threshold at all."""
+    over = {"control.K_R": [5.0, 5.0, 2.0], "control.K_I": [0.0, 3.25, 1.0],
+            "control.K_p": [22.0, 30.0, 80.0]}
+    params = with_overrides(PARAMS, over)
+    pred = (2.0 + 1.0 + 30.0 * X_T**2) / X_T
+    grid = tuple(round(pred * f, 3) for f in (0.6, 0.9, 1.1, 1.4))
+    meas = st.critical_forces(params, st.StabilityCase(projection="measured"), grid)
+    assert pred * 0.97 < meas["yaw"] < pred * 1.005, (meas, pred)
+    desired = st.critical_forces(params, st.StabilityCase(), (5.0, 15.0, 25.0, 40.0))
+    assert all(v is None for v in desired.values()), desired
+
+
+def test_patch_span_adds_its_rotational_stiffness():
+    """A foam patch of span s (four corners, a quarter of k each) adds k s^2 / 4 about y_B and
+    z_B: frictionless, measured angles, yaw buckles near (K_R,z + K_I,z + k s^2 / 4) / x_T and
+    pitch near (K_R,y + K_I,y + k s^2 / 4) / x_T (within 3 % below)."""
+    params = with_overrides(PARAMS, YAW_FIRST)
+    k, span = PARAMS.contact.stiffness_n_m, 0.08
+    extra = k * span**2 / 4
+    static_y, _ = hand_thresholds(YAW_FIRST, 2, PARAMS.inertia.izz0_kgm2)
+    static_p, _ = hand_thresholds(YAW_FIRST, 1, PARAMS.inertia.iyy0_kgm2)
+    pred_y, pred_p = static_y + extra / X_T, static_p + extra / X_T
+    grid = tuple(float(f) for f in range(4, 44, 4))
+    crit = st.critical_forces(params, st.StabilityCase(friction=0.0, projection="measured",
+                                                       sensors="ideal",
+                                                       overrides={"foam.patch_span_m": span}),
+                              grid)
+    assert pred_y * 0.97 < crit["yaw"] < pred_y * 1.005, (crit, pred_y)
+    assert pred_p * 0.97 < crit["pitch"] < pred_p * 1.005, (crit, pred_p)
+    rows = st.parameter_sweep(params, st.StabilityCase(friction=0.0, projection="measured",
+                                                       sensors="ideal"), "span", (0.0, span),
+                              grid)
+    assert rows[1]["critical_N"]["yaw"] == pytest.approx(crit["yaw"], abs=0.02)
+    assert rows[0]["critical_N"]["yaw"] < static_y
+
+
 def test_creep_threshold_bracketed_by_long_simulated_runs():
-    """The creep mode's threshold (as implemented, regularised friction) bracketed by 300 s
+    """The creep mode's threshold (the former regularised friction) bracketed by 300 s
     runs kicked sideways by 5 mm: the kick dies out at 0.75 f_c; at 1.35 f_c it grows into the
     slow limit cycle (the tip sliding some centimetres, the friction saturating at mu f_n)."""
-    fc = st.critical_forces(PARAMS, st.StabilityCase(), FORCES)["creep"]
-    runs = [st.simulate_push(PARAMS, st.StabilityCase(push_N=f * fc), "y", 0.005, 300.0)
-            for f in (0.75, 1.35)]
+    fc = st.critical_forces(PARAMS, st.StabilityCase(overrides=REGULARISED), FORCES)["creep"]
+    runs = [st.simulate_push(PARAMS, st.StabilityCase(push_N=f * fc, overrides=REGULARISED), "y",
+                             0.005, 300.0) for f in (0.75, 1.35)]
     late = [float(np.abs(r.deviation[r.t > 200.0]).max()) for r in runs]
     assert not runs[0].stopped and late[0] < 0.1 * 0.005
     assert runs[1].stopped or late[1] > 2.0 * 0.005

@@ -88,6 +88,9 @@ FAST = "fast"
 STOPPED = "stopped"
 #: Pose content below which an eigenvector is ``internal`` (of its largest component) [-].
 POSE_FLOOR = 1e-6
+#: Growth rates within this of zero are neutral, not unstable: a stuck anchor makes a family of
+#: equilibria (eigenvalue 1 to rounding) [1/s].
+GROWTH_TOL = 1e-5
 #: Central-difference step of each kind of coordinate [its unit].
 FD_STEP = {"rotor": 1e-4, "thrust": 1e-6, "default": 1e-6}
 #: Newton iterations at most, and the tolerance on |Phi(z) - z|.
@@ -127,7 +130,8 @@ class StabilityCase:
         projection: ``"desired"`` or ``"measured"`` angles in the force projection
             (:func:`comshift.control.law.config`).
         sensors: ``"realistic"`` (sampling, latency, filter; no noise) or ``"ideal"``.
-        v_eps_m_s: the reference plant's friction regularisation speed [m/s].
+        v_eps_m_s: the reference plant's friction regularisation speed [m/s] (its
+            ``regularised`` friction model only).
         overrides: parameter overrides of both copies (``{"control.K_R": [5, 5, 3]}``).
         engine: ``"reference"`` (the paper's rigid body, regularised friction) or ``"mujoco"``
             (its rigid bodies and soft contact, which holds the tip).
@@ -176,7 +180,8 @@ class Linearisation:
         """
         r = [float(s.real) for s, lb in zip(self.s, self.labels, strict=True)
              if (mode is None and lb not in (INTERNAL, FAST)) or lb == mode]
-        return max(r) if r else -math.inf
+        g = max(r) if r else -math.inf
+        return 0.0 if abs(g) < GROWTH_TOL else g
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per eigenvalue: mode, Re s [1/s], Im s [rad/s], |mu| (slowest decay first)."""
@@ -436,12 +441,17 @@ class LoopState:
                                        "saturated)")
 
 
+#: Reference-plant state fields that are no continuous state: time, the plate (held by its
+#: self-locking screw) and the stick flags of the contact points (discrete).
+_NOT_STATE = ("t", "plate_l", "stuck")
+
+
 def _reference_slots() -> NDArray[np.int64]:
-    """Vehicle-row slots of the reference plant's state but the attitude, the plate, time."""
+    """Vehicle-row slots of the reference plant's state but the attitude and :data:`_NOT_STATE`."""
     out = []
     for f in PLANT_STATE.fields:
         off = V.ps + PLANT_STATE.offset(f.name)
-        if f.name in ("t", "plate_l"):
+        if f.name in _NOT_STATE:
             continue
         if f.name == "x":
             out += [off + BODY.offset(sub.name) + i for sub in BODY.fields
@@ -454,7 +464,7 @@ def _reference_slots() -> NDArray[np.int64]:
 def _reference_names() -> list[str]:
     out = []
     for f in PLANT_STATE.fields:
-        if f.name in ("t", "plate_l"):
+        if f.name in _NOT_STATE:
             continue
         if f.name == "x":
             out += [f"{sub.name}[{i}]" for sub in BODY.fields if sub.name != "q_WB"
@@ -730,9 +740,8 @@ DEFAULT_FORCES = tuple(float(f) for f in np.arange(1.0, 40.5, 1.0))
 FORCE_TOL_N = 0.01
 #: The parameters a sweep may vary, by name: the case field each sets.
 SWEEPS = {"friction": "friction", "plate": "plate_l_m", "latency": "latency_s",
-          "v_eps": "v_eps_m_s"}
-#: Prefix of a sweep over any scalar parameter of both copies (``params.contact.stiffness_n_m``;
-#: a contact patch's span once the plants have one).
+          "v_eps": "v_eps_m_s", "span": "foam.patch_span_m"}
+#: Prefix of a sweep over any scalar parameter of both copies (``params.contact.stiffness_n_m``).
 PARAM_SWEEP = "params."
 
 
@@ -823,9 +832,9 @@ def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
     Args:
         params: the platform.
         base: the case the others keep.
-        name: a key of :data:`SWEEPS` (friction [-], plate [m], latency [s], v_eps [m/s]), or
-            ``params.<key>`` for any scalar parameter of both copies (such as the contact
-            patch's span, once the plants have one).
+        name: a key of :data:`SWEEPS` (friction [-], plate [m], latency [s], v_eps [m/s],
+            span: the foam patch's side [m]), or ``params.<key>`` for any scalar parameter of
+            both copies.
         values: the values.
         forces: the force grid of :func:`critical_forces`.
 
@@ -849,10 +858,11 @@ def parameter_sweep(params: PlatformParams, base: StabilityCase, name: str,
 def _sweep_case(params: PlatformParams, base: StabilityCase, name: str,
                 value: float) -> StabilityCase:
     """The case of one sweep value, checked (ComshiftInputError: one line naming it)."""
-    if name in SWEEPS:
-        case = replace(base, **{SWEEPS[name]: value})
-    else:  # any parameter of both copies, e.g. a contact patch's span once it exists
-        case = replace(base, overrides={**base.overrides, name[len(PARAM_SWEEP):]: value})
+    key = SWEEPS.get(name, name[len(PARAM_SWEEP):])
+    if "." not in key:
+        case = replace(base, **{key: value})
+    else:  # a parameter of both copies (the patch span, or any scalar one)
+        case = replace(base, overrides={**base.overrides, key: value})
         case_params(params, case)  # an unknown key or a bad value
     check_case(params, case)
     return case
@@ -1111,7 +1121,7 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
     ax.set_ylim(-3.0 if not finite else max(min(finite), -3.0) - 0.1, 1.3 * top + 0.2)
     ax.legend(fontsize=7)
     units = {"friction": "mu [-]", "plate": "plate l [m]", "latency": "added latency [s]",
-             "v_eps": "v_eps [m/s]"}
+             "v_eps": "v_eps [m/s]", "span": "foam patch span s [m]"}
     for ax, name in zip(axes[1:], names, strict=True):
         rows = [sw for sw in res.sweeps if sw["parameter"] == name]
         x = np.array([sw["value"] for sw in rows])

@@ -246,17 +246,23 @@ def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     return rows
 
 
+#: Foam patch span of the report's patch case [m].
+PATCH_SPAN_M = 0.1
 #: Cases of the linearised push the report shows: (key, label, projection, friction or None
-#: for the platform's, engine).
-STABILITY_CASES: list[tuple[str, str, str, float | None, str]] = [
+#: for the platform's, engine, parameter overrides).
+STABILITY_CASES: list[tuple[str, str, str, float | None, str, dict[str, Any]]] = [
     ("implemented", "as implemented: desired angles, wall friction", "desired", None,
-     "reference"),
-    ("frictionless", "desired angles, frictionless wall", "desired", 0.0, "reference"),
+     "reference", {}),
+    ("frictionless", "desired angles, frictionless wall", "desired", 0.0, "reference", {}),
     ("measured_frictionless", "measured angles (literal), frictionless wall", "measured", 0.0,
-     "reference"),
-    ("measured", "measured angles (literal), wall friction", "measured", None, "reference"),
-    ("mujoco_implemented", "MuJoCo, as implemented", "desired", None, "mujoco"),
-    ("mujoco_measured", "MuJoCo, measured angles (literal)", "measured", None, "mujoco"),
+     "reference", {}),
+    ("measured", "measured angles (literal), wall friction", "measured", None, "reference", {}),
+    ("regularised", "the former regularised friction (a damper)", "desired", None, "reference",
+     {"foam.friction_model": "regularised"}),
+    ("patch_frictionless", "measured angles, frictionless, foam patch 0.1 m", "measured", 0.0,
+     "reference", {"foam.patch_span_m": PATCH_SPAN_M}),
+    ("mujoco_implemented", "MuJoCo, as implemented", "desired", None, "mujoco", {}),
+    ("mujoco_measured", "MuJoCo, measured angles (literal)", "measured", None, "mujoco", {}),
 ]
 #: The lower-rotor efficiency of the bias hypothesis [-] (issue 12: thrust stand at eta 0.85).
 BIAS_ETA = 0.85
@@ -269,9 +275,9 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
 
     Both plants (the reference plant's regularised friction, MuJoCo's soft contact), the sensors
     without noise, the controller as compiled. Per case: the
-    critical force of each mode [N] (None: stable on the grid) and, for the implemented case,
-    the slow creep mode's period at 20 N [s]; the frictionless closed forms; the figure of the
-    implemented case (growth rate against force, critical force against friction).
+    critical force of each mode [N] (None: stable on the grid) and, for the former regularised
+    friction, the slow creep mode's period at 20 N [s] and critical forces against friction; the
+    frictionless closed forms; the figure of the implemented case (growth rate against force).
     """
     from comshift.analysis import stability as sa
 
@@ -282,12 +288,15 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
     else:
         forces = sa.DEFAULT_FORCES
     out: dict[str, Any] = {"forces_N": list(forces), "K_y_N_m": params.control.K_p[1],
-                           "tip_x_m": params.tip_x_m,
+                           "tip_x_m": params.tip_x_m, "patch_span_m": PATCH_SPAN_M,
+                           "foam_k_N_m": params.contact.stiffness_n_m,
+                           "friction_model": params.foam.friction_model,
                            "closed_forms_N": sa.closed_forms(params), "cases": {}}
-    for key, label, projection, mu, engine in (STABILITY_CASES[:1] if smoke
-                                               else STABILITY_CASES):
-        case = sa.StabilityCase(projection=projection, friction=mu, engine=engine)
-        sweeps = {"friction": (0.0, 0.2, 0.4, 0.8)} if key == "implemented" and not smoke else {}
+    for key, label, projection, mu, engine, over in (STABILITY_CASES[:1] if smoke
+                                                     else STABILITY_CASES):
+        case = sa.StabilityCase(projection=projection, friction=mu, engine=engine,
+                                overrides=over)
+        sweeps = {"friction": (0.0, 0.2, 0.4, 0.8)} if key == "regularised" and not smoke else {}
         grid = forces if engine == "reference" or smoke else forces[1::2]  # MuJoCo: coarser
         res = sa.analyse(params, case, grid, sweeps)
         entry: dict[str, Any] = {"label": label, "projection": projection, "engine": engine,
@@ -295,6 +304,7 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
                                  "critical_N": res.critical}
         if key == "implemented":
             sa.plot_stability(res, str(figure))
+        if key == "regularised":
             if not smoke:
                 lin = sa.linearise(params, replace(case, push_N=20.0))
                 creep = [z for z, lb in zip(lin.s, lin.labels, strict=True) if lb == "creep"]

@@ -293,39 +293,54 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
         "K_I's share (the integral of e_w contributes K_I e_R) and misses yaw. As implemented, "
         "the desired-roll step projects F* with the desired theta*, psi*: where friction holds "
         "the tip the rotor force turns with the body and cancels the f x_T moment, leaving "
-        "K_R + K_I + K_y x_T^2 with no force threshold (MuJoCo, whose contact holds the tip: "
-        f"{crit('mujoco_implemented', 'yaw')}). Read literally (measured angles) the force stays"
-        " fixed in W and the pinned tip only adds K_y x_T^2: MuJoCo gives "
+        "K_R + K_I + K_y x_T^2 with no force threshold (reference plant, "
+        f"{stab.get('friction_model', '-')} foam, mu = {_f(mu)}: {crit('implemented', 'yaw')}; "
+        f"MuJoCo: {crit('mujoco_implemented', 'yaw')}). Read literally (measured angles) the "
+        "force stays fixed in W and the pinned tip only adds K_y x_T^2: "
+        f"{crit('measured', 'yaw')} on the reference plant, MuJoCo: "
         f"{crit('mujoco_measured', 'yaw')}"
-        + (f" against the closed form (K_R,z + K_I,z + K_y x_T^2) / x_T = {pinned:.2f} N"
+        + (f", against the closed form (K_R,z + K_I,z + K_y x_T^2) / x_T = {pinned:.2f} N"
            if pinned else "")
-        + f"; on the reference plant (mu = {_f(mu)}) {crit('measured', 'yaw')}. The choice of "
-        "reading is documented in docs/conventions.md" + (
+        + ". The choice of reading is documented in docs/conventions.md" + (
             "; the implemented one is the stable one." if _value(cases, "mujoco_implemented",
                                                                   "yaw") is None
             and _value(cases, "mujoco_measured", "yaw") is not None else "."))
-    creep = impl.get("creep_at_20N")
+    out = [text]
+    span, k_foam = stab.get("patch_span_m"), stab.get("foam_k_N_m")
+    if "patch_frictionless" in cases and span and k_foam and x_T:
+        extra = k_foam * span**2 / 4
+        out.append(
+            f"**Contact patch.** A foam patch of span s = {span:g} m (four corners, a quarter of "
+            f"the foam each) adds k s^2 / 4 = {extra:.1f} N m/rad about y_B and z_B: frictionless"
+            f", with the measured angles, {crit('patch_frictionless', 'yaw')} (closed form "
+            f"(K_R,z + K_I,z + k s^2 / 4) / x_T = {cf['yaw_static_N'] + extra / x_T:.2f} N) and "
+            f"{crit('patch_frictionless', 'pitch')} ({cf['pitch_static_N'] + extra / x_T:.2f} "
+            "N): the patch decides stable against divergent where it outweighs f x_T.")
+    reg = cases.get("regularised", {})
+    creep = reg.get("creep_at_20N")
     text2 = (
-        "**The reference plant's friction does not hold the tip.** Its regularised Coulomb "
-        "friction is a damper of mu f_n / v_eps; the linearised push has a slow lateral creep "
-        f"mode (as implemented: {crit('implemented', 'creep')}"
+        "**The former regularised friction did not hold the tip.** Regularised Coulomb friction "
+        "(`foam.friction_model: regularised`) is a damper of mu f_n / v_eps; the linearised push "
+        f"then has a slow lateral creep mode ({crit('regularised', 'creep')}"
         + (f"; at 20 N growth {creep['re_s_1_s']:.4f} 1/s, period "
            f"{_f(creep['period_s'], 0)} s" if creep and creep.get("period_s") else "")
-        + f"), and {crit('implemented', 'pitch')} as the tip slides vertically: the tip drifts "
-        "sideways and yaw creeps during long pushes above the creep threshold while the "
-        "force-based verdict calls the phase stable. On MuJoCo, "
-        f"{crit('mujoco_implemented', 'creep').replace('creep', 'its slow lateral mode')}.")
+        + f") and {crit('regularised', 'pitch')} as the tip slides vertically: the tip drifted "
+        "sideways and yaw crept during long pushes on the reference engine while the "
+        "force-based verdict called the phase stable. With the stick-slip foam, "
+        f"{crit('implemented', 'creep').replace('creep', 'the creep mode')}; on MuJoCo, "
+        f"{crit('mujoco_implemented', 'creep').replace('creep', 'a slow lateral mode')}.")
+    sweep = reg.get("friction_sweep") or []
     sweep = impl.get("friction_sweep") or []
     if sweep:
         cells = [f"mu {r['value']:g}: creep {_crit_cell(r['critical_N'].get('creep'))}, yaw "
                  f"{_crit_cell(r['critical_N'].get('yaw'))}, pitch "
                  f"{_crit_cell(r['critical_N'].get('pitch'))}"
-                 + (f", the explicit integration fails from "
+                 + (f", the loop cannot hold the push (explicit step unstable) from "
                     f"{_crit_cell(r['critical_N']['stopped'])}"
                     if r["critical_N"].get("stopped") else "") for r in sweep]
-        text2 += (" Reference plant, critical forces against friction: " + "; ".join(cells)
+        text2 += (" Regularised friction, critical forces against mu: " + "; ".join(cells)
                   + ".")
-    return [text, text2]
+    return [*out, text2]
 
 
 def _value(cases: dict[str, Any], key: str, mode: str) -> float | None:
