@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     from comshift.cli import (
         analyze,
         bench,
+        faults,
         flight,
         mujoco_cmds,
         params,
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in (params, analyze, simulate, plot, reproduce, mujoco_cmds, scenarios, sweep, bench,
-                   flight):
+                   faults, flight):
         module.register(sub)
     return parser
 

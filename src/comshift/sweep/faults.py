@@ -1,0 +1,379 @@
+"""The fault matrix: every fault of a study at every chosen moment of a scenario.
+
+A fault study (``studies/faults.yaml``; ``comshift faults``) names a scenario, the moments (a
+phase and an offset into it) and the faults (:mod:`comshift.scenarios.faults`, without their
+timing). Each cell runs the scenario with one fault starting at one moment and is compared with
+the same scenario run without faults, on the same engine and seed:
+
+* the outcome and when it came (``fail_s`` after the fault for a terminal one);
+* the push force lost: the largest shortfall against the fault-free run from the fault on
+  (:func:`comshift.sim.faults.fault_metrics`);
+* the time to recover: from the fault to the moment from which the force stays within 10 % of
+  the fault-free run's;
+* whether the flight supervisor (:mod:`comshift.flight.supervisor`), **replayed on the run's log**
+  with what the vehicle measured, raises a failsafe, when, and which. The replay shows what the
+  supervisor would have seen and decided; in ``simulate`` it does not act, so the run goes on
+  with the paper's controller alone (what it survives without a failsafe).
+
+Cells run in a process pool; one row per cell is written to ``matrix.csv`` and ``matrix.json``
+with a table (``matrix.md``) and a figure (``matrix.png``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat
+
+from comshift.params.load import read_yaml, validate
+from comshift.scenarios.faults import FaultSpec
+from comshift.scenarios.load import library_names, load_scenario
+from comshift.scenarios.schema import Scenario
+
+_TIMING = ("at_s", "phase", "after_s")
+
+
+class Moment(BaseModel):
+    """When a fault starts: ``after_s`` seconds into phase ``phase``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    phase: str
+    after_s: Annotated[StrictFloat, Field(ge=0)] = 0.0
+
+
+class FaultStudy(BaseModel):
+    """A fault matrix written down as YAML (module docstring)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    title: str = ""
+    description: str = ""
+    scenario: str
+    engine: str = "mujoco"
+    seed: Annotated[int, Field(ge=0)] = 0
+    moments: Annotated[dict[str, Moment], Field(min_length=1, max_length=20)]
+    faults: Annotated[list[dict[str, Any]], Field(min_length=1, max_length=100)]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run of the matrix: fault ``fault`` (index) at moment ``moment`` (name)."""
+
+    fault: int
+    moment: str
+    spec: FaultSpec
+
+
+def load_fault_study(path: str | Path) -> FaultStudy:
+    """Read a fault study; a relative scenario path is taken from the study's folder.
+
+    Raises:
+        ComshiftInputError: a malformed file, an unknown key, a fault that gives its own
+            timing, a moment naming no phase of the scenario (one line).
+    """
+    from comshift.errors import ComshiftInputError
+
+    p = Path(path)
+    study = validate(FaultStudy, read_yaml(p), str(p))
+    if study.scenario not in library_names() and not Path(study.scenario).is_absolute():
+        study = study.model_copy(update={"scenario": str(p.parent / study.scenario)})
+    scn = load_scenario(study.scenario)
+    starts = scn.phase_starts_s
+    for name, m in study.moments.items():
+        if m.phase not in starts:
+            raise ComshiftInputError(f"{p}: moments.{name}.phase: no phase '{m.phase}' in "
+                                     f"scenario {scn.name} (phases: {', '.join(starts)})")
+    for i, f in enumerate(study.faults):
+        timing = [k for k in _TIMING if k in f]
+        if timing:
+            raise ComshiftInputError(f"{p}: faults.{i}: {', '.join(timing)}: the matrix sets "
+                                     "the start from its moments")
+    cells(study, scn, str(p))  # every fault valid at every moment
+    return study
+
+
+def cells(study: FaultStudy, scn: Scenario, where: str = "fault study") -> list[Cell]:
+    """Every (fault, moment) of the study, validated against the scenario."""
+    from pydantic import ValidationError
+
+    from comshift.errors import ComshiftInputError
+
+    out = []
+    for i, f in enumerate(study.faults):
+        for name, m in study.moments.items():
+            try:
+                spec = FaultSpec(**f, phase=m.phase, after_s=m.after_s)
+                Scenario.model_validate({**scn.model_dump(), "faults": [spec.model_dump(exclude_unset=True)]})
+            except ValidationError as exc:
+                err = exc.errors()[0]
+                raise ComshiftInputError(f"{where}: faults.{i} at moment {name}: "
+                                         f"{err['msg']}") from None
+            out.append(Cell(i, name, spec))
+    return out
+
+
+# --------------------------------------------------------------------------- supervisor replay
+def supervisor_replay(log: Any, setup: Any, events: Sequence[Any]) -> dict[str, Any]:
+    """The flight supervisor stepped over a run's log with what the vehicle measured.
+
+    Odometry: the estimate's pose and rate; its stamp is the control step's time less the mocap
+    latency, frozen while a mocap dropout acts (a frozen tracker keeps fresh stamps, so the
+    supervisor cannot tell a freeze). Contact: the tip switch. Plate: command and measurement.
+
+    Args:
+        log: the run's log (:data:`comshift.sim.log.COLUMNS`).
+        setup: the run's setup (phases, mocap latency).
+        events: the run's faults (:class:`comshift.sim.faults.FaultEvent`).
+
+    Returns:
+        ``caught`` (a failsafe was raised after the first fault started), ``caught_s`` (its
+        delay after the fault), ``failsafe`` (the state entered, e.g. ``retreat``, ``hold``),
+        ``cause`` (what raised it).
+    """
+    from comshift.flight.supervisor import (
+        PlanState,
+        Supervisor,
+        SupervisorConfig,
+        SupervisorInput,
+        SupervisorState,
+    )
+    from comshift.model.rotations import rpy_to_R
+    from comshift.sim.phases import plan_phases, wall_of
+
+    scn = setup.scenario
+    plans = plan_phases(scn, setup.plant_params.tip_x_m)
+    wall = wall_of(scn) if scn.wall.enabled else None
+    push_dir = None if wall is None else -np.asarray(wall.n_W)
+    lat = setup.plant_params.sensors.mocap.latency_s
+    t0_fault = min((e.t_start_s for e in events), default=math.inf)
+    drops = [(e.t_start_s, e.t_end_s) for e in events if e.spec.kind == "mocap_dropout"]
+    sup = Supervisor(SupervisorConfig())
+    cols = {c: log[c].to_numpy() for c in (
+        "t_s", "phase_index", "est_p_WB_W_x_m", "est_p_WB_W_y_m", "est_p_WB_W_z_m",
+        "est_rpy_WB_roll_rad", "est_rpy_WB_pitch_rad", "est_rpy_WB_yaw_rad", "est_w_WB_B_x_rad_s",
+        "est_w_WB_B_y_rad_s", "est_w_WB_B_z_rad_s", "est_in_contact", "plate_cmd_m",
+        "meas_plate_l_m", "rotor_saturated")}
+    stamp = -math.inf
+    out: dict[str, Any] = {"caught": False, "caught_s": None, "failsafe": None, "cause": None}
+    failsafe = {SupervisorState.RETREAT, SupervisorState.HOLD, SupervisorState.LAND,
+                SupervisorState.PX4, SupervisorState.KILLED}
+    for i, t in enumerate(cols["t_s"]):
+        if not any(a <= t < b for a, b in drops):
+            stamp = t - lat
+        plan = plans[int(cols["phase_index"][i])]
+        rpy = (cols["est_rpy_WB_roll_rad"][i], cols["est_rpy_WB_pitch_rad"][i],
+               cols["est_rpy_WB_yaw_rad"][i])
+        d = sup.step(SupervisorInput(
+            t=float(t), odom_stamp_s=float(stamp), odom_new=stamp == t - lat,
+            p_WB=np.array([cols["est_p_WB_W_x_m"][i], cols["est_p_WB_W_y_m"][i],
+                           cols["est_p_WB_W_z_m"][i]]),
+            R_WB=rpy_to_R(*rpy),
+            w_WB_B=np.array([cols["est_w_WB_B_x_rad_s"][i], cols["est_w_WB_B_y_rad_s"][i],
+                             cols["est_w_WB_B_z_rad_s"][i]]),
+            in_contact=bool(cols["est_in_contact"][i]),
+            plan=PlanState.of_phase(plan, push_dir),
+            plate_cmd_m=float(cols["plate_cmd_m"][i]),
+            plate_meas_m=float(cols["meas_plate_l_m"][i]),
+            saturated=bool(cols["rotor_saturated"][i]), armed=True, offboard=True))
+        if d.entered and d.state in failsafe and t >= t0_fault:
+            cause = next((e for e in d.events if getattr(e, "cause", None) is not None), None)
+            out.update(caught=True, caught_s=float(t - t0_fault), failsafe=d.state.value,
+                       cause=None if cause is None else cause.cause.value)
+            break
+        if d.plate_hold and t >= t0_fault and not out["caught"]:
+            cause = next((e for e in d.events if getattr(e, "cause", None) is not None), None)
+            out.update(caught=True, caught_s=float(t - t0_fault), failsafe="plate_hold",
+                       cause=None if cause is None else cause.cause.value)
+            break
+    return out
+
+
+# --------------------------------------------------------------------------- running
+def _run(scn: Scenario, engine: str, seed: int) -> Any:
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+
+    return run(resolve(scn, engine=engine, seed=seed), observer=False)
+
+
+def run_cell(study: FaultStudy, cell: Cell, t_ref: np.ndarray,
+             f_ref: np.ndarray) -> dict[str, Any]:
+    """One cell: the scenario with the cell's fault, compared with the fault-free push force.
+
+    Args:
+        study: the study.
+        cell: the cell.
+        t_ref: (n,) times of the fault-free run's log [s].
+        f_ref: (n,) its push force [N].
+    """
+    from comshift.sim.faults import fault_metrics, schedule
+
+    scn = load_scenario(study.scenario).model_copy(update={"faults": [cell.spec]})
+    row: dict[str, Any] = {"fault": cell.fault, "label": cell.spec.label(),
+                           "kind": cell.spec.kind, "moment": cell.moment}
+    try:
+        result = _run(scn, study.engine, study.seed)
+    except Exception as exc:  # a failed run is a row
+        return {**row, "outcome": "error", "error": f"{type(exc).__name__}: {exc}"}
+    s, log = result.summary, result.log
+    ev = schedule(scn)
+    t = log["t_s"].to_numpy()
+    terminal = s["outcome"] in ("flipped", "diverged", "non_finite_state", "physics_warning")
+    n = min(t.size, t_ref.size)
+    ref = np.interp(t, t_ref[:n], f_ref[:n])
+    m = fault_metrics(t, log["f_n_N"].to_numpy(), ev[0],
+                      s["outcome_time_s"] if terminal else None, ref)
+    sup = supervisor_replay(log, result.setup, ev)
+    return {**row, "t_fault_s": ev[0].t_start_s, "outcome": s["outcome"], **m,
+            **{f"supervisor_{k}": v for k, v in sup.items()}}
+
+
+def run_matrix(study: FaultStudy, *, workers: int | None = None,
+               progress: bool = False) -> Iterator[dict[str, Any]]:
+    """The baseline row, then one row per cell as they finish (a process pool of ``workers``).
+
+    Rows are dicts (see :func:`run_cell`); the first has ``label`` "none".
+    """
+    scn = load_scenario(study.scenario)
+    base = _run(scn, study.engine, study.seed)
+    t_ref = base.log["t_s"].to_numpy()
+    f_ref = base.log["f_n_N"].to_numpy()
+    yield {"fault": -1, "label": "none", "kind": "none", "moment": "-",
+           "outcome": base.summary["outcome"]}
+    todo = cells(study, scn)
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc="fault matrix", unit="run", leave=False)
+    try:
+        if n_workers == 1:
+            for c in todo:
+                yield run_cell(study, c, t_ref, f_ref)
+                if bar is not None:
+                    bar.update(1)
+            return
+        with ProcessPoolExecutor(n_workers) as pool:
+            futs = [pool.submit(run_cell, study, c, t_ref, f_ref) for c in todo]
+            for fut in as_completed(futs):
+                yield fut.result()
+                if bar is not None:
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+# --------------------------------------------------------------------------- reporting
+def _fmt(v: Any, digits: int = 1) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
+    """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
+    head = "| fault | " + " | ".join(moments) + " |"
+    lines = [head, "|" + "---|" * (len(moments) + 1)]
+    faults: dict[int, str] = {}
+    for r in rows:
+        if r["fault"] >= 0:
+            faults.setdefault(r["fault"], r["label"])
+    by = {(r["fault"], r["moment"]): r for r in rows}
+    for i in sorted(faults):
+        cells_ = []
+        for m in moments:
+            r = by.get((i, m))
+            if r is None:
+                cells_.append("-")
+                continue
+            if r["outcome"] == "error":
+                cells_.append("error")
+                continue
+            text = r["outcome"].replace("_", " ")
+            if r.get("f_lost_N") is not None:
+                text += f", -{_fmt(r['f_lost_N'])} N"
+            if r.get("fail_s") is not None:
+                text += f", fails {_fmt(r['fail_s'])} s"
+            elif r.get("recover_s") is not None:
+                text += f", back {_fmt(r['recover_s'])} s"
+            else:
+                text += ", not back"
+            if r.get("supervisor_caught"):
+                text += f"; sup. {r['supervisor_failsafe']} +{_fmt(r['supervisor_caught_s'], 2)} s"
+            cells_.append(text)
+        lines.append(f"| {faults[i]} | " + " | ".join(cells_) + " |")
+    return "\n".join(lines) + "\n"
+
+
+#: Colour of each outcome in the matrix figure.
+OUTCOME_COLOURS = {"complete": "#4daf4a", "saturated": "#ffbf00", "contact_lost": "#ff7f00",
+                   "diverged": "#e41a1c", "flipped": "#984ea3", "non_finite_state": "#984ea3",
+                   "physics_warning": "#999999", "error": "#000000", "interrupted": "#cccccc"}
+
+
+def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str,
+           path: Path) -> None:
+    """The matrix as a grid: colour = outcome, text = force lost [N] and recovery [s]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    faults: dict[int, str] = {}
+    for r in rows:
+        if r["fault"] >= 0:
+            faults.setdefault(r["fault"], r["label"])
+    order = sorted(faults)
+    by = {(r["fault"], r["moment"]): r for r in rows}
+    fig, ax = plt.subplots(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
+    for yi, i in enumerate(order):
+        for xi, m in enumerate(moments):
+            r = by.get((i, m), {"outcome": "error"})
+            colour = OUTCOME_COLOURS.get(r["outcome"], "#000000")
+            ax.add_patch(plt.Rectangle((xi, yi), 0.96, 0.9, color=colour))
+            text = "" if r.get("f_lost_N") is None else f"-{r['f_lost_N']:.1f} N"
+            if r.get("fail_s") is not None:
+                text += f" fail {r['fail_s']:.1f} s"
+            elif r.get("recover_s") is not None:
+                text += f" {r['recover_s']:.1f} s"
+            if r.get("supervisor_caught"):
+                text += " S"
+            ax.text(xi + 0.48, yi + 0.45, text.strip(), ha="center", va="center", fontsize=7,
+                    color="white" if r["outcome"] in ("diverged", "flipped", "error",
+                                                      "non_finite_state") else "black")
+    ax.set_xlim(0, len(moments))
+    ax.set_ylim(len(order), 0)
+    ax.set_xticks(np.arange(len(moments)) + 0.48, moments)
+    ax.set_yticks(np.arange(len(order)) + 0.45, [faults[i] for i in order], fontsize=8)
+    ax.set_xlabel("moment of the fault (phase of the scenario)")
+    ax.tick_params(length=0)
+    for s in ax.spines.values():
+        s.set_visible(False)
+    seen = sorted({r["outcome"] for r in rows if r["fault"] >= 0})
+    ax.legend(handles=[Patch(color=OUTCOME_COLOURS.get(o, "#000"), label=o.replace("_", " "))
+                       for o in seen], loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+              title="outcome", title_fontsize=8, frameon=False)
+    ax.set_title(f"{title}\ntext: push force lost [N], time to recover or to fail [s]; "
+                 "S: the supervisor (replayed) raised a failsafe", fontsize=9)
+    fig.tight_layout()
+    from comshift.sim.summary import atomic_write
+
+    atomic_write(path, lambda p: fig.savefig(p, dpi=130, format="png"))
+    plt.close(fig)
+
+
+__all__ = ["Cell", "FaultStudy", "Moment", "cells", "figure", "load_fault_study", "run_cell",
+           "run_matrix", "supervisor_replay", "table"]
