@@ -113,8 +113,10 @@ def _steps(e: FaultEvent, rate_hz: float) -> tuple[int, float]:
 BEFORE_S = 2.0
 #: Recovered: the push force back within this fraction of its pre-fault value ...
 RECOVER_FRACTION = 0.1
-#: ... and held there this long [s].
+#: ... and held there this long [s] of pushing ...
 RECOVER_HOLD_S = 1.0
+#: ... judged where the reference pushes with at least this force [N].
+PUSHING_N = 0.5
 
 
 def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: float | None,
@@ -134,8 +136,9 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         ``f_before_N`` (mean over :data:`BEFORE_S` before the start), ``f_lost_N`` (largest
         shortfall against the reference from the start on; the run's end counts as 0 N after a
         terminal stop), ``recover_s`` (from the start to the first time from which the force
-        stays within :data:`RECOVER_FRACTION` of the reference for :data:`RECOVER_HOLD_S`;
-        0 if it never left; None if it never came back) and ``fail_s`` (from the start to a
+        stays within :data:`RECOVER_FRACTION` of the reference wherever the reference pushes
+        with at least :data:`PUSHING_N`, for at least :data:`RECOVER_HOLD_S` of pushing; 0 if it
+        never left; None if it never came back) and ``fail_s`` (from the start to a
         terminal stop, or None). Force figures are None where the vehicle was not pushing
         (``f_before_N`` below 0.5 N and no reference).
     """
@@ -159,14 +162,20 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
     out["f_lost_N"] = float(max(np.max(short), np.max(ref) if t_stop_s is not None else 0.0))
     if t_stop_s is not None:
         return out
-    tol = RECOVER_FRACTION * np.maximum(np.abs(ref), 1.0)
-    ok = np.abs(fa - ref) <= tol
-    if ok.all():
+    # recovery is judged while the reference pushes (two idle vehicles agree on nothing)
+    pushing = ref >= PUSHING_N
+    if not pushing.any():
+        return out
+    ok = np.abs(fa - ref) <= RECOVER_FRACTION * np.abs(ref)
+    bad = pushing & ~ok
+    if not bad.any():
         out["recover_s"] = 0.0
         return out
-    last_bad = int(np.flatnonzero(~ok)[-1])
-    if ta[-1] - ta[last_bad] >= RECOVER_HOLD_S and last_bad + 1 < ta.size:
-        out["recover_s"] = float(ta[last_bad + 1] - t0)
+    last_bad = int(np.flatnonzero(bad)[-1])
+    later = pushing[last_bad + 1:]
+    dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
+    if later.sum() * dt >= RECOVER_HOLD_S:
+        out["recover_s"] = float(ta[last_bad + 1 + int(np.argmax(later))] - t0)
     return out
 
 

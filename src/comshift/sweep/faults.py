@@ -109,7 +109,8 @@ def cells(study: FaultStudy, scn: Scenario, where: str = "fault study") -> list[
         for name, m in study.moments.items():
             try:
                 spec = FaultSpec(**f, phase=m.phase, after_s=m.after_s)
-                Scenario.model_validate({**scn.model_dump(), "faults": [spec.model_dump(exclude_unset=True)]})
+                faults = [spec.model_dump(exclude_unset=True)]
+                Scenario.model_validate({**scn.model_dump(), "faults": faults})
             except ValidationError as exc:
                 err = exc.errors()[0]
                 raise ComshiftInputError(f"{where}: faults.{i} at moment {name}: "
