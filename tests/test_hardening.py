@@ -549,3 +549,40 @@ def test_every_bundled_scenario_and_study_passes_the_checks():
         s = load_study(f)
         make_sweep(s.scenario, s.vary, draws=s.draw, sets=s.set, seeds=s.seeds,
                    draw_seed=s.draw_seed, engine=s.engine, params_file=s.params, phase=s.phase)
+
+
+def test_drawn_values_a_run_rejects_stop_the_sweep_before_it_runs(tmp_path, capsys):
+    """normal:0.1:5 draws negative friction for some replicate: refused up front (exit 2)."""
+    from comshift.sweep.spec import Draw, drawn_values, make_sweep
+
+    d = Draw("friction=normal:0.1:5", "friction", "wall.friction", "identity", "normal", 0.1, 5.0)
+    vals = [v[0] for v in drawn_values([d], 3, 0)]
+    assert min(vals) < 0  # the ends (the mean 0.1) alone pass; a real draw does not
+    out = tmp_path / "sw"
+    assert main(["sweep", "push_map_fast", "--vary", "dp=0.3,0.4", "--draw",
+                 "friction=normal:0.1:5", "--seeds", "3", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"wall.friction = {min(vals)}" in err and "--draw" in err
+    assert not out.exists()
+    # the draws a definition lists are the ones checked (same generator, same order)
+    ok = make_sweep("push_map_fast", ["dp=0.3"], draws=["friction=uniform:0.2:0.8",
+                    "latency=uniform:0.005:0.02"], seeds=4)
+    listed = [[r.spec.overrides["wall.friction"]] for r in ok.runs()]
+    assert [v[:1] for v in drawn_values(ok.draws, 4, 0)] == listed
+
+
+def test_forked_children_do_not_inherit_the_stop_handler():
+    """A worker forked while the CLI's handler is installed ends on SIGTERM, as before."""
+    import os
+    import signal
+
+    from comshift.sim import interrupts
+
+    with interrupts.stop_signals():
+        pid = os.fork()
+        if pid == 0:  # the child: report its handlers through the exit status
+            ok = (signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+                  and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+            os._exit(0 if ok else 3)
+        _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0

@@ -211,6 +211,11 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"comshift: interrupted: {result.n_done} of {result.n_runs} runs are kept in "
               f"{store.path}; finish with: comshift sweep --resume {store.path}", file=sys.stderr)
         return 130
+    n_err = int((result.table["outcome"] == "error").sum()) if len(result.table) else 0
+    if n_err:
+        print(f"comshift: {n_err} of {result.n_done} runs ended in an error (see the error column "
+              f"of {store.path / 'table.csv'})", file=sys.stderr)
+        return 1
     if not result.complete:
         print(f"comshift: {result.n_runs - result.n_done} runs unfinished; finish with: "
               f"comshift sweep --resume {store.path}", file=sys.stderr)

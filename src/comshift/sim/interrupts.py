@@ -14,6 +14,7 @@ Ctrl-C handling applies and :func:`saving` only counts.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -49,6 +50,20 @@ def _handler(signum: int, _frame: Any) -> None:
         return
     _S.stopping = True
     raise KeyboardInterrupt
+
+
+def _reset_in_child() -> None:
+    """In a forked child (a pool worker): Python's own Ctrl-C handling, SIGTERM ends it."""
+    if _S.installed:
+        _S.installed, _S.stopping, _S.saving, _S.noted = False, False, 0, 0
+        if signal.getsignal(signal.SIGINT) is _handler:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        if signal.getsignal(signal.SIGTERM) is _handler:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_in_child)
 
 
 @contextmanager

@@ -183,6 +183,19 @@ class Draw:
         return (self.a,) if self.dist == "normal" else (self.a, self.b)
 
 
+def drawn_values(draws: Sequence[Draw], seeds: int, draw_seed: int) -> list[list[float]]:
+    """The values of ``draws`` for replicates 0 .. ``seeds`` - 1: ``[replicate][draw]``.
+
+    Replicate r draws from a generator seeded with ``(draw_seed, r)``, in the order of
+    ``draws`` (the values of every cell of that replicate).
+    """
+    out = []
+    for r in range(seeds):
+        rng = np.random.default_rng([draw_seed, r])
+        out.append([d.sample(rng) for d in draws])
+    return out
+
+
 @dataclass(frozen=True)
 class SweepRun:
     """One run of a sweep: its spec, its place in the grid, its alias values and identity."""
@@ -241,10 +254,8 @@ class SweepDef:
 
     def runs(self) -> list[SweepRun]:
         """Every run, numbered cell by cell (first axis slowest), replicates innermost."""
-        draws_per_rep = []
-        for r in range(self.seeds):
-            rng = np.random.default_rng([self.draw_seed, r])
-            draws_per_rep.append([(d, d.sample(rng)) for d in self.draws])
+        draws_per_rep = [list(zip(self.draws, vals, strict=True)) for vals in
+                         drawn_values(self.draws, self.seeds, self.draw_seed)]
         out = []
         combos = itertools.product(*(a.values for a in self.axes)) if self.axes else [()]
         for cell, combo in enumerate(combos):
@@ -485,10 +496,15 @@ def make_sweep(
         claim(key, text)
         draw_list.append(Draw(text, name, key, transform, dist, a, b))
 
-    # every value of every axis (and the ends of every draw), alone over the fixed keys
+    # every value of every axis, the ends of every draw and the smallest and largest value it
+    # really draws, alone over the fixed keys: a drawn value a run would reject stops the sweep
+    drawn = drawn_values(draw_list, int(seeds), int(draw_seed))
+    probes = [tuple(dict.fromkeys((*d.probes(), *(
+        (min(v[i] for v in drawn), max(v[i] for v in drawn)) if drawn else ()))))
+        for i, d in enumerate(draw_list)]
     for option, text, key, transform, values in (
         [("--vary", a.text, a.key, a.transform, a.values) for a in axes]
-        + [("--draw", d.text, d.key, d.transform, d.probes()) for d in draw_list]
+        + [("--draw", d.text, d.key, d.transform, probes[i]) for i, d in enumerate(draw_list)]
     ):
         for v in values:
             try:
