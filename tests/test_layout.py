@@ -19,7 +19,8 @@ ALLOWED = {
     "control": {"params", "model", "jit", "rows", "errors"},
     "scenarios": {"params", "errors"},
     "estimation": {"params", "model", "jit", "rows", "errors"},
-    "analysis": {"params", "model", "jit", "rows", "errors"},
+    "analysis": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
+                 "errors"},
     "sim": {"params", "model", "control", "scenarios", "estimation", "jit", "rows", "errors"},
     "sweep": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis", "jit",
               "rows", "errors"},
@@ -27,7 +28,10 @@ ALLOWED = {
                "sweep", "jit", "rows", "errors"},
     "flight": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
                "errors"},
-    "bench": {"params", "model", "control", "scenarios", "sim", "jit", "rows", "errors"},
+    "envs": {"params", "model", "control", "scenarios", "estimation", "sim", "sweep", "jit",
+             "rows", "errors"},
+    "bench": {"params", "model", "control", "scenarios", "sim", "envs", "jit", "rows",
+              "errors"},
 }
 
 

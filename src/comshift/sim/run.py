@@ -31,6 +31,9 @@ from comshift.params import with_overrides
 from comshift.sim import interrupts
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
+from comshift.sim.faults import FaultInjector, max_extra_mocap_latency_s
+from comshift.sim.faults import record as record_faults
+from comshift.sim.faults import schedule as schedule_faults
 from comshift.sim.log import LOG, frame, new_log
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES, Outcome, advice
 from comshift.sim.phases import PhasePlan, pack_plans, plan_phases, wall_of
@@ -137,7 +140,8 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     plans = plan_phases(scn, setup.plant_params.tip_x_m)
     n_ctrl = round(scn.duration_s * rate)
     try:
-        sc = sn.sensor_config(setup.plant_params, scn.sensors == "ideal")
+        sc = sn.sensor_config(setup.plant_params, scn.sensors == "ideal",
+                              max_extra_mocap_latency_s(scn))
     except ValueError as exc:
         raise ComshiftInputError(f"sensors: {exc}") from None
     ss = sn.sensor_state(sc)
@@ -211,6 +215,48 @@ def _kernel(veh: Vehicle, noise: _Noise, log: np.ndarray) -> Callable[[int], int
                                         m._address, d._address)
 
 
+def stepper(veh: Vehicle, log: np.ndarray, chunk: int) -> Callable[[int], int]:
+    """The engine's kernel for one vehicle as ``advance(k_end) -> status``, loaded now.
+
+    ``advance`` runs the vehicle to control step ``k_end`` (or its stop), refilling the sensor
+    noise from ``veh.rng`` and handing the steps that need it to the bounded allocator, and
+    returns :data:`comshift.sim.loop.ST_OK` or :data:`comshift.sim.loop.ST_WARNING` (MuJoCo
+    raised a warning). :func:`run` and the environments of :mod:`comshift.envs` drive a vehicle
+    through it.
+
+    Args:
+        veh: from :func:`pack_vehicle`.
+        log: (n_ctrl, LOG.size) log (or (1, LOG.size) when the vehicle does not record).
+        chunk: control steps per call the noise buffer is sized for.
+    """
+    noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
+    call = _kernel(veh, noise, log)
+    ss = veh.row[lp.V_SS:]
+    ls = veh.part("ls", lp.LOOP_STATE.size)
+    # the scenario's faults start and end at control-period boundaries (comshift.sim.faults)
+    faults = FaultInjector(veh) if veh.setup.scenario.faults else None
+    if faults is not None:
+        faults.apply(int(ls[lp.LS.k]))
+
+    def advance(k_end: int) -> int:
+        while True:
+            stop = k_end if faults is None else faults.stop(int(ls[lp.LS.k]), k_end)
+            status = call(stop)
+            while status != lp.ST_OK and status != lp.ST_WARNING:
+                if status == lp.ST_NEED_NOISE:
+                    noise.refill(ss)
+                else:
+                    veh.fix_allocation()
+                status = call(stop)
+            if faults is None:
+                return status
+            faults.apply(int(ls[lp.LS.k]))
+            if status == lp.ST_WARNING or ls[lp.LS.done] != 0.0 or ls[lp.LS.k] >= k_end:
+                return status
+
+    return advance
+
+
 def run(
     setup: RunSetup,
     *,
@@ -235,10 +281,8 @@ def run(
     veh = pack_vehicle(setup)
     log = new_log(veh.n_ctrl)
     chunk = 1 if on_step is not None else max(1, round(CHUNK_S * veh.rate))
-    noise = _Noise(veh.rng, 2 * chunk * veh.n_sub * sn.NOISE_PER_STEP)
-    call = _kernel(veh, noise, log)
+    advance = stepper(veh, log, chunk)
     ls = veh.part("ls", lp.LOOP_STATE.size)
-    ss = veh.row[lp.V_SS:]
     LS = lp.LS
     bar = _progress(veh.n_ctrl, setup.scenario.name, progress)
     warning: str | None = None
@@ -249,13 +293,7 @@ def run(
         while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
             k0 = int(ls[LS.k])
             k_end = min(k0 + chunk, veh.n_ctrl)
-            status = call(k_end)
-            while status != lp.ST_OK and status != lp.ST_WARNING:
-                if status == lp.ST_NEED_NOISE:
-                    noise.refill(ss)
-                else:
-                    veh.fix_allocation()
-                status = call(k_end)
+            status = advance(k_end)
             if bar is not None:
                 bar.update(int(ls[LS.k]) - k0)
             if status == lp.ST_WARNING:
@@ -271,7 +309,10 @@ def run(
             bar.close()
     wall = time.perf_counter() - wall_t0
     with interrupts.saving():  # a second Ctrl-C (or SIGTERM) must not lose the partial run
-        return _result(veh, log, ls, wall, warning, interrupted, observer)
+        result = _result(veh, log, ls, wall, warning, interrupted, observer)
+        if setup.scenario.faults:
+            record_faults(result, schedule_faults(setup.scenario), veh.rate)
+        return result
 
 
 @dataclass
@@ -322,4 +363,4 @@ def _progress(total: int, name: str, enabled: bool) -> Any:
     return tqdm(total=total, desc=f"simulate {name}", unit="step", delay=2.0, leave=False)
 
 
-__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run"]
+__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run", "stepper"]
