@@ -586,3 +586,67 @@ def test_forked_children_do_not_inherit_the_stop_handler():
             os._exit(0 if ok else 3)
         _, status = os.waitpid(pid, 0)
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+
+
+def test_a_killed_worker_keeps_the_rows_and_names_the_failure(tmp_path):
+    """SIGKILL of one pool worker (the OOM killer): no traceback, the tables of what finished."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
+                             "--vary", "dp=0.2:1.2:12", "--workers", "2", "--out", str(out),
+                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+        time.sleep(0.05)
+    kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    if not kids:
+        proc.wait(120)
+        pytest.skip("the sweep finished before a worker could be killed")
+    os.kill(int(kids[0]), signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
+    if len(kept) == 12:
+        pytest.skip("every run finished before the worker was killed")
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "worker process died" in err and "--resume" in err
+    import pandas as pd
+
+    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+
+
+def test_special_files_are_never_replaced_and_odd_folders_refused(tmp_path, capsys):
+    # root could rename a temporary file over /dev/null; --force must not make that possible
+    assert main(["export-mjcf", "--out", "/dev/null", "--force"]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+    assert Path("/dev/null").is_char_device()
+    d = _sweep_dir(tmp_path)
+    d.rows_path.unlink()
+    d.rows_path.mkdir()
+    assert main(["sweep", "--resume", str(d.path), "--quiet"]) == 2
+    assert "rows.jsonl: not a regular file" in capsys.readouterr().err
+    assert main(["sweep", "push_map_fast", "--vary", "dp=0.3", "--workers", "100000",
+                 "--quiet", "--out", str(tmp_path / "w")]) == 2
+    assert "--workers 100000: at most" in capsys.readouterr().err
+
+
+def test_an_os_error_during_a_command_is_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import comshift.sim.summary as summary_mod
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "r" / "log.parquet"))
+
+    monkeypatch.setattr(summary_mod, "write_outputs", full)
+    assert main(["simulate", "hover", *SHORT, "--engine", "reference",
+                 "--out", str(tmp_path / "r")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"comshift: error: {tmp_path / 'r' / 'log.parquet'}: No space left on device"]

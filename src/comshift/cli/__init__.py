@@ -83,6 +83,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `comshift analyze wrench | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a disk full, a folder removed under a run: one line, not a trace
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"comshift: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
 
 
 def _show_warnings_as_lines() -> None:

@@ -123,6 +123,10 @@ def check_out_dir(path: str | Path, option: str = "--out", *, results: Sequence[
     if p.exists() and not p.is_dir():
         raise ComshiftInputError(f"{option} {p}: is a file, not a folder")
     if p.is_dir():
+        odd = [r for r in results if (p / r).exists() and not (p / r).is_file()
+               and r != "runs"]
+        if odd:
+            raise ComshiftInputError(f"{option} {p}: {odd[0]} there is not a regular file")
         found = [r for r in results if (p / r).exists()]
         if found and not force:
             raise ComshiftInputError(
@@ -157,6 +161,8 @@ def check_out_file(path: str | Path, option: str, *, suffix: str | None = None,
         raise ComshiftInputError(f"{option} {p}: folder {p.parent} does not exist")
     if not p.parent.is_dir():
         raise ComshiftInputError(f"{option} {p}: {p.parent} is a file, not a folder")
+    if p.exists() and not p.is_file():  # a device, a pipe: never replaced, even with --force
+        raise ComshiftInputError(f"{option} {p}: exists and is not a regular file")
     if p.exists() and not force:
         raise ComshiftInputError(f"{option} {p}: exists already; pass --force to overwrite it")
     _probe_writable(p.parent, option, p)

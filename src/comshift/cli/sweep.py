@@ -45,6 +45,10 @@ Draws (--draw KEY=uniform:LO:HI | normal:MEAN:STD | loguniform:LO:HI) are seeded
 the replicate: replicate r draws the same values in every cell, so cells differ by their axes only.
 """
 
+#: Most worker processes (local) or CPUs of a local Ray instance.
+MAX_WORKERS = 1024
+#: Most resubmissions of a failed Ray task.
+MAX_RETRIES = 100
 DEFINITION_OPTS = ("scenario", "study", "vary", "draw", "sets", "seeds", "draw_seed", "engine",
                    "params", "phase", "out")
 OPTION_NAMES = {"scenario": "SCENARIO", "sets": "--set"}
@@ -160,6 +164,10 @@ def _sweep(args: argparse.Namespace) -> int:
     for opt, v in (("--workers", args.workers), ("--chunk", args.chunk)):
         if v is not None and v < 1:
             raise ComshiftInputError(f"{opt} {v}: must be at least 1")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise ComshiftInputError(f"--workers {args.workers}: at most {MAX_WORKERS} processes")
+    if args.retries > MAX_RETRIES:
+        raise ComshiftInputError(f"--retries {args.retries}: at most {MAX_RETRIES}")
     if args.retries < 0:
         raise ComshiftInputError(f"--retries {args.retries}: must be 0 or more")
     if args.backend == "ray":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import BrokenExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -213,6 +214,12 @@ def run_sweep(
                     on_row(full)
     except KeyboardInterrupt:
         interrupted = True
+    except BrokenExecutor as exc:  # a worker killed (the OOM killer, kill -9): keep the rows
+        msg = (f"a worker process died ({type(exc).__name__}); the runs it held stay "
+               "unfinished (--resume runs them again)")
+        report.failed.append(msg)
+        if on_event is not None:
+            on_event(msg)
     finally:
         if rows is not None and hasattr(rows, "close"):
             rows.close()

@@ -96,6 +96,8 @@ class SweepDir:
         f = self.path / SWEEP_JSON
         if not f.is_file():
             raise ComshiftInputError(f"--resume {self.path}: no {SWEEP_JSON} there (not a sweep)")
+        if self.rows_path.exists() and not self.rows_path.is_file():
+            raise ComshiftInputError(f"{self.rows_path}: not a regular file")
         data = _read_json(f, MAX_DEFINITION_BYTES)
         check_definition(data, str(f))
         return SweepDef.from_json(data, str(f))
