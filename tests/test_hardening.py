@@ -650,3 +650,36 @@ def test_an_os_error_during_a_command_is_one_line(tmp_path, capsys, monkeypatch)
                  "--out", str(tmp_path / "r")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"comshift: error: {tmp_path / 'r' / 'log.parquet'}: No space left on device"]
+
+
+@pytest.mark.parametrize("signals", [("SIGTERM",), ("SIGINT", "SIGINT"), ("SIGTERM", "SIGINT")])
+def test_stop_signals_on_a_sweep_keep_its_rows_and_tables(tmp_path, signals):
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
+                             "--vary", "dp=0.2:1.2:10", "--workers", "2", "--out", str(out),
+                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+        time.sleep(0.05)
+    for name in signals:
+        proc.send_signal(getattr(signal, name))
+        time.sleep(0.2)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the sweep finished before the signal")
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
+    import pandas as pd
+
+    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+    assert len(set(kept)) == len(kept)
