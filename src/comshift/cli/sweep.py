@@ -45,6 +45,10 @@ Draws (--draw KEY=uniform:LO:HI | normal:MEAN:STD | loguniform:LO:HI) are seeded
 the replicate: replicate r draws the same values in every cell, so cells differ by their axes only.
 """
 
+#: Most worker processes (local) or CPUs of a local Ray instance.
+MAX_WORKERS = 1024
+#: Most resubmissions of a failed Ray task.
+MAX_RETRIES = 100
 DEFINITION_OPTS = ("scenario", "study", "vary", "draw", "sets", "seeds", "draw_seed", "engine",
                    "params", "phase", "out")
 OPTION_NAMES = {"scenario": "SCENARIO", "sets": "--set"}
@@ -160,6 +164,10 @@ def _sweep(args: argparse.Namespace) -> int:
     for opt, v in (("--workers", args.workers), ("--chunk", args.chunk)):
         if v is not None and v < 1:
             raise ComshiftInputError(f"{opt} {v}: must be at least 1")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise ComshiftInputError(f"--workers {args.workers}: at most {MAX_WORKERS} processes")
+    if args.retries > MAX_RETRIES:
+        raise ComshiftInputError(f"--retries {args.retries}: at most {MAX_RETRIES}")
     if args.retries < 0:
         raise ComshiftInputError(f"--retries {args.retries}: must be 0 or more")
     if args.backend == "ray":
@@ -211,6 +219,11 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"comshift: interrupted: {result.n_done} of {result.n_runs} runs are kept in "
               f"{store.path}; finish with: comshift sweep --resume {store.path}", file=sys.stderr)
         return 130
+    n_err = int((result.table["outcome"] == "error").sum()) if len(result.table) else 0
+    if n_err:
+        print(f"comshift: {n_err} of {result.n_done} runs ended in an error (see the error column "
+              f"of {store.path / 'table.csv'})", file=sys.stderr)
+        return 1
     if not result.complete:
         print(f"comshift: {result.n_runs - result.n_done} runs unfinished; finish with: "
               f"comshift sweep --resume {store.path}", file=sys.stderr)
