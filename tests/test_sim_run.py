@@ -138,3 +138,65 @@ def test_same_seed_gives_identical_logs():
     pd.testing.assert_frame_equal(a.log, b.log)
     c = run(resolve(push_scenario(dp=0.4, hold=3.0, seed=4), engine=ENGINE))
     assert not a.log.equals(c.log)  # the seed drives the sensor noise
+
+
+# --- plug-in control (issue 14) -------------------------------------------------------------
+EXAMPLES = __import__("pathlib").Path(__file__).parents[1] / "examples"
+SATURATING = {"params.rotor.omega_max_rad_s": 680.0, "phases.3.duration_s": 4.0}
+
+
+def test_paper_controller_as_a_plugin_reproduces_the_compiled_run_exactly():
+    """The Python hand-off path with the paper's own Controller gives the very same log."""
+    from comshift.control.controller import Controller
+
+    scn = push_scenario(dp=0.6, hold=3.0)
+    base = run(resolve(scn, engine=ENGINE), observer=False)
+    plug = run(resolve(scn, engine=ENGINE, controller=Controller), observer=False)
+    assert base.summary["outcome"] == "complete"
+    pd.testing.assert_frame_equal(base.log, plug.log, check_exact=True)
+    assert plug.summary["provenance"]["controller"].endswith("controller:Controller")
+
+
+def test_plugin_allocator_identical_to_pinv_reproduces_the_default_log():
+    """Clipped pseudo-inverse as a plug-in: the same log, over steps that were handed over."""
+    spec = f"{EXAMPLES / 'prioritised_allocator.py'}:ClippedPinvAllocator"
+    scn = load_scenario("sensitivity-v1")
+    base = run(resolve(scn, sets=SATURATING, engine=ENGINE), observer=False)
+    plug = run(resolve(scn, sets=SATURATING, engine=ENGINE, allocator=spec), observer=False)
+    assert base.log.rotor_saturated.sum() > 100  # the plug-in really ran
+    pd.testing.assert_frame_equal(base.log, plug.log, check_exact=True)
+
+
+def test_plugin_controller_output_drives_the_vehicle():
+    """A controller of one's own is what flies: all rotors off makes the vehicle fall at g."""
+
+    class Off:
+        def __init__(self, params, **options):
+            self.options = options
+
+        def reset(self, est=None, mode=None):
+            pass
+
+        def step_rows(self, est, ref, out):
+            pass  # out was zeroed: every rotor commanded to 0 rad/s
+
+    sc = load_scenario("hover")
+    res = run(resolve(sc, engine=ENGINE, sets={"phases.0.duration_s": 0.3},
+                      controller=Off), observer=False)
+    t, z = res.log.t_s.to_numpy(), res.log.p_WB_W_z_m.to_numpy()
+    assert (res.log[[f"omega_cmd_{i}_rad_s" for i in range(1, 9)]].to_numpy() == 0).all()
+    # free fall after the motors spin down (time constant 0.03 s): z drops by about g t^2 / 2
+    assert z[0] - z[-1] > 0.5 * 9.81 * (t[-1] - 0.1) ** 2 * 0.8
+
+
+def test_bad_plugins_are_one_line_errors():
+    from comshift.errors import ComshiftInputError
+
+    scn = push_scenario()
+    for spec, msg in (("nomodule_xyz:A", "cannot import"), ("comshift.control:Nope", "has no"),
+                      ("nocolon", "expected module:Class")):
+        with pytest.raises(ComshiftInputError, match=msg):
+            resolve(scn, controller=spec)
+    with pytest.raises(ComshiftInputError, match="give one"):
+        resolve(scn, controller="comshift.control.controller:Controller",
+                allocator="comshift.control.allocation:Allocator")

@@ -278,3 +278,74 @@ def test_ray_failed_task_is_retried_and_reported(ray_session, tmp_path):
     assert not res.complete and res.report.unfinished == [0]
     assert len(events) == 2 and "failed 2 times" in events[1] and "--resume" in events[1]
     assert Path(tmp_path / "b" / "rows.jsonl").read_text() == ""
+
+
+# -------------------------------------------------------------------------------------------
+# Issue 14: vector keys, plug-ins, provenance, progress
+# -------------------------------------------------------------------------------------------
+def test_vector_elements_and_whole_vectors_can_be_swept():
+    from comshift.sweep.spec import parse_vary
+
+    assert parse_vary("controller.control.K_p.0=22:40:5")[1] == [22.0, 26.5, 31.0, 35.5, 40.0]
+    for text in ("k=[22,22,80];[40,40,80]", "k=[22,22,80],[40,40,80]"):
+        assert parse_vary(text)[1] == [[22, 22, 80], [40, 40, 80]]
+    d = make_sweep(SCN, ["controller.control.K_p.0=22,40",
+                         "params.control.D=[10,10,45];[20,20,45]"], engine="reference")
+    runs = d.runs()
+    assert d.n_runs == 4
+    assert runs[1].spec.overrides == {"controller.control.K_p.0": 22,
+                                      "params.control.D": [20, 20, 45]}
+    assert runs[1].labels["params.control.D"] == "[20, 20, 45]"
+    from comshift.scenarios import load_scenario
+    from comshift.sim.setup import resolve
+
+    s = resolve(load_scenario(SCN), sets=runs[1].spec.overrides, engine="reference")
+    assert s.controller_params.control.K_p == (22.0, 22.0, 80.0)
+    assert s.plant_params.control.D == s.controller_params.control.D == (20.0, 20.0, 45.0)
+
+
+def test_a_vector_and_its_element_in_one_sweep_is_an_error(capsys):
+    from comshift.errors import ComshiftInputError
+
+    with pytest.raises(ComshiftInputError, match=r"both set controller\.control\.K_p"):
+        make_sweep(SCN, ["controller.control.K_p.0=22,40",
+                         "controller.control.K_p=[22,22,80];[40,40,80]"])
+    with pytest.raises(ComshiftInputError, match="index 3 is out of range"):
+        make_sweep(SCN, ["controller.control.K_p.3=22,40"])
+
+
+def test_bare_parameter_keys_and_thrust_in_newton_sweep_both_copies():
+    d = make_sweep(SCN, ["rotor.thrust_max_n=8,10"], engine="reference")
+    assert d.axes[0].key == "params.rotor.thrust_max_n"
+    from comshift.scenarios import load_scenario
+    from comshift.sim.setup import resolve
+
+    s = resolve(load_scenario(SCN), sets=d.runs()[0].spec.overrides, engine="reference")
+    assert s.plant_params.thrust_max_n == pytest.approx(8.0)
+    assert s.controller_params.rotor.omega_max_rad_s == pytest.approx((8 / 1.2e-5) ** 0.5)
+
+
+def test_progress_counts_saturated_and_contact_lost_apart_from_failures():
+    import io
+
+    from comshift.sweep.driver import Progress
+
+    p = Progress(5, 0, 0, "t", enabled=False, stream=io.StringIO())
+    for outcome in ("complete", "saturated", "contact_lost", "diverged", "error"):
+        p.update({"outcome": outcome})
+    assert p.failed == 2 and p.events == 2
+    assert "2 failed, 2 saturated or lost contact" in p.line()
+
+
+def test_plugin_spec_goes_to_every_run_and_sweep_json(tmp_path):
+    from comshift.sweep.spec import SweepDef
+
+    ex = Path(__file__).parents[1] / "examples" / "prioritised_allocator.py"
+    d = make_sweep(SCN, ["dp=0.6"], allocator=f"{ex}:PrioritisedAllocator", engine="reference")
+    assert d.runs()[0].spec.allocator == f"{ex.resolve()}:PrioritisedAllocator"
+    back = SweepDef.from_json(json.loads(json.dumps(d.to_json())))
+    assert back.allocator == d.allocator and back.command == d.command
+    from comshift.errors import ComshiftInputError
+
+    with pytest.raises(ComshiftInputError, match="cannot import"):
+        make_sweep(SCN, ["dp=0.6"], controller="no_such_mod:X")

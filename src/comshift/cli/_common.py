@@ -22,6 +22,29 @@ def add_params_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_plugin_args(p: argparse.ArgumentParser) -> None:
+    """Add ``--controller module:Class`` and ``--allocator pinv|bounded|module:Class``."""
+    p.add_argument(
+        "--controller", metavar="MODULE:CLASS",
+        help="a controller of your own instead of the compiled law (module:Class or "
+        "file.py:Class; protocol: comshift.control.controller.ControllerPlugin)")
+    p.add_argument(
+        "--allocator", metavar="NAME|MODULE:CLASS",
+        help="pinv (the paper's, clipped), bounded, or an allocator of your own for the steps "
+        "whose pseudo-inverse leaves the rotor box (module:Class or file.py:Class; protocol: "
+        "comshift.control.allocation.AllocatorPlugin; example: "
+        "examples/prioritised_allocator.py:PrioritisedAllocator)")
+
+
+def plugin_options(args: argparse.Namespace, sets: dict[str, Any]) -> dict[str, Any]:
+    """``resolve`` keywords of ``--controller``/``--allocator`` (pinv, bounded: into ``sets``)."""
+    alloc = getattr(args, "allocator", None)
+    if alloc in ("pinv", "bounded"):
+        sets["allocator"] = alloc
+        alloc = None
+    return {"controller": getattr(args, "controller", None), "allocator": alloc}
+
+
 def params_from_args(args: argparse.Namespace, overrides: Sequence[str] = ()) -> PlatformParams:
     """Resolve the platform parameters named by ``--params`` plus ``key=value`` overrides."""
     from comshift.params import load_params

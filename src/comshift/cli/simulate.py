@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from comshift.cli._common import add_params_arg, format_table
+from comshift.cli._common import add_params_arg, add_plugin_args, format_table, plugin_options
 from comshift.errors import ComshiftInputError
 from comshift.sim.engines import ENGINES
 
@@ -29,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario or parameter key (repeatable)")
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    add_plugin_args(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/SCENARIO)")
     p.add_argument("--video", metavar="FILE.mp4",
                    help="render offscreen to an MP4 (mujoco engine; needs MUJOCO_GL=egl or osmesa)")
@@ -45,8 +46,9 @@ def _simulate(args: argparse.Namespace) -> int:
     from comshift.sim.summary import write_outputs
 
     sets = dict(parse_assignment(text) for text in args.sets)
+    plugins = plugin_options(args, sets)
     setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
-                    engine=args.engine, seed=args.seed)
+                    engine=args.engine, seed=args.seed, **plugins)
     scenario = setup.scenario
     recorder = None
     if args.video:

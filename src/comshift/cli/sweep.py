@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from comshift.cli._common import format_table
+from comshift.cli._common import add_plugin_args, format_table
 from comshift.errors import ComshiftInputError
 from comshift.sim.engines import ENGINES
 
@@ -77,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--engine", choices=ENGINES,
                    help="physics engine (default: mujoco)")
     p.add_argument("--params", metavar="FILE", help="platform parameter YAML (partial)")
+    add_plugin_args(p)
     p.add_argument("--phase", metavar="NAME",
                    help="phase giving the steady push force (default: last pushing phase)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -127,10 +128,16 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
     if not vary:
         raise ComshiftInputError("comshift sweep: give at least one --vary KEY=START:STOP:N")
     plot = study.plot.model_dump() if study else {}
+    sets = list(_pick(args.sets, g("set"), []))
+    alloc = args.allocator
+    if alloc in ("pinv", "bounded"):
+        sets.append(f"allocator={alloc}")
+        alloc = None
     defn = make_sweep(
         scenario, vary,
         draws=_pick(args.draw, g("draw"), []),
-        sets=_pick(args.sets, g("set"), []),
+        sets=sets,
+        controller=args.controller, allocator=alloc,
         seeds=_pick(args.seeds, g("seeds"), 1),
         draw_seed=_pick(args.draw_seed, g("draw_seed"), 0),
         engine=_pick(args.engine, g("engine"), "mujoco"),

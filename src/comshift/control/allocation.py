@@ -18,11 +18,15 @@ allocation answers "which speeds realise the wrench once the servo has reached a
 
 :class:`Allocator` wraps the kernels of :mod:`comshift.control.law` for analyses and tests; the
 controller calls the kernels directly.
+
+A user's allocator (:class:`AllocatorPlugin`, ``comshift simulate --allocator module:Class``)
+takes the place of the bounded solver: it gets the steps whose pseudo-inverse solution leaves the
+rotor box, through the same hand-off to Python (``examples/prioritised_allocator.py``).
 """
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,6 +80,39 @@ def bounded_lambda(wmap: WrenchMap, lambda_max: float, a: float, wrench: F64) ->
     b = np.concatenate([np.asarray(wrench, dtype=float), np.zeros(8)])
     res = lsq_linear(A, b, bounds=(0.0, 1.0), method="bvls")
     return np.clip(res.x, 0.0, 1.0) * lambda_max  # lambda = x lambda_max
+
+
+@runtime_checkable
+class AllocatorPlugin(Protocol):
+    """What a user's allocator implements (built once per run as ``factory(params)``).
+
+    The compiled law computes the tilt a* (erratum 5) and the demanded wrench, allocates with
+    the structured pseudo-inverse and, where that solution leaves the box [0, omega_max^2],
+    hands the step to Python: :meth:`allocate` then gives lambda. Steps whose pseudo-inverse
+    solution fits the box keep it (no call). The result is clipped to the box; the residual and
+    ``omega = sqrt(lambda)`` are computed from it.
+    """
+
+    def allocate(self, a: float, wrench: F64) -> F64:
+        """Lambda = Omega^2 (8,) [(rad/s)^2], rotors 1..8 as indices 0..7.
+
+        Args:
+            a: the commanded tilt [rad].
+            wrench: (6,) the demanded [F*; Gamma*] in B [N, N m].
+        """
+
+
+def plugin_lambda(allocator: AllocatorPlugin, lambda_max: float, a: float, wrench: F64) -> F64:
+    """A plug-in's lambda for one step, checked and clipped to [0, lambda_max].
+
+    Raises:
+        ValueError: the plug-in did not return 8 finite numbers (its name in the message).
+    """
+    lam = np.asarray(allocator.allocate(float(a), np.array(wrench, dtype=float)), dtype=float)
+    if lam.shape != (8,) or not np.isfinite(lam).all():
+        raise ValueError(f"allocator {type(allocator).__name__}.allocate returned "
+                         f"{lam.shape} {lam!r}: expected 8 finite numbers (Omega^2 [(rad/s)^2])")
+    return np.clip(lam, 0.0, lambda_max)
 
 
 class Allocator:

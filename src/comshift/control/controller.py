@@ -13,6 +13,13 @@ construction.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
 import numpy as np
 
 from comshift.control import law
@@ -29,6 +36,7 @@ from comshift.control.types import (
     pack_estimate,
     pack_reference,
 )
+from comshift.errors import ComshiftInputError
 from comshift.model.wrench import WrenchMap
 from comshift.params import PlatformParams
 
@@ -144,3 +152,83 @@ class Controller:
         mode = Mode.INTERACTION if self._ref[_MODE] else Mode.NAVIGATION
         cmd = Command(out[_OMEGA], out.item(_TILT), out.item(_PLATE))
         return cmd, Diagnostics(t, mode, out)
+
+
+@runtime_checkable
+class ControllerPlugin(Protocol):
+    """What a user's controller implements to run in place of the compiled law.
+
+    It is built once per run as ``factory(params, plate_requires_contact=...)`` with the
+    controller's parameter copy (the control rate is ``params.control.rate_hz``; one call per
+    period of 1 / rate), reset at the scenario's start, then stepped once per control period on
+    the packed rows of :mod:`comshift.control.types` (``ESTIMATE.table()``, ``REFERENCE.table()``
+    and ``OUTPUT.table()`` list every field with its unit and frame). :class:`Controller` itself
+    implements it (``--controller comshift.control.controller:Controller`` runs the paper's law
+    through this Python path and gives the default log exactly).
+
+    The loop hands every control step to Python (the same hand-off as the bounded allocator,
+    :mod:`comshift.sim.loop`), so a plug-in runs at Python speed.
+    """
+
+    def reset(self, est: Estimate | None = None, mode: Mode = Mode.NAVIGATION) -> None:
+        """Start over in ``mode``; ``est`` is the first estimate (its plate position)."""
+
+    def step_rows(self, est: np.ndarray, ref: np.ndarray, out: np.ndarray) -> None:
+        """One control step.
+
+        Args:
+            est: (ESTIMATE.size,) what the vehicle measured (read only).
+            ref: (REFERENCE.size,) the set point of the scenario's phase (read only).
+            out: (OUTPUT.size,) zeroed before the call; write at least ``omega`` (8,) rotor
+                speed commands [rad/s], ``tilt_cmd`` [rad] and ``plate_cmd`` [m]; the
+                diagnostics (``rotor_saturated``, ``wrench_des_B``, ``e_p_W`` ...) are logged
+                and ``rotor_saturated`` feeds the ``saturated`` outcome.
+        """
+
+
+def load_plugin(spec: Any, option: str) -> tuple[Callable[..., Any] | None, str]:
+    """(factory, name) of a plug-in given as an object or as ``module:Class`` text.
+
+    Args:
+        spec: None; a class or factory (returned as is); or text ``package.module:Name`` or
+            ``path/to/file.py:Name`` (the file is imported as a module).
+        option: the option's name for messages (``--controller``).
+
+    Returns:
+        (None, "") for None; else the factory and its ``module:Name``.
+
+    Raises:
+        ComshiftInputError: text not of that form, a module that cannot be imported or a name
+            it lacks, or an object that is not callable.
+    """
+    if spec is None:
+        return None, ""
+    if not isinstance(spec, str):
+        if not callable(spec):
+            raise ComshiftInputError(f"{option}: {spec!r} is not a class or factory")
+        return spec, f"{getattr(spec, '__module__', '?')}:{getattr(spec, '__qualname__', spec)}"
+    mod_name, sep, attr = spec.rpartition(":")
+    if not sep or not mod_name or not attr:
+        raise ComshiftInputError(f"{option} {spec}: expected module:Class or file.py:Class")
+    try:
+        if mod_name.endswith(".py"):
+            path = Path(mod_name)
+            if not path.is_file():
+                raise ComshiftInputError(f"{option} {spec}: no such file {path}")
+            name = f"comshift_plugin_{path.stem}"
+            mspec = importlib.util.spec_from_file_location(name, path)
+            assert mspec is not None and mspec.loader is not None
+            module = importlib.util.module_from_spec(mspec)
+            sys.modules[name] = module
+            mspec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(mod_name)
+    except ComshiftInputError:
+        raise
+    except Exception as exc:  # an import error of the user's module: one line
+        raise ComshiftInputError(
+            f"{option} {spec}: cannot import {mod_name} ({type(exc).__name__}: {exc})") from None
+    obj = getattr(module, attr, None)
+    if obj is None or not callable(obj):
+        raise ComshiftInputError(f"{option} {spec}: {mod_name} has no class or factory {attr}")
+    return obj, spec

@@ -118,9 +118,33 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any], where: str = ""
     return out
 
 
+def _set_element(data: dict[str, Any], key: str, parts: list[str], value: Any) -> bool:
+    """Set one element of a vector (``control.K_p.0``) in place; False if ``key`` is not one."""
+    node: Any = data
+    for part in parts[:-2]:
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    if not isinstance(node, dict) or not isinstance(node.get(parts[-2]), list):
+        return False
+    vec, idx = node[parts[-2]], int(parts[-1])
+    if idx >= len(vec):
+        raise ComshiftInputError(f"'{key}': index {idx} is out of range ({'.'.join(parts[:-1])} "
+                                 f"has {len(vec)} values, indices 0..{len(vec) - 1})")
+    vec = list(vec)
+    vec[idx] = value
+    node[parts[-2]] = vec
+    return True
+
+
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``data['a']['b'] = value`` for ``key = 'a.b'``, in place; unknown paths are errors."""
+    """Set ``data['a']['b'] = value`` for ``key = 'a.b'``, in place; unknown paths are errors.
+
+    A last part that is a whole number indexes a vector: ``control.K_p.0`` sets K_p[0].
+    """
     parts = key.split(".")
+    if len(parts) > 1 and parts[-1].isdigit() and _set_element(data, key, parts, value):
+        return
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node, dict) or part not in node:

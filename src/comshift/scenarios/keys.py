@@ -7,7 +7,9 @@ library accept the same keys:
 * **scenario keys**: dotted paths into the scenario (``phases.4.dp_m``, ``wall.friction``); a
   phase may be named instead of numbered (``phases.hold.dp_m``);
 * **parameter keys**: ``params.X`` (both parameter copies), ``plant.X`` or ``controller.X`` (one
-  copy: model error), X a dotted path of the parameter file (``rotor.omega_max_rad_s``);
+  copy: model error), X a dotted path of the parameter file (``rotor.omega_max_rad_s``); a
+  bare X (``rotor.thrust_max_n``) means ``params.X``; a vector element is named by its index
+  (``controller.control.K_p.0``), a whole vector by a YAML list (``[22, 22, 80]``);
 * **aliases** (:data:`ALIASES`): short names for the keys a study usually varies, some with a
   unit conversion (``thrust_max`` in N per rotor sets ``params.rotor.omega_max_rad_s``).
 """
@@ -110,19 +112,35 @@ def alias_phase(scn: Scenario, name: str) -> int:
     return hits[-1]
 
 
+def _param_sections() -> tuple[str, ...]:
+    """Top-level parameter keys that are not scenario keys (``rotor``, ``mass``, ...)."""
+    from comshift.params.schema import PlatformParams
+
+    return tuple(k for k in PlatformParams.model_fields if k not in Scenario.model_fields)
+
+
 def concrete_key(key: str, scn: Scenario) -> str:
     """``key`` with a phase name replaced by its index (``phases.hold.dp_m`` -> ``phases.4.dp_m``).
 
+    A bare parameter key (``rotor.thrust_max_n``, ``control.K_p.0``: its first part a section of
+    the parameter file that no scenario field shares) means both copies: ``params.`` is put in
+    front.
+
     Raises:
         ComshiftInputError: an unknown phase name, or a dotless key that is neither an alias nor
-            a scenario field.
+            a scenario field (with the closest known key as a hint).
     """
     parts = key.split(".")
+    if parts[0] in _param_sections():
+        return f"params.{key}"
     if len(parts) == 1 and key not in Scenario.model_fields:
+        from comshift.params.load import did_you_mean
+
+        known = [*ALIASES, *Scenario.model_fields, *_param_sections()]
         raise ComshiftInputError(
             f"unknown key '{key}': not an alias ({', '.join(ALIASES)}) nor a scenario field "
             f"({', '.join(Scenario.model_fields)}); parameter keys start with params., plant. or "
-            "controller."
+            f"controller.{did_you_mean(key, known)}"
         )
     if parts[0] == "phases" and len(parts) > 1 and not parts[1].isdigit():
         names = [p.name for p in scn.phases]

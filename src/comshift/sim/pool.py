@@ -21,7 +21,15 @@ import pandas as pd
 from comshift.scenarios.load import load_scenario
 
 PHASE_FIELDS = ("f_contact_mean_N", "f_contact_std_N", "f_contact_max_N", "contact_fraction",
-                "pos_rmse_m", "att_rmse_rad", "plate_l_m", "saturated_fraction")
+                "pos_rmse_m", "att_rmse_rad", "plate_l_m", "saturated_fraction",
+                "f_contact_peak_N")
+#: Impact metrics of the first contact episode in a row (``impact.<field>``).
+IMPACT_FIELDS = ("t_touch_s", "peak_force_N", "bounces", "settle_time_s")
+#: Provenance columns of a row (the full parameters are behind their hashes and the file; a
+#: sweep adds its command line, the same for every row).
+PROVENANCE_FIELDS = ("comshift_version", "engine", "params_file", "params_file_sha1",
+                     "plant_params_hash", "controller_params_hash", "scenario_hash",
+                     "controller", "allocator")
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,6 +42,8 @@ class RunSpec:
     engine: str = "mujoco"
     params_file: str | None = None
     index: int = 0
+    controller: str | None = None  # plug-in ``module:Class`` (see comshift.sim.setup.resolve)
+    allocator: str | None = None
 
 
 def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -47,7 +57,15 @@ def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     }
     for ph in summary["phases"]:
         for f in PHASE_FIELDS:
-            row[f"{ph['name']}.{f}"] = ph[f]
+            row[f"{ph['name']}.{f}"] = ph.get(f)
+    contacts = summary.get("contacts") or []
+    first = contacts[0] if contacts else {}
+    row["contacts"] = len(contacts)
+    for f in IMPACT_FIELDS:
+        row[f"impact.{f}"] = first.get(f)
+    prov = summary.get("provenance") or {}
+    for f in PROVENANCE_FIELDS:
+        row[f] = prov.get(f)
     return row
 
 
@@ -59,7 +77,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     base = {"run": spec.index, "seed": spec.seed, **dict(spec.overrides)}
     try:
         setup = resolve(load_scenario(spec.scenario), params_file=spec.params_file,
-                        sets=spec.overrides, engine=spec.engine, seed=spec.seed)
+                        sets=spec.overrides, engine=spec.engine, seed=spec.seed,
+                        controller=spec.controller, allocator=spec.allocator)
         return {**base, **flatten_summary(run(setup).summary)}
     except Exception as exc:  # a failed run is a row, not a crash of the batch
         return {**base, "outcome": "error", "error": f"{type(exc).__name__}: {exc}"}

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from comshift.control import law
-from comshift.control.allocation import bounded_lambda
-from comshift.control.types import ESTIMATE, Mode
+from comshift.control.allocation import bounded_lambda, plugin_lambda
+from comshift.control.types import ESTIMATE, REFERENCE, Mode, estimate_of
 from comshift.errors import ComshiftInputError
 from comshift.model.wrench import WrenchMap
 from comshift.params import with_overrides
@@ -57,6 +57,8 @@ class Vehicle:
         rng: the sensor noise generator (undrawn).
         plant: the MuJoCo plant (model and data the kernel steps), or None on the reference.
         wmap: the controller's wrench map, for the bounded allocator (None with ``pinv``).
+        controller: the plug-in controller of the run, or None (the compiled law).
+        allocator: the plug-in allocator of the run, or None.
     """
 
     setup: RunSetup
@@ -69,6 +71,8 @@ class Vehicle:
     rng: np.random.Generator
     plant: Any
     wmap: WrenchMap | None
+    controller: Any = None
+    allocator: Any = None
 
     def part(self, name: str, size: int) -> np.ndarray:
         """A view of the vehicle row's block ``name`` (of :data:`comshift.sim.loop.VEHICLE`)."""
@@ -81,13 +85,28 @@ class Vehicle:
         return TrueState(self.part("tr", TRUTH.size))
 
     def fix_allocation(self) -> None:
-        """Write the bounded allocator's solution into the output row (one step in SciPy)."""
-        assert self.wmap is not None
+        """Finish a step the kernel handed to Python, in the output row.
+
+        With a plug-in controller: its step replaces the compiled law's output (every step).
+        Else the allocation is replaced: the plug-in allocator's or the bounded solver's (one
+        step in SciPy).
+        """
         cc, co = self.part("cc", law.CONFIG.size), self.part("co", law.OUTPUT.size)
+        if self.controller is not None:
+            co[:] = 0.0
+            self.controller.step_rows(self.part("est", ESTIMATE.size),
+                                      self.part("ref", REFERENCE.size), co)
+            co[law.O.needs_bounded] = 0.0
+            return
         o = law.O
         a = float(co[o.tilt_cmd])
         wrench = co[o.wrench_des_B:o.wrench_des_B + 6]
-        lam = bounded_lambda(self.wmap, float(cc[law.C.lambda_max]), a, wrench)
+        lam_max = float(cc[law.C.lambda_max])
+        if self.allocator is not None:
+            lam = plugin_lambda(self.allocator, lam_max, a, wrench)
+        else:
+            assert self.wmap is not None
+            lam = bounded_lambda(self.wmap, lam_max, a, wrench)
         co[o.lambda_cmd:o.lambda_cmd + 8] = lam
         co[o.omega:o.omega + 8] = np.sqrt(lam)
         law.allocation_residual(cc, a, wrench, co[o.lambda_cmd:o.lambda_cmd + 8],
@@ -142,14 +161,21 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     row = np.zeros(lp.vehicle_size(ss.size))
     row[lp.V_SC:lp.V_SS] = sc
     row[lp.V_SS:] = ss
+    plugin = setup.controller is not None or setup.allocator is not None
     veh = Vehicle(setup, row, plans, pack_plans(plans), n_ctrl, rate, n_sub,
                   np.random.default_rng(setup.seed), None,
                   WrenchMap(cparams) if scn.allocator == "bounded" else None)
     lp.LOOP_CONFIG.pack(veh.part("lc", lp.LOOP_CONFIG.size), rate=rate, n_sub=n_sub,
                         n_ctrl=n_ctrl, record=record)
-    veh.part("cc", law.CONFIG.size)[:] = law.config(
-        cparams, bounded=scn.allocator == "bounded",
-        plate_requires_contact=scn.plate_requires_contact)
+    cc = veh.part("cc", law.CONFIG.size)
+    cc[:] = law.config(cparams, bounded=scn.allocator == "bounded" or plugin,
+                       plate_requires_contact=scn.plate_requires_contact)
+    if setup.controller is not None:
+        veh.controller = _plugin(setup.controller, setup.controller_name, cparams,
+                                 plate_requires_contact=scn.plate_requires_contact)
+        cc[law.C.box_tol] = -np.inf  # every finite step is handed to Python (fix_allocation)
+    elif setup.allocator is not None:
+        veh.allocator = _plugin(setup.allocator, setup.allocator_name, cparams)
     pp = contact_params(setup)
     init = initial_state(setup)
     wall = wall_of(scn) if scn.wall.enabled else None
@@ -176,7 +202,20 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     sn.sensors_estimate(row[lp.V_SC:lp.V_SS], row[lp.V_SS:], tr, est)
     law.reset_state(veh.part("cs", law.STATE.size), veh.part("cc", law.CONFIG.size),
                     plans[0].mode is Mode.INTERACTION, float(est[ESTIMATE.ix.plate_l]))
+    if veh.controller is not None:
+        veh.controller.reset(estimate_of(est), plans[0].mode)
     return veh
+
+
+def _plugin(factory: Any, name: str, params: Any, **options: Any) -> Any:
+    """Build a plug-in for one run; a failing constructor is an input error naming it."""
+    try:
+        return factory(params, **options)
+    except ComshiftInputError:
+        raise
+    except Exception as exc:
+        raise ComshiftInputError(f"plug-in {name}: construction failed "
+                                 f"({type(exc).__name__}: {exc})") from None
 
 
 class _Noise:

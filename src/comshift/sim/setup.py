@@ -7,14 +7,15 @@ scenario's initial state.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from comshift.errors import ComshiftInputError
+from comshift.errors import ComshiftInputError, ComshiftWarning
 from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import PlatformParams, load_params, with_overrides
@@ -27,13 +28,37 @@ from comshift.sim.state import InitialState
 
 @dataclass(frozen=True, slots=True)
 class RunSetup:
-    """Everything a run needs, resolved: the two parameter copies, the scenario, the engine."""
+    """Everything a run needs, resolved: the two parameter copies, the scenario, the engine.
+
+    Attributes:
+        scenario: the scenario with the scenario keys of ``sets`` applied.
+        plant_params: the plant's parameter copy.
+        controller_params: the controller's parameter copy.
+        engine: ``mujoco`` or ``reference``.
+        seed: the noise seed.
+        params_file: the parameter file it was resolved with (absolute), or None.
+        sets: the keys it was resolved with, as given (provenance).
+        controller: a plug-in controller factory
+            (:class:`~comshift.control.controller.ControllerPlugin`) or None: the compiled law.
+        allocator: a plug-in allocator factory
+            (:class:`~comshift.control.allocation.AllocatorPlugin`) or None: the scenario's.
+        controller_name: ``module:Class`` of the plug-in controller, or "" (provenance).
+        allocator_name: ``module:Class`` of the plug-in allocator, or "" (provenance).
+        warnings: the parameter warnings issued while resolving (provenance).
+    """
 
     scenario: Scenario
     plant_params: PlatformParams
     controller_params: PlatformParams
     engine: str
     seed: int
+    params_file: str | None = None
+    sets: Mapping[str, Any] = field(default_factory=dict)
+    controller: Any = None
+    allocator: Any = None
+    controller_name: str = ""
+    allocator_name: str = ""
+    warnings: tuple[str, ...] = ()
 
 
 def resolve(
@@ -43,6 +68,8 @@ def resolve(
     sets: Mapping[str, Any] | None = None,
     engine: str = ENGINES[0],
     seed: int | None = None,
+    controller: Any = None,
+    allocator: Any = None,
 ) -> RunSetup:
     """Build the plant's and the controller's parameter copies for a scenario.
 
@@ -54,6 +81,13 @@ def resolve(
             ``controller.X`` one copy) or aliases (``thrust_max``, ``friction``, ...).
         engine: one of :data:`ENGINES`.
         seed: noise seed; None takes the scenario's.
+        controller: a user's controller instead of the compiled law: a factory
+            ``factory(params, plate_requires_contact=...)`` (a class), or its ``module:Class``
+            or ``path/file.py:Class`` text; it must implement
+            :class:`~comshift.control.controller.ControllerPlugin`.
+        allocator: a user's allocator for the steps whose pseudo-inverse solution leaves the
+            rotor box: ``factory(params)`` or its ``module:Class`` text, implementing
+            :class:`~comshift.control.allocation.AllocatorPlugin`.
 
     Parameter order: default, ``params_file``, the scenario's ``params`` (both copies), its
     ``plant`` or ``controller`` (one copy), then ``sets``.
@@ -80,16 +114,66 @@ def resolve(
 
     for key, value in keyed.params.items():
         put(key, value)
-    plant_params = load_params(params_file, {**both, **plant})
-    if keyed.converted:  # aliases in the plant's units (thrust_max: sqrt(T / k_t))
-        for key, transform, value in keyed.converted:
-            put(key, apply_transform(transform, value, plant_params.rotor.k_t))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ComshiftWarning)
         plant_params = load_params(params_file, {**both, **plant})
-    ctrl_params = load_params(params_file, {**both, **ctrl})
+        if keyed.converted:  # aliases in the plant's units (thrust_max: sqrt(T / k_t))
+            for key, transform, value in keyed.converted:
+                put(key, apply_transform(transform, value, plant_params.rotor.k_t))
+            plant_params = load_params(params_file, {**both, **plant})
+        ctrl_params = load_params(params_file, {**both, **ctrl})
+    said = tuple(dict.fromkeys(str(w.message) for w in caught
+                               if issubclass(w.category, ComshiftWarning)))
+    for text in said:
+        warnings.warn(text, ComshiftWarning, stacklevel=2)
     _check_plate(scenario, ctrl_params)
     _check_plate_time(scenario, ctrl_params)
+    if controller is not None and allocator is not None:
+        raise ComshiftInputError("--controller and --allocator: give one (a plug-in controller "
+                                 "does its own allocation)")
+    from comshift.control.controller import load_plugin
+
+    c_factory, c_name = load_plugin(controller, "--controller")
+    a_factory, a_name = load_plugin(allocator, "--allocator")
+    pfile = None if params_file is None else str(Path(params_file).resolve())
     return RunSetup(scenario, plant_params, ctrl_params, engine,
-                    scenario.seed if seed is None else seed)
+                    scenario.seed if seed is None else seed, pfile, dict(sets or {}),
+                    c_factory, a_factory, c_name, a_name, said)
+
+
+def setup_from_provenance(prov: Mapping[str, Any]) -> RunSetup:
+    """The setup a run's ``summary.json`` ``provenance`` records, to run it again.
+
+    The resolved scenario and both parameter copies are read back as recorded (no file is
+    read again; a changed parameter file does not change the rerun), with the recorded engine,
+    seed and plug-ins (imported again by name).
+
+    Args:
+        prov: ``summary["provenance"]`` (:func:`comshift.sim.summary.provenance`).
+
+    Raises:
+        ComshiftInputError: a provenance record that is incomplete or no longer valid.
+    """
+    from comshift.params.load import validate
+    from comshift.params.schema import PlatformParams
+
+    try:
+        scn = validate(Scenario, prov["scenario"], "provenance: scenario")
+        plant = validate(PlatformParams, prov["plant_params"], "provenance: plant_params")
+        ctrl = validate(PlatformParams, prov["controller_params"],
+                        "provenance: controller_params")
+        engine, seed = str(prov["engine"]), int(prov["seed"])
+        c_name, a_name = str(prov.get("controller", "")), str(prov.get("allocator", ""))
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, ComshiftInputError):
+            raise
+        raise ComshiftInputError(f"provenance: incomplete record ({exc})") from None
+    from comshift.control.controller import load_plugin
+
+    c_factory, c_name = load_plugin(c_name if ":" in c_name else None, "provenance controller")
+    a_factory, a_name = load_plugin(a_name if ":" in a_name else None, "provenance allocator")
+    return RunSetup(scn, plant, ctrl, engine, seed, prov.get("params_file"),
+                    dict(prov.get("overrides") or {}), c_factory, a_factory, c_name, a_name)
 
 
 def _check_plate(scenario: Scenario, params: PlatformParams) -> None:

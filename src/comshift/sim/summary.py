@@ -2,13 +2,25 @@
 
 Phase statistics are taken over the settled part of each phase: from ``t_start + settle_s``
 (default: half its duration) to its end. While pushing, the position error counts only its
-tangential part (the normal offset dp is intended).
+tangential part (the normal offset dp is intended); ``f_contact_peak_N`` is the largest force
+over the whole phase (an impact included), ``f_contact_max_N`` over the settled window only.
+
+Every summary records, under ``provenance`` (:func:`provenance`), what made the run: the comshift
+version, the command line, the engine and seed, the resolved scenario, both resolved parameter
+copies in full with their hashes, the parameter file (and its hash) and the overrides as given,
+and the controller and allocator; :func:`comshift.sim.setup.setup_from_provenance` rebuilds the
+setup from it. ``contacts`` lists every contact episode with its impact metrics
+(:func:`contact_events`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import platform
+import shlex
+import sys
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +31,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from comshift import __version__
 from comshift.control.types import Mode
 from comshift.sim.outcomes import Outcome, advice
 from comshift.sim.phases import PhasePlan, wall_of
@@ -38,6 +51,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
     t0 = plan.t_start + plan.spec.stats_start_s
     t = df.t_s.to_numpy()
     win = df[(t >= t0 - 1e-9) & (t < plan.t_end - 1e-9)]
+    whole = (t >= plan.t_start - 1e-9) & (t < plan.t_end - 1e-9)
     out: dict[str, Any] = {
         "name": plan.spec.name,
         "t_start_s": plan.t_start,
@@ -49,6 +63,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
         "f_contact_mean_N": None,
         "f_contact_std_N": None,
         "f_contact_max_N": None,
+        "f_contact_peak_N": float(df.f_n_N.to_numpy()[whole].max()) if whole.any() else None,
         "contact_fraction": None,
         "pos_rmse_m": None,
         "att_rmse_rad": None,
@@ -73,6 +88,131 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None) -> dict[str,
         saturated_fraction=float(win.rotor_saturated.to_numpy().mean()),
     )
     return out
+
+
+#: A contact episode ends after this long out of contact [s] (shorter gaps are bounces).
+CONTACT_GAP_S = 0.5
+#: The force has settled once it stays in contact and within its band for this long [s].
+SETTLE_WINDOW_S = 1.0
+#: The settling band: the force's range over the window at most max(REL x mean, ABS) [-, N].
+SETTLE_BAND_REL, SETTLE_BAND_ABS_N = 0.2, 1.0
+
+
+def contact_events(df: pd.DataFrame, plans: Sequence[PhasePlan]) -> list[dict[str, Any]]:
+    """Impact metrics of every contact episode of a run (the tip against the wall).
+
+    An episode starts when the tip touches the wall and ends at its last contact before
+    :data:`CONTACT_GAP_S` out of contact (or at the end of the log). Per episode: the time and
+    phase of the first touch, the peak normal force and its time, the bounces (contact lost and
+    regained within the episode: on/off toggles), and the time to settle: from the first touch
+    to the first time from which the tip stays in contact for :data:`SETTLE_WINDOW_S` with the
+    force's range within max(:data:`SETTLE_BAND_REL` x its mean, :data:`SETTLE_BAND_ABS_N`)
+    (None if it never does).
+
+    Args:
+        df: the run's log (``t_s``, ``in_contact``, ``f_n_N``).
+        plans: the scenario's phases.
+
+    Returns:
+        One dict per episode, in time order.
+    """
+    t = df.t_s.to_numpy()
+    c = df.in_contact.to_numpy() > 0.5
+    f = df.f_n_N.to_numpy()
+    on = np.flatnonzero(c)
+    if on.size == 0:
+        return []
+    split = np.flatnonzero(np.diff(t[on]) > CONTACT_GAP_S)
+    starts, ends = np.r_[on[0], on[split + 1]], np.r_[on[split], on[-1]]
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    n_w = max(1, round(SETTLE_WINDOW_S / dt))
+    out = []
+    for i0, i1 in zip(starts, ends, strict=True):
+        cs, fs, ts = c[i0:i1 + 1], f[i0:i1 + 1], t[i0:i1 + 1]
+        k = int(np.argmax(fs))
+        settle = None
+        if cs.size >= n_w:
+            from numpy.lib.stride_tricks import sliding_window_view
+
+            fw, cw = sliding_window_view(fs, n_w), sliding_window_view(cs, n_w)
+            band = np.maximum(SETTLE_BAND_REL * fw.mean(axis=1), SETTLE_BAND_ABS_N)
+            ok = np.flatnonzero(cw.all(axis=1) & (fw.max(axis=1) - fw.min(axis=1) <= band))
+            if ok.size:
+                settle = float(ts[ok[0]] - ts[0])
+        phase = next((p.spec.name for p in plans if p.t_start - 1e-9 <= ts[0] < p.t_end - 1e-9),
+                     plans[-1].spec.name)
+        out.append({
+            "t_touch_s": float(ts[0]), "phase": phase, "t_end_s": float(ts[-1]),
+            "peak_force_N": float(fs[k]), "t_peak_s": float(ts[k]),
+            "bounces": int(np.count_nonzero(cs[:-1] & ~cs[1:])),
+            "settle_time_s": settle,
+        })
+    return out
+
+
+def _sha1(data: bytes) -> str:
+    return hashlib.sha1(data).hexdigest()[:16]
+
+
+def params_hash(params: Any) -> str:
+    """A short hash of a resolved parameter set (its JSON dump, keys sorted)."""
+    return _sha1(json.dumps(params.model_dump(mode="json"), sort_keys=True).encode())
+
+
+def command_line() -> str:
+    """The command line of this process (``comshift ...`` when run through the CLI)."""
+    argv = list(sys.argv)
+    if argv and (argv[0].endswith(("comshift", "__main__.py"))):
+        argv[0] = "comshift"
+    return shlex.join(argv) if argv else ""
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return str(x)
+    return x if isinstance(x, str | int | float | bool | type(None)) else repr(x)
+
+
+def provenance(setup: RunSetup) -> dict[str, Any]:
+    """What made a run, enough to tell it apart and to run it again.
+
+    Returns:
+        ``comshift_version``, ``python``, ``command``, ``engine``, ``seed``, ``scenario`` (the
+        resolved scenario), ``scenario_hash``, ``params_file`` (absolute) and
+        ``params_file_sha1``, ``overrides`` (the keys as given), ``plant_params`` and
+        ``controller_params`` (every resolved value) with their ``*_hash``, ``controller``,
+        ``allocator`` and ``warnings`` (the parameter warnings of the setup).
+    """
+    scn = setup.scenario.model_dump(mode="json")
+    pfile = setup.params_file
+    file_hash = None
+    if pfile is not None and Path(pfile).is_file():
+        file_hash = _sha1(Path(pfile).read_bytes())
+    return {
+        "comshift_version": __version__,
+        "python": platform.python_version(),
+        "command": command_line(),
+        "engine": setup.engine,
+        "seed": setup.seed,
+        "scenario": scn,
+        "scenario_hash": _sha1(json.dumps(scn, sort_keys=True).encode()),
+        "params_file": pfile,
+        "params_file_sha1": file_hash,
+        "overrides": _jsonable(dict(setup.sets)),
+        "plant_params": setup.plant_params.model_dump(mode="json"),
+        "plant_params_hash": params_hash(setup.plant_params),
+        "controller_params": setup.controller_params.model_dump(mode="json"),
+        "controller_params_hash": params_hash(setup.controller_params),
+        "controller": setup.controller_name or "comshift.control.law (compiled, the paper's)",
+        "allocator": setup.allocator_name or setup.scenario.allocator,
+        "warnings": list(getattr(setup, "warnings", ())),
+    }
 
 
 def summarize(
@@ -114,6 +254,8 @@ def summarize(
         "stats_window": "each phase from t_start_s + settle_s (default: half its duration) to "
         "t_end_s; pos_rmse_m is tangential only while pushing",
         "phases": [phase_stats(df, p, n_W) for p in plans],
+        "contacts": contact_events(df, plans) if scn.wall.enabled else [],
+        "provenance": provenance(setup),
     }
 
 

@@ -66,6 +66,7 @@ class Progress:
     def __init__(self, total: int, initial: int, failed: int, label: str, enabled: bool,
                  stream: Any = None) -> None:
         self.total, self.done, self.failed = total, initial, failed
+        self.events = 0
         self.initial = initial
         self.stream = stream or sys.stderr
         self.enabled = enabled
@@ -80,30 +81,50 @@ class Progress:
             self.bar.set_postfix_str(f"failed={failed}")
 
     def update(self, row: Mapping[str, Any]) -> None:
-        """Count one finished row."""
+        """Count one finished row (only runs that stopped or could not run count as failed)."""
         self.done += 1
-        if row.get("outcome") != "complete":
+        if failed_row(row):
             self.failed += 1
+        elif row.get("outcome") in EVENT_OUTCOMES:
+            self.events += 1
         if self.bar is not None:
-            self.bar.set_postfix_str(f"failed={self.failed}", refresh=False)
+            self.bar.set_postfix_str(f"failed={self.failed}, {self.events_text()}",
+                                     refresh=False)
             self.bar.update(1)
         elif self.enabled and (time.monotonic() - self.last > 15.0 or self.done == self.total):
             self.last = time.monotonic()
             print(f"sweep: {self.line()}", file=self.stream, flush=True)
 
+    def events_text(self) -> str:
+        """``2 saturated or lost contact`` (runs that completed with a recorded event)."""
+        return f"{self.events} saturated or lost contact"
+
     def line(self) -> str:
-        """``12/77 runs, 3 failed, 1m05s elapsed, about 4m10s left``."""
+        """``12/77 runs, 1 failed, 2 saturated or lost contact, 1m05s elapsed, about 4m10s left``.
+
+        Saturated and contact-lost runs completed (the outcome is recorded, the run went on):
+        they are counted apart, not as failed.
+        """
         el = time.monotonic() - self.t0
         new = self.done - self.initial
         left = (self.total - self.done) * el / new if new else float("nan")
         eta = _dur(left) if left == left else "?"
-        return (f"{self.done}/{self.total} runs, {self.failed} failed, {_dur(el)} elapsed, "
-                f"about {eta} left")
+        return (f"{self.done}/{self.total} runs, {self.failed} failed, {self.events_text()}, "
+                f"{_dur(el)} elapsed, about {eta} left")
 
     def close(self) -> None:
         """Close the bar."""
         if self.bar is not None:
             self.bar.close()
+
+
+#: Outcomes recorded by a run that went on to its end (not failures of the run).
+EVENT_OUTCOMES = ("saturated", "contact_lost")
+
+
+def failed_row(row: Mapping[str, Any]) -> bool:
+    """Whether a row is a failed run: it stopped early or could not run (not saturated)."""
+    return row.get("outcome") not in ("complete", *EVENT_OUTCOMES)
 
 
 def _dur(s: float) -> str:
@@ -182,7 +203,7 @@ def run_sweep(
     n_workers = workers or cpu_count()
     size = chunk or default_chunk(len(todo), n_workers, backend)
     report = BackendReport()
-    failed0 = sum(1 for r in done.values() if r.get("outcome") != "complete")
+    failed0 = sum(1 for r in done.values() if failed_row(r))
     bar = Progress(len(runs), len(done), failed0, f"sweep {Path(defn.scenario).stem}",
                    progress and bool(todo))
     n_ran, interrupted = 0, False
@@ -198,7 +219,7 @@ def run_sweep(
                 run = by_index.get(int(row.get("run", -1)))
                 if row.get("outcome") == "interrupted" or run is None:
                     continue  # stopped runs are not finished: resume runs them again
-                full = {**row, **run.extras()}
+                full = {**row, **run.extras(), "command": defn.command}
                 store.append(full)
                 n_ran += 1
                 bar.update(full)
@@ -215,7 +236,15 @@ def run_sweep(
     table = table_of(list(finished.values()), defn)
     cells = cell_table(table, defn.names) if len(table) else pd.DataFrame()
     files = store.write_tables(table, cells)
-    if plots and len(table):
+    vector_axes = [a.name for a in defn.axes if any(isinstance(v, list) for v in a.values)]
+    if plots and len(table) and vector_axes:
+        import warnings
+
+        from comshift.errors import ComshiftWarning
+
+        warnings.warn(f"no map.png or lines.png: axis {', '.join(vector_axes)} has vector values "
+                      "(compare them in cells.csv and table.csv)", ComshiftWarning, stacklevel=2)
+    elif plots and len(table):
         from comshift.sweep.plots import make_plots
 
         files += make_plots(table, cells, defn, store.path, **dict(plot_keys or {}))

@@ -69,17 +69,38 @@ def _number(raw: str, text: str, option: str, what: str) -> float:
     return x
 
 
-VARY_FORM = "KEY=START:STOP:N (N evenly spaced values, ends included) or KEY=V1,V2,..."
+VARY_FORM = ("KEY=START:STOP:N (N evenly spaced values, ends included), KEY=V1,V2,... or, for "
+             "vectors, KEY=[A,B,C];[D,E,F]")
+
+
+def _split_values(rhs: str) -> list[str]:
+    """Split a value list on ``;`` or on commas outside brackets (``[1,2],[3,4]``)."""
+    if ";" in rhs:
+        return [v.strip() for v in rhs.split(";")]
+    out, depth, cur = [], 0, ""
+    for ch in rhs:
+        depth += (ch == "[") - (ch == "]")
+        if ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    out.append(cur.strip())
+    return out
 
 
 def parse_vary(text: str) -> tuple[str, list[Any]]:
     """``'plate=0:0.18:4'`` -> ``('plate', [0.0, 0.06, 0.12, 0.18])``; ``'k=a,b'`` -> a list.
 
+    Vector values: ``'controller.control.K_p=[22,22,80];[40,40,80]'`` (or with commas between
+    the brackets) -> two lists; a vector element is a key with an index
+    (``controller.control.K_p.0=22:40:5``).
+
     Raises:
         ComshiftInputError: one line naming the text and the expected form.
     """
     key, rhs = _split_kv(text, "--vary", VARY_FORM)
-    if ":" in rhs:
+    if ":" in rhs and "[" not in rhs:
         parts = rhs.split(":")
         if len(parts) != 3:
             raise ComshiftInputError(f"--vary '{text}': expected {VARY_FORM}")
@@ -96,12 +117,12 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
         values = [clean(v) for v in np.linspace(start, stop, n)] if n > 1 else [clean(start)]
     else:
         try:
-            values = [yaml.safe_load(v) for v in rhs.split(",")]
+            values = [yaml.safe_load(v) for v in _split_values(rhs)]
         except yaml.YAMLError:
             raise ComshiftInputError(f"--vary '{text}': a value is not valid YAML") from None
         if any(v is None or v == "" for v in values):
             raise ComshiftInputError(f"--vary '{text}': empty value in the list")
-        values = [clean(v) for v in values]
+        values = [[clean(x) for x in v] if isinstance(v, list) else clean(v) for v in values]
     if len(set(map(repr, values))) != len(values):
         raise ComshiftInputError(f"--vary '{text}': repeated values")
     return key, values
@@ -191,6 +212,12 @@ class SweepRun:
         return {"cell": self.cell, "replicate": self.replicate, **self.labels, "key": self.key}
 
 
+def vector_label(v: Any) -> Any:
+    """A sweep table's cell for an axis value: a vector as text ``[22, 22, 80]``."""
+    return "[" + ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) + "]" \
+        if isinstance(v, list) else v
+
+
 def run_key(index: int, overrides: Mapping[str, Any], seed: int) -> str:
     """The identity of a run: a hash of its index, overrides and seed (resume skips matches)."""
     text = json.dumps([index, sorted(overrides.items()), seed], sort_keys=True, default=str)
@@ -216,6 +243,9 @@ class SweepDef:
     scenario_hash: str = ""
     title: str = ""
     plot: dict[str, str] = field(default_factory=dict)
+    controller: str | None = None
+    allocator: str | None = None
+    command: str = ""
 
     @property
     def n_cells(self) -> int:
@@ -246,14 +276,15 @@ class SweepDef:
                 labels: dict[str, Any] = {}
                 for ax, v in zip(self.axes, combo, strict=True):
                     over[ax.key] = ax.concrete(v, self.k_t)
-                    if ax.name != ax.key:
-                        labels[ax.name] = v
+                    if ax.name != ax.key or isinstance(v, list):
+                        labels[ax.name] = vector_label(v)
                 for d, v in draws_per_rep[r]:
                     over[d.key] = apply_transform(d.transform, v, self.k_t)
                     if d.name != d.key:
                         labels[d.name] = v
                 index, seed = len(out), self.seed0 + r
-                spec = RunSpec(self.scenario, over, seed, self.engine, self.params_file, index)
+                spec = RunSpec(self.scenario, over, seed, self.engine, self.params_file, index,
+                               self.controller, self.allocator)
                 out.append(SweepRun(spec, cell, r, labels, run_key(index, over, seed)))
         return out
 
@@ -280,6 +311,9 @@ class SweepDef:
             "draws": [{"text": d.text, "name": d.name, "key": d.key, "transform": d.transform,
                        "dist": d.dist, "a": d.a, "b": d.b} for d in self.draws],
             "plot": self.plot,
+            "controller": self.controller,
+            "allocator": self.allocator,
+            "command": self.command,
         }
 
     @classmethod
@@ -312,6 +346,9 @@ class SweepDef:
                 scenario_hash=data.get("scenario_hash", ""),
                 title=data.get("title", ""),
                 plot=dict(data.get("plot", {})),
+                controller=data.get("controller"),
+                allocator=data.get("allocator"),
+                command=str(data.get("command", "")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ComshiftInputError(f"{source}: not a complete sweep definition ({exc})") from None
@@ -376,6 +413,8 @@ def make_sweep(
     phase: str | None = None,
     title: str = "",
     plot: Mapping[str, str] | None = None,
+    controller: str | None = None,
+    allocator: str | None = None,
 ) -> SweepDef:
     """Resolve and check a sweep before anything runs.
 
@@ -392,6 +431,8 @@ def make_sweep(
             :func:`default_steady_phase`).
         title: a label for plots.
         plot: ``{"x": name, "y": name, "line": name}`` defaults for the plots.
+        controller: a plug-in controller ``module:Class`` (or ``file.py:Class``) for every run.
+        allocator: a plug-in allocator ``module:Class`` for every run.
 
     Returns:
         The definition; :meth:`SweepDef.runs` lists its runs.
@@ -408,6 +449,19 @@ def make_sweep(
         raise ComshiftInputError(f"--seeds {seeds}: need at least 1 run per cell")
     if draw_seed < 0:
         raise ComshiftInputError(f"--draw-seed {draw_seed}: must be a whole number >= 0")
+    from comshift.control.controller import load_plugin
+    from comshift.sim.summary import command_line
+
+    plugins = []
+    for option, spec in (("--controller", controller), ("--allocator", allocator)):
+        load_plugin(spec, option)  # imports now: a bad name stops the sweep before it runs
+        if spec is not None and spec.rpartition(":")[0].endswith(".py"):
+            mod, _, name = spec.rpartition(":")
+            spec = f"{Path(mod).resolve()}:{name}"  # absolute, for the workers and --resume
+        plugins.append(spec)
+    if controller is not None and allocator is not None:
+        raise ComshiftInputError("--controller and --allocator: give one (a plug-in controller "
+                                 "does its own allocation)")
     base = load_scenario(scenario)
     if scenario not in library_names():  # a file: absolute, so --resume works from anywhere
         scenario = str(Path(scenario).resolve())
@@ -416,8 +470,9 @@ def make_sweep(
     owner: dict[str, str] = {}
 
     def claim(key: str, text: str) -> None:
-        if key in owner:
-            raise ComshiftInputError(f"'{text}' and '{owner[key]}' both set {key}")
+        for k, other in owner.items():  # the same key, or a vector and one of its elements
+            if k == key or key.startswith(f"{k}.") or k.startswith(f"{key}."):
+                raise ComshiftInputError(f"'{text}' and '{other}' both set {min(k, key)}")
         owner[key] = text
 
     # --set: plain keys first (k_t may come from them), then thrust aliases
@@ -489,6 +544,7 @@ def make_sweep(
         set_texts=tuple(sets), seeds=int(seeds), seed0=base_scn.seed, draw_seed=int(draw_seed),
         engine=engine, params_file=params_file, steady_phase=steady, k_t=k_t,
         scenario_hash=scenario_hash(base_scn), title=title, plot=dict(plot or {}),
+        controller=plugins[0], allocator=plugins[1], command=command_line(),
     )
 
 

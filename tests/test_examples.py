@@ -1,0 +1,50 @@
+"""The examples in examples/: they run, and do what their docstrings say."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from comshift.params import load_params
+from comshift.scenarios import load_scenario
+from comshift.sim.run import run
+from comshift.sim.setup import resolve
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+
+from prioritised_allocator import PrioritisedAllocator
+
+SATURATING = {"params.rotor.omega_max_rad_s": 680.0, "phases.3.duration_s": 6.0}
+
+
+def test_prioritised_allocator_stays_in_the_box_and_is_exact_when_feasible():
+    from comshift.control.allocation import Allocator
+
+    p = load_params()
+    alloc, ref = PrioritisedAllocator(p), Allocator(p)
+    lam_max = p.rotor.omega_max_rad_s**2
+    m_g = p.mass.total_kg * p.gravity_m_s2
+    # feasible hover wrench at a = 0: reproduced (weights do not matter when the fit is exact)
+    w = np.array([0.0, 0.0, m_g, 0.0, 0.0, 0.0])
+    lam = alloc.allocate(0.0, w)
+    np.testing.assert_allclose(ref.achieved(0.0, lam), w, atol=1e-3 * m_g)
+    # an infeasible demand: within the box, and the heavy F_z row kept better than pinv's clip
+    w = np.array([25.0, 0.0, 1.6 * m_g, 0.5, 1.0, 0.2])
+    lam = alloc.allocate(0.3, w)
+    assert lam.min() >= 0 and lam.max() <= lam_max
+    clip = ref.allocate(0.3, w).lambda_cmd
+    err = lambda lam: np.abs(ref.achieved(0.3, lam) - w)  # noqa: E731
+    assert err(lam)[2] <= err(clip)[2] + 1e-9
+
+
+def test_prioritised_allocator_against_the_paper_on_a_saturating_push():
+    """5.55 N rotors at dp = 0.8 m: clipping the pseudo-inverse pushes less and tilts more."""
+    scn = load_scenario("sensitivity-v1")
+    paper = run(resolve(scn, sets=SATURATING, engine="reference"), observer=False)
+    prio = run(resolve(scn, sets=SATURATING, engine="reference", allocator=PrioritisedAllocator),
+               observer=False)
+    p0 = next(p for p in paper.summary["phases"] if p["name"] == "push")
+    p1 = next(p for p in prio.summary["phases"] if p["name"] == "push")
+    assert p0["saturated_fraction"] > 0.5  # the comparison is about saturation
+    assert p1["f_contact_mean_N"] > p0["f_contact_mean_N"] + 0.5
+    assert p1["att_rmse_rad"] < 0.8 * p0["att_rmse_rad"]
