@@ -71,3 +71,27 @@ def test_sensitivity_reruns_run_on_the_process_pool(monkeypatch):
     for r in rows:
         assert r["outcome"] == "complete" and r["stable"]
         assert abs(r["f_mean_N"] - K * 0.8 / (1 + K / k)) < 0.02 * K * 0.8
+
+
+def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
+    pfile = tmp_path / "octo.yaml"
+    pfile.write_text("name: octo-4.2\nmass: {total_kg: 4.2, plate_kg: 1.2}\n"
+                     "rotor: {thrust_max_n: 9}\n")
+    out = tmp_path / "rep"
+    data = reproduce(out, fast=True, engine="reference", smoke=True, say=lambda s: None,
+                     params_file=str(pfile))
+    diff = {d["key"]: d for d in data["platform"]["differences"]}
+    assert diff["mass.total_kg"]["value"] == 4.2 and diff["mass.total_kg"]["paper_value"] == 3.12
+    assert diff["rotor.thrust_max_n"]["value"] == 9.0 or abs(
+        diff["rotor.thrust_max_n"]["value"] - 9.0) < 1e-9
+    assert diff["inertia.ixx_kgm2"]["source"] == "layout"
+    assert "control.K_p" not in diff and "mass.plate_kg" in diff
+    md = (out / "report.md").read_text()
+    assert "Platform: octo-4.2" in md and "| mass.total_kg | 4.2 | 3.12 |" in md
+    # the runs were on that platform
+    s1 = json.loads((out / "runs" / "scenario1-fast-v1" / "summary.json").read_text())
+    assert s1["provenance"]["plant_params"]["mass"]["total_kg"] == 4.2
+    assert data["provenance"]["params_file"] == str(pfile.resolve())
+    # the wrench analysis used the platform: G0 = m g, T2 = 4 x 9 N
+    w = data["wrench"]
+    assert abs(w["f_c_at_r_l_0_N"] - 36.0) < 1e-9

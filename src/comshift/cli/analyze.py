@@ -32,12 +32,18 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def _register_wrench(psub: argparse._SubParsersAction) -> None:
-    w = psub.add_parser("wrench", help="planar wrench analysis: f_c, f_g, T1 over r_l")
-    w.add_argument("--g0", type=float, default=30.0, metavar="N", help="weight G0 [N] (30)")
-    w.add_argument("--t2", type=float, default=20.0, metavar="N",
-                   help="back-rotor thrust T2 [N] (20)")
-    w.add_argument("--spacing", type=float, default=0.27, metavar="M",
-                   help="rotor spacing l1 + l2 [m] (0.27)")
+    w = psub.add_parser(
+        "wrench", help="planar wrench analysis: f_c, f_g, T1 over r_l",
+        description="The paper's planar analysis (G0 = 30 N, T2 = 20 N, l1 + l2 = 0.27 m). With "
+        "--params the platform's values are used: G0 = m g, T2 = the back rotors' thrust limit, "
+        "l1 + l2 = 2L, and the r_l its plate reaches is printed; --g0/--t2/--spacing still win.")
+    add_params_arg(w)
+    w.add_argument("--g0", type=float, default=None, metavar="N",
+                   help="weight G0 [N] (30; with --params m g)")
+    w.add_argument("--t2", type=float, default=None, metavar="N",
+                   help="back-rotor thrust T2 [N] (20; with --params the back rotors' limit)")
+    w.add_argument("--spacing", type=float, default=None, metavar="M",
+                   help="rotor spacing l1 + l2 [m] (0.27; with --params 2L)")
     w.add_argument("--points", type=int, default=101, metavar="N",
                    help="grid points on r_l in [0, 1] (101; r_l = T2/G0 is added)")
     _add_output_args(w)
@@ -45,7 +51,12 @@ def _register_wrench(psub: argparse._SubParsersAction) -> None:
 
 
 def _register_hf(psub: argparse._SubParsersAction) -> None:
-    h = psub.add_parser("hf", help="force factor h_f = f_p / (9.8 m0 n_t) (paper's table)")
+    h = psub.add_parser(
+        "hf", help="force factor h_f = f_p / (9.8 m0 n_t) (paper's table)",
+        description="The paper's h_f table. With --params a row for that platform is added, "
+        "its f_p the largest steady push of its static envelope (comshift analyze envelope), "
+        "labelled as such.")
+    add_params_arg(h)
     h.add_argument("--rows", metavar="FILE",
                    help="CSV or YAML rows (system, mass_kg, dof, n_tilt, f_p_N) to append")
     _add_output_args(h)
@@ -67,14 +78,32 @@ def _wrench(args: argparse.Namespace) -> int:
     from comshift.analysis.static_wrench import wrench_analysis
 
     plot = check_png_path(args.plot)
-    res = wrench_analysis(args.g0, args.t2, args.spacing, args.points)
+    g0, t2, spacing, reach = 30.0, 20.0, 0.27, None
+    if args.params is not None:
+        from comshift.analysis.envelope import push_envelope
+        from comshift.control.law import plate_limit_m
+
+        params = params_from_args(args)
+        L = params.geometry.arm_x_m
+        g0, spacing = params.mass.total_kg * params.gravity_m_s2, 2.0 * L
+        t2 = push_envelope(params, points=2).back_thrust_max_n or math.inf
+        d_max = params.com_ratio * plate_limit_m(params)
+        reach = ((L - d_max) / (2 * L), 0.5, params.name)
+    g0 = g0 if args.g0 is None else args.g0
+    t2 = t2 if args.t2 is None else args.t2
+    spacing = spacing if args.spacing is None else args.spacing
+    res = wrench_analysis(g0, t2, spacing, args.points)
     if args.json:
-        print_json({"inputs": res.inputs(), "rows": res.rows()})
+        extra = {} if reach is None else {"platform": reach[2], "r_l_reach": list(reach[:2])}
+        print_json({"inputs": {**res.inputs(), **extra}, "rows": res.rows()})
     else:
         rc = res.r_l_critical
         crit = f"{rc:.4g}" if rc is not None else "none in [0, 1) (T2 >= G0)"
-        print(f"# G0 = {res.g0_n:g} N, T2 = {res.t2_n:g} N, l1 + l2 = {res.spacing_m:g} m; "
+        print(f"# G0 = {res.g0_n:.4g} N, T2 = {res.t2_n:.4g} N, l1 + l2 = {res.spacing_m:.4g} m; "
               f"f_c = 0 from r_l = T2/G0 = {crit}")
+        if reach is not None:
+            print(f"# platform {reach[2]}: its plate reaches r_l = {reach[0]:.4g} (plate at its "
+                  f"limit) .. {reach[1]:g} (plate at l = 0)")
         table = zip(res.r_l, res.f_g_n, res.t1_n, res.f_c_n, res.l1_m, res.l2_m, strict=True)
         print(format_table(["r_l", "f_g_N", "T1_N", "f_c_N", "l1_m", "l2_m"],
                            [[float(v) for v in row] for row in table]))
@@ -96,7 +125,16 @@ def _hf(args: argparse.Namespace) -> int:
     from comshift.analysis.hf import hf_table, read_rows
 
     plot = check_png_path(args.plot)
-    rows = hf_table(read_rows(args.rows) if args.rows else ())
+    extra = list(read_rows(args.rows)) if args.rows else []
+    if args.params is not None:
+        from comshift.analysis.envelope import push_envelope
+        from comshift.analysis.hf import HfRow
+
+        params = params_from_args(args)
+        env = push_envelope(params)
+        f_p = max((p["f_max_N"] or 0.0) for p in env.rows())
+        extra.append(HfRow(f"{params.name} (static envelope)", params.mass.total_kg, 5, 1, f_p))
+    rows = hf_table(tuple(extra))
     if args.json:
         print_json({"rows": [r.as_json() for r in rows]})
     else:

@@ -24,14 +24,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fast", action="store_true",
                    help="fast forms: shorter holds, plate at 10 mm/s (labelled in the report)")
     p.add_argument("--engine", default=ENGINES[0], choices=ENGINES)
+    p.add_argument("--params", metavar="FILE",
+                   help="run every stage on this platform (partial parameter YAML over the "
+                   "default); the report names it and lists the values that differ from the "
+                   "paper's")
     p.set_defaults(func=_reproduce)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from comshift.report.reproduce import reproduce
 
+    if args.params is not None:
+        from comshift.params import load_params
+
+        load_params(args.params)  # a bad file stops here, before any stage runs
     data = reproduce(Path(args.out), fast=args.fast, engine=args.engine,
-                     say=lambda s: print(s, file=sys.stderr, flush=True))
+                     say=lambda s: print(s, file=sys.stderr, flush=True),
+                     params_file=args.params)
     failed = [s["name"] for s in data["stages"] if not s["ok"]]
     if failed:
         print(f"stages that failed: {'; '.join(failed)}")

@@ -95,9 +95,10 @@ def smoke_sets(name: str, cap_s: float = 1.0) -> dict[str, Any]:
     return sets
 
 
-def _run_scenario(name: str, engine: str, out: Path, smoke: bool = False) -> RunResult:
+def _run_scenario(name: str, engine: str, out: Path, smoke: bool = False,
+                  params_file: str | None = None) -> RunResult:
     sets = smoke_sets(name) if smoke else None
-    res = run(resolve(load_scenario(name, sets), engine=engine))
+    res = run(resolve(load_scenario(name, sets), engine=engine, params_file=params_file))
     write_outputs(res, out / "runs" / name)
     return res
 
@@ -195,7 +196,8 @@ def tracking_metrics(res: RunResult) -> dict[str, Any]:
     return out
 
 
-def sensitivity(engine: str, fast: bool, say: Callable[[str], None]) -> list[dict[str, Any]]:
+def sensitivity(engine: str, fast: bool, say: Callable[[str], None],
+                params_file: str | None = None) -> list[dict[str, Any]]:
     """Short reruns of the dp = 0.8 m push at l = 0 and l = 0.18 m under :data:`SENSITIVITY`."""
     from comshift.sim.pool import make_specs, run_batch
 
@@ -206,7 +208,8 @@ def sensitivity(engine: str, fast: bool, say: Callable[[str], None]) -> list[dic
         for plate in (0.0, 0.18):
             variations.append({**base, **over, "initial.plate_l_m": plate, "_label": label})
     specs = make_specs("sensitivity-v1", [{k: v for k, v in v_.items() if k != "_label"}
-                                          for v_ in variations], seeds=(0,), engine=engine)
+                                          for v_ in variations], seeds=(0,), engine=engine,
+                       params_file=params_file)
     done = []
     table = run_batch(specs, workers=2, on_row=lambda r: (done.append(r), say(
         f"    rerun {len(done)}/{len(specs)}: {r['outcome']}")))
@@ -258,14 +261,58 @@ def pitch_stiffness(params: PlatformParams) -> dict[str, float]:
             "friction_pinned_extra_Nm_rad": params.control.K_p[2] * x_T**2}
 
 
+def platform_differences(params: PlatformParams) -> list[dict[str, Any]]:
+    """The parameters of ``params`` that differ from the bundled (the paper's) platform.
+
+    Returns:
+        Rows ``key``, ``value``, ``paper_value`` (the bundled default), ``unit`` and ``source``
+        (``override``, ``layout``: computed by the inertia layout, ...).
+    """
+    from comshift.params import field_table
+
+    ref = {k: v for k, v, _, _ in field_table(load_params())}
+    return [{"key": k, "value": v, "paper_value": ref.get(k), "unit": u, "source": src}
+            for k, v, u, src in field_table(params)
+            if k != "name" and ref.get(k) != v]
+
+
+def platform_blocks(data: dict[str, Any]) -> list[Any]:
+    """Report blocks naming the platform and every value that differs from the paper's."""
+    pl = data.get("platform")
+    if not pl or not pl.get("differences"):
+        return []
+    rows = [[d["key"], _cell(d["value"]), _cell(d["paper_value"]), d["unit"], d["source"]]
+            for d in pl["differences"]]
+    return [
+        ("h2", f"Platform: {pl['name']}"),
+        ("p", f"**This report is for the platform `{pl['name']}`** (parameters "
+              f"`{pl['params_file']}`, sha1 {pl['params_file_sha1']}), not the paper's "
+              "prototype: the simulated figures below are this platform's, the paper's numbers "
+              "beside them are the paper's prototype's. The stages still run the paper's "
+              "scenarios (their depths, plate targets and timing). Values that differ from the "
+              "paper's:"),
+        ("table", ["key", "this platform", "paper's platform", "unit", "source"], rows),
+    ]
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_cell(x) for x in v) + "]"
+    return str(v)
+
+
 def reproduce(
     out_dir: str | Path, *, fast: bool = False, engine: str = "mujoco",
-    say: Callable[[str], None] = print, smoke: bool = False,
+    say: Callable[[str], None] = print, smoke: bool = False, params_file: str | None = None,
 ) -> dict[str, Any]:
     """Run every stage and write the report; returns the results dict (``results.json``).
 
     ``smoke`` cuts every phase to 1 s and skips the sensitivity reruns: a test of the pipeline,
-    not of the physics (labelled as such in the report).
+    not of the physics (labelled as such in the report). ``params_file`` runs every stage on
+    that platform (a partial parameter YAML); the report then names it and lists the values
+    that differ from the paper's (:func:`platform_differences`).
     """
     from comshift.analysis import plots, push_envelope, wrench_analysis
     from comshift.report import figures
@@ -274,15 +321,34 @@ def reproduce(
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     names = _names(fast)
-    params = load_params()
+    from comshift.sim.summary import command_line, params_hash
+
+    params = load_params(params_file)
+    pfile = None if params_file is None else str(Path(params_file).resolve())
     stages: list[Stage] = []
     results: dict[str, RunResult] = {}
     data: dict[str, Any] = {"engine": engine, "fast": fast, "smoke": smoke,
                             "comshift_version": __version__, "scenarios": {}, "figures": {}}
+    data["provenance"] = {
+        "comshift_version": __version__, "command": command_line(), "engine": engine,
+        "params_file": pfile, "params": params.model_dump(mode="json"),
+        "params_hash": params_hash(params)}
+    if params_file is not None:
+        import hashlib
+
+        data["platform"] = {
+            "name": params.name, "params_file": pfile,
+            "params_file_sha1": hashlib.sha1(Path(params_file).read_bytes()).hexdigest()[:16],
+            "differences": platform_differences(params)}
     tag = " [FAST FORM]" if fast else ""
 
     def wrench(st: Stage) -> None:
-        res = wrench_analysis(30.0, 20.0, 0.27, 101)
+        if params_file is None:
+            res = wrench_analysis(30.0, 20.0, 0.27, 101)
+        else:  # the platform's weight, back-rotor limit and rotor spacing
+            t2 = push_envelope(params, points=2).back_thrust_max_n or math.inf
+            res = wrench_analysis(params.mass.total_kg * params.gravity_m_s2, t2,
+                                  2.0 * params.geometry.arm_x_m, 101)
         plots.plot_wrench(res, out / "figures" / "force_com.png")
         data["figures"]["force_com"] = "figures/force_com.png"
         rows = res.rows()
@@ -294,7 +360,7 @@ def reproduce(
                           "r_l_zero_force": res.r_l_critical, "rows": rows}
 
     def freeflight(st: Stage) -> None:
-        res = _run_scenario(names["freeflight"], engine, out, smoke)
+        res = _run_scenario(names["freeflight"], engine, out, smoke, params_file)
         results["freeflight"] = res
         figures.tracking_position(res.log, out / "figures" / "real_tests_lin.png",
                                   f"Position tracking ({names['freeflight']}, {engine}){tag}")
@@ -309,7 +375,7 @@ def reproduce(
 
     def scenario(key: str) -> Callable[[Stage], None]:
         def go(st: Stage) -> None:
-            res = _run_scenario(names[key], engine, out, smoke)
+            res = _run_scenario(names[key], engine, out, smoke, params_file)
             results[key] = res
             data["scenarios"][key] = {k: v for k, v in res.summary.items()}
             if res.summary["outcome"] != "complete":
@@ -333,9 +399,9 @@ def reproduce(
 
     def sens(st: Stage) -> None:
         if not smoke:
-            data["sensitivity"] = sensitivity(engine, fast, say)
+            data["sensitivity"] = sensitivity(engine, fast, say, params_file)
         env = push_envelope(params, points=2)
-        low = load_params(overrides={"rotor.omega_max_rad_s": 680.0})
+        low = load_params(params_file, overrides={"rotor.omega_max_rad_s": 680.0})
         data["envelope"] = {"nominal": env.rows(),
                             "thrust_limit_5.55N": push_envelope(low, points=2).rows()}
         data["static_demand_dp_0.8"] = static_demand(params, 0.8)
@@ -355,7 +421,15 @@ def reproduce(
                        "seconds": s.seconds, "message": s.message} for s in stages]
     data["all_passed"] = all(s["ok"] for s in data["stages"])
     (out / "results.json").write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False))
-    write_report(out, data)
+    if data.get("platform"):  # the report's blocks, the platform named right after the intro
+        from comshift.report.write import blocks, to_html, to_markdown
+
+        bl = blocks(data)
+        bl[2:2] = platform_blocks(data)
+        (out / "report.md").write_text(to_markdown(bl), encoding="utf-8")
+        (out / "report.html").write_text(to_html(bl, out), encoding="utf-8")
+    else:
+        write_report(out, data)
     say(f"wrote {out / 'report.md'}, {out / 'report.html'} and {out / 'results.json'}")
     return data
 
