@@ -171,3 +171,32 @@ def test_envelope_bad_params_value(capsys, tmp_path):
     f = tmp_path / "bad.yaml"
     f.write_text("contact:\n  friction: -1.0\n")
     assert_one_line_error(capsys, ["analyze", "envelope", "--params", str(f)], "friction")
+
+
+# --- --params (issue 14) ---------------------------------------------------------------------
+def test_wrench_and_hf_follow_the_platform_with_params(capsys, tmp_path):
+    f = tmp_path / "octo.yaml"
+    f.write_text("name: octo\nmass: {total_kg: 4.2, plate_kg: 1.2}\nrotor: {thrust_max_n: 9}\n")
+    out = run_json(capsys, "analyze", "wrench", "--params", str(f), "--points", "3")
+    inp = out["inputs"]
+    assert inp["g0_N"] == pytest.approx(4.2 * 9.81) and inp["t2_N"] == pytest.approx(36.0)
+    assert inp["spacing_m"] == pytest.approx(0.27)
+    # r_l reached with the plate at its limit: (L - (m_S/m) l_max) / 2L
+    assert inp["r_l_reach"][0] == pytest.approx((0.135 - 1.2 / 4.2 * 0.18) / 0.27)
+    # f_c at r_l = 0 is T2 (closed form), at r_l = 0.5 sqrt(T2^2 - (G0/2)^2)
+    rows = {r["r_l"]: r["f_c_N"] for r in out["rows"]}
+    assert rows[0.0] == pytest.approx(36.0)
+    assert rows[0.5] == pytest.approx(math.sqrt(36.0**2 - (4.2 * 9.81 / 2) ** 2))
+    # an explicit option still wins
+    assert run_json(capsys, "analyze", "wrench", "--params", str(f), "--t2", "20")[
+        "inputs"]["t2_N"] == 20.0
+    hf = run_json(capsys, "analyze", "hf", "--params", str(f))["rows"]
+    mine = [r for r in hf if r["system"].startswith("octo")]
+    assert len(mine) == 1 and mine[0]["mass_kg"] == 4.2
+
+
+def test_unknown_parameter_key_gets_a_hint_and_exit_2(capsys, tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("rotor: {thrust_max: 9}\n")
+    assert_one_line_error(capsys, ["analyze", "envelope", "--params", str(f)],
+                          "did you mean 'rotor.thrust_max_n'")

@@ -38,6 +38,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.set_defaults(func=_simulate)
 
+    r = sub.add_parser(
+        "rerun",
+        help="run again what a summary.json records (scenario, both parameter copies, engine, "
+        "seed, plug-ins) and say whether the log is the same",
+        description="Reads the provenance of RUN_DIR/summary.json (or a summary file) and runs "
+        "exactly that setup again: the recorded resolved parameters are used, not the parameter "
+        "file (a changed file does not change the rerun). Writes DIR (default RUN_DIR/rerun) "
+        "and compares the new log with RUN_DIR/log.parquet when it is there.")
+    r.add_argument("run", metavar="RUN_DIR|SUMMARY.json")
+    r.add_argument("--out", metavar="DIR", help="output folder (default: RUN_DIR/rerun)")
+    r.set_defaults(func=_rerun)
+
 
 def _simulate(args: argparse.Namespace) -> int:
     from comshift.params.load import parse_assignment
@@ -81,7 +93,47 @@ def _simulate(args: argparse.Namespace) -> int:
                             "f_est_N", "pos_rmse_m", "att_rmse_rad"], rows))
     print(f"{s['scenario']} on {s['engine']}: {s['outcome']} ({s['outcome_message']}); "
           f"{s['sim_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s")
+    for c in s.get("contacts", []):
+        settle = "never settles" if c["settle_time_s"] is None else \
+            f"settles in {c['settle_time_s']:.2f} s"
+        print(f"contact at {c['t_touch_s']:.2f} s ({c['phase']}): impact peak "
+              f"{c['peak_force_N']:.1f} N at {c['t_peak_s']:.2f} s, {c['bounces']} bounces, "
+              f"{settle}")
     print(f"wrote {log_path} and {sum_path}")
     if recorder is not None:
         print(f"wrote {args.video} ({recorder.frames} frames)")
+    return 0 if s["outcome"] == Outcome.COMPLETE.value else 1
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    import json
+
+    import pandas as pd
+
+    from comshift.sim.outcomes import Outcome
+    from comshift.sim.run import run
+    from comshift.sim.setup import setup_from_provenance
+    from comshift.sim.summary import write_outputs
+
+    src = Path(args.run)
+    path = src / "summary.json" if src.is_dir() else src
+    if not path.is_file():
+        raise ComshiftInputError(f"{args.run}: no summary.json there")
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ComshiftInputError(f"{path}: not a readable summary ({exc})") from None
+    if not isinstance(summary, dict) or "provenance" not in summary:
+        raise ComshiftInputError(f"{path}: no provenance (written by comshift before 0.2?)")
+    result = run(setup_from_provenance(summary["provenance"]))
+    out = Path(args.out) if args.out else path.parent / "rerun"
+    write_outputs(result, out)
+    s = result.summary
+    print(f"{s['scenario']} on {s['engine']} (seed {s['seed']}): {s['outcome']}; wrote {out}")
+    old_log = path.parent / "log.parquet"
+    if old_log.is_file():
+        same = pd.read_parquet(old_log).equals(result.log)
+        print(f"log {'identical to' if same else 'DIFFERS from'} {old_log}")
+        if not same:
+            return 1
     return 0 if s["outcome"] == Outcome.COMPLETE.value else 1
