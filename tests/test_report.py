@@ -88,6 +88,7 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     assert "control.K_p" not in diff and "mass.plate_kg" in diff
     md = (out / "report.md").read_text()
     assert "Platform: octo-4.2" in md and "| mass.total_kg | 4.2 | 3.12 |" in md
+    assert f"sha1 {data['provenance']['params_hash']}" in md and str(pfile.resolve()) in md
     # the runs were on that platform
     s1 = json.loads((out / "runs" / "scenario1-fast-v1" / "summary.json").read_text())
     assert s1["provenance"]["plant_params"]["mass"]["total_kg"] == 4.2

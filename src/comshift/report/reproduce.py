@@ -295,6 +295,15 @@ def platform_blocks(data: dict[str, Any]) -> list[Any]:
     ]
 
 
+def provenance_block(data: dict[str, Any]) -> tuple[str, str]:
+    """One report paragraph: how this report was made (command, parameters and their hash)."""
+    pv = data["provenance"]
+    where = f"`{pv['params_file']}`" if pv["params_file"] else "the bundled default"
+    return ("p", f"Provenance: `{pv['command']}`; parameters {where} (resolved, sha1 "
+                 f"{pv['params_hash']}; every value in results.json under provenance); each "
+                 "run's summary.json records its own (`comshift rerun runs/NAME` repeats it).")
+
+
 def _cell(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -316,8 +325,6 @@ def reproduce(
     """
     from comshift.analysis import plots, push_envelope, wrench_analysis
     from comshift.report import figures
-    from comshift.report.write import write_report
-
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     names = _names(fast)
@@ -421,15 +428,13 @@ def reproduce(
                        "seconds": s.seconds, "message": s.message} for s in stages]
     data["all_passed"] = all(s["ok"] for s in data["stages"])
     (out / "results.json").write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False))
-    if data.get("platform"):  # the report's blocks, the platform named right after the intro
-        from comshift.report.write import blocks, to_html, to_markdown
+    # the report's blocks; the provenance and the platform right after the intro
+    from comshift.report.write import blocks, to_html, to_markdown
 
-        bl = blocks(data)
-        bl[2:2] = platform_blocks(data)
-        (out / "report.md").write_text(to_markdown(bl), encoding="utf-8")
-        (out / "report.html").write_text(to_html(bl, out), encoding="utf-8")
-    else:
-        write_report(out, data)
+    bl = blocks(data)
+    bl[2:2] = [provenance_block(data), *platform_blocks(data)]
+    (out / "report.md").write_text(to_markdown(bl), encoding="utf-8")
+    (out / "report.html").write_text(to_html(bl, out), encoding="utf-8")
     say(f"wrote {out / 'report.md'}, {out / 'report.html'} and {out / 'results.json'}")
     return data
 
