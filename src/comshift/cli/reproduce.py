@@ -6,7 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from comshift.cli._common import add_force_arg, check_out_dir
 from comshift.sim.engines import ENGINES
+
+#: Files of an earlier reproduction; a folder holding one is not overwritten without --force.
+RESULTS = ("results.json", "report.md", "report.html", "runs")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,12 +32,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="run every stage on this platform (partial parameter YAML over the "
                    "default); the report names it and lists the values that differ from the "
                    "paper's")
+    add_force_arg(p, "an earlier report in the output folder")
     p.set_defaults(func=_reproduce)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from comshift.report.reproduce import reproduce
 
+    check_out_dir(args.out, results=RESULTS, force=args.force)  # before hours of runs
     if args.params is not None:
         from comshift.params import load_params
 
