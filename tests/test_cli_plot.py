@@ -57,7 +57,7 @@ def test_plot_takes_the_platform_the_run_recorded(tmp_path, capsys):
     import pytest
 
     import comshift.sim.setup as setup_mod
-    from comshift.cli.plot import _read_run, _setup_of
+    from comshift.cli.plot import read_run, run_setup
 
     if not hasattr(setup_mod, "setup_from_provenance"):
         pytest.skip("summary.json records no provenance in this version")
@@ -65,9 +65,9 @@ def test_plot_takes_the_platform_the_run_recorded(tmp_path, capsys):
     assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--no-figures",
                  "--out", str(run), "--set", "phases.0.duration_s=0.5",
                  "--set", "phases.1.duration_s=0.5", "--set", "thrust_max=7"]) == 0
-    _, summary = _read_run(run)
+    _, summary = read_run(run)
     plain = argparse.Namespace(scenario=None, params=None, sets=[])
-    assert _setup_of(summary, plain, run).plant_params.thrust_max_n == pytest.approx(7.0)
+    assert run_setup(summary, plain, run).plant_params.thrust_max_n == pytest.approx(7.0)
     again = argparse.Namespace(scenario="hover", params=None, sets=[])
-    assert _setup_of(summary, again, run).plant_params.thrust_max_n == pytest.approx(12.0)
+    assert run_setup(summary, again, run).plant_params.thrust_max_n == pytest.approx(12.0)
     assert main(["plot", str(run)]) == 0

@@ -60,7 +60,12 @@ def write_figures(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup
                       k_x_n_m=setup.controller_params.control.K_p[0])
 
 
-def _read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+def read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """(log, summary) of a run folder.
+
+    Raises:
+        ComshiftInputError: no such folder, a missing or unreadable file, not a comshift log.
+    """
     import pandas as pd
 
     if not run_dir.is_dir():
@@ -86,7 +91,7 @@ def _read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     return log, summary
 
 
-def _setup_of(summary: Mapping[str, Any], args: argparse.Namespace,
+def run_setup(summary: Mapping[str, Any], args: argparse.Namespace,
               run_dir: Path) -> RunSetup:
     """The run's setup: its recorded provenance, or the scenario with --params and --set."""
     from comshift.params.load import parse_assignment
@@ -116,8 +121,8 @@ def _setup_of(summary: Mapping[str, Any], args: argparse.Namespace,
 def _plot(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir)
     out = check_png_path(args.out) or run_dir / "figures.png"
-    log, summary = _read_run(run_dir)
-    setup = _setup_of(summary, args, run_dir)
+    log, summary = read_run(run_dir)
+    setup = run_setup(summary, args, run_dir)
     path = write_figures(log, summary, setup, out)
     print(f"wrote {path}")
     return 0
