@@ -32,6 +32,7 @@ from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import jit, pjit, prange
 from comshift.rows import Field, concat, row
 from comshift.sim import sensors as sn
+from comshift.sim.action import ACTION, action_output, action_reference
 from comshift.sim.log import LOG, write_log_row
 from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE
 from comshift.sim.outcomes import (
@@ -80,6 +81,8 @@ LOOP_STATE = row(
     Field("event_phase", 1, "-", "", "phase of the outcome event"),
     Field("rows", 1, "-", "", "log rows written"),
     Field("done", 1, "0/1", "", "the vehicle stopped"),
+    Field("tilt_stall", 1, "0/1", "", "injected fault: the tilt servo holds (comshift.sim.faults)"),
+    Field("plate_stall", 1, "0/1", "", "injected fault: the screw holds (comshift.sim.faults)"),
 )
 SCRATCH = row("loop scratch", Field("R_D", 9, "-", "W<-D", "desired attitude of the log row"))
 
@@ -89,12 +92,14 @@ VEHICLE = concat(
     ("lc", LOOP_CONFIG), ("ls", LOOP_STATE), ("cc", CONFIG), ("cs", STATE), ("est", ESTIMATE),
     ("ref", REFERENCE), ("co", OUTPUT), ("pc", PLANT_CONFIG), ("ps", PLANT_STATE),
     ("pw", PLANT_WORK), ("tr", TRUTH), ("mc", MJ_CONFIG), ("ms", MJ_STATE), ("wk", SCRATCH),
+    ("act", ACTION),
 )
 #: Sizes of the vehicle row's blocks (``veh[V.cc:V.cc + VN.cc]`` is the controller's config).
 VN = VEHICLE.n
 V, LC, LS, O, RF, T, L = (VEHICLE.ix, LOOP_CONFIG.ix, LOOP_STATE.ix, OUTPUT.ix, REFERENCE.ix,
                           TRUTH.ix, LOG.ix)
 P = PLAN.ix
+_PS = PLANT_STATE.ix
 #: Offset of the sensor configuration in a vehicle row; the sensor state follows it.
 V_SC = VEHICLE.size
 V_SS = VEHICLE.size + sn.SENSOR_CONFIG.size
@@ -117,6 +122,9 @@ def sensor_rows(veh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     """Steps 1-2 of a control period: set point, estimate, controller.
 
+    An external action (the vehicle's ``act`` block, :mod:`comshift.sim.action`; none by
+    default) changes the set point before the controller and its command after it.
+
     Args:
         veh: vehicle row; its output row holds the command afterwards.
         plans: (n_phases, PLAN.size) phase table.
@@ -132,10 +140,12 @@ def period_control(veh: np.ndarray, plans: np.ndarray) -> bool:
     kp = phase_index(plans, int(ls[LS.phase]), t)
     ls[LS.phase] = kp
     reference_at(plans[kp], t, ref)
+    act = veh[V.act:V.act + VN.act]
+    action_reference(act, plans[kp], ref)
     sn.sensors_estimate(veh[V_SC:V_SS], veh[V_SS:], tr, est)
     ls[LS.pending] = 1.0
-    return ctrl_step(veh[V.cc:V.cc + VN.cc], veh[V.cs:V.cs + VN.cs], est, ref,
-                     veh[V.co:V.co + VN.co])
+    cc, co = veh[V.cc:V.cc + VN.cc], veh[V.co:V.co + VN.co]
+    return action_output(act, cc, co, ctrl_step(cc, veh[V.cs:V.cs + VN.cs], est, ref, co))
 
 
 @jit
@@ -271,8 +281,10 @@ def reference_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log
         has_speed = ref[RF.has_plate_speed] != 0.0
         omega = co[O.omega:O.omega + 8]
         for j in range(n_sub):
-            plant_step(pc, ps, omega, co[O.tilt_cmd], co[O.plate_cmd], has_speed,
-                       ref[RF.plate_speed], pw)
+            # a stalled actuator is commanded to where it is (comshift.sim.faults)
+            tilt_cmd = ps[_PS.tilt] if ls[LS.tilt_stall] != 0.0 else co[O.tilt_cmd]
+            plate_cmd = ps[_PS.plate_l] if ls[LS.plate_stall] != 0.0 else co[O.plate_cmd]
+            plant_step(pc, ps, omega, tilt_cmd, plate_cmd, has_speed, ref[RF.plate_speed], pw)
             plant_truth(pc, ps, tr, j == n_sub - 1, pw)
             sn.sensors_sample(sc, ss, tr, noise)
         period_monitor(veh, plans)
