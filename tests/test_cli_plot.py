@@ -71,3 +71,17 @@ def test_plot_takes_the_platform_the_run_recorded(tmp_path, capsys):
     again = argparse.Namespace(scenario="hover", params=None, sets=[])
     assert run_setup(summary, again, run).plant_params.thrust_max_n == pytest.approx(12.0)
     assert main(["plot", str(run)]) == 0
+
+
+def test_a_failing_figure_does_not_fail_the_run(tmp_path, monkeypatch, capsys):
+    import comshift.analysis.run_figures as rfig
+
+    def boom(*a, **k):
+        raise RuntimeError("no fonts")
+
+    monkeypatch.setattr(rfig, "run_figure", boom)
+    out = tmp_path / "r"
+    assert main(["simulate", "hover", "--engine", "reference", "--quiet", "--out", str(out),
+                 "--set", "phases.0.duration_s=0.3", "--set", "phases.1.duration_s=0.3"]) == 0
+    assert "figures.png not written (RuntimeError: no fonts)" in capsys.readouterr().out
+    assert (out / "summary.json").exists() and not (out / "figures.png").exists()

@@ -60,6 +60,20 @@ def write_figures(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup
                       k_x_n_m=setup.controller_params.control.K_p[0])
 
 
+def figures_note(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup,
+                 path: Path) -> str:
+    """Write ``figures.png`` after a run and return the line to print.
+
+    A failure is reported in that line, not raised: the run's log and summary are written
+    already, and ``comshift plot`` can try again.
+    """
+    try:
+        return f"wrote {write_figures(log, summary, setup, path)}"
+    except Exception as exc:  # a figure must not fail the run that it shows
+        return (f"figures.png not written ({type(exc).__name__}: {exc}); "
+                f"comshift plot {path.parent} draws it")
+
+
 def read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     """(log, summary) of a run folder.
 

@@ -80,9 +80,9 @@ def _simulate(args: argparse.Namespace) -> int:
     with interrupts.saving():
         log_path, sum_path = write_outputs(result, out)
     if not args.no_figures:
-        from comshift.cli.plot import write_figures
+        from comshift.cli.plot import figures_note
 
-        print(f"wrote {write_figures(result.log, result.summary, setup, out / 'figures.png')}")
+        print(figures_note(result.log, result.summary, setup, out / "figures.png"))
     s = result.summary
     if not args.quiet:
         rows = [
