@@ -183,9 +183,10 @@ def plot_envelope(env: Envelope, params: PlatformParams, path: str | Path) -> Pa
     ax_t.plot(l, tilt, "-", color="0.4", lw=1)
     lo, hi = params.tilt.min_deg, params.tilt.max_deg
     ax_t.axhline(hi, color="C3", lw=0.8, ls=":")
-    ax_t.text(float(l.min()), hi, f" servo limit {hi:g} deg", fontsize=7, va="top", color="C3")
+    ax_t.annotate(f"servo limit {hi:g} deg", (float(l.max()), hi), textcoords="offset points",
+                  xytext=(0, 6), fontsize=7, va="bottom", ha="right", color="C3")
     ok = tilt[np.isfinite(tilt)]
-    span = (min(0.0, float(ok.min(initial=0.0))) - 5.0, max(float(ok.max(initial=0.0)), hi) + 5.0)
+    span = (min(0.0, float(ok.min(initial=0.0))) - 5.0, max(float(ok.max(initial=0.0)), hi) + 18.0)
     ax_t.set_ylim(max(span[0], lo - 5.0), span[1])
     ax_t.set_ylabel("optimal tilt $a$ [deg]")
     ax_t.set_xlabel("plate position $l$ [m]")
