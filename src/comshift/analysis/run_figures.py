@@ -290,7 +290,7 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
                  wall: Wall | None, k_x: float) -> None:
     f = log["f_n_N"].to_numpy(dtype=float)
     _line(ax, t, f, color="C0", lw=1.4, label="true f_n", zorder=3)
-    if "f_n_est_N" in log:
+    if "f_n_est_N" in log and log["f_n_est_N"].notna().any():
         _line(ax, t, log["f_n_est_N"].to_numpy(dtype=float), color="C1", lw=0.8, alpha=0.8,
               label="estimated (observer)", zorder=2)
     inter = log["mode_interaction"].to_numpy(dtype=bool)
@@ -311,7 +311,8 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
                 f"at {tp[k]:.2f} s")
         ax.set_ylim(top=1.1 * max(float(np.nanmax(f)), fp[k]))
     if not log["in_contact"].any():
-        ax.text(0.5, 0.5, "no contact", transform=ax.transAxes, ha="center", color="0.4")
+        ax.text(0.5, 0.7, "no contact" if wall is not None else "no contact (no wall given)",
+                transform=ax.transAxes, ha="center", color="0.4")
     ax.set_ylabel("push force f_n [N]")
     ax.legend(fontsize=7, loc="best", framealpha=0.7)
 
