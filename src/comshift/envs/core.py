@@ -245,15 +245,16 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
     # the set point of the first period, so that the first observation is defined (the first
     # control period writes it again)
     reference_at(veh.table[0], 0.0, veh.part("ref", REFERENCE.size))
-    set_action(veh.row[None, :], task, np.asarray(scheduled_action(veh.row, veh.table, task))
-               [None, :] if task.action == "high" else neutral_action(task)[None, :])
+    first = (scheduled_action(veh.row, veh.table, task) if task.action == "high"
+             else neutral_action(task))
+    set_action(veh.row[None, :], task, first[None, :])  # until the first step writes one
     return veh, {**drawn, **extra, "noise_seed": seed}
 
 
 def neutral_action(task: Task) -> np.ndarray:
-    """The action that leaves the paper's controller alone (residual 0; low: hover-free zeros).
+    """The action an episode starts with: a zero residual; for ``low`` the middle of the box.
 
-    For ``high`` there is no fixed neutral action: use :func:`scheduled_action`.
+    For ``high`` the start is :func:`scheduled_action` (no fixed action follows the schedule).
     """
     if task.action == "residual":
         return np.zeros(4)
