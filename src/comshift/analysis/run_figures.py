@@ -6,9 +6,10 @@ K_x dp) with each contact's impact peak marked, the plate (true, command, goal a
 limit), the back-rotor tilt (true and command) and the per-rotor thrust in N against its limit.
 
 Per-rotor thrust is T_i = k_t,i Omega_i^2 with the thrust coefficients of
-:func:`comshift.model.wrench.thrust_coefficients` (lower rotors 5..8 scaled by
-``rotor.coaxial_efficiency``) and the true speeds of the log; the limit of rotor i is
-k_t,i Omega_max^2. Matplotlib is imported only when a figure is drawn (Agg canvas, no pyplot).
+:func:`comshift.model.aero.thrust_coefficients` (the lower rotors' coaxial efficiency and pair
+factors) and the true speeds of the log; the limit of rotor i is k_t,i
+Omega_max^2. Matplotlib is imported only when a figure is drawn (Agg canvas, no pyplot); the labels
+are plain text, not mathtext, whose parser costs a few tenths of a second to start.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from comshift.model.wrench import IS_LOWER, N_ROTORS, thrust_coefficients
+from comshift.model.aero import aero_config, thrust_ceiling
+from comshift.model.wrench import IS_LOWER, N_ROTORS, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -67,9 +69,25 @@ def rotor_thrusts_n(omega_rad_s: F64, params: PlatformParams) -> F64:
     return thrust_coefficients(params) * w * w
 
 
-def rotor_thrust_limits_n(params: PlatformParams) -> F64:
-    """(8,) per-rotor thrust limits k_t,i Omega_max^2 [N] (lower rotors scaled by eta)."""
-    return thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
+def rotor_thrust_limits_n(params: PlatformParams, t_s: F64 | None = None) -> F64:
+    """Per-rotor thrust limits s(t) k_t,i Omega_max^2 [N] (lower rotors scaled by their eta).
+
+    s(t) is the battery sag's ceiling (:func:`comshift.model.aero.thrust_ceiling`, 1 without
+    sag).
+
+    Args:
+        params: the plant's parameters.
+        t_s: (n,) times [s], or None for the fresh battery.
+
+    Returns:
+        (8,) limits, or (n, 8) at the times ``t_s``.
+    """
+    fresh = thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
+    if t_s is None:
+        return fresh
+    ac = aero_config(params, rotor_positions(params.geometry.arm_x_m, params.geometry.arm_y_m))
+    s = np.array([thrust_ceiling(ac, 0, float(t)) for t in np.asarray(t_s, dtype=float)])
+    return s[:, None] * fresh
 
 
 def set_point_depth_m(log: pd.DataFrame, wall: Wall, tip_x_m: float) -> F64:
@@ -114,8 +132,17 @@ def impact_peaks(t_s: F64, f_n: F64, in_contact: NDArray[np.bool_],
     return out
 
 
-def _thin(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
-    """At most about n samples of a line: the min and the max of each bin (peaks kept)."""
+def thin_minmax(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
+    """At most about n samples of a line: the min and the max of each bin (peaks kept).
+
+    Args:
+        t: (m,) abscissa.
+        y: (m,) ordinate (NaN allowed).
+        n: samples kept at most (about).
+
+    Returns:
+        The kept samples of t and y, in order.
+    """
     y = np.asarray(y, dtype=float)
     if t.size <= n:
         return t, y
@@ -132,11 +159,11 @@ def _thin(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
 
 
 def _line(ax: Any, t: F64, y: F64, *args: Any, **kw: Any) -> None:
-    ax.plot(*_thin(t, y), *args, **kw)
+    ax.plot(*thin_minmax(t, y), *args, **kw)
 
 
-def _moving_mean(y: F64, n: int) -> F64:
-    """Centred moving mean over n samples (shorter at the ends); NaN samples are skipped."""
+def moving_mean(y: F64, n: int) -> F64:
+    """Centred moving mean of y (m,) over n samples (fewer at the ends); NaN samples skipped."""
     if n <= 1 or y.size == 0:
         return y
     ok = np.isfinite(y)
@@ -149,9 +176,11 @@ def _moving_mean(y: F64, n: int) -> F64:
 
 def _phases(fig: Any, axes: Sequence[Any], phases: Sequence[Mapping[str, Any]]) -> None:
     """Phase boundaries as faint vertical lines, numbered above the top panels, named below."""
+    starts = [ph["t_start_s"] for ph in phases[1:]]
     for ax in axes:
-        for ph in phases[1:]:
-            ax.axvline(ph["t_start_s"], color="0.75", lw=0.6, zorder=0)
+        if starts:  # one collection per panel (cheaper than a line each)
+            ax.vlines(starts, 0, 1, transform=ax.get_xaxis_transform(), colors="0.75", lw=0.6,
+                      zorder=0)
     for ax in axes[:2]:
         for k, ph in enumerate(phases):
             mid = 0.5 * (ph["t_start_s"] + ph["t_end_s"])
@@ -203,7 +232,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
         _line(ax_p, t, log[f"p_WD_W_{a}_m"].to_numpy(), "--", color=f"C{i}", lw=1.0,
               label=f"{a} set point")
         _line(ax_p, t, log[f"p_WB_W_{a}_m"].to_numpy(), color=f"C{i}", lw=1.4, label=f"{a}")
-    ax_p.set_ylabel("position of $O_B$ in W [m]")
+    ax_p.set_ylabel("position of O_B in W [m]")
     ax_p.legend(fontsize=7, ncols=3, loc="best")
 
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
@@ -211,7 +240,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
     for i, a in enumerate(_RPY):
         # the controller's desired roll and pitch (eq. `desired_roll`, navigation) carry the
         # sensors' noise: their centred mean keeps the response visible
-        y_d = _moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
+        y_d = moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
         _line(ax_a, t, y_d, "--", color=f"C{i}", lw=0.9, label=f"{a} set point")
         _line(ax_a, t, np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy()), color=f"C{i}", lw=1.4,
               label=a)
@@ -222,7 +251,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
     k_x = params.control.K_p[0] if k_x_n_m is None else k_x_n_m
     _force_panel(ax_f, log, t, params, wall, k_x)
 
-    _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate $l$")
+    _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate l")
     _line(ax_l, t, log["plate_cmd_m"].to_numpy(), "--", color="k", lw=0.8,
           label="command (rate-limited)")
     _line(ax_l, t, log["plate_goal_m"].to_numpy(), ":", color="C3", lw=1.0, label="phase goal")
@@ -232,13 +261,13 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
               va="bottom", color="C3")
     l_top = max(l_max, float(np.nanmax(log["plate_l_m"].to_numpy(), initial=0.0)))
     ax_l.set_ylim(-0.05 * l_max, 1.2 * l_top)
-    ax_l.set_ylabel("plate position $l$ [m]")
+    ax_l.set_ylabel("plate position l [m]")
     ax_l.legend(fontsize=7, loc="center left")
 
     _line(ax_t, t, np.degrees(log["tilt_cmd_rad"].to_numpy()), color="0.6", lw=0.6,
           label="command")
-    _line(ax_t, t, np.degrees(log["tilt_rad"].to_numpy()), color="C4", lw=1.4, label="tilt $a$")
-    ax_t.set_ylabel("back-rotor tilt $a$ [deg]")
+    _line(ax_t, t, np.degrees(log["tilt_rad"].to_numpy()), color="C4", lw=1.4, label="tilt a")
+    ax_t.set_ylabel("back-rotor tilt a [deg]")
     ax_t.legend(fontsize=7, loc="best")
 
     _thrust_panel(ax_r, log, t, params)
@@ -260,7 +289,7 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
 def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
                  wall: Wall | None, k_x: float) -> None:
     f = log["f_n_N"].to_numpy(dtype=float)
-    _line(ax, t, f, color="C0", lw=1.4, label="true $f_n$", zorder=3)
+    _line(ax, t, f, color="C0", lw=1.4, label="true f_n", zorder=3)
     if "f_n_est_N" in log:
         _line(ax, t, log["f_n_est_N"].to_numpy(dtype=float), color="C1", lw=0.8, alpha=0.8,
               label="estimated (observer)", zorder=2)
@@ -272,7 +301,7 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
     kdp = np.where(inter & (dp > 0), k_x * dp, np.nan)
     if np.isfinite(kdp).any():
         ax.plot(t, kdp, "--", color="k", lw=1.0, zorder=5,
-                label=f"$K_x$ dp ($K_x$ = {k_x:g} N/m)")
+                label=f"K_x dp (K_x = {k_x:g} N/m)")
     peaks = impact_peaks(t, f, log["in_contact"].to_numpy(dtype=bool))
     if peaks:
         tp, fp = zip(*peaks, strict=True)
@@ -283,7 +312,7 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
         ax.set_ylim(top=1.1 * max(float(np.nanmax(f)), fp[k]))
     if not log["in_contact"].any():
         ax.text(0.5, 0.5, "no contact", transform=ax.transAxes, ha="center", color="0.4")
-    ax.set_ylabel("push force $f_n$ [N]")
+    ax.set_ylabel("push force f_n [N]")
     ax.legend(fontsize=7, loc="best", framealpha=0.7)
 
 
@@ -294,11 +323,20 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
     for i in range(N_ROTORS):
         _line(ax, t, thrust[:, i], color=f"C{i}", lw=0.9, ls="--" if IS_LOWER[i] else "-",
               label=f"{i + 1}")
-    upper, lower = float(limit[~IS_LOWER].max()), float(limit[IS_LOWER].max())
-    lims = {upper: "limit, every rotor"} if np.isclose(upper, lower) else {
-        upper: "limit, upper rotors 1-4", lower: "limit, lower rotors 5-8"}
-    for lim, name in lims.items():
-        ax.axhline(lim, color="C3", lw=1.0)
+    lims: dict[float, str] = {}
+    for i in range(N_ROTORS):  # one line per distinct limit, naming its rotors
+        key = next((v for v in lims if np.isclose(v, limit[i])), float(limit[i]))
+        lims[key] = f"{lims[key]}, {i + 1}" if key in lims else f"{i + 1}"
+    sag = params.aero.battery_sag_per_s > 0 and t.size > 1
+    t_lim = np.linspace(t[0], t[-1], 200) if sag else None
+    scale = rotor_thrust_limits_n(params, t_lim)[:, 0] / limit[0] if sag else None
+    for lim, rotors in lims.items():
+        name = "limit, every rotor" if len(lims) == 1 else f"limit, rotors {rotors}"
+        if sag:
+            ax.plot(t_lim, lim * scale, color="C3", lw=1.0)
+            name += " (battery sag)"
+        else:
+            ax.axhline(lim, color="C3", lw=1.0)
         ax.text(t[-1] if t.size else 1.0, lim, f"{name}: {lim:.3g} N ", fontsize=7,
                 ha="right", va="bottom", color="C3")
     sat = log["rotor_saturated"].to_numpy(dtype=bool)
@@ -306,6 +344,6 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
         ax.fill_between(t, 0, 1, where=sat, transform=ax.get_xaxis_transform(), color="C3",
                         alpha=0.15, lw=0, label="allocation saturated")
     ax.set_ylim(0.0, 1.15 * float(max(limit.max(), np.nanmax(thrust, initial=0.0))))
-    ax.set_ylabel("rotor thrust $k_{t,i} \\Omega_i^2$ [N]")
+    ax.set_ylabel("rotor thrust k_t,i \u03a9_i\u00b2 [N]")
     ax.legend(fontsize=6, ncols=5, loc="lower left", title="rotor (dashed: lower)",
               title_fontsize=6)

@@ -39,6 +39,11 @@ contact:
   stiffness_n_m: 3000.0         # assumed: foam, much stiffer than K_x
   damping_ns_m: 30.0            # assumed
   friction: 0.4                 # assumed
+foam:                           # the tip's friction law and contact patch (issue 12)
+  friction_model: stick_slip    # assumed: tangential spring anchored where it stuck, slips at mu f_n
+  shear_stiffness_n_m: 3000.0   # assumed: foam shear, as stiff as its compression
+  shear_damping_ns_m: 30.0      # assumed: about 0.6 of critical on the tip's tangential modes
+  patch_span_m: 0.0             # assumed: 0 = a point tip; s > 0: four corners (+-s/2, +-s/2) in (y_B, z_B)
 aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 12); defaults off
   pair_efficiency: [1.0, 1.0, 1.0, 1.0]   # assumed: lower-rotor thrust x this, pairs (1,6) (2,7) (3,8) (4,5)
   pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs
@@ -47,6 +52,12 @@ aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 1
   wake_loss: 0.0                # assumed: back-rotor thrust x (1 - c_w sin^2 a) (0 = off)
   wall_effect_gain: 0.0         # assumed: front rotors x 1 / (1 - g (R/4d)^2) (0 = off, 1 = full)
   rotor_radius_m: 0.127         # assumed: 10" propeller
+vertical:                       # heights along z_B above O_B (issue 12); 0 = the paper's planar model
+  com_z_m: 0.0                  # assumed: the CoM at l = 0 (negative: below the rotors)
+  rotor_front_z_m: 0.0          # assumed: front rotor centres
+  rotor_back_z_m: 0.0           # assumed: back rotors' tilt hinge and centres
+  plate_z_m: 0.0                # assumed: the plate's slide
+  tip_z_m: 0.0                  # assumed: the alignment-frame tip (contact point, patch centre)
 control:
   rate_hz: 250.0                # paper
   K_p: [22.0, 22.0, 80.0]       # paper, N/m

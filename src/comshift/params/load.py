@@ -397,7 +397,7 @@ def _thrust_to_speed(data: dict[str, Any], thrust: Any, source: str) -> None:
     if isinstance(thrust, bool) or not isinstance(thrust, int | float) \
             or not math.isfinite(thrust) or thrust <= 0:
         raise ComshiftInputError(
-            f"{source}: {THRUST_KEY} = {thrust!r}: must be a positive finite number [N]")
+            f"{source}: {THRUST_KEY} = {short_repr(thrust)}: must be a positive finite number [N]")
     k_t = data.get("rotor", {}).get("k_t")
     if isinstance(k_t, int | float) and not isinstance(k_t, bool) and k_t > 0:
         data["rotor"]["omega_max_rad_s"] = math.sqrt(float(thrust) / float(k_t))
@@ -471,7 +471,8 @@ def resolve_inertia(params: PlatformParams, source: str, own_values: bool = Fals
 
 
 def load_params(
-    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
+    source: str | None = None,
 ) -> PlatformParams:
     """Resolve parameters: default, then the partial file at ``path``, then dotted overrides.
 
@@ -483,6 +484,8 @@ def load_params(
     Args:
         path: YAML file with any subset of the keys of ``default.yaml``; None for the default.
         overrides: ``{"mass.plate_kg": 0.5, ...}`` applied last.
+        source: where the overrides come from, for messages (a scenario file's section);
+            None: "... with overrides KEYS".
 
     Returns:
         The validated, frozen :class:`PlatformParams`.
@@ -491,29 +494,35 @@ def load_params(
         ComshiftInputError: one line naming the field, the value and the rule.
     """
     data = default_params_dict()
-    source = "default parameters"
+    source_file = "default parameters"
     thrust: Any = None
     own_inertia = False
     if path is not None:
-        source = str(path)
+        source_file = str(path)
         try:
-            user, thrust, _ = _take_thrust(read_yaml(path), False, source)
+            user, thrust, _ = _take_thrust(read_yaml(path), False, source_file)
             own_inertia = _names_inertia(user, False)
             data = deep_merge(data, user)
         except ComshiftInputError as exc:
-            msg = str(exc) if str(exc).startswith(source) else f"{source}: {exc}"
+            msg = str(exc) if str(exc).startswith(source_file) else f"{source_file}: {exc}"
             raise ComshiftInputError(msg) from None
-    over, t_over, omega_over = _take_thrust(overrides or {}, True, "overrides")
-    if t_over is not None or omega_over:
-        thrust = t_over
-    own_inertia = own_inertia or _names_inertia(over, True)
-    for key, value in over.items():
-        set_dotted(data, key, value)
-    if overrides:
-        source = f"{source} with overrides {', '.join(overrides)}"
-    if thrust is not None:
-        _thrust_to_speed(data, thrust, source)
-    return resolve_inertia(validate(PlatformParams, data, source), source, own_inertia)
+    label = source
+    if label is None:
+        label = f"{source_file} with overrides {', '.join(overrides)}" if overrides else source_file
+    try:
+        over, t_over, omega_over = _take_thrust(overrides or {}, True, "overrides")
+        if t_over is not None or omega_over:
+            thrust = t_over
+        own_inertia = own_inertia or _names_inertia(over, True)
+        for key, value in over.items():
+            set_dotted(data, key, value)
+        if thrust is not None:
+            _thrust_to_speed(data, thrust, label)
+    except ComshiftInputError as exc:
+        msg = str(exc)
+        raise ComshiftInputError(f"{label}: {msg}" if source and not msg.startswith(label)
+                                 else msg) from None
+    return resolve_inertia(validate(PlatformParams, data, label), label, own_inertia)
 
 
 def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> PlatformParams:
