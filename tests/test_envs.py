@@ -265,3 +265,26 @@ def test_draws_reach_one_copy_for_model_error():
         assert veh.setup.plant_params.mass.total_kg != m_ctrl
         masses.add(m_ctrl)
     assert len(masses) == 3
+
+
+def test_example_largest_push_follows_the_static_envelope():
+    """The worked example's score of a fixed plate lies just below the analytic push envelope
+    of the same 7 N platform (an independent computation: an LP over rotor thrusts and tilt)."""
+    import importlib.util
+    from pathlib import Path
+
+    from comshift.analysis.envelope import push_envelope
+
+    path = Path(__file__).parents[1] / "examples" / "learn_plate_schedule.py"
+    spec = importlib.util.spec_from_file_location("learn_plate_schedule", path)
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+    plates = np.array([0.0, 0.18])
+    res = ex.evaluate(np.repeat(plates[:, None], 4, axis=1), [5000])
+    params = comshift.resolve(load_scenario("push_map"), sets={"thrust_max": 7.0}).plant_params
+    env = push_envelope(params, plate_l_m=plates, thrust_max_n=7.0)
+    f_env = np.array([p.f_max_n for p in env.points])
+    got = res["largest_push_N"][:, 0]
+    assert np.all(got < f_env + 0.3) and np.all(got > f_env - 1.5), (got, f_env)
+    assert got[1] - got[0] > 2.0  # moving the CoM forward raises the largest push
+    assert all(o == "saturated" for o in res["outcome"][:, 0])
