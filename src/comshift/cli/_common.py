@@ -24,6 +24,29 @@ def add_params_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_plugin_args(p: argparse.ArgumentParser) -> None:
+    """Add ``--controller module:Class`` and ``--allocator pinv|bounded|module:Class``."""
+    p.add_argument(
+        "--controller", metavar="MODULE:CLASS",
+        help="a controller of your own instead of the compiled law (module:Class or "
+        "file.py:Class; protocol: comshift.control.controller.ControllerPlugin)")
+    p.add_argument(
+        "--allocator", metavar="NAME|MODULE:CLASS",
+        help="pinv (the paper's, clipped), bounded, or an allocator of your own for the steps "
+        "whose pseudo-inverse leaves the rotor box (module:Class or file.py:Class; protocol: "
+        "comshift.control.allocation.AllocatorPlugin; example: "
+        "examples/prioritised_allocator.py:PrioritisedAllocator)")
+
+
+def plugin_options(args: argparse.Namespace, sets: dict[str, Any]) -> dict[str, Any]:
+    """``resolve`` keywords of ``--controller``/``--allocator`` (pinv, bounded: into ``sets``)."""
+    alloc = getattr(args, "allocator", None)
+    if alloc in ("pinv", "bounded"):
+        sets["allocator"] = alloc
+        alloc = None
+    return {"controller": getattr(args, "controller", None), "allocator": alloc}
+
+
 def params_from_args(args: argparse.Namespace, overrides: Sequence[str] = ()) -> PlatformParams:
     """Resolve the platform parameters named by ``--params`` plus ``key=value`` overrides."""
     from comshift.params import load_params
@@ -123,6 +146,10 @@ def check_out_dir(path: str | Path, option: str = "--out", *, results: Sequence[
     if p.exists() and not p.is_dir():
         raise ComshiftInputError(f"{option} {p}: is a file, not a folder")
     if p.is_dir():
+        odd = [r for r in results if (p / r).exists() and not (p / r).is_file()
+               and r != "runs"]
+        if odd:
+            raise ComshiftInputError(f"{option} {p}: {odd[0]} there is not a regular file")
         found = [r for r in results if (p / r).exists()]
         if found and not force:
             raise ComshiftInputError(
@@ -157,6 +184,8 @@ def check_out_file(path: str | Path, option: str, *, suffix: str | None = None,
         raise ComshiftInputError(f"{option} {p}: folder {p.parent} does not exist")
     if not p.parent.is_dir():
         raise ComshiftInputError(f"{option} {p}: {p.parent} is a file, not a folder")
+    if p.exists() and not p.is_file():  # a device, a pipe: never replaced, even with --force
+        raise ComshiftInputError(f"{option} {p}: exists and is not a regular file")
     if p.exists() and not force:
         raise ComshiftInputError(f"{option} {p}: exists already; pass --force to overwrite it")
     _probe_writable(p.parent, option, p)
