@@ -395,13 +395,15 @@ def bias_hypothesis(rows: list[dict[str, Any]], params: PlatformParams) -> dict[
                 "none": rms(e_none), "stand": rms(e_stand), "offset": rms(e_offset)}}
 
 
-def pipeline_reading(engine: str, fast: bool, smoke: bool) -> dict[str, Any]:
+def pipeline_reading(engine: str, fast: bool, smoke: bool,
+                     params_file: str | None = None) -> dict[str, Any]:
     """What the paper's pipeline would have read: the dp = 0.8 m push with lower rotors at eta.
 
     The plant's lower rotors give :data:`BIAS_ETA` of the stand's thrust; the controller keeps
     the stand's model (eta = 1, pairs spin alike); the observer runs twice on the same log, with
     the stand coefficients on all eight rotors (the paper's pipeline) and with the plant's true
-    rotor model. Means over the settled push [N].
+    rotor model. Means over the settled push [N]. ``params_file``: the platform (None: the
+    bundled default).
     """
     from comshift.estimation.observer import add_estimates, stand_coefficients
     from comshift.params import with_overrides
@@ -411,7 +413,8 @@ def pipeline_reading(engine: str, fast: bool, smoke: bool) -> dict[str, Any]:
     if fast and not smoke:
         sets["phases.3.duration_s"] = 6.0
     sets["plant.rotor.coaxial_efficiency"] = BIAS_ETA
-    res = run(resolve(load_scenario(name), sets=sets, engine=engine), observer=False)
+    res = run(resolve(load_scenario(name), sets=sets, engine=engine, params_file=params_file),
+              observer=False)
     ph = next(p for p in res.summary["phases"] if p["name"] == "push")
     log = res.log
     win = (log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)
@@ -590,7 +593,7 @@ def reproduce(
         if "scenario2" in results:
             data["impact"] = impact(results["scenario2"])
         data["bias"] = bias_hypothesis(data.get("forces", []), params)
-        data["bias"]["pipeline"] = pipeline_reading(engine, fast, smoke)
+        data["bias"]["pipeline"] = pipeline_reading(engine, fast, smoke, params_file)
 
     def hf(st: Stage) -> None:
         data["hf"] = hf_rows(results, params)
