@@ -26,7 +26,7 @@ def test_simulate_with_a_platform_and_an_allocator_then_rerun(tmp_path, capsys, 
     assert prov["params_file"] == str(f.resolve())
     assert prov["command"].startswith("comshift simulate push_map_fast --params ")
     assert prov["command"].endswith("prioritised_allocator.py:PrioritisedAllocator")
-    assert prov["plant_params"]["inertia"]["model"] == "layout"
+    assert prov["plant_params"]["inertia"]["iyy_slope_kg"] == 1.2 * (1 - 1.2 / 4.2)
     assert s["contacts"][0]["peak_force_N"] > s["phases"][2]["f_contact_max_N"] * 0.99
     assert main(["rerun", str(out)]) == 0
     assert "log identical to" in capsys.readouterr().out

@@ -217,7 +217,8 @@ def test_layout_inertia_is_the_parallel_axis_sum_of_its_bodies(tmp_path):
     f = tmp_path / "p.yaml"
     f.write_text("mass: {total_kg: 4.2, plate_kg: 1.2}\ngeometry: {arm_x_m: 0.15, arm_y_m: 0.2}\n")
     p = load_params(f)
-    assert p.inertia.model == "layout"  # auto: another vehicle
+    assert p.inertia.model == "auto"  # another vehicle: the layout's values
+    assert p.inertia.iyy_slope_kg == pytest.approx(1.2 * (1 - 1.2 / 4.2))
     for l in (0.0, 0.07, 0.18):
         J = _parallel_axis_inertia(p, l)
         assert np.abs(J - np.diag(np.diag(J))).max() < 1e-15  # principal axes along B
@@ -230,7 +231,21 @@ def test_layout_reproduces_the_paper_inertia_on_the_paper_vehicle():
                                [0.0444, 0.0538, 0.0795], rtol=2e-5)
     assert p.inertia.iyy_slope_kg == pytest.approx(0.8775 * (1 - 0.8775 / 3.12))
     d = load_params()  # auto on the paper's vehicle: the paper's fits, unchanged
-    assert (d.inertia.model, d.inertia.iyy_slope_kg, d.inertia.izz_slope_kg) == ("fit", 0.49, 0.52)
+    assert (d.inertia.model, d.inertia.iyy_slope_kg, d.inertia.izz_slope_kg) == ("auto", 0.49, 0.52)
+
+
+def test_auto_inertia_follows_later_changes_of_mass_and_back():
+    import warnings
+
+    from comshift.errors import ComshiftWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ComshiftWarning)  # auto never warns
+        heavy = with_overrides(load_params(), {"mass.total_kg": 4.2})
+        back = with_overrides(heavy, {"mass.total_kg": 3.12})
+    assert heavy.inertia == load_params(None, {"mass.total_kg": 4.2}).inertia
+    assert heavy.inertia.ixx_kgm2 != 0.0444
+    assert back.inertia == load_params().inertia  # the paper's fits again
 
 
 def test_paper_inertia_kept_for_another_vehicle_warns(tmp_path):

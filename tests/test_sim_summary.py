@@ -164,7 +164,8 @@ def test_provenance_reruns_the_run_exactly(tmp_path):
     assert prov["params_file"] == str(pfile.resolve()) and prov["params_file_sha1"]
     assert prov["controller_params"]["control"]["K_p"] == [30.0, 22.0, 80.0]
     assert prov["plant_params"]["control"]["K_p"] == [22.0, 22.0, 80.0]
-    assert prov["plant_params"]["inertia"]["model"] == "layout"  # another vehicle
+    m, ms = 3.4, 0.8775  # another vehicle: the layout's parallel-axis slope
+    assert prov["plant_params"]["inertia"]["iyy_slope_kg"] == pytest.approx(ms * (1 - ms / m))
     assert prov["plant_params_hash"] != prov["controller_params_hash"]
     pfile.write_text("name: changed\n")  # the record, not the file, makes the rerun
     again = run(setup_from_provenance(prov), observer=False)

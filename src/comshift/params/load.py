@@ -448,13 +448,16 @@ def _same_vehicle(params: PlatformParams, default: Mapping[str, Any]) -> bool:
 
 def resolve_inertia(params: PlatformParams, source: str, own_values: bool = False
                     ) -> PlatformParams:
-    """Resolve ``inertia.model`` (auto, layout) into values; warn on paper values kept.
+    """Fill in the inertia of ``inertia.model`` auto or layout; warn on paper values kept.
 
-    ``auto`` becomes ``fit`` for the paper's masses and geometry, or where ``own_values`` (the
-    user gave inertia values), and ``layout`` otherwise; ``layout`` writes I_xx, I_yy0, I_zz0
-    and both slopes from :func:`comshift.params.layout.layout_inertia`. A ``fit`` or
-    ``rigid_body`` set that keeps the bundled (the paper's prototype's) values for other masses
-    or geometry issues a :class:`~comshift.errors.ComshiftWarning`.
+    ``auto`` with inertia values of the user's own (``own_values``) becomes ``fit`` (those
+    values are kept from then on). Otherwise ``auto`` stays ``auto`` and holds the paper's fits
+    (the bundled values) for the paper's masses and geometry, and the layout's values for any
+    other vehicle, so a later change of mass or geometry (:func:`with_overrides`) is followed
+    again. ``layout`` always holds the layout's values (:func:`comshift.params.layout.
+    layout_inertia`). A ``fit`` or ``rigid_body`` set that keeps the bundled (the paper's
+    prototype's) values for other masses or geometry issues a
+    :class:`~comshift.errors.ComshiftWarning`.
 
     Args:
         params: validated parameters.
@@ -462,20 +465,24 @@ def resolve_inertia(params: PlatformParams, source: str, own_values: bool = Fals
         own_values: the user's layers gave inertia values.
 
     Returns:
-        Parameters whose ``inertia.model`` is ``fit``, ``rigid_body`` or ``layout``.
+        Parameters whose inertia values are those their model says.
     """
     inertia = params.inertia
     model = inertia.model
     default = default_params_dict()
     same = _same_vehicle(params, default)
-    if model == "auto":
-        model = "fit" if same or own_values else "layout"
-    if model == "layout":
+    if model == "auto" and own_values:
+        model = "fit"
+    if model == "auto" and same:
+        paper = {k: default["inertia"][k] for k in _PAPER_INERTIA}
+        new = inertia.model_copy(update=paper)
+        return params if new == inertia else params.model_copy(update={"inertia": new})
+    if model in ("auto", "layout"):
         lay = layout_inertia(params.mass.total_kg, params.mass.plate_kg, params.geometry.arm_x_m,
                              params.geometry.arm_y_m, params.geometry.plate_length_m,
                              inertia.rotor_mass_fraction, inertia.core_box_per_frame)
         new = inertia.model_copy(update={
-            "model": "layout", "ixx_kgm2": lay.i0_kgm2[0], "iyy0_kgm2": lay.i0_kgm2[1],
+            "ixx_kgm2": lay.i0_kgm2[0], "iyy0_kgm2": lay.i0_kgm2[1],
             "izz0_kgm2": lay.i0_kgm2[2], "iyy_slope_kg": lay.slope_kg,
             "izz_slope_kg": lay.slope_kg})
         return params.model_copy(update={"inertia": new})
@@ -487,7 +494,7 @@ def resolve_inertia(params: PlatformParams, source: str, own_values: bool = Fals
             warnings.warn(
                 f"{source}: inertia.{', inertia.'.join(kept)} keep the paper's values for its "
                 f"{default['mass']['total_kg']:g} kg prototype on this {m:g} kg vehicle "
-                f"(inertia.model: {model}); set inertia.model: layout (or auto) to compute them "
+                f"(inertia.model: {model}); set inertia.model: auto or layout to compute them "
                 "from the masses and geometry, or give your own", ComshiftWarning, stacklevel=3)
     if model != inertia.model:
         params = params.model_copy(update={"inertia": inertia.model_copy(update={"model": model})})
@@ -502,8 +509,8 @@ def load_params(
 
     Input-only keys: ``rotor.thrust_max_n`` (a per-rotor thrust limit [N]) may replace
     ``rotor.omega_max_rad_s`` in a file or an override (never both in one; the later layer
-    wins); it is converted to Omega_max = sqrt(T / k_t). ``inertia.model: auto`` is resolved
-    (:func:`resolve_inertia`).
+    wins); it is converted to Omega_max = sqrt(T / k_t). The inertia of ``inertia.model`` auto or
+    layout is filled in (:func:`resolve_inertia`).
 
     Args:
         path: YAML file with any subset of the keys of ``default.yaml``; None for the default.
@@ -552,8 +559,8 @@ def load_params(
 def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> PlatformParams:
     """A validated copy of ``params`` with dotted-key ``overrides`` applied.
 
-    ``rotor.thrust_max_n`` is accepted as in :func:`load_params`; an ``inertia.model: layout``
-    set is computed again from the new masses and geometry.
+    ``rotor.thrust_max_n`` is accepted as in :func:`load_params`; the inertia of an
+    ``inertia.model`` auto or layout set follows the new masses and geometry.
     """
     data = params.model_dump(mode="json")
     over, thrust, _ = _take_thrust(overrides, True, "overrides")
@@ -570,7 +577,7 @@ def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
 
     ``source`` is ``paper`` or ``assumed`` for bundled defaults and ``override`` where the value
     differs from the bundled default; ``layout`` for inertia values computed by the layout,
-    ``auto (...)`` for the resolved inertia model, ``derived`` for ``rotor.thrust_max_n``.
+    ``derived`` for ``rotor.thrust_max_n``.
     """
     default = default_params_dict()
     rows: list[tuple[str, Any, str, str]] = []
@@ -588,11 +595,8 @@ def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
             plain = list(value) if isinstance(value, tuple) else value
             if d is not None and plain != d:
                 src = "override"
-            if key == "inertia.model" and d == "auto":
-                if src == "override" and plain in ("fit", "layout"):
-                    src = str(extra.get("source", "-")) if plain == "fit" else "auto: layout"
-            elif key.startswith("inertia.") and name in _PAPER_INERTIA \
-                    and params.inertia.model == "layout":
+            if key.startswith("inertia.") and name in _PAPER_INERTIA and src == "override" \
+                    and params.inertia.model in ("auto", "layout"):
                 src = "layout"
             rows.append((key, plain, str(extra.get("unit", "-")), src))
             if key == OMEGA_KEY:

@@ -74,9 +74,10 @@ class Inertia(_Frozen):
     of its prototype); ``model = rigid_body`` keeps I_xx, I_yy0, I_zz0 and replaces both slopes by
     the parallel-axis value m_S (1 - m_S / m) about the system CoM (docs/conventions.md, erratum
     7); ``model = layout`` computes all five from the masses and geometry
-    (:mod:`comshift.params.layout`); ``model = auto`` (the default) resolves, when loading, to
-    ``fit`` for the paper's masses and geometry (or inertia values of one's own) and to
-    ``layout`` otherwise. A loaded parameter set never holds ``auto``.
+    (:mod:`comshift.params.layout`); ``model = auto`` (the default) holds the paper's fits for
+    the paper's masses and geometry and the layout's values otherwise, filled in when loading
+    and again after every change of mass or geometry; inertia values of one's own turn ``auto``
+    into ``fit``.
     """
 
     model: Annotated[Literal["auto", "fit", "rigid_body", "layout"],
