@@ -61,7 +61,9 @@ def trajectory(n: int, contact: bool = True) -> dict[str, np.ndarray]:
     init = InitialState(p_WB=tuple(x0), q_WB=tuple(R_to_quat(R0)), v_WB_W=(0.1, -0.05, 0.02),
                         w_WB_B=(0.2, -0.1, 0.3), tilt_rad=0.1, plate_l_m=0.05,
                         omega=tuple(hover_speeds(P)))
-    plant = ReferencePlant(P, 0.001, init, wc)
+    # the golden values predate stick-slip friction (issue 12): the plant keeps the former law
+    plant = ReferencePlant(with_overrides(P, {"foam.friction_model": "regularised"}), 0.001,
+                           init, wc)
     suites = [SensorSuite(P, 7), SensorSuite(LAGGY, 7), SensorSuite(P, 7, ideal=True)]
     rng = np.random.default_rng(11)
     truth, est, read = [plant.state.row.copy()], [], []
