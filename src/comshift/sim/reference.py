@@ -113,6 +113,8 @@ PLANT_CONFIG = row(
     Field("p_BC", 3 * 4, "m", "B", "contact points p_BC (4, 3) row-major; the first n_pts used"),
     Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
           "(comshift.model.aero)"),
+    Field("f_ext_W", 3, "N", "W", "injected external force (comshift.sim.faults), 0 = none"),
+    Field("f_ext_at_tip", 1, "0/1", "", "it acts at the tip T (else at O_B)"),
 )
 
 #: Rigid-body state x of eq. `dyn_model` (the order :func:`body_accel_into` reads).
@@ -418,18 +420,35 @@ def _deriv(pc: np.ndarray, ps: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.n
     """
     quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
     contact_wrench(pc, ps, R, x, f, tau)
-    # contact force in B
-    fb0 = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
-    fb1 = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
-    fb2 = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
+    # contact force and an injected external force (comshift.sim.faults) in B; the latter at
+    # O_B, or at the tip (the mean of the contact points) with its torque about O_B
+    fx0, fx1, fx2 = pc[_C.f_ext_W], pc[_C.f_ext_W + 1], pc[_C.f_ext_W + 2]
+    f0, f1, f2 = f[0] + fx0, f[1] + fx1, f[2] + fx2
+    fb0 = R[0] * f0 + R[3] * f1 + R[6] * f2
+    fb1 = R[1] * f0 + R[4] * f1 + R[7] * f2
+    fb2 = R[2] * f0 + R[5] * f1 + R[8] * f2
+    t0, t1, t2 = tau[0], tau[1], tau[2]
+    if pc[_C.f_ext_at_tip] != 0.0:
+        n_pts = int(pc[_C.n_pts])
+        px = py = pz = 0.0
+        for j in range(n_pts):
+            px += pc[_C.p_BC + 3 * j] / n_pts
+            py += pc[_C.p_BC + 3 * j + 1] / n_pts
+            pz += pc[_C.p_BC + 3 * j + 2] / n_pts
+        e0 = R[0] * fx0 + R[3] * fx1 + R[6] * fx2
+        e1 = R[1] * fx0 + R[4] * fx1 + R[7] * fx2
+        e2 = R[2] * fx0 + R[5] * fx1 + R[8] * fx2
+        t0 += py * e2 - pz * e1
+        t1 += pz * e0 - px * e2
+        t2 += px * e1 - py * e0
     v0, v1, v2 = x[_X.v_WB_B], x[_X.v_WB_B + 1], x[_X.v_WB_B + 2]
     out[0] = R[0] * v0 + R[1] * v1 + R[2] * v2
     out[1] = R[3] * v0 + R[4] * v1 + R[5] * v2
     out[2] = R[6] * v0 + R[7] * v1 + R[8] * v2
     quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
                    x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
-    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + tau[0], u[4] + tau[1],
-                    u[5] + tau[2], pc[_C.m], I, d, pc[_C.com_z], pc[_C.g], out, _X.v_WB_B)
+    body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + t0, u[4] + t1,
+                    u[5] + t2, pc[_C.m], I, d, pc[_C.com_z], pc[_C.g], out, _X.v_WB_B)
 
 
 @jit
