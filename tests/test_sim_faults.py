@@ -262,3 +262,13 @@ def test_faults_by_set_on_the_command_line(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["faults"][0]["label"] == "rotor 2 x0.5"
     assert s["faults"][0]["t_start_s"] == 2.0
+
+
+def test_fleets_refuse_faults():
+    from comshift.sim.fleet import Fleet
+
+    setup = comshift.resolve(hover([{"kind": "plate_stall", "at_s": 1.0}]), engine="reference")
+    with pytest.raises(ComshiftInputError, match="not in fleets"):
+        Fleet.perturbed(setup, 2)
+    with pytest.raises(ComshiftInputError, match="not in fleets"):
+        Fleet.from_setups([setup])

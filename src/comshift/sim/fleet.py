@@ -113,7 +113,10 @@ class Fleet:
 
         Raises:
             ValueError: mixed engines, or vehicles with other phases, rates or sensor rows.
+            ComshiftInputError: a scenario with faults (fleets do not inject them).
         """
+        for s in setups:
+            _no_faults(s)
         engines = {s.engine for s in setups}
         if len(engines) != 1:
             raise ValueError(f"one engine per fleet, got {sorted(engines)}")
@@ -148,7 +151,11 @@ class Fleet:
             seed: seed of the variations.
             spread: relative half-range of the scaled values.
             record: keep every vehicle's log.
+
+        Raises:
+            ComshiftInputError: a scenario with faults (fleets do not inject them).
         """
+        _no_faults(setup)
         base = pack_vehicle(setup, record=record)
         vehs = np.repeat(base.row[None, :], n, axis=0)
         var = variations(n, seed=seed, spread=spread)
@@ -305,6 +312,17 @@ class Fleet:
             fleet_sense(self.vehs, self.table, noise, out["qpos"], out["qvel"], out["act"],
                         out["sensordata"], out[spec_t], warned, active)
         return time.perf_counter() - t0
+
+
+def _no_faults(setup: RunSetup) -> None:
+    """Refuse a scenario with faults: only single runs inject them (comshift.sim.faults)."""
+    if setup.scenario.faults:
+        from comshift.errors import ComshiftInputError
+
+        raise ComshiftInputError(
+            f"scenario '{setup.scenario.name}': faults are injected in single runs, sweeps and "
+            "process-pool batches, not in fleets (comshift.Fleet); remove 'faults' or use "
+            "comshift.run")
 
 
 def variations(n: int, *, seed: int = 0, spread: float = 0.1) -> dict[str, np.ndarray]:
