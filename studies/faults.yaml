@@ -26,6 +26,6 @@ faults:
   - {kind: wall, action: slippery, friction: 0.05}
   - {kind: plate_stall}
   - {kind: tilt_stall}
-  - {kind: battery_sag, per_s: 0.05, floor: 0.6}
+  - {kind: battery_sag, per_s: 0.05, floor: 0.4}
   - {kind: force, f_W_N: [0.0, 10.0, 0.0], duration_s: 0.5}        # a sideways gust
   - {kind: force, f_W_N: [-10.0, 0.0, 0.0], at: tip, duration_s: 0.5}  # a pull on the frame
