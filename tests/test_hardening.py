@@ -545,7 +545,13 @@ def test_every_bundled_scenario_and_study_passes_the_checks():
 
     studies = sorted((Path(__file__).parents[1] / "studies").glob("*.yaml"))
     assert studies
+    from comshift.sweep.faults import cells, load_fault_study
+
     for f in studies:
+        if "moments" in f.read_text():  # a fault matrix (comshift faults), not a sweep
+            fs = load_fault_study(f)
+            assert cells(fs, load_scenario(fs.scenario))
+            continue
         s = load_study(f)
         make_sweep(s.scenario, s.vary, draws=s.draw, sets=s.set, seeds=s.seeds,
                    draw_seed=s.draw_seed, engine=s.engine, params_file=s.params, phase=s.phase)
