@@ -94,8 +94,12 @@ def test_fault_metrics_against_a_hand_made_force_trace():
                               [{"kind": "gyro_bias", "at_s": 5.0, "bias_rad_s": [0, 0, 0.1]}]))[0]
     m = fault_metrics(t, f, ev, None)
     assert m["f_before_N"] == pytest.approx(12.0)
-    assert m["f_lost_N"] == pytest.approx(8.0)
-    assert m["recover_s"] == pytest.approx(1.0)
+    assert m["f_lost_N"] == pytest.approx(8.0)  # 0.5 s means of a 1 s dip
+    # back within 10 % once the 0.5 s mean holds <= 15 % of the dip: 1 s + 0.25 s - 0.075 s
+    assert m["recover_s"] == pytest.approx(1.175, abs=0.011)
+    spike = np.where((t >= 7.0) & (t < 7.05), 40.0, 12.0)  # a 50 ms impact spike of the reference
+    m = fault_metrics(t, np.full_like(t, 12.0), ev, None, spike)
+    assert m["f_lost_N"] == pytest.approx(28.0 * 0.05 / 0.5, abs=0.1)  # counted by its mean
     m = fault_metrics(t, f, ev, 5.5)
     assert m["fail_s"] == pytest.approx(0.5) and m["recover_s"] is None
 

@@ -111,12 +111,27 @@ def _steps(e: FaultEvent, rate_hz: float) -> tuple[int, float]:
 
 #: Window before a fault over which the push force it may lose is averaged [s].
 BEFORE_S = 2.0
+#: Forces are compared as centred means over this window [s] (impacts are not pushes).
+SMOOTH_S = 0.5
 #: Recovered: the push force back within this fraction of its pre-fault value ...
 RECOVER_FRACTION = 0.1
 #: ... and held there this long [s] of pushing ...
 RECOVER_HOLD_S = 1.0
 #: ... judged where the reference pushes with at least this force [N].
 PUSHING_N = 0.5
+
+
+def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
+    """Centred moving mean of ``x`` over ``window_s`` (ends: the available samples)."""
+    if x.size < 2:
+        return x.astype(float)
+    n = max(1, round(window_s / float(np.median(np.diff(t)))))
+    if n < 2:
+        return x.astype(float)
+    c = np.concatenate([[0.0], np.cumsum(x, dtype=float)])
+    lo = np.clip(np.arange(x.size) - n // 2, 0, x.size)
+    hi = np.clip(np.arange(x.size) + (n - n // 2), 0, x.size)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: float | None,
@@ -134,7 +149,8 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
 
     Returns:
         ``f_before_N`` (mean over :data:`BEFORE_S` before the start), ``f_lost_N`` (largest
-        shortfall against the reference from the start on; the run's end counts as 0 N after a
+        shortfall against the reference from the start on, both as :data:`SMOOTH_S`
+        means; the run's end counts as 0 N after a
         terminal stop), ``recover_s`` (from the start to the first time from which the force
         stays within :data:`RECOVER_FRACTION` of the reference wherever the reference pushes
         with at least :data:`PUSHING_N`, for at least :data:`RECOVER_HOLD_S` of pushing; 0 if it
@@ -155,9 +171,11 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         ref = np.full(int(after.sum()), out["f_before_N"])
     else:
         ref = np.asarray(f_ref)[after]
-    fa, ta = f_n[after], t[after]
+    fa, ta = _smooth(f_n, t, SMOOTH_S)[after], t[after]
     if fa.size == 0:
         return out
+    if f_ref is not None:  # the fault-free run's impacts are transients, not a push to lose
+        ref = _smooth(np.asarray(f_ref), t, SMOOTH_S)[after]
     short = ref - fa
     out["f_lost_N"] = float(max(np.max(short), np.max(ref) if t_stop_s is not None else 0.0))
     if t_stop_s is not None:

@@ -304,7 +304,7 @@ def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
                 continue
             text = r["outcome"].replace("_", " ")
             if r.get("f_lost_N") is not None:
-                text += f", -{_fmt(r['f_lost_N'])} N"
+                text += f", {_fmt(r['f_lost_N'])} N lost"
             if r.get("fail_s") is not None:
                 text += f", fails {_fmt(r['fail_s'])} s"
             elif r.get("recover_s") is not None:
@@ -345,7 +345,7 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
             r = by.get((i, m), {"outcome": "error"})
             colour = OUTCOME_COLOURS.get(r["outcome"], "#000000")
             ax.add_patch(plt.Rectangle((xi, yi), 0.96, 0.9, color=colour))
-            text = "" if r.get("f_lost_N") is None else f"-{r['f_lost_N']:.1f} N"
+            text = "" if r.get("f_lost_N") is None else f"{r['f_lost_N']:.1f} N"
             if r.get("fail_s") is not None:
                 text += f" fail {r['fail_s']:.1f} s"
             elif r.get("recover_s") is not None:
