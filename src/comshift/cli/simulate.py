@@ -31,7 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Run a bundled scenario (see the scenarios folder) or a scenario YAML file. "
             "--set takes scenario keys (duration of a phase: phases.2.duration_s=4, wall.x_m=1.2) "
-            "or parameter keys prefixed params. (both copies), plant. or controller. (one copy)."
+            "or parameter keys prefixed params. (both copies), plant. or controller. (one copy); "
+            "a bare parameter key (rotor.thrust_max_n=9) sets both copies, an index a vector "
+            "element (controller.control.K_p.0=30). Every summary.json records its provenance: "
+            "comshift rerun RUN_DIR runs it again."
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO|FILE")

@@ -68,8 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--study", metavar="FILE",
                    help="a study file (studies/*.yaml) giving the options below")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=START:STOP:N",
-                   help="an axis: N evenly spaced values from START to STOP, or KEY=V1,V2,... "
-                   "(repeatable; the grid is their cartesian product)")
+                   help="an axis: N evenly spaced values from START to STOP, or KEY=V1,V2,...; "
+                   "a vector element by index (controller.control.K_p.0=22:40:5), whole "
+                   "vectors as KEY=[22,22,80];[40,40,80] (repeatable; the grid is their "
+                   "cartesian product)")
     p.add_argument("--draw", action="append", default=[], metavar="KEY=DIST:A:B",
                    help="draw KEY per replicate: uniform:LO:HI, normal:MEAN:STD, loguniform:LO:HI")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
