@@ -276,3 +276,13 @@ def test_fleets_refuse_faults():
         Fleet.perturbed(setup, 2)
     with pytest.raises(ComshiftInputError, match="not in fleets"):
         Fleet.from_setups([setup])
+
+
+def test_fleets_refuse_plug_in_control():
+    from dataclasses import replace
+
+    from comshift.sim.fleet import Fleet
+
+    setup = replace(comshift.resolve(hover([]), engine="reference"), allocator=object)
+    with pytest.raises(ComshiftInputError, match="not in fleets"):
+        Fleet.perturbed(setup, 2)

@@ -113,7 +113,7 @@ class Fleet:
 
         Raises:
             ValueError: mixed engines, or vehicles with other phases, rates or sensor rows.
-            ComshiftInputError: a scenario with faults (fleets do not inject them).
+            ComshiftInputError: a scenario with faults, or plug-in control (single runs only).
         """
         for s in setups:
             _no_faults(s)
@@ -153,7 +153,7 @@ class Fleet:
             record: keep every vehicle's log.
 
         Raises:
-            ComshiftInputError: a scenario with faults (fleets do not inject them).
+            ComshiftInputError: a scenario with faults, or plug-in control (single runs only).
         """
         _no_faults(setup)
         base = pack_vehicle(setup, record=record)
@@ -315,7 +315,13 @@ class Fleet:
 
 
 def _no_faults(setup: RunSetup) -> None:
-    """Refuse a scenario with faults: only single runs inject them (comshift.sim.faults)."""
+    """Refuse what only single runs do: faults (comshift.sim.faults) and plug-in control."""
+    if setup.controller is not None or setup.allocator is not None:
+        from comshift.errors import ComshiftInputError
+
+        raise ComshiftInputError(
+            "plug-in controllers and allocators run in single runs and sweeps, not in fleets "
+            "(comshift.Fleet): one Python object cannot serve N compiled vehicles")
     if setup.scenario.faults:
         from comshift.errors import ComshiftInputError
 
