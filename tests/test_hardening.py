@@ -549,3 +549,137 @@ def test_every_bundled_scenario_and_study_passes_the_checks():
         s = load_study(f)
         make_sweep(s.scenario, s.vary, draws=s.draw, sets=s.set, seeds=s.seeds,
                    draw_seed=s.draw_seed, engine=s.engine, params_file=s.params, phase=s.phase)
+
+
+def test_drawn_values_a_run_rejects_stop_the_sweep_before_it_runs(tmp_path, capsys):
+    """normal:0.1:5 draws negative friction for some replicate: refused up front (exit 2)."""
+    from comshift.sweep.spec import Draw, drawn_values, make_sweep
+
+    d = Draw("friction=normal:0.1:5", "friction", "wall.friction", "identity", "normal", 0.1, 5.0)
+    vals = [v[0] for v in drawn_values([d], 3, 0)]
+    assert min(vals) < 0  # the ends (the mean 0.1) alone pass; a real draw does not
+    out = tmp_path / "sw"
+    assert main(["sweep", "push_map_fast", "--vary", "dp=0.3,0.4", "--draw",
+                 "friction=normal:0.1:5", "--seeds", "3", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"wall.friction = {min(vals)}" in err and "--draw" in err
+    assert not out.exists()
+    # the draws a definition lists are the ones checked (same generator, same order)
+    ok = make_sweep("push_map_fast", ["dp=0.3"], draws=["friction=uniform:0.2:0.8",
+                    "latency=uniform:0.005:0.02"], seeds=4)
+    listed = [[r.spec.overrides["wall.friction"]] for r in ok.runs()]
+    assert [v[:1] for v in drawn_values(ok.draws, 4, 0)] == listed
+
+
+def test_forked_children_do_not_inherit_the_stop_handler():
+    """A worker forked while the CLI's handler is installed ends on SIGTERM, as before."""
+    import os
+    import signal
+
+    from comshift.sim import interrupts
+
+    with interrupts.stop_signals():
+        pid = os.fork()
+        if pid == 0:  # the child: report its handlers through the exit status
+            ok = (signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+                  and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+            os._exit(0 if ok else 3)
+        _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+
+
+def test_a_killed_worker_keeps_the_rows_and_names_the_failure(tmp_path):
+    """SIGKILL of one pool worker (the OOM killer): no traceback, the tables of what finished."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
+                             "--vary", "dp=0.2:1.2:12", "--workers", "2", "--out", str(out),
+                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+        time.sleep(0.05)
+    kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    if not kids:
+        proc.wait(120)
+        pytest.skip("the sweep finished before a worker could be killed")
+    os.kill(int(kids[0]), signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
+    if len(kept) == 12:
+        pytest.skip("every run finished before the worker was killed")
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "worker process died" in err and "--resume" in err
+    import pandas as pd
+
+    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+
+
+def test_special_files_are_never_replaced_and_odd_folders_refused(tmp_path, capsys):
+    # root could rename a temporary file over /dev/null; --force must not make that possible
+    assert main(["export-mjcf", "--out", "/dev/null", "--force"]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+    assert Path("/dev/null").is_char_device()
+    d = _sweep_dir(tmp_path)
+    d.rows_path.unlink()
+    d.rows_path.mkdir()
+    assert main(["sweep", "--resume", str(d.path), "--quiet"]) == 2
+    assert "rows.jsonl: not a regular file" in capsys.readouterr().err
+    assert main(["sweep", "push_map_fast", "--vary", "dp=0.3", "--workers", "100000",
+                 "--quiet", "--out", str(tmp_path / "w")]) == 2
+    assert "--workers 100000: at most" in capsys.readouterr().err
+
+
+def test_an_os_error_during_a_command_is_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import comshift.sim.summary as summary_mod
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "r" / "log.parquet"))
+
+    monkeypatch.setattr(summary_mod, "write_outputs", full)
+    assert main(["simulate", "hover", *SHORT, "--engine", "reference",
+                 "--out", str(tmp_path / "r")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"comshift: error: {tmp_path / 'r' / 'log.parquet'}: No space left on device"]
+
+
+@pytest.mark.parametrize("signals", [("SIGTERM",), ("SIGINT", "SIGINT"), ("SIGTERM", "SIGINT")])
+def test_stop_signals_on_a_sweep_keep_its_rows_and_tables(tmp_path, signals):
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
+                             "--vary", "dp=0.2:1.2:10", "--workers", "2", "--out", str(out),
+                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+        time.sleep(0.05)
+    for name in signals:
+        proc.send_signal(getattr(signal, name))
+        time.sleep(0.2)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the sweep finished before the signal")
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
+    import pandas as pd
+
+    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+    assert len(set(kept)) == len(kept)

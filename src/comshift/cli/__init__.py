@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     from comshift.cli import (
         analyze,
         bench,
+        faults,
         flight,
         mujoco_cmds,
         params,
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in (params, analyze, simulate, plot, reproduce, mujoco_cmds, scenarios, sweep, bench,
-                   flight):
+                   faults, flight):
         module.register(sub)
     return parser
 
@@ -83,6 +84,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `comshift analyze wrench | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a disk full, a folder removed under a run: one line, not a trace
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"comshift: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
 
 
 def _show_warnings_as_lines() -> None:
