@@ -74,7 +74,7 @@ def test_plot_takes_the_platform_the_run_recorded(tmp_path, capsys):
 
 
 def test_a_failing_figure_does_not_fail_the_run(tmp_path, monkeypatch, capsys):
-    import comshift.analysis.run_figures as rfig
+    import comshift.report.run_figures as rfig
 
     def boom(*a, **k):
         raise RuntimeError("no fonts")

@@ -43,12 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def write_figures(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup,
                   path: str | Path) -> Path:
-    """``figures.png`` of a run (:func:`comshift.analysis.run_figures.run_figure`).
+    """``figures.png`` of a run (:func:`comshift.report.run_figures.run_figure`).
 
     Rotor thrusts and limits come from the plant's parameter copy, K_x from the controller's, the
     wall from the scenario (none when it is disabled).
     """
-    from comshift.analysis.run_figures import Wall, run_figure
+    from comshift.report.run_figures import Wall, run_figure
     from comshift.sim.phases import wall_of
 
     scn = setup.scenario

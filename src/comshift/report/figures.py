@@ -1,7 +1,7 @@
 """Figures of the reproduction report (Matplotlib, Agg canvas, saved as PNG).
 
 Each function builds its own :class:`~matplotlib.figure.Figure` (no pyplot state); long logs are
-drawn through :func:`comshift.analysis.run_figures.thin_minmax` (the min and max of each pixel-wide
+drawn through :func:`comshift.report.run_figures.thin_minmax` (the min and max of each pixel-wide
 bin, so peaks stay).
 """
 
@@ -15,7 +15,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from comshift.analysis.run_figures import impact_peaks, moving_mean, thin_minmax
+from comshift.report.run_figures import impact_peaks, moving_mean, thin_minmax
 
 #: Centred moving-mean window drawn over the controller's (noisy) desired roll [s].
 SET_POINT_MEAN_S = 0.25

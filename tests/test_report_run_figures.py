@@ -8,7 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comshift.analysis.run_figures import (
+from comshift.model.wrench import hover_speeds
+from comshift.params import load_params
+from comshift.report.run_figures import (
     Wall,
     draw_run_figure,
     impact_peaks,
@@ -17,8 +19,6 @@ from comshift.analysis.run_figures import (
     run_figure,
     set_point_depth_m,
 )
-from comshift.model.wrench import hover_speeds
-from comshift.params import load_params
 from conftest import SUMMARY, axis_label_problems, synthetic_log
 
 

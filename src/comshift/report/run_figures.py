@@ -31,9 +31,9 @@ F64 = NDArray[np.float64]
 
 #: Window after a contact onset in which its impact peak is searched [s].
 IMPACT_WINDOW_S = 1.0
-#: Width and height of ``figures.png`` [in] (at :data:`DPI`: 1320 x 1100 px).
+#: Width and height of ``figures.png`` [in] (at :data:`DPI`: 1200 x 1000 px).
 SIZE_IN = (12.0, 10.0)
-DPI = 110
+DPI = 100
 #: Window of the centred moving mean drawn for the (noisy) attitude set points [s].
 SET_POINT_MEAN_S = 0.25
 #: Samples drawn per line at most (min/max per bin keeps every peak).
