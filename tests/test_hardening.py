@@ -683,3 +683,39 @@ def test_stop_signals_on_a_sweep_keep_its_rows_and_tables(tmp_path, signals):
 
     assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
     assert len(set(kept)) == len(kept)
+
+
+def test_a_stop_is_sticky_for_the_command(capsys):
+    """After one Ctrl-C, a run that starts later in the same command stops at once (reproduce
+    goes on to its next stage after an interrupted run; Ctrl-C must still stop it)."""
+    import os
+    import signal
+
+    from comshift.scenarios.load import load_scenario
+    from comshift.sim import interrupts
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+
+    setup = resolve(load_scenario("hover"), engine="reference")
+    with interrupts.stop_signals():
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6):  # the handler runs between two bytecodes
+                pass
+        os.kill(os.getpid(), signal.SIGINT)  # a second one: noted, not raised
+        res = run(setup)
+        assert interrupts.stop_requested()
+    assert res.summary["outcome"] == "interrupted" and res.summary["sim_time_s"] == 0.0
+    assert "writing what was done" in capsys.readouterr().err
+    assert not interrupts.stop_requested()  # the command is over
+    assert run(setup).summary["outcome"] == "complete"  # outside the command: as before
+
+
+def test_phase_count_is_bounded(tmp_path, capsys):
+    from comshift.scenarios.schema import MAX_PHASES
+
+    f = tmp_path / "s.yaml"
+    f.write_text("name: s\nphases:\n" + "".join(
+        f"  - {{name: p{i}, duration_s: 0.01}}\n" for i in range(MAX_PHASES + 1)))
+    assert main(["simulate", str(f), "--quiet", "--out", str(tmp_path / "r")]) == 2
+    assert "phases" in capsys.readouterr().err

@@ -77,12 +77,12 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    with interrupts.saving():
+    with interrupts.saving():  # a stop signal now waits for the files (figures included)
         log_path, sum_path = write_outputs(result, out)
-    if not args.no_figures:
-        from comshift.cli.plot import write_figures
+        if not args.no_figures:
+            from comshift.cli.plot import write_figures
 
-        print(f"wrote {write_figures(result.log, result.summary, setup, out / 'figures.png')}")
+            print(f"wrote {write_figures(result.log, result.summary, setup, out / 'figures.png')}")
     s = result.summary
     if not args.quiet:
         rows = [

@@ -18,6 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, model
 from comshift.scenarios.faults import FaultSpec
 
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
+#: Most phases of one scenario (each phase's statistics pass over the whole log).
+MAX_PHASES = 1000
 
 
 class _Frozen(BaseModel):
@@ -94,7 +96,7 @@ class Scenario(_Frozen):
     control_rate_hz: Annotated[StrictFloat | None, Field(gt=0)] = None  # None: params
     wall: WallSpec = WallSpec()
     initial: InitialSpec = InitialSpec()
-    phases: Annotated[list[PhaseSpec], Field(min_length=1)]
+    phases: Annotated[list[PhaseSpec], Field(min_length=1, max_length=MAX_PHASES)]
     params: dict[str, Any] = {}
     plant: dict[str, Any] = {}
     controller: dict[str, Any] = {}

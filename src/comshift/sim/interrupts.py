@@ -6,7 +6,10 @@ raises :class:`KeyboardInterrupt` where the program is: a run's loop ends there 
 and does not raise, so the partial run, its summary and a sweep's tables are written whole (a
 second Ctrl-C used to land in the middle of that and lose the run). While :func:`saving` is held
 (a result being built or written) even the first signal is only noted: the result is written,
-then the command ends as interrupted (:func:`stop_requested`; exit status 130).
+then the command ends as interrupted (:func:`stop_requested`; exit status 130). A stop is
+sticky for the command: a run that starts or goes on after it (the next stage of ``reproduce``,
+the next run of an in-process sweep) ends at once as interrupted, so one Ctrl-C stops all work
+even where a caller carries on after an interrupted run.
 
 Outside :func:`stop_signals` (the library called from Python) nothing changes: Python's own
 Ctrl-C handling applies and :func:`saving` only counts.
@@ -86,7 +89,7 @@ def stop_signals() -> Iterator[None]:
     finally:
         for s, h in old.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
-        _S.installed = False
+        _S.installed, _S.stopping, _S.saving, _S.noted = False, False, 0, 0
 
 
 @contextmanager

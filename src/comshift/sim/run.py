@@ -291,6 +291,8 @@ def run(
     wall_t0 = time.perf_counter()
     try:
         while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
+            if interrupts.stop_requested():  # stopped earlier in this command: stop here too
+                raise KeyboardInterrupt
             k0 = int(ls[LS.k])
             k_end = min(k0 + chunk, veh.n_ctrl)
             status = advance(k_end)
