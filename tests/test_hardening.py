@@ -540,10 +540,12 @@ def test_every_bundled_scenario_and_study_passes_the_checks():
 
     for name in library_names():
         resolve(load_scenario(name))
+    from comshift.params.load import read_yaml
     from comshift.sweep.spec import make_sweep
     from comshift.sweep.study import load_study
 
-    studies = sorted((Path(__file__).parents[1] / "studies").glob("*.yaml"))
+    studies = [f for f in sorted((Path(__file__).parents[1] / "studies").glob("*.yaml"))
+               if "vary" in read_yaml(f)]  # sweep studies (faults.yaml is a fault matrix)
     assert studies
     for f in studies:
         s = load_study(f)
