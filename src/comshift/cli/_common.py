@@ -92,7 +92,8 @@ def check_png_path(path: str | None) -> Path | None:
 
 def add_force_arg(p: argparse.ArgumentParser, what: str) -> None:
     """Add ``--force``: overwrite ``what`` where it exists already."""
-    p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")
+    p.add_argument("--force", action="store_true",
+                   help=f"overwrite {what} (without it an existing result is never replaced)")
 
 
 def safe_name(name: str) -> str:
