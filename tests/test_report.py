@@ -105,3 +105,16 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     # the wrench analysis used the platform: G0 = m g, T2 = 4 x 9 N
     w = data["wrench"]
     assert abs(w["f_c_at_r_l_0_N"] - 36.0) < 1e-9
+
+
+def test_a_creeping_push_is_not_labelled_stable():
+    """The report's stability label sees creep (tip slip, yaw or pitch drift), not only the force."""
+    from comshift.report.reproduce import stable
+    from comshift.sweep.verdict import TIP_SLIP_MAX_M, YAW_DRIFT_MAX_RAD
+
+    steady = {"f_contact_mean_N": 13.0, "f_contact_std_N": 0.2, "contact_fraction": 1.0,
+              "tip_slip_m": 0.0, "yaw_drift_rad": 0.0, "pitch_drift_rad": 0.0}
+    assert stable(steady)
+    assert not stable({**steady, "tip_slip_m": 2 * TIP_SLIP_MAX_M})
+    assert not stable({**steady, "yaw_drift_rad": 2 * YAW_DRIFT_MAX_RAD})
+    assert not stable({**steady, "f_contact_std_N": 2.0})

@@ -149,11 +149,15 @@ def force_rows(results: dict[str, RunResult]) -> list[dict[str, Any]]:
 def stable(ph: dict[str, Any]) -> bool:
     """Whether a pushing phase was stable.
 
-    Stable: contact never broke and the force std is below 10 % of the mean (after the phase's
-    settling time).
+    Stable: contact never broke, the force std is below 10 % of the mean (after the phase's
+    settling time) and the tip neither slipped nor the attitude drifted beyond the creep limits
+    (:func:`comshift.sweep.verdict.creep_within_limits`: slip along the wall, yaw and pitch
+    drift).
     """
+    from comshift.sweep.verdict import creep_within_limits
+
     f, s, c = ph.get("f_contact_mean_N"), ph.get("f_contact_std_N"), ph.get("contact_fraction")
-    return bool(f and c == 1.0 and s is not None and s < 0.1 * f)
+    return bool(f and c == 1.0 and s is not None and s < 0.1 * f and creep_within_limits(ph))
 
 
 def hf_rows(results: dict[str, RunResult], params: PlatformParams) -> list[dict[str, Any]]:
