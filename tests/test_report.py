@@ -108,7 +108,7 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
 
 
 def test_a_creeping_push_is_not_labelled_stable():
-    """The report's stability label sees creep (tip slip, yaw or pitch drift), not only the force."""
+    """The report's stability label sees creep (tip slip, yaw or pitch drift), not only f."""
     from comshift.report.reproduce import stable
     from comshift.sweep.verdict import TIP_SLIP_MAX_M, YAW_DRIFT_MAX_RAD
 
