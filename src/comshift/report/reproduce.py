@@ -290,8 +290,8 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
 
     if smoke:
         forces: tuple[float, ...] = (4.0, 8.0, 12.0)
-    elif fast:
-        forces = tuple(float(f) for f in range(2, 42, 2))
+    elif fast:  # a coarser grid: the thresholds are bisected between its points all the same
+        forces = tuple(float(f) for f in range(4, 44, 4))
     else:
         forces = sa.DEFAULT_FORCES
     out: dict[str, Any] = {"forces_N": list(forces), "K_y_N_m": params.control.K_p[1],
@@ -303,7 +303,8 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
                                                      else STABILITY_CASES):
         case = sa.StabilityCase(projection=projection, friction=mu, engine=engine,
                                 overrides=over)
-        sweeps = {"friction": (0.0, 0.2, 0.4, 0.8)} if key == "regularised" and not smoke else {}
+        sweeps = ({"friction": (0.0, 0.4) if fast else (0.0, 0.2, 0.4, 0.8)}
+                  if key == "regularised" and not smoke else {})
         grid = forces if engine == "reference" or smoke else forces[1::2]  # MuJoCo: coarser
         res = sa.analyse(params, case, grid, sweeps)
         entry: dict[str, Any] = {"label": label, "projection": projection, "engine": engine,
