@@ -26,7 +26,7 @@ from comshift.params import PlatformParams, load_params
 from comshift.scenarios import load_scenario
 from comshift.sim.run import run
 from comshift.sim.setup import resolve
-from comshift.sim.summary import RunResult, write_outputs
+from comshift.sim.summary import RunResult, jsonable, write_outputs
 
 #: The paper's measured push forces [N] per set-point depth dp [m] (Sec. V, figure reaction).
 PAPER_FORCES: dict[str, list[tuple[str, float, float, str]]] = {
@@ -615,7 +615,7 @@ def reproduce(
     data["stages"] = [{"name": s.name, "ok": s.ok and not s.message.startswith("outcome"),
                        "seconds": s.seconds, "message": s.message} for s in stages]
     data["all_passed"] = all(s["ok"] for s in data["stages"])
-    (out / "results.json").write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False))
+    (out / "results.json").write_text(json.dumps(jsonable(data), indent=2, allow_nan=False))
     # the report's blocks; the provenance and the platform right after the intro
     from comshift.report.write import blocks, to_html, to_markdown
 
@@ -625,16 +625,3 @@ def reproduce(
     (out / "report.html").write_text(to_html(bl, out), encoding="utf-8")
     say(f"wrote {out / 'report.md'}, {out / 'report.html'} and {out / 'results.json'}")
     return data
-
-
-def _jsonable(x: Any) -> Any:
-    """NaN and inf to None, NumPy scalars to Python, recursively."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x

@@ -215,15 +215,20 @@ def command_line() -> str:
     return shlex.join(argv) if argv else ""
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any, *, nonfinite_as_text: bool = False) -> Any:
+    """``x`` as JSON values, recursively (summary.json's provenance, the report's results).
+
+    NumPy scalars become Python numbers, dict keys text, other objects their repr; non-finite
+    floats become None, or their text ('nan', 'inf') with ``nonfinite_as_text``.
+    """
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v, nonfinite_as_text=nonfinite_as_text) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v, nonfinite_as_text=nonfinite_as_text) for v in x]
     if isinstance(x, np.generic):
-        return x.item()
+        x = x.item()
     if isinstance(x, float) and not np.isfinite(x):
-        return str(x)
+        return str(x) if nonfinite_as_text else None
     return x if isinstance(x, str | int | float | bool | type(None)) else repr(x)
 
 
@@ -252,7 +257,7 @@ def provenance(setup: RunSetup) -> dict[str, Any]:
         "scenario_hash": _sha1(json.dumps(scn, sort_keys=True).encode()),
         "params_file": pfile,
         "params_file_sha1": file_hash,
-        "overrides": _jsonable(dict(setup.sets)),
+        "overrides": jsonable(dict(setup.sets), nonfinite_as_text=True),
         "plant_params": setup.plant_params.model_dump(mode="json"),
         "plant_params_hash": params_hash(setup.plant_params),
         "controller_params": setup.controller_params.model_dump(mode="json"),
