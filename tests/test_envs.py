@@ -56,7 +56,7 @@ def test_bad_keywords_are_input_errors():
         with pytest.raises(ComshiftInputError):
             ComshiftEnv("push_map", **kw)
     with pytest.raises(ComshiftInputError):
-        ComshiftVectorEnv(2, engine="mujoco")
+        ComshiftVectorEnv(0)
 
 
 def _episode(env, seed, n_steps):

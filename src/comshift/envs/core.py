@@ -197,7 +197,7 @@ def draw_values(task: Task, rng: np.random.Generator) -> dict[str, float]:
 
 
 def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any] | None = None,
-                *, record: bool = False) -> tuple[Vehicle, dict[str, Any]]:
+                *, record: bool = False, shared: bool = False) -> tuple[Vehicle, dict[str, Any]]:
     """Pack one episode's vehicle: draws and noise seed from ``rng``, then resolve and pack.
 
     ``rng`` gives, in this order, the draws (:func:`draw_values`) and the sensor-noise seed
@@ -210,6 +210,9 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
             ``noise_seed`` (the sensor-noise seed instead of a drawn one, e.g. the scenario's
             ``seed`` to reproduce ``comshift simulate``).
         record: keep the log rows.
+        shared: the caller never steps the vehicle's MuJoCo plant (the vector environment
+            steps copies of its initial state in a ``mujoco.batch``): episodes without draws
+            or extra overrides then share one packed plant, as on the reference plant.
 
     Returns:
         The vehicle and the episode's draws ``{name: value}`` (with ``noise_seed``).
@@ -224,7 +227,7 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
         setup = resolve(task.scenario, params_file=task.params_file,
                         sets={**task.sets, **drawn, **extra}, engine=task.engine, seed=seed)
         veh = pack_vehicle(setup, record=record)
-    elif task.engine == "reference":
+    elif task.engine == "reference" or shared:
         if record not in task.packed:
             task.packed[record] = pack_vehicle(task.base, record=record)
         t = task.packed[record]

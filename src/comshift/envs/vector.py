@@ -1,17 +1,26 @@
 """N vehicles as one Gymnasium ``VectorEnv``, stepped inside the compiled batch loop.
 
 The vehicles' rows are stacked into one (N, width) array and every step advances all of them
-in one parallel kernel (:func:`comshift.sim.fleet.run_reference_to`: the loop of
-:func:`comshift.sim.loop.reference_vehicle` under ``prange``), not N Python environments. Each
-vehicle has its own parameters, draws and sensor-noise generator; environment i seeded ``s + i``
-(``reset(seed=s)``) is the single environment :class:`~comshift.envs.single.ComshiftEnv`
-seeded ``s + i``, step for step (tested). Vehicles whose sensor delay lines differ (a drawn
-latency) are padded to the widest row (the sensor kernels index their own layout).
+in the fleet kernels of :mod:`comshift.sim.fleet`, not N Python environments:
+
+* reference plant: one parallel kernel (:func:`comshift.sim.fleet.run_reference_to`: the loop
+  of :func:`comshift.sim.loop.reference_vehicle` under ``prange``), each vehicle to its own
+  control step;
+* MuJoCo: a :class:`comshift.sim.fleet.MujocoBatch`, as :class:`comshift.sim.fleet.Fleet` runs
+  it: per control period the compiled controllers of all vehicles, one ``Batch.rollout`` of the
+  N simulations on MuJoCo's thread pool, the compiled sensors and monitor. Every vehicle has
+  its own ``MjModel`` (draws of masses, friction, thrust ... change the model; episodes
+  without draws share one), all of one MjData layout: a draw that changes the layout (a
+  contact patch appearing, ``params.foam.patch_span_m`` from 0) is refused.
+
+Each vehicle has its own parameters, draws and sensor-noise generator; environment i seeded
+``s + i`` (``reset(seed=s)``) is the single environment :class:`~comshift.envs.single.ComshiftEnv`
+seeded ``s + i`` on the same engine, step for step (tested, bit for bit on both engines:
+``mujoco.batch`` steps each simulation as ``mj_step`` on its own MjData). Vehicles whose sensor delay lines differ (a drawn latency)
+are padded to the widest row (the sensor kernels index their own layout).
 
 Autoreset: Gymnasium's ``NEXT_STEP`` mode; the step after a vehicle's episode ended resets it
 (its own generator, its next draws) and returns its first observation with reward 0.
-Reference plant only (MuJoCo's batches step whole control periods in ``mujoco.batch``; not
-wired here).
 """
 
 from __future__ import annotations
@@ -30,23 +39,22 @@ from comshift.envs import core
 from comshift.errors import ComshiftInputError
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
-from comshift.sim.fleet import run_reference_to
+from comshift.sim.fleet import MujocoBatch, layout, mj_state, run_reference_to
 from comshift.sim.log import LOG
 
 V, LS = lp.V, lp.LS
 
 
 class ComshiftVectorEnv(VectorEnv):
-    """``num_envs`` vehicles of one task in one compiled kernel (reference plant).
+    """``num_envs`` vehicles of one task stepped together in the compiled fleet kernels.
 
     Args:
         num_envs: number of vehicles N.
-        scenario, action, periods, sets, draws, params_file, residual_m, residual_plate_m:
-            as :class:`~comshift.envs.single.ComshiftEnv`.
-        engine: ``reference`` only.
+        scenario, action, engine, periods, sets, draws, params_file, residual_m,
+            residual_plate_m: as :class:`~comshift.envs.single.ComshiftEnv`.
 
     Raises:
-        ComshiftInputError: a bad keyword, or another engine.
+        ComshiftInputError: a bad keyword; on MuJoCo, a draw that changes the model's layout.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -60,9 +68,6 @@ class ComshiftVectorEnv(VectorEnv):
                  render_mode: str | None = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number >= 1")
-        if engine != "reference":
-            raise ComshiftInputError(f"engine={engine!r}: the vector environment runs the "
-                                     "reference plant only")
         self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
                                    sets=sets, draws=draws, params_file=params_file,
                                    residual_m=residual_m, residual_plate_m=residual_plate_m)
@@ -77,6 +82,8 @@ class ComshiftVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = []
         self._vehicles: list[Any] = []
         self.vehs = np.zeros((0, 0))
+        self._mj: MujocoBatch | None = None
+        self._layout: tuple[int, ...] | None = None
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._draws: list[dict[str, Any]] = [{} for _ in range(num_envs)]
 
@@ -108,6 +115,8 @@ class ComshiftVectorEnv(VectorEnv):
             if not first and seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
             self._new(int(i), options)
+        if first and self.task.engine == "mujoco":
+            self._start_mujoco()
         self._autoreset[:] = False
         return core.observe(self.vehs), self._info(np.zeros(self.num_envs, bool))
 
@@ -141,30 +150,65 @@ class ComshiftVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ internals
     def _new(self, i: int, options: Mapping[str, Any]) -> None:
         """A new episode's vehicle in slot i (from its own generator), with a fresh noise row."""
-        veh, self._draws[i] = core.new_vehicle(self.task, self._rngs[i], options)
+        veh, self._draws[i] = core.new_vehicle(self.task, self._rngs[i], options, shared=True)
         width = max(veh.row.size, self.vehs.shape[1] if self.vehs.size else 0)
         if not self.vehs.size:
             self.vehs = np.zeros((self.num_envs, width))
-            self._noise = np.zeros((self.num_envs, self._noise_size(veh)))
+            # MuJoCo: the batch holds the noise rows
+            self._noise = np.zeros((self.num_envs, 0 if self.task.engine == "mujoco"
+                                    else self._noise_size(veh)))
             self._table = veh.table
             self._status = np.zeros(self.num_envs, dtype=np.int64)
             self._logs = np.zeros((self.num_envs, 1, LOG.size))
         elif width > self.vehs.shape[1]:
             self.vehs = np.pad(self.vehs, ((0, 0), (0, width - self.vehs.shape[1])))
+            if self._mj is not None:
+                self._mj.vehs = self.vehs
         if not np.array_equal(veh.table, self._table):
             raise ComshiftInputError("the vehicles of a vector environment must share the "
                                      "scenario's phases (a draw or set changed them)")
         self.vehs[i] = 0.0
         self.vehs[i, :veh.row.size] = veh.row
         self._vehicles[i] = veh
+        if self.task.engine == "mujoco":
+            shape = layout(veh.plant.model)
+            if self._layout is None:
+                self._layout = shape
+            if shape != self._layout:
+                raise ComshiftInputError(
+                    f"draws {', '.join(d.text for d in self.task.draws) or 'none'}: the "
+                    f"vehicles' MuJoCo models differ in layout (nq, nv, na, nu, nsensordata "
+                    f"{shape}); one mujoco.batch needs one (fix the draw that changes it)")
+            if self._mj is not None:  # a later episode: into the running batch
+                self._mj.rngs[i] = veh.rng
+                self._mj.load(i, mj_state(veh.plant), veh.plant.model)
+            return
         self._noise[i] = veh.rng.standard_normal(self._noise.shape[1])
         sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
+
+    def _start_mujoco(self) -> None:
+        """The batch of the N MuJoCo simulations, at the vehicles of the first reset."""
+        vehs = self._vehicles
+        self._mj = MujocoBatch(self.vehs, self._table, [v.plant.model for v in vehs],
+                               np.stack([mj_state(v.plant) for v in vehs]),
+                               [v.rng for v in vehs], self._fix, self._logs,
+                               noise_size=self._noise_size(vehs[0]))
+        for i in range(self.num_envs):
+            sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
+
+    def _fix(self, ids: np.ndarray) -> None:
+        """The bounded allocation of the vehicles ``ids`` (their controllers asked for it)."""
+        for i in ids:
+            replace(self._vehicles[i], row=self.vehs[i]).fix_allocation()
 
     def _noise_size(self, veh: Any) -> int:
         return 2 * self.task.periods * veh.n_sub * sn.NOISE_PER_STEP
 
     def _advance(self, k_end: np.ndarray) -> None:
         """Run the kernel to ``k_end`` (N,), refilling noise and allocating where asked."""
+        if self._mj is not None:
+            self._mj.advance(k_end)
+            return
         while True:
             run_reference_to(self.vehs, self._table, self._noise, self._logs, k_end,
                              self._status)
@@ -172,9 +216,7 @@ class ComshiftVectorEnv(VectorEnv):
                 return
             for i in np.nonzero(self._status == lp.ST_NEED_NOISE)[0]:
                 self._refill(int(i))
-            for i in np.nonzero(self._status == lp.ST_NEED_ALLOCATION)[0]:
-                veh = self._vehicles[i]
-                replace(veh, row=self.vehs[i]).fix_allocation()
+            self._fix(np.nonzero(self._status == lp.ST_NEED_ALLOCATION)[0])
 
     def _refill(self, i: int) -> None:
         """Vehicle i's noise row: its unread numbers, then new ones from its generator."""

@@ -11,7 +11,9 @@ kernels:
 * MuJoCo: one ``mujoco.batch.Batch`` holds the N simulations (one ``MjModel`` per vehicle, or
   per-simulation fields); per control period a kernel runs the N controllers and writes the
   period's controls, ``Batch.rollout`` steps every simulation ``n_sub`` times on MuJoCo's thread
-  pool recording the state, and a kernel samples the sensors and runs the monitor.
+  pool recording the state, and a kernel samples the sensors and runs the monitor
+  (:class:`MujocoBatch`, which the MuJoCo vector environment of :mod:`comshift.envs` drives
+  too, each vehicle to its own control step).
 
 Vehicles come from full setups (:meth:`Fleet.from_setups`: any parameters) or from one base setup
 whose packed rows are varied per vehicle (:meth:`Fleet.perturbed`: controller gains, wall contact
@@ -37,6 +39,7 @@ from comshift.jit import jit, pjit, prange
 from comshift.params import with_overrides
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
+from comshift.sim.contact import contact_points
 from comshift.sim.log import LOG
 from comshift.sim.mujoco_plant import mj_controls, mj_truth
 from comshift.sim.outcomes import OC_COMPLETE, OC_WARNING, OUTCOMES
@@ -83,7 +86,8 @@ class Fleet:
 
     def __init__(self, engine: str, vehs: np.ndarray, base: Vehicle, rngs: list,
                  record: bool, mj_models: Any = None, mj_states: np.ndarray | None = None,
-                 friction: np.ndarray | None = None, wmaps: list | None = None) -> None:
+                 friction: tuple[list[int], np.ndarray] | None = None,
+                 wmaps: list | None = None) -> None:
         self.engine = engine
         self.vehs = vehs
         self.base = base
@@ -127,7 +131,7 @@ class Fleet:
             raise ValueError("the vehicles of a fleet must share the scenario's phases, rates "
                              "and sensor delay lines")
         models = [v.plant.model for v in vehs] if first.plant is not None else None
-        states = (np.stack([_mj_state(v.plant) for v in vehs])
+        states = (np.stack([mj_state(v.plant) for v in vehs])
                   if first.plant is not None else None)
         return cls(first.setup.engine, np.stack([v.row for v in vehs]), first,
                    [v.rng for v in vehs], record, models, states,
@@ -171,8 +175,9 @@ class Fleet:
                 pc[:, x.c] *= var["damping"]
                 pc[:, x.mu] *= var["friction"]
         else:  # one model for all, the friction expanded per simulation
-            friction = var["friction"] * contact_params(setup).contact.friction
-            states = np.repeat(_mj_state(base.plant)[None, :], n, axis=0)
+            geoms = friction_geoms(base.plant.model, len(contact_points(setup.plant_params)))
+            friction = (geoms, var["friction"] * contact_params(setup).contact.friction)
+            states = np.repeat(mj_state(base.plant)[None, :], n, axis=0)
             models = base.plant.model
         rngs = [np.random.default_rng(setup.seed + i) for i in range(n)]
         return cls(setup.engine, vehs, base, rngs, record, models, states, friction,
@@ -250,68 +255,178 @@ class Fleet:
         return time.perf_counter() - t0
 
     def _run_mujoco(self, n_ctrl: int, logs: np.ndarray) -> float:
+        m = self.n_sub * sn.noise_per_step(self.vehs[0, lp.V_SC:lp.V_SS])
+        batch = MujocoBatch(self.vehs, self.table, self._mj_models, self._mj_states, self.rngs,
+                            self._fix_allocations, logs, noise_size=2 * m,
+                            friction=self._friction)
+        t0 = time.perf_counter()
+        batch.advance(np.full(self.n, n_ctrl, dtype=np.int64))
+        return time.perf_counter() - t0
+
+
+class MujocoBatch:
+    """N closed loops on MuJoCo: one ``mujoco.batch.Batch`` and the fleet kernels around it.
+
+    Per control period, for every *active* vehicle (not stopped, its control step below its
+    ``k_end``): :func:`fleet_control` (set point, estimate, controller), the bounded allocator
+    where a controller asks for it (``fix``), :func:`fleet_controls` (log row and the period's
+    MuJoCo controls), ``Batch.rollout`` (``n_sub`` physics steps of the active simulations on
+    MuJoCo's thread pool, recording the state after each), :func:`fleet_sense` (true state,
+    sensors, outcome monitor). :class:`Fleet` runs every vehicle to the end through it; the
+    vector environment of :mod:`comshift.envs` runs each vehicle to its own step and replaces
+    vehicles between calls (:meth:`load`).
+
+    Args:
+        vehs: (N, vehicle size) vehicle rows, advanced in place.
+        plans: (n_phases, PLAN.size) phase table, shared.
+        models: one ``MjModel`` for all simulations, or one per vehicle (same MjData layout).
+        states: (N, mjSTATE_INTEGRATION size) initial MuJoCo states.
+        rngs: per vehicle, the sensor-noise generator (read when its noise row runs short;
+            the list may be changed between calls).
+        fix: ``fix(ids)`` writes the bounded allocation of the vehicles ``ids`` (int array).
+        logs: (N, n_ctrl, LOG.size) logs, or (N, 1, LOG.size) when the vehicles do not record.
+        noise_size: standard normals held per vehicle (>= n_sub NOISE_PER_STEP unless the
+            sensors are ideal; 0 for ideal sensors).
+        friction: (geom ids, (N,) values): a tip-wall friction per simulation on the shared
+            model, written on those geoms (:func:`friction_geoms`), or None.
+    """
+
+    def __init__(self, vehs: np.ndarray, plans: np.ndarray, models: Any, states: np.ndarray,
+                 rngs: list, fix: Any, logs: np.ndarray, *, noise_size: int,
+                 friction: tuple[list[int], np.ndarray] | None = None) -> None:
         import mujoco
         from mujoco import batch as mjb
 
-        models = self._mj_models
-        model = models if isinstance(models, mujoco.MjModel) else models[0]
-        b = mjb.Batch(model, self.n, nthread=os.cpu_count() or 1)
-        if isinstance(models, list):
-            b.set_models(models)
-        if self._friction is not None:
-            f = b.expand("geom_friction")
-            for name in ("tip", "wall"):
-                f[:, model.geom(name).id, 0] = self._friction
-        b.state[:] = self._mj_states
-        n_sub, nu = self.n_sub, model.nu
+        n = vehs.shape[0]
+        self.vehs, self.plans, self.rngs, self.fix, self.logs = vehs, plans, rngs, fix, logs
+        self.model = models if isinstance(models, mujoco.MjModel) else models[0]
+        self.models = None if isinstance(models, mujoco.MjModel) else list(models)
+        self.batch = mjb.Batch(self.model, n, nthread=os.cpu_count() or 1)
+        if self.models is not None:
+            self.batch.set_models(self.models)
+        self._models_dirty = False
+        if friction is not None:
+            f = self.batch.expand("geom_friction")
+            geoms, values = friction
+            for g in geoms:
+                f[:, g, 0] = values
+        self.batch.state[:] = states
+        model = self.model
+        self.n_sub = n_sub = int(vehs[0, V.lc + lp.LC.n_sub])
         spec_t = mujoco.mjtState.mjSTATE_TIME
-        records = ("qpos", "qvel", "act", "sensordata", spec_t)
-        out = {"qpos": np.empty((self.n, n_sub, model.nq)),
-               "qvel": np.empty((self.n, n_sub, model.nv)),
-               "act": np.empty((self.n, n_sub, model.na)),
-               "sensordata": np.empty((self.n, n_sub, model.nsensordata)),
-               spec_t: np.empty((self.n, n_sub, 1))}
-        control = np.empty((self.n, n_sub, nu))
-        noise, m = self._noise(1)
-        noise = np.empty((self.n, 2 * m)) if m else noise
-        for i in range(self.n):
-            noise[i] = self.rngs[i].standard_normal(noise.shape[1])
-        active = np.ones(self.n, dtype=np.int64)
-        needs = np.zeros(self.n, dtype=np.int64)
-        warn0 = np.empty(self.n, dtype=np.int64)
-        ls = self.vehs[:, V.ls:V.ls + VN.ls]
-        # load (or compile) before the clock starts
+        self._spec_t = spec_t
+        self._records = ("qpos", "qvel", "act", "sensordata", spec_t)
+        self._out = {"qpos": np.empty((n, n_sub, model.nq)),
+                     "qvel": np.empty((n, n_sub, model.nv)),
+                     "act": np.empty((n, n_sub, model.na)),
+                     "sensordata": np.empty((n, n_sub, model.nsensordata)),
+                     spec_t: np.empty((n, n_sub, 1))}
+        self._control = np.empty((n, n_sub, model.nu))
+        self.noise = np.empty((n, noise_size))
+        for i in range(n):
+            self.noise[i] = rngs[i].standard_normal(noise_size)
+        self._active = np.ones(n, dtype=np.int64)
+        self._needs = np.zeros(n, dtype=np.int64)
+        self._short = np.zeros(n, dtype=np.int64)
+        self._warn0 = np.empty(n, dtype=np.int64)
+        self._load_kernels()
+
+    def _load_kernels(self) -> None:
+        """Load (or compile) the kernels on a copy of vehicle 0 (no log row, no physics)."""
+        out, st = self._out, self._spec_t
         dry = self.vehs[:1].copy()
         dry[:, V.lc + lp.LC.record] = 0.0
-        fleet_control(dry, self.table, logs[:1], np.zeros(1, np.int64), np.zeros(1, np.int64))
-        fleet_controls(dry, self.table, logs[:1], control[:1], np.zeros(1, np.int64))
-        fleet_sense(dry, self.table, noise[:1], out["qpos"][:1], out["qvel"][:1],
-                    out["act"][:1], out["sensordata"][:1], out[spec_t][:1],
-                    np.zeros(1, np.int64), np.zeros(1, np.int64))
-        t0 = time.perf_counter()
-        for _ in range(n_ctrl):
-            if m:
-                cur = np.array([sn.noise_cursor(self.vehs[i, lp.V_SS:]) for i in range(self.n)])
-                if (cur + m > noise.shape[1]).any():
-                    self._fill_noise(noise, ls[:, LS.done] == 0.0)
-            fleet_control(self.vehs, self.table, logs, active, needs)
+        zero, k0 = np.zeros(1, np.int64), np.zeros(1, np.int64)
+        fleet_noise_short(dry, self.noise[:1], k0, zero)
+        fleet_control(dry, self.plans, self.logs[:1], k0, zero, np.zeros(1, np.int64))
+        fleet_controls(dry, self.plans, self.logs[:1], self._control[:1], zero)
+        fleet_sense(dry, self.plans, self.noise[:1], out["qpos"][:1], out["qvel"][:1],
+                    out["act"][:1], out["sensordata"][:1], out[st][:1], zero, zero)
+
+    def load(self, i: int, state: np.ndarray, model: Any = None) -> None:
+        """Put a new vehicle in slot ``i``: its MuJoCo state, model (or the slot's) and noise.
+
+        The caller has written the vehicle's row into ``vehs[i]`` and its generator into
+        ``rngs[i]``; the slot's noise row is drawn afresh from it.
+
+        Raises:
+            ComshiftInputError: ``model`` does not have the batch's MjData layout.
+        """
+        if model is not None and self.models is not None and model is not self.models[i]:
+            if layout(model) != layout(self.model):
+                from comshift.errors import ComshiftInputError
+
+                raise ComshiftInputError(
+                    f"MuJoCo vehicles of one batch must share the model's layout (nq, nv, na, "
+                    f"nu, nsensordata): {layout(model)} against {layout(self.model)}")
+            self.models[i] = model
+            self._models_dirty = True
+        self.batch.state[i] = state
+        self.noise[i] = self.rngs[i].standard_normal(self.noise.shape[1])
+        sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
+
+    def advance(self, k_end: np.ndarray) -> None:
+        """Run every vehicle to its control step ``k_end`` (N,) int64 (or its stop)."""
+        b, out, vehs = self.batch, self._out, self.vehs
+        active, needs, short, warn0 = self._active, self._needs, self._short, self._warn0
+        if self._models_dirty:
+            b.set_models(self.models)
+            self._models_dirty = False
+        n_sub, records, st = self.n_sub, self._records, self._spec_t
+        while True:
+            if self.noise.shape[1]:
+                fleet_noise_short(vehs, self.noise, k_end, short)
+                for i in np.nonzero(short)[0]:
+                    self._refill(int(i))
+            fleet_control(vehs, self.plans, self.logs, k_end, active, needs)
             if needs.any():
-                self._fix_allocations(np.nonzero(needs)[0])
-            fleet_controls(self.vehs, self.table, logs, control, active)
-            warn0[:] = b.warning[:, :, 1].sum(axis=1)
+                self.fix(np.nonzero(needs)[0])
             ids = None if active.all() else np.nonzero(active)[0]
             if ids is not None and len(ids) == 0:
-                break
+                return
+            fleet_controls(vehs, self.plans, self.logs, self._control, active)
+            warn0[:] = b.warning[:, :, 1].sum(axis=1)
             if ids is None:
-                b.rollout(n_sub, control, record=records, out=out)
+                b.rollout(n_sub, self._control, record=records, out=out)
             else:
-                rec = b.rollout(n_sub, control[ids], record=records, ids=ids)
+                rec = b.rollout(n_sub, self._control[ids], record=records, ids=ids)
                 for key in records:
                     out[key][ids] = rec[key]
             warned = (b.warning[:, :, 1].sum(axis=1) > warn0).astype(np.int64)
-            fleet_sense(self.vehs, self.table, noise, out["qpos"], out["qvel"], out["act"],
-                        out["sensordata"], out[spec_t], warned, active)
-        return time.perf_counter() - t0
+            fleet_sense(vehs, self.plans, self.noise, out["qpos"], out["qvel"], out["act"],
+                        out["sensordata"], out[st], warned, active)
+
+    def _refill(self, i: int) -> None:
+        """Vehicle i's noise row: its unread numbers, then new ones from its generator."""
+        ss = self.vehs[i, lp.V_SS:]
+        c = sn.noise_cursor(ss)
+        m = self.noise.shape[1]
+        self.noise[i, :m - c] = self.noise[i, c:]
+        self.noise[i, m - c:] = self.rngs[i].standard_normal(c)
+        sn.reset_noise_cursor(ss)
+
+
+def layout(model: Any) -> tuple[int, ...]:
+    """The sizes that make an ``MjModel``'s MjData: (nq, nv, na, nu, nsensordata)."""
+    return (model.nq, model.nv, model.na, model.nu, model.nsensordata)
+
+
+def friction_geoms(model: Any, n_tips: int) -> list[int]:
+    """Ids of the geoms that carry the tip-wall friction: every foam carrier and the wall.
+
+    One carrier (``tip``) or a patch's corners (:func:`comshift.sim.mujoco_model.tip_names`,
+    ``n_tips`` = the number of contact points, :func:`comshift.sim.contact.contact_points`), and
+    ``wall`` where the model has one. MuJoCo's contact takes the larger friction of the two
+    geoms, so a varied friction must be on all of them.
+    """
+    from comshift.sim.mujoco_model import tip_names
+
+    ids = [model.geom(nm).id for nm in tip_names(n_tips)]
+    try:
+        ids.append(model.geom("wall").id)
+    except KeyError:
+        pass
+    return ids
 
 
 def _no_faults(setup: RunSetup) -> None:
@@ -365,7 +480,8 @@ def perturbed_setup(setup: RunSetup, i: int, var: dict[str, np.ndarray]) -> RunS
     return replace(setup, scenario=scn, controller_params=ctrl, seed=setup.seed + i)
 
 
-def _mj_state(plant: Any) -> np.ndarray:
+def mj_state(plant: Any) -> np.ndarray:
+    """The plant's MuJoCo state, (mjSTATE_INTEGRATION size,): what a ``mujoco.batch`` row holds."""
     import mujoco
 
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -398,22 +514,41 @@ def run_reference_to(vehs: np.ndarray, plans: np.ndarray, noise: np.ndarray, log
 # MuJoCo fleet kernels: before and after the rollout of one control period
 # ------------------------------------------------------------------------------------------
 @jit
-def fleet_control(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, active: np.ndarray,
-                  needs: np.ndarray) -> None:
+def fleet_noise_short(vehs: np.ndarray, noise: np.ndarray, k_end: np.ndarray,
+                      short: np.ndarray) -> None:
+    """Which vehicles due another period hold too few normals for it (``short``, written).
+
+    Args:
+        vehs: (N, vehicle size) vehicle rows.
+        noise: (N, M) noise rows.
+        k_end: (N,) int64, first control step not to run, per vehicle.
+        short: (N,) int64, written: 1 where :func:`comshift.sim.loop.noise_short`.
+    """
+    for i in range(vehs.shape[0]):
+        veh = vehs[i]
+        due = veh[V.ls + LS.done] == 0.0 and veh[V.ls + LS.k] < k_end[i]
+        short[i] = 1 if due and lp.noise_short(veh, noise[i]) else 0
+
+
+@jit
+def fleet_control(vehs: np.ndarray, plans: np.ndarray, logs: np.ndarray, k_end: np.ndarray,
+                  active: np.ndarray, needs: np.ndarray) -> None:
     """Steps 1-2 of a period for every active vehicle (set point, estimate, controller).
 
     Args:
         vehs: (N, vehicle size) vehicle rows.
         plans: (n_phases, PLAN.size) phase table.
         logs: (N, n_ctrl, LOG.size) logs or (N, 1, LOG.size).
-        active: (N,) int64, written: 1 for vehicles still running.
+        k_end: (N,) int64, first control step not to run, per vehicle.
+        active: (N,) int64, written: 1 for vehicles that run this period (not stopped, their
+            step below their k_end).
         needs: (N,) int64, written: 1 where the controller asks for the bounded allocator.
     """
     # serial: a parallel kernel here slows MuJoCo's own thread pool more than it gains
     for i in range(vehs.shape[0]):
         veh = vehs[i]
         needs[i] = 0
-        if veh[V.ls + LS.done] != 0.0:
+        if veh[V.ls + LS.done] != 0.0 or veh[V.ls + LS.k] >= k_end[i]:
             active[i] = 0
             continue
         active[i] = 1
