@@ -14,10 +14,11 @@ in the fleet kernels of :mod:`comshift.sim.fleet`, not N Python environments:
   contact patch appearing, ``params.foam.patch_span_m`` from 0) is refused.
 
 Each vehicle has its own parameters, draws and sensor-noise generator; environment i seeded
-``s + i`` (``reset(seed=s)``) is the single environment :class:`~comshift.envs.single.ComshiftEnv`
-seeded ``s + i`` on the same engine, step for step (tested, bit for bit on both engines:
-``mujoco.batch`` steps each simulation as ``mj_step`` on its own MjData). Vehicles whose sensor delay lines differ (a drawn latency)
-are padded to the widest row (the sensor kernels index their own layout).
+``s + i`` (``reset(seed=s)``) is the single environment
+:class:`~comshift.envs.single.ComshiftEnv` seeded ``s + i`` on the same engine, step for step
+(tested, bit for bit on both engines: ``mujoco.batch`` steps each simulation as ``mj_step``
+on its own MjData). Vehicles whose sensor delay lines differ (a drawn latency) are padded to
+the widest row (the sensor kernels index their own layout).
 
 Autoreset: Gymnasium's ``NEXT_STEP`` mode; the step after a vehicle's episode ended resets it
 (its own generator, its next draws) and returns its first observation with reward 0.
