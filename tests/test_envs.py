@@ -44,6 +44,13 @@ def test_check_env_passes(scenario, action):
     check_env(env, skip_render_check=True)
 
 
+@pytest.mark.parametrize("scenario", ["push_map", "hover"])
+def test_check_env_passes_for_the_wrench_residual(scenario):
+    env = ComshiftEnv(scenario, "residual", residual="wrench", periods=10)
+    assert env.action_space.shape == (5,)
+    check_env(env, skip_render_check=True)
+
+
 def test_check_env_passes_on_mujoco():
     check_env(ComshiftEnv("push_map", "high", engine="mujoco", periods=10),
               skip_render_check=True)
@@ -52,7 +59,8 @@ def test_check_env_passes_on_mujoco():
 def test_bad_keywords_are_input_errors():
     for kw in ({"action": "mid"}, {"engine": "bullet"}, {"periods": 0},
                {"draws": ["friction=uniform:0.8:0.2"]}, {"draws": ["nope=uniform:0:1"]},
-               {"sets": {"thrust_max": -1.0}}):
+               {"sets": {"thrust_max": -1.0}}, {"action": "residual", "residual": "torque"},
+               {"residual_force_n": -1.0}, {"residual_torque_nm": float("inf")}):
         with pytest.raises(ComshiftInputError):
             ComshiftEnv("push_map", **kw)
     with pytest.raises(ComshiftInputError):
@@ -110,11 +118,12 @@ def test_high_interface_with_the_schedule_reproduces_simulate():
     _assert_logs_equal(env.log(), _simulate_log("push_map", {}))
 
 
-def test_zero_residual_reproduces_simulate_at_any_step_length():
-    env = ComshiftEnv("push_map", "residual", periods=37, sets=SHORT)
+@pytest.mark.parametrize("residual", core.RESIDUALS)
+def test_zero_residual_reproduces_simulate_at_any_step_length(residual):
+    env = ComshiftEnv("push_map", "residual", periods=37, sets=SHORT, residual=residual)
     env.reset(seed=0, options={"noise_seed": env.task.scenario.seed})
     while True:
-        _, _, te, tr, _ = env.step(np.zeros(4))
+        _, _, te, tr, _ = env.step(np.zeros(env.action_space.shape))
         if te or tr:
             break
     _assert_logs_equal(env.log(), _simulate_log("push_map", SHORT))
@@ -142,6 +151,63 @@ def test_high_push_depth_sets_the_steady_force():
         forces[dp] = np.mean(f[-5:])
     for dp, f in forces.items():
         assert f == pytest.approx(k_x * dp, rel=0.03)
+
+
+def _k_step(env):
+    return env.unwrapped._veh.row[lp.V.ls + lp.LS.k] / 250.0
+
+
+def test_wrench_residual_body_x_force_adds_to_the_wall_force():
+    """A body-x force residual dF in steady contact: the impedance holds K_n (dp - delta) with
+    the foam's delta = f_n / k, so f_n = (K_n dp + dF) / (1 + K_n / k) and the wall force moves
+    by dF k / (k + K_n). The wall is turned 30 deg (the vehicle faces it): a residual applied
+    along x_W instead of x_B would give cos 30 of it, one of the wrong sign its negative."""
+    from comshift.sim.setup import contact_params
+
+    sets = {**SHORT, "dp": 0.4, "wall.yaw_deg": 30.0, "initial.rpy_deg": [0.0, 0.0, 30.0]}
+    force = {}
+    for a0 in (-1.0, 1.0):
+        env = ComshiftEnv("push_map", "residual", residual="wrench", sets=sets, periods=250,
+                          residual_force_n=2.0)
+        env.reset(seed=1)
+        f = []
+        while True:  # the residual once in contact (t >= 8 s): F_x = 2 a0 N
+            a = np.array([a0 if _k_step(env) >= 8.0 else 0.0, 0.0, 0.0, 0.0, 0.0])
+            _, _, te, tr, info = env.step(a)
+            f.append(info["f_n"])
+            if te or tr:
+                break
+        assert tr and info["outcome"] == "complete"
+        force[a0] = np.mean(f[-2:])
+        act = env.unwrapped._veh.part("act", core.ACTION.size)
+        np.testing.assert_array_equal(act[core._A.dwrench_B:core._A.dwrench_B + 6],
+                                      [2.0 * a0, 0, 0, 0, 0, 0])
+    veh = env.unwrapped._veh
+    n_W = veh.part("act", core.ACTION.size)[core._A.n_W:core._A.n_W + 3]
+    k_n = float(n_W**2 @ veh.part("cc", CONFIG.size)[CONFIG.ix.K_p:CONFIG.ix.K_p + 3])
+    k = contact_params(veh.setup).contact.stiffness_n_m
+    assert force[1.0] - force[-1.0] == pytest.approx(4.0 * k / (k + k_n), rel=0.01)
+
+
+def test_wrench_residual_body_z_force_lifts_the_hover_by_df_over_k():
+    """In INTERACTION (no position integral) a body-z force residual dF is held by the
+    impedance alone: K_z e_z = dF, the hover moves up by dF / K_z (down for -dF)."""
+    sets = {"phases.hover_nav.duration_s": 1.0, "phases.hover_int.duration_s": 5.0}
+    for a1 in (-1.0, 1.0):
+        env = ComshiftEnv("hover", "residual", residual="wrench", sets=sets, periods=250,
+                          residual_force_n=2.0)
+        env.reset(seed=1)
+        while True:
+            _, _, te, tr, info = env.step(np.array([0.0, a1, 0.0, 0.0, 0.0]))
+            if te or tr:
+                break
+        assert tr and info["outcome"] == "complete"
+        cc = env.unwrapped._veh.part("cc", CONFIG.size)
+        k_z = cc[CONFIG.ix.K_p + 2]
+        # the commanded thrust, the law's plus dF, still carries the weight
+        f_z = env.log().F_des_B_z_N.to_numpy()[-250:].mean()
+        assert f_z == pytest.approx(cc[CONFIG.ix.m] * cc[CONFIG.ix.g], abs=0.05)
+        assert info["p_WB"][2] - 1.0 == pytest.approx(2.0 * a1 / k_z, abs=1.5e-3)
 
 
 def test_low_interface_bypasses_the_controller():

@@ -662,7 +662,9 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
         cc: (CONFIG.size,) configuration from :func:`config`.
         cs: (STATE.size,) controller state, updated in place.
         est: (ESTIMATE.size,) what the vehicle measured.
-        ref: (REFERENCE.size,) the set point; its mode selects the law.
+        ref: (REFERENCE.size,) the set point; its mode selects the law; its ``dwrench_B``
+            (zero by default) is added to the law's [F1*, 0, F3*, Gamma*] in B before the
+            tilt formula and the allocation (the residual interface of :mod:`comshift.envs`).
         co: (OUTPUT.size,) command and diagnostics, written.
 
     Returns:
@@ -733,14 +735,20 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     g2 = ((I1 - I0) * w0 * w1 - tg2) - cc[C.K_R + 2] * eR2 - cc[C.K_w + 2] * ew2 \
         - cc[C.K_I + 2] * eI2 - I2 * ff2
 
+    # the set point's wrench residual (zero for the paper's law) joins the commanded wrench
+    # before the tilt formula and the allocation; the switch memory keeps the law's F1*, F3*
+    dw = ref[RF.dwrench_B:RF.dwrench_B + 6]
+    Fx, Fz = F1 + dw[0], F3 + dw[2]
+    g0, g1, g2 = g0 + dw[3], g1 + dw[4], g2 + dw[5]
+
     if not interaction and b == 0.0:
         a_cmd = a_raw = 0.0
         tilt_sat = False
     else:
-        a_cmd, a_raw, tilt_sat = tilt_command(F1, F3, g1, cc[C.L], cc[C.a_min], cc[C.a_max],
+        a_cmd, a_raw, tilt_sat = tilt_command(Fx, Fz, g1, cc[C.L], cc[C.a_min], cc[C.a_max],
                                               cc[C.tilt_x_min])
     wrench = co[O.wrench_des_B:O.wrench_des_B + 6]
-    wrench[0], wrench[1], wrench[2] = F1, 0.0, F3
+    wrench[0], wrench[1], wrench[2] = Fx, dw[1], Fz
     wrench[3], wrench[4], wrench[5] = g0, g1, g2
     lam = co[O.lambda_des:O.lambda_des + 8]
     pinv_allocate(cc, a_cmd, wrench, lam, wk)
@@ -800,8 +808,9 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     co[O.plate_cmd] = plate_cmd
     for i in range(3):
         co[O.F_law_W + i] = law[i]
-        co[O.F_des_W + i] = R_D[3 * i] * F1 + R_D[3 * i + 2] * F3  # R_D (F1, 0, F3)
-    co[O.F_des_B], co[O.F_des_B + 1], co[O.F_des_B + 2] = F1, 0.0, F3
+        co[O.F_des_W + i] = (R_D[3 * i] * Fx + R_D[3 * i + 1] * dw[1]
+                             + R_D[3 * i + 2] * Fz)  # R_D F_des_B
+    co[O.F_des_B], co[O.F_des_B + 1], co[O.F_des_B + 2] = Fx, dw[1], Fz
     co[O.Gamma_des_B], co[O.Gamma_des_B + 1], co[O.Gamma_des_B + 2] = g0, g1, g2
     co[O.rpy_des], co[O.rpy_des + 1], co[O.rpy_des + 2] = phi, theta, psi
     co[O.tilt_des] = a_raw

@@ -87,6 +87,10 @@ class Reference:
         dw_WD_D: (3,) desired angular acceleration in D [rad/s^2]; None means zero.
         plate_goal_m: plate position to move to [m]; clamped to the plate limits.
         plate_speed_m_s: plate rate limit [m/s]; None means ``params.plate.speed_m_s``.
+        dwrench_B: (6,) wrench residual [F_x, F_y, F_z, Gamma_x, Gamma_y, Gamma_z] in B [N,
+            N m] added to the law's commanded wrench before the tilt and the allocation; None
+            means zero (the paper's law). F_y is not actuated (the rotors thrust in the x-z
+            plane of B): a nonzero one is only the allocation's residual.
     """
 
     mode: Mode
@@ -99,6 +103,7 @@ class Reference:
     dw_WD_D: np.ndarray | None = None
     plate_goal_m: float = 0.0
     plate_speed_m_s: float | None = None
+    dwrench_B: np.ndarray | None = None
 
 
 
@@ -116,6 +121,8 @@ REFERENCE = row(
     Field("plate_goal", 1, "m", "B", "plate position to move to (clamped to the limits)"),
     Field("has_plate_speed", 1, "0/1", "", "plate_speed is given (else the platform's)"),
     Field("plate_speed", 1, "m/s", "", "plate rate limit of this step"),
+    Field("dwrench_B", 6, "N, N m", "B", "wrench residual [F; Gamma] added to the law's before "
+          "allocation (0: the paper's law)"),
 )
 
 #: The controller's command and every diagnostic of one step, packed (read as
@@ -133,13 +140,15 @@ OUTPUT = row(
     Field("e_pI_W", 3, "m s", "W", "navigation integral used this step (0 in INTERACTION)"),
     Field("F_law_W", 3, "N", "W", "force of the mode's law, before blending"),
     Field("F_des_W", 3, "N", "W", "commanded actuation force R_D F_des_B"),
-    Field("F_des_B", 3, "N", "B", "commanded actuation force (F1*, 0, F3*)"),
+    Field("F_des_B", 3, "N", "B", "commanded actuation force (F1*, 0, F3*) + the set point's "
+          "dwrench_B force"),
     Field("Gamma_des_B", 3, "N m", "B", "commanded torque about O_B"),
     Field("rpy_des", 3, "rad", "", "desired roll, pitch, yaw: R_D = Rz Ry Rx"),
     Field("tilt_des", 1, "rad", "B", "tilt formula before guard and clamp"),
     Field("lambda_des", 8, "(rad/s)^2", "", "pseudo-inverse solution Omega^2 (unbounded)"),
     Field("lambda_cmd", 8, "(rad/s)^2", "", "allocated Omega^2 in [0, omega_max^2]"),
-    Field("wrench_des_B", 6, "N, N m", "B", "demanded [F*; Gamma*]"),
+    Field("wrench_des_B", 6, "N, N m", "B", "demanded [F*; Gamma*] (with the set point's "
+          "dwrench_B)"),
     Field("wrench_residual_B", 6, "N, N m", "B", "demanded minus achieved wrench"),
     Field("rotor_saturated", 1, "0/1", "", "the pseudo-inverse solution left the box"),
     Field("tilt_saturated", 1, "0/1", "", "tilt guard or clamp acted"),
@@ -203,6 +212,7 @@ def pack_reference(ref: Reference, out: np.ndarray) -> None:
     else:
         out[_R.has_plate_speed] = 1.0
         out[_R.plate_speed] = ref.plate_speed_m_s
+    out[_R.dwrench_B:_R.dwrench_B + 6] = 0.0 if ref.dwrench_B is None else ref.dwrench_B
 
 
 @dataclass(slots=True)

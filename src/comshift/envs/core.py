@@ -46,6 +46,7 @@ Termination: any run outcome other than ``complete`` (:mod:`comshift.sim.outcome
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -78,9 +79,15 @@ TERMINAL_PENALTY = 10.0
 FORCE_SCALE_N = 10.0
 #: Range of the high-level push depth [m] (the tip inside the wall is positive).
 DP_RANGE_M = (-0.5, 2.0)
-#: Default bounds of the residual interface: set point [m] and plate target [m].
+#: What the residual interface adds to the paper's law (the ``residual=`` keyword).
+RESIDUALS = ("setpoint", "wrench")
+#: Default bounds of the set-point residual: set point [m] and plate target [m].
 RESIDUAL_M = 0.05
 RESIDUAL_PLATE_M = 0.05
+#: Default bounds of the wrench residual: force along x_B, z_B [N], torque about x_B, y_B, z_B
+#: [N m].
+RESIDUAL_FORCE_N = 2.0
+RESIDUAL_TORQUE_NM = 0.2
 
 #: Observation fields (name, size), in order.
 OBS_FIELDS = (("e_p_W", 3), ("v_WB_W", 3), ("R_WB", 9), ("w_WB_B", 3), ("plate_l", 1),
@@ -108,6 +115,9 @@ class Task:
         plate_max_m: the controller's plate limit [m] (with ``sets`` applied).
         residual_m: bound of the set-point residual [m].
         residual_plate_m: bound of the plate-target residual [m].
+        residual: what the residual interface adds: ``setpoint`` or ``wrench``.
+        residual_force_n: bound of the wrench residual's F_x, F_z in B [N].
+        residual_torque_nm: bound of the wrench residual's Gamma_x, Gamma_y, Gamma_z in B [N m].
         base: the setup resolved with ``sets`` alone (episodes without draws or extra
             overrides reuse it with their own noise seed: resolving again gives the same).
         packed: the base setup's packed vehicle per ``record`` (reference plant), copied for
@@ -125,6 +135,9 @@ class Task:
     plate_max_m: float = 0.18
     residual_m: float = RESIDUAL_M
     residual_plate_m: float = RESIDUAL_PLATE_M
+    residual: str = "setpoint"
+    residual_force_n: float = RESIDUAL_FORCE_N
+    residual_torque_nm: float = RESIDUAL_TORQUE_NM
     base: RunSetup | None = None
     packed: dict[bool, Vehicle] = field(default_factory=dict, compare=False, repr=False)
 
@@ -137,15 +150,17 @@ class Task:
                                                                   self.plate_max_m]))
             return np.array([0.0]), np.array([self.plate_max_m])
         if self.action == "residual":
-            return -np.ones(4), np.ones(4)
+            n = 4 if self.residual == "setpoint" else 5
+            return -np.ones(n), np.ones(n)
         return (np.r_[np.zeros(8), -1.0], np.ones(9))
 
 
 def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "reference",
               periods: int = STEP_PERIODS, sets: Mapping[str, Any] | None = None,
               draws: Sequence[str] = (), params_file: str | None = None,
-              residual_m: float = RESIDUAL_M,
-              residual_plate_m: float = RESIDUAL_PLATE_M) -> Task:
+              residual_m: float = RESIDUAL_M, residual_plate_m: float = RESIDUAL_PLATE_M,
+              residual: str = "setpoint", residual_force_n: float = RESIDUAL_FORCE_N,
+              residual_torque_nm: float = RESIDUAL_TORQUE_NM) -> Task:
     """Check and build a :class:`Task` (the keywords of the environments).
 
     Args:
@@ -158,6 +173,10 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
         params_file: platform parameter YAML or None.
         residual_m: bound of the set-point residual [m] (> 0).
         residual_plate_m: bound of the plate-target residual [m] (>= 0).
+        residual: ``setpoint`` (4 numbers: dp_W in W, dplate) or ``wrench`` (5 numbers: F_x,
+            F_z, Gamma_x, Gamma_y, Gamma_z in B) for ``action="residual"``.
+        residual_force_n: bound of the wrench residual's forces [N] (>= 0).
+        residual_torque_nm: bound of the wrench residual's torques [N m] (>= 0).
 
     Raises:
         ComshiftInputError: one line naming the keyword and the rule.
@@ -170,6 +189,12 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
         raise ComshiftInputError(f"periods={periods!r}: must be a whole number >= 1")
     if not (residual_m > 0 and residual_plate_m >= 0):
         raise ComshiftInputError("residual_m must be > 0 and residual_plate_m >= 0")
+    if residual not in RESIDUALS:
+        raise ComshiftInputError(f"residual={residual!r}: choose one of {', '.join(RESIDUALS)}")
+    for name, v in (("residual_force_n", residual_force_n),
+                    ("residual_torque_nm", residual_torque_nm)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < math.inf:
+            raise ComshiftInputError(f"{name}={v!r}: must be a finite number >= 0")
     scn = load_scenario(scenario) if isinstance(scenario, str) else scenario
     sets = dict(sets or {})
     parsed = []
@@ -188,7 +213,9 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
                 raise ComshiftInputError(f"--draw '{d.text}': {exc}") from None
     return Task(base.scenario, action, engine, periods, sets, tuple(parsed), params_file,
                 base.scenario.wall.enabled, plate_limit_m(base.controller_params),
-                float(residual_m), float(residual_plate_m), base)
+                float(residual_m), float(residual_plate_m), residual=residual,
+                residual_force_n=float(residual_force_n),
+                residual_torque_nm=float(residual_torque_nm), base=base)
 
 
 def draw_values(task: Task, rng: np.random.Generator) -> dict[str, float]:
@@ -259,9 +286,9 @@ def neutral_action(task: Task) -> np.ndarray:
 
     For ``high`` the start is :func:`scheduled_action` (no fixed action follows the schedule).
     """
-    if task.action == "residual":
-        return np.zeros(4)
     lo, hi = task.action_low_high
+    if task.action == "residual":
+        return np.zeros(lo.size)
     return 0.5 * (lo + hi)
 
 
@@ -312,9 +339,15 @@ def set_action(rows: np.ndarray, task: Task, actions: np.ndarray) -> None:
         if task.pushing:
             act[:, _A.dp] = a[:, 0]
         act[:, _A.plate_goal] = a[:, -1]
-    elif task.action == "residual":
+    elif task.action == "residual" and task.residual == "setpoint":
         act[:, _A.dp_W:_A.dp_W + 3] = task.residual_m * a[:, :3]
         act[:, _A.dplate] = task.residual_plate_m * a[:, 3]
+    elif task.action == "residual":  # [F_x, F_z, Gamma_x, Gamma_y, Gamma_z] in B; F_y = 0
+        w = act[:, _A.dwrench_B:_A.dwrench_B + 6]
+        w[:, 0] = task.residual_force_n * a[:, 0]
+        w[:, 1] = 0.0
+        w[:, 2] = task.residual_force_n * a[:, 1]
+        w[:, 3:6] = task.residual_torque_nm * a[:, 2:5]
     else:
         act[:, _A.u_rotor:_A.u_rotor + 8] = a[:, :8]
         act[:, _A.u_tilt] = a[:, 8]
@@ -394,7 +427,7 @@ def step_end(rows: np.ndarray, task: Task) -> np.ndarray:
     return np.minimum(k + task.periods, n)
 
 
-__all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "STEP_PERIODS", "TERMINAL_PENALTY", "Task",
-           "draw_values", "finished", "make_task", "new_vehicle", "observe",
+__all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "RESIDUALS", "STEP_PERIODS", "TERMINAL_PENALTY",
+           "Task", "draw_values", "finished", "make_task", "new_vehicle", "observe",
            "outcome_names", "push_depth", "reward", "scheduled_action", "set_action",
            "step_end", "truth_info"]

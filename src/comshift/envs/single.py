@@ -29,10 +29,10 @@ class ComshiftEnv(gym.Env):
         scenario: bundled scenario name, YAML file or ``Scenario`` (``push_map`` for
             ``comshift/Push-v1``, ``hover`` for ``comshift/Hover-v1``).
         action: the action interface: ``high`` ([dp m, plate target m] with a wall, [plate
-            target m] without), ``residual`` (4 numbers in [-1, 1]: set-point residual times
-            ``residual_m`` along x, y, z of W, plate-target residual times ``residual_plate_m``)
-            or ``low`` (8 rotor speeds / omega_max in [0, 1], tilt in [-1, 1] over the servo
-            range; the controller's rotor and tilt commands are replaced).
+            target m] without), ``residual`` (on the paper's law, which follows the scenario's
+            schedule; see ``residual``) or ``low`` (8 rotor speeds / omega_max in [0, 1], tilt
+            in [-1, 1] over the servo range; the controller's rotor and tilt commands are
+            replaced).
         engine: ``reference`` (default: the fast plant) or ``mujoco``.
         periods: control periods per step (default 25: 0.1 s at 250 Hz).
         sets: fixed overrides of every episode (``comshift simulate --set`` keys).
@@ -40,6 +40,17 @@ class ComshiftEnv(gym.Env):
         params_file: platform parameter YAML.
         residual_m: bound of the set-point residual [m].
         residual_plate_m: bound of the plate-target residual [m].
+        residual: what ``action="residual"`` adds. ``setpoint`` (default): 4 numbers in
+            [-1, 1], the set-point residual times ``residual_m`` along x, y, z of W and the
+            plate-target residual times ``residual_plate_m``. ``wrench``: 5 numbers in [-1, 1],
+            [F_x, F_z] times ``residual_force_n`` [N] and [Gamma_x, Gamma_y, Gamma_z] times
+            ``residual_torque_nm`` [N m], in the body frame B, added to the law's commanded
+            wrench [F1*, 0, F3*, Gamma*] before the tilt formula and the allocation
+            (:func:`comshift.control.law.ctrl_step`; no F_y: the rotors thrust in the x-z
+            plane of B; in NAVIGATION the tilt stays 0, so F_x goes to the allocation's
+            residual).
+        residual_force_n: bound of the wrench residual's forces [N] (default 2).
+        residual_torque_nm: bound of the wrench residual's torques [N m] (default 0.2).
         record: keep the log rows (:meth:`log`).
         render_mode: ``rgb_array`` or None.
 
@@ -56,11 +67,15 @@ class ComshiftEnv(gym.Env):
                  engine: str = "reference", periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
-                 residual_plate_m: float = core.RESIDUAL_PLATE_M, record: bool = True,
+                 residual_plate_m: float = core.RESIDUAL_PLATE_M, residual: str = "setpoint",
+                 residual_force_n: float = core.RESIDUAL_FORCE_N,
+                 residual_torque_nm: float = core.RESIDUAL_TORQUE_NM, record: bool = True,
                  render_mode: str | None = None) -> None:
         self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
                                    sets=sets, draws=draws, params_file=params_file,
-                                   residual_m=residual_m, residual_plate_m=residual_plate_m)
+                                   residual_m=residual_m, residual_plate_m=residual_plate_m,
+                                   residual=residual, residual_force_n=residual_force_n,
+                                   residual_torque_nm=residual_torque_nm)
         lo, hi = self.task.action_low_high
         self.action_space = spaces.Box(lo, hi, dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, (core.OBS_SIZE,), dtype=np.float64)

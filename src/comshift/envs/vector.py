@@ -52,7 +52,8 @@ class ComshiftVectorEnv(VectorEnv):
     Args:
         num_envs: number of vehicles N.
         scenario, action, engine, periods, sets, draws, params_file, residual_m,
-            residual_plate_m: as :class:`~comshift.envs.single.ComshiftEnv`.
+            residual_plate_m, residual, residual_force_n, residual_torque_nm: as
+            :class:`~comshift.envs.single.ComshiftEnv`.
 
     Raises:
         ComshiftInputError: a bad keyword; on MuJoCo, a draw that changes the model's layout.
@@ -65,13 +66,17 @@ class ComshiftVectorEnv(VectorEnv):
                  engine: str = "reference", periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
-                 residual_plate_m: float = core.RESIDUAL_PLATE_M,
+                 residual_plate_m: float = core.RESIDUAL_PLATE_M, residual: str = "setpoint",
+                 residual_force_n: float = core.RESIDUAL_FORCE_N,
+                 residual_torque_nm: float = core.RESIDUAL_TORQUE_NM,
                  render_mode: str | None = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number >= 1")
         self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
                                    sets=sets, draws=draws, params_file=params_file,
-                                   residual_m=residual_m, residual_plate_m=residual_plate_m)
+                                   residual_m=residual_m, residual_plate_m=residual_plate_m,
+                                   residual=residual, residual_force_n=residual_force_n,
+                                   residual_torque_nm=residual_torque_nm)
         self.num_envs = num_envs
         lo, hi = self.task.action_low_high
         self.single_action_space = spaces.Box(lo, hi, dtype=np.float64)

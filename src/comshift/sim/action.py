@@ -11,8 +11,12 @@ bit for bit what it was. The other kinds (used by :mod:`comshift.envs`):
   n_W becomes ``n_W . p_W0 - dp - (L + L0) n_W . b1(psi*)``, with b1 = (cos psi*, sin psi*, 0),
   in every phase whose plan pushes at a depth (``PLAN.has_dp``); other phases keep their set
   point. The plate target applies in every phase (the controller clamps and rate-limits it).
-* :data:`ACT_RESIDUAL`: a set-point residual (dp_W [m] added to p_WD, dplate [m] added to the
-  plate target) on the scenario's schedule; the bounds are the caller's.
+* :data:`ACT_RESIDUAL`: residuals on the paper's law following the scenario's schedule: a
+  set-point residual (dp_W [m] in W added to p_WD, dplate [m] added to the plate target) and a
+  wrench residual (dwrench_B = [F; Gamma] [N, N m] in B, written into the set point's
+  ``dwrench_B``, which the law adds to its commanded wrench before the tilt formula and the
+  allocation, :func:`comshift.control.law.ctrl_step`); either may be zero; the bounds are the
+  caller's.
 * :data:`ACT_LOW`: the controller is bypassed at the actuators: rotor speed commands
   Omega_i = u_i sqrt(lambda_max) with u_i in [0, 1], tilt command
   a = a_min + (u_tilt + 1) / 2 (a_max - a_min) with u_tilt in [-1, 1]; the controller still runs
@@ -38,11 +42,12 @@ ACT_NONE, ACT_HIGH, ACT_RESIDUAL, ACT_LOW = 0, 1, 2, 3
 
 ACTION = row(
     "external action",
-    Field("kind", 1, "-", "", "0 none, 1 high (dp, plate), 2 set-point residual, 3 low level"),
+    Field("kind", 1, "-", "", "0 none, 1 high (dp, plate), 2 residual, 3 low level"),
     Field("dp", 1, "m", "", "push depth at the tip (high)"),
     Field("plate_goal", 1, "m", "B", "plate target (high)"),
     Field("dp_W", 3, "m", "W", "set-point residual added to p_WD (residual)"),
     Field("dplate", 1, "m", "B", "residual added to the plate target (residual)"),
+    Field("dwrench_B", 6, "N, N m", "B", "wrench residual [F; Gamma] for the law (residual)"),
     Field("u_rotor", 8, "-", "", "rotor speeds Omega_i / omega_max in [0, 1] (low)"),
     Field("u_tilt", 1, "-", "", "tilt in [-1, 1] over [a_min, a_max] (low)"),
     Field("n_W", 3, "-", "W", "unit outward wall normal"),
@@ -77,6 +82,8 @@ def action_reference(act: np.ndarray, pl: np.ndarray, ref: np.ndarray) -> None:
         for i in range(3):
             ref[_RF.p_WD + i] += act[A.dp_W + i]
         ref[_RF.plate_goal] += act[A.dplate]
+        for i in range(6):
+            ref[_RF.dwrench_B + i] = act[A.dwrench_B + i]
 
 
 @jit
