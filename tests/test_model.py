@@ -182,6 +182,20 @@ def test_rotation_helpers():
     assert rpy_to_R(0, 0.3, 0)[2, 0] == pytest.approx(-np.sin(0.3))
 
 
+def test_rotating_one_body_vector_at_many_attitudes_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    from comshift.model.rotations import rotate_rpy_rows_into
+
+    rpy = RNG.uniform([-1.5, -1.5, -3], [1.5, 1.5, 3], size=(50, 3))
+    v_B = np.array([0.62, -0.05, 0.11])
+    out = np.empty((50, 3))
+    rotate_rpy_rows_into(rpy, v_B, out)
+    # independent: SciPy's intrinsic Z-Y-X Euler angles (yaw, pitch, roll)
+    want = Rotation.from_euler("ZYX", rpy[:, ::-1]).apply(v_B)
+    np.testing.assert_allclose(out, want, atol=1e-12)
+
+
 def test_fast_wrench_map_equals_reference():
     from comshift.model.wrench import WrenchMap
 

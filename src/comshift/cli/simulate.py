@@ -92,7 +92,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
         recorder = VideoRecorder(args.video)
     try:
-        result = run(setup, progress=not args.quiet and sys.stderr.isatty(), on_step=recorder)
+        result = run(setup, progress=not args.quiet and sys.stderr.isatty(), on_step=recorder,
+                     preload=_after_run(args.no_figures))
     finally:
         if recorder is not None:
             recorder.close()
@@ -123,6 +124,15 @@ def _simulate(args: argparse.Namespace) -> int:
     if recorder is not None:
         print(f"wrote {args.video} ({recorder.frames} frames)")
     return 0 if s["outcome"] == Outcome.COMPLETE.value else 1
+
+
+def _after_run(no_figures: bool) -> tuple[str, ...]:
+    """Modules ``simulate`` imports after the run (loaded while the loop runs)."""
+    writer = ("pyarrow.parquet",)
+    if no_figures:
+        return writer
+    return (*writer, "matplotlib.figure", "matplotlib.backends.backend_agg",
+            "comshift.cli.plot", "comshift.report.run_figures")
 
 
 def _rerun(args: argparse.Namespace) -> int:

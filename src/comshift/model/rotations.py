@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from comshift.jit import ijit
+from comshift.jit import ijit, jit
 
 F64 = NDArray[np.float64]
 
@@ -35,6 +35,22 @@ def rpy_to_R_into(roll: float, pitch: float, yaw: float, R: np.ndarray) -> None:
     R[6] = -sp
     R[7] = cp * sr
     R[8] = cp * cr
+
+
+@jit
+def rotate_rpy_rows_into(rpy: np.ndarray, v_B: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = R_WB(rpy[i]) v_B`` for every row: one vector of B seen at n attitudes.
+
+    Args:
+        rpy: (n, 3) roll, pitch, yaw [rad] (Z-Y-X, :func:`rpy_to_R_into`).
+        v_B: (3,) the vector in B.
+        out: (n, 3) the vector in W, written.
+    """
+    R = np.empty(9)
+    for i in range(rpy.shape[0]):
+        rpy_to_R_into(rpy[i, 0], rpy[i, 1], rpy[i, 2], R)
+        for a in range(3):
+            out[i, a] = R[3 * a] * v_B[0] + R[3 * a + 1] * v_B[1] + R[3 * a + 2] * v_B[2]
 
 
 @ijit

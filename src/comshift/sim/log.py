@@ -10,8 +10,9 @@ simulated or flown.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import jit
@@ -19,6 +20,9 @@ from comshift.model.rotations import R_to_rpy_into, geodesic_angle, rpy_to_R_int
 from comshift.rows import Field, row
 from comshift.sim.phases import PLAN
 from comshift.sim.state import TRUTH
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 _RPY = ("roll", "pitch", "yaw")
 
@@ -82,6 +86,8 @@ def new_log(n_rows: int) -> np.ndarray:
 
 def frame(log: np.ndarray) -> pd.DataFrame:
     """The log table of (n, LOG.size) rows: :data:`COLUMNS`, flags as bool, indices as int32."""
+    import pandas as pd  # imported here: the loop's modules start without it
+
     df = pd.DataFrame(log, columns=COLUMNS)
     for c in _INT:
         df[c] = df[c].astype(np.int32)

@@ -16,7 +16,7 @@ The data flow: scenario -> :func:`~comshift.sim.setup.resolve` (setup) -> :func:
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +31,7 @@ from comshift.params import with_overrides
 from comshift.sim import interrupts
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
+from comshift.sim.background import BackgroundImports
 from comshift.sim.faults import FaultInjector, max_extra_mocap_latency_s
 from comshift.sim.faults import record as record_faults
 from comshift.sim.faults import schedule as schedule_faults
@@ -302,6 +303,7 @@ def run(
     progress: bool = False,
     on_step: Callable[[Any, float], None] | None = None,
     observer: bool = True,
+    preload: Sequence[str] = (),
 ) -> RunResult:
     """Run a scenario in closed loop.
 
@@ -312,6 +314,9 @@ def run(
             plant is the MuJoCo plant, or an object with the true ``state`` on the reference.
         observer: add the wrench observer's estimate to the log and the summary
             (:func:`comshift.sim.summary.attach_observer`).
+        preload: modules the caller needs after the run (a file writer, a plotting library),
+            imported in a thread while the loop runs (:mod:`comshift.sim.background`); pandas
+            and the observer always are.
 
     Returns:
         The log (one row per control step, columns :data:`comshift.sim.log.COLUMNS`), the
@@ -328,26 +333,28 @@ def run(
     interrupted = False
     shown = _Shown(veh) if on_step is not None else None
     wall_t0 = time.perf_counter()
-    try:
-        while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
-            if interrupts.stop_requested():  # stopped earlier in this command: stop here too
-                raise KeyboardInterrupt
-            k0 = int(ls[LS.k])
-            k_end = min(k0 + chunk, veh.n_ctrl)
-            status = advance(k_end)
+    # the loop releases the GIL: what comes after it is imported meanwhile
+    with BackgroundImports(("pandas", "comshift.estimation.observer", *preload)):
+        try:
+            while ls[LS.done] == 0.0 and ls[LS.k] < veh.n_ctrl:
+                if interrupts.stop_requested():  # stopped earlier in this command: stop here too
+                    raise KeyboardInterrupt
+                k0 = int(ls[LS.k])
+                k_end = min(k0 + chunk, veh.n_ctrl)
+                status = advance(k_end)
+                if bar is not None:
+                    bar.update(int(ls[LS.k]) - k0)
+                if status == lp.ST_WARNING:
+                    warning = veh.plant.warning_text()
+                    break
+                if on_step is not None and not OUTCOMES[int(ls[LS.outcome])].terminal:
+                    on_step(veh.plant if veh.plant is not None else shown,
+                            (int(ls[LS.k]) - 1) / veh.rate)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
             if bar is not None:
-                bar.update(int(ls[LS.k]) - k0)
-            if status == lp.ST_WARNING:
-                warning = veh.plant.warning_text()
-                break
-            if on_step is not None and not OUTCOMES[int(ls[LS.outcome])].terminal:
-                on_step(veh.plant if veh.plant is not None else shown,
-                        (int(ls[LS.k]) - 1) / veh.rate)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if bar is not None:
-            bar.close()
+                bar.close()
     wall = time.perf_counter() - wall_t0
     with interrupts.saving():  # a second Ctrl-C (or SIGTERM) must not lose the partial run
         result = _result(veh, log, ls, wall, warning, interrupted, observer)

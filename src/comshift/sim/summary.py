@@ -27,10 +27,9 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from comshift import __version__
@@ -38,6 +37,9 @@ from comshift.control.types import Mode
 from comshift.sim.outcomes import Outcome, advice
 from comshift.sim.phases import PhasePlan, wall_of
 from comshift.sim.setup import RunSetup
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 F64 = NDArray[np.float64]
 
@@ -61,7 +63,7 @@ def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
         n_W: (3,) the wall's outward normal, or None without a wall.
         p_BT: (3,) the tip in B [m] (the plant's), or None.
     """
-    from comshift.model.rotations import rpy_to_R
+    from comshift.model.rotations import rotate_rpy_rows_into
 
     t = df.t_s.to_numpy()
     t0 = plan.t_start + plan.spec.ramp_s
@@ -76,7 +78,9 @@ def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
                pitch_drift_rad=float(np.abs(rpy[:, 1] - rpy[0, 1]).max()))
     if n_W is not None and p_BT is not None and win.in_contact.to_numpy().any():
         p = win[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy()
-        tip = p + np.array([rpy_to_R(*r) @ p_BT for r in rpy])
+        tip = np.empty_like(p)
+        rotate_rpy_rows_into(np.ascontiguousarray(rpy), np.asarray(p_BT, dtype=float), tip)
+        tip += p
         d = tip - tip[0]
         d = d - np.outer(d @ n_W, n_W)
         out["tip_slip_m"] = float(np.sqrt(np.sum(d * d, axis=1)).max())
