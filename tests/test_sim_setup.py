@@ -25,3 +25,21 @@ def test_phase_too_short_for_its_plate_travel_is_an_error():
 def test_plate_move_in_a_navigation_phase_is_an_error():
     with pytest.raises(ComshiftInputError, match="the plate moves only in interaction"):
         resolve(load_scenario("scenario1-fast-v1"), sets={"phases.0.plate_target_m": 0.1})
+
+
+def test_resolve_takes_a_bundled_scenario_name():
+    by_name = resolve("push", sets={"wall.friction": 0.4})
+    by_object = resolve(load_scenario("push"), sets={"wall.friction": 0.4})
+    assert by_name.scenario == by_object.scenario
+    assert by_name.scenario.wall.friction == 0.4
+    assert by_name.plant_params == by_object.plant_params
+    assert by_name.controller_params == by_object.controller_params
+
+
+def test_resolve_unknown_scenario_name_is_one_line_with_a_hint():
+    hint = r"unknown scenario 'pusj'.*did you mean 'push'\?"
+    with pytest.raises(ComshiftInputError, match=hint) as exc:
+        resolve("pusj")
+    assert "\n" not in str(exc.value)
+    with pytest.raises(ComshiftInputError, match=r"scenario must be a Scenario.*not a int"):
+        resolve(42)  # type: ignore[arg-type]

@@ -30,9 +30,12 @@ def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
     path = Path(name_or_path)
     if path.suffix in {".yaml", ".yml"} or path.exists():
         return read_yaml(path), str(path)
+    from comshift.params.load import did_you_mean
+
+    names = library_names()
     raise ComshiftInputError(
-        f"unknown scenario '{name_or_path}': not a bundled name ({', '.join(library_names())}) "
-        "nor a YAML file"
+        f"unknown scenario '{name_or_path}': not a bundled name ({', '.join(names)}) "
+        f"nor a YAML file{did_you_mean(name_or_path, names)}"
     )
 
 

@@ -20,6 +20,7 @@ from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import PlatformParams, load_params, with_overrides
 from comshift.scenarios.keys import apply_transform, concrete_sets, with_sets
+from comshift.scenarios.load import load_scenario
 from comshift.scenarios.schema import Scenario
 from comshift.sim.engines import ENGINES
 from comshift.sim.phases import wall_of
@@ -62,7 +63,7 @@ class RunSetup:
 
 
 def resolve(
-    scenario: Scenario,
+    scenario: Scenario | str | Path,
     *,
     params_file: str | Path | None = None,
     sets: Mapping[str, Any] | None = None,
@@ -74,7 +75,8 @@ def resolve(
     """Build the plant's and the controller's parameter copies for a scenario.
 
     Args:
-        scenario: the scenario.
+        scenario: the scenario, or a bundled scenario's name or a scenario YAML file's path
+            (loaded with :func:`~comshift.scenarios.load.load_scenario`: ``resolve("push")``).
         params_file: platform parameter YAML (partial, over the bundled default) or None.
         sets: keys of :mod:`comshift.scenarios.keys` and their values: scenario keys
             (``phases.hold.dp_m``), parameter keys (``params.X`` both copies, ``plant.X`` or
@@ -93,8 +95,14 @@ def resolve(
     ``plant`` or ``controller`` (one copy), then ``sets``.
 
     Raises:
-        ComshiftInputError: an unknown engine, a bad key or an invalid value.
+        ComshiftInputError: an unknown scenario name, an unknown engine, a bad key or an
+            invalid value.
     """
+    if isinstance(scenario, str | Path):
+        scenario = load_scenario(str(scenario))
+    elif not isinstance(scenario, Scenario):
+        raise ComshiftInputError(f"resolve: scenario must be a Scenario, a bundled scenario's "
+                                 f"name or a YAML path, not a {type(scenario).__name__}")
     if engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
