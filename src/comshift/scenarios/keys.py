@@ -5,7 +5,8 @@
 library accept the same keys:
 
 * **scenario keys**: dotted paths into the scenario (``phases.4.dp_m``, ``wall.friction``); a
-  phase may be named instead of numbered (``phases.hold.dp_m``);
+  phase may be named instead of numbered (``phases.hold.dp_m``), its name may hold dots
+  (``phases.plate_to_0.18.duration_s``: the longest known phase name is matched first);
 * **parameter keys**: ``params.X`` (both parameter copies), ``plant.X`` or ``controller.X`` (one
   copy: model error), X a dotted path of the parameter file (``rotor.omega_max_rad_s``); a
   bare X (``rotor.thrust_max_n``) means ``params.X``; a vector element is named by its index
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from comshift.errors import ComshiftInputError
-from comshift.scenarios.load import set_path
+from comshift.scenarios.load import name_or_index, set_path
 from comshift.scenarios.schema import Scenario
 
 #: Heads of parameter keys: both copies, the plant's, the controller's.
@@ -122,6 +123,9 @@ def _param_sections() -> tuple[str, ...]:
 def concrete_key(key: str, scn: Scenario) -> str:
     """``key`` with a phase name replaced by its index (``phases.hold.dp_m`` -> ``phases.4.dp_m``).
 
+    Phase names may hold dots: ``phases.plate_to_0.18.duration_s`` -> ``phases.3.duration_s``
+    (the longest known phase name is matched first, :func:`~comshift.scenarios.load.name_or_index`).
+
     A bare parameter key (``rotor.thrust_max_n``, ``control.K_p.0``: its first part a section of
     the parameter file that no scenario field shares) means both copies: ``params.`` is put in
     front.
@@ -142,14 +146,15 @@ def concrete_key(key: str, scn: Scenario) -> str:
             f"({', '.join(Scenario.model_fields)}); parameter keys start with params., plant. or "
             f"controller.{did_you_mean(key, known)}"
         )
-    if parts[0] == "phases" and len(parts) > 1 and not parts[1].isdigit():
+    if parts[0] == "phases" and len(parts) > 1:
         names = [p.name for p in scn.phases]
-        if parts[1] not in names:
+        index, used = name_or_index(parts[1:], names)
+        if index is None:
             raise ComshiftInputError(
                 f"'{key}': scenario '{scn.name}' has no phase '{parts[1]}' "
                 f"(phases: {', '.join(names)})"
             )
-        parts[1] = str(names.index(parts[1]))
+        parts[1 : 1 + used] = [str(index)]
     return ".".join(parts)
 
 

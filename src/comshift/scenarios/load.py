@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -39,14 +40,45 @@ def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
     )
 
 
-def _list_index(node: list[Any], part: str, where: str, key: str) -> int:
-    """The index ``part`` names in ``node``: a number, or the ``name`` of one of its mappings."""
-    names = [x.get("name") for x in node if isinstance(x, dict)]
-    if part.isdigit() and int(part) < len(node):
-        return int(part)
-    if not part.isdigit() and part in names:
-        return names.index(part)
-    head = where.rsplit(".", 1)[0] if "." in where else where
+def match_name(parts: Sequence[str], names: Sequence[Any]) -> int:
+    """How many leading ``parts`` of a dotted key make the longest of ``names`` (0: none).
+
+    A name may itself hold dots (the phase ``plate_to_0.18``): ``["plate_to_0", "18",
+    "duration_s"]`` matches it with 2 parts. The longest known name is tried first, so of the
+    names ``plate`` and ``plate.fast`` the key ``plate.fast.dp_m`` picks ``plate.fast``.
+    Entries of ``names`` that are not strings are ignored.
+    """
+    known = {n for n in names if isinstance(n, str)}
+    for k in range(len(parts), 0, -1):
+        if ".".join(parts[:k]) in known:
+            return k
+    return 0
+
+
+def name_or_index(parts: Sequence[str], names: Sequence[Any]) -> tuple[int | None, int]:
+    """(index into ``names``, parts used) of the entry that the leading ``parts`` address.
+
+    A first part that is a whole number is an index (one part), unless a name of two or more
+    parts starts with it (``0.5.dp_m`` with a phase named ``0.5``); otherwise the longest
+    matching name (:func:`match_name`). (None, 0) when nothing matches.
+    """
+    k = match_name(parts, names)
+    if parts and parts[0].isdigit() and k <= 1:
+        return int(parts[0]), 1
+    if k:
+        return list(names).index(".".join(parts[:k])), k
+    return None, 0
+
+
+def _list_index(node: list[Any], parts: list[str], i: int, key: str) -> tuple[int, int]:
+    """(index, parts used) that ``parts[i:]`` name in ``node``: a number or a ``name``."""
+    names = [x.get("name") if isinstance(x, dict) else None for x in node]
+    index, used = name_or_index(parts[i:], names)
+    where = ".".join(parts[: i + max(used, 1)])
+    if index is not None and index < len(node):
+        return index, used
+    part = parts[i]
+    head = ".".join(parts[:i]) if i else where
     if not part.isdigit() and any(isinstance(n, str) for n in names):
         known = ", ".join(str(n) for n in names)
         what = "phase" if head.endswith("phases") else "entry"
@@ -58,22 +90,27 @@ def _list_index(node: list[Any], part: str, where: str, key: str) -> int:
 def set_path(data: Any, key: str, value: Any) -> None:
     """Set ``data`` at dotted ``key`` in place; integers or ``name`` values index lists.
 
-    ``phases.2.dp_m`` and ``phases.hold.dp_m`` (the phase named ``hold``) both work; an unknown
-    name is reported as an unknown phase, with the names there.
+    ``phases.2.dp_m`` and ``phases.hold.dp_m`` (the phase named ``hold``) both work, and so do
+    names with dots (``phases.plate_to_0.18.duration_s``: the longest known name first, see
+    :func:`name_or_index`); an unknown name is reported as an unknown phase, with the names
+    there.
     """
     parts = key.split(".")
     node = data
-    for i, part in enumerate(parts):
-        last = i == len(parts) - 1
-        where = ".".join(parts[: i + 1])
+    i = 0
+    while i < len(parts):
+        part = parts[i]
         if isinstance(node, list):
-            i = _list_index(node, part, where, key)
-            if last:
-                node[i] = value
+            index, used = _list_index(node, parts, i, key)
+            i += used
+            if i == len(parts):
+                node[index] = value
             else:
-                node = node[i]
-        elif isinstance(node, dict):
-            if last:
+                node = node[index]
+            continue
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, dict):
+            if i == len(parts) - 1:
                 node[part] = value
             else:
                 if part not in node or node[part] is None:
@@ -81,6 +118,7 @@ def set_path(data: Any, key: str, value: Any) -> None:
                 node = node[part]
         else:
             raise ComshiftInputError(f"'{where}' in '{key}': cannot index a {type(node).__name__}")
+        i += 1
 
 
 def load_scenario(name_or_path: str, sets: dict[str, Any] | None = None) -> Scenario:
