@@ -137,3 +137,32 @@ def texts_outside(fig) -> list[str]:
     if tb.x0 < -tol or tb.y0 < -tol or tb.x1 > w + tol or tb.y1 > h + tol:
         return [f"drawn extent {tb.bounds} beyond the {w} x {h} in figure"]
     return []
+
+
+def break_savefig(monkeypatch) -> list:
+    """Make every ``Figure.savefig`` write a few bytes to its target, then fail (a full disk).
+
+    Returns the list of paths it was asked to write to.
+    """
+    from matplotlib.figure import Figure
+
+    asked: list = []
+
+    def broken(self, fname, *a, **k):
+        asked.append(str(fname))
+        with open(fname, "wb") as f:
+            f.write(b"\x89PNG partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    return asked
+
+
+def assert_kept_whole(path, old: bytes, asked: list) -> None:
+    """``path`` still holds ``old``, savefig wrote elsewhere, and no temporary file is left."""
+    from pathlib import Path
+
+    path = Path(path)
+    assert asked and all(Path(a) != path for a in asked)  # never written in place
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]

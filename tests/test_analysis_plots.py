@@ -59,3 +59,15 @@ def test_envelope_names_the_binding_limit_and_draws_the_tilt(figs, tmp_path):
                                          if pt.feasible))
     assert p.name in top.get_title()
     assert axis_label_problems(fig) == [] and texts_outside(fig) == []
+
+
+def test_a_failed_save_leaves_the_previous_figure_whole(tmp_path, monkeypatch):
+    from conftest import assert_kept_whole, break_savefig
+
+    path = tmp_path / "w.png"
+    ap.plot_wrench(wrench_analysis(30.0, 27.0, 0.27, 41), path)
+    old = path.read_bytes()
+    asked = break_savefig(monkeypatch)
+    with pytest.raises(OSError, match="No space left"):
+        ap.plot_wrench(wrench_analysis(30.0, 20.0, 0.27, 41), path)
+    assert_kept_whole(path, old, asked)

@@ -229,3 +229,20 @@ def test_mujoco_pinned_tip_desired_angles_have_no_yaw_threshold():
     meas = st.linearise(PARAMS, st.StabilityCase(push_N=25.0, engine="mujoco",
                                                  projection="measured"))
     assert meas.growth("yaw") > 0
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_a_failed_plot_save_leaves_the_previous_figure_whole(tmp_path, monkeypatch):
+    from conftest import assert_kept_whole, break_savefig
+
+    # a result with nothing linearised (every force stopped) still draws its axes
+    res = st.StabilityAnalysis(load_params(), st.StabilityCase(), (5.0, 10.0), [None, None],
+                               {m: None for m in st.MODES}, [])
+    path = tmp_path / "stability.png"
+    st.plot_stability(res, str(path))
+    old = path.read_bytes()
+    assert old.startswith(b"\x89PNG")
+    asked = break_savefig(monkeypatch)
+    with pytest.raises(OSError, match="No space left"):
+        st.plot_stability(res, str(path))
+    assert_kept_whole(path, old, asked)

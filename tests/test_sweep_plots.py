@@ -94,3 +94,23 @@ def test_luminance_of_black_white_and_primaries():
     assert sp.relative_luminance((0, 0, 0)) == 0.0
     assert sp.relative_luminance((1, 1, 1)) == pytest.approx(1.0)
     assert sp.relative_luminance((0, 1, 0)) == pytest.approx(0.7152)
+
+
+def test_a_failed_save_leaves_the_previous_plot_whole(tmp_path, monkeypatch):
+    from conftest import assert_kept_whole, break_savefig
+
+    monkeypatch.setattr(sp, "envelope_depths", lambda *a, **k: None)
+    monkeypatch.setattr(sp, "platform_name", lambda defn: "test-rig")
+    t, defn = table()
+    for name, draw in (("map.png", lambda p: sp.plot_map(t, defn, "plate", "dp", p)),
+                       ("lines.png", lambda p: sp.plot_lines(t, defn, "dp", "plate", p))):
+        out = tmp_path / name.split(".")[0]
+        out.mkdir()
+        draw(out / name)  # a good plot first
+        old = (out / name).read_bytes()
+        assert old.startswith(b"\x89PNG")
+        with monkeypatch.context() as m:
+            asked = break_savefig(m)
+            with pytest.raises(OSError, match="No space left"):
+                draw(out / name)
+        assert_kept_whole(out / name, old, asked)

@@ -27,9 +27,15 @@ def _figure(width_in: float = 6.4, height_in: float = 4.2) -> tuple[Figure, Axes
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` as PNG and return the path."""
+    """Write ``fig`` to ``path`` as PNG and return the path.
+
+    Atomic (:func:`~comshift.sim.summary.atomic_write`): the old file or the new one, never a
+    part of either.
+    """
+    from comshift.sim.summary import atomic_write
+
     p = Path(path)
-    fig.savefig(p, format="png", dpi=120)
+    atomic_write(p, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
     return p
 
 

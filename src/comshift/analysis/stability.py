@@ -1087,7 +1087,7 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
 
     Args:
         res: from :func:`analyse`.
-        path: PNG file to write.
+        path: PNG file to write (atomically: the old file or the new one, never a part).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -1133,4 +1133,6 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
         ax.set_xlabel(units.get(name, name))
         ax.set_ylabel("critical force [N]")
         ax.legend(fontsize=7)
-    fig.savefig(path, format="png", dpi=120)
+    from comshift.sim.summary import atomic_write
+
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))

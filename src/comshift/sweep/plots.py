@@ -14,7 +14,8 @@ K_x dp reaches it.
 heat-map axis; the success rate is drawn as markers joined by horizontal steps (no diagonals
 between values that were never measured). Axis labels carry units (:func:`axis_label`), titles
 name the platform. Cell numbers are black or white by the cell colour's luminance. No pyplot state
-is touched: each figure has its own Agg canvas.
+is touched: each figure has its own Agg canvas. Both files are written atomically
+(:func:`comshift.sim.summary.atomic_write`): a failure while saving leaves the old file whole.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
 from comshift.errors import ComshiftInputError
+from comshift.sim.summary import atomic_write
 from comshift.sweep.spec import SweepDef
 from comshift.sweep.verdict import COLORS, VERDICTS, modal_verdict
 
@@ -335,7 +337,7 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
     if note:
         extra.append(note)
     fig.suptitle(_title(defn) + ("\n" + "; ".join(extra) if extra else ""), fontsize=10)
-    fig.savefig(path, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
     return path
 
 
@@ -410,7 +412,7 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         a2.set_title(f"curves offset by up to \u00b1{spread / 2:.3f} to stay visible",
                      loc="right", fontsize=7, color="0.4")
     fig.suptitle(_title(defn), fontsize=10)
-    fig.savefig(path, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
     return path
 
 
