@@ -254,11 +254,19 @@ class Fleet:
                 self._fill_noise(noise, ls[:, LS.done] == 0.0)
         return time.perf_counter() - t0
 
-    def _run_mujoco(self, n_ctrl: int, logs: np.ndarray) -> float:
+    def mujoco_batch(self, logs: np.ndarray) -> MujocoBatch:
+        """The :class:`MujocoBatch` of this fleet's vehicles at their current rows (MuJoCo).
+
+        Args:
+            logs: (N, n_ctrl, LOG.size) logs, or (N, 1, LOG.size) when not recording.
+        """
         m = self.n_sub * sn.noise_per_step(self.vehs[0, lp.V_SC:lp.V_SS])
-        batch = MujocoBatch(self.vehs, self.table, self._mj_models, self._mj_states, self.rngs,
-                            self._fix_allocations, logs, noise_size=2 * m,
-                            friction=self._friction)
+        return MujocoBatch(self.vehs, self.table, self._mj_models, self._mj_states, self.rngs,
+                           self._fix_allocations, logs, noise_size=2 * m,
+                           friction=self._friction)
+
+    def _run_mujoco(self, n_ctrl: int, logs: np.ndarray) -> float:
+        batch = self.mujoco_batch(logs)
         t0 = time.perf_counter()
         batch.advance(np.full(self.n, n_ctrl, dtype=np.int64))
         return time.perf_counter() - t0
