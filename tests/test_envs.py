@@ -279,16 +279,24 @@ def test_vector_env_equals_single_envs_step_for_step():
         np.testing.assert_array_equal(np.array(got[i]), np.array(want))
 
 
-def test_render_gives_an_rgb_frame():
+@pytest.mark.parametrize(("scenario", "engine"), [("hover", "reference"),
+                                                 ("push_map", "reference"),
+                                                 ("push_map", "mujoco")])
+def test_render_gives_an_rgb_frame_of_the_video_camera(scenario, engine):
     from comshift.sim.video import gl_unavailable_reason
 
     reason = gl_unavailable_reason()
     if reason is not None:
         pytest.skip(reason)
-    env = ComshiftEnv("hover", "residual", render_mode="rgb_array")
+    env = ComshiftEnv(scenario, "residual", engine=engine, render_mode="rgb_array", periods=50)
     env.reset(seed=0)
+    env.step(np.zeros(4))
     frame = env.render()
-    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    # the side camera centres the vehicle: the middle of the frame differs from the corners
+    mid = frame[80:160, 100:220].astype(float).mean(axis=(0, 1))
+    corner = frame[:40, :40].astype(float).mean(axis=(0, 1))
+    assert np.abs(mid - corner).max() > 5.0
     env.close()
 
 

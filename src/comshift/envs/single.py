@@ -59,9 +59,6 @@ class ComshiftEnv(gym.Env):
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
-    #: Tracking camera of :meth:`render`: distance [m], azimuth [deg], elevation [deg] (from
-    #: the vehicle's side of the wall, which faces -x_W).
-    camera: ClassVar[tuple[float, float, float]] = (2.5, -60.0, -20.0)
 
     def __init__(self, scenario: str = "push_map", action: str = "high", *,
                  engine: str = "reference", periods: int = core.STEP_PERIODS,
@@ -120,10 +117,13 @@ class ComshiftEnv(gym.Env):
                 self._info(rows))
 
     def render(self) -> np.ndarray | None:
-        """An RGB frame (H, W, 3) of the vehicle through ``mujoco.Renderer``.
+        """An RGB frame (240, 320, 3) of the vehicle through ``mujoco.Renderer``.
 
-        Needs an OpenGL back end (``MUJOCO_GL=egl`` or ``osmesa``). On the reference plant
-        the MuJoCo model is posed at the true state (body pose, tilt, plate).
+        The camera is the one of ``comshift simulate --video``
+        (:func:`comshift.sim.video.plant_camera`: from the side, along the wall's surface,
+        following the vehicle). Needs an OpenGL back end (``MUJOCO_GL=egl`` or ``osmesa``).
+        On the reference plant the MuJoCo model is posed at the true state (body pose, tilt,
+        plate).
         """
         if self.render_mode != "rgb_array" or self._veh is None:
             return None
@@ -144,13 +144,20 @@ class ComshiftEnv(gym.Env):
             wall = wall_of(setup.scenario) if setup.scenario.wall.enabled else None
             plant = MujocoPlant(contact_params(setup), 1.0 / setup.scenario.physics_rate_hz,
                                 init, wall)
+        from comshift.sim.video import VISUAL_GROUPS, plant_camera
+
         if self._renderer is None:
             self._renderer = mujoco.Renderer(plant.model, 240, 320)
+        pose = plant_camera(plant.model, plant.data, plant.params.tip_x_m)
         cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = plant.model.body("airframe").id
-        cam.distance, cam.azimuth, cam.elevation = self.camera
-        self._renderer.update_scene(plant.data, cam)
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = pose.lookat
+        cam.distance, cam.azimuth, cam.elevation = (pose.distance_m, pose.azimuth_deg,
+                                                    pose.elevation_deg)
+        opt = mujoco.MjvOption()
+        opt.geomgroup[:] = 0
+        opt.geomgroup[list(VISUAL_GROUPS)] = 1
+        self._renderer.update_scene(plant.data, cam, opt)
         return self._renderer.render()
 
     def close(self) -> None:
