@@ -53,11 +53,11 @@ def test_gym_bench_rows():
     import pytest
 
     pytest.importorskip("gymnasium")
-    rows = bench.bench_gym((1, 3), {1: 0.2, 3: 0.1})
-    assert [r["n"] for r in rows] == [1, 3]
-    assert [r["steps"] for r in rows] == [2, 1]  # 0.1 s per environment step
-    for r in rows:
-        assert r["complete_fraction"] == 1.0
-        assert r["vehicle_steps_per_s"] == pytest.approx(100 * r["env_steps_per_s"])
-    (mj,) = bench.bench_gym_mujoco(0.2)
-    assert mj["n"] == 1 and mj["steps"] == 2 and mj["complete_fraction"] == 1.0
+    for engine in ("reference", "mujoco"):
+        rows = bench.bench_gym(engine, (1, 3), {1: 0.2, 3: 0.1})
+        assert [r["n"] for r in rows] == [1, 3]
+        assert [r["steps"] for r in rows] == [2, 1]  # 0.1 s per environment step
+        for r in rows:
+            assert r["complete_fraction"] == 1.0
+            # 25 control periods of 4 physics steps per environment step
+            assert r["vehicle_steps_per_s"] == pytest.approx(100 * r["env_steps_per_s"])

@@ -30,12 +30,12 @@
 ``gym``
     The vector environment (:class:`comshift.envs.vector.ComshiftVectorEnv`, ``high`` actions
     holding the batch scenario's dp = 0.4 m, 25 control periods per environment step) on the
-    same scenario and sizes as ``batch.reference``, timed in the same run: ``reference``, a
-    list of ``{"n", "env_steps_per_s", "vehicle_steps_per_s", "steps", "reset_s",
-    "complete_fraction"}`` (``reset_s``: the wall time of the first ``reset``, not in the
-    rates); ``mujoco``, the same for one single environment on MuJoCo (N = 1; the vector
-    environment runs the reference plant only); None without Gymnasium
-    (``pip install 'comshift[gym]'``).
+    same scenario, sizes and simulated times as ``batch``, timed in the same run:
+    ``reference`` and ``mujoco``, each a list of ``{"n", "env_steps_per_s",
+    "vehicle_steps_per_s", "steps", "reset_s", "complete_fraction"}`` (``reset_s``: the wall
+    time of the first ``reset``, not in the rates; the vehicles carry no per-vehicle
+    variations here, unlike the batch's); None without Gymnasium
+    (``pip install 'comshift[gym]'``). An environment step of N vehicles is N env-steps.
 ``targets``
     Each target of the speed issue: ``value``, ``target``, ``met``.
 ``machine``
@@ -232,8 +232,14 @@ def bench_batch(engine: str, sizes: tuple[int, ...], sim_s: dict[int, float]) ->
     return rows
 
 
-def bench_gym(sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict] | None:
+def bench_gym(engine: str, sizes: tuple[int, ...],
+              sim_s: dict[int, float]) -> list[dict] | None:
     """Throughput of the vector environment at each N (see ``gym`` in the module docstring).
+
+    Args:
+        engine: ``reference`` or ``mujoco``.
+        sizes: the numbers of vehicles N.
+        sim_s: simulated time [s] timed per N (at least one environment step).
 
     Returns:
         One row per N, or None when Gymnasium is not installed.
@@ -245,14 +251,14 @@ def bench_gym(sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict] | N
     from comshift.sim.run import control_rate
     from comshift.sim.setup import resolve
 
-    rate, n_sub = control_rate(resolve(batch_scenario(1.0), engine="reference"))
+    rate, n_sub = control_rate(resolve(batch_scenario(1.0), engine=engine))
     rows = []
     for n in sizes:
-        venv = ComshiftVectorEnv(n, batch_scenario(1.0), "high")
+        venv = ComshiftVectorEnv(1, batch_scenario(1.0), "high", engine=engine)
         h = venv.task.periods / rate  # one environment step [s]
         steps = max(1, round(sim_s[n] / h))
-        # a warm-up step (loads the kernel), then the timed ones, all before the scenario ends
-        venv = ComshiftVectorEnv(n, batch_scenario((steps + 2) * h), "high")
+        # a warm-up step (loads the kernels), then the timed ones, all before the scenario ends
+        venv = ComshiftVectorEnv(n, batch_scenario((steps + 2) * h), "high", engine=engine)
         t0 = time.perf_counter()
         venv.reset(seed=n)
         reset_s = time.perf_counter() - t0
@@ -266,41 +272,8 @@ def bench_gym(sizes: tuple[int, ...], sim_s: dict[int, float]) -> list[dict] | N
                      "vehicle_steps_per_s": n * steps * venv.task.periods * n_sub / wall,
                      "steps": steps, "reset_s": reset_s,
                      "complete_fraction": float(np.mean(info["outcome"] == "complete"))})
+        del venv
     return rows
-
-
-def bench_gym_mujoco(sim_s: float) -> list[dict] | None:
-    """One single environment on MuJoCo (no vector environment there): a one-row ``gym`` list.
-
-    Returns:
-        ``[{"n": 1, "env_steps_per_s", "vehicle_steps_per_s", "steps", "reset_s",
-        "complete_fraction"}]``, or None when Gymnasium is not installed.
-    """
-    try:
-        from comshift.envs.single import ComshiftEnv
-    except ImportError:
-        return None
-    from comshift.sim.run import control_rate
-    from comshift.sim.setup import resolve
-
-    rate, n_sub = control_rate(resolve(batch_scenario(1.0), engine="mujoco"))
-    periods = 25
-    h = periods / rate
-    steps = max(1, round(sim_s / h))
-    env = ComshiftEnv(batch_scenario((steps + 2) * h), "high", engine="mujoco",
-                      periods=periods, record=False)
-    t0 = time.perf_counter()
-    env.reset(seed=0)
-    reset_s = time.perf_counter() - t0
-    act = np.array([0.4, 0.0])
-    env.step(act)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        info = env.step(act)[4]
-    wall = time.perf_counter() - t0
-    return [{"n": 1, "env_steps_per_s": steps / wall,
-             "vehicle_steps_per_s": steps * periods * n_sub / wall, "steps": steps,
-             "reset_s": reset_s, "complete_fraction": float(info["outcome"] == "complete")}]
 
 
 def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
@@ -325,8 +298,8 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
         mj_s = {1: 2.0, 100: 1.0, 1000: 0.5, 10000: 0.2}
     out["batch"] = {"reference": bench_batch("reference", ref_sizes, ref_s),
                     "mujoco": bench_batch("mujoco", mj_sizes, mj_s)}
-    out["gym"] = {"reference": bench_gym(ref_sizes, ref_s),
-                  "mujoco": bench_gym_mujoco(mj_s[1])}
+    out["gym"] = {"reference": bench_gym("reference", ref_sizes, ref_s),
+                  "mujoco": bench_gym("mujoco", mj_sizes, mj_s)}
     out["targets"] = targets(out)
     return out
 

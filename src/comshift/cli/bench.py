@@ -48,11 +48,20 @@ def _bench(args: argparse.Namespace) -> int:
                          r["complete_fraction"]))
     print(format_table(["batch", "N", "vehicle_steps_per_s", "sim_time_s", "complete"], rows))
     if out["gym"]["reference"] is not None:
-        rows = [(engine, r["n"], f"{r['env_steps_per_s']:.3g}",
-                 f"{r['vehicle_steps_per_s']:.3g}", r["steps"], f"{r['reset_s']:.2f}")
-                for engine in ("reference", "mujoco") for r in out["gym"][engine] or []]
+        rows = []
+        for engine in ("reference", "mujoco"):
+            batch = {r["n"]: r["vehicle_steps_per_s"] for r in out["batch"][engine]}
+            for r in out["gym"][engine] or []:
+                raw = batch.get(r["n"])
+                rows.append((engine, r["n"], f"{r['env_steps_per_s']:.3g}",
+                             f"{r['vehicle_steps_per_s']:.3g}",
+                             f"{raw:.3g}" if raw else "-",
+                             f"{r['vehicle_steps_per_s'] / raw:.2f}" if raw else "-",
+                             r["steps"], f"{r['reset_s']:.2f}"))
         print(format_table(["vector env", "N", "env_steps_per_s", "vehicle_steps_per_s",
-                            "steps", "reset_s"], rows))
+                            "batch vehicle_steps_per_s", "vs batch", "steps", "reset_s"], rows))
+        if out["machine"]["quick"]:
+            print("(--quick: N stops at 1,000 on both plants; the full run adds N = 10,000)")
     rows = [(k, f"{v['value']:.4g}" if v["value"] is not None else "-", v["target"],
              {True: "met", False: "MISSED", None: "not measured"}[v["met"]])
             for k, v in out["targets"].items()]
