@@ -83,3 +83,21 @@ def test_mujoco_vector_env_refuses_a_model_of_another_layout():
     with pytest.raises(ComshiftInputError, match="layout"):
         venv.reset(options={"mask": np.array([True, False]),
                             "sets": {"params.foam.patch_span_m": 0.04}})
+
+
+def test_mujoco_vector_env_hands_saturated_steps_to_the_bounded_allocator_as_single_envs():
+    """4.2 N rotors barely hold the 30.6 N vehicle: the wrench residual saturates them and the
+    bounded allocator (SciPy, in Python between kernel calls) runs for the batch's vehicles."""
+    kw = {**KW, "sets": {**TINY, "allocator": "bounded", "thrust_max": 4.2}, "draws": (),
+          "residual": "wrench"}
+    n, steps = 2, 6
+    venv = ComshiftVectorEnv(n, **kw)
+    handed = []
+    fix = venv._fix
+    venv._fix = lambda ids: (handed.append(len(ids)), fix(ids))
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 5))
+    got = _vector_run(venv, 3, actions)
+    assert sum(handed) > 50
+    for i in range(n):
+        np.testing.assert_array_equal(got[i], np.array(_single_run(3 + i, kw, actions[:, i],
+                                                                   steps)))
