@@ -145,9 +145,10 @@ class Fleet:
         Each vehicle i gets, drawn from ``default_rng(seed)``: the controller gains K_p, D,
         K_R, K_w, K_I scaled by factors in [1 - spread, 1 + spread] (per component); on the
         reference plant the wall stiffness, damping and friction scaled likewise, on MuJoCo the
-        tip-wall friction; and the noise seed ``setup.seed + i``. The same vehicle built through
-        :meth:`from_setups` with these values as overrides (:func:`perturbed_setup`) runs
-        identically (tested).
+        tip-wall friction (on the tip or every corner of a patch, and the wall:
+        :func:`friction_geoms`); and the noise seed ``setup.seed + i``. The same vehicle built
+        through :meth:`from_setups` with these values as overrides (:func:`perturbed_setup`)
+        runs identically (tested).
 
         Args:
             setup: the base setup.
