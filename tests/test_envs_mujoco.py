@@ -83,6 +83,9 @@ def test_mujoco_vector_env_refuses_a_model_of_another_layout():
     with pytest.raises(ComshiftInputError, match="layout"):
         venv.reset(options={"mask": np.array([True, False]),
                             "sets": {"params.foam.patch_span_m": 0.04}})
+    # one rollout steps every simulation n_sub times: a 2 kHz vehicle cannot join 1 kHz ones
+    with pytest.raises(ComshiftInputError, match="n_sub"):
+        venv.reset(options={"mask": np.array([False, True]), "sets": {"physics_rate_hz": 2000.0}})
 
 
 def test_mujoco_vector_env_hands_saturated_steps_to_the_bounded_allocator_as_single_envs():

@@ -10,8 +10,9 @@ in the fleet kernels of :mod:`comshift.sim.fleet`, not N Python environments:
   it: per control period the compiled controllers of all vehicles, one ``Batch.rollout`` of the
   N simulations on MuJoCo's thread pool, the compiled sensors and monitor. Every vehicle has
   its own ``MjModel`` (draws of masses, friction, thrust ... change the model; episodes
-  without draws share one), all of one MjData layout: a draw that changes the layout (a
-  contact patch appearing, ``params.foam.patch_span_m`` from 0) is refused.
+  without draws share one), all of one MjData layout and one number of physics steps per
+  control period: a draw or set that changes either (a contact patch appearing,
+  ``params.foam.patch_span_m`` from 0; ``physics_rate_hz``) is refused.
 
 Each vehicle has its own parameters, draws and sensor-noise generator; environment i seeded
 ``s + i`` (``reset(seed=s)``) is the single environment
@@ -177,14 +178,15 @@ class ComshiftVectorEnv(VectorEnv):
         self.vehs[i, :veh.row.size] = veh.row
         self._vehicles[i] = veh
         if self.task.engine == "mujoco":
-            shape = layout(veh.plant.model)
+            shape = (*layout(veh.plant.model), veh.n_sub)
             if self._layout is None:
                 self._layout = shape
             if shape != self._layout:
                 raise ComshiftInputError(
                     f"draws {', '.join(d.text for d in self.task.draws) or 'none'}: the "
-                    f"vehicles' MuJoCo models differ in layout (nq, nv, na, nu, nsensordata "
-                    f"{shape}); one mujoco.batch needs one (fix the draw that changes it)")
+                    f"vehicles' MuJoCo models differ in layout or physics steps per period (nq, "
+                    f"nv, na, nu, nsensordata, n_sub {shape} against {self._layout}); one "
+                    "mujoco.batch rollout needs one (fix the draw or set that changes it)")
             if self._mj is not None:  # a later episode: into the running batch
                 self._mj.rngs[i] = veh.rng
                 self._mj.load(i, mj_state(veh.plant), veh.plant.model)
