@@ -210,6 +210,31 @@ def test_wrench_residual_body_z_force_lifts_the_hover_by_df_over_k():
         assert info["p_WB"][2] - 1.0 == pytest.approx(2.0 * a1 / k_z, abs=1.5e-3)
 
 
+def test_wrench_residual_roll_torque_tilts_and_shifts_the_hover():
+    """The roll channel has no integral (K_I,x = 0): a torque residual dG about x_B is held by
+    K_R,x e_R,x = dG. The thrust then leans by that angle unless the set point's roll leans
+    back, which the impedance asks for at K_y e_y = -m g sin(e_R,x): the vehicle hovers level,
+    displaced along -y_W for a positive dG (a torque about y_B or z_B would do neither)."""
+    sets = {"phases.hover_nav.duration_s": 1.0, "phases.hover_int.duration_s": 6.0}
+    for a2 in (-1.0, 1.0):
+        env = ComshiftEnv("hover", "residual", residual="wrench", sets=sets, periods=250,
+                          residual_torque_nm=0.2)
+        env.reset(seed=1)
+        while True:
+            _, _, te, tr, info = env.step(np.array([0.0, 0.0, a2, 0.0, 0.0]))
+            if te or tr:
+                break
+        assert tr and info["outcome"] == "complete"
+        cc = env.unwrapped._veh.part("cc", CONFIG.size)
+        ix = CONFIG.ix
+        e_r = 0.2 * a2 / cc[ix.K_R]
+        log = env.log()
+        assert log.e_R_x_rad.to_numpy()[-250:].mean() == pytest.approx(e_r, rel=0.03)
+        assert abs(log.e_R_y_rad.to_numpy()[-250:].mean()) < 0.1 * abs(e_r)
+        e_y = -cc[ix.m] * cc[ix.g] * np.sin(e_r) / cc[ix.K_p + 1]
+        assert info["p_WB"][1] == pytest.approx(e_y, rel=0.05)
+
+
 def test_low_interface_bypasses_the_controller():
     env = ComshiftEnv("hover", "low", periods=5)
     env.reset(seed=0)
