@@ -19,6 +19,7 @@ from comshift.sim.reference import (
     PLANT_STATE,
     InitialState,
     ReferencePlant,
+    contact_point,
     contact_wrench,
     reference_config,
     update_anchors,
@@ -185,6 +186,73 @@ def test_anchor_set_on_touch_dragged_at_slip_and_dropped_off_the_wall():
     np.testing.assert_allclose(ps[S.anchor:S.anchor + 3], [1.005, 0.010 - mu * 15.0 / ks, 1.0])
     put([0.99, 0.0, 1.0])  # off the wall: the anchor is dropped
     assert ps[S.stuck] == 0.0
+
+
+def _tilted_patch_against_the_wall(w_WB_B, v_WB_B=(0.01, -0.02, 0.03)):
+    """A 4-corner patch (s = 4 cm) on a yawed, pitched vehicle, its tip 2 mm inside the wall."""
+    from comshift.sim.contact import contact_points
+
+    p = with_overrides(P, {"foam.patch_span_m": 0.04})
+    wall = Wall(p_W0=(1.0, 0.0, 0.0))
+    pc = reference_config(p, DT, wall, stiffness_n_m=3000.0, damping_ns_m=30.0, friction=0.4)
+    R = rpy_to_R(0.03, -0.05, 0.08)
+    p_WB = np.array([1.002, 0.1, 1.0]) - R @ np.array([p.tip_x_m, 0.0, 0.0])
+    v_B = np.array(v_WB_B, dtype=float)
+    x = BODY.zeros()
+    BODY.pack(x, p_WB=p_WB, q_WB=R_to_quat(R), v_WB_B=v_B, w_WB_B=w_WB_B)
+    return pc, x, R, p_WB, v_B, contact_points(p)
+
+
+def test_contact_point_closed_forms():
+    """Each corner: p_WC = p_WB + R p_BC, delta = n . (p_W0 - p_WC), v_WC = R (v_B + w x p_BC),
+    f_n = (k delta - c n . v_WC) / 4, computed here with NumPy."""
+    w_B = np.array([0.2, -0.4, 0.6])
+    pc, x, R, p_WB, v_B, pts = _tilted_patch_against_the_wall(w_B)
+    n_W = np.array([-1.0, 0.0, 0.0])
+    touching = 0
+    for j, p_BC in enumerate(pts):
+        got = np.array(contact_point(pc, x, R.ravel(), j, 0.25))
+        p_WC = p_WB + R @ p_BC
+        v_WC = R @ (v_B + np.cross(w_B, p_BC))
+        delta = n_W @ (np.array([1.0, 0.0, 0.0]) - p_WC)
+        np.testing.assert_allclose(got[:3], p_WC, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(got[3:6], v_WC, rtol=0, atol=1e-14)
+        assert got[6] == pytest.approx(n_W @ v_WC, abs=1e-14)
+        assert got[7] == pytest.approx(delta, abs=1e-14)
+        assert got[8] == pytest.approx((3000.0 * delta - 30.0 * (n_W @ v_WC)) / 4, abs=1e-11)
+        touching += delta > 0
+    assert 0 < touching < 4  # the pose puts some corners in and some out
+
+
+def test_wrench_and_anchors_agree_on_which_corners_touch():
+    """contact_wrench and update_anchors share one penetration test: a corner pushes exactly
+    when it keeps an anchor: a corner inside the wall but pulled out faster than the foam
+    relaxes (f_n < 0) does neither, nor does one outside whose f_n would be positive."""
+    kinds = set()
+    for w_B, v_B in (([0.0, 0.0, 0.0], [0.01, 0.0, 0.0]), ([0.0, 3.0, 0.0], [0.0, 0.0, 0.0]),
+                     ([0.0, -3.0, 0.0], [0.0, 0.1, 0.0]), ([0.0, 0.0, 0.0], [-0.2, 0.0, 0.0]),
+                     ([4.0, 0.0, 0.0], [-0.05, 0.0, 0.0])):
+        pc, x, R, *_ = _tilted_patch_against_the_wall(np.array(w_B), v_B)
+        for j in range(4):
+            *_, delta, f_n = contact_point(pc, x, R.ravel(), j, 0.25)
+            kinds.add((bool(delta > 0), bool(f_n > 0)))
+        ps = PLANT_STATE.zeros()
+        S = PLANT_STATE.ix
+        ps[S.x:S.x + 13] = x
+        update_anchors(pc, ps, np.zeros(9))
+        stuck = ps[S.stuck:S.stuck + 4].copy()
+        pushing = []
+        for j in range(4):  # one corner at a time: the others moved far out of the wall
+            one = pc.copy()
+            one[PLANT_CONFIG.ix.n_pts] = 1.0
+            one[PLANT_CONFIG.ix.p_BC:PLANT_CONFIG.ix.p_BC + 3] = \
+                pc[PLANT_CONFIG.ix.p_BC + 3 * j:PLANT_CONFIG.ix.p_BC + 3 * j + 3]
+            one[PLANT_CONFIG.ix.k] *= 0.25
+            one[PLANT_CONFIG.ix.c] *= 0.25
+            fn = contact_wrench(one, PLANT_STATE.zeros(), R.ravel(), x, np.zeros(3), np.zeros(3))
+            pushing.append(fn > 0.0)
+        assert list(stuck == 1.0) == pushing, (w_B, v_B)
+    assert kinds == {(True, True), (True, False), (False, True), (False, False)}
 
 
 def test_wall_contact_holds_the_values_the_plant_uses():

@@ -23,7 +23,8 @@ interpreted (:mod:`comshift.jit`):
 Wall contact: a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
 vehicle), touched by the foam's contact points p_BC,j (:func:`contact_points`: the tip
 p_BT = (x_T, 0, 0), or the four corners of a patch of side s around it). Point j at
-``p_WC = p_WB + R_WB p_BC,j`` penetrates by ``delta = n . (p_W0 - p_WC)``; with n points, each
+``p_WC = p_WB + R_WB p_BC,j`` penetrates by ``delta = n . (p_W0 - p_WC)`` (:func:`contact_point`,
+the one place both the wrench and the anchors take it from); with n points, each
 carries 1/n of every stiffness and damping: the foam gives ``f_n = k delta - c (n . v_WC)`` for
 ``delta > 0`` (clipped at 0) and, by default, stick-slip friction: a tangential spring-damper
 ``f_t = -k_s e_t - c_s v_t`` from the point's anchor (where it stuck), capped at ``mu f_n``; after
@@ -264,6 +265,48 @@ def _clamp(x: float, lo: float, hi: float) -> float:
 
 
 @ijit
+def contact_point(pc: np.ndarray, x: np.ndarray, R: np.ndarray, j: int,
+                  share: float) -> tuple[float, ...]:
+    """Contact point j of the foam against the wall: where it is, how deep, how fast, how hard.
+
+    The one penetration computation of the plant (module docstring), used by both
+    :func:`contact_wrench` and :func:`update_anchors`: ``p_WC = p_WB + R_WB p_BC,j``, its
+    penetration ``delta = n . (p_W0 - p_WC)``, its velocity ``v_WC = R_WB (v_WB_B + w_WB_B x
+    p_BC,j)`` and the foam's normal force ``f_n = share (k delta - c n . v_WC)`` (each point
+    carries ``share`` = 1/n_pts of the stiffness and damping; negative when the foam would pull).
+    Scalars only: no allocation.
+
+    Args:
+        pc: :data:`PLANT_CONFIG` row (``p_BC``, ``n_W``, ``p_W0``, ``k``, ``c``, ``n_pts``).
+        x: (13,) rigid-body state (:data:`BODY`).
+        R: (9,) R_WB of ``x``, row-major.
+        j: the point's index, 0 .. n_pts - 1.
+        share: 1 / n_pts [-].
+
+    Returns:
+        9 floats: p_WC (3) in W [m], v_WC (3) in W [m/s], n . v_WC [m/s], delta [m], f_n [N];
+        the point touches where ``delta > 0`` and ``f_n > 0`` (f_n means nothing otherwise).
+    """
+    r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
+    p0 = x[_X.p_WB] + R[0] * r0 + R[1] * r1 + R[2] * r2
+    p1 = x[_X.p_WB + 1] + R[3] * r0 + R[4] * r1 + R[5] * r2
+    p2 = x[_X.p_WB + 2] + R[6] * r0 + R[7] * r1 + R[8] * r2
+    n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
+    delta = n0 * (pc[_C.p_W0] - p0) + n1 * (pc[_C.p_W0 + 1] - p1) + n2 * (pc[_C.p_W0 + 2] - p2)
+    # point velocity v_C_B = v_B + w x p_BC in B, then in W; delta' = -n . v_WC
+    w0, w1, w2 = x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2]
+    b0 = x[_X.v_WB_B] + (w1 * r2 - w2 * r1)
+    b1 = x[_X.v_WB_B + 1] + (w2 * r0 - w0 * r2)
+    b2 = x[_X.v_WB_B + 2] + (w0 * r1 - w1 * r0)
+    v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
+    v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
+    v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
+    vn = n0 * v0 + n1 * v1 + n2 * v2
+    f_n = (pc[_C.k] * delta - pc[_C.c] * vn) * share
+    return p0, p1, p2, v0, v1, v2, vn, delta, f_n
+
+
+@ijit
 def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray, f: np.ndarray,
                    tau: np.ndarray) -> float:
     """Wall force and torque on the vehicle from the foam's contact points (module docstring).
@@ -294,27 +337,10 @@ def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray,
     n_pts = int(pc[_C.n_pts])
     share = 1.0 / n_pts
     n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
-    w0, w1, w2 = x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2]
     f_n_sum = 0.0
     for j in range(n_pts):
-        r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
-        pT0 = x[_X.p_WB] + R[0] * r0 + R[1] * r1 + R[2] * r2
-        pT1 = x[_X.p_WB + 1] + R[3] * r0 + R[4] * r1 + R[5] * r2
-        pT2 = x[_X.p_WB + 2] + R[6] * r0 + R[7] * r1 + R[8] * r2
-        delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
-                 + n2 * (pc[_C.p_W0 + 2] - pT2))
-        if delta <= 0.0:
-            continue
-        # point velocity v_C_B = v_B + w x p_BC in B, then in W; delta' = -n . v_WC
-        b0 = x[_X.v_WB_B] + (w1 * r2 - w2 * r1)
-        b1 = x[_X.v_WB_B + 1] + (w2 * r0 - w0 * r2)
-        b2 = x[_X.v_WB_B + 2] + (w0 * r1 - w1 * r0)
-        v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
-        v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
-        v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
-        vn = n0 * v0 + n1 * v1 + n2 * v2
-        f_n = (pc[_C.k] * delta - pc[_C.c] * vn) * share
-        if f_n <= 0.0:
+        pT0, pT1, pT2, v0, v1, v2, vn, delta, f_n = contact_point(pc, x, R, j, share)
+        if delta <= 0.0 or f_n <= 0.0:
             continue
         t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
         if pc[_C.stick] != 0.0:
@@ -339,6 +365,7 @@ def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray,
         f[1] += fw1
         f[2] += fw2
         # torque about O_B in B: p_BC x (R^T f_W)
+        r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
         fb0 = R[0] * fw0 + R[3] * fw1 + R[6] * fw2
         fb1 = R[1] * fw0 + R[4] * fw1 + R[7] * fw2
         fb2 = R[2] * fw0 + R[5] * fw1 + R[8] * fw2
@@ -369,20 +396,8 @@ def update_anchors(pc: np.ndarray, ps: np.ndarray, R: np.ndarray) -> None:
     n_pts = int(pc[_C.n_pts])
     share = 1.0 / n_pts
     n0, n1, n2 = pc[_C.n_W], pc[_C.n_W + 1], pc[_C.n_W + 2]
-    w0, w1, w2 = x[_X.w_WB_B], x[_X.w_WB_B + 1], x[_X.w_WB_B + 2]
     for j in range(n_pts):
-        r0, r1, r2 = pc[_C.p_BC + 3 * j], pc[_C.p_BC + 3 * j + 1], pc[_C.p_BC + 3 * j + 2]
-        pT0 = x[_X.p_WB] + R[0] * r0 + R[1] * r1 + R[2] * r2
-        pT1 = x[_X.p_WB + 1] + R[3] * r0 + R[4] * r1 + R[5] * r2
-        pT2 = x[_X.p_WB + 2] + R[6] * r0 + R[7] * r1 + R[8] * r2
-        delta = (n0 * (pc[_C.p_W0] - pT0) + n1 * (pc[_C.p_W0 + 1] - pT1)
-                 + n2 * (pc[_C.p_W0 + 2] - pT2))
-        b0 = x[_X.v_WB_B] + (w1 * r2 - w2 * r1)
-        b1 = x[_X.v_WB_B + 1] + (w2 * r0 - w0 * r2)
-        b2 = x[_X.v_WB_B + 2] + (w0 * r1 - w1 * r0)
-        vn = (n0 * (R[0] * b0 + R[1] * b1 + R[2] * b2) + n1 * (R[3] * b0 + R[4] * b1 + R[5] * b2)
-              + n2 * (R[6] * b0 + R[7] * b1 + R[8] * b2))
-        f_n = (pc[_C.k] * delta - pc[_C.c] * vn) * share
+        pT0, pT1, pT2, _v0, _v1, _v2, _vn, delta, f_n = contact_point(pc, x, R, j, share)
         a = _S.anchor + 3 * j
         if delta <= 0.0 or f_n <= 0.0:
             ps[_S.stuck + j] = 0.0
