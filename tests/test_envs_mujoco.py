@@ -104,3 +104,59 @@ def test_mujoco_vector_env_hands_saturated_steps_to_the_bounded_allocator_as_sin
     for i in range(n):
         np.testing.assert_array_equal(got[i], np.array(_single_run(3 + i, kw, actions[:, i],
                                                                    steps)))
+
+
+def _infos(info, i=None):
+    """The outcome and the truth of an info (slot ``i`` of a vector env's), as a tuple."""
+    pick = (lambda v: v) if i is None else (lambda v: v[i])
+    return (str(pick(info["outcome"])), *[np.asarray(pick(info[k])).tolist()
+                                           for k in core.INFO_FIELDS])
+
+
+def _single_infos(seed, kw, actions):
+    """The infos of a single env driven as a NEXT_STEP autoreset vector slot (None on the
+    restart steps)."""
+    from comshift.envs.single import ComshiftEnv
+
+    env = ComshiftEnv(**kw, record=False)
+    env.reset(seed=seed)
+    out, done = [], False
+    for a in actions:
+        if done:
+            env.reset()
+            out.append(None)
+            done = False
+            continue
+        _, _, te, tr, info = env.step(a)
+        out.append(_infos(info))
+        done = te or tr
+    return out
+
+
+def test_mujoco_vector_env_equals_single_envs_through_physics_warnings():
+    """A stiff wall makes MuJoCo's accelerations blow up (``mjWARN_BADQACC``) within the first
+    periods, the stiffer the sooner; a soft one does not. The vector env must end each warned
+    vehicle where the single env ends it: same last observation (its ``time`` is the control
+    step the run stopped at), reward, termination and truth (the data after the step that
+    warned), then restart it alike (the slot's warning counters start again at 0)."""
+    kw = {"scenario": "push_map", "action": "high", "engine": "mujoco", "periods": 2,
+          "draws": ("stiffness=loguniform:1e4:1e10",)}
+    n, steps = 4, 8
+    venv = ComshiftVectorEnv(n, **kw)
+    lo, hi = venv.task.action_low_high
+    actions = np.random.default_rng(1).uniform(lo, hi, (steps, n, lo.size))
+    got = _vector_run(venv, 40, actions)
+    infos = []
+    venv.reset(seed=40)
+    restart = np.zeros(n, bool)
+    for a in actions:
+        _, _, te, tr, info = venv.step(a)
+        infos.append([None if restart[i] else _infos(info, i) for i in range(n)])
+        restart = te | tr
+    outcomes = [[x[0] for x in row if x is not None] for row in infos]
+    assert sum(o.count("physics_warning") for o in outcomes) >= 3  # some after restarts
+    assert "complete" in outcomes[-1]  # and a vehicle that never warned
+    for i in range(n):
+        want = np.array(_single_run(40 + i, kw, actions[:, i], steps))
+        np.testing.assert_array_equal(got[i], want)
+        assert [row[i] for row in infos] == _single_infos(40 + i, kw, actions[:, i])

@@ -41,13 +41,16 @@ from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
 from comshift.sim.contact import contact_points
 from comshift.sim.log import LOG
-from comshift.sim.mujoco_plant import mj_controls, mj_truth
-from comshift.sim.outcomes import OC_COMPLETE, OC_WARNING, OUTCOMES
+from comshift.sim.mujoco_loop import warning_stop
+from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
+from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES
 from comshift.sim.reference import PLANT_CONFIG
 from comshift.sim.run import CHUNK_S, Vehicle, pack_vehicle
 from comshift.sim.setup import RunSetup, contact_params
+from comshift.sim.state import TRUTH
 
 V, VN, LS, O, RF = lp.V, lp.VN, lp.LS, OUTPUT.ix, REFERENCE.ix
+MC, T = MJ_CONFIG.ix, TRUTH.ix
 
 
 @dataclass
@@ -356,7 +359,11 @@ class MujocoBatch:
         """Put a new vehicle in slot ``i``: its MuJoCo state, model (or the slot's) and noise.
 
         The caller has written the vehicle's row into ``vehs[i]`` and its generator into
-        ``rngs[i]``; the slot's noise row is drawn afresh from it.
+        ``rngs[i]``; the slot's noise row is drawn afresh from it. The slot's MuJoCo warning
+        counters restart at zero, as a new ``MjData``'s do: after a ``mjWARN_BADQACC`` MuJoCo
+        resets the data, counters included, and counts that warning again (1), so a slot that
+        kept its count would not see the next vehicle's first warning rise it, and the rollout
+        would step on through it.
 
         Raises:
             ComshiftInputError: ``model`` does not have the batch's MjData layout.
@@ -371,6 +378,7 @@ class MujocoBatch:
             self.models[i] = model
             self._models_dirty = True
         self.batch.state[i] = state
+        self.batch.warning[i] = 0
         self.noise[i] = self.rngs[i].standard_normal(self.noise.shape[1])
         sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
 
@@ -618,16 +626,50 @@ def _sense_one(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, qpos: np.n
     sc, ss = veh[lp.V_SC:lp.V_SS], veh[lp.V_SS:]
     ls = veh[V.ls:V.ls + VN.ls]
     n_sub = qpos.shape[0]
-    last = n_sub - 1
-    if warned:  # the records repeat after the step that raised the warning
-        last = 0
-        while last + 1 < n_sub and t[last + 1, 0] > t[last, 0]:
-            last += 1
+    last = warned_step(t, qpos, qvel, tr[T.t], mc[MC.dt]) if warned else n_sub - 1
     for j in range(last + 1):
-        mj_truth(mc, qpos[j], qvel[j], act[j], sensordata[j], t[j, 0], tr)
-        if warned and j == last:
-            ls[LS.outcome], ls[LS.t_event], ls[LS.done] = OC_WARNING, t[j, 0], 1.0
-            ls[LS.k] += 1
+        if warned and j == last:  # as mujoco_vehicle: the data after that step, the step's time
+            mj_truth(mc, qpos[j], qvel[j], act[j], sensordata[j], tr[T.t] + mc[MC.dt], tr)
+            warning_stop(ls, tr[T.t])
             return
+        mj_truth(mc, qpos[j], qvel[j], act[j], sensordata[j], t[j, 0], tr)
         sn.sensors_sample(sc, ss, tr, noise)
     lp.period_monitor(veh, plans)
+
+
+@jit
+def warned_step(t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, t0: float,
+                dt: float) -> int:
+    """Which physics step of a rollout period raised the MuJoCo warning (the batch saw one).
+
+    After ``mjWARN_BADQACC`` MuJoCo resets the data (time 0) and finishes the step, so that
+    step's record has time ``dt`` where ``t0 + (j + 1) dt`` was due; ``mujoco.batch`` then
+    stops stepping the simulation and repeats that record. The first record whose time went
+    back is the step, unless it repeats the one before: then that one warned (the first step
+    of an episode, at ``t0 = 0``, whose reset time is the one due).
+
+    Args:
+        t: (n_sub, 1) simulation time after each step [s].
+        qpos: (n_sub, nq) records.
+        qvel: (n_sub, nv) records.
+        t0: simulation time before the period [s].
+        dt: physics step [s].
+
+    Returns:
+        The step's index in 0..n_sub - 1 (the last where no record tells).
+    """
+    n_sub = t.shape[0]
+    due = t0
+    for j in range(n_sub):
+        due += dt
+        if j >= 1 and t[j, 0] == t[j - 1, 0]:
+            same = True
+            for q in range(qpos.shape[1]):
+                same = same and qpos[j, q] == qpos[j - 1, q]
+            for q in range(qvel.shape[1]):
+                same = same and qvel[j, q] == qvel[j - 1, q]
+            if same:
+                return j - 1
+        if t[j, 0] < due - 0.5 * dt:
+            return j
+    return n_sub - 1

@@ -22,7 +22,7 @@ import numpy as np
 
 from comshift import jit as _jit
 from comshift.control.types import OUTPUT, REFERENCE
-from comshift.jit import jit
+from comshift.jit import ijit, jit
 from comshift.sim import sensors as sn
 from comshift.sim.loop import LC as _LC
 from comshift.sim.loop import LS as _LS
@@ -37,6 +37,7 @@ from comshift.sim.loop import (
 )
 from comshift.sim.loop import V as _V
 from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE, mj_controls, mj_truth
+from comshift.sim.outcomes import OC_WARNING
 from comshift.sim.state import TRUTH
 
 O, RF, M, T, _MS = OUTPUT.ix, REFERENCE.ix, MJ_CONFIG.ix, TRUTH.ix, MJ_STATE.ix
@@ -66,6 +67,24 @@ else:
         _c_mj_step(int(m_addr), int(d_addr))
 
 
+@ijit
+def warning_stop(ls: np.ndarray, t: float) -> None:
+    """Stop a vehicle whose physics step raised a MuJoCo warning in its current control period.
+
+    The period counts as run, as a period that ends in another stop (flipped, diverged,
+    non-finite: :func:`comshift.sim.loop.period_monitor`): the control step advances to
+    ``rows``, the log's length, so that ``k / rate`` is the run's ``sim_time_s``. The single
+    kernel (:func:`mujoco_vehicle`) and the fleet's (:func:`comshift.sim.fleet.fleet_sense`)
+    both stop through here.
+
+    Args:
+        ls: the vehicle's LOOP_STATE row, written (outcome, event time, done, control step).
+        t: simulation time after the step that warned [s].
+    """
+    ls[_LS.outcome], ls[_LS.t_event], ls[_LS.done] = OC_WARNING, t, 1.0
+    ls[_LS.k] += 1.0
+
+
 @jit
 def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: np.ndarray,
                    k_end: int, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray,
@@ -90,7 +109,7 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
 
     Returns:
         ST_OK, ST_NEED_NOISE, ST_NEED_ALLOCATION or ST_WARNING (a step raised a MuJoCo
-        warning: the true state is that step's; the vehicle stops).
+        warning: the true state is that step's; the vehicle stops, :func:`warning_stop`).
     """
     ls = veh[_V.ls:_V.ls + VN.ls]
     ref, co = veh[_V.ref:_V.ref + VN.ref], veh[_V.co:_V.co + VN.co]
@@ -120,7 +139,7 @@ def mujoco_vehicle(veh: np.ndarray, plans: np.ndarray, noise: np.ndarray, log: n
                 n_after += w
             mj_truth(mc, qpos, qvel, act, sensordata, tr[T.t] + mc[M.dt], tr)
             if n_after > n_warn:
-                ls[_LS.done] = 1.0
+                warning_stop(ls, tr[T.t])
                 return ST_WARNING
             sn.sensors_sample(sc, ss, tr, noise)
         period_monitor(veh, plans)
