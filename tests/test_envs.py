@@ -67,6 +67,52 @@ def test_bad_keywords_are_input_errors():
         ComshiftVectorEnv(0)
 
 
+
+def test_bad_actions_are_one_line_input_errors_naming_the_space():
+    """A wrong shape, a non-finite entry or a non-number is refused before the vehicle moves,
+    with one line naming the expected shape and the box (not NumPy's reshape message)."""
+    env = ComshiftEnv("push_map", "high", sets=SHORT, periods=5, record=False)
+    ref = ComshiftEnv("push_map", "high", sets=SHORT, periods=5, record=False)
+    env.reset(seed=3)
+    ref.reset(seed=3)
+    good = np.array([0.2, 0.05])
+    bad = {"got shape (3,)": np.zeros(3), "got shape ()": 0.1,
+           "got shape (1, 2)": good[None, :], "got nan at index 0": np.array([np.nan, 0.05]),
+           "got inf at index 1": np.array([0.2, np.inf]),
+           "got list that is not numeric": ["deep", "plate"]}
+    for what, action in bad.items():
+        msg = _message(env, action)
+        assert "\n" not in msg and msg.endswith(what), msg
+        assert msg.startswith(
+            "ComshiftEnv.step(action): expected shape (2,) of finite numbers, the high action "
+            "[dp_m in [-0.5, 2], plate_target_m in [0, 0.18]]"), msg
+    for _ in range(3):  # the refused actions left the episode as it was
+        np.testing.assert_array_equal(env.step(good)[0], ref.step(good)[0])
+    hover = ComshiftEnv("hover", "residual", residual="wrench", periods=5, record=False)
+    hover.reset(seed=0)
+    msg = _message(hover, np.zeros(4))
+    assert "expected shape (5,)" in msg and "F_x" in msg and "Gamma_z" in msg
+
+    n = 3
+    venv = ComshiftVectorEnv(n, "hover", "high", periods=5)
+    venv.reset(seed=0)
+    before = venv.vehs.copy()
+    for action in (np.zeros(n), np.zeros((n + 1, 1)), np.zeros(1)):
+        with pytest.raises(ComshiftInputError, match=r"expected shape \(3, 1\)"):
+            venv.step(action)
+    actions = np.full((n, 1), 0.05)
+    actions[2, 0] = np.nan
+    with pytest.raises(ComshiftInputError, match=r"per vehicle; got nan at index \(2, 0\)$"):
+        venv.step(actions)
+    np.testing.assert_array_equal(venv.vehs, before)
+
+
+def _message(env, action):
+    with pytest.raises(ComshiftInputError) as exc:
+        env.step(action)
+    return str(exc.value)
+
+
 def _episode(env, seed, n_steps):
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)

@@ -154,6 +154,57 @@ class Task:
             return -np.ones(n), np.ones(n)
         return (np.r_[np.zeros(8), -1.0], np.ones(9))
 
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        """What each entry of the action is, in order (for messages and docs)."""
+        if self.action == "high":
+            return ("dp_m", "plate_target_m") if self.pushing else ("plate_target_m",)
+        if self.action == "residual" and self.residual == "setpoint":
+            return ("dp_W_x", "dp_W_y", "dp_W_z", "dplate")
+        if self.action == "residual":
+            return ("F_x", "F_z", "Gamma_x", "Gamma_y", "Gamma_z")
+        return (*(f"omega_{i}" for i in range(1, 9)), "tilt")
+
+
+def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
+    """The action as a float64 array of the space's shape, or one line saying what is wrong.
+
+    Values outside the box are accepted (:func:`set_action` clips them); a wrong shape, entries
+    that are not numbers, and non-finite entries are not.
+
+    Args:
+        task: the task (its action interface gives the space).
+        action: the agent's action: (size,) for a single environment, (n, size) for ``n``
+            vehicles.
+        n: number of vehicles (the vector environment) or None (a single environment).
+
+    Returns:
+        (size,) or (n, size) float64.
+
+    Raises:
+        ComshiftInputError: a ``ValueError`` naming the expected shape, the entries and the box.
+    """
+    lo, hi = task.action_low_high
+    shape = (lo.size,) if n is None else (n, lo.size)
+    who = "ComshiftEnv.step(action)" if n is None else "ComshiftVectorEnv.step(actions)"
+    entries = ", ".join(f"{nm} in [{a:g}, {b:g}]"
+                        for nm, a, b in zip(task.action_names, lo, hi, strict=True))
+    space = f"the {task.action} action [{entries}]{'' if n is None else ' per vehicle'}"
+    expected = f"{who}: expected shape {shape} of finite numbers, {space}; got"
+    try:
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise ComshiftInputError(f"{expected} {type(action).__name__} that is not numeric") \
+            from None
+    if a.shape != shape:
+        raise ComshiftInputError(f"{expected} shape {a.shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ComshiftInputError(f"{expected} {a[where]} at index "
+                                 f"{where if n is not None else where[0]}")
+    return a
+
 
 def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "reference",
               periods: int = STEP_PERIODS, sets: Mapping[str, Any] | None = None,
@@ -428,6 +479,6 @@ def step_end(rows: np.ndarray, task: Task) -> np.ndarray:
 
 
 __all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "RESIDUALS", "STEP_PERIODS", "TERMINAL_PENALTY",
-           "Task", "draw_values", "finished", "make_task", "new_vehicle", "observe",
+           "Task", "check_action", "draw_values", "finished", "make_task", "new_vehicle", "observe",
            "outcome_names", "push_depth", "reward", "scheduled_action", "set_action",
            "step_end", "truth_info"]

@@ -102,11 +102,18 @@ class ComshiftEnv(gym.Env):
         return core.observe(rows)[0], self._info(rows)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Run ``periods`` control periods with ``action`` held (clipped to the space)."""
+        """Run ``periods`` control periods with ``action`` held (clipped to the space).
+
+        Raises:
+            ComshiftInputError: (a ``ValueError``) an action of another shape than the space's,
+                or with entries that are not finite numbers (:func:`comshift.envs.core.
+                check_action`).
+        """
         if self._veh is None:
             raise RuntimeError("call reset() before step()")
+        a = core.check_action(self.task, action)
         rows = self._veh.row[None, :]
-        core.set_action(rows, self.task, np.asarray(action)[None, :])
+        core.set_action(rows, self.task, a[None, :])
         k_end = int(core.step_end(rows, self.task)[0])
         status = self._advance(k_end)
         self._warned = self._warned or status == lp.ST_WARNING

@@ -129,7 +129,14 @@ class ComshiftVectorEnv(VectorEnv):
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray, dict[str, Any]]:
-        """Advance every vehicle ``periods`` control periods (those due an autoreset restart)."""
+        """Advance every vehicle ``periods`` control periods (those due an autoreset restart).
+
+        Raises:
+            ComshiftInputError: (a ``ValueError``) actions of another shape than (N, action
+                size) or with entries that are not finite numbers, before any vehicle moves
+                (:func:`comshift.envs.core.check_action`).
+        """
+        actions = core.check_action(self.task, actions, self.num_envs)
         restart = np.nonzero(self._autoreset)[0]
         for i in restart:
             self._new(int(i), {})
