@@ -13,7 +13,7 @@ SRC = Path(__file__).parents[1] / "src" / "comshift"
 
 #: Layer of each top-level module or package, and the layers it may import.
 ALLOWED = {
-    "jit": set(), "rows": set(), "errors": set(),
+    "jit": set(), "rows": set(), "errors": set(), "text": set(),
     "params": {"errors"},
     "model": {"params", "jit", "rows", "errors"},
     "control": {"params", "model", "jit", "rows", "errors"},
@@ -23,9 +23,9 @@ ALLOWED = {
                  "errors"},
     "sim": {"params", "model", "control", "scenarios", "estimation", "jit", "rows", "errors"},
     "sweep": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis", "flight",
-              "jit", "rows", "errors"},
+              "jit", "rows", "errors", "text"},
     "report": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis",
-               "sweep", "jit", "rows", "errors"},
+               "sweep", "jit", "rows", "errors", "text"},
     "flight": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
                "errors"},
     "envs": {"params", "model", "control", "scenarios", "estimation", "sim", "sweep", "jit",

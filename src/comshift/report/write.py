@@ -13,17 +13,9 @@ import html
 from pathlib import Path
 from typing import Any
 
+from comshift.text import cell_text as _f  # table cells and numbers in the text
+
 Block = tuple[Any, ...]
-
-
-def _f(x: Any, nd: int = 2) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, float):
-        return f"{x:.{nd}f}"
-    return str(x)
 
 
 def blocks(data: dict[str, Any]) -> list[Block]:

@@ -36,6 +36,7 @@ from comshift.params.load import read_yaml, validate
 from comshift.scenarios.faults import FaultSpec
 from comshift.scenarios.load import library_names, load_scenario
 from comshift.scenarios.schema import Scenario
+from comshift.text import cell_text
 
 _TIMING = ("at_s", "phase", "after_s")
 
@@ -273,16 +274,6 @@ def run_matrix(study: FaultStudy, *, workers: int | None = None,
 
 
 # --------------------------------------------------------------------------- reporting
-def _fmt(v: Any, digits: int = 1) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
 def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
     """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
     head = "| fault | " + " | ".join(moments) + " |"
@@ -304,15 +295,16 @@ def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
                 continue
             text = r["outcome"].replace("_", " ")
             if r.get("f_lost_N") is not None:
-                text += f", {_fmt(r['f_lost_N'])} N lost"
+                text += f", {cell_text(r['f_lost_N'], 1)} N lost"
             if r.get("fail_s") is not None:
-                text += f", fails {_fmt(r['fail_s'])} s"
+                text += f", fails {cell_text(r['fail_s'], 1)} s"
             elif r.get("recover_s") is not None:
-                text += f", back {_fmt(r['recover_s'])} s"
+                text += f", back {cell_text(r['recover_s'], 1)} s"
             else:
                 text += ", not back"
             if r.get("supervisor_caught"):
-                text += f"; sup. {r['supervisor_failsafe']} +{_fmt(r['supervisor_caught_s'], 2)} s"
+                caught = cell_text(r["supervisor_caught_s"], 2)
+                text += f"; sup. {r['supervisor_failsafe']} +{caught} s"
             cells_.append(text)
         lines.append(f"| {faults[i]} | " + " | ".join(cells_) + " |")
     return "\n".join(lines) + "\n"
