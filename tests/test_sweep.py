@@ -349,3 +349,21 @@ def test_plugin_spec_goes_to_every_run_and_sweep_json(tmp_path):
 
     with pytest.raises(ComshiftInputError, match="cannot import"):
         make_sweep(SCN, ["dp=0.6"], controller="no_such_mod:X")
+
+
+@pytest.mark.parametrize(("kw", "needle"), [
+    ({"vary": ["frction=0.2,0.4"]}, "--vary 'frction=0.2,0.4': unknown key 'frction'"),
+    ({"draws": ["frction=uniform:0.1:0.2"]},
+     "--draw 'frction=uniform:0.1:0.2': unknown key 'frction'"),
+    ({"sets": ["frction=0.3"]}, "--set 'frction=0.3': unknown key 'frction'"),
+    ({"sets": ["phases.nosuch.dp_m=0.3"]}, "--set 'phases.nosuch.dp_m=0.3':"),
+    ({"draws": ["friction=uniform:0.1:0.2"], "sets": ["wall.friction=0.3"]},
+     "'friction=uniform:0.1:0.2' and 'wall.friction=0.3' both set wall.friction"),
+])
+def test_every_sweep_option_names_itself_in_key_errors(kw, needle):
+    from comshift.errors import ComshiftInputError
+
+    vary = kw.pop("vary", ["dp=0.2,0.4"])
+    with pytest.raises(ComshiftInputError) as exc:
+        make_sweep(SCN, vary, engine="reference", **kw)
+    assert needle in str(exc.value)

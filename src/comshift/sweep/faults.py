@@ -274,15 +274,24 @@ def run_matrix(study: FaultStudy, *, workers: int | None = None,
 
 
 # --------------------------------------------------------------------------- reporting
-def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
-    """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
-    head = "| fault | " + " | ".join(moments) + " |"
-    lines = [head, "|" + "---|" * (len(moments) + 1)]
+def _by_fault(rows: Sequence[Mapping[str, Any]]
+              ) -> tuple[dict[int, str], dict[tuple[int, str], Mapping[str, Any]]]:
+    """(label of each fault by its index, each row by (fault, moment)) of the matrix's rows.
+
+    The fault-free reference row (fault -1) has no label.
+    """
     faults: dict[int, str] = {}
     for r in rows:
         if r["fault"] >= 0:
             faults.setdefault(r["fault"], r["label"])
-    by = {(r["fault"], r["moment"]): r for r in rows}
+    return faults, {(r["fault"], r["moment"]): r for r in rows}
+
+
+def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
+    """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
+    head = "| fault | " + " | ".join(moments) + " |"
+    lines = [head, "|" + "---|" * (len(moments) + 1)]
+    faults, by = _by_fault(rows)
     for i in sorted(faults):
         cells_ = []
         for m in moments:
@@ -325,12 +334,8 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    faults: dict[int, str] = {}
-    for r in rows:
-        if r["fault"] >= 0:
-            faults.setdefault(r["fault"], r["label"])
+    faults, by = _by_fault(rows)
     order = sorted(faults)
-    by = {(r["fault"], r["moment"]): r for r in rows}
     fig, ax = plt.subplots(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
     for yi, i in enumerate(order):
         for xi, m in enumerate(moments):

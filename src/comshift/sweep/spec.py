@@ -499,16 +499,21 @@ def make_sweep(
                 raise ComshiftInputError(f"'{text}' and '{other}' both set {min(k, key)}")
         owner[key] = text
 
+    def claimed(name: str, text: str, option: str) -> tuple[str, str]:
+        """(concrete key, transform) of ``name``, the key claimed by ``text`` of ``option``."""
+        try:
+            key, transform = target_key(name, base)
+        except ComshiftInputError as exc:
+            raise _with_option(text, option, exc) from None
+        claim(key, text)
+        return key, transform
+
     # --set: plain keys first (k_t may come from them), then thrust aliases
     fixed: dict[str, Any] = {}
     pending: list[tuple[str, str, str, Any]] = []
     for text in sets:
         name, value = parse_assignment(text)
-        try:
-            key, transform = target_key(name, base)
-        except ComshiftInputError as exc:
-            raise _with_option(text, "--set", exc) from None
-        claim(key, text)
+        key, transform = claimed(name, text, "--set")
         if transform == "identity":
             fixed[key] = clean(value)
         else:
@@ -535,20 +540,12 @@ def make_sweep(
     for text, (name, values) in zip(vary, parsed, strict=True):
         if name in (a.name for a in axes):
             raise ComshiftInputError(f"--vary '{text}': {name} is varied twice")
-        try:
-            key, transform = target_key(name, base)
-        except ComshiftInputError as exc:
-            raise _with_option(text, "--vary", exc) from None
-        claim(key, text)
+        key, transform = claimed(name, text, "--vary")
         axes.append(Axis(text, name, key, transform, tuple(values)))
     draw_list = []
     for text in draws:
         name, dist, a, b = parse_draw(text)
-        try:
-            key, transform = target_key(name, base)
-        except ComshiftInputError as exc:
-            raise _with_option(text, "--draw", exc) from None
-        claim(key, text)
+        key, transform = claimed(name, text, "--draw")
         draw_list.append(Draw(text, name, key, transform, dist, a, b))
 
     # every value of every axis, the ends of every draw and the smallest and largest value it
