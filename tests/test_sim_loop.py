@@ -259,3 +259,22 @@ def test_mujoco_plant_with_sensor_steps_like_the_model_without():
 
 def test_golden_scenario_is_what_the_file_says():
     assert golden_scenario().duration_s == pytest.approx(4.5) and EVERY >= 1
+
+
+def test_lasting_conditions_stop_counting_at_their_limits():
+    """contact_lost is recorded CONTACT_LOST_S after the tip left a wall that was removed mid-
+    push (to one control period), in the push phase; and the run goes on to its end."""
+    from comshift.scenarios.faults import FaultSpec
+    from comshift.sim.loop import CONTACT_LOST_S
+
+    scn = push_scenario(dp=0.4, hold=6.0).model_copy(update={"faults": [FaultSpec(
+        kind="wall", action="remove", phase="push", after_s=3.0)]})
+    res = run(resolve(scn, engine="reference"), observer=False)
+    log, s = res.log, res.summary
+    gone = (log.t_s > 8.0) & (log.in_contact == 0)  # the wall goes at 5 + 3 s
+    t_off = log.t_s[gone].iloc[0]
+    assert (log.in_contact[log.t_s >= t_off] == 0).all()  # it never comes back
+    assert s["outcome"] == "contact_lost"
+    dt = 1.0 / res.setup.controller_params.control.rate_hz
+    assert s["outcome_time_s"] == pytest.approx(t_off + CONTACT_LOST_S, abs=dt)
+    assert s["sim_time_s"] == pytest.approx(11.0)  # recorded, not stopped

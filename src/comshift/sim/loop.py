@@ -29,7 +29,7 @@ import numpy as np
 
 from comshift.control.law import CONFIG, STATE, ctrl_step
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
-from comshift.jit import jit, pjit, prange
+from comshift.jit import ijit, jit, pjit, prange
 from comshift.rows import Field, concat, row
 from comshift.sim import sensors as sn
 from comshift.sim.action import ACTION, action_output, action_reference
@@ -165,6 +165,24 @@ def period_log(veh: np.ndarray, plans: np.ndarray, log: np.ndarray) -> None:
     sn.readings(veh[V_SC:V_SS], veh[V_SS:], tr, r, L.meas_omega)
 
 
+@ijit
+def _persisting(ls: np.ndarray, active: bool, i_has: int, i_since: int, limit_s: float,
+                outcome: int, t: float, kp: int) -> None:
+    """A condition that must last: record ``outcome`` once it has held for over ``limit_s``.
+
+    ``ls[i_has]`` says whether the condition held at the last period and ``ls[i_since]`` since
+    when [s]; the first such outcome of a run that is still ``complete`` is kept with its time and
+    phase ``kp`` (the run goes on: ``contact_lost``, ``saturated``).
+    """
+    if active:
+        if ls[i_has] == 0.0:
+            ls[i_has], ls[i_since] = 1.0, t
+        if t - ls[i_since] > limit_s and ls[LS.outcome] == OC_COMPLETE:
+            ls[LS.outcome], ls[LS.t_event], ls[LS.event_phase] = outcome, t, kp
+    else:
+        ls[i_has] = 0.0
+
+
 @jit
 def period_monitor(veh: np.ndarray, plans: np.ndarray) -> bool:
     """Step 5, after the physics steps: the outcome monitor; advances to the next period.
@@ -203,20 +221,10 @@ def period_monitor(veh: np.ndarray, plans: np.ndarray) -> bool:
     ramp = pl[P.ramp]
     pushing = (pl[P.mode] != 0.0 and pl[P.has_dp] != 0.0 and pl[P.dp] > 0.0
                and t - pl[P.t_start] > (1.0 if 1.0 > ramp else ramp))
-    if pushing and tr[T.in_contact] == 0.0:
-        if ls[LS.has_lost] == 0.0:
-            ls[LS.has_lost], ls[LS.lost_since] = 1.0, t
-        if t - ls[LS.lost_since] > CONTACT_LOST_S and ls[LS.outcome] == OC_COMPLETE:
-            ls[LS.outcome], ls[LS.t_event], ls[LS.event_phase] = OC_CONTACT_LOST, t, kp
-    else:
-        ls[LS.has_lost] = 0.0
-    if co[O.rotor_saturated] != 0.0:
-        if ls[LS.has_sat] == 0.0:
-            ls[LS.has_sat], ls[LS.sat_since] = 1.0, t
-        if t - ls[LS.sat_since] > SATURATED_S and ls[LS.outcome] == OC_COMPLETE:
-            ls[LS.outcome], ls[LS.t_event], ls[LS.event_phase] = OC_SATURATED, t, kp
-    else:
-        ls[LS.has_sat] = 0.0
+    _persisting(ls, pushing and tr[T.in_contact] == 0.0, LS.has_lost, LS.lost_since,
+                CONTACT_LOST_S, OC_CONTACT_LOST, t, kp)
+    _persisting(ls, co[O.rotor_saturated] != 0.0, LS.has_sat, LS.sat_since, SATURATED_S,
+                OC_SATURATED, t, kp)
     if k + 1 >= int(lc[LC.n_ctrl]):
         ls[LS.done] = 1.0
     return False
