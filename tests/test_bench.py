@@ -61,3 +61,14 @@ def test_gym_bench_rows():
         assert r["vehicle_steps_per_s"] == pytest.approx(100 * r["env_steps_per_s"])
     (mj,) = bench.bench_gym_mujoco(0.2)
     assert mj["n"] == 1 and mj["steps"] == 2 and mj["complete_fraction"] == 1.0
+
+
+def test_quick_push_is_a_valid_shortened_push():
+    """--quick's push resolves (its plate phases are long enough for their travel) and is the
+    push with 4 s plate phases: 48 s instead of 124 s."""
+    full = bench._push_setup("reference", False).scenario
+    quick = bench._push_setup("reference", True).scenario
+    assert sum(p.duration_s for p in full.phases) == 124.0
+    assert sum(p.duration_s for p in quick.phases) == 48.0
+    moved = [p for p in quick.phases if p.plate_speed_m_s]
+    assert moved and all(0.18 / p.plate_speed_m_s <= p.settle_s for p in moved)

@@ -42,8 +42,9 @@
     CPU count, Python, NumPy, Numba and MuJoCo versions; ``quick``; ``load_average_1min`` at the
     start (other work on the machine slows every figure).
 
-``--quick`` shortens the push (plate phases 4 s instead of 44/40 s: 48 s simulated instead of
-124 s), times fewer control steps and stops the batches at N = 1,000 with shorter runs.
+``--quick`` shortens the push (plate phases 4 s at 0.1 m/s instead of 44/40 s at 5 mm/s: 48 s
+simulated instead of 124 s), times fewer control steps and stops the batches at N = 1,000 with
+shorter runs.
 """
 
 from __future__ import annotations
@@ -56,9 +57,12 @@ from typing import Any
 
 import numpy as np
 
-#: Push shortening of ``--quick``: the two 44 s / 40 s plate phases become 4 s each.
+#: Push shortening of ``--quick``: the two 44 s / 40 s plate phases become 4 s each, the plate
+#: moving at 0.1 m/s there (1.8 s for its 0.18 m instead of 36 s at 5 mm/s) so that a phase is
+#: long enough for its travel (:func:`comshift.sim.setup.resolve` refuses a shorter one).
 QUICK_PUSH = {"phases.5.duration_s": 4.0, "phases.6.duration_s": 4.0,
-              "phases.5.settle_s": 2.0, "phases.6.settle_s": 2.0}
+              "phases.5.settle_s": 2.0, "phases.6.settle_s": 2.0,
+              "phases.5.plate_speed_m_s": 0.1, "phases.6.plate_speed_m_s": 0.1}
 TARGETS = {
     "control_step_median_us": ("<=", 15.0),
     "mujoco_ratio": (">=", 0.85),
