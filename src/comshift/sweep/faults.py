@@ -36,6 +36,7 @@ from comshift.params.load import read_yaml, validate
 from comshift.scenarios.faults import FaultSpec
 from comshift.scenarios.load import library_names, load_scenario
 from comshift.scenarios.schema import Scenario
+from comshift.text import cell_text
 
 _TIMING = ("at_s", "phase", "after_s")
 
@@ -273,25 +274,24 @@ def run_matrix(study: FaultStudy, *, workers: int | None = None,
 
 
 # --------------------------------------------------------------------------- reporting
-def _fmt(v: Any, digits: int = 1) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
+def _by_fault(rows: Sequence[Mapping[str, Any]]
+              ) -> tuple[dict[int, str], dict[tuple[int, str], Mapping[str, Any]]]:
+    """(label of each fault by its index, each row by (fault, moment)) of the matrix's rows.
+
+    The fault-free reference row (fault -1) has no label.
+    """
+    faults: dict[int, str] = {}
+    for r in rows:
+        if r["fault"] >= 0:
+            faults.setdefault(r["fault"], r["label"])
+    return faults, {(r["fault"], r["moment"]): r for r in rows}
 
 
 def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
     """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
     head = "| fault | " + " | ".join(moments) + " |"
     lines = [head, "|" + "---|" * (len(moments) + 1)]
-    faults: dict[int, str] = {}
-    for r in rows:
-        if r["fault"] >= 0:
-            faults.setdefault(r["fault"], r["label"])
-    by = {(r["fault"], r["moment"]): r for r in rows}
+    faults, by = _by_fault(rows)
     for i in sorted(faults):
         cells_ = []
         for m in moments:
@@ -304,15 +304,16 @@ def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
                 continue
             text = r["outcome"].replace("_", " ")
             if r.get("f_lost_N") is not None:
-                text += f", {_fmt(r['f_lost_N'])} N lost"
+                text += f", {cell_text(r['f_lost_N'], 1)} N lost"
             if r.get("fail_s") is not None:
-                text += f", fails {_fmt(r['fail_s'])} s"
+                text += f", fails {cell_text(r['fail_s'], 1)} s"
             elif r.get("recover_s") is not None:
-                text += f", back {_fmt(r['recover_s'])} s"
+                text += f", back {cell_text(r['recover_s'], 1)} s"
             else:
                 text += ", not back"
             if r.get("supervisor_caught"):
-                text += f"; sup. {r['supervisor_failsafe']} +{_fmt(r['supervisor_caught_s'], 2)} s"
+                caught = cell_text(r["supervisor_caught_s"], 2)
+                text += f"; sup. {r['supervisor_failsafe']} +{caught} s"
             cells_.append(text)
         lines.append(f"| {faults[i]} | " + " | ".join(cells_) + " |")
     return "\n".join(lines) + "\n"
@@ -333,12 +334,8 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    faults: dict[int, str] = {}
-    for r in rows:
-        if r["fault"] >= 0:
-            faults.setdefault(r["fault"], r["label"])
+    faults, by = _by_fault(rows)
     order = sorted(faults)
-    by = {(r["fault"], r["moment"]): r for r in rows}
     fig, ax = plt.subplots(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
     for yi, i in enumerate(order):
         for xi, m in enumerate(moments):
