@@ -327,8 +327,11 @@ def _single_run(seed, kw, actions, n_env_steps):
     return rows
 
 
-def test_vector_env_equals_single_envs_step_for_step():
-    kw = {"scenario": "push_map", "action": "high", "sets": SHORT, "draws": ROBUST,
+@pytest.mark.parametrize("draws", [ROBUST, ()])
+def test_vector_env_equals_single_envs_step_for_step(draws):
+    """With draws every episode is resolved and packed; without, the vector env copies one
+    packed row into every slot (first reset and autoresets) and the single env copies it too."""
+    kw = {"scenario": "push_map", "action": "high", "sets": SHORT, "draws": draws,
           "periods": 250}
     n, steps = 3, 40
     venv = ComshiftVectorEnv(n, **kw)

@@ -120,8 +120,9 @@ class Task:
         residual_torque_nm: bound of the wrench residual's Gamma_x, Gamma_y, Gamma_z in B [N m].
         base: the setup resolved with ``sets`` alone (episodes without draws or extra
             overrides reuse it with their own noise seed: resolving again gives the same).
-        packed: the base setup's packed vehicle per ``record`` (reference plant), copied for
-            such episodes (packing does not depend on the noise seed, only its generator does).
+        packed: the base setup's packed vehicle per ``record``, its episode start written
+            (:func:`started_template`), copied for such episodes (packing does not depend on
+            the noise seed, only its generator does).
     """
 
     scenario: Scenario
@@ -274,9 +275,10 @@ def draw_values(task: Task, rng: np.random.Generator) -> dict[str, float]:
     return {d.name: d.sample(rng) for d in task.draws}
 
 
-def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any] | None = None,
-                *, record: bool = False, shared: bool = False) -> tuple[Vehicle, dict[str, Any]]:
-    """Pack one episode's vehicle: draws and noise seed from ``rng``, then resolve and pack.
+def episode_draws(task: Task, rng: np.random.Generator,
+                  options: Mapping[str, Any] | None = None
+                  ) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """What one episode takes from ``rng``: the draws, then the sensor-noise seed.
 
     ``rng`` gives, in this order, the draws (:func:`draw_values`) and the sensor-noise seed
     (``rng.integers(2**31 - 1)``), so a seeded generator gives the same episode.
@@ -287,6 +289,51 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
         options: ``reset`` options: ``sets`` (overrides of this episode, over the draws),
             ``noise_seed`` (the sensor-noise seed instead of a drawn one, e.g. the scenario's
             ``seed`` to reproduce ``comshift simulate``).
+
+    Returns:
+        (draws ``{name: value}``, noise seed, the episode's extra ``sets``).
+    """
+    options = dict(options or {})
+    drawn: dict[str, Any] = draw_values(task, rng)
+    seed = int(rng.integers(2**31 - 1))
+    if options.get("noise_seed") is not None:
+        seed = int(options["noise_seed"])
+    return drawn, seed, dict(options.get("sets") or {})
+
+
+def shares_pack(task: Task, drawn: Mapping[str, Any], extra: Mapping[str, Any]) -> bool:
+    """Whether an episode is the task's base setup with its own noise seed (no draws, no sets).
+
+    Such episodes have one vehicle row (packing does not depend on the noise seed, only the
+    generator does): :func:`started_template`.
+    """
+    return not drawn and not extra and task.base is not None
+
+
+def started_template(task: Task, record: bool) -> Vehicle:
+    """The base setup's packed vehicle with the episode's start written (:func:`start_episode`).
+
+    Packed once per ``record`` and kept in ``task.packed``; its row is read-only (episodes
+    copy it). Its ``setup`` and ``rng`` are the base's: an episode replaces them.
+    """
+    if record not in task.packed:
+        veh = pack_vehicle(task.base, record=record)
+        start_episode(veh, task)
+        veh.row.flags.writeable = False
+        task.packed[record] = veh
+    return task.packed[record]
+
+
+def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any] | None = None,
+                *, record: bool = False, shared: bool = False) -> tuple[Vehicle, dict[str, Any]]:
+    """Pack one episode's vehicle: draws and noise seed from ``rng``, then resolve and pack.
+
+    ``rng`` is read by :func:`episode_draws`.
+
+    Args:
+        task: the task.
+        rng: the environment's generator (advanced).
+        options: ``reset`` options (:func:`episode_draws`).
         record: keep the log rows.
         shared: the caller never steps the vehicle's MuJoCo plant (the vector environment
             steps copies of its initial state in a ``mujoco.batch``): episodes without draws
@@ -295,24 +342,35 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
     Returns:
         The vehicle and the episode's draws ``{name: value}`` (with ``noise_seed``).
     """
-    options = dict(options or {})
-    drawn: dict[str, Any] = draw_values(task, rng)
-    seed = int(rng.integers(2**31 - 1))
-    if options.get("noise_seed") is not None:
-        seed = int(options["noise_seed"])
-    extra = dict(options.get("sets") or {})
-    if drawn or extra or task.base is None:
+    drawn, seed, extra = episode_draws(task, rng, options)
+    return episode_vehicle(task, drawn, seed, extra, record=record, shared=shared), \
+        {**drawn, **extra, "noise_seed": seed}
+
+
+def episode_vehicle(task: Task, drawn: Mapping[str, Any], seed: int,
+                    extra: Mapping[str, Any], *, record: bool = False,
+                    shared: bool = False) -> Vehicle:
+    """The vehicle of an episode of :func:`episode_draws`'s values (see :func:`new_vehicle`)."""
+    if not shares_pack(task, drawn, extra):
         setup = resolve(task.scenario, params_file=task.params_file,
                         sets={**task.sets, **drawn, **extra}, engine=task.engine, seed=seed)
         veh = pack_vehicle(setup, record=record)
     elif task.engine == "reference" or shared:
-        if record not in task.packed:
-            task.packed[record] = pack_vehicle(task.base, record=record)
-        t = task.packed[record]
-        veh = replace(t, setup=replace(task.base, seed=seed), row=t.row.copy(),
-                      rng=np.random.default_rng(seed))
+        t = started_template(task, record)
+        return replace(t, setup=replace(task.base, seed=seed), row=t.row.copy(),
+                       rng=np.random.default_rng(seed))
     else:
         veh = pack_vehicle(replace(task.base, seed=seed), record=record)
+    start_episode(veh, task)
+    return veh
+
+
+def start_episode(veh: Vehicle, task: Task) -> None:
+    """Write an episode's start into a packed vehicle.
+
+    The ACTION block (interface, wall) and the first period's set point and action (the first
+    step writes both again).
+    """
     setup = veh.setup
     act = veh.part("act", ACTION.size)
     kind = {"high": ACT_HIGH, "residual": ACT_RESIDUAL, "low": ACT_LOW}[task.action]
@@ -329,7 +387,6 @@ def new_vehicle(task: Task, rng: np.random.Generator, options: Mapping[str, Any]
     first = (scheduled_action(veh.row, veh.table, task) if task.action == "high"
              else neutral_action(task))
     set_action(veh.row[None, :], task, first[None, :])  # until the first step writes one
-    return veh, {**drawn, **extra, "noise_seed": seed}
 
 
 def neutral_action(task: Task) -> np.ndarray:
@@ -479,6 +536,7 @@ def step_end(rows: np.ndarray, task: Task) -> np.ndarray:
 
 
 __all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "RESIDUALS", "STEP_PERIODS", "TERMINAL_PENALTY",
-           "Task", "check_action", "draw_values", "finished", "make_task", "new_vehicle", "observe",
-           "outcome_names", "push_depth", "reward", "scheduled_action", "set_action",
+           "Task", "check_action", "draw_values", "episode_draws", "episode_vehicle", "finished",
+           "make_task", "new_vehicle", "observe", "outcome_names", "push_depth", "reward",
+           "scheduled_action", "set_action", "shares_pack", "start_episode", "started_template",
            "step_end", "truth_info"]

@@ -121,7 +121,7 @@ class ComshiftVectorEnv(VectorEnv):
         for i in ids:
             if not first and seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
-            self._new(int(i), options)
+        self._new([int(i) for i in ids], options)
         if first and self.task.engine == "mujoco":
             self._start_mujoco()
         self._autoreset[:] = False
@@ -138,8 +138,7 @@ class ComshiftVectorEnv(VectorEnv):
         """
         actions = core.check_action(self.task, actions, self.num_envs)
         restart = np.nonzero(self._autoreset)[0]
-        for i in restart:
-            self._new(int(i), {})
+        self._new([int(i) for i in restart], {})
         core.set_action(self.vehs, self.task, actions)
         k_end = core.step_end(self.vehs, self.task)
         k_end[restart] = self.vehs[restart, V.ls + LS.k].astype(np.int64)
@@ -162,9 +161,44 @@ class ComshiftVectorEnv(VectorEnv):
                          for i in range(self.num_envs)])
 
     # ------------------------------------------------------------------ internals
-    def _new(self, i: int, options: Mapping[str, Any]) -> None:
-        """A new episode's vehicle in slot i (from its own generator), with a fresh noise row."""
-        veh, self._draws[i] = core.new_vehicle(self.task, self._rngs[i], options, shared=True)
+    def _new(self, ids: list[int], options: Mapping[str, Any]) -> None:
+        """New episodes' vehicles in the slots ``ids`` (each from its own generator).
+
+        An episode with draws or ``sets`` is resolved and packed alone
+        (:func:`comshift.envs.core.episode_vehicle`); the others are the task's base setup
+        with their own noise seed, one packed row (:func:`comshift.envs.core.started_template`)
+        copied into all their slots at once.
+        """
+        shared: list[tuple[int, int]] = []
+        for i in ids:
+            drawn, seed, extra = core.episode_draws(self.task, self._rngs[i], options)
+            if core.shares_pack(self.task, drawn, extra):
+                shared.append((i, seed))
+                continue
+            veh = core.episode_vehicle(self.task, drawn, seed, extra, shared=True)
+            self._fit(veh)
+            self.vehs[i] = 0.0
+            self.vehs[i, :veh.row.size] = veh.row
+            self._start_slot(i, veh, {**drawn, **extra, "noise_seed": seed})
+        if not shared:
+            return
+        t = core.started_template(self.task, record=False)
+        self._fit(t)
+        slots = np.array([i for i, _ in shared])
+        self.vehs[slots, t.row.size:] = 0.0
+        self.vehs[slots, :t.row.size] = t.row
+        state = mj_state(t.plant) if t.plant is not None and self._mj is not None else None
+        base = self.task.base
+        for i, seed in shared:  # the row stays the template's (read-only): the slot's is vehs[i]
+            veh = replace(t, setup=replace(base, seed=seed), rng=np.random.default_rng(seed))
+            self._start_slot(i, veh, {"noise_seed": seed}, state)
+
+    def _fit(self, veh: Any) -> None:
+        """Make room for ``veh``'s row and check that it can join the others.
+
+        The first vehicle allocates the rows, a wider one pads them; the phases must be the
+        others', and on MuJoCo the model's layout and physics steps per period.
+        """
         width = max(veh.row.size, self.vehs.shape[1] if self.vehs.size else 0)
         if not self.vehs.size:
             self.vehs = np.zeros((self.num_envs, width))
@@ -181,9 +215,6 @@ class ComshiftVectorEnv(VectorEnv):
         if not np.array_equal(veh.table, self._table):
             raise ComshiftInputError("the vehicles of a vector environment must share the "
                                      "scenario's phases (a draw or set changed them)")
-        self.vehs[i] = 0.0
-        self.vehs[i, :veh.row.size] = veh.row
-        self._vehicles[i] = veh
         if self.task.engine == "mujoco":
             shape = (*layout(veh.plant.model), veh.n_sub)
             if self._layout is None:
@@ -194,18 +225,33 @@ class ComshiftVectorEnv(VectorEnv):
                     f"vehicles' MuJoCo models differ in layout or physics steps per period (nq, "
                     f"nv, na, nu, nsensordata, n_sub {shape} against {self._layout}); one "
                     "mujoco.batch rollout needs one (fix the draw or set that changes it)")
+
+    def _start_slot(self, i: int, veh: Any, draws: dict[str, Any],
+                    state: np.ndarray | None = None) -> None:
+        """Slot i's new vehicle, its row already in ``vehs[i]``: generator and noise row.
+
+        On MuJoCo a running batch gets its state (``state`` where the caller knows it) and model.
+        """
+        self._vehicles[i] = veh
+        self._draws[i] = draws
+        if self.task.engine == "mujoco":
             if self._mj is not None:  # a later episode: into the running batch
                 self._mj.rngs[i] = veh.rng
-                self._mj.load(i, mj_state(veh.plant), veh.plant.model)
+                self._mj.load(i, mj_state(veh.plant) if state is None else state,
+                              veh.plant.model)
             return
-        self._noise[i] = veh.rng.standard_normal(self._noise.shape[1])
+        veh.rng.standard_normal(out=self._noise[i])
         sn.reset_noise_cursor(self.vehs[i, lp.V_SS:])
 
     def _start_mujoco(self) -> None:
         """The batch of the N MuJoCo simulations, at the vehicles of the first reset."""
         vehs = self._vehicles
+        states: dict[int, np.ndarray] = {}  # episodes without draws share a plant
+        for v in vehs:
+            if id(v.plant) not in states:
+                states[id(v.plant)] = mj_state(v.plant)
         self._mj = MujocoBatch(self.vehs, self._table, [v.plant.model for v in vehs],
-                               np.stack([mj_state(v.plant) for v in vehs]),
+                               np.stack([states[id(v.plant)] for v in vehs]),
                                [v.rng for v in vehs], self._fix, self._logs,
                                noise_size=self._noise_size(vehs[0]))
         for i in range(self.num_envs):
