@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -166,3 +169,20 @@ def assert_kept_whole(path, old: bytes, asked: list) -> None:
     assert asked and all(Path(a) != path for a in asked)  # never written in place
     assert path.read_bytes() == old
     assert sorted(p.name for p in path.parent.iterdir()) == [path.name]
+
+
+@functools.cache
+def gl_backend() -> str | None:
+    """A ``MUJOCO_GL`` value that renders offscreen here (egl, then osmesa), or None.
+
+    Probed in subprocesses: MuJoCo picks its GL backend once per process, and a failed GLFW
+    start can abort the process that tried it.
+    """
+    code = ("from comshift.sim.video import gl_unavailable_reason as r; "
+            "import sys; sys.exit(0 if r() is None else 1)")
+    for backend in ("egl", "osmesa"):
+        env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+        if subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          timeout=60).returncode == 0:
+            return backend
+    return None

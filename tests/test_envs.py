@@ -353,25 +353,42 @@ def test_vector_env_equals_single_envs_step_for_step(draws):
         np.testing.assert_array_equal(np.array(got[i]), np.array(want))
 
 
+_RENDER = """
+import sys
+import numpy as np
+from comshift.envs.single import ComshiftEnv
+scenario, engine = sys.argv[1], sys.argv[2]
+env = ComshiftEnv(scenario, "residual", engine=engine, render_mode="rgb_array", periods=50)
+env.reset(seed=0)
+env.step(np.zeros(4))
+frame = env.render()
+assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
+# the side camera centres the vehicle: the middle of the frame differs from the corners
+mid = frame[80:160, 100:220].astype(float).mean(axis=(0, 1))
+corner = frame[:40, :40].astype(float).mean(axis=(0, 1))
+assert np.abs(mid - corner).max() > 5.0, (mid, corner)
+env.close()
+print("ok")
+"""
+
+
 @pytest.mark.parametrize(("scenario", "engine"), [("hover", "reference"),
                                                  ("push_map", "reference"),
                                                  ("push_map", "mujoco")])
 def test_render_gives_an_rgb_frame_of_the_video_camera(scenario, engine):
-    from comshift.sim.video import gl_unavailable_reason
+    import os
+    import subprocess
+    import sys
 
-    reason = gl_unavailable_reason()
-    if reason is not None:
-        pytest.skip(reason)
-    env = ComshiftEnv(scenario, "residual", engine=engine, render_mode="rgb_array", periods=50)
-    env.reset(seed=0)
-    env.step(np.zeros(4))
-    frame = env.render()
-    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
-    # the side camera centres the vehicle: the middle of the frame differs from the corners
-    mid = frame[80:160, 100:220].astype(float).mean(axis=(0, 1))
-    corner = frame[:40, :40].astype(float).mean(axis=(0, 1))
-    assert np.abs(mid - corner).max() > 5.0
-    env.close()
+    from conftest import gl_backend
+
+    backend = gl_backend()  # the GL backend is chosen once per process: render in a new one
+    if backend is None:
+        pytest.skip("no OpenGL for offscreen rendering (MUJOCO_GL=egl or osmesa)")
+    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+    r = subprocess.run([sys.executable, "-c", _RENDER, scenario, engine], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
 
 
 def test_packed_vehicle_reuse_equals_a_fresh_pack():

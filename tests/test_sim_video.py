@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from comshift.cli import main
+from conftest import gl_backend
 
 
 def test_view_without_display_gives_one_line(monkeypatch, capsys):
@@ -23,21 +24,9 @@ def test_video_needs_the_mujoco_engine(tmp_path, capsys):
     assert rc == 2 and "--video needs --engine mujoco" in capsys.readouterr().err
 
 
-def _gl_backend() -> str | None:
-    """A MUJOCO_GL value that renders here, found in a subprocess (the choice is per process)."""
-    code = ("from comshift.sim.video import gl_unavailable_reason as r; "
-            "import sys; sys.exit(0 if r() is None else 1)")
-    for backend in ("egl", "osmesa"):
-        env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        if subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                          timeout=60).returncode == 0:
-            return backend
-    return None
-
-
 def test_offscreen_video(tmp_path):
     pytest.importorskip("imageio")
-    backend = _gl_backend()
+    backend = gl_backend()
     if backend is None:
         pytest.skip("no OpenGL for offscreen rendering: install libosmesa6 (MUJOCO_GL=osmesa) "
                     "or use a GPU with EGL")
@@ -53,3 +42,28 @@ def test_offscreen_video(tmp_path):
 
     frames = imageio.get_reader(out).count_frames()
     assert frames == 30  # 1 s at 30 frames per second
+
+
+def test_no_display_gives_a_reason_not_an_abort():
+    """Without a display and MUJOCO_GL, asking twice (GLFW aborts on a second start) and
+    rendering an environment give one-line reasons, not a dead process."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    code = (
+        "from comshift.sim.video import gl_unavailable_reason as r\n"
+        "a, b = r(), r()\n"
+        "assert a is not None and a == b and 'MUJOCO_GL' in a, a\n"
+        "from comshift.envs.single import ComshiftEnv\n"
+        "from comshift.errors import ComshiftInputError\n"
+        "e = ComshiftEnv('hover', 'residual', render_mode='rgb_array', periods=5)\n"
+        "e.reset(seed=0)\n"
+        "try:\n"
+        "    e.render()\n"
+        "except ComshiftInputError as exc:\n"
+        "    print('refused:', exc)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("refused: render_mode='rgb_array': no OpenGL")
+    assert r.stdout.count("\n") == 1

@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from comshift.envs import core
+from comshift.errors import ComshiftInputError
 from comshift.sim import loop as lp
 from comshift.sim.log import frame, new_log
 from comshift.sim.run import stepper
@@ -131,10 +132,18 @@ class ComshiftEnv(gym.Env):
         following the vehicle). Needs an OpenGL back end (``MUJOCO_GL=egl`` or ``osmesa``).
         On the reference plant the MuJoCo model is posed at the true state (body pose, tilt,
         plate).
+
+        Raises:
+            ComshiftInputError: no OpenGL back end here (the reason, in one line).
         """
         if self.render_mode != "rgb_array" or self._veh is None:
             return None
         import mujoco
+
+        from comshift.sim.video import VISUAL_GROUPS, gl_unavailable_reason, plant_camera
+
+        if self._renderer is None and (reason := gl_unavailable_reason()) is not None:
+            raise ComshiftInputError(f"render_mode='rgb_array': {reason}")
 
         plant = self._veh.plant
         if plant is None:  # reference: a MuJoCo model posed at the truth
@@ -151,8 +160,6 @@ class ComshiftEnv(gym.Env):
             wall = wall_of(setup.scenario) if setup.scenario.wall.enabled else None
             plant = MujocoPlant(contact_params(setup), 1.0 / setup.scenario.physics_rate_hz,
                                 init, wall)
-        from comshift.sim.video import VISUAL_GROUPS, plant_camera
-
         if self._renderer is None:
             self._renderer = mujoco.Renderer(plant.model, 240, 320)
         pose = plant_camera(plant.model, plant.data, plant.params.tip_x_m)

@@ -14,8 +14,10 @@ Rendering needs an OpenGL back end: ``MUJOCO_GL=egl`` (GPU or Mesa EGL) or ``MUJ
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -170,8 +172,19 @@ def plant_camera(model: Any, data: Any, tip_x_m: float) -> CameraPose:
                        wall_surface(model, data))
 
 
+@functools.cache
 def gl_unavailable_reason() -> str | None:
-    """None if an offscreen MuJoCo renderer can be created here, else why not."""
+    """None if an offscreen MuJoCo renderer can be created here, else why not.
+
+    Probed once per process (MuJoCo picks its GL backend once, from ``MUJOCO_GL``, and GLFW
+    aborts the process when it is initialised a second time after a failure). With the default
+    backend (GLFW) and no display, it answers without trying.
+    """
+    backend = os.environ.get("MUJOCO_GL", "")
+    if backend in ("", "glfw") and sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return ("no OpenGL for offscreen rendering: no display and MUJOCO_GL is not set "
+                "(set MUJOCO_GL=egl, or MUJOCO_GL=osmesa with libosmesa6)")
     try:
         import mujoco
 
