@@ -268,6 +268,47 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
     assert target.stat().st_mode & 0o044  # the usual mode, not a private temporary file's
 
 
+#: Writes that are not a finished output, by file and the call's text: the kernel cache's
+#: stamp, a sweep's own temporary folder of scenario copies, the sweep's append-only row journal
+#: (a torn last line is repaired on resume), and the atomic writer itself (None: the file).
+_IN_PLACE_ALLOWED = {"jit.py": "stamp.write_text(", "sweep/backends.py": "target.write_text(",
+                     "sweep/store.py": 'rows_path.open("a"', "sim/summary.py": None}
+
+
+def test_every_output_file_is_written_through_atomic_write():
+    """No module writes an output in place: each file-writing call of src/ is the body of an
+    ``atomic_write`` (on its line, or in a function defined for it just above)."""
+    import ast
+    import re
+
+    root = Path(__file__).parents[1] / "src" / "comshift"
+    writes = re.compile(r"\.(write_text|write_bytes|savefig|to_parquet|to_csv|tofile)\(|"
+                        r"\bopen\([^)]*[\"'][wax]b?[\"']")
+    bad = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        allowed = _IN_PLACE_ALLOWED.get(rel, "")
+        if allowed is None:
+            continue
+        src = path.read_text()
+        tree = ast.parse(src)
+        lines = src.splitlines()
+        # functions handed to atomic_write by name: their bodies are the temporary file's
+        handed = {a.id for n in ast.walk(tree) if isinstance(n, ast.Call)
+                  and getattr(n.func, "id", getattr(n.func, "attr", "")) == "atomic_write"
+                  for a in n.args if isinstance(a, ast.Name)}
+        spans = [(f.lineno, f.end_lineno) for f in ast.walk(tree)
+                 if isinstance(f, ast.FunctionDef) and f.name in handed]
+        for i, line in enumerate(lines, 1):
+            code = line.split("#")[0]
+            if not writes.search(code) or "atomic_write" in code or (allowed and allowed in code):
+                continue
+            if "atomic_write" in lines[i - 2] or any(a <= i <= b for a, b in spans):
+                continue  # a call continued from the line above, or a handed function's body
+            bad.append(f"{rel}:{i}: {line.strip()}")
+    assert not bad, "written in place:\n" + "\n".join(bad)
+
+
 def test_sweep_tables_and_definition_are_written_atomically(tmp_path, monkeypatch):
     """Every write of the sweep store goes through atomic_write (no file written in place)."""
     import pandas as pd

@@ -100,3 +100,20 @@ def test_thrust_limit_follows_the_battery_sag():
     fig = draw_run_figure(synthetic_log(500), SUMMARY, p)
     ax = next(ax for ax in fig.axes if "thrust" in ax.get_ylabel())
     assert any("battery sag" in t.get_text() for t in ax.texts)
+
+
+def test_figures_png_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A failing save (a full disk) keeps the previous figures.png whole and leaves no part."""
+    from comshift.report.run_figures import run_figure
+    from conftest import assert_kept_whole, break_savefig
+
+    params = load_params()
+    path = tmp_path / "figures.png"
+    run_figure(synthetic_log(), SUMMARY, params, path)
+    old = path.read_bytes()
+    assert old.startswith(b"\x89PNG")
+    with monkeypatch.context() as m:
+        asked = break_savefig(m)
+        with pytest.raises(OSError, match="No space left"):
+            run_figure(synthetic_log(), SUMMARY, params, path)
+    assert_kept_whole(path, old, asked)

@@ -323,11 +323,17 @@ def _stability(args: argparse.Namespace) -> int:
                              if v is not None or m == STOPPED)
             print(f"# {sw['parameter']} = {sw['value']:g}: {body}")
     if args.csv is not None:
+        from comshift.sim.summary import atomic_write
+
         rows = res.csv_rows()
-        with open(args.csv, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+
+        def write_csv(tmp: str) -> None:
+            with open(tmp, "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
+
+        atomic_write(args.csv, write_csv)
     if plot is not None:
         plot_stability(res, str(plot))
     return 0

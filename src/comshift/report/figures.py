@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from comshift.report.run_figures import impact_peaks, moving_mean, thin_minmax
+from comshift.sim.summary import atomic_write
 
 #: Centred moving-mean window drawn over the controller's (noisy) desired roll [s].
 SET_POINT_MEAN_S = 0.25
@@ -31,7 +32,7 @@ def _figure(width_in: float, height_in: float) -> Figure:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))
     return Path(path)
 
 

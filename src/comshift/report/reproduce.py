@@ -26,7 +26,7 @@ from comshift.params import PlatformParams, load_params
 from comshift.scenarios import load_scenario
 from comshift.sim.run import run
 from comshift.sim.setup import resolve
-from comshift.sim.summary import RunResult, jsonable, write_outputs
+from comshift.sim.summary import RunResult, atomic_write_text, jsonable, write_outputs
 
 #: The paper's measured push forces [N] per set-point depth dp [m] (Sec. V, figure reaction).
 PAPER_FORCES: dict[str, list[tuple[str, float, float, str]]] = {
@@ -615,13 +615,13 @@ def reproduce(
     data["stages"] = [{"name": s.name, "ok": s.ok and not s.message.startswith("outcome"),
                        "seconds": s.seconds, "message": s.message} for s in stages]
     data["all_passed"] = all(s["ok"] for s in data["stages"])
-    (out / "results.json").write_text(json.dumps(jsonable(data), indent=2, allow_nan=False))
+    atomic_write_text(out / "results.json", json.dumps(jsonable(data), indent=2, allow_nan=False))
     # the report's blocks; the provenance and the platform right after the intro
     from comshift.report.write import blocks, to_html, to_markdown
 
     bl = blocks(data)
     bl[2:2] = [provenance_block(data), *platform_blocks(data)]
-    (out / "report.md").write_text(to_markdown(bl), encoding="utf-8")
-    (out / "report.html").write_text(to_html(bl, out), encoding="utf-8")
+    atomic_write_text(out / "report.md", to_markdown(bl))
+    atomic_write_text(out / "report.html", to_html(bl, out))
     say(f"wrote {out / 'report.md'}, {out / 'report.html'} and {out / 'results.json'}")
     return data

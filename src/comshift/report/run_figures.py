@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from comshift.model.aero import aero_config, thrust_ceiling
 from comshift.model.wrench import IS_LOWER, N_ROTORS, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
+from comshift.sim.summary import atomic_write
 
 F64 = NDArray[np.float64]
 
@@ -198,7 +199,8 @@ def run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: PlatformPa
     """Write the run's ``figures.png`` (:func:`draw_run_figure`) and return its path."""
     fig = draw_run_figure(log, summary, params, wall=wall, k_x_n_m=k_x_n_m, title=title)
     p = Path(path)
-    fig.savefig(p, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
+    atomic_write(p, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI,
+                                            pil_kwargs={"compress_level": 1}))
     return p
 
 

@@ -13,6 +13,7 @@ import html
 from pathlib import Path
 from typing import Any
 
+from comshift.sim.summary import atomic_write_text
 from comshift.text import cell_text as _f  # table cells and numbers in the text
 
 Block = tuple[Any, ...]
@@ -465,6 +466,6 @@ def write_report(out: Path, data: dict[str, Any]) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` into ``out``."""
     bl = blocks(data)
     md, page = out / "report.md", out / "report.html"
-    md.write_text(to_markdown(bl), encoding="utf-8")
-    page.write_text(to_html(bl, out), encoding="utf-8")
+    atomic_write_text(md, to_markdown(bl))
+    atomic_write_text(page, to_html(bl, out))
     return md, page
