@@ -6,8 +6,7 @@ on MuJoCo, controller, sensors and outcome monitor included, each vehicle exactl
 kernels:
 
 * reference plant: :func:`comshift.sim.loop.run_reference` advances all vehicles in parallel
-  (Numba ``prange``, one vehicle per task), :data:`comshift.sim.run.CHUNK_S` of simulated time
-  per call;
+  (Numba ``prange``, one vehicle per task), :data:`FLEET_CHUNK_S` of simulated time per call;
 * MuJoCo: one ``mujoco.batch.Batch`` holds the N simulations (one ``MjModel`` per vehicle, or
   per-simulation fields); per control period a kernel runs the N controllers and writes the
   period's controls, ``Batch.rollout`` steps every simulation ``n_sub`` times on MuJoCo's thread
@@ -45,7 +44,7 @@ from comshift.sim.mujoco_loop import warning_stop
 from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES
 from comshift.sim.reference import PLANT_CONFIG
-from comshift.sim.run import CHUNK_S, Vehicle, pack_vehicle
+from comshift.sim.run import Vehicle, pack_vehicle
 from comshift.sim.setup import RunSetup, contact_params
 from comshift.sim.state import TRUTH
 
@@ -80,6 +79,10 @@ class FleetResult:
         """Throughput: physics steps of all vehicles per wall-clock second."""
         return self.vehicle_steps / self.wall_time_s if self.wall_time_s > 0 else math.nan
 
+
+#: Simulated time per call of the reference fleet's kernel [s] (Ctrl-C acts between calls;
+#: N vehicles take N times as long as one).
+FLEET_CHUNK_S = 0.25
 
 class Fleet:
     """N vehicles of one scenario, packed for the fleet kernels.
@@ -234,7 +237,7 @@ class Fleet:
             veh.fix_allocation()
 
     def _run_reference(self, n_ctrl: int, logs: np.ndarray) -> float:
-        chunk = max(1, round(CHUNK_S * self.ctrl_rate))
+        chunk = max(1, round(FLEET_CHUNK_S * self.ctrl_rate))
         noise, m = self._noise(chunk)
         for i in range(self.n):
             noise[i] = self.rngs[i].standard_normal(m)

@@ -42,8 +42,10 @@ from comshift.sim.setup import RunSetup, contact_params, initial_state
 from comshift.sim.state import TRUTH, TrueState
 from comshift.sim.summary import RunResult, summarize
 
-#: Simulated time per kernel call [s] (Ctrl-C and the progress bar act between calls).
-CHUNK_S = 0.25
+#: Simulated time per kernel call [s] (Ctrl-C and the progress bar act between calls: about
+#: 20 ms of wall time on MuJoCo, 2 ms on the reference plant). Not shorter: each return to
+#: Python waits for the GIL while :mod:`comshift.sim.background` imports beside the loop.
+CHUNK_S = 2.0
 
 V = lp.V
 
