@@ -1,7 +1,5 @@
 """``python -m comshift``."""
 
-import sys
+from comshift.cli import console
 
-from comshift.cli import main
-
-sys.exit(main())
+console()

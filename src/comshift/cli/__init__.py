@@ -90,6 +90,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def console() -> None:
+    """The ``comshift`` command (and ``python -m comshift``): :func:`main`, then exit with it.
+
+    A command stopped by a signal (status 130) has written what it kept; a further Ctrl-C while
+    the interpreter shuts down (pool workers reaped, threads ended) could only turn that exit
+    into a death by SIGINT, so SIGINT is ignored from then on.
+    """
+    import signal
+
+    rc = main()
+    if rc == 130:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(rc)
+
+
 def _show_warnings_as_lines() -> None:
     """Print :class:`~comshift.errors.ComshiftWarning` as ``comshift: warning: ...``, once each."""
     import warnings
