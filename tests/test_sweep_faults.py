@@ -71,3 +71,29 @@ def test_bad_studies_are_refused_in_one_line(study, change, words):
 def test_the_bundled_study_loads():
     s = load_fault_study("studies/faults.yaml")
     assert len(s.faults) >= 10 and set(s.moments) == {"contact", "plate_moving", "full_push"}
+
+
+def test_the_matrix_figure_leaves_the_callers_matplotlib_backend_alone(tmp_path):
+    """``figure`` draws on a figure of its own: a notebook's or a GUI's backend is not switched."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import matplotlib, sys\n"
+        "from pathlib import Path\n"
+        "from comshift.sweep.faults import figure\n"
+        "rows = [{'fault': -1, 'moment': 'hold', 'label': '', 'outcome': 'complete'},\n"
+        "        {'fault': 0, 'moment': 'hold', 'label': 'rotor 1 out', 'outcome': 'flipped',\n"
+        "         'f_lost_N': 3.0, 'fail_s': 1.2},\n"
+        "        {'fault': 1, 'moment': 'hold', 'label': 'mocap frozen', 'outcome': 'complete',\n"
+        "         'f_lost_N': 0.4, 'recover_s': 0.8, 'supervisor_caught': True}]\n"
+        "figure(rows, ['hold'], 'test', Path(sys.argv[1]))\n"
+        "print(matplotlib.get_backend())\n")
+    out = tmp_path / "m.png"
+    env = {**os.environ, "MPLBACKEND": "svg"}
+    r = subprocess.run([sys.executable, "-c", code, str(out)], env=env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "svg"
+    assert out.read_bytes().startswith(b"\x89PNG") and out.stat().st_size > 5000

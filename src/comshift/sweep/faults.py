@@ -328,20 +328,21 @@ OUTCOME_COLOURS = {"complete": "#4daf4a", "saturated": "#ffbf00", "contact_lost"
 def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str,
            path: Path) -> None:
     """The matrix as a grid: colour = outcome, text = force lost [N] and recovery [s]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Patch
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch, Rectangle
 
     faults, by = _by_fault(rows)
     order = sorted(faults)
-    fig, ax = plt.subplots(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
+    # a figure of its own (no pyplot): the caller's Matplotlib backend and state are untouched
+    fig = Figure(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     for yi, i in enumerate(order):
         for xi, m in enumerate(moments):
             r = by.get((i, m), {"outcome": "error"})
             colour = OUTCOME_COLOURS.get(r["outcome"], "#000000")
-            ax.add_patch(plt.Rectangle((xi, yi), 0.96, 0.9, color=colour))
+            ax.add_patch(Rectangle((xi, yi), 0.96, 0.9, color=colour))
             text = "" if r.get("f_lost_N") is None else f"{r['f_lost_N']:.1f} N"
             if r.get("fail_s") is not None:
                 text += f" fail {r['fail_s']:.1f} s"
@@ -370,7 +371,6 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
     from comshift.sim.summary import atomic_write
 
     atomic_write(path, lambda p: fig.savefig(p, dpi=130, format="png"))
-    plt.close(fig)
 
 
 __all__ = ["Cell", "FaultStudy", "Moment", "cells", "figure", "load_fault_study", "run_cell",
