@@ -637,24 +637,34 @@ def test_forked_children_do_not_inherit_the_stop_handler():
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
 
 
+def _sweep_until_first_row(out: Path, n_runs: int):
+    """``comshift sweep push_map_fast`` of ``n_runs`` on 2 workers in a subprocess, returned once
+    its first row is on disk (or after 120 s): (process, rows.jsonl)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
+                             "--vary", f"dp=0.2:1.2:{n_runs}", "--workers", "2", "--out",
+                             str(out), "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True,
+                            env=env)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+        time.sleep(0.05)
+    return proc, rows
+
+
 def test_a_killed_worker_keeps_the_rows_and_names_the_failure(tmp_path):
     """SIGKILL of one pool worker (the OOM killer): no traceback, the tables of what finished."""
     import json
     import os
     import signal
-    import subprocess
-    import sys
-    import time
 
     out = tmp_path / "s"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
-                             "--vary", "dp=0.2:1.2:12", "--workers", "2", "--out", str(out),
-                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
-    rows = out / "rows.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
-        time.sleep(0.05)
+    proc, rows = _sweep_until_first_row(out, 12)
     kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
     if not kids:
         proc.wait(120)
@@ -704,21 +714,11 @@ def test_an_os_error_during_a_command_is_one_line(tmp_path, capsys, monkeypatch)
 @pytest.mark.parametrize("signals", [("SIGTERM",), ("SIGINT", "SIGINT"), ("SIGTERM", "SIGINT")])
 def test_stop_signals_on_a_sweep_keep_its_rows_and_tables(tmp_path, signals):
     import json
-    import os
     import signal
-    import subprocess
-    import sys
     import time
 
     out = tmp_path / "s"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
-                             "--vary", "dp=0.2:1.2:10", "--workers", "2", "--out", str(out),
-                             "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
-    rows = out / "rows.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
-        time.sleep(0.05)
+    proc, rows = _sweep_until_first_row(out, 10)
     for name in signals:
         proc.send_signal(getattr(signal, name))
         time.sleep(0.2)
