@@ -235,7 +235,7 @@ def test_wrench_residual_body_x_force_adds_to_the_wall_force():
     assert force[1.0] - force[-1.0] == pytest.approx(4.0 * k / (k + k_n), rel=0.01)
 
 
-def _episode(env, action):
+def _hold_action(env, action):
     """Step ``env`` with one constant action to the episode's end: (truncated, last info)."""
     while True:
         _, _, te, tr, info = env.step(action)
@@ -251,7 +251,7 @@ def test_wrench_residual_body_z_force_lifts_the_hover_by_df_over_k():
         env = ComshiftEnv("hover", "residual", residual="wrench", sets=sets, periods=250,
                           residual_force_n=2.0)
         env.reset(seed=1)
-        tr, info = _episode(env, np.array([0.0, a1, 0.0, 0.0, 0.0]))
+        tr, info = _hold_action(env, np.array([0.0, a1, 0.0, 0.0, 0.0]))
         assert tr and info["outcome"] == "complete"
         cc = env.unwrapped._veh.part("cc", CONFIG.size)
         k_z = cc[CONFIG.ix.K_p + 2]
@@ -271,7 +271,7 @@ def test_wrench_residual_roll_torque_tilts_and_shifts_the_hover():
         env = ComshiftEnv("hover", "residual", residual="wrench", sets=sets, periods=250,
                           residual_torque_nm=0.2)
         env.reset(seed=1)
-        tr, info = _episode(env, np.array([0.0, 0.0, a2, 0.0, 0.0]))
+        tr, info = _hold_action(env, np.array([0.0, 0.0, a2, 0.0, 0.0]))
         assert tr and info["outcome"] == "complete"
         cc = env.unwrapped._veh.part("cc", CONFIG.size)
         ix = CONFIG.ix
