@@ -98,7 +98,8 @@ def causes(sup: Supervisor, cause: Cause) -> list:
 FAILSAFE_CAUSES = {Cause.ODOMETRY_STALE, Cause.ODOMETRY_NON_FINITE, Cause.LAND_AFTER_HOLD,
                    Cause.CONTACT_LOST, Cause.ATTITUDE, Cause.RATE, Cause.PLATE_NOT_FOLLOWING,
                    Cause.PLATE_OUT_OF_RANGE, Cause.PLATE_FAULT, Cause.PX4_OFFBOARD_LOST,
-                   Cause.SATURATED}
+                   Cause.SATURATED, Cause.PX4_FAILSAFE, Cause.INTRUSION, Cause.POSITION_ERROR,
+                   Cause.ALTITUDE_ERROR}
 
 
 # ---- nominal ----------------------------------------------------------------------------------
@@ -462,15 +463,31 @@ def test_failsafe_latched_until_operator_clear():
     ds = fly(sup, 6.0, lambda t: nominal(t, w_WB_B=np.array([5.0, 0, 0])) if 3.0 <= t < 3.1
              else nominal(t))
     assert ds[-1].state is S.HOLD  # the rate is back within limits, still HOLD
-    # clear refused while a condition is present
-    d = sup.step(nominal(6.0, R_WB=Rx(45.0), operator=Operator.CLEAR))
-    assert d.state is S.HOLD and "tilt" in sup.events[-1].message
+    # PX4 holds the vehicle: comshift never takes it back, whatever the operator says
+    for op in (Operator.CLEAR, Operator.RETREAT):
+        d = sup.step(nominal(6.0, operator=op))
+        assert d.state is S.HOLD and sup.events[-1].cause is Cause.OPERATOR_REFUSED
+        assert "does not take it back" in sup.events[-1].message
+
+
+def test_retreat_cleared_by_the_operator_once_conditions_are_gone():
+    sup = Supervisor()
+    fly(sup, 6.0)
+    d = sup.step(nominal(6.0, operator=Operator.RETREAT))
+    assert d.state is S.RETREAT
+    d = sup.step(nominal(6.004, R_WB=Rx(45.0), operator=Operator.CLEAR))
+    assert d.state is S.HOLD  # the tilt fires first: HOLD is more severe, and latches
+    sup = Supervisor()
+    fly(sup, 6.0)
+    sup.step(nominal(6.0, operator=Operator.RETREAT))
+    d = sup.step(nominal(6.004, plate_fault=PlateFault.STALL, operator=Operator.CLEAR))
+    assert d.state is S.RETREAT and sup.events[-1].cause is Cause.OPERATOR_REFUSED
+    sup = Supervisor()
+    fly(sup, 6.0)
+    sup.step(nominal(6.0, operator=Operator.RETREAT))
     d = sup.step(nominal(6.004, operator=Operator.CLEAR))
     assert d.state is S.INTERACTION and d.entered and not d.plate_hold
     assert sup.events[-1].cause is Cause.OPERATOR_CLEAR
-    # the latch is re-armed: the same failsafe fires again, once
-    sup.step(nominal(6.008, w_WB_B=np.array([5.0, 0, 0])))
-    assert len(causes(sup, Cause.RATE)) == 2 and sup.state is S.HOLD
 
 
 def test_operator_requests_refused_when_idle():
@@ -488,21 +505,79 @@ def test_px4_leaving_offboard_hands_over():
     assert len(causes(sup, Cause.PX4_OFFBOARD_LOST)) == 1
 
 
-def test_disarm_in_nominal_flight_goes_idle_and_re_engages():
+@pytest.mark.parametrize("when", [3.0, 6.5])  # navigation, then pushing
+def test_a_disarm_comshift_did_not_command_latches_and_never_re_engages(when):
+    # an RC kill switch or the ground station disarms; PX4 is re-armed and put in offboard by
+    # another hand a little later: comshift stays out for good
     sup = Supervisor()
-    ds = fly(sup, 8.0, lambda t: nominal(t, armed=not 3.0 <= t < 3.5))
-    assert first(ds, S.IDLE) == 0.0 and ds[[d.t for d in ds].index(3.0)].state is S.IDLE
-    assert ds[-1].state is S.INTERACTION
-    assert [e.cause for e in sup.events].count(Cause.ENGAGED) == 2
+    ds = fly(sup, 10.0, lambda t: nominal(t, armed=not when <= t < when + 0.5))
+    i = [d.t for d in ds].index(when)
+    assert ds[i].state is S.DISARMED and ds[i].entered and ds[i].command is Command.NONE
+    assert all(d.state is S.DISARMED and d.command is Command.NONE for d in ds[i:])
+    assert [e.cause for e in sup.events].count(Cause.ENGAGED) == 1
     assert len(causes(sup, Cause.DISARMED)) == 1
+    assert "will not re-arm" in causes(sup, Cause.DISARMED)[0].message
+    for op in (Operator.CLEAR, Operator.HOLD, Operator.RETREAT):
+        assert sup.step(nominal(10.0, operator=op)).state is S.DISARMED
+    assert sup.step(nominal(10.004, operator=Operator.KILL)).state is S.KILLED
 
 
-def test_disarm_keeps_a_failsafe_latched():
+def test_px4_failsafe_flag_hands_over_and_latches():
+    sup = Supervisor()
+    ds = fly(sup, 8.0, lambda t: nominal(t, px4_failsafe=6.0 <= t < 6.2))
+    assert first(ds, S.PX4) == 6.0 and ds[-1].state is S.PX4
+    assert ds[-1].command is Command.NONE
+    assert sup.step(nominal(8.0, operator=Operator.CLEAR)).state is S.PX4
+
+
+def test_intrusion_holds_a_flying_vehicle_and_keeps_an_idle_one_out():
+    who = "a second writer on rt/fmu/in/actuator_motors (participant 0110...)"
+    sup = Supervisor()
+    ds = fly(sup, 5.0, lambda t: nominal(t, intrusion=who if t >= 3.0 else None))
+    assert first(ds, S.HOLD) == 3.0
+    ev = causes(sup, Cause.INTRUSION)
+    assert len(ev) == 1 and who in ev[0].message and ev[0].values["writer"] == who
+    sup = Supervisor()
+    ds = fly(sup, 3.0, lambda t: nominal(t, intrusion=who if t < 0.1 else None))
+    assert all(d.state is S.IDLE and not d.ready for d in ds)
+
+
+def _tracking(t: float, dz: float = 0.0, dy: float = 0.0, dx: float = 0.0) -> SupervisorInput:
+    inp = nominal(t)
+    return dataclasses.replace(inp, p_WD=inp.p_WB + np.array([dx, dy, dz]))
+
+
+def test_altitude_and_position_error_hold_after_they_last():
+    for kw, cause in (({"dz": 0.31}, Cause.ALTITUDE_ERROR), ({"dy": 0.51}, Cause.POSITION_ERROR)):
+        sup = Supervisor()
+        ds = fly(sup, 6.0, lambda t, kw=kw: _tracking(t, **kw) if t >= 3.0 else _tracking(t))
+        t_hold = first(ds, S.HOLD)
+        assert t_hold == pytest.approx(3.0 + CFG.tracking_error_s, abs=DT + 1e-9)
+        assert [e.cause for e in sup.events if e.cause is cause] == [cause]
+    # within the limits, or only during the phase's settling, or along the push: nothing
+    sup = Supervisor()
+    ds = fly(sup, 12.0, lambda t: _tracking(t, dz=0.29, dy=0.49, dx=-0.8 if t > T_PUSH else 0))
+    assert ds[-1].state is S.INTERACTION
+    sup = Supervisor()
+    ds = fly(sup, 6.0, lambda t: _tracking(t, dz=0.6 if 5.0 <= t < T_PUSH + RAMP else 0.0))
+    assert ds[-1].state is S.INTERACTION
+
+
+def test_a_disabled_rule_is_logged_and_off():
+    sup = Supervisor(SupervisorConfig(disable=("rate",)))
+    ds = fly(sup, 5.0, lambda t: nominal(t, w_WB_B=np.array([5.0, 0, 0])) if t >= 3.0
+             else nominal(t))
+    assert ds[-1].state is S.INTERACTION
+    ev = causes(sup, Cause.RULE_DISABLED)
+    assert len(ev) == 1 and ev[0].t == 0.0 and "'rate'" in ev[0].message
+
+
+def test_disarm_after_landing_ends_in_disarmed():
     sup = Supervisor()
     fly(sup, 3.0)
     sup.step(nominal(3.0, operator=Operator.LAND))
     ds = fly(sup, 5.0, lambda t: nominal(t, armed=t < 4.0, offboard=False), t0=3.004)
-    assert ds[-1].state is S.LAND and causes(sup, Cause.DISARMED)
+    assert ds[-1].state is S.DISARMED and "after landing" in causes(sup, Cause.DISARMED)[0].message
 
 
 def test_saturation_is_a_warning_once_per_episode():
@@ -528,29 +603,31 @@ def test_plan_state_of_a_phase_plan():
 # ---- config -----------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name,value,rule", [
-    ("odometry_timeout_s", 0.0, "> 0"),
+    ("odometry_timeout_s", 0.0, "greater than or equal to 0.02"),
+    ("odometry_timeout_s", 1e9, "less than or equal to 0.5"),
     ("odometry_timeout_s", math.nan, "finite number"),
-    ("hold_then_land_s", -1.0, ">= 0"),
-    ("contact_lost_s", -0.5, "> 0"),
-    ("standoff_m", 0.0, "> 0"),
-    ("max_tilt_deg", 200.0, "in (0, 180]"),
+    ("hold_then_land_s", -1.0, "greater than or equal to 0"),
+    ("contact_lost_s", 1e300, "less than or equal to 5"),
+    ("standoff_m", 0.0, "greater than or equal to 0.1"),
+    ("max_tilt_deg", 180.0, "less than or equal to 60"),
     ("max_rate_rad_s", math.inf, "finite number"),
-    ("plate_tolerance_m", "5 mm", "finite number"),
-    ("plate_stall_s", True, "finite number"),
-    ("plate_max_m", -0.1, "above supervisor.plate_min_m"),
+    ("plate_tolerance_m", "5 mm", "must be a number, not str"),
+    ("plate_stall_s", True, "must be a number, not bool"),
+    ("plate_max_m", 0.0, "must be above plate_min_m"),
+    ("disable", ["odometry_stale"], "Input should be 'attitude'"),
 ])
 def test_config_validation_names_field_and_rule(name, value, rule):
     with pytest.raises(ComshiftInputError) as exc:
-        SupervisorConfig(**{name: value})
+        SupervisorConfig.from_mapping({name: value})
     msg = str(exc.value)
-    assert msg.startswith(f"supervisor.{name} = {value!r} must be") and rule in msg
+    assert msg.startswith("supervisor: ") and name in msg and rule in msg, msg
     assert "\n" not in msg
 
 
 def test_config_from_mapping():
     c = SupervisorConfig.from_mapping({"odometry_timeout_s": 0.05, "max_tilt_deg": 25})
     assert c.odometry_timeout_s == 0.05 and c.max_tilt_deg == 25 and c.standoff_m == 0.3
-    with pytest.raises(ComshiftInputError, match=r"unknown key 'supervisor.timeout_s' \(keys"):
+    with pytest.raises(ComshiftInputError, match=r"unknown key 'timeout_s'"):
         SupervisorConfig.from_mapping({"timeout_s": 0.1})
     with pytest.raises(ComshiftInputError, match="must be a mapping"):
         SupervisorConfig.from_mapping([1, 2])
@@ -581,14 +658,15 @@ steps = st.builds(
     plate_meas_m=floats, plate_fault=st.one_of(st.none(), st.sampled_from(PlateFault)),
     saturated=st.booleans(), operator=st.one_of(st.none(), st.none(), st.none(),
                                                 st.sampled_from(Operator)),
-    armed=st.booleans(), offboard=st.booleans())
+    armed=st.booleans(), offboard=st.booleans(), p_WD=st.one_of(st.none(), vec3),
+    px4_failsafe=st.booleans(), intrusion=st.one_of(st.none(), st.none(), st.just("x")))
 
 
 @settings(max_examples=150, deadline=None)
 @given(st.lists(steps, min_size=1, max_size=60))
 def test_arbitrary_sequences_never_raise_and_killed_absorbs(seq):
     sup = Supervisor()
-    killed = False
+    killed = disarmed = False
     n_events = 0
     t_prev = -math.inf
     for inp in seq:
@@ -600,7 +678,10 @@ def test_arbitrary_sequences_never_raise_and_killed_absorbs(seq):
         n_events += len(d.events)
         if killed:
             assert d.state is S.KILLED and d.motors_off and not d.events
+        if disarmed:  # a disarm comshift did not command: nothing but a kill leaves it
+            assert d.state in (S.DISARMED, S.KILLED)
         killed = killed or d.state is S.KILLED
+        disarmed = disarmed or d.state is S.DISARMED
         assert d.motors_off == (d.state is S.KILLED)
         assert (d.setpoint_W is not None) == (d.state is S.RETREAT)
         if d.setpoint_W is not None:

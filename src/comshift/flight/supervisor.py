@@ -12,19 +12,31 @@ States and what the node commands (:class:`SupervisorState`, :class:`Command`)::
     IDLE --armed+offboard--> NAVIGATION <--plan--> INTERACTION      (nominal: the plan's mode)
     INTERACTION --contact lost while pushing--> RETREAT
     any flying state --odometry stale/non-finite--> HOLD --hold_then_land_s--> LAND
-    any flying state --tilt/rate beyond limits--> HOLD
-    NAVIGATION/INTERACTION/RETREAT --PX4 left offboard--> PX4
-    NAVIGATION/INTERACTION/RETREAT --disarmed--> IDLE
+    any flying state --tilt/rate beyond limits, intrusion--> HOLD
+    NAVIGATION/INTERACTION --position/altitude error--> HOLD
+    NAVIGATION/INTERACTION/RETREAT --PX4 left offboard or reports a failsafe--> PX4
+    any engaged state --PX4 disarmed (not by comshift)--> DISARMED (absorbing but for a kill)
     any state --operator kill--> KILLED (absorbing)
-    any flying state --operator hold/retreat/land--> HOLD/RETREAT/LAND
-    RETREAT/HOLD/PX4/LAND --operator clear (conditions gone)--> the plan's mode (IDLE if disarmed)
+    any flying state --operator hold/land--> HOLD/LAND; NOMINAL --operator retreat--> RETREAT
+    RETREAT --operator clear (conditions gone)--> the plan's mode
 
 Rules:
 
-- **Latching.** RETREAT, HOLD, PX4, LAND are failsafe states: once entered they stay until the
-  operator clears them (:attr:`Operator.CLEAR`), which is refused while a failsafe condition is
-  still present (odometry not fresh or not finite, tilt or rate beyond limits, a plate fault).
-  KILLED is never left. Disarming in a failsafe state keeps it latched.
+- **Latching.** RETREAT, HOLD, PX4, LAND, DISARMED, KILLED are failsafe states. Only RETREAT
+  (comshift still flies the vehicle) can be cleared by the operator (:attr:`Operator.CLEAR`),
+  which is refused while a failsafe condition is still present (odometry not fresh or not
+  finite, tilt or rate beyond limits, a plate fault); in the others PX4 or nobody flies the
+  vehicle and comshift never takes it back. A disarm comshift did not command (DISARMED) is
+  never left, so nothing re-arms after an RC kill, the ground station or a PX4 failsafe.
+- **Rules off.** A threshold is never disabled by a large number: each rule of :data:`RULES`
+  is switched off only by naming it in ``disable``, and the first step logs one event per
+  rule off.
+- **Intrusion** (``intrusion``: another writer on the vehicle's topics, found by the link) holds
+  a flying vehicle and keeps an idle one from engaging.
+- **Following the plan**: from ``max(ramp_s, contact_settle_s)`` after a phase's start, the
+  horizontal distance of O_B from the plan's set point ``p_WD`` (across the push direction
+  while pushing) beyond ``max_position_error_m``, or the height error beyond
+  ``max_altitude_error_m``, for ``tracking_error_s`` -> HOLD.
 - **Severity.** A failsafe moves the state only toward a more severe one:
   NAVIGATION = INTERACTION < RETREAT < HOLD < PX4 < LAND < KILLED. The operator's hold, retreat
   and land are obeyed from any flying state (the operator is in charge); kill from any state.
@@ -60,15 +72,16 @@ Rules:
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
 
 from comshift.errors import ComshiftInputError
 
@@ -92,6 +105,9 @@ class SupervisorState(enum.Enum):
     PX4 = "px4"
     #: Failsafe: PX4 lands.
     LAND = "land"
+    #: PX4 disarmed without comshift commanding it (an RC kill switch, the ground station, a
+    #: PX4 failsafe): comshift commands nothing from then on and never re-arms.
+    DISARMED = "disarmed"
     #: Operator kill: motors off, latched for good.
     KILLED = "killed"
 
@@ -120,21 +136,27 @@ COMMAND_OF = {
     SupervisorState.IDLE: Command.NONE, SupervisorState.NAVIGATION: Command.NAVIGATION,
     SupervisorState.INTERACTION: Command.INTERACTION, SupervisorState.RETREAT: Command.RETREAT,
     SupervisorState.HOLD: Command.HOLD, SupervisorState.PX4: Command.NONE,
-    SupervisorState.LAND: Command.LAND, SupervisorState.KILLED: Command.KILL,
+    SupervisorState.LAND: Command.LAND, SupervisorState.DISARMED: Command.NONE,
+    SupervisorState.KILLED: Command.KILL,
 }
 
 #: Severity of each state: a failsafe only moves toward a higher one.
 SEVERITY = {
     SupervisorState.IDLE: 0, SupervisorState.NAVIGATION: 0, SupervisorState.INTERACTION: 0,
     SupervisorState.RETREAT: 1, SupervisorState.HOLD: 2, SupervisorState.PX4: 3,
-    SupervisorState.LAND: 4, SupervisorState.KILLED: 5,
+    SupervisorState.LAND: 4, SupervisorState.DISARMED: 5, SupervisorState.KILLED: 6,
 }
 
 #: States that follow the plan.
 NOMINAL = frozenset({SupervisorState.NAVIGATION, SupervisorState.INTERACTION})
-#: Latched failsafe states (left only by an operator clear; KILLED never).
+#: Latched failsafe states.
 FAILSAFE = frozenset({SupervisorState.RETREAT, SupervisorState.HOLD, SupervisorState.PX4,
-                      SupervisorState.LAND, SupervisorState.KILLED})
+                      SupervisorState.LAND, SupervisorState.DISARMED, SupervisorState.KILLED})
+#: Failsafe states an operator clear may leave (comshift still flies the vehicle in them); in
+#: every other failsafe state PX4 or nobody flies it, and comshift never takes it back.
+CLEARABLE = frozenset({SupervisorState.RETREAT})
+#: States after which the node has nothing left to command (it stops soon after).
+FINAL = frozenset({SupervisorState.PX4, SupervisorState.DISARMED, SupervisorState.KILLED})
 #: States in which the node streams offboard commands.
 OFFBOARD = frozenset({SupervisorState.NAVIGATION, SupervisorState.INTERACTION,
                       SupervisorState.RETREAT})
@@ -156,6 +178,11 @@ class Cause(enum.Enum):
     PLATE_OUT_OF_RANGE = "plate_out_of_range"
     PLATE_FAULT = "plate_fault"
     PX4_OFFBOARD_LOST = "px4_offboard_lost"
+    PX4_FAILSAFE = "px4_failsafe"
+    INTRUSION = "intrusion"
+    POSITION_ERROR = "position_error"
+    ALTITUDE_ERROR = "altitude_error"
+    RULE_DISABLED = "rule_disabled"
     SATURATED = "saturated"
     OPERATOR_HOLD = "operator_hold"
     OPERATOR_RETREAT = "operator_retreat"
@@ -209,47 +236,103 @@ class Event:
                 "message": self.message, **dict(self.values)}
 
 
-@dataclass(frozen=True, slots=True)
-class SupervisorConfig:
-    """Failsafe thresholds, validated on construction (each field's rule in brackets).
+def _real(v: Any) -> Any:
+    """A threshold must be a real number: no bool, no string (YAML ``true`` is not 1)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise PydanticCustomError("number", "must be a number, not {kind}",
+                                  {"kind": type(v).__name__})
+    return v
+
+
+def _limit(default: float, lo: float, hi: float, why: str) -> Any:
+    """A threshold field: ``default`` within the stated safe range [lo, hi], and why."""
+    return Field(default, ge=lo, le=hi, allow_inf_nan=False, description=why)
+
+
+Threshold = Annotated[float, BeforeValidator(_real)]
+
+#: Rules a flight configuration may switch off by name (``supervisor.disable``); each one
+#: disabled is logged as an event when the flight starts. Staleness, non-finite odometry,
+#: intrusion by another writer, a disarm or kill comshift did not command, and PX4 taking over
+#: cannot be disabled.
+RULES = ("attitude", "rate", "position_error", "altitude_error", "contact_lost", "plate",
+         "saturated")
+
+
+class SupervisorConfig(BaseModel):
+    """Failsafe thresholds, each within a stated safe range (``[lo, hi]`` below).
+
+    A rule is switched off only by naming it in ``disable`` (one of :data:`RULES`), never by a
+    large number. Attributes (default, safe range, unit):
 
     Attributes:
-        odometry_timeout_s: the newest odometry sample may be this old [s] (> 0).
-        hold_then_land_s: after an odometry failsafe, PX4 holds this long, then lands [s] (>= 0).
-        contact_lost_s: out of contact this long while pushing -> RETREAT [s] (> 0).
-        contact_settle_s: contact counts from max(ramp_s, this) after the phase start [s] (>= 0).
-        standoff_m: RETREAT set point this far back from the position along the push [m] (> 0).
-        max_tilt_deg: tilt of z_B from vertical beyond this -> HOLD [deg] (0 < . <= 180).
-        max_rate_rad_s: |w_WB_B| beyond this -> HOLD [rad/s] (> 0).
-        plate_tolerance_m: the plate may be this far from its command, or out of range [m] (> 0).
-        plate_stall_s: the plate may be off its command this long [s] (> 0).
-        plate_min_m: lower end of the plate's range along +x_B [m] (>= 0).
-        plate_max_m: upper end of the plate's range along +x_B [m] (> plate_min_m).
-        saturated_s: allocation saturated this long -> warning event [s] (> 0).
+        odometry_timeout_s: newest valid odometry sample may be this old (0.1, [0.02, 0.5] s).
+        hold_then_land_s: after an odometry failsafe PX4 holds this long, then lands
+            (5, [0, 60] s).
+        contact_lost_s: out of contact this long while pushing -> RETREAT (0.5, [0.05, 5] s).
+        contact_settle_s: contact and tracking count from max(ramp_s, this) after a phase
+            starts (1, [0, 10] s).
+        standoff_m: RETREAT set point this far back along the push (0.3, [0.1, 2] m).
+        max_tilt_deg: tilt of z_B from vertical beyond this -> HOLD (30, [5, 60] deg).
+        max_rate_rad_s: |w_WB_B| beyond this -> HOLD (3, [0.5, 10] rad/s).
+        max_position_error_m: horizontal distance of O_B from the plan's set point (across the
+            push direction while pushing) beyond this -> HOLD (0.5, [0.05, 2] m).
+        max_altitude_error_m: |z_WB - z_WD| beyond this -> HOLD (0.3, [0.05, 1] m).
+        tracking_error_s: a position or altitude error must last this long (0.2, [0, 2] s).
+        plate_tolerance_m: the plate may be this far from its command (0.005, [0.0005, 0.05] m).
+        plate_stall_s: the plate may be off its command this long (0.5, [0.05, 5] s).
+        plate_min_m: lower end of the plate's range along +x_B (0, [0, 1] m).
+        plate_max_m: upper end of the plate's range along +x_B (0.18, (plate_min_m, 1] m).
+        saturated_s: allocation saturated this long -> warning event (1, [0.05, 10] s).
+        odometry_max_future_s: a sample stamped this far ahead of the node's clock is still
+            accepted (clock-sync jitter) (0.005, [0, 0.05] s).
+        odometry_max_position_std_m: largest position standard deviation accepted
+            (0.1, [0.005, 1] m).
+        odometry_max_velocity_std_m_s: largest velocity standard deviation accepted
+            (0.3, [0.01, 3] m/s).
+        odometry_max_attitude_std_rad: largest attitude standard deviation accepted
+            (0.1, [0.005, 0.5] rad).
+        odometry_max_speed_m_s: a sample may lie at most this speed times the time since the
+            previous one, plus ``odometry_jump_m``, from it (5, [0.5, 20] m/s).
+        odometry_jump_m: the position jump allowed on top of the speed bound (0.05, [0.005, 0.5] m).
+        disable: rules switched off (:data:`RULES`), each logged when the flight starts.
     """
 
-    odometry_timeout_s: float = 0.1
-    hold_then_land_s: float = 5.0
-    contact_lost_s: float = 0.5
-    contact_settle_s: float = 1.0
-    standoff_m: float = 0.3
-    max_tilt_deg: float = 30.0
-    max_rate_rad_s: float = 3.0
-    plate_tolerance_m: float = 0.005
-    plate_stall_s: float = 0.5
-    plate_min_m: float = 0.0
-    plate_max_m: float = 0.18
-    saturated_s: float = 1.0
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            ok = isinstance(v, int | float) and not isinstance(v, bool)
-            if not ok or not math.isfinite(v):
-                raise ComshiftInputError(f"supervisor.{f.name} = {v!r} must be a finite number")
-            rule, test = _RULES[f.name]
-            if not test(float(v), self):
-                raise ComshiftInputError(f"supervisor.{f.name} = {v!r} must be {rule}")
+    odometry_timeout_s: Threshold = _limit(0.1, 0.02, 0.5, "PX4 sends odometry at 100 Hz")
+    hold_then_land_s: Threshold = _limit(5.0, 0.0, 60.0, "PX4 holds, then lands")
+    contact_lost_s: Threshold = _limit(0.5, 0.05, 5.0, "a bounce lasts about 0.1 s")
+    contact_settle_s: Threshold = _limit(1.0, 0.0, 10.0, "the impedance settles in ~1 s")
+    standoff_m: Threshold = _limit(0.3, 0.1, 2.0, "clear of the wall, inside a room")
+    max_tilt_deg: Threshold = _limit(30.0, 5.0, 60.0, "the push tilts the body a few deg")
+    max_rate_rad_s: Threshold = _limit(3.0, 0.5, 10.0, "the attitude loop's rates")
+    max_position_error_m: Threshold = _limit(0.5, 0.05, 2.0, "ramped set points track closely")
+    max_altitude_error_m: Threshold = _limit(0.3, 0.05, 1.0, "K_z holds height to cm")
+    tracking_error_s: Threshold = _limit(0.2, 0.0, 2.0, "a free fall drops 0.2 m in 0.2 s")
+    plate_tolerance_m: Threshold = _limit(0.005, 0.0005, 0.05, "the screw's backlash")
+    plate_stall_s: Threshold = _limit(0.5, 0.05, 5.0, "the servo's acceleration")
+    plate_min_m: Threshold = _limit(0.0, 0.0, 1.0, "the plate's travel")
+    plate_max_m: Threshold = _limit(0.18, 0.0, 1.0, "the paper's largest plate position")
+    saturated_s: Threshold = _limit(1.0, 0.05, 10.0, "as simulate's outcome monitor")
+    odometry_max_future_s: Threshold = _limit(0.005, 0.0, 0.05, "time-sync jitter")
+    odometry_max_position_std_m: Threshold = _limit(0.1, 0.005, 1.0, "motion capture: mm")
+    odometry_max_velocity_std_m_s: Threshold = _limit(0.3, 0.01, 3.0, "EKF velocity")
+    odometry_max_attitude_std_rad: Threshold = _limit(0.1, 0.005, 0.5, "EKF attitude")
+    odometry_max_speed_m_s: Threshold = _limit(5.0, 0.5, 20.0, "the vehicle's top speed")
+    odometry_jump_m: Threshold = _limit(0.05, 0.005, 0.5, "motion-capture noise and lag")
+    disable: tuple[Literal[RULES], ...] = ()  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _plate_range(self) -> SupervisorConfig:
+        if not self.plate_max_m > self.plate_min_m:
+            raise ValueError(f"plate_max_m = {self.plate_max_m} must be above plate_min_m = "
+                             f"{self.plate_min_m}")
+        return self
+
+    def enabled(self, rule: str) -> bool:
+        """Whether rule ``rule`` of :data:`RULES` is on."""
+        return rule not in self.disable
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], where: str = "supervisor") -> SupervisorConfig:
@@ -258,30 +341,11 @@ class SupervisorConfig:
         Raises:
             ComshiftInputError: one line for an unknown key or a value that breaks its rule.
         """
+        from comshift.params.load import validate
+
         if not isinstance(data, Mapping):
-            raise ComshiftInputError(f"{where} = {data!r}: must be a mapping of thresholds")
-        names = [f.name for f in dataclasses.fields(cls)]
-        for key in data:
-            if key not in names:
-                raise ComshiftInputError(
-                    f"unknown key '{where}.{key}' (keys here: {', '.join(names)})")
-        return cls(**dict(data))
-
-
-_RULES = {
-    "odometry_timeout_s": ("> 0", lambda v, c: v > 0),
-    "hold_then_land_s": (">= 0", lambda v, c: v >= 0),
-    "contact_lost_s": ("> 0", lambda v, c: v > 0),
-    "contact_settle_s": (">= 0", lambda v, c: v >= 0),
-    "standoff_m": ("> 0", lambda v, c: v > 0),
-    "max_tilt_deg": ("in (0, 180]", lambda v, c: 0 < v <= 180),
-    "max_rate_rad_s": ("> 0", lambda v, c: v > 0),
-    "plate_tolerance_m": ("> 0", lambda v, c: v > 0),
-    "plate_stall_s": ("> 0", lambda v, c: v > 0),
-    "plate_min_m": (">= 0", lambda v, c: v >= 0),
-    "plate_max_m": ("above supervisor.plate_min_m", lambda v, c: v > c.plate_min_m),
-    "saturated_s": ("> 0", lambda v, c: v > 0),
-}
+            raise ComshiftInputError(f"{where}: must be a mapping of thresholds")
+        return validate(cls, dict(data), where)
 
 
 @dataclass(frozen=True, slots=True)
@@ -350,6 +414,10 @@ class SupervisorInput:
         operator: an operator command given this step, or None.
         armed: PX4 reports armed.
         offboard: PX4 reports offboard mode.
+        p_WD: (3,) the plan's position set point of O_B in W [m], or None (no tracking check).
+        px4_failsafe: PX4 reports one of its own failsafes active (``VehicleStatus.failsafe``).
+        intrusion: a writer other than this node and the vehicle on the vehicle's topics (one
+            line naming it), or None.
     """
 
     t: float
@@ -367,6 +435,9 @@ class SupervisorInput:
     operator: Operator | None = None
     armed: bool = False
     offboard: bool = False
+    p_WD: F64 | None = None
+    px4_failsafe: bool = False
+    intrusion: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -457,6 +528,10 @@ class Supervisor:
         self._offboard = False
         self._p_last: F64 | None = None  # last finite position [m]
         self._R_last: F64 | None = None
+        self._started = False
+        self._intruded = False
+        self._pos_err_since: float | None = None
+        self._alt_err_since: float | None = None
 
     @property
     def state(self) -> SupervisorState:
@@ -497,8 +572,8 @@ class Supervisor:
         tilt_deg = math.degrees(math.acos(min(1.0, max(-1.0, float(R[2, 2]))))) if R is not None \
             else math.nan
         rate = math.hypot(*w) if w is not None else math.nan
-        tilt_bad = R is not None and tilt_deg > c.max_tilt_deg
-        rate_bad = w is not None and rate > c.max_rate_rad_s
+        tilt_bad = R is not None and tilt_deg > c.max_tilt_deg and c.enabled("attitude")
+        rate_bad = w is not None and rate > c.max_rate_rad_s and c.enabled("rate")
         meas = _number(inp.plate_meas_m)
         cmd = _number(inp.plate_cmd_m)
         if math.isfinite(meas):
@@ -507,7 +582,7 @@ class Supervisor:
             self._plate_last = cmd
         fault = inp.plate_fault if isinstance(inp.plate_fault, PlateFault) else None
         lo, hi, tol = c.plate_min_m, c.plate_max_m, c.plate_tolerance_m
-        plate_range_bad = not (lo - tol <= meas <= hi + tol)
+        plate_range_bad = not (lo - tol <= meas <= hi + tol) and c.enabled("plate")
         armed, offboard = bool(inp.armed), bool(inp.offboard)
         plan = inp.plan if isinstance(inp.plan, PlanState) else PlanState()
         plan_state = SupervisorState.INTERACTION if plan.interaction else \
@@ -528,6 +603,11 @@ class Supervisor:
             emit(cause, message, **values)
             return True
 
+        if not self._started:
+            self._started = True
+            for rule in c.disable:
+                emit(Cause.RULE_DISABLED, f"failsafe rule '{rule}' disabled by the flight "
+                     "configuration", rule=rule)
         if self._state is SupervisorState.KILLED:
             return self._decision(t, before, out, age, ready=False)
 
@@ -536,23 +616,45 @@ class Supervisor:
             self._enter(SupervisorState.KILLED)
             emit(Cause.OPERATOR_KILL, "operator kill: motors off, latched")
             return self._decision(t, before, out, age, ready=False)
+        if self._state is SupervisorState.DISARMED:
+            self._armed, self._offboard = armed, offboard
+            return self._decision(t, before, out, age, ready=False)
 
         # ---- engagement, disarming, PX4 taking over
         if self._state is SupervisorState.IDLE:
-            if armed and offboard:
+            if armed and offboard and not self._intruded:
                 self._enter(plan_state)
                 emit(Cause.ENGAGED, f"PX4 armed and in offboard: following the plan "
                      f"({plan_state.value})")
         elif self._armed and not armed:
-            if self._state in NOMINAL:
-                self._enter(SupervisorState.IDLE)
-            emit(Cause.DISARMED, f"PX4 reports disarmed ({self._state.value})")
+            was = self._state
+            self._enter(SupervisorState.DISARMED)
+            why = "after landing" if was is SupervisorState.LAND else (
+                f"in {was.value} (not commanded by comshift: a kill switch, the ground station "
+                "or a PX4 failsafe)")
+            emit(Cause.DISARMED, f"PX4 reports disarmed {why}: comshift stops commanding and "
+                 "will not re-arm")
+            self._armed, self._offboard = armed, offboard
+            return self._decision(t, before, out, age, ready=False)
         elif self._state in OFFBOARD and self._offboard and not offboard and armed:
             fire(Cause.PX4_OFFBOARD_LOST, SupervisorState.PX4, Cause.PX4_OFFBOARD_LOST,
                  "PX4 left offboard on its own: PX4 or the pilot is in control, comshift "
                  "sends nothing")
+        if self._state in OFFBOARD and bool(inp.px4_failsafe):
+            fire(Cause.PX4_FAILSAFE, SupervisorState.PX4, Cause.PX4_FAILSAFE,
+                 "PX4 reports a failsafe of its own: PX4 is in control, comshift sends nothing")
         self._armed, self._offboard = armed, offboard
         flying = self._state is not SupervisorState.IDLE
+
+        # ---- another writer on the vehicle's topics
+        intrusion = inp.intrusion if isinstance(inp.intrusion, str) and inp.intrusion else None
+        if intrusion is not None:
+            self._intruded = True
+            if fire(Cause.INTRUSION, SupervisorState.HOLD if flying else None, Cause.INTRUSION,
+                    f"intrusion: {intrusion}: "
+                    + ("handing back to PX4 (hold)" if flying else "comshift will not engage"),
+                    writer=intrusion):
+                pass
 
         # ---- the plan's mode
         if self._state in NOMINAL and plan_state is not self._state:
@@ -573,6 +675,9 @@ class Supervisor:
                     odometry_age_s=age, odometry_timeout_s=c.odometry_timeout_s):
                 self._start_land_timer(t)
 
+        # ---- following the plan: position and altitude error
+        self._tracking(t, p, inp, plan, fire)
+
         # ---- attitude and rate
         if flying and tilt_bad:
             fire(Cause.ATTITUDE, SupervisorState.HOLD, Cause.ATTITUDE,
@@ -587,7 +692,7 @@ class Supervisor:
         counting = (self._state is SupervisorState.INTERACTION and bool(plan.pushing)
                     and t >= _number(plan.phase_start_s)
                     + max(_number(plan.ramp_s), c.contact_settle_s))
-        if counting and not bool(inp.in_contact):
+        if counting and not bool(inp.in_contact) and c.enabled("contact_lost"):
             if self._out_since is None:
                 self._out_since = t
             out_s = t - self._out_since
@@ -605,7 +710,8 @@ class Supervisor:
             self._out_since = None
 
         # ---- the plate
-        off = not (abs(cmd - meas) <= tol)
+        plate_rules = c.enabled("plate")
+        off = not (abs(cmd - meas) <= tol) and plate_rules
         if off:
             if self._plate_off_since is None:
                 self._plate_off_since = t
@@ -630,7 +736,7 @@ class Supervisor:
             self._hold_plate()
 
         # ---- saturation (warning only)
-        if self._state in NOMINAL and bool(inp.saturated):
+        if self._state in NOMINAL and bool(inp.saturated) and c.enabled("saturated"):
             if self._sat_since is None:
                 self._sat_since = t
             sat_s = t - self._sat_since
@@ -650,7 +756,7 @@ class Supervisor:
                      "failsafe: PX4 lands", hold_then_land_s=c.hold_then_land_s)
 
         # ---- operator hold, retreat, land, clear
-        ready = finite and fresh and not tilt_bad and not rate_bad
+        ready = finite and fresh and not tilt_bad and not rate_bad and not self._intruded
         plate_ok = fault is None and not plate_range_bad
         if op is not None and not flying:
             if op is Operator.CLEAR and plate_ok:
@@ -665,6 +771,9 @@ class Supervisor:
         elif op is Operator.LAND:
             self._enter(SupervisorState.LAND)
             emit(Cause.OPERATOR_LAND, "operator land: PX4 lands")
+        elif op is Operator.RETREAT and self._state in FAILSAFE - CLEARABLE:
+            emit(Cause.OPERATOR_REFUSED, f"operator retreat refused: in {self._state.value} "
+                 "PX4 flies the vehicle and comshift does not take it back")
         elif op is Operator.RETREAT:
             if finite and fresh:
                 self._setpoint = self._retreat_point(plan, p, R)
@@ -676,6 +785,12 @@ class Supervisor:
             else:
                 emit(Cause.OPERATOR_REFUSED, "operator retreat refused: no valid odometry to "
                      "retreat from")
+        elif op is Operator.CLEAR and self._state in FAILSAFE - CLEARABLE:
+            if plate_ok:
+                self._release_plate()
+            emit(Cause.OPERATOR_REFUSED, f"operator clear refused: in {self._state.value} PX4 "
+                 "flies the vehicle and comshift does not take it back"
+                 + (" (plate hold released)" if plate_ok else ""))
         elif op is Operator.CLEAR:
             why = [w_ for w_, bad in (("odometry not fresh", not fresh),
                                       ("odometry not finite", not finite),
@@ -694,6 +809,46 @@ class Supervisor:
         return self._decision(t, before, out, age, ready=ready and plate_ok)
 
     # -- helpers ----------------------------------------------------------------------------
+
+    def _tracking(self, t: float, p: F64 | None, inp: SupervisorInput, plan: PlanState,
+                  fire: Any) -> None:
+        """Position and altitude error against the plan's set point, in the nominal states.
+
+        Counted from ``max(ramp_s, contact_settle_s)`` after the phase's start; while pushing,
+        the error along the push is the set point's depth in the wall and is not counted.
+        """
+        c = self.config
+        p_D = _vector(inp.p_WD, (3,)) if inp.p_WD is not None else None
+        settled = t >= _number(plan.phase_start_s) + max(_number(plan.ramp_s),
+                                                          c.contact_settle_s)
+        if self._state not in NOMINAL or p is None or p_D is None or not settled:
+            self._pos_err_since = self._alt_err_since = None
+            return
+        e = p - p_D
+        e_h = np.array([e[0], e[1], 0.0])
+        d = _vector(plan.push_dir_W, (3,)) if plan.pushing and plan.push_dir_W is not None \
+            else None
+        if d is not None and math.hypot(d[0], d[1]) > 1e-9:
+            d_h = np.array([d[0], d[1], 0.0]) / math.hypot(d[0], d[1])
+            e_h = e_h - float(e_h @ d_h) * d_h
+        e_pos, e_alt = math.hypot(e_h[0], e_h[1]), abs(float(e[2]))
+        for rule, err, limit, since, cause in (
+                ("position_error", e_pos, c.max_position_error_m, "_pos_err_since",
+                 Cause.POSITION_ERROR),
+                ("altitude_error", e_alt, c.max_altitude_error_m, "_alt_err_since",
+                 Cause.ALTITUDE_ERROR)):
+            if not (err > limit and c.enabled(rule)):
+                setattr(self, since, None)
+                continue
+            if getattr(self, since) is None:
+                setattr(self, since, t)
+            lasted = t - getattr(self, since)
+            if lasted >= c.tracking_error_s:
+                what = "horizontal position" if rule == "position_error" else "altitude"
+                fire(cause, SupervisorState.HOLD, cause,
+                     f"not following the plan: {what} error {err:.3f} m > {limit:g} m for "
+                     f"{lasted:.2f} s: handing back to PX4 (hold)",
+                     error_m=err, limit_m=limit)
 
     def _enter(self, state: SupervisorState) -> None:
         self._state = state
@@ -718,7 +873,8 @@ class Supervisor:
             or (isinstance(k, tuple) and k[0] is Cause.PLATE_FAULT))}
 
     def _reset_latches(self) -> None:
-        self._fired.clear()
+        self._fired = {k for k in self._fired if k is Cause.INTRUSION}
+        self._pos_err_since = self._alt_err_since = None
         self._land_at = None
         self._out_since = None
         self._sat_since, self._sat_fired = None, False
