@@ -70,8 +70,10 @@ def fly(scn, faults=None, cfg=None, operator=None):
     return res, v, link
 
 
-def causes(res):
-    return [e["cause"] for e in res.summary["events"]]
+def causes(res, engage=False):
+    """The events' causes; without ``engage``, less the engagement's own (``engage_*``)."""
+    return [e["cause"] for e in res.summary["events"]
+            if engage or not e["cause"].startswith("engage_")]
 
 
 def t_of(res, cause):
@@ -233,7 +235,8 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "fly" / "summary.json").read_text())
     assert s["outcome"] == "complete"
-    assert [e["cause"] for e in s["events"]][:2] == ["engaged", "mode_switch"]
+    assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")][:2] \
+        == ["engaged", "mode_switch"]
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
@@ -313,5 +316,6 @@ def test_without_arm_or_in_a_dry_run_nothing_is_sent(dry_run):
                 supervisor=Supervisor(), clock=ls.clock, sleep=ls.sleep)
     res = node.run()
     assert link.sent == {}
+    assert res.summary["outcome"] == "monitored"
     assert res.summary["flight_time_s"] == pytest.approx(scn.duration_s, abs=0.01)
     assert np.isfinite(res.log.omega_cmd_1_rad_s).all()  # the controller ran all along

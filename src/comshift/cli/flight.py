@@ -17,9 +17,13 @@ position control (trajectory set points), interaction phases by comshift's contr
 (direct actuator control); the supervisor hands the vehicle back to PX4 on stale or non-finite
 odometry, attitude or rate beyond limits, and retreats when contact is lost. Nothing arms and
 nothing is sent without --arm (the node only monitors); --dry-run also follows the plan from the
-start. Operator keys (on a
-terminal): h hold, r retreat, l land, k kill (motors off), q quit. Writes log.parquet (the
-columns of simulate plus the loop timing) and summary.json to --out.
+start. With --arm the node streams set points, asks PX4 for offboard, then arms, once: on a
+terminal only after the operator presses a; a disarm, kill or PX4 failsafe it did not command
+ends its part (it never re-arms). Operator keys (on a terminal): a arm, h hold, r retreat,
+l land, k kill (motors off), q quit. Writes log.parquet (the columns of simulate plus the loop
+timing) and summary.json to --out. Exit status: 0 when the plan was followed to its end within
+every failsafe threshold (outcome complete) or only monitored, 1 for any other outcome (a
+failsafe, a refused engagement, no vehicle, an interruption), 2 for bad input.
 """
 
 
@@ -106,8 +110,10 @@ def _fly(args: argparse.Namespace) -> int:
 
         console = Console()
     try:
+        # with a console the operator's go is the key ``a``; without one, --arm is the go
         res = node.run(operator=console.key if console else None,
-                       on_cycle=console.show if console else None)
+                       on_cycle=console.show if console else None,
+                       go=(lambda: False) if console is not None and args.arm else None)
     except FlightError as exc:
         print(f"comshift: {exc}", file=sys.stderr)
         return 1
@@ -124,7 +130,9 @@ def _fly(args: argparse.Namespace) -> int:
     print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
           f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
     print(f"wrote {log_path} and {sum_path}")
-    return 0 if s["outcome"] == "complete" else 1
+    if s["outcome"] not in ("complete", "monitored"):
+        print(f"comshift: {s['outcome']}: {s['reason']}", file=sys.stderr)
+    return 0 if s["outcome"] in ("complete", "monitored") else 1
 
 
 def _sitl(args: argparse.Namespace) -> int:

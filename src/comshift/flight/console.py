@@ -1,9 +1,10 @@
 """The operator console of ``comshift fly``: a status line and single-key commands.
 
-Keys (no Enter needed on a terminal): ``h`` hold, ``r`` retreat, ``l`` land, ``k`` kill (motors
-off, latched), ``q`` or Ctrl-C quit (the log is kept). The status line shows the supervisor's
-state, the odometry age, the loop's period and compute time, the commanded push force and the
-plate position, refreshed five times a second.
+Keys (no Enter needed on a terminal): ``a`` arm (the operator's go: with ``--arm`` and a
+terminal nothing arms before it; pressed again it does nothing), ``h`` hold, ``r`` retreat,
+``l`` land, ``k`` kill (motors off, latched), ``q`` or Ctrl-C quit (the log is kept). The
+status line shows the supervisor's state, the odometry age, the loop's period and compute time,
+the commanded push force and the plate position, refreshed five times a second.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import tty
 from typing import Any
 
 #: Key -> operator command of the supervisor (``Operator`` values).
-KEYS = {"h": "hold", "r": "retreat", "l": "land", "k": "kill"}
+KEYS = {"a": "arm", "h": "hold", "r": "retreat", "l": "land", "k": "kill"}
 
 
 class Console:
@@ -47,15 +48,16 @@ class Console:
             return
         self._shown = k
         from comshift.control.types import OUTPUT
-        from comshift.flight.node import TIMING_COLUMNS
+        from comshift.flight.node import STATE_CODES, TIMING_COLUMNS
 
         tm = dict(zip(TIMING_COLUMNS, node.timing[k], strict=True))
         o = OUTPUT.ix
-        state = next((s for s, c in _CODES.items() if c == tm["supervisor_state"]), "?")
+        state = next((s for s, c in STATE_CODES.items() if c == tm["supervisor_state"]), "?")
         sys.stderr.write(
             f"\r{k * node.dt:7.1f} s  {state:11s} odom {tm['odometry_age_ms']:5.1f} ms  "
             f"period {tm['period_us']:7.0f} us  compute {tm['compute_us']:5.0f} us  "
             f"F1* {node.out[o.F_des_B]:6.1f} N  plate {node.est[_E.plate_l]:.3f} m  "
+            f"{'[a]rm ' if state == 'idle' and node.arm and not node.go_given else ''}"
             "[h]old [r]etreat [l]and [k]ill [q]uit ")
         sys.stderr.flush()
 
@@ -68,5 +70,3 @@ class Console:
 from comshift.control.types import ESTIMATE  # noqa: E402
 
 _E = ESTIMATE.ix
-_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,
-          "land": 6, "killed": 7}

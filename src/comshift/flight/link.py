@@ -24,9 +24,13 @@ from comshift.flight import frames
 from comshift.flight import px4_msgs as msg
 from comshift.flight.config import FlightConfig
 from comshift.flight.dds import loopback_config, participant, reader_qos, writer_qos
-from comshift.flight.node import Inputs, Odometry
+from comshift.flight.engage import Ack
+from comshift.flight.node import Inputs
+from comshift.flight.odometry import Odometry
 from comshift.flight.sitl import NAV_OFFBOARD, Commands
 
+#: This node's MAVLink identity in ``VehicleCommand`` (PX4 acks to it: target = our source).
+SOURCE_SYSTEM, SOURCE_COMPONENT = 1, 1
 #: PX4's custom main modes (px4_custom_mode.h) for ``DO_SET_MODE`` param2 (param3: sub mode).
 PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_OFFBOARD = 4, 6
 PX4_SUB_MODE_AUTO_LOITER = 3
@@ -34,7 +38,12 @@ _RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 
 def _now_us() -> int:
-    return time.monotonic_ns() // 1000
+    """Time stamps of outgoing messages: the companion's Unix-epoch clock [us].
+
+    That is the agent's clock, which PX4 (time sync on) converts to its own with the offset it
+    measured; ROS 2 nodes stamp the same way (docs/conventions.md, "Flight clock").
+    """
+    return time.time_ns() // 1000
 
 
 def _config(cfg: FlightConfig) -> str | None:
@@ -61,6 +70,11 @@ class _Endpoints:
             tp = Topic(self.dp, msg.topic_name(name, ns), msg.TOPICS[name].type)
             self.writers[name] = DataWriter(self.dp, tp,
                                             qos=writer_qos(transient_local=writer_transient))
+        self.own = str(self.dp.guid)
+        #: Only samples written by this participant are taken (None: anyone's; see watch).
+        self.trusted: str | None = None
+        self.dropped: list[str] = []
+        self._writer_of: dict[int, str] = {}
 
     def latest(self, name: str) -> Any:
         """The newest valid sample of topic ``name`` since the last call, or None."""
@@ -68,13 +82,38 @@ class _Endpoints:
         return samples[-1] if samples else None
 
     def valid(self, name: str) -> list[Any]:
-        """Every valid sample of topic ``name`` since the last call.
+        """Every valid sample of topic ``name`` since the last call from the trusted writer.
 
-        Instance-state changes (a writer leaving) come as invalid samples and are dropped.
+        Instance-state changes (a writer leaving) come as invalid samples and are dropped;
+        samples of another participant than :attr:`trusted` (once set) are dropped and named
+        in :attr:`dropped`.
         """
         from cyclonedds.sub import InvalidSample
 
-        return [x for x in self.readers[name].take(N=64) if not isinstance(x, InvalidSample)]
+        reader = self.readers[name]
+        out = []
+        for x in reader.take(N=64):
+            if isinstance(x, InvalidSample):
+                continue
+            if self.trusted is not None:
+                who = self.writer_of(reader, x.sample_info.publication_handle)
+                if who != self.trusted:
+                    self.dropped.append(f"writer: a sample of {name} from participant {who}, "
+                                        f"not the vehicle's {self.trusted}")
+                    continue
+            out.append(x)
+        return out
+
+    def writer_of(self, reader: Any, handle: int) -> str:
+        """The participant GUID of the writer behind a sample's publication handle."""
+        who = self._writer_of.get(handle)
+        if who is None:
+            try:
+                who = str(reader.get_matched_publication_data(handle).participant_key)
+            except Exception:  # (the writer left before we asked)
+                who = "unknown"
+            self._writer_of[handle] = who
+        return who
 
     def write(self, name: str, sample: Any) -> None:
         """Publish ``sample`` on topic ``name``."""
@@ -90,29 +129,70 @@ class DdsLink:
 
     def __init__(self, cfg: FlightConfig) -> None:
         self.cfg = cfg
-        self.io = _Endpoints(cfg, ("vehicle_odometry", "vehicle_status", "esc_status"),
+        self.io = _Endpoints(cfg, ("vehicle_odometry", "vehicle_status", "esc_status",
+                                   "vehicle_command_ack"),
                              ("offboard_control_mode", "trajectory_setpoint", "actuator_motors",
                               "actuator_servos", "vehicle_command"))
         self._index = np.array(cfg.motors.index)
+        self.watch = WriterWatch(self.io, cfg.namespace or None)
 
     def poll(self) -> Inputs:
-        """Everything PX4 sent since the last call, in comshift's frames."""
+        """Everything the vehicle sent since the last call, in comshift's frames.
+
+        Only samples of the vehicle's participant are taken (the writer of the first odometry
+        sample, once no other participant writes the vehicle's topics); another writer on the
+        vehicle's topics or on this node's is reported in ``Inputs.intrusion``.
+        """
         inp = Inputs()
-        o = self.io.latest("vehicle_odometry")
+        inp.intrusion = self.watch.poll()
+        raw = self.io.readers["vehicle_odometry"].take(N=64)
+        o = self._trust_and_pick(raw)
         if o is not None:
-            w = frames.odometry_to_world(o.position, o.q, o.velocity, o.angular_velocity,
+            q = np.asarray(o.q, dtype=float)
+            w = frames.odometry_to_world(o.position, q, o.velocity, o.angular_velocity,
                                          o.velocity_frame)
-            inp.odometry = Odometry(o.timestamp_sample * 1e-6, w.p_W, w.v_W, w.R_WB, w.w_B,
-                                    int(o.timestamp))
+            inp.odometry = Odometry(
+                0.0, w.p_W, w.v_W, w.R_WB, w.w_B, stamp_us=int(o.timestamp),
+                sample_us=int(o.timestamp_sample), pose_frame=int(o.pose_frame),
+                velocity_frame=int(o.velocity_frame), q_norm=float(np.linalg.norm(q)),
+                quality=int(o.quality), position_variance=np.asarray(o.position_variance, float),
+                orientation_variance=np.asarray(o.orientation_variance, float),
+                velocity_variance=np.asarray(o.velocity_variance, float),
+                reset_counter=int(o.reset_counter))
         s = self.io.latest("vehicle_status")
         if s is not None:
             inp.armed = s.arming_state == msg.ARMING_STATE_ARMED
             inp.offboard = s.nav_state == msg.NAVIGATION_STATE_OFFBOARD
+            inp.px4_failsafe = bool(s.failsafe)
         e = self.io.latest("esc_status")
         if e is not None:
             rpm = np.array([e.esc[i].esc_rpm for i in range(len(e.esc))], dtype=float)
             inp.rotor_speeds_rad_s = np.abs(rpm[self._index]) * _RPM_TO_RAD_S
+        for a in self.io.valid("vehicle_command_ack"):
+            if (a.target_system, a.target_component) in ((0, 0), (SOURCE_SYSTEM,
+                                                                  SOURCE_COMPONENT)):
+                inp.acks.append(Ack(int(a.command), int(a.result)))
+        inp.rejected, self.io.dropped = self.io.dropped, []
         return inp
+
+    def _trust_and_pick(self, raw: list[Any]) -> Any:
+        """The newest odometry sample of the vehicle; the first one's writer becomes trusted."""
+        from cyclonedds.sub import InvalidSample
+
+        reader = self.io.readers["vehicle_odometry"]
+        pick = None
+        for x in raw:
+            if isinstance(x, InvalidSample):
+                continue
+            who = self.io.writer_of(reader, x.sample_info.publication_handle)
+            if self.io.trusted is None and self.watch.sole_vehicle_writer(who):
+                self.io.trusted = who
+            if who != self.io.trusted:
+                self.io.dropped.append(f"writer: odometry from participant {who}, not the "
+                                       f"vehicle's {self.io.trusted or '(none yet)'}")
+                continue
+            pick = x
+        return pick
 
     def heartbeat(self, *, direct_actuator: bool, position: bool) -> None:
         """``OffboardControlMode``."""
@@ -153,8 +233,8 @@ class DdsLink:
              "land": (msg.VEHICLE_CMD_NAV_LAND, 0.0, 0.0, 0.0)}[name]
         self.io.write("vehicle_command", msg.VehicleCommand(
             timestamp=_now_us(), command=p[0], param1=p[1], param2=float(p[2]),
-            param3=float(p[3]), target_system=1, target_component=1, source_system=1,
-            source_component=1, from_external=True))
+            param3=float(p[3]), target_system=1, target_component=1,
+            source_system=SOURCE_SYSTEM, source_component=SOURCE_COMPONENT, from_external=True))
 
 
 class DdsBus:
@@ -168,7 +248,8 @@ class DdsBus:
         self.cfg = cfg
         self.io = _Endpoints(cfg, ("offboard_control_mode", "trajectory_setpoint",
                                    "actuator_motors", "actuator_servos", "vehicle_command"),
-                             ("vehicle_odometry", "vehicle_status", "esc_status"))
+                             ("vehicle_odometry", "vehicle_status", "esc_status",
+                              "vehicle_command_ack"), writer_transient=True)
         self._index = list(cfg.motors.index)
         #: Odometry-to-command latencies measured on the commands received [us].
         self.latency_us: list[int] = []
@@ -196,22 +277,31 @@ class DdsBus:
         return c
 
     def odometry(self, t_s: float, p_WB: np.ndarray, v_WB_W: np.ndarray, R_WB: np.ndarray,
-                 w_WB_B: np.ndarray) -> None:
-        """``VehicleOdometry`` in NED/FRD."""
+                 w_WB_B: np.ndarray, age_s: float = 0.0) -> None:
+        """``VehicleOdometry`` in NED/FRD, stamped as PX4 does (epoch; sample ``age_s`` ago)."""
         t = _now_us()
         q = frames.rotmat_to_quat(frames.rotmat_world_body_to_ned_frd(R_WB))
         self.io.write("vehicle_odometry", msg.VehicleOdometry(
-            timestamp=t, timestamp_sample=round(t_s * 1e6), pose_frame=msg.POSE_FRAME_NED,
+            timestamp=t, timestamp_sample=t - round(age_s * 1e6), pose_frame=msg.POSE_FRAME_NED,
             position=[float(x) for x in frames.world_to_ned(p_WB)],
             q=[float(x) for x in q], velocity_frame=msg.VELOCITY_FRAME_NED,
             velocity=[float(x) for x in frames.world_to_ned(v_WB_W)],
             angular_velocity=[float(x) for x in frames.flu_to_frd(w_WB_B)]))
 
-    def status(self, armed: bool, nav_state: int) -> None:
-        """``VehicleStatus``."""
+    def status(self, armed: bool, nav_state: int, failsafe: bool = False) -> None:
+        """``VehicleStatus`` (``failsafe``: PX4's own failsafe flag)."""
         self.io.write("vehicle_status", msg.VehicleStatus(
-            timestamp=_now_us(), nav_state=nav_state,
+            timestamp=_now_us(), nav_state=nav_state, failsafe=bool(failsafe),
             arming_state=msg.ARMING_STATE_ARMED if armed else msg.ARMING_STATE_DISARMED))
+
+    def ack(self, name: str, result: int) -> None:
+        """``VehicleCommandAck`` to the node (target: its MAVLink identity)."""
+        from comshift.flight.engage import COMMAND_IDS
+
+        self.io.write("vehicle_command_ack", msg.VehicleCommandAck(
+            timestamp=_now_us(), command=COMMAND_IDS.get(name, 0), result=int(result),
+            target_system=SOURCE_SYSTEM, target_component=SOURCE_COMPONENT,
+            from_external=False))
 
     def esc(self, omega_rad_s: np.ndarray) -> None:
         """``EscStatus``: each rotor's speed on the ESC of its motor output."""
@@ -221,6 +311,76 @@ class DdsBus:
                 reports[out] = msg.EscReport(esc_rpm=round(omega_rad_s[i] / _RPM_TO_RAD_S))
         self.io.write("esc_status", msg.EscStatus(timestamp=_now_us(), esc_count=8,
                                                   esc=reports))
+
+
+class WriterWatch:
+    """Every writer on the domain of a topic of :data:`~comshift.flight.px4_msgs.TOPICS`.
+
+    Discovery (DDS's built-in publication topic) names each writer's participant. This node's
+    own topics (``fmu/in``) may be written by this participant only; the vehicle's (``fmu/out``)
+    by one participant, PX4's agent: the first writer of odometry, trusted only while no other
+    participant writes any vehicle topic. Anything else is an intrusion.
+
+    Args:
+        io: the node's endpoints (its participant, and the trusted writer it sets).
+        namespace: PX4's client namespace, or None.
+    """
+
+    def __init__(self, io: _Endpoints, namespace: str | None) -> None:
+        from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+
+        self.io = io
+        self.ours = {msg.topic_name(n, namespace): n for n, tp in msg.TOPICS.items()
+                     if tp.direction == "out"}
+        self.vehicle = {msg.topic_name(n, namespace): n for n, tp in msg.TOPICS.items()
+                        if tp.direction == "in"}
+        self.reader = BuiltinDataReader(io.dp, BuiltinTopicDcpsPublication)
+        #: participant GUID -> the vehicle topics it writes
+        self.vehicle_writers: dict[str, set[str]] = {}
+        self.intrusion: str | None = None
+        self._n = 0
+
+    def poll(self, force: bool = False) -> str | None:
+        """The first intrusion seen so far (one line), or None.
+
+        Reads the writers discovered since the last read, every fifth call (50 Hz at 250 Hz)
+        unless ``force``.
+        """
+        from cyclonedds.sub import InvalidSample
+
+        self._n += 1
+        if self._n % 5 and not force:
+            return self.intrusion
+        for ep in self.reader.take(N=256):
+            if isinstance(ep, InvalidSample):
+                continue
+            who, topic = str(ep.participant_key), ep.topic_name
+            if topic in self.ours and who != self.io.own:
+                self._flag(f"another writer on this node's topic {topic} (participant {who})")
+            elif topic in self.vehicle:
+                self.vehicle_writers.setdefault(who, set()).add(self.vehicle[topic])
+                trusted = self.io.trusted
+                if trusted is not None and who != trusted:
+                    self._flag(f"another writer on the vehicle's topic {topic} (participant "
+                               f"{who}; the vehicle is {trusted})")
+        return self.intrusion
+
+    def sole_vehicle_writer(self, who: str) -> bool:
+        """Whether ``who`` may be trusted as the vehicle: no other participant writes its topics.
+
+        Flags an intrusion when another does (then nobody is trusted: the node will not engage).
+        """
+        self.poll(force=True)
+        others = sorted(p for p in self.vehicle_writers if p != who)
+        if others:
+            self._flag(f"more than one participant writes the vehicle's topics ({who} and "
+                       f"{', '.join(others)}): cannot tell the vehicle")
+            return False
+        return True
+
+    def _flag(self, line: str) -> None:
+        if self.intrusion is None:
+            self.intrusion = line
 
 
 def _command_name(v: Any) -> str:

@@ -12,7 +12,9 @@ import threading
 
 import numpy as np
 
-from comshift.flight.node import Inputs, Odometry
+from comshift.flight.engage import COMMAND_IDS, Ack
+from comshift.flight.node import Inputs
+from comshift.flight.odometry import Odometry
 from comshift.flight.sitl import NAV_OFFBOARD, Commands
 
 
@@ -30,6 +32,7 @@ class LocalLink:
         self.sent: dict[str, int] = {}
         self.odometry_stopped = False
         self.odometry_nan = False
+        self.odometry_over: dict = {}
 
     # ---------------------------------------------------------------- node side
     def poll(self) -> Inputs:
@@ -74,21 +77,34 @@ class LocalLink:
         return out
 
     def odometry(self, t_s: float, p_WB: np.ndarray, v_WB_W: np.ndarray, R_WB: np.ndarray,
-                 w_WB_B: np.ndarray) -> None:
-        """One odometry sample (dropped while ``odometry_stopped``; NaN while ``odometry_nan``)."""
+                 w_WB_B: np.ndarray, age_s: float = 0.0) -> None:
+        """One odometry sample measured ``age_s`` before ``t_s`` (stamped in simulated time).
+
+        Dropped while ``odometry_stopped``; NaN while ``odometry_nan``; ``odometry_over`` (a
+        mapping of :class:`~comshift.flight.odometry.Odometry` fields) overrides fields.
+        """
         if self.odometry_stopped:
             return
         p = np.full(3, np.nan) if self.odometry_nan else np.array(p_WB, dtype=float)
+        o = Odometry(float(t_s), p, np.array(v_WB_W, dtype=float), np.array(R_WB, dtype=float),
+                     np.array(w_WB_B, dtype=float), stamp_us=round(t_s * 1e6),
+                     sample_us=round((t_s - age_s) * 1e6))
+        for key, value in self.odometry_over.items():
+            setattr(o, key, value(o) if callable(value) else value)
         with self._lock:
-            self._inputs.odometry = Odometry(float(t_s), p, np.array(v_WB_W, dtype=float),
-                                             np.array(R_WB, dtype=float),
-                                             np.array(w_WB_B, dtype=float))
+            self._inputs.odometry = o
 
-    def status(self, armed: bool, nav_state: int) -> None:
-        """Armed and offboard flags."""
+    def status(self, armed: bool, nav_state: int, failsafe: bool = False) -> None:
+        """Armed and offboard flags, PX4's failsafe flag."""
         with self._lock:
             self._inputs.armed = bool(armed)
             self._inputs.offboard = nav_state == NAV_OFFBOARD
+            self._inputs.px4_failsafe = bool(failsafe)
+
+    def ack(self, name: str, result: int) -> None:
+        """PX4's ``VehicleCommandAck`` of the command ``name``."""
+        with self._lock:
+            self._inputs.acks.append(Ack(COMMAND_IDS[name], int(result)))
 
     def esc(self, omega_rad_s: np.ndarray) -> None:
         """Rotor speeds."""

@@ -44,7 +44,17 @@ import pandas as pd
 from comshift.control import Controller
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
-from comshift.flight.supervisor import Command, Operator, PlanState, PlateFault, SupervisorInput
+from comshift.flight.engage import Ack, Engagement, Phase
+from comshift.flight.odometry import Odometry, OdometryLimits, check
+from comshift.flight.supervisor import (
+    FINAL,
+    Command,
+    Operator,
+    PlanState,
+    PlateFault,
+    SupervisorConfig,
+    SupervisorInput,
+)
 from comshift.model.wrench import thrust_coefficients
 from comshift.params import PlatformParams
 from comshift.scenarios.schema import Scenario
@@ -73,37 +83,21 @@ class FlightError(RuntimeError):
 
 
 @dataclass
-class Odometry:
-    """One odometry sample in comshift's frames (converted from PX4's NED/FRD).
-
-    Attributes:
-        t_s: sample time on the vehicle's clock [s].
-        p_WB: (3,) position of O_B in W [m].
-        v_WB_W: (3,) velocity in W [m/s].
-        R_WB: (3, 3) attitude.
-        w_WB_B: (3,) body rate in B [rad/s].
-        stamp_us: the sender's time stamp [us] (PX4's ``timestamp``), echoed as the
-            ``timestamp_sample`` of the commands computed from this sample (latency).
-    """
-
-    t_s: float
-    p_WB: np.ndarray
-    v_WB_W: np.ndarray
-    R_WB: np.ndarray
-    w_WB_B: np.ndarray
-    stamp_us: int = 0
-
-
-@dataclass
 class Inputs:
     """What arrived from the vehicle since the last cycle (None where nothing came)."""
 
     odometry: Odometry | None = None
     armed: bool | None = None
     offboard: bool | None = None
+    px4_failsafe: bool | None = None
     rotor_speeds_rad_s: np.ndarray | None = None
     plate_l_m: float | None = None
     in_contact: bool | None = None
+    acks: list[Ack] = field(default_factory=list)
+    #: A writer other than this node and the vehicle on the vehicle's topics (one line).
+    intrusion: str | None = None
+    #: Samples the link dropped (from an untrusted writer), one reason each.
+    rejected: list[str] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -145,24 +139,33 @@ class Node:
         params: the controller's parameter copy (the vehicle's own model).
         cfg: the flight configuration.
         link: the connection to PX4.
-        arm: arm the vehicle and switch to offboard (never without it).
+        arm: engage the vehicle: request offboard and arm (never without it).
         dry_run: send no actuator command and no set point.
         supervisor: the failsafe supervisor, or None for none (tests of the loop only).
-        clock: monotonic clock [ns].
+        clock: monotonic clock [ns] (deadlines, the node's time).
         sleep: sleeps for a time [s] (a test runs the vehicle in lock step through it).
         plate: the plate servo (a :class:`~comshift.flight.plate_thread.PlateThread`), or None:
             then the plate is taken to follow its command (a separate plate node moves it).
+        wall_us: the clock PX4's time stamps are in [us] (the Unix epoch, which PX4's
+            time-synced stamps use); None: ``time.time_ns() // 1000`` with the default
+            ``clock``, else ``clock() // 1000`` (a test's simulated time).
     """
 
     def __init__(self, plan: Scenario, params: PlatformParams, cfg: FlightConfig, link: Link,
                  *, arm: bool = False, dry_run: bool = False, supervisor: Any = None,
                  clock: Callable[[], int] = time.monotonic_ns,
-                 sleep: Callable[[float], None] = time.sleep, plate: Any = None) -> None:
+                 sleep: Callable[[float], None] = time.sleep, plate: Any = None,
+                 wall_us: Callable[[], int] | None = None) -> None:
         if arm and dry_run:
             raise ValueError("--arm and --dry-run exclude each other")
         self.plan, self.params, self.cfg, self.link = plan, params, cfg, link
         self.arm, self.dry_run, self.clock, self.sleep = arm, dry_run, clock, sleep
+        if wall_us is None:
+            wall_us = _epoch_us if clock is time.monotonic_ns else (lambda: clock() // 1000)
+        self.wall_us = wall_us
         self.supervisor = supervisor
+        self.limits = OdometryLimits.of(supervisor.config if supervisor is not None
+                                        else SupervisorConfig())
         self.plate = plate
         rate = plan.control_rate_hz or cfg.rate_hz
         self.dt = 1.0 / rate
@@ -183,9 +186,15 @@ class Node:
         self.servos = np.full(8, math.nan, dtype=np.float32)
         self.rows = 0
         self.events: list[dict[str, Any]] = []
+        self.rejected: dict[str, int] = {}
+        self.engagement = Engagement()
+        self._acks: list[Ack] = []
+        self._go = False  # the operator's go (run: ``go`` or the console's ``a``)
         self._odom: Odometry | None = None
         self._fresh = False
         self._armed = self._offboard = False
+        self._px4_failsafe = False
+        self._intrusion: str | None = None
         self._plan_t = 0.0
         self._kp = 0
         self._retreat: np.ndarray | None = None
@@ -196,10 +205,11 @@ class Node:
 
     # ---------------------------------------------------------------- inputs
     def wait_for_vehicle(self, timeout_s: float) -> None:
-        """Wait until odometry arrives.
+        """Wait until a valid odometry sample arrives.
 
         Raises:
-            FlightError: nothing within ``timeout_s`` (one line: no vehicle on the domain).
+            FlightError: nothing valid within ``timeout_s`` (one line: no vehicle on the domain,
+                or why every sample was rejected).
         """
         t_end = self.clock() + int(timeout_s * 1e9)
         while self.clock() < t_end:
@@ -207,14 +217,39 @@ class Node:
             if self._odom is not None:
                 return
             self.sleep(0.01)
+        if self.rejected:
+            reason, n = max(self.rejected.items(), key=lambda kv: kv[1])
+            raise FlightError(f"no usable odometry within {timeout_s:g} s: {n} samples rejected "
+                              f"({reason})")
         raise FlightError(f"no vehicle: no odometry on DDS domain {self.cfg.resolved_domain_id()}"
                           f" (namespace '{self.cfg.namespace}') within {timeout_s:g} s")
 
+    def _reject(self, reason: str) -> None:
+        """Count a rejected sample; the first of each kind is an event."""
+        key = reason.split(":", 1)[0]
+        n = self.rejected.get(key, 0)
+        self.rejected[key] = n + 1
+        if n == 0:
+            self.events.append({"t_s": (self.clock() - self._t0) * 1e-9,
+                                "cause": "odometry_rejected", "state": "-",
+                                "message": f"odometry sample rejected: {reason} (counted as "
+                                "missing; later ones of this kind are counted in the summary)",
+                                "reason": key})
+
     def _take(self, inp: Inputs) -> None:
-        if inp.odometry is not None:  # stamped on arrival, on this node's clock
-            inp.odometry.t_s = (self.clock() - self._t0) * 1e-9
-            self._odom = inp.odometry
-            self._fresh = True
+        for reason in inp.rejected:
+            self._reject(reason)
+        o = inp.odometry
+        if o is not None:
+            now_us = self.wall_us()
+            reason = check(o, self._odom, now_us, self.limits)
+            if reason is not None:
+                self._reject(reason)
+            else:  # its sample time on this node's clock, from its own stamp
+                age_s = max(0, now_us - o.sample_us) * 1e-6
+                o.t_s = (self.clock() - self._t0) * 1e-9 - age_s
+                self._odom = o
+                self._fresh = True
         if inp.rotor_speeds_rad_s is not None:
             self._rotor[:] = inp.rotor_speeds_rad_s
         if inp.plate_l_m is not None:
@@ -225,6 +260,11 @@ class Node:
             self._armed = inp.armed
         if inp.offboard is not None:
             self._offboard = inp.offboard
+        if inp.px4_failsafe is not None:
+            self._px4_failsafe = inp.px4_failsafe
+        if inp.intrusion and self._intrusion is None:
+            self._intrusion = inp.intrusion
+        self._acks = inp.acks  # the engagement reads this cycle's acks
 
     def _estimate(self) -> None:
         """The ESTIMATE row (and the log's truth row) from the latest odometry."""
@@ -252,15 +292,23 @@ class Node:
         tr[T.f_n] = math.nan
         tr[T.in_contact] = est[E.in_contact]
 
+    @property
+    def go_given(self) -> bool:
+        """Whether the operator has given the go to arm (``a``, or ``--arm`` without a console)."""
+        return self._go
+
     # ---------------------------------------------------------------- loop
     def run(self, *, operator: Callable[[], Any] | None = None,
-            on_cycle: Callable[[Node, int], None] | None = None) -> FlightResult:
-        """Fly the plan to its end, a terminal failsafe or Ctrl-C; returns the log and summary.
+            on_cycle: Callable[[Node, int], None] | None = None,
+            go: Callable[[], bool] | None = None) -> FlightResult:
+        """Fly the plan to its end, a final failsafe or Ctrl-C; returns the log and summary.
 
         Args:
             operator: called every cycle; returns an operator command of the supervisor
                 (``Operator``) or None (the console's keys).
             on_cycle: called after every cycle with the node and the cycle's index (console).
+            go: with ``arm``, called every cycle before engaging: the operator's go (the
+                console's ``a``); None: ``arm`` itself is the go.
         """
         self._t0 = self.clock()
         self.wait_for_vehicle(self.cfg.wait_for_vehicle_s)
@@ -269,12 +317,12 @@ class Node:
         reference_at(self.table[0], 0.0, self.ref)
         self.controller.step_rows(self.est, self.ref, self.out)  # load the kernels now
         self.controller.reset(None, self.plans[0].mode)
-        if self.arm:
-            self.link.command("arm")
         t0 = self.clock()  # the plan's t = 0
         period_ns = round(self.dt * 1e9)
         state = "idle"
         interrupted = False
+        final_at: float | None = None
+        self._go = go is None
         last = t0
         gc_was = gc.isenabled()
         gc.disable()  # no collector pauses inside the real-time loop (nothing cyclic is made)
@@ -310,6 +358,10 @@ class Node:
                 if self.plate is None:  # no servo here: a plate node follows the command
                     self.est[E.plate_l] = self.out[O.plate_cmd]
                 op = operator() if operator is not None else None
+                if op == "arm":
+                    self._go, op = True, None
+                elif go is not None and not self._go:
+                    self._go = bool(go())
                 decision = None
                 if self.supervisor is not None:
                     o = self._odom
@@ -322,11 +374,13 @@ class Node:
                         plate_fault=inp.extra.get("plate_fault"),
                         saturated=bool(self.out[O.rotor_saturated]),
                         operator=Operator(op) if op is not None else None,
-                        armed=self._armed, offboard=self._offboard))
+                        armed=self._armed, offboard=self._offboard,
+                        p_WD=self.ref[RF.p_WD:RF.p_WD + 3], px4_failsafe=self._px4_failsafe,
+                        intrusion=self._intrusion))
                     state = decision.state.value
                     for ev in decision.events:
                         self.events.append(ev.record())
-                self._send(decision, pl, Command)
+                self._send(decision, pl, t)
                 if self.plate is not None:
                     self.plate.command(float(self.out[O.plate_cmd]),
                                        decision is not None and decision.plate_hold)
@@ -342,11 +396,17 @@ class Node:
                 odom_age = (t - self._odom.t_s) * 1e3
                 self.timing[k] = ((end - start) * 1e-3, (start - last) * 1e-3, odom_age,
                                   float(end - deadline > period_ns),
-                                  _STATE_CODES.get(state, -1))
+                                  STATE_CODES.get(state, -1))
                 last = start
                 self.rows = k + 1
                 if on_cycle is not None:
                     on_cycle(self, k)
+                if self.engagement.phase is Phase.FAILED:
+                    break
+                if decision is not None and decision.state in FINAL:
+                    final_at = t if final_at is None else final_at
+                    if t - final_at >= FINAL_LINGER_S:
+                        break  # nothing left to command: PX4 flies, or nobody
         except KeyboardInterrupt:
             interrupted = True
         finally:
@@ -356,7 +416,19 @@ class Node:
                 self.link.command("hold")  # the plan is over: PX4 holds the vehicle
         return self._result(interrupted, state)
 
-    def _send(self, decision: Any, pl: np.ndarray, Command: Any) -> None:
+    def _engage(self, t: float) -> None:
+        """With ``arm``, while idle: PX4's order (set points streaming, offboard, arm)."""
+        if not self._go or self._intrusion is not None:
+            return
+        step = self.engagement.step(t, self._armed, self._offboard, self._acks)
+        self._acks.clear()
+        if step.message is not None:
+            self.events.append({"t_s": t, "cause": f"engage_{self.engagement.phase.value}",
+                                "state": "idle", "message": step.message})
+        if step.send is not None:
+            self.link.command(step.send)
+
+    def _send(self, decision: Any, pl: np.ndarray, t: float) -> None:
         """The commands of this cycle.
 
         Without ``arm`` (and in a dry run) nothing is sent but the operator's kill: the node
@@ -380,8 +452,7 @@ class Node:
             # before offboard: PX4 takes offboard only while set points already stream
             self.link.heartbeat(direct_actuator=False, position=True)
             self.link.setpoint(self.ref[RF.p_WD:RF.p_WD + 3].copy(), float(self.ref[RF.yaw]))
-            if self.rows >= 10 and self.rows % 50 == 10:
-                self.link.command("offboard" if self._armed else "arm")
+            self._engage(t)
             return
         if cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
             return
@@ -390,7 +461,7 @@ class Node:
             motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
                            self.cfg.motors, self.motors)
             servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
-            self.link.actuators(self.motors, self.servos, self._odom.stamp_us)
+            self.link.actuators(self.motors, self.servos, self._odom.sample_us)
         else:
             self.link.heartbeat(direct_actuator=False, position=True)
             if cmd is Command.RETREAT:
@@ -416,6 +487,29 @@ class Node:
             self._retreat = p
         return self._retreat
 
+    def _outcome(self, interrupted: bool, state: str) -> tuple[str, str]:
+        """The flight's outcome and one line saying why (see :data:`OUTCOMES`)."""
+        failsafe = next((e for e in self.events if e["cause"] in FAILSAFE_CAUSES), None)
+        if interrupted:
+            return "interrupted", "stopped by the operator (Ctrl-C or q)"
+        if self.engagement.phase is Phase.FAILED:
+            msg = next((e["message"] for e in reversed(self.events)
+                        if e["cause"].startswith("engage_")), "")
+            return self.engagement.failure or "not_engaged", msg
+        if not self.arm or self.dry_run:
+            return "monitored", ("dry run: the plan followed, nothing sent" if self.dry_run
+                                 else "monitored only (no --arm): nothing sent")
+        if failsafe is not None:
+            return failsafe["cause"], failsafe["message"]
+        if state == "idle":
+            why = "an intrusion" if self._intrusion else "no go from the operator" \
+                if not self._go else "PX4 never armed and took offboard"
+            return "not_engaged", f"not engaged: {why}"
+        if self._plan_t < self.plan.duration_s - 0.5 * self.dt:
+            return "plan_unfinished", (f"the plan stopped at {self._plan_t:.2f} s of "
+                                       f"{self.plan.duration_s:.2f} s")
+        return "complete", "the plan followed to its end within every failsafe threshold"
+
     def _result(self, interrupted: bool, state: str) -> FlightResult:
         rows = self.rows
         df = frame(self.log[:rows])
@@ -424,34 +518,58 @@ class Node:
         df["deadline_missed"] = df["deadline_missed"].astype(bool)
         period = df["period_us"].to_numpy()[1:]
         compute = df["compute_us"].to_numpy()
+        outcome, reason = self._outcome(interrupted, state)
         summary = {
             "plan": self.plan.name,
-            "outcome": "interrupted" if interrupted else (state if state in (
-                "hold", "land", "killed", "retreat", "px4") else "not_engaged"
-                if state == "idle" else "complete"),
+            "outcome": outcome,
+            "reason": reason,
             "supervisor_state": state,
             "armed_by_comshift": self.arm,
             "dry_run": self.dry_run,
             "rate_hz": 1.0 / self.dt,
             "cycles": rows,
             "flight_time_s": rows * self.dt,
+            "plan_time_s": self._plan_t,
             "deadline_misses": int(df["deadline_missed"].sum()),
             "period_us": _stats(period),
             "period_jitter_p99_us": float(np.percentile(np.abs(period - self.dt * 1e6), 99))
             if len(period) else None,
             "compute_us": _stats(compute),
             "odometry_age_ms": _stats(df["odometry_age_ms"].to_numpy()),
+            "odometry_rejected": dict(self.rejected),
+            "intrusion": self._intrusion,
             "events": self.events,
         }
         return FlightResult(df, summary)
+
+
+#: How long the node goes on logging after a state with nothing left to command [s].
+FINAL_LINGER_S = 1.0
+
+#: Events that end a flight's claim to ``complete``: the outcome is the first one's cause.
+FAILSAFE_CAUSES = frozenset({
+    "odometry_stale", "odometry_non_finite", "contact_lost", "attitude", "rate",
+    "plate_not_following", "plate_out_of_range", "plate_fault", "px4_offboard_lost",
+    "px4_failsafe", "intrusion", "position_error", "altitude_error", "disarmed",
+    "operator_hold", "operator_retreat", "operator_land", "operator_kill"})
+
+#: Every outcome of ``fly`` (exit status 0 only for ``complete`` and ``monitored``).
+OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinished", "no_ack",
+            "offboard_denied", "arm_denied", "offboard_rejected", "arm_rejected", "offboard_lost",
+            *sorted(FAILSAFE_CAUSES))
+
+
+def _epoch_us() -> int:
+    return time.time_ns() // 1000
 
 
 #: The plate servo's fault names -> the supervisor's plate faults.
 _PLATE_FAULTS = {"stall": PlateFault.STALL, "out_of_range": PlateFault.OUT_OF_RANGE,
                  "hardware_error": PlateFault.HARDWARE_ERROR, "comm_loss": PlateFault.COMM_LOST}
 
-_STATE_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,
-                "land": 6, "killed": 7}
+#: The supervisor's states as the log's ``supervisor_state`` codes (the console reads them).
+STATE_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,
+                "land": 6, "killed": 7, "disarmed": 8}
 
 
 def _stats(x: np.ndarray) -> dict[str, float] | None:

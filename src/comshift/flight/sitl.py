@@ -3,16 +3,21 @@
 A :class:`SitlVehicle` steps the MuJoCo plant of a scenario in real time (1 kHz) and answers as
 PX4 would on the same topics (:mod:`comshift.flight.link`):
 
-* **out**: ``VehicleOdometry`` in NED/FRD at the motion-capture rate, with its noise and latency
-  (the sensor model of ``simulate``), ``VehicleStatus`` (armed, navigation state) at 10 Hz,
-  ``EscStatus`` (rotor speeds) at 100 Hz;
+* **out**: ``VehicleOdometry`` in NED/FRD at 100 Hz with the motion-capture model's noise and
+  latency (the sensor model of ``simulate``), ``VehicleStatus`` (armed, navigation state) at
+  5 Hz, ``VehicleCommandAck`` for every command, ``EscStatus`` (rotor speeds) at 100 Hz: the
+  rates of PX4's ``dds_topics.yaml`` (release 1.17; ``esc_status`` is comshift's addition);
+  stamped as PX4 stamps them with time sync on: ``timestamp`` the publication time and
+  ``timestamp_sample`` the measurement time, both on the companion's epoch clock;
 * **in**: ``OffboardControlMode`` (the heartbeat), ``ActuatorMotors`` and ``ActuatorServos``
   (direct actuator control), ``TrajectorySetpoint`` (PX4's position control flies it: a stand-in,
   comshift's navigation law on the plant's own parameter copy), ``VehicleCommand`` (arm, disarm,
   offboard, hold, land, kill);
-* **PX4's semantics**: offboard is accepted only while the heartbeat streams; when it stops for
-  :data:`OFFBOARD_LOSS_S` the vehicle holds its position (PX4's offboard-loss failsafe); land
-  descends at :data:`LAND_SPEED_M_S` and disarms on the ground; kill stops the rotors.
+* **PX4's semantics**: offboard is accepted only while the heartbeat streams, and arming in
+  offboard only while it still streams (else the command is temporarily rejected, as PX4's
+  commander answers); when the heartbeat stops for :data:`OFFBOARD_LOSS_S` the vehicle holds
+  its position (PX4's offboard-loss failsafe); land descends at :data:`LAND_SPEED_M_S` and
+  disarms on the ground; kill stops the rotors.
 
 The vehicle starts armed-ready, hovering at the scenario's initial state (as if PX4 had taken
 off and held), disarmed from the node's point of view until it arms.
@@ -42,6 +47,11 @@ OFFBOARD_LOSS_S = 0.5
 LAND_SPEED_M_S = 0.5
 #: Navigation states reported (PX4's VehicleStatus.NAVIGATION_STATE_*).
 NAV_POSCTL, NAV_AUTO_LOITER, NAV_AUTO_LAND, NAV_OFFBOARD = 2, 4, 18, 14
+#: Publication rates [Hz] of PX4's ``dds_topics.yaml`` (release 1.17): vehicle_odometry,
+#: vehicle_status; esc_status is not in PX4's file (comshift's addition, at the ESC rate).
+ODOMETRY_HZ, STATUS_HZ, ESC_HZ = 100.0, 5.0, 100.0
+#: PX4's ``VEHICLE_CMD_RESULT_*``: accepted, temporarily rejected.
+ACCEPTED, TEMPORARILY_REJECTED = 0, 1
 
 E, RF, O = ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix
 
@@ -64,11 +74,14 @@ class VehicleBus(Protocol):
         """Everything the node sent since the last call (non-blocking)."""
 
     def odometry(self, t_s: float, p_WB: np.ndarray, v_WB_W: np.ndarray, R_WB: np.ndarray,
-                 w_WB_B: np.ndarray) -> None:
-        """Publish one odometry sample (given in comshift's frames; the bus converts)."""
+                 w_WB_B: np.ndarray, age_s: float = 0.0) -> None:
+        """Publish one odometry sample measured ``age_s`` before now (comshift's frames)."""
 
-    def status(self, armed: bool, nav_state: int) -> None:
-        """Publish ``VehicleStatus``."""
+    def status(self, armed: bool, nav_state: int, failsafe: bool = False) -> None:
+        """Publish ``VehicleStatus`` (``failsafe``: PX4's own failsafe is active)."""
+
+    def ack(self, name: str, result: int) -> None:
+        """Publish the ``VehicleCommandAck`` of command ``name``."""
 
     def esc(self, omega_rad_s: np.ndarray) -> None:
         """Publish the rotor speeds (``EscStatus``)."""
@@ -120,6 +133,8 @@ class SitlVehicle:
         self._next_status = 0.0
         self._next_esc = 0.0
         self.killed = False
+        #: PX4's own failsafe flag (``VehicleStatus.failsafe``; a test raises it)
+        self.failsafe = False
         #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l,
         #: and whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh).
         self.record: list[tuple[float, ...]] = []
@@ -137,17 +152,22 @@ class SitlVehicle:
         if c.setpoint is not None:
             self.setpoint = c.setpoint
         for name in c.commands:
-            self._command(name)
+            self.bus.ack(name, self._command(name))
 
-    def _command(self, name: str) -> None:
+    def _command(self, name: str) -> int:
+        """Carry out a command as PX4 would; PX4's result code."""
         s = self.plant.state
+        streaming = self.t - self.last_heartbeat <= OFFBOARD_LOSS_S
         if name == "arm":
+            if self.killed or (self.nav_state == NAV_OFFBOARD and not streaming):
+                return TEMPORARILY_REJECTED  # PX4: arming denied, no offboard signal
             self.armed = True
         elif name == "disarm":
             self.armed = False
         elif name == "offboard":
-            if self.t - self.last_heartbeat <= OFFBOARD_LOSS_S:
-                self.nav_state = NAV_OFFBOARD
+            if not streaming:
+                return TEMPORARILY_REJECTED  # PX4: mode switch rejected, no offboard signal
+            self.nav_state = NAV_OFFBOARD
         elif name == "hold":
             self.nav_state = NAV_AUTO_LOITER
             self.hold_point = s.p_WB.copy()
@@ -157,6 +177,7 @@ class SitlVehicle:
         elif name == "kill":
             self.killed = True
             self.armed = False
+        return ACCEPTED
 
     def _px4_control(self) -> None:
         """PX4's failsafes and position control: the rotor and tilt commands of this step."""
@@ -208,14 +229,15 @@ class SitlVehicle:
         self.sensors.sample(s)
         if self.t + 1e-12 >= self._next_odom:
             est = self.sensors.estimate(s)
-            self.bus.odometry(self.t, est.p_WB, est.v_WB_W, est.R_WB, est.w_WB_B)
-            self._next_odom += 1.0 / self.setup.plant_params.sensors.mocap.rate_hz
+            self.bus.odometry(self.t, est.p_WB, est.v_WB_W, est.R_WB, est.w_WB_B,
+                              age_s=self.setup.plant_params.sensors.mocap.latency_s)
+            self._next_odom += 1.0 / ODOMETRY_HZ
         if self.t + 1e-12 >= self._next_status:
-            self.bus.status(self.armed and not self.killed, self.nav_state)
-            self._next_status += 0.1
+            self.bus.status(self.armed and not self.killed, self.nav_state, self.failsafe)
+            self._next_status += 1.0 / STATUS_HZ
         if self.t + 1e-12 >= self._next_esc:
             self.bus.esc(s.omega)
-            self._next_esc += 0.01
+            self._next_esc += 1.0 / ESC_HZ
 
     def run(self, duration_s: float, *, realtime: bool = True) -> None:
         """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``."""

@@ -295,6 +295,9 @@ class SupervisorConfig(BaseModel):
         odometry_max_speed_m_s: a sample may lie at most this speed times the time since the
             previous one, plus ``odometry_jump_m``, from it (5, [0.5, 20] m/s).
         odometry_jump_m: the position jump allowed on top of the speed bound (0.05, [0.005, 0.5] m).
+        odometry_max_accel_m_s2: a sample may lie at most ``odometry_jump_m`` plus half this
+            acceleration times the time squared from where the previous one's velocity carries
+            it (30, [5, 100] m/s^2): a spoofed offset is refused until the stale rule holds.
         disable: rules switched off (:data:`RULES`), each logged when the flight starts.
     """
 
@@ -321,6 +324,7 @@ class SupervisorConfig(BaseModel):
     odometry_max_attitude_std_rad: Threshold = _limit(0.1, 0.005, 0.5, "EKF attitude")
     odometry_max_speed_m_s: Threshold = _limit(5.0, 0.5, 20.0, "the vehicle's top speed")
     odometry_jump_m: Threshold = _limit(0.05, 0.005, 0.5, "motion-capture noise and lag")
+    odometry_max_accel_m_s2: Threshold = _limit(30.0, 5.0, 100.0, "3 g: more than the rotors give")
     disable: tuple[Literal[RULES], ...] = ()  # type: ignore[valid-type]
 
     @model_validator(mode="after")
@@ -636,13 +640,13 @@ class Supervisor:
                  "will not re-arm")
             self._armed, self._offboard = armed, offboard
             return self._decision(t, before, out, age, ready=False)
+        elif self._state in OFFBOARD and bool(inp.px4_failsafe):  # (it leaves offboard too)
+            fire(Cause.PX4_FAILSAFE, SupervisorState.PX4, Cause.PX4_FAILSAFE,
+                 "PX4 reports a failsafe of its own: PX4 is in control, comshift sends nothing")
         elif self._state in OFFBOARD and self._offboard and not offboard and armed:
             fire(Cause.PX4_OFFBOARD_LOST, SupervisorState.PX4, Cause.PX4_OFFBOARD_LOST,
                  "PX4 left offboard on its own: PX4 or the pilot is in control, comshift "
                  "sends nothing")
-        if self._state in OFFBOARD and bool(inp.px4_failsafe):
-            fire(Cause.PX4_FAILSAFE, SupervisorState.PX4, Cause.PX4_FAILSAFE,
-                 "PX4 reports a failsafe of its own: PX4 is in control, comshift sends nothing")
         self._armed, self._offboard = armed, offboard
         flying = self._state is not SupervisorState.IDLE
 
@@ -826,10 +830,8 @@ class Supervisor:
             return
         e = p - p_D
         e_h = np.array([e[0], e[1], 0.0])
-        d = _vector(plan.push_dir_W, (3,)) if plan.pushing and plan.push_dir_W is not None \
-            else None
-        if d is not None and math.hypot(d[0], d[1]) > 1e-9:
-            d_h = np.array([d[0], d[1], 0.0]) / math.hypot(d[0], d[1])
+        if plan.pushing:
+            d_h = self._push_dir(plan, _vector(inp.R_WB, (3, 3)))
             e_h = e_h - float(e_h @ d_h) * d_h
         e_pos, e_alt = math.hypot(e_h[0], e_h[1]), abs(float(e[2]))
         for rule, err, limit, since, cause in (
@@ -884,12 +886,16 @@ class Supervisor:
         p = p if p is not None else self._p_last
         R = R if R is not None else self._R_last
         base = p.copy() if p is not None else np.zeros(3)
+        return base - self.config.standoff_m * self._push_dir(plan, R)
+
+    @staticmethod
+    def _push_dir(plan: PlanState, R: F64 | None) -> F64:
+        """(3,) level unit push direction in W: the plan's, else x_B levelled, else x_W."""
         d = _vector(plan.push_dir_W, (3,)) if plan.push_dir_W is not None else None
-        if d is None or not math.hypot(*d) > 1e-9:
+        if d is None or not math.hypot(d[0], d[1]) > 1e-9:
             d = np.array([R[0, 0], R[1, 0], 0.0]) if R is not None else np.zeros(3)
-            if not math.hypot(*d) > 1e-9:
-                d = np.array([1.0, 0.0, 0.0])
-        return base - self.config.standoff_m * d / math.hypot(*d)
+        n = math.hypot(d[0], d[1])
+        return np.array([d[0] / n, d[1] / n, 0.0]) if n > 1e-9 else np.array([1.0, 0.0, 0.0])
 
     def _decision(self, t: float, before: SupervisorState, out: list[Event], age: float,
                   ready: bool) -> Decision:
