@@ -131,7 +131,9 @@ def _fly(args: argparse.Namespace) -> int:
           f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
     print(f"wrote {log_path} and {sum_path}")
     if s["outcome"] not in ("complete", "monitored"):
-        print(f"comshift: {s['outcome']}: {s['reason']}", file=sys.stderr)
+        why = s["reason"] if s["reason"].startswith(s["outcome"]) \
+            else f"{s['outcome']}: {s['reason']}"
+        print(f"comshift: {why}", file=sys.stderr)
     return 0 if s["outcome"] in ("complete", "monitored") else 1
 
 

@@ -209,11 +209,13 @@ class Node:
 
         Raises:
             FlightError: nothing valid within ``timeout_s`` (one line: no vehicle on the domain,
-                or why every sample was rejected).
+                or why every sample was rejected), or another writer on the domain's topics.
         """
         t_end = self.clock() + int(timeout_s * 1e9)
         while self.clock() < t_end:
             self._take(self.link.poll())
+            if self._intrusion is not None:
+                raise FlightError(f"intrusion: {self._intrusion}: comshift will not engage")
             if self._odom is not None:
                 return
             self.sleep(0.01)
@@ -403,6 +405,10 @@ class Node:
                     on_cycle(self, k)
                 if self.engagement.phase is Phase.FAILED:
                     break
+                if state == "idle" and self._intrusion is not None:
+                    final_at = t if final_at is None else final_at
+                    if t - final_at >= FINAL_LINGER_S:
+                        break  # it will not engage: nothing left to do
                 if decision is not None and decision.state in FINAL:
                     final_at = t if final_at is None else final_at
                     if t - final_at >= FINAL_LINGER_S:
