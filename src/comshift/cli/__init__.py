@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     from comshift.cli import (
         analyze,
         bench,
+        dds_security,
         faults,
         flight,
         mujoco_cmds,
@@ -59,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in (params, analyze, simulate, plot, reproduce, mujoco_cmds, scenarios, sweep, bench,
-                   faults, flight):
+                   faults, flight, dds_security):
         module.register(sub)
     return parser
 
