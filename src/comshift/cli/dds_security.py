@@ -14,7 +14,9 @@ DDS Security (OMG DDS Security through Cyclone DDS's plugins) for `comshift fly`
 document per participant (signed S/MIME by the CA) into a new folder. Roles: node (publishes
 fmu/in, subscribes to fmu/out), vehicle (the reverse), observer (subscribes to both). The PyPI
 cyclonedds wheel has no security: build Cyclone DDS with it by interop/security/build_plugins.sh
-(docs/dds-security.md).
+(docs/dds-security.md). Until the flight configuration names the folder, run each process
+with CYCLONEDDS_URI=file://$PWD/NAME.xml (from `xml DIR NAME --config loopback`) and
+`interfaces: default`.
 """
 
 
@@ -42,6 +44,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     xml.add_argument("name", metavar="NAME")
     xml.add_argument("--plugins", metavar="DIR",
                      help="folder of libdds_security_*.so (default $COMSHIFT_DDS_SECURITY_PLUGINS)")
+    xml.add_argument("--config", choices=("loopback", "default"),
+                     help="print a whole Cyclone configuration instead, for CYCLONEDDS_URI: "
+                     "comshift's loopback one (interfaces: loopback) or Cyclone's default, "
+                     "with the <Security> element")
     xml.set_defaults(func=_xml)
 
     check = psub.add_parser("check", help="whether the cyclonedds in use can do DDS Security")
@@ -68,9 +74,17 @@ def _init(args: argparse.Namespace) -> int:
 
 
 def _xml(args: argparse.Namespace) -> int:
-    from comshift.flight.security import security_xml
+    from comshift.flight.security import security_xml, with_security
 
-    print(security_xml(Path(args.dir), args.name, Path(args.plugins) if args.plugins else None))
+    element = security_xml(Path(args.dir), args.name, Path(args.plugins) if args.plugins else None)
+    if args.config is None:
+        print(element)
+        return 0
+    from comshift.flight.dds import loopback_config
+
+    base = (loopback_config() if args.config == "loopback" else
+            '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"></Domain></CycloneDDS>')
+    print(with_security(base, element))
     return 0
 
 

@@ -16,7 +16,8 @@ security, its plugins and the Python binding against it (see ``docs/dds-security
     DIR/<name>/cert.pem, key.pem   the participant's identity; key 0600
     DIR/<name>/permissions.xml, .p7s   what it may publish and subscribe, signed by the CA
 
-and :func:`security_xml` the ``<Security>`` element of Cyclone's ``<Domain>`` for one participant.
+and :func:`security_xml` the ``<Security>`` element of Cyclone's ``<Domain>`` for one participant;
+:func:`secure_config` puts it into a Cyclone configuration (for ``Domain(id, config)``).
 Roles: ``node`` publishes the ``fmu/in`` topics of :data:`comshift.flight.px4_msgs.TOPICS` and
 subscribes to the ``fmu/out`` ones; ``vehicle`` (``comshift sitl``, a PX4 bridge) the reverse;
 ``observer`` (a logger, a ground station) subscribes to both and publishes nothing. Topic names
@@ -435,3 +436,53 @@ def security_xml(dir: Path, name: str, plugin_dir: Path | None = None) -> str:
         f"<Cryptographic>{lib('Cryptographic')}</Cryptographic>"
         "</Security>"
     )
+
+
+def with_security(base: str | None, element: str) -> str:
+    """Cyclone's configuration ``base`` with ``element`` (a ``<Security>``) in its ``<Domain>``.
+
+    Args:
+        base: Cyclone XML with one ``<Domain ...>...</Domain>`` (as
+            :func:`comshift.flight.dds.loopback_config`); None: Cyclone's default, that is
+            ``$CYCLONEDDS_URI`` if set (Cyclone merges the comma-separated sources) and a
+            ``<Domain id="any">`` holding only ``element``.
+        element: The ``<Security>`` element (:func:`security_xml`).
+
+    Raises:
+        ComshiftInputError: ``base`` has no single ``</Domain>``, or has a ``<Security>``.
+    """
+    if base is None:
+        xml = ('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any">'
+               f"{element}</Domain></CycloneDDS>")
+        uri = os.environ.get("CYCLONEDDS_URI", "").strip()
+        return f"{uri},{xml}" if uri else xml
+    if base.count("</Domain>") != 1:
+        raise ComshiftInputError("DDS security: the Cyclone configuration has no single "
+                                 "</Domain> to put the <Security> element in")
+    if "<Security" in base:
+        raise ComshiftInputError("DDS security: the Cyclone configuration has a <Security> "
+                                 "element already")
+    return base.replace("</Domain>", f"{element}</Domain>")
+
+
+def secure_config(dir: Path, name: str, base: str | None = None,
+                  plugin_dir: Path | None = None) -> str:
+    """Cyclone's configuration ``base`` secured as participant ``name`` of ``dir``.
+
+    For ``comshift.flight.dds.participant(domain_id, secure_config(dir, name, base))``: checks
+    first that the ``cyclonedds`` binding in use has DDS Security (a one-line error naming the
+    build otherwise, where Cyclone itself would only say "Security: unknown element").
+
+    Args:
+        dir: A folder of :func:`init_security`.
+        name: The participant (its folder in ``dir``).
+        base: See :func:`with_security` (None: Cyclone's default configuration).
+        plugin_dir: See :func:`find_plugins`.
+
+    Raises:
+        ComshiftInputError: No such participant or file, no plugins, a binding without
+            security, or a ``base`` it cannot extend.
+    """
+    element = security_xml(dir, name, plugin_dir)
+    check_cyclone_security()
+    return with_security(base, element)
