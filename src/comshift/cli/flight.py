@@ -76,7 +76,7 @@ def _dds(kind: str, cfg: Any, command: str) -> Any:
 
 
 def _fly(args: argparse.Namespace) -> int:
-    from comshift.flight.config import load_flight_config
+    from comshift.flight.config import check_for_flight, load_flight_config
     from comshift.flight.node import FlightError, Node
     from comshift.flight.supervisor import Supervisor, SupervisorConfig
     from comshift.params.load import parse_assignment
@@ -88,6 +88,7 @@ def _fly(args: argparse.Namespace) -> int:
     sets = dict(parse_assignment(t) for t in args.sets)
     setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
                     engine="reference")
+    check_for_flight(setup.scenario, setup.controller_params, cfg)
     out = Path(args.out) if args.out else Path("runs") / safe_name(f"fly_{setup.scenario.name}")
     check_out_dir(out, results=("summary.json", "log.parquet"), force=args.force)
     sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))

@@ -14,6 +14,9 @@ Example::
       index: [0, 1, 2, 3, 4, 5, 6, 7]  # PX4 motor output of paper rotor 1..8
       thrust_model: normalized_thrust    # or throttle, with thr_mdl_fac as PX4's THR_MDL_FAC
     servo: {index: 0, tilt_min_deg: -90, tilt_max_deg: 90}
+    interfaces: loopback       # or default: Cyclone's own choice (all interfaces: the network)
+    dds_config: cyclone.xml    # Cyclone DDS XML merged after comshift's (and $CYCLONEDDS_URI)
+    security: {dir: dds-security, name: node}  # DDS Security (comshift dds-security init)
     contact_margin_m: 0.01     # the tip touches from this distance before the wall ...
     contact_max_compression_m: 0.03  # ... to this depth past it (deeper: no wall there)
     supervisor: {odometry_timeout_s: 0.1}
@@ -27,7 +30,14 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
 from comshift.errors import ComshiftInputError
 from comshift.params.load import read_yaml, validate
@@ -35,6 +45,16 @@ from comshift.params.load import read_yaml, validate
 #: PX4's ``ActuatorMotors.control`` and ``ActuatorServos.control`` lengths.
 N_MOTOR_OUTPUTS = 12
 N_SERVO_OUTPUTS = 8
+#: ESCs PX4's ``EscStatus`` reports (``CONNECTED_ESC_MAX``): the rotor speeds the node reads.
+N_ESC_REPORTS = 8
+#: Control rates the node flies [Hz]: PX4's offboard direct actuator control wants a steady
+#: stream well above its 2 Hz heartbeat, and the 0.1 s odometry timeout several cycles;
+#: PX4's allocator and the ESC outputs run at most ~1 kHz.
+FLIGHT_RATE_HZ = (50.0, 1000.0)
+#: Longest plan flown [s] (the log is allocated for it up front).
+MAX_PLAN_S = 3600.0
+#: Largest share of the rotors' total thrust the hover may take (a margin to control with).
+MAX_HOVER_SHARE = 0.8
 
 
 class _Frozen(BaseModel):
@@ -52,24 +72,26 @@ class MotorMap(_Frozen):
         thr_mdl_fac: PX4's ``THR_MDL_FAC`` f in [0, 1].
     """
 
-    index: Annotated[list[int], Field(min_length=8, max_length=8)] = list(range(8))
+    index: Annotated[list[StrictInt], Field(min_length=8, max_length=8)] = list(range(8))
     thrust_model: Literal["normalized_thrust", "throttle"] = "normalized_thrust"
     thr_mdl_fac: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
 
     @field_validator("index")
     @classmethod
     def _outputs(cls, v: list[int]) -> list[int]:
-        if any(not 0 <= i < N_MOTOR_OUTPUTS for i in v) or len(set(v)) != len(v):
-            raise ValueError(f"motors.index = {v}: eight different outputs in 0..11")
+        if any(not 0 <= i < N_ESC_REPORTS for i in v) or len(set(v)) != len(v):
+            raise ValueError(f"motors.index = {v}: eight different outputs in 0..7 (PX4's "
+                             f"EscStatus reports {N_ESC_REPORTS} ESCs, the rotor speeds read "
+                             "back)")
         return v
 
 
 class ServoMap(_Frozen):
     """The back-rotor tilt onto a PX4 servo output (linear: -1 at ``tilt_min``, +1 at ``max``)."""
 
-    index: Annotated[int, Field(ge=0, lt=N_SERVO_OUTPUTS)] = 0
-    tilt_min_deg: float = -90.0
-    tilt_max_deg: float = 90.0
+    index: Annotated[StrictInt, Field(ge=0, lt=N_SERVO_OUTPUTS)] = 0
+    tilt_min_deg: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] = -90.0
+    tilt_max_deg: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] = 90.0
 
     @model_validator(mode="after")
     def _range(self) -> ServoMap:
@@ -79,13 +101,28 @@ class ServoMap(_Frozen):
         return self
 
 
+class Security(_Frozen):
+    """DDS Security: a participant of a folder made by ``comshift dds-security init``.
+
+    Attributes:
+        dir: the folder (its CA, governance and each participant's identity and permissions).
+        name: this participant (``node`` for ``fly``, ``vehicle`` for ``sitl`` by convention).
+    """
+
+    dir: Path
+    name: Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_-]*$")]
+
+
 class FlightConfig(_Frozen):
     """The flight node's configuration (module docstring)."""
 
-    namespace: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]*$")] = ""
-    domain_id: Annotated[int | None, Field(ge=0, le=232)] = None
+    # a ROS 2 / PX4 namespace: a letter or underscore first (rt/9uav is no valid topic name)
+    namespace: Annotated[str, Field(pattern=r"^([A-Za-z_][A-Za-z0-9_]*)?$")] = ""
+    domain_id: Annotated[StrictInt | None, Field(ge=0, le=232)] = None
     interfaces: Literal["loopback", "default"] = "loopback"
-    rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = 250.0
+    dds_config: Path | None = None
+    security: Security | None = None
+    rate_hz: Annotated[float, Field(ge=FLIGHT_RATE_HZ[0], le=FLIGHT_RATE_HZ[1])] = 250.0
     wait_for_vehicle_s: Annotated[float, Field(gt=0.0, le=60.0)] = 10.0
     heartbeat_hz: Annotated[float, Field(ge=2.0, le=1000.0)] = 250.0
     motors: MotorMap = MotorMap()
@@ -120,7 +157,54 @@ def load_flight_config(path: str | Path | None) -> FlightConfig:
     if path is None:
         return FlightConfig()
     p = Path(path)
-    return validate(FlightConfig, read_yaml(p), str(p))
+    cfg = validate(FlightConfig, read_yaml(p), str(p))
+    from comshift.flight.supervisor import SupervisorConfig
+
+    SupervisorConfig.from_mapping(cfg.supervisor)  # its errors now, as the file's
+    if cfg.dds_config is not None:  # relative to the file, as a user reads it
+        dds = cfg.dds_config if cfg.dds_config.is_absolute() else p.parent / cfg.dds_config
+        if not dds.is_file():
+            raise ComshiftInputError(f"{p}: dds_config = {str(cfg.dds_config)!r}: no such file")
+        cfg = cfg.model_copy(update={"dds_config": dds.resolve()})
+    if cfg.security is not None and not cfg.security.dir.is_absolute():
+        sec = cfg.security.model_copy(update={"dir": (p.parent / cfg.security.dir).resolve()})
+        cfg = cfg.model_copy(update={"security": sec})
+    return cfg
+
+
+def check_for_flight(plan: Any, params: Any, cfg: FlightConfig) -> None:
+    """Refuse a plan, parameters or configuration that cannot be flown (one line each).
+
+    Checks the control rate (``plan.control_rate_hz`` or ``cfg.rate_hz``) against
+    :data:`FLIGHT_RATE_HZ`, the plan's duration against :data:`MAX_PLAN_S`, and that the
+    controller's parameters describe a vehicle that can hover with a margin: finite positive
+    mass and gravity, finite positive rotor limits, m g below :data:`MAX_HOVER_SHARE` of the
+    eight rotors' thrust sum k_t omega_max^2.
+
+    Raises:
+        ComshiftInputError: the first rule broken.
+    """
+    from comshift.model.wrench import thrust_coefficients
+
+    rate = plan.control_rate_hz or cfg.rate_hz
+    lo, hi = FLIGHT_RATE_HZ
+    if not lo <= rate <= hi:
+        raise ComshiftInputError(f"control_rate_hz = {rate:g}: flight needs {lo:g}..{hi:g} Hz "
+                                 "(PX4's offboard actuator stream, the odometry timeout)")
+    if not 0.0 < plan.duration_s <= MAX_PLAN_S:
+        raise ComshiftInputError(f"plan duration {plan.duration_s:g} s: flight takes plans of "
+                                 f"at most {MAX_PLAN_S:g} s")
+    m, g = float(params.mass.total_kg), float(params.gravity_m_s2)
+    t_max = thrust_coefficients(params) * float(params.rotor.omega_max_rad_s) ** 2
+    total = float(np.sum(t_max))
+    for name, x in (("controller mass.total_kg", m), ("controller gravity_m_s2", g),
+                    ("controller rotor thrust sum k_t omega_max^2 [N]", total)):
+        if not (math.isfinite(x) and x > 0.0):
+            raise ComshiftInputError(f"{name} = {x:g}: must be finite and positive to fly")
+    if not m * g <= MAX_HOVER_SHARE * total:
+        raise ComshiftInputError(
+            f"controller parameters: the hover m g = {m * g:.4g} N needs more than "
+            f"{MAX_HOVER_SHARE:.0%} of the rotors' {total:.4g} N: no margin to fly with")
 
 
 def motor_controls(omega: np.ndarray, k_t: np.ndarray, thrust_max: np.ndarray, cfg: MotorMap,

@@ -15,7 +15,10 @@ forced: PX4's flight termination by disarm in the air), ``offboard`` and ``hold`
 from __future__ import annotations
 
 import math
+import os
 import time
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,8 +49,36 @@ def _now_us() -> int:
     return time.time_ns() // 1000
 
 
-def _config(cfg: FlightConfig) -> str | None:
-    return loopback_config() if cfg.interfaces == "loopback" else None
+def dds_config(cfg: FlightConfig, environ: Mapping[str, str] | None = None) -> str | None:
+    """The Cyclone DDS configuration of a participant: a list Cyclone merges, later wins.
+
+    comshift's loopback configuration (``interfaces: loopback``), then ``$CYCLONEDDS_URI`` (a
+    user's settings, e.g. Compatibility options for another DDS), then ``cfg.dds_config``; with
+    ``cfg.security``, its ``<Security>`` element (:func:`comshift.flight.security.security_xml`;
+    the binding is checked for DDS Security first, one line if it has none).
+
+    Args:
+        cfg: the flight configuration.
+        environ: the environment (None: ``os.environ``).
+
+    Returns:
+        The configuration for ``Domain(id, config)``, or None (Cyclone's defaults).
+    """
+    env = os.environ if environ is None else environ
+    parts = [loopback_config()] if cfg.interfaces == "loopback" else []
+    uri = env.get("CYCLONEDDS_URI", "").strip()
+    if uri:
+        parts.append(uri)
+    if cfg.dds_config is not None:
+        parts.append(Path(cfg.dds_config).resolve().as_uri())
+    if cfg.security is not None:
+        from comshift.flight.security import check_cyclone_security, security_xml
+
+        element = security_xml(Path(cfg.security.dir), cfg.security.name)
+        check_cyclone_security()
+        parts.append(f'<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any">{element}'
+                     "</Domain></CycloneDDS>")
+    return ",".join(parts) or None
 
 
 class _Endpoints:
@@ -59,7 +90,7 @@ class _Endpoints:
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
-        self.dp = participant(cfg.resolved_domain_id(), _config(cfg))
+        self.dp = participant(cfg.resolved_domain_id(), dds_config(cfg))
         ns = cfg.namespace or None
         self.readers: dict[str, Any] = {}
         self.writers: dict[str, Any] = {}
