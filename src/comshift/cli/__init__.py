@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
         mujoco_cmds,
         params,
         plot,
+        px4_config,
         reproduce,
         scenarios,
         simulate,
@@ -59,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in (params, analyze, simulate, plot, reproduce, mujoco_cmds, scenarios, sweep, bench,
-                   faults, flight):
+                   faults, flight, px4_config):
         module.register(sub)
     return parser
 
