@@ -11,7 +11,9 @@ from a platform parameter file and the flight configuration:
   ``CA_ROTOR<motors.index[i-1]>``. Positions are in PX4's body frame FRD relative to the centre of
   mass (PX4's "relative to center of gravity"): r_FRD = D (p_BRi - p_B,CoM), D = diag(1, -1, -1),
   the CoM at the plate position PX4 will fly with (``plate_m``, default 0, and
-  ``vertical.com_z_m``). Thrust axes at tilt 0 are (0, 0, -1) (up). ``CA_ROTOR<k>_CT`` is the
+  ``vertical.com_z_m``). Thrust axes at tilt 0 are (0, 0, -1) (up); PX4's Multirotor-with-Tilt
+  allocation does not read them (its rotors are ``FixedUpwards``), but they are written so that
+  the values stay right under a configurable-axis airframe. ``CA_ROTOR<k>_CT`` is the
   thrust at full command, T_max,i = k_t,i Omega_max^2 (the per-rotor coefficients of the coaxial
   pairs), the normalisation of ``ActuatorMotors`` comshift sends
   (:func:`comshift.flight.config.motor_controls`). ``CA_ROTOR<k>_KM`` is PX4's torque/thrust
@@ -23,8 +25,10 @@ from a platform parameter file and the flight configuration:
   front: a positive angle tilts the thrust toward +x, as comshift's a > 0 does).
   ``CA_SV_TL0_CT = 0`` (not used for control): PX4's tilt allocation would otherwise use the
   collective tilt for yaw (its default) and give up yaw by differential thrust, which a tilt of
-  all four back rotors about y cannot provide; with it PX4 holds the tilt at 0 deg (its offset
-  puts the servo where the angle is zero) and flies an octocopter, as comshift's navigation does.
+  all four back rotors about y cannot provide (rotors on both sides of the tilt's axis: PX4 takes
+  the yaw sign from one of them); with it PX4 keeps yaw by differential thrust, holds the tilt at
+  0 deg (its offset -1 - 2 MINA / (MAXA - MINA) is the servo command of the angle 0) and flies an
+  octocopter with upright axes, as comshift's navigation does.
 - **Outputs**: ``<bank>_FUNC<p>`` = Motor ``motors.index[p-1] + 1`` (function 101 + index) on
   channels 1..8, so channel p drives paper rotor p; the tilt servo (Servo ``servo.index + 1``,
   201 + index) on ``servo_channel``.
@@ -41,12 +45,15 @@ from a platform parameter file and the flight configuration:
 
 Every name written is checked against ``px4_params_v1_17.yaml`` (next to this module): the names,
 types and ranges read from PX4-Autopilot's parameter definitions of the 1.17 line (the file names
-each source file and commit). :func:`effectiveness` rebuilds PX4's effectiveness matrix from
-written values with PX4's formula (ActuatorEffectivenessRotors: thrust = CT a, moment =
-CT r x a - CT KM a; a tilted axis Rz(direction) Ry(-angle) (0, 0, -1), ActuatorEffectivenessRotors
-and ActuatorEffectivenessTilts, read at 014866564299bf6818138f8591403a208571f100 and
-0d25f6c0817f51cb40d889e8b0a8c9306f0d1b7f); :func:`geometry_error` compares it with comshift's
-wrench map, and the command refuses to write a configuration that does not reproduce it.
+each source file and commit, and the allocation code under ``allocation``). :func:`effectiveness`
+rebuilds PX4's effectiveness matrix from written values with PX4's formula
+(ActuatorEffectivenessRotors: thrust = CT a, moment = CT r x a - CT KM a; a tilted axis
+Dcm(Euler(0, -angle, direction)) (0, 0, -1) = Rz(direction) Ry(-angle) (0, 0, -1), the angle
+lerp(MINA, MAXA, (u + 1) / 2)); :func:`geometry_error` compares it with comshift's wrench map at
+tilt 0 and tilted, and the command refuses to write a configuration that does not reproduce it.
+At tilt 0 that is the matrix PX4's Multirotor-with-Tilt allocation uses; the tilted comparisons
+check that ``CA_SV_TL0_MINA/MAXA/TD`` mean comshift's tilt in PX4's own terms (the tilted-axis rule
+of its tiltrotor allocation), since PX4's multirotor-with-tilt allocation never tilts its axes.
 """
 
 from __future__ import annotations
@@ -479,8 +486,10 @@ Outputs and geometry (positions relative to the CoM, PX4's body frame FRD)
 
 What else was set, and why
   CA_SV_TL0_CT = 0    the tilt is not used by PX4's controller: PX4 holds it at 0 deg and flies
-                      the navigation phases and its failsafes as an octocopter (PX4's default, 1,
-                      would take yaw from the collective tilt, which this airframe cannot give)
+                      the navigation phases and its failsafes as an octocopter with upright
+                      rotors, yaw by differential thrust (PX4's default, 1, would take yaw from
+                      the collective tilt, which this airframe cannot give). In offboard with
+                      direct actuator control comshift commands the servo itself.
   THR_MDL_FAC = {v['THR_MDL_FAC'].text():<8} {v['THR_MDL_FAC'].why}
   COM_OF_LOSS_T = {v['COM_OF_LOSS_T'].text():<6} offboard heartbeat lost this long -> COM_OBL_RC_ACT
   COM_OBL_RC_ACT = 5  Hold (needs a position estimate: the motion capture fused by EKF2); the
@@ -490,16 +499,22 @@ What else was set, and why
   in offboard) and the RC setup are the operator's choice.
 
 Self-check: PX4's effectiveness matrix rebuilt from these values reproduces comshift's wrench
-map (at tilt 0, 30 and -45 deg) within {geometry_err:.1e}.
+map within {geometry_err:.1e} at tilt 0 (the matrix PX4 flies this airframe with) and at 30 and
+-45 deg (PX4's tilted-axis rule for MINA, MAXA and TD).
 """
 
 
 def write_px4_config(out_dir: str | Path, plist: Sequence[Px4Param], readme: str) -> list[Path]:
-    """Write the four files of :data:`RESULTS` into ``out_dir`` (made if missing), each atomically.
+    """Write the four files of :data:`RESULTS` into ``out_dir`` (made if missing), as one set.
 
-    The caller validates ``out_dir`` first (``check_out_dir``).
+    Every file is first written whole to a temporary file in ``out_dir`` and flushed to disk; only
+    when all four are, each is renamed over its name (``os.replace``, atomic on one file system).
+    A failure while writing (a disk full) replaces nothing and leaves no temporary file; a process
+    killed during the renames leaves every file either old or new, never truncated. The caller
+    validates ``out_dir`` first (``check_out_dir``).
     """
-    from comshift.sim.summary import atomic_write_text
+    import os
+    import tempfile
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -509,8 +524,21 @@ def write_px4_config(out_dir: str | Path, plist: Sequence[Px4Param], readme: str
         "dds_topics_esc_status.yaml": dds_topics_text(),
         "README.txt": readme,
     }
-    paths = []
-    for name in RESULTS:
-        atomic_write_text(out / name, texts[name])
-        paths.append(out / name)
-    return paths
+    umask = os.umask(0)
+    os.umask(umask)
+    staged: list[tuple[str, Path]] = []
+    try:
+        for name in RESULTS:
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
+            staged.append((tmp, out / name))
+            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+                f.write(texts[name])
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o666 & ~umask)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in staged:  # those not renamed (an error): never leave one behind
+            Path(tmp).unlink(missing_ok=True)
+    return [path for _, path in staged]

@@ -11,6 +11,12 @@
 # version speaks for 1.17; every name and range used was also found unchanged in an older stored
 # version (`also_in`), so the definitions hold across the 1.17 line, not only at one commit.
 #
+# Every file below is in the repository PX4/PX4-Autopilot (github.com/PX4/PX4-Autopilot), read through
+# the stored index of its files at the commit named. Re-read for this file: control_allocator's
+# module.yaml at both commits, commander_params.yaml, motor_params.yaml, output_functions.yaml,
+# pwm_out's module.yaml, dds_topics.yaml, and the allocation and output code under `allocation`;
+# every name, type, range and enum value below equals what those files define.
+#
 # Instance numbering follows Tools/module_config/generate_params.py (read at
 # 0a18d30c0f3dedba30dec2c32789693baa64e99f): a module.yaml parameter with `num_instances` is
 # numbered from `instance_start`, default 0 (CA_ROTOR0_PX .. CA_ROTOR11_PX); an output group's
@@ -18,6 +24,7 @@
 
 release: v1.17.0
 release_commit: a64536802b5a5b6ba8fe6ef1b7dcb6a54a0a99ea
+repo: PX4/PX4-Autopilot
 
 sources:
   control_allocator:
@@ -66,6 +73,49 @@ sources:
       the version comshift.flight.px4_msgs was written from (a 1.17-line file with the topics 1.17
       added); publications are `- topic: /fmu/out/<name>` / `type: px4_msgs::msg::<Type>` /
       optional `rate_limit: <Hz>.`; esc_status is not among them
+  dds_generator:
+    path: src/modules/uxrce_dds_client/generate_dds_topics.py
+    commit: 014866564299bf6818138f8591403a208571f100
+    why: >-
+      how an entry is read: the keys topic, type, optional rate_limit (a number of Hz) and
+      instance; the uORB topic is the last component of `topic` (ORB_ID(esc_status)), the header
+      the snake case of the type's last component (esc_status), the DDS type
+      px4_msgs::msg::dds_::EscStatus_; a rate_limit N > 0 becomes a publication interval of
+      round(1000 / N) ms (100 Hz: 10 ms)
+
+# The allocation and output code the effectiveness formulas and the choices above were read from
+# (not parameter definitions; the module docstring of comshift.flight.px4_config cites them).
+allocation:
+  mc_tilt:
+    path: src/modules/control_allocator/ActuatorEffectiveness/ActuatorEffectivenessMCTilt.cpp
+    commit: 1bbd11683f715ebce43c377e0c8628d783ba5b04
+    also_in: 9670c0dc59c66cc62fd02e3a4753ad7091cbf3cf
+    facts: >-
+      CA_AIRFRAME 8 builds its rotors with AxisConfiguration::FixedUpwards and tilt support: the
+      axes are (0, 0, -1) whatever CA_ROTOR<k>_A* say, and are never re-tilted; yaw by
+      differential thrust is enabled unless a tilt has yaw control (CA_SV_TL<n>_CT 1 or 3); the
+      tilt servos get the offset -1 - 2 MINA / (MAXA - MINA), the command of the angle 0
+  rotors:
+    path: src/modules/control_allocator/ActuatorEffectiveness/ActuatorEffectivenessRotors.cpp
+    commit: 03815cac1b8faa909f217692f8112d7107909535
+    facts: >-
+      column of rotor k: thrust = CT a, moment = CT p x a - CT KM a (a normalised, rotors with
+      |CT| < FLT_EPSILON left zero); CA_ROTOR<k>_TILT n is tilt index n - 1; a tilted axis is
+      Dcm(Euler(0, -angle, direction)) (0, 0, -1), the angle lerp(MINA, MAXA, (u + 1) / 2)
+      (used by the tiltrotor allocation: it fixes what MINA, MAXA and TD mean)
+  tilts:
+    path: src/modules/control_allocator/ActuatorEffectiveness/ActuatorEffectivenessTilts.cpp
+    commit: 25ed6b67fb1174d88b4834076ec812c3fabd139d
+    facts: >-
+      reads CA_SV_TL<n>_CT, _MINA, _MAXA (deg, converted to rad), _TD for n < CA_SV_TL_COUNT;
+      with control Yaw the torque sign comes from the bound rotors' y positions (rotors on both
+      sides, as the four back rotors here, give no usable yaw), with None no torque at all
+  motor_outputs:
+    path: src/lib/mixer_module/functions/FunctionMotors.hpp
+    commit: 2a26f9a61f2ddf81a21317200da688f61397bde4
+    facts: >-
+      every ActuatorMotors value x > FLT_EPSILON becomes -b / (2 f) + sqrt(b^2 / (4 f^2) + x / f),
+      b = 1 - f, f = THR_MDL_FAC (when 0 < f <= 1), before the [0, 1] -> [-1, 1] remap
 
 # name: ${i} marks the instance number; instances [first, last].
 # type: int32 (enums and integers: MAV_PARAM_TYPE 6) or float (MAV_PARAM_TYPE 9).
