@@ -275,7 +275,7 @@ def test_offboard_loss_is_consistent_with_the_supervisor_and_the_sitl(tmp_path):
     assert got["COM_OF_LOSS_T"] == sitl.OFFBOARD_LOSS_S == pc.OFFBOARD_LOSS_S
     assert got["COM_OF_LOSS_T"] > SupervisorConfig().odometry_timeout_s
     assert got["COM_OBL_RC_ACT"] == 5  # Hold
-    slow = FlightConfig.model_validate({"supervisor": {"odometry_timeout_s": 0.6}})
+    slow = FlightConfig.model_validate({"supervisor": {"odometry_timeout_s": 0.5}})
     with pytest.raises(Exception, match="odometry timeout"):
         pc.px4_parameters(load_params(), slow, SupervisorConfig.from_mapping(slow.supervisor))
 

@@ -203,8 +203,8 @@ def check_for_flight(plan: Any, params: Any, cfg: FlightConfig) -> None:
             raise ComshiftInputError(f"{name} = {x:g}: must be finite and positive to fly")
     if not m * g <= MAX_HOVER_SHARE * total:
         raise ComshiftInputError(
-            f"controller parameters: the hover m g = {m * g:.4g} N needs more than "
-            f"{MAX_HOVER_SHARE:.0%} of the rotors' {total:.4g} N: no margin to fly with")
+            f"controller mass.total_kg = {m:.4g}: the hover m g = {m * g:.4g} N needs more "
+            f"than {MAX_HOVER_SHARE:.0%} of the rotors' {total:.4g} N: no margin to fly with")
 
 
 def motor_controls(omega: np.ndarray, k_t: np.ndarray, thrust_max: np.ndarray, cfg: MotorMap,

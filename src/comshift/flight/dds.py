@@ -14,10 +14,15 @@ profiles here match both and pin the data representation to XCDR1, the CDR ROS 2
 from __future__ import annotations
 
 import os
+import re
+import tempfile
 from collections.abc import Mapping
 
+from cyclonedds.core import DDSException
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.qos import Policy, Qos
+
+from comshift.errors import ComshiftInputError
 
 #: Largest domain id ROS 2 allows (RTPS ports must stay below 65536).
 MAX_DOMAIN_ID = 232
@@ -81,13 +86,34 @@ def participant(domain_id: int | None = None, config: str | None = None) -> Doma
 
     Raises:
         ValueError: The domain exists in this process already with another configuration.
+        ComshiftInputError: Cyclone DDS refuses the configuration.
     """
     did = domain_id_from_env() if domain_id is None else int(domain_id)
     if not 0 <= did <= MAX_DOMAIN_ID:
         raise ValueError(f"DDS domain id {did} is outside [0, {MAX_DOMAIN_ID}]")
     known = _DOMAINS.get(did)
     if known is None:
-        _DOMAINS[did] = (Domain(did, config), config)
+        with tempfile.TemporaryFile() as said:  # Cyclone writes its reason to fd 2
+            saved = os.dup(2)
+            os.dup2(said.fileno(), 2)
+            try:
+                _DOMAINS[did] = (Domain(did, config), config)
+                failed = None
+            except DDSException as exc:
+                failed = exc
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+            said.seek(0)
+            text = said.read().decode(errors="replace")
+        if failed is not None:
+            why = " ".join(re.sub(r"^\S+ \[\d+\] +\S+: ", "", line)  # stamp [domain] proc:
+                           for line in text.splitlines()[:2])
+            raise ComshiftInputError(
+                "Cyclone DDS refused its configuration (comshift's, $CYCLONEDDS_URI, "
+                f"dds_config, security): {why or failed}")
+        if text:
+            os.write(2, text.encode())  # warnings of a domain that did start: as they were
     elif known[1] != config:
         raise ValueError(f"DDS domain {did} is already open here with another configuration")
     return DomainParticipant(did)
