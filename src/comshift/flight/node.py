@@ -26,7 +26,17 @@ it (the foam compresses about 10 mm at 28 N; a tip much deeper means there is no
 moves only in contact, and the supervisor's contact-lost failsafe reads the same switch.
 
 Nothing arms and nothing is sent unless ``arm=True`` (but an operator's kill); ``dry_run=True``
-runs everything, following the plan from the start, and sends nothing.
+runs everything, following the plan from the start, and sends nothing. With ``arm`` and the
+operator's go, :class:`~comshift.flight.engage.Engagement` takes PX4's order: set points stream,
+offboard is requested, then arming, each command matched to PX4's acknowledgement and tried a
+bounded number of times; "arm" is never sent again once accepted. A disarm, kill or failsafe the
+node did not command latches (the supervisor's DISARMED or PX4 states): it never re-arms.
+
+Odometry is checked on arrival (:func:`comshift.flight.odometry.check`) and dated by its own
+``timestamp_sample`` (docs/conventions.md, "Flight clock"); a rejected sample counts as missing.
+The link reports writers other than the vehicle's and this node's (an intrusion: hold, and no
+engagement). The outcome (:data:`OUTCOMES`) is ``complete`` only for a plan followed to its end
+within every failsafe threshold.
 """
 
 from __future__ import annotations
