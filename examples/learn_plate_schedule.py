@@ -68,7 +68,8 @@ def evaluate(schedules: np.ndarray, seeds: list[int]) -> dict[str, np.ndarray]:
     """
     p, d = len(schedules), len(seeds)
     n = p * d
-    venv = ComshiftVectorEnv(n, "push_map", "high", sets=SETS, draws=DRAWS, periods=PERIODS)
+    venv = ComshiftVectorEnv(n, "push_map", "high", action_scale="physical", sets=SETS,
+                             draws=DRAWS, periods=PERIODS)
     venv.reset(seed=[s for _ in range(p) for s in seeds])
     plate_at = np.repeat(schedules, d, axis=0)
     live = np.ones(n, bool)
@@ -100,8 +101,8 @@ def evaluate_single(schedules: np.ndarray, seeds: list[int], engine: str) -> dic
     """:func:`evaluate` with one single environment per episode (any engine, e.g. MuJoCo)."""
     from comshift.envs.single import ComshiftEnv
 
-    env = ComshiftEnv("push_map", "high", engine=engine, sets=SETS, draws=DRAWS,
-                      periods=PERIODS, record=False)
+    env = ComshiftEnv("push_map", "high", action_scale="physical", engine=engine, sets=SETS,
+                      draws=DRAWS, periods=PERIODS, record=False)
     window = round(1.0 / (PERIODS / 250.0))
     shape = (len(schedules), len(seeds))
     best, reached = np.zeros(shape), np.full(shape, DP_TOP)

@@ -27,13 +27,19 @@ ROBUST = ("friction=uniform:0.2:0.8", "thrust_max=uniform:6:12", "latency=unifor
 
 
 def test_registered_ids_make_both_envs():
-    for env_id in ("comshift/Push-v1", "comshift/Hover-v1"):
+    for env_id in ("comshift/Push-v2", "comshift/Hover-v2"):
         env = gym.make(env_id, action="residual", periods=5)
         obs, info = env.reset(seed=0)
-        assert obs.shape == (core.OBS_SIZE,) and info["outcome"] == "complete"
+        assert obs.shape == (core.OBS_SIZE,) and obs.dtype == np.float32
+        assert info["outcome"] == "running"
         env.close()
-    assert gym.make("comshift/Push-v1").unwrapped.task.pushing
-    assert not gym.make("comshift/Hover-v1").unwrapped.task.pushing
+        spec = gym.spec(env_id)  # the defaults are stated in the spec
+        assert spec.kwargs["engine"] == "reference" and spec.kwargs["periods"] == 25
+        assert spec.kwargs["action_scale"] == "unit"
+    assert gym.make("comshift/Push-v2").unwrapped.task.pushing
+    assert not gym.make("comshift/Hover-v2").unwrapped.task.pushing
+    # v1, the definition before, acts in the physical box
+    assert gym.make("comshift/Push-v1").unwrapped.task.action_scale == "physical"
 
 
 @pytest.mark.parametrize("scenario", ["push_map", "hover"])
@@ -85,7 +91,7 @@ def test_bad_actions_are_one_line_input_errors_naming_the_space():
         assert "\n" not in msg and msg.endswith(what), msg
         assert msg.startswith(
             "ComshiftEnv.step(action): expected shape (2,) of finite numbers, the high action "
-            "[dp_m in [-0.5, 2], plate_target_m in [0, 0.18]]"), msg
+            "in [-1, 1] for [dp_m in [-0.5, 2], plate_target_m in [0, 0.18]]"), msg
     for _ in range(3):  # the refused actions left the episode as it was
         np.testing.assert_array_equal(env.step(good)[0], ref.step(good)[0])
     hover = ComshiftEnv("hover", "residual", residual="wrench", periods=5, record=False)
@@ -119,7 +125,7 @@ def _episode(env, seed, n_steps):
     out = [obs]
     for _ in range(n_steps):
         obs, r, te, tr, info = env.step(env.action_space.sample())
-        out.append(np.r_[obs, r, te, tr])
+        out.append(np.r_[obs.astype(float), r, te, tr])
         if te or tr:
             break
     return np.concatenate(out), info
@@ -180,7 +186,7 @@ def test_high_push_depth_sets_the_steady_force():
     k_x = None
     forces = {}
     for dp in (0.3, 0.5):
-        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=25)
+        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=25, action_scale="physical")
         env.reset(seed=1)
         k_x = float(env.unwrapped._veh.part("cc", CONFIG.size)[CONFIG.ix.K_p])
         f = []
@@ -284,10 +290,10 @@ def test_wrench_residual_roll_torque_tilts_and_shifts_the_hover():
 
 
 def test_low_interface_bypasses_the_controller():
-    env = ComshiftEnv("hover", "low", periods=5)
+    env = ComshiftEnv("hover", "low", periods=5)  # unit actions: u = (a + 1) / 2 for rotors
     env.reset(seed=0)
     u = np.array([0.5, 0.6, 0.7, 0.55, 0.65, 0.45, 0.5, 0.6, 0.5])
-    env.step(u)
+    env.step(np.r_[2.0 * u[:8] - 1.0, u[8]])
     log = env.log()
     cc = env.unwrapped._veh.part("cc", CONFIG.size)
     w_max = np.sqrt(cc[CONFIG.ix.lambda_max])
@@ -300,7 +306,7 @@ def test_low_interface_bypasses_the_controller():
 def test_high_plate_target_moves_the_plate():
     end = {}
     for goal in (None, 0.1):
-        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=250)
+        env = ComshiftEnv("push_map", "high", sets=SHORT, periods=250, action_scale="physical")
         env.reset(seed=0)
         while True:
             a = env.scheduled_action()
@@ -316,15 +322,15 @@ def _single_run(seed, kw, actions, n_env_steps):
     """One single env driven as a NEXT_STEP autoreset vector slot."""
     env = ComshiftEnv(**kw, record=False)
     obs, _ = env.reset(seed=seed)
-    rows, done = [np.r_[obs, 0.0, 0.0, 0.0]], False
+    rows, done = [np.r_[obs.astype(float), 0.0, 0.0, 0.0]], False
     for a in actions[:n_env_steps]:
         if done:
             obs, _ = env.reset()
-            rows.append(np.r_[obs, 0.0, 0.0, 0.0])
+            rows.append(np.r_[obs.astype(float), 0.0, 0.0, 0.0])
             done = False
             continue
         obs, r, te, tr, _ = env.step(a)
-        rows.append(np.r_[obs, r, te, tr])
+        rows.append(np.r_[obs.astype(float), r, te, tr])
         done = te or tr
     return rows
 
@@ -333,7 +339,8 @@ def _single_run(seed, kw, actions, n_env_steps):
 def test_vector_env_equals_single_envs_step_for_step(draws):
     """With draws every episode is resolved and packed; without, the vector env copies one
     packed row into every slot (first reset and autoresets) and the single env copies it too."""
-    kw = {"scenario": "push_map", "action": "high", "sets": SHORT, "draws": draws,
+    kw = {"scenario": "push_map", "action": "high", "action_scale": "physical", "sets": SHORT,
+          "draws": draws,
           "periods": 250}
     n, steps = 3, 40
     venv = ComshiftVectorEnv(n, **kw)
@@ -342,13 +349,13 @@ def test_vector_env_equals_single_envs_step_for_step(draws):
     actions = rng.uniform(lo, hi, (steps, n, lo.size))
     actions[:, :, 0] = rng.uniform(0.0, 1.4, (steps, n))  # some pushes saturate, some hold
     obs, _ = venv.reset(seed=11)
-    got = [[np.r_[o, 0.0, 0.0, 0.0]] for o in obs]
+    got = [[np.r_[o.astype(float), 0.0, 0.0, 0.0]] for o in obs]
     resets = 0
     for k in range(steps):
         obs, r, te, tr, _ = venv.step(actions[k])
         resets += int((te | tr).sum())
         for i in range(n):
-            got[i].append(np.r_[obs[i], r[i], te[i], tr[i]])
+            got[i].append(np.r_[obs[i].astype(float), r[i], te[i], tr[i]])
     assert resets >= n  # every slot ended an episode at least once
     for i in range(n):
         want = _single_run(11 + i, kw, actions[:, i], steps)
@@ -411,7 +418,7 @@ def test_packed_vehicle_reuse_equals_a_fresh_pack():
 
 
 def test_make_vec_uses_the_compiled_vector_env():
-    venv = gym.make_vec("comshift/Push-v1", num_envs=4, vectorization_mode="vector_entry_point",
+    venv = gym.make_vec("comshift/Push-v2", num_envs=4, vectorization_mode="vector_entry_point",
                         action="residual", sets=SHORT, periods=100)
     assert isinstance(venv.unwrapped, ComshiftVectorEnv)
     obs, _ = venv.reset(seed=0)

@@ -26,7 +26,7 @@ KW = {"scenario": "hover", "action": "residual", "engine": "mujoco", "sets": TIN
 def _vector_run(venv, seed, actions):
     obs, info = venv.reset(seed=seed)
     assert venv.observation_space.contains(obs) and info["p_WB"].shape == (venv.num_envs, 3)
-    got = [[np.r_[o, 0.0, 0.0, 0.0]] for o in obs]
+    got = [[np.r_[o.astype(float), 0.0, 0.0, 0.0]] for o in obs]
     for a in actions:
         obs, r, te, tr, info = venv.step(a)
         assert venv.observation_space.contains(obs)
@@ -34,7 +34,7 @@ def _vector_run(venv, seed, actions):
         assert r.shape == te.shape == tr.shape == (venv.num_envs,)
         assert len(info["outcome"]) == venv.num_envs
         for i in range(venv.num_envs):
-            got[i].append(np.r_[obs[i], r[i], te[i], tr[i]])
+            got[i].append(np.r_[obs[i].astype(float), r[i], te[i], tr[i]])
     return np.array(got)
 
 
@@ -67,7 +67,7 @@ def test_mujoco_vector_env_is_deterministic_and_autoresets_next_step():
 
 
 def test_make_vec_builds_the_mujoco_vector_env():
-    venv = gym.make_vec("comshift/Hover-v1", num_envs=2, vectorization_mode="vector_entry_point",
+    venv = gym.make_vec("comshift/Hover-v2", num_envs=2, vectorization_mode="vector_entry_point",
                         action="residual", engine="mujoco", sets=TINY, periods=50)
     assert isinstance(venv.unwrapped, ComshiftVectorEnv)
     obs, _ = venv.reset(seed=0)
@@ -81,11 +81,12 @@ def test_mujoco_vector_env_refuses_a_model_of_another_layout():
     venv.reset(seed=0)
     venv.step(np.zeros((2, 4)))
     with pytest.raises(ComshiftInputError, match="layout"):
-        venv.reset(options={"mask": np.array([True, False]),
+        venv.reset(options={"reset_mask": np.array([True, False]),
                             "sets": {"params.foam.patch_span_m": 0.04}})
     # one rollout steps every simulation n_sub times: a 2 kHz vehicle cannot join 1 kHz ones
     with pytest.raises(ComshiftInputError, match="n_sub"):
-        venv.reset(options={"mask": np.array([False, True]), "sets": {"physics_rate_hz": 2000.0}})
+        venv.reset(options={"reset_mask": np.array([False, True]),
+                            "sets": {"physics_rate_hz": 2000.0}})
 
 
 def test_mujoco_vector_env_hands_saturated_steps_to_the_bounded_allocator_as_single_envs():
@@ -139,7 +140,8 @@ def test_mujoco_vector_env_equals_single_envs_through_physics_warnings():
     vehicle where the single env ends it: same last observation (its ``time`` is the control
     step the run stopped at), reward, termination and truth (the data after the step that
     warned), then restart it alike (the slot's warning counters start again at 0)."""
-    kw = {"scenario": "push_map", "action": "high", "engine": "mujoco", "periods": 2,
+    kw = {"scenario": "push_map", "action": "high", "action_scale": "physical",
+          "engine": "mujoco", "periods": 2,
           "draws": ("stiffness=loguniform:1e4:1e10",)}
     n, steps = 4, 8
     venv = ComshiftVectorEnv(n, **kw)
@@ -155,7 +157,7 @@ def test_mujoco_vector_env_equals_single_envs_through_physics_warnings():
         restart = te | tr
     outcomes = [[x[0] for x in row if x is not None] for row in infos]
     assert sum(o.count("physics_warning") for o in outcomes) >= 3  # some after restarts
-    assert "complete" in outcomes[-1]  # and a vehicle that never warned
+    assert "running" in outcomes[-1]  # and a vehicle that never warned
     for i in range(n):
         want = np.array(_single_run(40 + i, kw, actions[:, i], steps))
         np.testing.assert_array_equal(got[i], want)

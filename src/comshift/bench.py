@@ -262,7 +262,8 @@ def bench_gym(engine: str, sizes: tuple[int, ...],
         h = venv.task.periods / rate  # one environment step [s]
         steps = max(1, round(sim_s[n] / h))
         # a warm-up step (loads the kernels), then the timed ones, all before the scenario ends
-        venv = ComshiftVectorEnv(n, batch_scenario((steps + 2) * h), "high", engine=engine)
+        venv = ComshiftVectorEnv(n, batch_scenario((steps + 2) * h), "high",
+                                 action_scale="physical", engine=engine)
         t0 = time.perf_counter()
         venv.reset(seed=n)
         reset_s = time.perf_counter() - t0
@@ -275,7 +276,8 @@ def bench_gym(engine: str, sizes: tuple[int, ...],
         rows.append({"n": n, "env_steps_per_s": n * steps / wall,
                      "vehicle_steps_per_s": n * steps * venv.task.periods * n_sub / wall,
                      "steps": steps, "reset_s": reset_s,
-                     "complete_fraction": float(np.mean(info["outcome"] == "complete"))})
+                     "complete_fraction": float(np.mean(np.isin(info["outcome"],
+                                                                   ("running", "complete"))))})
         del venv
     return rows
 

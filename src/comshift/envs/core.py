@@ -13,23 +13,31 @@ Functions over stacked vehicle rows ((N, vehicle size) arrays) compute the obser
 reward, the termination and the info, so the single and the vector environments use the same
 code (:mod:`comshift.envs.single`, :mod:`comshift.envs.vector`).
 
-Observation (float64, :data:`OBS_FIELDS`), all from what the controller sees (the sensors'
-:data:`~comshift.control.types.ESTIMATE` of the last control period of the step, the set point
-and the command it produced), never the truth:
+Actions: with ``action_scale="unit"`` (the default) every entry is a float32 in [-1, 1],
+mapped affinely onto the physical box of :attr:`Task.action_low_high` (``-1`` its low end,
+``+1`` its high end; :func:`to_physical`); ``action_scale="physical"`` takes the physical box
+itself (float32). Physical ranges: ``high`` [dp in [-0.5, 2.0] m, plate target in [0,
+plate limit] m] (plate target alone without a wall); ``residual`` [-1, 1] times its bounds (both
+scales are the same); ``low`` rotor speeds / omega_max in [0, 1], tilt in [-1, 1] over the servo
+range. Actions outside the box are clipped.
 
-=============  ====  =======================================================================
-e_p_W          3     measured p_WB - p_WD [m], W
-v_WB_W         3     measured velocity [m/s], W
-R_WB           9     measured attitude, row-major
-w_WB_B         3     gyro rate [rad/s], B
-plate_l        1     plate encoder [m]
-in_contact     1     tip contact switch 0/1
-tilt           1     tilt encoder [rad]
-omega_cmd      8     rotor speed commands / omega_max [-] (1 = the rotor limit)
-dp             1     set-point push depth at the tip [m] (0 without a wall)
-plate_goal     1     the plate target of the set point [m]
-time           1     t / scenario duration [-]
-=============  ====  =======================================================================
+Observation (float32, :data:`OBS_FIELDS`, clipped to the box :data:`OBS_LOW`, :data:`OBS_HIGH`),
+all from what the controller sees (the sensors' :data:`~comshift.control.types.ESTIMATE` of the
+last control period of the step, the set point and the command it produced), never the truth:
+
+=============  ====  ==============  =====================================================
+e_p_W          3     [-5, 5]         measured p_WB - p_WD [m], W
+v_WB_W         3     [-10, 10]       measured velocity [m/s], W
+R_WB           9     [-1, 1]         measured attitude, row-major
+w_WB_B         3     [-35, 35]       gyro rate [rad/s], B
+plate_l        1     [-0.5, 0.5]     plate encoder [m]
+in_contact     1     [0, 1]          tip contact switch 0/1
+tilt           1     [-pi, pi]       tilt encoder [rad]
+omega_cmd      8     [0, 1.5]        rotor speed commands / omega_max [-] (1 = the limit)
+dp             1     [-5, 5]         set-point push depth at the tip [m] (0 without a wall)
+plate_goal     1     [-0.5, 0.5]     the plate target of the set point [m]
+time           1     [0, 1]          t / scenario duration [-]
+=============  ====  ==============  =====================================================
 
 Rewards, per step of duration ``h`` = periods / control rate [s], from the truth:
 
@@ -71,6 +79,10 @@ from comshift.sweep.spec import Draw, parse_draw
 
 #: The action interfaces (the ``action=`` keyword).
 ACTIONS = ("high", "residual", "low")
+#: How the agent's action maps onto the physical box (the ``action_scale=`` keyword).
+ACTION_SCALES = ("unit", "physical")
+#: Most vehicles of one vector environment (about 40 kB each on the reference plant).
+MAX_ENVS = 16384
 #: Control periods per environment step by default.
 STEP_PERIODS = 25
 #: Reward on the step that terminates an episode is lowered by this much.
@@ -94,6 +106,15 @@ OBS_FIELDS = (("e_p_W", 3), ("v_WB_W", 3), ("R_WB", 9), ("w_WB_B", 3), ("plate_l
               ("in_contact", 1), ("tilt", 1), ("omega_cmd", 8), ("dp", 1), ("plate_goal", 1),
               ("time", 1))
 OBS_SIZE = sum(n for _, n in OBS_FIELDS)
+#: Bounds of each observation field (low, high), in the units of the module's table.
+OBS_BOUNDS = {"e_p_W": (-5.0, 5.0), "v_WB_W": (-10.0, 10.0), "R_WB": (-1.0, 1.0),
+              "w_WB_B": (-35.0, 35.0), "plate_l": (-0.5, 0.5), "in_contact": (0.0, 1.0),
+              "tilt": (-math.pi, math.pi), "omega_cmd": (0.0, 1.5), "dp": (-5.0, 5.0),
+              "plate_goal": (-0.5, 0.5), "time": (0.0, 1.0)}
+#: (OBS_SIZE,) float32: the observation box (observations are clipped into it).
+OBS_LOW = np.concatenate([np.full(n, OBS_BOUNDS[f][0]) for f, n in OBS_FIELDS]).astype(np.float32)
+OBS_HIGH = np.concatenate([np.full(n, OBS_BOUNDS[f][1]) for f, n in OBS_FIELDS]).astype(
+    np.float32)
 
 V, VN, LS, LC = lp.V, lp.VN, lp.LS, lp.LC
 _E, _RF, _O, _C, _A, _T = (ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix, CONFIG.ix, ACTION.ix, TRUTH.ix)
@@ -106,6 +127,7 @@ class Task:
     Attributes:
         scenario: the base scenario (before the per-episode overrides).
         action: one of :data:`ACTIONS`.
+        action_scale: one of :data:`ACTION_SCALES` (``unit``: the agent acts in [-1, 1]).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step.
         sets: fixed overrides of every episode (keys of ``comshift simulate --set``).
@@ -141,10 +163,25 @@ class Task:
     residual_torque_nm: float = RESIDUAL_TORQUE_NM
     base: RunSetup | None = None
     packed: dict[bool, Vehicle] = field(default_factory=dict, compare=False, repr=False)
+    action_scale: str = "unit"
+
+    @property
+    def space_low_high(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the agent's action space: (low, high) float64 arrays (-1, 1 when unit)."""
+        lo, hi = self.action_low_high
+        if self.action_scale == "unit":
+            return -np.ones(lo.size), np.ones(lo.size)
+        return lo, hi
+
+    @property
+    def action_mid_half(self) -> tuple[np.ndarray, np.ndarray]:
+        """(mid, half-width) of the physical box: physical = mid + half * unit action."""
+        lo, hi = self.action_low_high
+        return 0.5 * (lo + hi), 0.5 * (hi - lo)
 
     @property
     def action_low_high(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the action space: (low, high) arrays."""
+        """Bounds of the physical action: (low, high) float64 arrays (units in the docstring)."""
         if self.action == "high":
             if self.pushing:
                 return (np.array([DP_RANGE_M[0], 0.0]), np.array([DP_RANGE_M[1],
@@ -171,7 +208,8 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     """The action as a float64 array of the space's shape, or one line saying what is wrong.
 
     Values outside the box are accepted (:func:`set_action` clips them); a wrong shape, entries
-    that are not numbers, and non-finite entries are not.
+    that are not numbers, and non-finite entries are not. The array is in the agent's units
+    (``action_scale``): :func:`to_physical` maps it.
 
     Args:
         task: the task (its action interface gives the space).
@@ -190,7 +228,8 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     who = "ComshiftEnv.step(action)" if n is None else "ComshiftVectorEnv.step(actions)"
     entries = ", ".join(f"{nm} in [{a:g}, {b:g}]"
                         for nm, a, b in zip(task.action_names, lo, hi, strict=True))
-    space = f"the {task.action} action [{entries}]{'' if n is None else ' per vehicle'}"
+    unit = " in [-1, 1] for" if task.action_scale == "unit" else ""
+    space = f"the {task.action} action{unit} [{entries}]{'' if n is None else ' per vehicle'}"
     expected = f"{who}: expected shape {shape} of finite numbers, {space}; got"
     try:
         a = np.asarray(action, dtype=float)
@@ -207,7 +246,8 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     return a
 
 
-def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "reference",
+def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: str = "unit",
+              engine: str = "reference",
               periods: int = STEP_PERIODS, sets: Mapping[str, Any] | None = None,
               draws: Sequence[str] = (), params_file: str | None = None,
               residual_m: float = RESIDUAL_M, residual_plate_m: float = RESIDUAL_PLATE_M,
@@ -218,6 +258,8 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
     Args:
         scenario: bundled scenario name, YAML file or :class:`Scenario`.
         action: ``high``, ``residual`` or ``low``.
+        action_scale: ``unit`` (the agent acts in [-1, 1], mapped onto the physical box) or
+            ``physical`` (the physical box).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step (>= 1).
         sets: fixed overrides, ``{key: value}`` (scenario keys, parameter keys or aliases).
@@ -235,6 +277,9 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
     """
     if action not in ACTIONS:
         raise ComshiftInputError(f"action={action!r}: choose one of {', '.join(ACTIONS)}")
+    if action_scale not in ACTION_SCALES:
+        raise ComshiftInputError(f"action_scale={action_scale!r}: choose one of "
+                                 f"{', '.join(ACTION_SCALES)}")
     if engine not in ENGINES:
         raise ComshiftInputError(f"engine={engine!r}: choose one of {', '.join(ENGINES)}")
     if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
@@ -267,7 +312,68 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
                 base.scenario.wall.enabled, plate_limit_m(base.controller_params),
                 float(residual_m), float(residual_plate_m), residual=residual,
                 residual_force_n=float(residual_force_n),
-                residual_torque_nm=float(residual_torque_nm), base=base)
+                residual_torque_nm=float(residual_torque_nm), base=base,
+                action_scale=action_scale)
+
+
+def check_num_envs(num_envs: Any) -> int:
+    """``num_envs`` as an int in [1, :data:`MAX_ENVS`], or one line naming it and the bound."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
+            or not 1 <= num_envs <= MAX_ENVS:
+        raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number in "
+                                 f"[1, {MAX_ENVS}] (MAX_ENVS; about 40 kB per vehicle)")
+    return int(num_envs)
+
+
+#: Keys of ``reset(options=...)`` (the vector environment adds ``reset_mask``).
+RESET_OPTIONS = ("sets", "noise_seed")
+
+
+def check_options(options: Any, num_envs: int | None = None) -> dict[str, Any]:
+    """``reset`` options checked: a copy, or one line naming the option and the rule.
+
+    Args:
+        options: None or a dict of :data:`RESET_OPTIONS` (``sets``: a mapping of str keys,
+            ``noise_seed``: None or an int in [0, 2**32)); the vector environment also takes
+            ``reset_mask``, a (num_envs,) bool ndarray with at least one True.
+        num_envs: the vector environment's N, or None (a single environment).
+
+    Raises:
+        ComshiftInputError: a ``ValueError``.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ComshiftInputError(f"reset(options=...): expected a dict, got "
+                                 f"{type(options).__name__}")
+    allowed = RESET_OPTIONS + (() if num_envs is None else ("reset_mask",))
+    unknown = [k for k in options if k not in allowed]
+    if unknown:
+        raise ComshiftInputError(f"reset(options=...): unknown option {unknown[0]!r}; "
+                                 f"choose from {', '.join(allowed)}")
+    out = dict(options)
+    sets = out.get("sets")
+    if sets is not None and (not isinstance(sets, Mapping)
+                             or not all(isinstance(k, str) for k in sets)):
+        raise ComshiftInputError("reset(options={'sets': ...}): expected a dict of "
+                                 f"{{key: value}} with str keys, got {type(sets).__name__}")
+    seed = out.get("noise_seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
+                             or not 0 <= seed < 2**32):
+        raise ComshiftInputError(f"reset(options={{'noise_seed': {seed!r}}}): must be None or a "
+                                 "whole number in [0, 2**32)")
+    if "reset_mask" in out:
+        mask = out["reset_mask"]
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ \
+                or mask.shape != (num_envs,):
+            what = (f"{mask.dtype} array of shape {mask.shape}" if isinstance(mask, np.ndarray)
+                    else type(mask).__name__)
+            raise ComshiftInputError(f"reset(options={{'reset_mask': ...}}): expected a bool "
+                                     f"ndarray of shape ({num_envs},), got {what}")
+        if not mask.any():
+            raise ComshiftInputError("reset(options={'reset_mask': ...}): no slot is True "
+                                     "(reset at least one)")
+    return out
 
 
 def draw_values(task: Task, rng: np.random.Generator) -> dict[str, float]:
@@ -438,8 +544,28 @@ def push_depth(rows: np.ndarray, refs: np.ndarray) -> np.ndarray:
             - act[:, _A.tip_x] * nb1)
 
 
+def to_physical(task: Task, actions: np.ndarray) -> np.ndarray:
+    """Agent actions (..., size) in the physical box's units (the identity when ``physical``).
+
+    Unit actions map as ``mid + half a`` (:attr:`Task.action_mid_half`): exact where the box is
+    [-1, 1] (the residual, the tilt).
+    """
+    if task.action_scale != "unit":
+        return actions
+    mid, half = task.action_mid_half
+    return mid + half * actions
+
+
+def from_physical(task: Task, actions: np.ndarray) -> np.ndarray:
+    """Physical actions (..., size) in the agent's units (the inverse of :func:`to_physical`)."""
+    if task.action_scale != "unit":
+        return actions
+    mid, half = task.action_mid_half
+    return (actions - mid) / half
+
+
 def set_action(rows: np.ndarray, task: Task, actions: np.ndarray) -> None:
-    """Write actions (N, action size) into the vehicles' ACTION blocks, clipped to the space."""
+    """Write physical actions (N, action size) into the vehicles' ACTION blocks, clipped."""
     lo, hi = task.action_low_high
     a = np.clip(np.asarray(actions, dtype=float).reshape(rows.shape[0], lo.size), lo, hi)
     act = rows[:, V.act:V.act + VN.act]
@@ -461,10 +587,15 @@ def set_action(rows: np.ndarray, task: Task, actions: np.ndarray) -> None:
         act[:, _A.u_tilt] = a[:, 8]
 
 
-def observe(rows: np.ndarray) -> np.ndarray:
-    """(N, OBS_SIZE) observations of the vehicles (N, vehicle size): see the module's table.
+def observe(rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """(N, OBS_SIZE) float32 observations of the vehicles (N, vehicle size): the module's table.
 
-    Non-finite entries (the last observation of a ``non_finite_state`` episode) become 0.
+    Non-finite entries (the last observation of a ``non_finite_state`` episode) become 0; all
+    are clipped into [:data:`OBS_LOW`, :data:`OBS_HIGH`].
+
+    Args:
+        rows: (N, vehicle size) vehicle rows.
+        out: (N, OBS_SIZE) float32 to write into (a new array when None).
     """
     est = rows[:, V.est:V.est + VN.est]
     ref = rows[:, V.ref:V.ref + VN.ref]
@@ -472,16 +603,21 @@ def observe(rows: np.ndarray) -> np.ndarray:
     cc = rows[:, V.cc:V.cc + VN.cc]
     lc, ls = rows[:, V.lc:V.lc + VN.lc], rows[:, V.ls:V.ls + VN.ls]
     w_max = np.sqrt(cc[:, _C.lambda_max])
-    obs = np.concatenate([
+    if out is None:
+        out = np.empty((rows.shape[0], OBS_SIZE), dtype=np.float32)
+    o = 0
+    for part in (
         est[:, _E.p_WB:_E.p_WB + 3] - ref[:, _RF.p_WD:_RF.p_WD + 3],
         est[:, _E.v_WB_W:_E.v_WB_W + 3], est[:, _E.R_WB:_E.R_WB + 9],
         est[:, _E.w_WB_B:_E.w_WB_B + 3], est[:, _E.plate_l:_E.plate_l + 1],
         est[:, _E.in_contact:_E.in_contact + 1], est[:, _E.tilt:_E.tilt + 1],
         co[:, _O.omega:_O.omega + 8] / w_max[:, None],
         push_depth(rows, ref)[:, None], ref[:, _RF.plate_goal:_RF.plate_goal + 1],
-        (ls[:, LS.k] / lc[:, LC.n_ctrl])[:, None],
-    ], axis=1)
-    return np.nan_to_num(obs, nan=0.0, posinf=1e9, neginf=-1e9)
+        (ls[:, LS.k] / lc[:, LC.n_ctrl])[:, None]):
+        out[:, o:o + part.shape[1]] = part
+        o += part.shape[1]
+    np.nan_to_num(out, copy=False, nan=0.0)
+    return np.clip(out, OBS_LOW, OBS_HIGH, out=out)
 
 
 def finished(rows: np.ndarray, warned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -535,8 +671,40 @@ def step_end(rows: np.ndarray, task: Task) -> np.ndarray:
     return np.minimum(k + task.periods, n)
 
 
-__all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "RESIDUALS", "STEP_PERIODS", "TERMINAL_PENALTY",
-           "Task", "check_action", "draw_values", "episode_draws", "episode_vehicle", "finished",
-           "make_task", "new_vehicle", "observe", "outcome_names", "push_depth", "reward",
-           "scheduled_action", "set_action", "shares_pack", "start_episode", "started_template",
-           "step_end", "truth_info"]
+__all__ = [
+    "ACTIONS",
+    "ACTION_SCALES",
+    "MAX_ENVS",
+    "OBS_BOUNDS",
+    "OBS_FIELDS",
+    "OBS_HIGH",
+    "OBS_LOW",
+    "OBS_SIZE",
+    "RESET_OPTIONS",
+    "RESIDUALS",
+    "STEP_PERIODS",
+    "TERMINAL_PENALTY",
+    "Task",
+    "check_action",
+    "check_num_envs",
+    "check_options",
+    "draw_values",
+    "episode_draws",
+    "episode_vehicle",
+    "finished",
+    "from_physical",
+    "make_task",
+    "new_vehicle",
+    "observe",
+    "outcome_names",
+    "push_depth",
+    "reward",
+    "scheduled_action",
+    "set_action",
+    "shares_pack",
+    "start_episode",
+    "started_template",
+    "step_end",
+    "to_physical",
+    "truth_info",
+]

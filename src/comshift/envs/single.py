@@ -34,6 +34,11 @@ class ComshiftEnv(gym.Env):
             schedule; see ``residual``) or ``low`` (8 rotor speeds / omega_max in [0, 1], tilt
             in [-1, 1] over the servo range; the controller's rotor and tilt commands are
             replaced).
+        action_scale: ``unit`` (default: every entry a float32 in [-1, 1], mapped affinely
+            onto the physical box, ``-1`` its low end; :func:`comshift.envs.core.to_physical`)
+            or ``physical`` (the physical box, float32). The physical box is
+            ``info["action_low"]``, ``info["action_high"]`` at reset and the physical action
+            applied is ``info["action_physical"]`` at every step.
         engine: ``reference`` (default: the fast plant) or ``mujoco``.
         periods: control periods per step (default 25: 0.1 s at 250 Hz).
         sets: fixed overrides of every episode (``comshift simulate --set`` keys).
@@ -62,21 +67,24 @@ class ComshiftEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, scenario: str = "push_map", action: str = "high", *,
-                 engine: str = "reference", periods: int = core.STEP_PERIODS,
+                 action_scale: str = "unit", engine: str = "reference",
+                 periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
                  residual_plate_m: float = core.RESIDUAL_PLATE_M, residual: str = "setpoint",
                  residual_force_n: float = core.RESIDUAL_FORCE_N,
                  residual_torque_nm: float = core.RESIDUAL_TORQUE_NM, record: bool = True,
                  render_mode: str | None = None) -> None:
-        self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
-                                   sets=sets, draws=draws, params_file=params_file,
-                                   residual_m=residual_m, residual_plate_m=residual_plate_m,
-                                   residual=residual, residual_force_n=residual_force_n,
+        self.task = core.make_task(scenario, action=action, action_scale=action_scale,
+                                   engine=engine, periods=periods, sets=sets, draws=draws,
+                                   params_file=params_file, residual_m=residual_m,
+                                   residual_plate_m=residual_plate_m, residual=residual,
+                                   residual_force_n=residual_force_n,
                                    residual_torque_nm=residual_torque_nm)
-        lo, hi = self.task.action_low_high
-        self.action_space = spaces.Box(lo, hi, dtype=np.float64)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (core.OBS_SIZE,), dtype=np.float64)
+        lo, hi = self.task.space_low_high
+        self.action_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
+                                       dtype=np.float32)
+        self.observation_space = spaces.Box(core.OBS_LOW, core.OBS_HIGH, dtype=np.float32)
         self.render_mode = render_mode
         self.record = record
         self._veh: Any = None
@@ -92,7 +100,15 @@ class ComshiftEnv(gym.Env):
                 following episodes).
             options: ``sets`` (this episode's overrides) and ``noise_seed`` (see
                 :func:`comshift.envs.core.new_vehicle`).
+
+        Returns:
+            (observation (OBS_SIZE,) float32, info: the truth, ``outcome`` ``"running"``,
+            ``draws``, the physical action box ``action_low``, ``action_high``).
+
+        Raises:
+            ComshiftInputError: bad options (:func:`comshift.envs.core.check_options`).
         """
+        options = core.check_options(options)
         super().reset(seed=seed)
         self._veh, self._draws = core.new_vehicle(self.task, self.np_random, options,
                                                   record=self.record)
@@ -100,10 +116,18 @@ class ComshiftEnv(gym.Env):
         self._advance = stepper(self._veh, self._log, self.task.periods)
         self._warned = False
         rows = self._veh.row[None, :]
-        return core.observe(rows)[0], self._info(rows)
+        self._done = False
+        info = self._info(rows)
+        info["action_low"], info["action_high"] = self.task.action_low_high
+        return core.observe(rows)[0], info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Run ``periods`` control periods with ``action`` held (clipped to the space).
+
+        Returns:
+            (observation, reward, terminated, truncated, info): info has the truth, the
+            ``outcome`` (``"running"`` until the episode ends, then the run's outcome),
+            ``draws`` and ``action_physical`` (the physical action applied, before clipping).
 
         Raises:
             ComshiftInputError: (a ``ValueError``) an action of another shape than the space's,
@@ -112,7 +136,7 @@ class ComshiftEnv(gym.Env):
         """
         if self._veh is None:
             raise RuntimeError("call reset() before step()")
-        a = core.check_action(self.task, action)
+        a = core.to_physical(self.task, core.check_action(self.task, action))
         rows = self._veh.row[None, :]
         core.set_action(rows, self.task, a[None, :])
         k_end = int(core.step_end(rows, self.task)[0])
@@ -121,8 +145,11 @@ class ComshiftEnv(gym.Env):
         warned = np.array([self._warned])
         terminated, truncated = core.finished(rows, warned)
         rew = core.reward(rows, self.task, terminated)
+        self._done = bool(terminated[0] or truncated[0])
+        info = self._info(rows)
+        info["action_physical"] = a
         return (core.observe(rows)[0], float(rew[0]), bool(terminated[0]), bool(truncated[0]),
-                self._info(rows))
+                info)
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (240, 320, 3) of the vehicle through ``mujoco.Renderer``.
@@ -184,10 +211,11 @@ class ComshiftEnv(gym.Env):
     def scheduled_action(self) -> np.ndarray:
         """The high-level action that follows the scenario's own schedule at the next period.
 
-        With ``periods=1`` and this action at every step the episode is the scenario's run
-        (``comshift simulate``) to round-off.
+        In the agent's units (``action_scale``). With ``periods=1`` and this action at every
+        step the episode is the scenario's run (``comshift simulate``) to round-off.
         """
-        return core.scheduled_action(self._veh.row, self._veh.table, self.task)
+        return core.from_physical(self.task, core.scheduled_action(self._veh.row,
+                                                                   self._veh.table, self.task))
 
     def log(self) -> Any:
         """The episode's log so far (a DataFrame of :data:`comshift.sim.log.COLUMNS`)."""
@@ -197,6 +225,7 @@ class ComshiftEnv(gym.Env):
 
     def _info(self, rows: np.ndarray) -> dict[str, Any]:
         info: dict[str, Any] = {k: v[0] for k, v in core.truth_info(rows).items()}
-        info["outcome"] = core.outcome_names(rows, np.array([self._warned]))[0]
+        info["outcome"] = (core.outcome_names(rows, np.array([self._warned]))[0] if self._done
+                           else "running")
         info["draws"] = dict(self._draws)
         return info

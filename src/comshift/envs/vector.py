@@ -21,8 +21,26 @@ Each vehicle has its own parameters, draws and sensor-noise generator; environme
 on its own MjData). Vehicles whose sensor delay lines differ (a drawn latency) are padded to
 the widest row (the sensor kernels index their own layout).
 
-Autoreset: Gymnasium's ``NEXT_STEP`` mode; the step after a vehicle's episode ended resets it
-(its own generator, its next draws) and returns its first observation with reward 0.
+Autoreset (``autoreset_mode=``, :class:`gymnasium.vector.AutoresetMode`), as Gymnasium's
+``SyncVectorEnv`` over single environments (tested against it):
+
+* ``NEXT_STEP`` (default): the step after a vehicle's episode ended resets it (its own generator,
+  its next draws) and returns its first observation, reward 0, not terminated or truncated;
+* ``SAME_STEP``: the step that ends an episode resets the vehicle at once and returns the new
+  episode's first observation; the last one is ``info["final_obs"]`` (an object array, None
+  for the other slots, mask ``info["_final_obs"]``) and the last info ``info["final_info"]``
+  (its own ``_key`` masks);
+* ``DISABLED``: nothing restarts by itself; an ended slot must be reset with
+  ``reset(options={"reset_mask": mask})`` before the next step.
+
+``reset(options={"reset_mask": mask})`` ((N,) bool ndarray) resets only the masked slots (with
+``seed``, only their generators are seeded again); the others keep their episodes.
+
+Info (every key with its Gymnasium ``_key`` mask): the truth (:func:`comshift.envs.core.
+truth_info`, (N, ...)), ``running`` ((N,) bool: the slot's episode goes on), ``outcome``
+((N,) str: ``"running"`` where it goes on, else the run's outcome; ``_outcome`` marks the ended
+slots), ``action_physical`` ((N, action size): the physical actions applied, before clipping);
+at reset ``action_low``, ``action_high`` (the physical box, (N, action size)).
 """
 
 from __future__ import annotations
@@ -47,14 +65,33 @@ from comshift.sim.log import LOG
 V, LS = lp.V, lp.LS
 
 
+def autoreset_mode_of(mode: Any) -> AutoresetMode:
+    """``autoreset_mode=`` as the enum, or one line naming the choices.
+
+    Args:
+        mode: an :class:`~gymnasium.vector.AutoresetMode`, its value (``"NextStep"``,
+            ``"SameStep"``, ``"Disabled"``) or its name.
+    """
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for m in AutoresetMode:
+        if isinstance(mode, str) and mode in (m.value, m.name):
+            return m
+    raise ComshiftInputError(f"autoreset_mode={mode!r}: choose one of "
+                             f"{', '.join(m.name for m in AutoresetMode)} (gymnasium.vector."
+                             "AutoresetMode or its value)")
+
+
 class ComshiftVectorEnv(VectorEnv):
     """``num_envs`` vehicles of one task stepped together in the compiled fleet kernels.
 
     Args:
-        num_envs: number of vehicles N.
-        scenario, action, engine, periods, sets, draws, params_file, residual_m,
+        num_envs: number of vehicles N, 1 to :data:`comshift.envs.core.MAX_ENVS`.
+        scenario, action, action_scale, engine, periods, sets, draws, params_file, residual_m,
             residual_plate_m, residual, residual_force_n, residual_torque_nm: as
             :class:`~comshift.envs.single.ComshiftEnv`.
+        autoreset_mode: ``NEXT_STEP`` (default), ``SAME_STEP`` or ``DISABLED`` (see the
+            module's docstring).
 
     Raises:
         ComshiftInputError: a bad keyword; on MuJoCo, a draw that changes the model's layout.
@@ -64,25 +101,30 @@ class ComshiftVectorEnv(VectorEnv):
                                           "render_modes": []}
 
     def __init__(self, num_envs: int, scenario: str = "push_map", action: str = "high", *,
-                 engine: str = "reference", periods: int = core.STEP_PERIODS,
+                 action_scale: str = "unit", engine: str = "reference",
+                 periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
                  residual_plate_m: float = core.RESIDUAL_PLATE_M, residual: str = "setpoint",
                  residual_force_n: float = core.RESIDUAL_FORCE_N,
                  residual_torque_nm: float = core.RESIDUAL_TORQUE_NM,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number >= 1")
-        self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
-                                   sets=sets, draws=draws, params_file=params_file,
-                                   residual_m=residual_m, residual_plate_m=residual_plate_m,
-                                   residual=residual, residual_force_n=residual_force_n,
+        num_envs = core.check_num_envs(num_envs)
+        self.autoreset_mode = autoreset_mode_of(autoreset_mode)
+        self.task = core.make_task(scenario, action=action, action_scale=action_scale,
+                                   engine=engine, periods=periods, sets=sets, draws=draws,
+                                   params_file=params_file, residual_m=residual_m,
+                                   residual_plate_m=residual_plate_m, residual=residual,
+                                   residual_force_n=residual_force_n,
                                    residual_torque_nm=residual_torque_nm)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = num_envs
-        lo, hi = self.task.action_low_high
-        self.single_action_space = spaces.Box(lo, hi, dtype=np.float64)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.OBS_SIZE,),
-                                                   dtype=np.float64)
+        lo, hi = self.task.space_low_high
+        self.single_action_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
+                                              dtype=np.float32)
+        self.single_observation_space = spaces.Box(core.OBS_LOW, core.OBS_HIGH,
+                                                   dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.render_mode = render_mode
@@ -91,74 +133,163 @@ class ComshiftVectorEnv(VectorEnv):
         self.vehs = np.zeros((0, 0))
         self._mj: MujocoBatch | None = None
         self._layout: tuple[int, ...] | None = None
-        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._ended = np.zeros(num_envs, dtype=bool)  # the slot's episode has ended
         self._draws: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+        self._obs = np.zeros((num_envs, core.OBS_SIZE), dtype=np.float32)
+        self._phys = np.zeros((num_envs, lo.size))
+        self._no_warning = np.zeros(num_envs, dtype=bool)
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start every vehicle's episode.
+        """Start every vehicle's episode, or those of ``options["reset_mask"]``.
 
         Args:
-            seed: an int s seeds environment i with s + i; a list seeds each; None draws.
-            options: as the single environment's (``sets``, ``noise_seed``), for every
-                vehicle; ``mask`` ((N,) bool) resets only those vehicles.
+            seed: an int s seeds environment i with s + i; a list of N ints or None seeds
+                each; None draws. With a mask only the masked slots are seeded.
+            options: as the single environment's (``sets``, ``noise_seed``), for every reset
+                vehicle; ``reset_mask`` ((N,) bool ndarray, at least one True) resets only those
+                (not at the first reset).
+
+        Returns:
+            (observations (N, OBS_SIZE) float32, info: see the module's docstring; the masks
+            mark the reset slots).
+
+        Raises:
+            ComshiftInputError: bad seeds or options (:func:`comshift.envs.core.check_options`).
         """
-        options = dict(options or {})
-        mask = options.pop("mask", None)
-        if seed is None or isinstance(seed, int):
-            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ComshiftInputError(f"reset(seed=...): {len(seeds)} seeds for "
-                                         f"{self.num_envs} environments")
+        options = core.check_options(options, self.num_envs)
+        mask = options.pop("reset_mask", None)
+        seeds = self._seeds(seed)
         first = not self._rngs
+        if first and mask is not None:
+            raise ComshiftInputError("reset(options={'reset_mask': ...}): the first reset() "
+                                     "starts every slot (call it without a mask)")
         if first:
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
             self._vehicles = [None] * self.num_envs
-        ids = range(self.num_envs) if mask is None or first else np.nonzero(mask)[0]
-        for i in ids:
-            if not first and seeds[i] is not None:
-                self._rngs[i] = seeding.np_random(seeds[i])[0]
-        self._new([int(i) for i in ids], options)
+            mask = np.ones(self.num_envs, dtype=bool)
+        elif mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        ids = [int(i) for i in np.flatnonzero(mask)]
+        if not first:
+            for i in ids:
+                if seeds[i] is not None:
+                    self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._new(ids, options)
         if first and self.task.engine == "mujoco":
             self._start_mujoco()
-        self._autoreset[:] = False
-        return core.observe(self.vehs), self._info(np.zeros(self.num_envs, bool))
+        self._ended[mask] = False
+        core.observe(self.vehs, out=self._obs)
+        info = self._info(self._no_warning, mask)
+        lo, hi = self.task.action_low_high
+        for k, v in (("action_low", lo), ("action_high", hi)):
+            info[k] = np.broadcast_to(v, (self.num_envs, v.size))
+            info[f"_{k}"] = mask
+        return self._obs.copy(), info
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray, dict[str, Any]]:
-        """Advance every vehicle ``periods`` control periods (those due an autoreset restart).
+        """Advance every vehicle ``periods`` control periods (autoreset: the module docstring).
+
+        Args:
+            actions: (N, action size) in the agent's units (``action_scale``).
+
+        Returns:
+            (observations (N, OBS_SIZE) float32, rewards (N,) float64, terminated (N,) bool,
+            truncated (N,) bool, info).
 
         Raises:
             ComshiftInputError: (a ``ValueError``) actions of another shape than (N, action
                 size) or with entries that are not finite numbers, before any vehicle moves
-                (:func:`comshift.envs.core.check_action`).
+                (:func:`comshift.envs.core.check_action`); with ``DISABLED``, a step with an
+                ended slot not reset.
         """
-        actions = core.check_action(self.task, actions, self.num_envs)
-        restart = np.nonzero(self._autoreset)[0]
+        rew, te, tr, ended, final = self._step(actions, final_info=True)
+        running = ~ended if self.autoreset_mode != AutoresetMode.SAME_STEP \
+            else np.ones(self.num_envs, dtype=bool)
+        info = self._info(self._no_warning, np.ones(self.num_envs, dtype=bool), running)
+        info["action_physical"] = self._phys.copy()
+        info["_action_physical"] = np.ones(self.num_envs, dtype=bool)
+        if final is not None:
+            info.update(final)
+        return self._obs.copy(), rew, te, tr, info
+
+    def _step(self, actions: np.ndarray, *, final_info: bool
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any] | None]:
+        """One step into ``self._obs``: (rewards, terminated, truncated, ended, final).
+
+        ``ended`` ((N,) bool) marks the slots whose episode ended in this step. With
+        ``SAME_STEP`` those slots are restarted and ``final`` holds ``final_obs`` (an object
+        array of (OBS_SIZE,) float32 or None) and ``final_info`` with the masks (when
+        ``final_info``; else ``final_outcome``, the ended slots' outcomes in order); else
+        ``final`` is None.
+        """
+        task = self.task
+        a = core.check_action(task, actions, self.num_envs)
+        self._phys[:] = core.to_physical(task, a)
+        mode = self.autoreset_mode
+        restart = np.flatnonzero(self._ended) if mode == AutoresetMode.NEXT_STEP \
+            else np.zeros(0, dtype=np.int64)
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise ComshiftInputError(
+                f"ComshiftVectorEnv.step: slot {int(np.flatnonzero(self._ended)[0])} ended and "
+                "autoreset_mode is DISABLED: reset it first (reset(options={'reset_mask': "
+                "mask}))")
         self._new([int(i) for i in restart], {})
-        core.set_action(self.vehs, self.task, actions)
-        k_end = core.step_end(self.vehs, self.task)
+        core.set_action(self.vehs, task, self._phys)
+        k_end = core.step_end(self.vehs, task)
         k_end[restart] = self.vehs[restart, V.ls + LS.k].astype(np.int64)
         self._advance(k_end)
-        warned = np.zeros(self.num_envs, bool)
-        terminated, truncated = core.finished(self.vehs, warned)
-        rew = core.reward(self.vehs, self.task, terminated)
+        terminated, truncated = core.finished(self.vehs, self._no_warning)
+        rew = core.reward(self.vehs, task, terminated)
         rew[restart] = 0.0
         terminated[restart] = False
         truncated[restart] = False
-        self._autoreset = terminated | truncated
-        return core.observe(self.vehs), rew, terminated, truncated, self._info(warned)
+        ended = terminated | truncated
+        self._ended[:] = ended
+        core.observe(self.vehs, out=self._obs)
+        final = None
+        if mode == AutoresetMode.SAME_STEP and ended.any():
+            ids = np.flatnonzero(ended)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in ids:
+                final_obs[i] = self._obs[i].copy()
+            final = {"final_obs": final_obs, "_final_obs": ended.copy()}
+            if final_info:
+                fin = self._info(self._no_warning, ended, ~ended)
+                fin["action_physical"] = self._phys.copy()
+                fin["_action_physical"] = ended.copy()
+                final["final_info"], final["_final_info"] = fin, ended.copy()
+            else:
+                final["final_outcome"] = core.outcome_names(self.vehs[ids], self._no_warning[ids])
+            self._new([int(i) for i in ids], {})
+            self._ended[ids] = False
+            self._obs[ids] = core.observe(self.vehs[ids])
+        return rew, terminated, truncated, ended, final
+
+    def _seeds(self, seed: Any) -> list[int | None]:
+        """Per-slot seeds of ``reset(seed=...)``, or one line saying what is wrong."""
+        n = self.num_envs
+        if seed is None or (isinstance(seed, int | np.integer) and not isinstance(seed, bool)):
+            return [None if seed is None else int(seed) + i for i in range(n)]
+        if isinstance(seed, Sequence) and len(seed) == n and all(
+                s is None or (isinstance(s, int | np.integer) and not isinstance(s, bool))
+                for s in seed):
+            return [None if s is None else int(s) for s in seed]
+        what = f"{len(seed)} entries" if isinstance(seed, Sequence) else type(seed).__name__
+        raise ComshiftInputError(f"reset(seed=...): expected None, an int or a list of {n} ints "
+                                 f"or None (one per environment), got {what}")
 
     def scheduled_actions(self) -> np.ndarray:
         """(N, action size): each vehicle's high-level action of the scenario's own schedule.
 
-        See :meth:`comshift.envs.single.ComshiftEnv.scheduled_action`.
+        See :meth:`comshift.envs.single.ComshiftEnv.scheduled_action`. In the agent's units
+        (``action_scale``).
         """
-        return np.stack([core.scheduled_action(self.vehs[i], self._table, self.task)
-                         for i in range(self.num_envs)])
+        return core.from_physical(self.task, np.stack([
+            core.scheduled_action(self.vehs[i], self._table, self.task)
+            for i in range(self.num_envs)]))
 
     # ------------------------------------------------------------------ internals
     def _new(self, ids: list[int], options: Mapping[str, Any]) -> None:
@@ -288,7 +419,21 @@ class ComshiftVectorEnv(VectorEnv):
         self._noise[i, m - c:] = self._vehicles[i].rng.standard_normal(c)
         sn.reset_noise_cursor(ss)
 
-    def _info(self, warned: np.ndarray) -> dict[str, Any]:
-        info: dict[str, Any] = core.truth_info(self.vehs)
-        info["outcome"] = np.array(core.outcome_names(self.vehs, warned))
+    def _info(self, warned: np.ndarray, mask: np.ndarray,
+              running: np.ndarray | None = None) -> dict[str, Any]:
+        """The info of the slots ``mask`` (each key with its ``_key`` mask; see the module).
+
+        Args:
+            warned: (N,) bool: MuJoCo warned.
+            mask: (N,) bool: the slots the info is of.
+            running: (N,) bool: the slots whose episode goes on (all when None).
+        """
+        info: dict[str, Any] = {}
+        for k, v in core.truth_info(self.vehs).items():
+            info[k], info[f"_{k}"] = v, mask
+        running = np.ones(self.num_envs, dtype=bool) if running is None else running
+        outcome = np.array(core.outcome_names(self.vehs, warned), dtype=object)
+        outcome[running] = "running"
+        info["running"], info["_running"] = running.copy(), mask
+        info["outcome"], info["_outcome"] = outcome, mask & ~running
         return info
