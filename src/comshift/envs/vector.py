@@ -38,9 +38,10 @@ Autoreset (``autoreset_mode=``, :class:`gymnasium.vector.AutoresetMode`), as Gym
 
 Info (every key with its Gymnasium ``_key`` mask): the truth (:func:`comshift.envs.core.
 truth_info`, (N, ...)), ``running`` ((N,) bool: the slot's episode goes on), ``outcome``
-((N,) str: ``"running"`` where it goes on, else the run's outcome; ``_outcome`` marks the ended
-slots), ``action_physical`` ((N, action size): the physical actions applied, before clipping);
-at reset ``action_low``, ``action_high`` (the physical box, (N, action size)).
+((N,) str: ``"running"`` where it goes on, else the run's outcome: an outcome only for the
+ended slots), ``action_physical`` ((N, action size): the physical actions applied, before
+clipping; not of slots a ``NEXT_STEP`` autoreset restarted); at the start of an episode
+``action_low``, ``action_high`` (the physical box, (N, action size)).
 """
 
 from __future__ import annotations
@@ -138,6 +139,7 @@ class ComshiftVectorEnv(VectorEnv):
         self._obs = np.zeros((num_envs, core.OBS_SIZE), dtype=np.float32)
         self._phys = np.zeros((num_envs, lo.size))
         self._no_warning = np.zeros(num_envs, dtype=bool)
+        self._restart = np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
@@ -182,11 +184,15 @@ class ComshiftVectorEnv(VectorEnv):
         self._ended[mask] = False
         core.observe(self.vehs, out=self._obs)
         info = self._info(self._no_warning, mask)
+        self._box_info(info, mask)
+        return self._obs.copy(), info
+
+    def _box_info(self, info: dict[str, Any], mask: np.ndarray) -> None:
+        """Write the physical action box, ``action_low``, ``action_high``, for the slots mask."""
         lo, hi = self.task.action_low_high
         for k, v in (("action_low", lo), ("action_high", hi)):
             info[k] = np.broadcast_to(v, (self.num_envs, v.size))
             info[f"_{k}"] = mask
-        return self._obs.copy(), info
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray, dict[str, Any]]:
@@ -210,9 +216,13 @@ class ComshiftVectorEnv(VectorEnv):
             else np.ones(self.num_envs, dtype=bool)
         info = self._info(self._no_warning, np.ones(self.num_envs, dtype=bool), running)
         info["action_physical"] = self._phys.copy()
-        info["_action_physical"] = np.ones(self.num_envs, dtype=bool)
-        if final is not None:
+        applied = np.ones(self.num_envs, dtype=bool)  # NEXT_STEP restarts apply no action
+        applied[self._restart] = False
+        if final is not None:  # SAME_STEP: an ended slot's info is its new episode's
+            applied[ended] = False
             info.update(final)
+            self._box_info(info, ended)
+        info["_action_physical"] = applied
         return self._obs.copy(), rew, te, tr, info
 
     def _step(self, actions: np.ndarray, *, final_info: bool
@@ -236,6 +246,7 @@ class ComshiftVectorEnv(VectorEnv):
                 f"ComshiftVectorEnv.step: slot {int(np.flatnonzero(self._ended)[0])} ended and "
                 "autoreset_mode is DISABLED: reset it first (reset(options={'reset_mask': "
                 "mask}))")
+        self._restart = restart
         self._new([int(i) for i in restart], {})
         core.set_action(self.vehs, task, self._phys)
         k_end = core.step_end(self.vehs, task)
@@ -435,5 +446,5 @@ class ComshiftVectorEnv(VectorEnv):
         outcome = np.array(core.outcome_names(self.vehs, warned), dtype=object)
         outcome[running] = "running"
         info["running"], info["_running"] = running.copy(), mask
-        info["outcome"], info["_outcome"] = outcome, mask & ~running
+        info["outcome"], info["_outcome"] = outcome, mask
         return info
