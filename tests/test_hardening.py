@@ -272,7 +272,9 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
 #: stamp, a sweep's own temporary folder of scenario copies, the sweep's append-only row journal
 #: (a torn last line is repaired on resume), and the atomic writer itself (None: the file).
 _IN_PLACE_ALLOWED = {"jit.py": "stamp.write_text(", "sweep/backends.py": "target.write_text(",
-                     "sweep/store.py": 'rows_path.open("a"', "sim/summary.py": None}
+                     "sweep/store.py": 'rows_path.open("a"', "sim/summary.py": None,
+                     # writes into a temporary folder that is renamed into place whole
+                     "flight/security.py": "(out / "}
 
 
 def test_every_output_file_is_written_through_atomic_write():
