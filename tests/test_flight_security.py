@@ -507,6 +507,10 @@ def test_sitl_and_fly_secured_over_dds(sec_dir: Path, secure_env: dict[str, str]
     plan.write_text(yaml.safe_dump(push_scenario(dp=0.6, hold=3.0).model_dump(mode="json")))
     cfg = tmp_path / "flight.yaml"
     cfg.write_text("wait_for_vehicle_s: 30.0\ninterfaces: default\n")
+    # the node through its flight configuration's security section (comshift's loopback
+    # configuration plus the <Security> element), the vehicle through CYCLONEDDS_URI
+    node_cfg = tmp_path / "node.yaml"
+    node_cfg.write_text(f"wait_for_vehicle_s: 30.0\nsecurity: {{dir: {sec_dir}, name: node}}\n")
     env = {}
     for name in ("vehicle", "node"):
         xml = tmp_path / f"{name}.xml"
@@ -527,8 +531,9 @@ def test_sitl_and_fly_secured_over_dds(sec_dir: Path, secure_env: dict[str, str]
                                 str(tmp_path / "stray")], capture_output=True, text=True,
                                timeout=120, env={**_env([SRC]), "ROS_DOMAIN_ID": str(_DOMAIN)})
         proc = subprocess.run([sys.executable, "-m", "comshift", "fly", str(plan), "--arm",
-                               "--config", str(cfg), "--quiet", "--out", str(tmp_path / "fly")],
-                              capture_output=True, text=True, timeout=180, env=env["node"])
+                               "--config", str(node_cfg), "--quiet", "--out",
+                               str(tmp_path / "fly")], capture_output=True, text=True,
+                              timeout=180, env={**secure_env, "ROS_DOMAIN_ID": str(_DOMAIN)})
     finally:
         sitl.terminate()
         sitl.wait(timeout=30)
