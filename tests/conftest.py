@@ -37,6 +37,25 @@ def push_scenario(*, plate=None, dp=0.6, hold=6.0, friction=None, sensors="reali
                                     "sensors": sensors})
 
 
+def start_sitl(tmp_path: Path, scn: Scenario, env: dict, config: str = "wait_for_vehicle_s: 30.0\n"
+               ) -> tuple[subprocess.Popen, Path, Path]:
+    """``comshift sitl`` of ``scn`` in the background; returns (process, plan file, config file).
+
+    The plan and a flight configuration (``config``) are written to ``tmp_path`` for the
+    ``comshift fly`` the test starts beside it; the caller terminates the process.
+    """
+    import yaml
+
+    plan = tmp_path / "plan.yaml"
+    plan.write_text(yaml.safe_dump(scn.model_dump(mode="json")))
+    cfg = tmp_path / "flight.yaml"
+    cfg.write_text(config)
+    sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(plan), "--config",
+                             str(cfg), "--duration", "60", "--out", str(tmp_path / "sitl")],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return sitl, plan, cfg
+
+
 def phase(summary: dict, name: str) -> dict:
     """The summary of the phase called ``name``."""
     return next(p for p in summary["phases"] if p["name"] == name)

@@ -14,9 +14,8 @@ import sys
 import textwrap
 
 import pytest
-import yaml
 
-from conftest import push_scenario
+from conftest import push_scenario, start_sitl
 
 pytest.importorskip("cyclonedds")
 
@@ -63,15 +62,8 @@ def _env():
 
 
 def _three(tmp_path, topic, after_engaged, seconds):
-    scn = push_scenario(dp=0.6, hold=4.0)
-    plan = tmp_path / "plan.yaml"
-    plan.write_text(yaml.safe_dump(scn.model_dump(mode="json")))
-    cfg = tmp_path / "flight.yaml"
-    cfg.write_text("wait_for_vehicle_s: 30.0\n")
     env = _env()
-    sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(plan), "--config",
-                             str(cfg), "--duration", "60", "--out", str(tmp_path / "sitl")],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    sitl, plan, cfg = start_sitl(tmp_path, push_scenario(dp=0.6, hold=4.0), env)
     stray = subprocess.Popen([sys.executable, "-c", STRAY, topic, "1" if after_engaged else "0",
                               str(seconds)], env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)

@@ -15,7 +15,6 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 
 from comshift.flight.config import (
     FlightConfig,
@@ -32,7 +31,7 @@ from comshift.flight.sitl import NAV_AUTO_LAND, NAV_AUTO_LOITER, SitlVehicle, si
 from comshift.flight.supervisor import Supervisor, SupervisorConfig
 from comshift.params import load_params
 from comshift.sim.run import run
-from conftest import push_scenario
+from conftest import push_scenario, start_sitl
 
 P = load_params()
 
@@ -216,15 +215,8 @@ def test_fly_without_a_vehicle_says_so_and_exits_1(tmp_path):
 
 def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     pytest.importorskip("cyclonedds")
-    scn = push_scenario(dp=0.6, hold=3.0)
-    plan = tmp_path / "plan.yaml"
-    plan.write_text(yaml.safe_dump(scn.model_dump(mode="json")))
-    cfg = tmp_path / "flight.yaml"
-    cfg.write_text("wait_for_vehicle_s: 30.0\n")
     env = _env()
-    sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(plan), "--config",
-                             str(cfg), "--duration", "60", "--out", str(tmp_path / "sitl")],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    sitl, plan, cfg = start_sitl(tmp_path, push_scenario(dp=0.6, hold=3.0), env)
     try:
         proc = subprocess.run([sys.executable, "-m", "comshift", "fly", str(plan), "--arm",
                                "--config", str(cfg), "--quiet", "--out", str(tmp_path / "fly")],
