@@ -28,7 +28,10 @@ def test_simulate_with_a_platform_and_an_allocator_then_rerun(tmp_path, capsys, 
     assert prov["command"].endswith("prioritised_allocator.py:PrioritisedAllocator")
     assert prov["plant_params"]["inertia"]["iyy_slope_kg"] == 1.2 * (1 - 1.2 / 4.2)
     assert s["contacts"][0]["peak_force_N"] > s["phases"][2]["f_contact_max_N"] * 0.99
-    assert main(["rerun", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["rerun", str(out)]) == 2  # the record's plug-in is never imported from it
+    assert "pass --allocator" in capsys.readouterr().err
+    assert main(["rerun", str(out), "--allocator", f"{EXAMPLE}:PrioritisedAllocator"]) == 0
     assert "log identical to" in capsys.readouterr().out
 
 

@@ -299,6 +299,9 @@ def test_every_output_file_is_written_through_atomic_write():
                   for a in n.args if isinstance(a, ast.Name)}
         spans = [(f.lineno, f.end_lineno) for f in ast.walk(tree)
                  if isinstance(f, ast.FunctionDef) and f.name in handed]
+        # the writers given inline to a call of atomic_write_all (several files, all or none)
+        spans += [(n.lineno, n.end_lineno) for n in ast.walk(tree) if isinstance(n, ast.Call)
+                  and getattr(n.func, "id", getattr(n.func, "attr", "")) == "atomic_write_all"]
         for i, line in enumerate(lines, 1):
             code = line.split("#")[0]
             if not writes.search(code) or "atomic_write" in code or (allowed and allowed in code):

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import json
 import math
+import os
 import re
+import stat
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from comshift.errors import ComshiftInputError
@@ -191,3 +196,164 @@ def check_out_file(path: str | Path, option: str, *, suffix: str | None = None,
         raise ComshiftInputError(f"{option} {p}: exists already; pass --force to overwrite it")
     _probe_writable(p.parent, option, p)
     return p
+
+
+#: The lock file of an output folder (:func:`lock_out_dir`); it exists while a command writes
+#: there and is removed when it ends (a killed command leaves it unlocked: flock ends with the
+#: process).
+LOCK_NAME = ".comshift.lock"
+
+
+class FolderLock:
+    """An exclusive lock on an output folder: ``fcntl.flock`` on ``DIR/.comshift.lock``.
+
+    The operating system releases it when the process ends, however it ends, so a crashed or
+    killed run never leaves a stale lock. :meth:`release` (or leaving the ``with`` block)
+    removes the lock file, and the folder too when this lock made it and it is still empty.
+    """
+
+    def __init__(self, folder: Path, fd: int, made: Path | None) -> None:
+        self.folder = folder
+        self.path = folder / LOCK_NAME
+        self._fd: int | None = fd
+        self._made = made
+
+    def release(self) -> None:
+        """Remove the lock file (while still holding the lock), then unlock."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            st = os.fstat(fd)
+            with contextlib.suppress(OSError):
+                now = os.stat(self.path, follow_symlinks=False)
+                if (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino):
+                    os.unlink(self.path)
+        finally:
+            os.close(fd)
+        if self._made is not None:  # made for this run and nothing written: leave no trace
+            with contextlib.suppress(OSError):
+                for d in (self.folder, *self.folder.parents):
+                    d.rmdir()
+                    if d == self._made:
+                        break
+
+    def __enter__(self) -> FolderLock:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.release()
+
+
+def _holder(fd: int) -> str:
+    """`` (pid N)`` from a lock file's content, or "" when it holds no pid."""
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+    except OSError:
+        return ""
+    return f" (pid {int(text)})" if text.isdigit() else ""
+
+
+def lock_out_dir(path: str | Path, option: str = "--out") -> FolderLock:
+    """Create the output folder ``path`` (and its parents) and lock it for this process.
+
+    Two commands never write into one folder at once: the second one is refused in one line.
+    The lock is ``fcntl.flock`` on ``path/.comshift.lock`` (:class:`FolderLock`), held until
+    :meth:`FolderLock.release` or the end of the process.
+
+    Raises:
+        ComshiftInputError: the folder cannot be made, its lock file is not a regular file, or
+            another process holds the lock.
+    """
+    import fcntl
+
+    p = Path(path)
+    top = p
+    while not top.parent.exists() and top.parent != top.parent.parent:
+        top = top.parent
+    made = None if p.exists() else top
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ComshiftInputError(f"{option} {p}: cannot make the folder "
+                                 f"({exc.strerror or exc})") from None
+    lock = p / LOCK_NAME
+    for _ in range(100):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+        except OSError as exc:
+            why = "a link" if exc.errno == errno.ELOOP else exc.strerror
+            raise ComshiftInputError(f"{option} {p}: cannot open its lock file {lock} ({why})"
+                                     ) from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            os.close(fd)
+            raise ComshiftInputError(f"{option} {p}: its lock file {lock} is not a regular file")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            who = _holder(fd)
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise ComshiftInputError(
+                    f"{option} {p}: in use by another comshift process{who} (lock {lock}); "
+                    "wait for it to end or choose another folder") from None
+            raise ComshiftInputError(f"{option} {p}: cannot lock {lock} ({exc.strerror})"
+                                     ) from None
+        try:  # the holder before us may have removed the file after we opened it: look again
+            now = os.stat(lock, follow_symlinks=False)
+            same = (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
+        except OSError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    else:  # pragma: no cover - a lock file replaced 100 times in a row
+        raise ComshiftInputError(f"{option} {p}: its lock file {lock} keeps changing")
+    with contextlib.suppress(OSError):  # who holds it, for the message of the next one
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return FolderLock(p, fd, made)
+
+
+def claim_out_dir(path: str | Path, option: str = "--out", *, results: Sequence[str] = (),
+                  force: bool = False) -> FolderLock:
+    """:func:`check_out_dir`, then :func:`lock_out_dir`, then the results checked again.
+
+    The second look, under the lock, catches a command that finished its results in the folder
+    between the first look and the lock (without ``force`` they are not overwritten either).
+    """
+    check_out_dir(path, option, results=results, force=force)
+    lock = lock_out_dir(path, option)
+    try:
+        check_out_dir(path, option, results=results, force=force)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def plugin_label(controller: Any = None, allocator: Any = None) -> str:
+    """How messages name the plug-ins given: ``--controller X``, ``--allocator Y`` or both."""
+    said = [f"--{kind} {spec}" for kind, spec in (("controller", controller),
+                                                  ("allocator", allocator))
+            if isinstance(spec, str)]
+    return " and ".join(said) or "a plug-in"
+
+
+@contextlib.contextmanager
+def plugin_exit_is_an_error(what: str = "a plug-in") -> Iterator[None]:
+    """Within: ``sys.exit`` from user code (a plug-in imported or built) is one line, exit 2.
+
+    Without it a plug-in that calls ``sys.exit(0)`` while being loaded ends the command with
+    status 0 and nothing written.
+
+    Args:
+        what: the plug-in, for the message (:func:`plugin_label`).
+    """
+    try:
+        yield
+    except SystemExit as exc:
+        raise ComshiftInputError(f"{what}: the plug-in called sys.exit({exc.code!r}) while "
+                                 "being loaded") from None

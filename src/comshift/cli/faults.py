@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from comshift.cli._common import add_force_arg, check_out_dir
+from comshift.cli._common import add_force_arg, claim_out_dir
 
 #: The study the command runs when none is named (in the repository's studies folder).
 DEFAULT_STUDY = "studies/faults.yaml"
@@ -39,33 +39,44 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _faults(args: argparse.Namespace) -> int:
     from comshift.errors import ComshiftInputError
-    from comshift.sim.summary import atomic_write
-    from comshift.sweep.faults import figure, load_fault_study, run_matrix, table
+    from comshift.sweep.faults import load_fault_study
 
     if args.workers is not None and not 1 <= args.workers <= 256:
         raise ComshiftInputError(f"--workers {args.workers}: must lie in [1, 256]")
     study = load_fault_study(args.study)
     if args.engine:
         study = study.model_copy(update={"engine": args.engine})
-    out = check_out_dir(args.out, results=RESULTS, force=args.force)
-    rows = []
-    order = {name: i for i, name in enumerate(study.moments)}
-    for row in run_matrix(study, workers=args.workers, progress=not args.quiet):
-        rows.append(row)
-    rows.sort(key=lambda r: (r["fault"], order.get(r["moment"], -1)))
-    out.mkdir(parents=True, exist_ok=True)
-    moments = list(study.moments)
-    text = json.dumps({"study": study.model_dump(), "rows": rows}, indent=2, default=str)
-    atomic_write(out / "matrix.json", lambda p: Path(p).write_text(text + "\n"))
-    import pandas as pd
-
-    atomic_write(out / "matrix.csv", lambda p: pd.DataFrame(rows).to_csv(p, index=False))
-    md = table(rows, moments)
-    atomic_write(out / "matrix.md", lambda p: Path(p).write_text(md))
-    title = study.title or f"fault matrix, {study.scenario} ({study.engine})"
-    figure(rows, moments, title, out / "matrix.png")
+    out = Path(args.out)
+    # one command at a time in the folder (a second one is refused), until this one ends
+    with claim_out_dir(out, results=RESULTS, force=args.force):
+        rows, md = _matrix(study, args, out)
     if not args.quiet:
         print(f"fault-free run: {rows[0]['outcome']}")
         print(md, end="")
         print(f"written: {out}/matrix.csv, matrix.json, matrix.md, matrix.png")
     return 0
+
+
+def _matrix(study: object, args: argparse.Namespace, out: Path) -> tuple[list[dict], str]:
+    """Run the matrix and write its files: the tables together (all or none), then the figure."""
+    import pandas as pd
+
+    from comshift.sim.summary import atomic_write_all
+    from comshift.sweep.faults import figure, run_matrix, table
+
+    rows = []
+    order = {name: i for i, name in enumerate(study.moments)}
+    for row in run_matrix(study, workers=args.workers, progress=not args.quiet):
+        rows.append(row)
+    rows.sort(key=lambda r: (r["fault"], order.get(r["moment"], -1)))
+    moments = list(study.moments)
+    text = json.dumps({"study": study.model_dump(), "rows": rows}, indent=2, default=str)
+    md = table(rows, moments)
+    atomic_write_all([
+        (out / "matrix.json", lambda p: Path(p).write_text(text + "\n")),
+        (out / "matrix.csv", lambda p: pd.DataFrame(rows).to_csv(p, index=False)),
+        (out / "matrix.md", lambda p: Path(p).write_text(md)),
+    ])
+    title = study.title or f"fault matrix, {study.scenario} ({study.engine})"
+    figure(rows, moments, title, out / "matrix.png")
+    return rows, md

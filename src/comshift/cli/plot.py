@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -88,20 +87,25 @@ def read_run(run_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     for f in (log_path, sum_path):
         if not f.is_file():
             raise ComshiftInputError(f"RUN_DIR {run_dir}: no {f.name} (write one with simulate)")
-    try:
-        summary = json.loads(sum_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ComshiftInputError(f"{sum_path}: not readable JSON ({exc})") from None
-    if not isinstance(summary, dict):
-        raise ComshiftInputError(f"{sum_path}: must hold a JSON object")
+    from comshift.sim.summary import check_summary, read_summary
+
+    summary = check_summary(read_summary(sum_path), str(sum_path))
     try:
         log = pd.read_parquet(log_path)
     except Exception as exc:  # any parquet failure: truncated file, wrong format
-        raise ComshiftInputError(f"{log_path}: not a readable parquet file ({exc})") from None
+        text = " ".join(str(exc).split())[:200]
+        raise ComshiftInputError(f"{log_path}: not a readable parquet file ({text})") from None
     needed = {"t_s", "p_WB_W_x_m", "f_n_N", "omega_1_rad_s", "plate_l_m", "tilt_rad"}
     missing = sorted(needed - set(log.columns))
     if missing:
         raise ComshiftInputError(f"{log_path}: not a comshift log (no {', '.join(missing)})")
+    from comshift.sim.log import COLUMNS
+
+    for col in COLUMNS:  # the figure reads them as numbers
+        if col in log.columns and not (pd.api.types.is_numeric_dtype(log[col])
+                                       or pd.api.types.is_bool_dtype(log[col])):
+            raise ComshiftInputError(f"{log_path}: column {col!r} holds {log[col].dtype} "
+                                     "values, not numbers (not a comshift log)")
     return log, summary
 
 
@@ -114,9 +118,10 @@ def run_setup(summary: Mapping[str, Any], args: argparse.Namespace,
 
     prov = summary.get("provenance")
     if isinstance(prov, dict) and not (args.scenario or args.params or args.sets):
-        from comshift.sim.setup import setup_from_provenance
+        from comshift.sim.summary import setup_of_record
 
-        return setup_from_provenance(prov)
+        # only the platform and the wall: the plug-ins it names are never imported
+        return setup_of_record(prov, str(run_dir / "summary.json"), runnable=False)
     name = args.scenario or summary.get("scenario")
     if not name:
         raise ComshiftInputError(f"{run_dir}/summary.json names no scenario: pass --scenario")
@@ -137,6 +142,13 @@ def _plot(args: argparse.Namespace) -> int:
     out = check_png_path(args.out) or run_dir / "figures.png"
     log, summary = read_run(run_dir)
     setup = run_setup(summary, args, run_dir)
-    path = write_figures(log, summary, setup, out)
+    try:
+        path = write_figures(log, summary, setup, out)
+    except OSError:
+        raise
+    except Exception as exc:  # values no run writes (a tampered log): one line, no trace
+        text = " ".join(str(exc).split())[:200]
+        raise ComshiftInputError(f"RUN_DIR {run_dir}: cannot draw its log and summary "
+                                 f"({type(exc).__name__}: {text})") from None
     print(f"wrote {path}")
     return 0

@@ -12,7 +12,10 @@ from comshift.cli._common import (
     add_plugin_args,
     check_out_dir,
     check_out_file,
+    claim_out_dir,
     format_table,
+    plugin_exit_is_an_error,
+    plugin_label,
     plugin_options,
     safe_name,
 )
@@ -57,13 +60,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser(
         "rerun",
         help="run again what a summary.json records (scenario, both parameter copies, engine, "
-        "seed, plug-ins) and say whether the log is the same",
+        "seed) and say whether the log is the same",
         description="Reads the provenance of RUN_DIR/summary.json (or a summary file) and runs "
         "exactly that setup again: the recorded resolved parameters are used, not the parameter "
         "file (a changed file does not change the rerun). Writes DIR (default RUN_DIR/rerun) "
-        "and compares the new log with RUN_DIR/log.parquet when it is there.")
+        "and compares the new log with RUN_DIR/log.parquet when it is there. Code named in a "
+        "run folder is never run from it: a run made with a plug-in controller or allocator is "
+        "rerun only with --controller or --allocator given here (the record says which).")
     r.add_argument("run", metavar="RUN_DIR|SUMMARY.json")
+    r.add_argument("--controller", metavar="MODULE:CLASS",
+                   help="the plug-in controller to rerun with (module:Class or file.py:Class); "
+                   "needed when the run used one: the record's is never imported")
+    r.add_argument("--allocator", metavar="MODULE:CLASS",
+                   help="the plug-in allocator to rerun with (module:Class or file.py:Class); "
+                   "needed when the run used one")
     r.add_argument("--out", metavar="DIR", help="output folder (default: RUN_DIR/rerun)")
+    add_force_arg(r, "the results in the output folder")
     r.set_defaults(func=_rerun)
 
 
@@ -78,31 +90,35 @@ def _simulate(args: argparse.Namespace) -> int:
 
     sets = dict(parse_assignment(text) for text in args.sets)
     plugins = plugin_options(args, sets)
-    setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
-                    engine=args.engine, seed=args.seed, **plugins)
+    with plugin_exit_is_an_error(plugin_label(args.controller, args.allocator)):
+        setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
+                        engine=args.engine, seed=args.seed, **plugins)
     scenario = setup.scenario
     out = Path(args.out) if args.out else Path("runs") / safe_name(scenario.name)
     check_out_dir(out, results=RESULTS, force=args.force)  # before the run, not after it
-    recorder = None
     if args.video:
         if setup.engine != "mujoco":
             raise ComshiftInputError("--video needs --engine mujoco")
         check_out_file(args.video, "--video", suffix=".mp4")
-        from comshift.sim.video import VideoRecorder
+    # one command at a time in a folder (a second one is refused), until this one ends
+    with claim_out_dir(out, results=RESULTS, force=args.force):
+        recorder = None
+        if args.video:
+            from comshift.sim.video import VideoRecorder
 
-        recorder = VideoRecorder(args.video)
-    try:
-        result = run(setup, progress=not args.quiet and sys.stderr.isatty(), on_step=recorder,
-                     preload=_after_run(args.no_figures))
-    finally:
-        if recorder is not None:
-            recorder.close()
-    with interrupts.saving():  # a stop signal now waits for the files (figures included)
-        log_path, sum_path = write_outputs(result, out)
-        if not args.no_figures:
-            from comshift.cli.plot import figures_note
+            recorder = VideoRecorder(args.video)
+        try:
+            result = run(setup, progress=not args.quiet and sys.stderr.isatty(),
+                         on_step=recorder, preload=_after_run(args.no_figures))
+        finally:
+            if recorder is not None:
+                recorder.close()
+        with interrupts.saving():  # a stop signal now waits for the files (figures included)
+            log_path, sum_path = write_outputs(result, out)
+            if not args.no_figures:
+                from comshift.cli.plot import figures_note
 
-            print(figures_note(result.log, result.summary, setup, out / "figures.png"))
+                print(figures_note(result.log, result.summary, setup, out / "figures.png"))
     s = result.summary
     if not args.quiet:
         rows = [
@@ -136,34 +152,76 @@ def _after_run(no_figures: bool) -> tuple[str, ...]:
 
 
 def _rerun(args: argparse.Namespace) -> int:
-    import json
-
     import pandas as pd
 
+    from comshift.sim import interrupts
     from comshift.sim.outcomes import Outcome
     from comshift.sim.run import run
-    from comshift.sim.setup import setup_from_provenance
-    from comshift.sim.summary import write_outputs
+    from comshift.sim.summary import (
+        check_provenance,
+        check_summary,
+        read_summary,
+        recorded_plugins,
+        setup_of_record,
+        write_outputs,
+    )
 
     src = Path(args.run)
     path = src / "summary.json" if src.is_dir() else src
     if not path.is_file():
         raise ComshiftInputError(f"{args.run}: no summary.json there")
-    try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ComshiftInputError(f"{path}: not a readable summary ({exc})") from None
-    if not isinstance(summary, dict) or "provenance" not in summary:
-        raise ComshiftInputError(f"{path}: no provenance (written by comshift before 0.2?)")
-    result = run(setup_from_provenance(summary["provenance"]))
+    summary = check_summary(read_summary(path), str(path))
+    prov = check_provenance(summary.get("provenance"), str(path))
+    given = {"controller": args.controller, "allocator": args.allocator}
+    if args.allocator in ("pinv", "bounded"):
+        raise ComshiftInputError(f"--allocator {args.allocator}: the recorded scenario sets "
+                                 "pinv or bounded; --allocator here takes a plug-in "
+                                 "(module:Class or file.py:Class)")
+    for kind, name in recorded_plugins(prov).items():
+        if given[kind] is None:  # code named by data is never imported: the user names it
+            raise ComshiftInputError(
+                f"{path}: the run used the plug-in {kind} {_shown(name)}; code named in a run "
+                f"folder is never run from it: pass --{kind} MODULE:CLASS (the code you trust) "
+                "to rerun it")
     out = Path(args.out) if args.out else path.parent / "rerun"
-    write_outputs(result, out)
+    if out.resolve() == path.parent.resolve():
+        raise ComshiftInputError(f"--out {out}: is the recorded run's own folder; choose "
+                                 "another (the rerun is compared with it)")
+    check_out_dir(out, results=RESULTS, force=args.force)  # before the run, not after it
+    old_log = path.parent / "log.parquet"
+    old = None
+    if old_log.is_file():
+        try:
+            old = pd.read_parquet(old_log)
+        except Exception as exc:  # any parquet failure: truncated, not parquet, tampered
+            raise ComshiftInputError(f"{old_log}: not a readable parquet file "
+                                     f"({type(exc).__name__})") from None
+    with plugin_exit_is_an_error(plugin_label(args.controller, args.allocator)):
+        setup = setup_of_record(prov, str(path), **given)
+    with claim_out_dir(out, results=RESULTS, force=args.force):
+        try:
+            result = run(setup)
+        except ComshiftInputError as exc:
+            raise ComshiftInputError(f"{path}: {exc}") from None
+        except (ArithmeticError, IndexError, KeyError, TypeError, ValueError) as exc:
+            text = " ".join(str(exc).split())[:200]
+            raise ComshiftInputError(f"{path}: the recorded setup cannot be run "
+                                     f"({type(exc).__name__}: {text})") from None
+        with interrupts.saving():
+            write_outputs(result, out)
     s = result.summary
     print(f"{s['scenario']} on {s['engine']} (seed {s['seed']}): {s['outcome']}; wrote {out}")
-    old_log = path.parent / "log.parquet"
-    if old_log.is_file():
-        same = pd.read_parquet(old_log).equals(result.log)
+    if s["outcome"] == Outcome.PLUGIN_ERROR.value:
+        print(f"comshift: {s['outcome_message']}", file=sys.stderr)
+    if old is not None:
+        same = old.equals(result.log)
         print(f"log {'identical to' if same else 'DIFFERS from'} {old_log}")
         if not same:
             return 1
     return 0 if s["outcome"] == Outcome.COMPLETE.value else 1
+
+
+def _shown(text: str) -> str:
+    """A name read from a file, printable on one line (control characters escaped)."""
+    out = text.encode("unicode_escape").decode("ascii")
+    return out if len(out) <= 200 else out[:197] + "..."

@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from comshift.cli._common import add_plugin_args, check_out_dir, format_table, safe_name
+from comshift.cli._common import (
+    add_plugin_args,
+    check_out_dir,
+    format_table,
+    lock_out_dir,
+    plugin_exit_is_an_error,
+    plugin_label,
+    safe_name,
+)
 from comshift.errors import ComshiftInputError
 from comshift.sim.engines import ENGINES
 
@@ -99,7 +109,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", help="output folder (default runs/sweep_SCENARIO)")
     where.add_argument("--resume", metavar="DIR",
-                       help="finish the interrupted sweep in DIR (finished rows are not rerun)")
+                       help="finish the interrupted sweep in DIR (finished rows are not rerun); "
+                       "a sweep made with a plug-in needs the same --controller or --allocator "
+                       "again: code named in sweep.json is never imported from it")
     p.add_argument("--x", metavar="KEY", help="heat-map x axis (default: the first --vary)")
     p.add_argument("--y", metavar="KEY", help="heat-map y axis (default: the second --vary)")
     p.add_argument("--line", metavar="KEY", help="line-plot axis (default: --x)")
@@ -139,7 +151,20 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
     if alloc in ("pinv", "bounded"):
         sets.append(f"allocator={alloc}")
         alloc = None
-    defn = make_sweep(
+    with plugin_exit_is_an_error(plugin_label(args.controller, alloc)):
+        defn = _make(make_sweep, scenario, vary, args, study, g, sets, alloc, plot)
+    if args.out:
+        out = Path(args.out)
+    else:
+        stem = Path(args.study).stem if args.study else Path(scenario).stem
+        out = Path("runs") / safe_name(f"sweep_{stem}")
+        out.parent.mkdir(parents=True, exist_ok=True)
+    return defn, out
+
+
+def _make(make_sweep: Any, scenario: str, vary: list[str], args: argparse.Namespace, study: Any,
+          g: Any, sets: list[str], alloc: str | None, plot: dict[str, Any]) -> Any:
+    return make_sweep(
         scenario, vary,
         draws=_pick(args.draw, g("draw"), []),
         sets=sets,
@@ -152,23 +177,63 @@ def _definition(args: argparse.Namespace) -> tuple[Any, Path]:
         title=study.title if study else "",
         plot={k: v for k, v in plot.items() if v},
     )
-    if args.out:
-        out = Path(args.out)
-    else:
-        stem = Path(args.study).stem if args.study else Path(scenario).stem
-        out = Path("runs") / safe_name(f"sweep_{stem}")
-        out.parent.mkdir(parents=True, exist_ok=True)
-    return defn, out
+
+
+def _plugin_text(spec: str | None) -> str | None:
+    """A plug-in as a sweep records it: a ``file.py`` path made absolute (as make_sweep does)."""
+    if spec is None or not spec.rpartition(":")[0].endswith(".py"):
+        return spec
+    mod, _, name = spec.rpartition(":")
+    return f"{Path(mod).resolve()}:{name}"
+
+
+def _resume_plugins(defn: Any, args: argparse.Namespace) -> Any:
+    """``defn`` with the plug-ins of the command line; those ``sweep.json`` names never run.
+
+    A sweep made with a plug-in resumes only with the same one given again on the command
+    line (``--controller X``): code named in a folder is not imported from it, and rows of two
+    different plug-ins never mix in one sweep.
+
+    Raises:
+        ComshiftInputError: a plug-in recorded and not given, given and not recorded, or a
+            different one.
+    """
+    from comshift.control.controller import load_plugin
+
+    where = f"--resume {args.resume}"
+    chosen = {}
+    for kind in ("controller", "allocator"):
+        recorded, given = getattr(defn, kind), getattr(args, kind)
+        if recorded is not None and not isinstance(recorded, str):
+            raise ComshiftInputError(f"{where}: sweep.json: {kind} must be text or null")
+        if recorded is not None and given is None:
+            raise ComshiftInputError(
+                f"{where}: the sweep runs the plug-in {kind} {_shown(recorded)}; code named in a "
+                f"sweep folder is never run from it: pass --{kind} with it (the code you trust) "
+                "to resume")
+        if recorded is None and given is not None:
+            raise ComshiftInputError(f"{where}: the sweep ran without a plug-in {kind}; leave "
+                                     f"out --{kind} (or start a new sweep with --out)")
+        if given is not None and _plugin_text(given) != recorded:
+            raise ComshiftInputError(
+                f"{where}: the sweep ran the plug-in {kind} {_shown(recorded)}, not "
+                f"{_shown(_plugin_text(given))}: rows of two plug-ins would mix (start a new "
+                "sweep with --out)")
+        if given is not None:
+            with plugin_exit_is_an_error(plugin_label(**{kind: given})):
+                load_plugin(given, f"--{kind}")  # a bad name stops the resume before it runs
+        chosen[kind] = _plugin_text(given)
+    return dataclasses.replace(defn, **chosen)
+
+
+def _shown(text: str | None) -> str:
+    """A name read from a file, printable on one line (control characters escaped)."""
+    out = str(text).encode("unicode_escape").decode("ascii")
+    return out if len(out) <= 200 else out[:197] + "..."
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from comshift.scenarios.keys import split_overrides
-    from comshift.scenarios.load import load_scenario
     from comshift.sweep.backends import import_ray
-    from comshift.sweep.driver import run_sweep
-    from comshift.sweep.plots import pick_keys
-    from comshift.sweep.spec import check_overrides, scenario_hash
-    from comshift.sweep.store import SweepDir
 
     for opt, v in (("--workers", args.workers), ("--chunk", args.chunk)):
         if v is not None and v < 1:
@@ -181,6 +246,19 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ComshiftInputError(f"--retries {args.retries}: must be 0 or more")
     if args.backend == "ray":
         import_ray()  # a clear message before anything starts
+    with contextlib.ExitStack() as held:
+        return _sweep_locked(args, held)
+
+
+def _sweep_locked(args: argparse.Namespace, held: contextlib.ExitStack) -> int:
+    """The sweep, with its folder locked (one sweep or resume at a time per folder)."""
+    from comshift.scenarios.keys import split_overrides
+    from comshift.scenarios.load import load_scenario
+    from comshift.sweep.driver import run_sweep
+    from comshift.sweep.plots import pick_keys
+    from comshift.sweep.spec import check_overrides, scenario_hash
+    from comshift.sweep.store import SweepDir
+
     if args.resume:
         given = [o for o in DEFINITION_OPTS if getattr(args, o) not in (None, [])]
         if given:
@@ -189,7 +267,10 @@ def _sweep(args: argparse.Namespace) -> int:
                 f"--resume {args.resume} takes the sweep from its sweep.json; leave out {names}"
             )
         store = SweepDir(args.resume)
-        defn = store.load()
+        if not store.exists():
+            store.load()  # one line: no sweep there
+        held.enter_context(lock_out_dir(args.resume, "--resume"))
+        defn = _resume_plugins(store.load(), args)
         scn_sets, _ = split_overrides(defn.sets)
         now = scenario_hash(load_scenario(defn.scenario, scn_sets))
         first = defn.runs()[0].spec  # a tampered definition stops here, not as error rows
@@ -203,6 +284,9 @@ def _sweep(args: argparse.Namespace) -> int:
         defn, out = _definition(args)
         check_out_dir(out)
         store = SweepDir(out)
+        if store.exists() or not out.parent.exists():
+            store.create(defn)  # one line: a sweep is there already, or no folder above it
+        held.enter_context(lock_out_dir(out))
     x, y, line = pick_keys(defn, args.x, args.y, args.line)
     if not args.resume:
         store.create(defn)
@@ -228,7 +312,9 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"comshift: interrupted: {result.n_done} of {result.n_runs} runs are kept in "
               f"{store.path}; finish with: comshift sweep --resume {store.path}", file=sys.stderr)
         return 130
-    n_err = int((result.table["outcome"] == "error").sum()) if len(result.table) else 0
+    # runs that could not run or whose plug-in failed (verdict error: outcome error,
+    # plugin_error or one this version does not know)
+    n_err = int((result.table["verdict"] == "error").sum()) if len(result.table) else 0
     if n_err:
         print(f"comshift: {n_err} of {result.n_done} runs ended in an error (see the error column "
               f"of {store.path / 'table.csv'})", file=sys.stderr)

@@ -1,10 +1,10 @@
 """How a run ends: the outcomes, their limits and the advice a person can act on.
 
 A run stops on a terminal outcome (``non_finite_state``, ``flipped``, ``diverged``,
-``physics_warning``, ``interrupted``); it records, and continues after, ``contact_lost`` (out of
-contact for :data:`CONTACT_LOST_S` while pushing, after the phase's ramp) and ``saturated`` (the
-allocation left the rotor box for :data:`SATURATED_S`). The closed-loop kernels report an outcome
-by its index in :data:`OUTCOMES`.
+``physics_warning``, ``interrupted``, ``plugin_error``); it records, and continues after,
+``contact_lost`` (out of contact for :data:`CONTACT_LOST_S` while pushing, after the phase's
+ramp) and ``saturated`` (the allocation left the rotor box for :data:`SATURATED_S`). The
+closed-loop kernels report an outcome by its index in :data:`OUTCOMES`.
 """
 
 from __future__ import annotations
@@ -23,12 +23,15 @@ class Outcome(enum.Enum):
     FLIPPED = "flipped"
     PHYSICS_WARNING = "physics_warning"
     INTERRUPTED = "interrupted"
+    #: A plug-in controller or allocator raised, called ``sys.exit`` or returned the wrong
+    #: shape during the run (never reported by the kernels: not in :data:`OUTCOMES`).
+    PLUGIN_ERROR = "plugin_error"
 
     @property
     def terminal(self) -> bool:
         """Whether the run stops at this event."""
         return self in (Outcome.DIVERGED, Outcome.NON_FINITE, Outcome.FLIPPED,
-                        Outcome.PHYSICS_WARNING, Outcome.INTERRUPTED)
+                        Outcome.PHYSICS_WARNING, Outcome.INTERRUPTED, Outcome.PLUGIN_ERROR)
 
 
 #: Distance from the set point beyond which the run has diverged [m].
@@ -73,6 +76,7 @@ _ADVICE = {
         "the physics step or soften the contact"
     ),
     Outcome.INTERRUPTED: "interrupted by the user; the log up to this point was kept",
+    Outcome.PLUGIN_ERROR: "the plug-in failed ({lim}); the log up to this point was kept",
 }
 
 _LIMITS = {Outcome.DIVERGED: DIVERGE_M, Outcome.CONTACT_LOST: CONTACT_LOST_S,

@@ -3,7 +3,9 @@
 :func:`run` packs the setup into one vehicle row (:func:`pack_vehicle`), advances it in chunks of
 :data:`CHUNK_S` through the kernels of :mod:`comshift.sim.loop` (reference plant) or
 :mod:`comshift.sim.mujoco_loop` (MuJoCo), hands the steps that need the bounded allocator to
-SciPy, then builds the log, the summary and the wrench observer's estimate. The controller sees
+SciPy, then builds the log, the summary and the wrench observer's estimate. A plug-in controller
+or allocator that fails (raises, calls ``sys.exit``, returns the wrong shape) ends the run with
+outcome ``plugin_error`` and the log so far (:class:`PluginError`). The controller sees
 only the sensors' estimate; the plant and the controller hold separate parameter copies. Ctrl-C
 (or SIGTERM under the CLI) keeps the log so far (outcome ``interrupted``); later signals wait
 until the result is built (:mod:`comshift.sim.interrupts`).
@@ -100,18 +102,26 @@ class Vehicle:
         step in SciPy).
         """
         cc, co = self.part("cc", law.CONFIG.size), self.part("co", law.OUTPUT.size)
+        o = law.O
         if self.controller is not None:
             co[:] = 0.0
-            self.controller.step_rows(self.part("est", ESTIMATE.size),
-                                      self.part("ref", REFERENCE.size), co)
+            name = f"controller {self.setup.controller_name}"
+            try:
+                self.controller.step_rows(self.part("est", ESTIMATE.size),
+                                          self.part("ref", REFERENCE.size), co)
+            except (Exception, SystemExit) as exc:
+                raise PluginError(name, "step_rows", exc) from None
             co[law.O.needs_bounded] = 0.0
             return
-        o = law.O
         a = float(co[o.tilt_cmd])
         wrench = co[o.wrench_des_B:o.wrench_des_B + 6]
         lam_max = float(cc[law.C.lambda_max])
         if self.allocator is not None:
-            lam = plugin_lambda(self.allocator, lam_max, a, wrench)
+            try:
+                lam = plugin_lambda(self.allocator, lam_max, a, wrench)
+            except (Exception, SystemExit) as exc:
+                raise PluginError(f"allocator {self.setup.allocator_name}", "allocate",
+                                    exc) from None
         else:
             assert self.wmap is not None
             lam = bounded_lambda(self.wmap, lam_max, a, wrench)
@@ -212,8 +222,46 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     law.reset_state(veh.part("cs", law.STATE.size), veh.part("cc", law.CONFIG.size),
                     plans[0].mode is Mode.INTERACTION, float(est[ESTIMATE.ix.plate_l]))
     if veh.controller is not None:
-        veh.controller.reset(estimate_of(est), plans[0].mode)
+        try:
+            veh.controller.reset(estimate_of(est), plans[0].mode)
+        except (Exception, SystemExit) as exc:
+            raise ComshiftInputError(f"plug-in {setup.controller_name}: reset failed "
+                                     f"({_plugin_text(exc)})") from None
     return veh
+
+
+class PluginError(Exception):
+    """A plug-in controller or allocator failed during a run.
+
+    It raised, called ``sys.exit`` or returned the wrong shape: :func:`run` ends the run there
+    with outcome ``plugin_error`` and keeps the log so far.
+
+    Args:
+        name: ``controller module:Class`` or ``allocator module:Class``.
+        call: the method that failed (``step_rows``, ``allocate``).
+        what: the exception it raised, or a description of what it returned.
+    """
+
+    def __init__(self, name: str, call: str, what: BaseException | str) -> None:
+        self.name, self.call = name, call
+        self.what = _plugin_text(what)
+        super().__init__(f"{name}: {call} {self.what}")
+
+
+#: Longest text of a plug-in's error kept in a summary.
+PLUGIN_TEXT_MAX = 300
+
+
+def _plugin_text(what: BaseException | str) -> str:
+    """What a plug-in did wrong, as one bounded line (its exception's type and message)."""
+    if isinstance(what, SystemExit):
+        text = f"called sys.exit({what.code!r})"
+    elif isinstance(what, BaseException):
+        text = f"raised {type(what).__name__}: {what}"
+    else:
+        text = what
+    text = " ".join(str(text).split())
+    return text if len(text) <= PLUGIN_TEXT_MAX else text[:PLUGIN_TEXT_MAX - 3] + "..."
 
 
 def _plugin(factory: Any, name: str, params: Any, **options: Any) -> Any:
@@ -222,9 +270,9 @@ def _plugin(factory: Any, name: str, params: Any, **options: Any) -> Any:
         return factory(params, **options)
     except ComshiftInputError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         raise ComshiftInputError(f"plug-in {name}: construction failed "
-                                 f"({type(exc).__name__}: {exc})") from None
+                                 f"({_plugin_text(exc)})") from None
 
 
 class _Noise:
@@ -333,6 +381,7 @@ def run(
     bar = _progress(veh.n_ctrl, setup.scenario.name, progress)
     warning: str | None = None
     interrupted = False
+    failure: PluginError | None = None
     shown = _Shown(veh) if on_step is not None else None
     wall_t0 = time.perf_counter()
     # the loop releases the GIL: what comes after it is imported meanwhile
@@ -354,12 +403,14 @@ def run(
                             (int(ls[LS.k]) - 1) / veh.rate)
         except KeyboardInterrupt:
             interrupted = True
+        except PluginError as exc:  # the user's code failed: the log so far is the result
+            failure = exc
         finally:
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - wall_t0
     with interrupts.saving():  # a second Ctrl-C (or SIGTERM) must not lose the partial run
-        result = _result(veh, log, ls, wall, warning, interrupted, observer)
+        result = _result(veh, log, ls, wall, warning, interrupted, observer, failure)
         if setup.scenario.faults:
             record_faults(result, schedule_faults(setup.scenario), veh.rate)
         return result
@@ -378,7 +429,8 @@ class _Shown:
 
 
 def _result(veh: Vehicle, log: np.ndarray, ls: np.ndarray, wall: float, warning: str | None,
-            interrupted: bool, observer: bool) -> RunResult:
+            interrupted: bool, observer: bool,
+            failure: PluginError | None = None) -> RunResult:
     """The log, the outcome and the summary of a finished (or stopped) vehicle."""
     LS = lp.LS
     rows = int(ls[LS.rows])
@@ -392,6 +444,9 @@ def _result(veh: Vehicle, log: np.ndarray, ls: np.ndarray, wall: float, warning:
     if warning is not None:
         outcome, t_event, detail = Outcome.PHYSICS_WARNING, t_now, advice(
             Outcome.PHYSICS_WARNING, warning)
+    if failure is not None:
+        outcome, t_event = Outcome.PLUGIN_ERROR, t_now
+        detail = advice(Outcome.PLUGIN_ERROR, f"{failure} at t = {t_now:.3f} s")
     if interrupted:
         outcome, t_event, detail = Outcome.INTERRUPTED, t_now, advice(Outcome.INTERRUPTED)
     df = frame(log[:rows])
@@ -413,4 +468,5 @@ def _progress(total: int, name: str, enabled: bool) -> Any:
     return tqdm(total=total, desc=f"simulate {name}", unit="step", delay=2.0, leave=False)
 
 
-__all__ = ["CHUNK_S", "LOG", "Vehicle", "control_rate", "pack_vehicle", "run", "stepper"]
+__all__ = ["CHUNK_S", "LOG", "PluginError", "Vehicle", "control_rate", "pack_vehicle", "run",
+           "stepper"]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import platform
 import shlex
@@ -34,6 +35,7 @@ from numpy.typing import NDArray
 
 from comshift import __version__
 from comshift.control.types import Mode
+from comshift.errors import ComshiftInputError
 from comshift.sim.outcomes import Outcome, advice
 from comshift.sim.phases import PhasePlan, wall_of
 from comshift.sim.setup import RunSetup
@@ -319,23 +321,17 @@ def summarize(
     }
 
 
-def atomic_write(path: str | Path, write: Any) -> None:
-    """Write ``path`` whole or not at all: a temporary file in the same folder, then a rename.
+def _written_tmp(path: Path, write: Any) -> str:
+    """``write(tmp)`` into a new temporary file beside ``path``, flushed to disk; its name.
 
-    ``write(tmp)`` writes the content to the path ``tmp`` (it keeps ``path``'s suffix, so
-    writers that infer the format from it still do); the file is flushed to disk and renamed over
-    ``path`` (``os.replace``, atomic on one file system). A process killed at any moment leaves
-    either the old file or the new one, never a truncated one; the temporary file is removed on
-    any error. The file gets the usual mode (0666 less the umask), not the private mode of a
-    temporary file.
-
-    Args:
-        path: the file to write.
-        write: ``callable(tmp: str)`` that writes the content to ``tmp``.
+    The temporary file is removed on any error; an :class:`OSError` (a full disk, a quota, a
+    folder removed) is raised again naming ``path``, the file that could not be written.
     """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
-                               dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
+                                   dir=path.parent)
+    except OSError as exc:
+        raise _naming(exc, path) from None
     os.close(fd)
     try:
         write(tmp)
@@ -347,10 +343,69 @@ def atomic_write(path: str | Path, write: Any) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise _naming(exc, path) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return tmp
+
+
+def _naming(exc: OSError, path: Path) -> OSError:
+    """``exc`` as an OSError whose file is ``path`` (pyarrow's errors name no file)."""
+    code = exc.errno
+    text = exc.strerror or str(exc)
+    if code is None and "errno 28" in text.lower():  # pyarrow: "... [errno 28] No space ..."
+        code = 28
+    if code is not None:
+        text = os.strerror(code)
+    return OSError(code, f"cannot write it: {text}", str(path))
+
+
+def atomic_write(path: str | Path, write: Any) -> None:
+    """Write ``path`` whole or not at all: a temporary file in the same folder, then a rename.
+
+    ``write(tmp)`` writes the content to the path ``tmp`` (it keeps ``path``'s suffix, so
+    writers that infer the format from it still do); the file is flushed to disk and renamed over
+    ``path`` (``os.replace``, atomic on one file system). A process killed at any moment leaves
+    either the old file or the new one, never a truncated one; the temporary file is removed on
+    any error, and an :class:`OSError` (a full disk) names ``path``. The file gets the usual
+    mode (0666 less the umask), not the private mode of a temporary file.
+
+    Args:
+        path: the file to write.
+        write: ``callable(tmp: str)`` that writes the content to ``tmp``.
+    """
+    atomic_write_all([(path, write)])
+
+
+def atomic_write_all(files: Sequence[tuple[str | Path, Any]]) -> None:
+    """Write several files as one: every one to a temporary file first, then the renames.
+
+    If any of them cannot be written (a full disk), none is replaced: every target keeps what
+    it held (or stays absent), the temporary files are removed and the :class:`OSError` names
+    the file that failed. The renames come last, in the order given (put the file that marks a
+    finished result, ``summary.json``, last).
+
+    Args:
+        files: ``(path, write)`` pairs as :func:`atomic_write` takes them.
+    """
+    done: list[tuple[str, Path]] = []
+    try:
+        for path, write in files:
+            path = Path(path)
+            done.append((_written_tmp(path, write), path))
+        for i, (tmp, path) in enumerate(done):
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise _naming(exc, path) from None
+            done[i] = ("", path)
+    finally:
+        for tmp, _ in done:
+            if tmp:
+                Path(tmp).unlink(missing_ok=True)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -368,7 +423,12 @@ class RunResult:
 
 
 def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``log.parquet`` and ``summary.json`` of ``result`` to ``out_dir``, each atomically.
+    """Write ``log.parquet`` and ``summary.json`` of ``result`` to ``out_dir``, both or neither.
+
+    Both are written to temporary files before either is renamed into place
+    (:func:`atomic_write_all`), so a full disk leaves the folder as it was (the previous
+    result, or nothing) and the error names the file that did not fit; never a log without its
+    summary.
 
     Returns:
         The two paths.
@@ -377,9 +437,9 @@ def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_path, sum_path = out / "log.parquet", out / "summary.json"
-    atomic_write(log_path, lambda p: log.to_parquet(p, index=False))
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
-    atomic_write_text(sum_path, text)
+    atomic_write_all([(log_path, lambda p: log.to_parquet(p, index=False)),
+                      (sum_path, lambda p: Path(p).write_text(text, encoding="utf-8"))])
     return log_path, sum_path
 
 
@@ -426,3 +486,196 @@ def attach_observer(result: RunResult, gain: float | None = None) -> RunResult:
         "gain_1_s": gain,
     }
     return RunResult(log, summary, result.setup)
+
+
+# --------------------------------------------------------------------------- reading a record
+#: Largest ``summary.json`` read back [bytes] (a real one is some 50 kB).
+MAX_SUMMARY_BYTES = 64 << 20
+#: Provenance fields a rerun or a plot needs, and their JSON types (None: null).
+_PROV_REQUIRED: dict[str, tuple[Any, ...]] = {
+    "engine": (str,), "seed": (int,), "scenario": (dict,), "plant_params": (dict,),
+    "controller_params": (dict,)}
+_PROV_OPTIONAL: dict[str, tuple[Any, ...]] = {
+    "controller": (str, None), "allocator": (str, None), "overrides": (dict, None),
+    "params_file": (str, None)}
+#: Largest seed read back from a record (numpy's seeds are whole numbers >= 0).
+MAX_SEED = 2**64 - 1
+#: Most phases a summary may list (a plot draws one boundary per phase).
+MAX_PHASES = 10_000
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _finite_float(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        raise ValueError(f"number {text[:40]} is out of range")
+    return v
+
+
+def read_summary(path: str | Path) -> Any:
+    """The JSON document of a ``summary.json`` (any JSON value: :func:`check_summary` next).
+
+    NaN, Infinity and numbers beyond the float range are refused (comshift never writes them).
+
+    Raises:
+        ComshiftInputError: a missing, unreadable or too large file, not UTF-8, not JSON.
+    """
+    p = Path(path)
+    try:
+        if p.stat().st_size > MAX_SUMMARY_BYTES:
+            raise ComshiftInputError(f"{p}: larger than the limit of {MAX_SUMMARY_BYTES} bytes")
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ComshiftInputError(f"{p}: cannot read ({exc.strerror})") from None
+    try:
+        return json.loads(raw.decode("utf-8"), parse_constant=_reject_constant,
+                          parse_float=_finite_float)
+    except UnicodeDecodeError as exc:
+        raise ComshiftInputError(f"{p}: not a UTF-8 text file ({exc.reason} at byte "
+                                 f"{exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise ComshiftInputError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno})"
+                                 ) from None
+    except RecursionError:
+        raise ComshiftInputError(f"{p}: not valid JSON (nested too deep)") from None
+    except ValueError as exc:  # NaN, 1e999, an integer of more than 4300 digits
+        text = " ".join(str(exc).split())[:120]
+        raise ComshiftInputError(f"{p}: not a comshift summary ({text})") from None
+
+
+def _type_rule(source: str, name: str, value: Any, types: tuple[Any, ...]) -> None:
+    """One line naming ``name`` unless ``value`` has one of the JSON ``types``."""
+    from comshift.params.load import short_repr
+
+    ok = any(value is None if t is None else
+             (isinstance(value, t) and not isinstance(value, bool)) for t in types)
+    if ok:
+        return
+    want = " or ".join("null" if t is None else {dict: "an object", list: "a list", str: "text",
+                                                   int: "a whole number", float: "a number"
+                                                   }.get(t, t.__name__) for t in types)
+    raise ComshiftInputError(f"{source}: {name} = {short_repr(value)} must be {want}")
+
+
+def check_summary(summary: Any, source: str) -> dict[str, Any]:
+    """Check the fields of a ``summary.json`` that ``comshift plot`` and ``rerun`` read.
+
+    Returns:
+        ``summary`` (a dict).
+
+    Raises:
+        ComshiftInputError: one line naming the file, the field and the rule.
+    """
+    if not isinstance(summary, dict):
+        raise ComshiftInputError(f"{source}: must hold a JSON object (a run summary), got "
+                                 f"{type(summary).__name__}")
+    for name, types in (("scenario", (str, None)), ("engine", (str, None)),
+                        ("outcome", (str, None)), ("outcome_time_s", (int, float, None)),
+                        ("phases", (list, None)), ("provenance", (dict, None))):
+        _type_rule(source, name, summary.get(name), types)
+    phases = summary.get("phases") or []
+    if len(phases) > MAX_PHASES:
+        raise ComshiftInputError(f"{source}: phases: {len(phases)} phases, more than the limit "
+                                 f"of {MAX_PHASES}")
+    for i, ph in enumerate(phases):
+        _type_rule(source, f"phases.{i}", ph, (dict,))
+        _type_rule(source, f"phases.{i}.name", ph.get("name"), (str,))
+        for k in ("t_start_s", "t_end_s"):
+            _type_rule(source, f"phases.{i}.{k}", ph.get(k), (int, float))
+        if not ph["t_start_s"] <= ph["t_end_s"]:
+            raise ComshiftInputError(f"{source}: phases.{i}: t_start_s = {ph['t_start_s']} must "
+                                     f"not be after t_end_s = {ph['t_end_s']}")
+    return summary
+
+
+def check_provenance(prov: Any, source: str) -> dict[str, Any]:
+    """Check the types of a summary's ``provenance`` before a setup is built from it.
+
+    Raises:
+        ComshiftInputError: one line naming ``provenance.<field>`` and the rule.
+    """
+    from comshift.sim.engines import ENGINES
+
+    if not isinstance(prov, dict):
+        raise ComshiftInputError(f"{source}: no provenance (written by comshift before 0.2?)")
+    for name, types in _PROV_REQUIRED.items():
+        if name not in prov:
+            raise ComshiftInputError(f"{source}: provenance.{name} is missing (not a complete "
+                                     "record)")
+        _type_rule(source, f"provenance.{name}", prov[name], types)
+    for name, types in _PROV_OPTIONAL.items():
+        _type_rule(source, f"provenance.{name}", prov.get(name), types)
+    if prov["engine"] not in ENGINES:
+        raise ComshiftInputError(f"{source}: provenance.engine = {prov['engine'][:40]!r}: "
+                                 f"choose one of {', '.join(ENGINES)}")
+    if not 0 <= prov["seed"] <= MAX_SEED:
+        from comshift.params.load import short_repr
+
+        raise ComshiftInputError(f"{source}: provenance.seed = {short_repr(prov['seed'])} must "
+                                 "be in 0..2^64-1")
+    return prov
+
+
+def recorded_plugins(prov: Any) -> dict[str, str]:
+    """The plug-ins a provenance record names: ``{"controller": "pkg.mod:Class", ...}``.
+
+    Only ``module:Class`` (or ``file.py:Class``) texts are plug-ins; the compiled law's
+    description and ``pinv``/``bounded`` are not.
+    """
+    if not isinstance(prov, dict):
+        return {}
+    out = {}
+    for kind in ("controller", "allocator"):
+        v = prov.get(kind)
+        if isinstance(v, str) and ":" in v:
+            out[kind] = v
+    return out
+
+
+def setup_of_record(prov: Any, source: str, *, controller: Any = None,
+                    allocator: Any = None, runnable: bool = True) -> RunSetup:
+    """The setup a summary's provenance records, **without importing the plug-ins it names**.
+
+    A run folder is data: code it names (a controller or allocator ``module:Class``, a file
+    path) is never imported from it. The plug-ins of the new setup are ``controller`` and
+    ``allocator`` as the caller gives them (from the command line) or none.
+
+    Args:
+        prov: ``summary["provenance"]``.
+        source: the summary file, for messages.
+        controller: a plug-in controller (``module:Class``) given by the user, or None.
+        allocator: a plug-in allocator given by the user, or None.
+        runnable: also check what a run checks first (plate limits, run size, hover).
+
+    Raises:
+        ComshiftInputError: a record of the wrong types or no longer valid (one line).
+    """
+    import dataclasses
+
+    from comshift.control.controller import load_plugin
+    from comshift.sim import setup as st
+
+    prov = check_provenance(prov, source)
+    data = {**prov, "controller": "", "allocator": ""}  # never imported from the record
+    try:
+        setup = st.setup_from_provenance(data)
+    except ComshiftInputError as exc:
+        raise ComshiftInputError(f"{source}: {exc}") from None
+    if runnable:
+        try:
+            st._check_plate(setup.scenario, setup.controller_params)
+            st._check_plate_time(setup.scenario, setup.controller_params)
+            st.check_run_size(setup.scenario, setup.plant_params, setup.controller_params)
+            st.check_feasible(setup.scenario, setup.plant_params)
+        except ComshiftInputError as exc:
+            raise ComshiftInputError(f"{source}: provenance: {exc}") from None
+    if controller is not None and allocator is not None:
+        raise ComshiftInputError("--controller and --allocator: give one (a plug-in controller "
+                                 "does its own allocation)")
+    c_factory, c_name = load_plugin(controller, "--controller")
+    a_factory, a_name = load_plugin(allocator, "--allocator")
+    return dataclasses.replace(setup, controller=c_factory, controller_name=c_name,
+                               allocator=a_factory, allocator_name=a_name)

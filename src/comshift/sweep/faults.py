@@ -236,6 +236,20 @@ def run_cell(study: FaultStudy, cell: Cell, t_ref: np.ndarray,
             **{f"supervisor_{k}": v for k, v in sup.items()}}
 
 
+def _init_worker(parent_pid: int) -> None:
+    """Pool initializer: the worker ends with its parent, even a SIGKILLed one (as a sweep's).
+
+    :func:`comshift.sim.pool.exit_with_parent`: ``PR_SET_PDEATHSIG`` on Linux, a watch thread
+    elsewhere; SIGTERM ends it at once.
+    """
+    import signal
+
+    from comshift.sim.pool import exit_with_parent
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    exit_with_parent(parent_pid)
+
+
 def run_matrix(study: FaultStudy, *, workers: int | None = None,
                progress: bool = False) -> Iterator[dict[str, Any]]:
     """The baseline row, then one row per cell as they finish (a process pool of ``workers``).
@@ -262,7 +276,8 @@ def run_matrix(study: FaultStudy, *, workers: int | None = None,
                 if bar is not None:
                     bar.update(1)
             return
-        with ProcessPoolExecutor(n_workers) as pool:
+        with ProcessPoolExecutor(n_workers, initializer=_init_worker,
+                                 initargs=(os.getpid(),)) as pool:
             futs = [pool.submit(run_cell, study, c, t_ref, f_ref) for c in todo]
             for fut in as_completed(futs):
                 yield fut.result()

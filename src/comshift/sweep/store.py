@@ -167,14 +167,22 @@ class SweepDir:
             self.repair()
             self._fh = self.rows_path.open("a", encoding="utf-8")
         clean = {k: _jsonable(v) for k, v in row.items()}
-        self._fh.write(json.dumps(clean, allow_nan=False) + "\n")
-        self._fh.flush()
+        try:
+            self._fh.write(json.dumps(clean, allow_nan=False) + "\n")
+            self._fh.flush()
+        except OSError as exc:  # a full disk: the row may be torn (resume cuts it off)
+            raise OSError(exc.errno, f"cannot append a row: {exc.strerror or exc}; the rows "
+                          f"before it are kept (free space, then comshift sweep --resume "
+                          f"{self.path})", str(self.rows_path)) from None
 
     def close(self) -> None:
-        """Close ``rows.jsonl``."""
+        """Close ``rows.jsonl`` (a failing close, on a full disk, is not raised again)."""
         if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+            fh, self._fh = self._fh, None
+            try:
+                fh.close()
+            except OSError:  # the buffered rest could not be written: append raised already
+                pass
 
     def write_tables(self, table: pd.DataFrame, cells: pd.DataFrame) -> list[Path]:
         """Write ``table.parquet``, ``table.csv`` and ``cells.csv``; returns their paths."""
@@ -229,6 +237,11 @@ def _row_of_line(raw: bytes, where: str) -> dict[str, Any]:
     return row
 
 
+#: Optional fields of ``sweep.json`` and the JSON types they must have (None: null).
+_OPTIONAL: dict[str, tuple[Any, ...]] = {
+    "controller": (str, None), "allocator": (str, None), "title": (str,), "command": (str,),
+    "scenario_hash": (str,), "plot": (dict,)}
+
 #: Fields of ``sweep.json`` and the JSON types they must have.
 _FIELDS: dict[str, tuple[type, ...]] = {
     "scenario": (str,), "engine": (str,), "params_file": (str, type(None)), "seeds": (int,),
@@ -252,6 +265,13 @@ def check_definition(data: Any, source: str) -> None:
         v = data[name]
         if isinstance(v, bool) or not isinstance(v, types):
             want = " or ".join("null" if t is type(None) else t.__name__ for t in types)
+            raise ComshiftInputError(f"{source}: {name} = {short_repr(v)} must be {want}")
+    for name, types in _OPTIONAL.items():
+        v = data.get(name)
+        if name not in data or (v is None and None in types):
+            continue
+        if isinstance(v, bool) or not isinstance(v, tuple(t for t in types if t is not None)):
+            want = " or ".join("null" if t is None else t.__name__ for t in types)
             raise ComshiftInputError(f"{source}: {name} = {short_repr(v)} must be {want}")
     if data["engine"] not in ENGINES:
         raise ComshiftInputError(f"{source}: engine = {short_repr(data['engine'])}: choose one "
