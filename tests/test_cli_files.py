@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 
@@ -449,3 +450,96 @@ def test_faults_workers_die_with_their_sigkilled_parent(tmp_path):
     for p in alive:  # leave nothing behind, then fail
         os.kill(p, signal.SIGKILL)
     assert not alive, f"workers {alive} outlived their parent"
+
+
+# --- sitl --out and --plate-link -------------------------------------------------------------
+class _FakeVehicle:
+    """Stands in for the SITL vehicle (no DDS): records what it saw of the plate link."""
+
+    seen: ClassVar[dict[str, object]] = {}
+
+    def __init__(self, setup, cfg, bus, plate):
+        self.plate = plate
+
+    def run(self, duration):
+        link = Path(_FakeVehicle.seen["link"]) if "link" in _FakeVehicle.seen else None
+        if link is not None:
+            _FakeVehicle.seen["during"] = (link.is_symlink(), os.readlink(link)
+                                           if link.is_symlink() else None)
+            _FakeVehicle.seen["emulator"] = str(self.plate[0].path)
+        if _FakeVehicle.seen.get("fail"):
+            raise RuntimeError("the vehicle failed")
+
+    def write_truth(self, out):
+        (Path(out) / "truth.parquet").write_text("truth")
+
+
+@pytest.fixture()
+def fake_sitl(monkeypatch):
+    pytest.importorskip("mujoco")
+    monkeypatch.setattr("comshift.cli.flight._dds", lambda kind, cfg, command: object())
+    monkeypatch.setattr("comshift.flight.sitl.SitlVehicle", _FakeVehicle)
+    _FakeVehicle.seen = {}
+    return _FakeVehicle.seen
+
+
+def test_sitl_plate_link_never_replaces_what_is_there(tmp_path, capsys, fake_sitl):
+    target = tmp_path / "mine"
+    target.write_text("keep me")
+    link = tmp_path / "ttyPLATE"
+    link.symlink_to(target)
+    assert main(["sitl", "hover", "--plate-link", str(link), "--duration", "1"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"--plate-link {link}: exists already (a link to" in line
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "gone")
+    assert main(["sitl", "hover", "--plate-link", str(dangling), "--duration", "1"]) == 2
+    assert "exists already" in _one_line(capsys.readouterr().err)
+    assert dangling.is_symlink()
+    for what in ("file", "folder"):
+        p = tmp_path / what
+        p.write_text("x") if what == "file" else p.mkdir()
+        assert main(["sitl", "hover", "--plate-link", str(p), "--duration", "1"]) == 2
+        assert f"exists already (a {what})" in _one_line(capsys.readouterr().err)
+        assert p.exists()
+    assert target.read_text() == "keep me"
+    assert "during" not in fake_sitl  # refused before the vehicle ran
+    assert main(["sitl", "hover", "--plate-link", str(tmp_path / "no" / "tty"),
+                 "--duration", "1"]) == 2
+    assert "does not exist" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_sitl_removes_only_the_link_it_made(tmp_path, capsys, fake_sitl, fail):
+    link = tmp_path / "ttyPLATE"
+    fake_sitl.update(link=str(link), fail=fail)
+    if fail:
+        with pytest.raises(RuntimeError):
+            main(["sitl", "hover", "--plate-link", str(link), "--duration", "1"])
+    else:
+        assert main(["sitl", "hover", "--plate-link", str(link), "--duration", "1"]) == 0
+    assert fake_sitl["during"] == (True, fake_sitl["emulator"])
+    assert not os.path.lexists(link)  # its own link, gone again
+
+
+def test_sitl_out_needs_force_and_is_locked(tmp_path, capsys, fake_sitl):
+    out = tmp_path / "truth"
+    assert main(["sitl", "hover", "--out", str(out), "--duration", "1"]) == 0
+    assert (out / "truth.parquet").read_text() == "truth"
+    (out / "truth.parquet").write_text("first")
+    capsys.readouterr()
+    assert main(["sitl", "hover", "--out", str(out), "--duration", "1"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "holds results already (truth.parquet)" in line and "--force" in line
+    assert (out / "truth.parquet").read_text() == "first"
+    h = _holder(out)
+    try:
+        assert main(["sitl", "hover", "--out", str(out), "--duration", "1", "--force"]) == 2
+        assert "in use by another comshift process" in _one_line(capsys.readouterr().err)
+    finally:
+        h.kill()
+        h.wait(30)
+    assert (out / "truth.parquet").read_text() == "first"
+    assert main(["sitl", "hover", "--out", str(out), "--duration", "1", "--force"]) == 0
+    assert (out / "truth.parquet").read_text() == "truth"

@@ -7,7 +7,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from comshift.cli._common import add_force_arg, add_params_arg, check_out_dir, safe_name
+from comshift.cli._common import (
+    add_force_arg,
+    add_params_arg,
+    check_out_dir,
+    claim_out_dir,
+    safe_name,
+)
 from comshift.errors import ComshiftInputError
 
 FLY_HELP = """\
@@ -56,8 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--seed", type=int, metavar="N", help="sensor noise seed")
     s.add_argument("--plate-link", dest="plate_link", metavar="PATH",
                    help="emulate the plate's Dynamixel servo on a pseudo-terminal linked at PATH "
-                   "(give the same PATH as plate.port in the node's flight configuration)")
+                   "(give the same PATH as plate.port in the node's flight configuration); "
+                   "PATH must not exist (nothing there is ever replaced, even with --force) and "
+                   "the link is removed when sitl ends")
     s.add_argument("--out", metavar="DIR", help="folder for the vehicle's truth (truth.parquet)")
+    add_force_arg(s, "the truth in the --out folder")
     s.set_defaults(func=_sitl)
 
 
@@ -127,7 +136,13 @@ def _fly(args: argparse.Namespace) -> int:
     return 0 if s["outcome"] == "complete" else 1
 
 
+#: The files ``comshift sitl --out`` writes.
+SITL_RESULTS = ("truth.parquet", "latency.json")
+
+
 def _sitl(args: argparse.Namespace) -> int:
+    import contextlib
+
     from comshift.flight.config import load_flight_config
     from comshift.flight.sitl import SitlVehicle, sitl_setup
     from comshift.scenarios import load_scenario
@@ -137,36 +152,89 @@ def _sitl(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
     if not 0.0 < duration <= 24 * 3600:
         raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
-    if args.out:
-        check_out_dir(args.out)
-    bus = _dds("DdsBus", cfg, "sitl")
-    plate = None
-    if args.plate_link:
-        import os
-
-        from comshift.flight.dxl_emulator import DxlEmulator
-        from comshift.flight.plate import PlateServoConfig
-
-        servo = PlateServoConfig.from_mapping({**(cfg.plate or {}), "port": args.plate_link})
-        # a fast emulated servo (40,000 ticks/s): the servo configuration's speed sets the pace
-        emulator = DxlEmulator(present_ticks=servo.ticks_of(setup.scenario.initial.plate_l_m),
-                               speed_ticks_s=40000.0, velocity_limit=4000)
-        emulator.start()
-        link = Path(args.plate_link)
-        if link.is_symlink():
-            link.unlink()
-        os.symlink(emulator.path, link)
-        plate = (emulator, servo)
-    vehicle = SitlVehicle(setup, cfg, bus, plate)
-    print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
-          f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
-    try:
-        vehicle.run(duration)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if plate is not None:
-            plate[0].stop()
-    if args.out:
-        vehicle.write_truth(Path(args.out))
+    out = Path(args.out) if args.out else None
+    if out is not None:  # before anything starts, not after the flight
+        check_out_dir(out, results=SITL_RESULTS, force=args.force)
+    link = _check_plate_link(args.plate_link) if args.plate_link else None
+    with contextlib.ExitStack() as held:
+        if out is not None:  # one command at a time in the folder, until this one ends
+            held.enter_context(claim_out_dir(out, results=SITL_RESULTS, force=args.force))
+        bus = _dds("DdsBus", cfg, "sitl")
+        with contextlib.ExitStack() as plate_held:  # the emulator and its link end with the run
+            plate = None if link is None else _plate_emulator(cfg, setup, link, plate_held)
+            vehicle = SitlVehicle(setup, cfg, bus, plate)
+            print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
+                  f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
+            try:
+                vehicle.run(duration)
+            except KeyboardInterrupt:
+                pass
+        if out is not None:
+            vehicle.write_truth(out)
     return 0
+
+
+def _check_plate_link(path: str) -> Path:
+    """The ``--plate-link`` path, checked before anything starts: nothing may be there.
+
+    sitl never deletes or replaces what it did not make (a link, a file, a device of someone
+    else's), not even with ``--force``: it refuses.
+
+    Raises:
+        ComshiftInputError: something exists at ``path``, or its folder does not.
+    """
+    import os
+
+    p = Path(path)
+    if os.path.lexists(p):
+        if p.is_symlink():
+            what = f"a link to {os.readlink(p)!r}"
+        elif p.is_dir():
+            what = "a folder"
+        elif p.is_file():
+            what = "a file"
+        else:
+            what = "a special file"
+        raise ComshiftInputError(f"--plate-link {p}: exists already ({what}); sitl never "
+                                 "replaces what it did not make: remove it yourself or give "
+                                 "another PATH")
+    if not p.parent.is_dir():
+        raise ComshiftInputError(f"--plate-link {p}: folder {p.parent} does not exist")
+    return p
+
+
+def _plate_emulator(cfg: Any, setup: Any, link: Path, held: Any) -> tuple[Any, Any]:
+    """Start the emulated plate servo, link it at ``link``; ``held`` undoes both at the end."""
+    import os
+
+    from comshift.flight.dxl_emulator import DxlEmulator
+    from comshift.flight.plate import PlateServoConfig
+
+    servo = PlateServoConfig.from_mapping({**(cfg.plate or {}), "port": str(link)})
+    # a fast emulated servo (40,000 ticks/s): the servo configuration's speed sets the pace
+    emulator = DxlEmulator(present_ticks=servo.ticks_of(setup.scenario.initial.plate_l_m),
+                           speed_ticks_s=40000.0, velocity_limit=4000)
+    emulator.start()
+    held.callback(emulator.stop)
+    target = str(emulator.path)
+    try:
+        os.symlink(target, link)  # never over anything: fails if something appeared meanwhile
+    except FileExistsError:
+        raise ComshiftInputError(f"--plate-link {link}: something was put there meanwhile; "
+                                 "sitl never replaces it") from None
+    except OSError as exc:
+        raise ComshiftInputError(f"--plate-link {link}: cannot make the link "
+                                 f"({exc.strerror or exc})") from None
+    held.callback(_remove_plate_link, link, target)
+    return emulator, servo
+
+
+def _remove_plate_link(link: Path, target: str) -> None:
+    """Remove the link sitl made, only if it is still that link (pointing at ``target``)."""
+    import os
+
+    try:
+        if link.is_symlink() and os.readlink(link) == target:
+            link.unlink()
+    except OSError:
+        pass
