@@ -258,26 +258,32 @@ class SitlVehicle:
 
 
     def write_truth(self, out_dir: Any) -> None:
-        """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``."""
+        """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``.
+
+        And ``latency.json`` (odometry-to-command latency) beside it: both as one (a full disk
+        replaces neither); without latency samples, a stale ``latency.json`` is removed.
+        """
+        import json
         from pathlib import Path
 
         import pandas as pd
 
-        from comshift.sim.summary import atomic_write
+        from comshift.sim.summary import atomic_write_all
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
                                                 "f_n_N", "plate_l_m", "node_flies"])
-        atomic_write(out / "truth.parquet", lambda p: df.to_parquet(p, index=False))
         lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
-        if lat.size:
-            import json
-
-            text = json.dumps({"odometry_to_command_latency_us": {
-                "samples": int(lat.size), "median": float(np.median(lat)),
-                "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}}, indent=2)
-            atomic_write(out / "latency.json", lambda p: Path(p).write_text(text + "\n"))
+        text = json.dumps({"odometry_to_command_latency_us": {
+            "samples": int(lat.size), "median": float(np.median(lat)),
+            "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}}, indent=2) \
+            if lat.size else None
+        atomic_write_all([(out / "truth.parquet", lambda p: df.to_parquet(p, index=False)),
+                          *([(out / "latency.json", lambda p: Path(p).write_text(text + "\n"))]
+                            if text is not None else [])])
+        if text is None:
+            (out / "latency.json").unlink(missing_ok=True)
 
 
 def sitl_setup(scenario: Any, params_file: str | None = None, seed: int | None = None,
