@@ -85,6 +85,10 @@ PAPER_ROWS: tuple[HfRow, ...] = (
 )
 
 
+#: Largest push force of a row [N]: ten times a 1000 kg vehicle's weight.
+MAX_PUSH_N = 1e5
+
+
 def _number(raw: Any, column: str, where: str) -> float:
     """``raw`` as a finite float, or a one-line error naming the column."""
     try:
@@ -99,8 +103,9 @@ def _number(raw: Any, column: str, where: str) -> float:
 def _integer(raw: Any, column: str, where: str) -> int:
     """``raw`` as an int (1, 1.0 and '1' are accepted), or a one-line error."""
     value = _number(raw, column, where)
-    if value != int(value):
-        raise ComshiftInputError(f"{where}: {column} = {raw!r} must be a whole number")
+    if value != int(value) or not 0 <= value <= 1000:
+        raise ComshiftInputError(f"{where}: {column} = {raw!r} must be a whole number in "
+                                 "0..1000")
     return int(value)
 
 
@@ -124,15 +129,25 @@ def row_from_mapping(data: Any, where: str) -> HfRow:
     f_p = _number(data["f_p_N"], "f_p_N", where)
     dof = _integer(data["dof"], "dof", where)
     n_tilt = _integer(data["n_tilt"], "n_tilt", where)
-    if mass <= 0.0:
-        raise ComshiftInputError(f"{where}: mass_kg = {mass} must be positive")
-    if f_p <= 0.0:
-        raise ComshiftInputError(f"{where}: f_p_N = {f_p} must be positive")
+    from comshift.params.schema import MASS_KG
+
+    if not 0.0 < mass <= MASS_KG[1]:
+        raise ComshiftInputError(f"{where}: mass_kg = {mass} must be positive and at most "
+                                 f"{MASS_KG[1]:g} (a multirotor)")
+    if not 0.0 < f_p <= MAX_PUSH_N:
+        raise ComshiftInputError(f"{where}: f_p_N = {f_p} must be positive and at most "
+                                 f"{MAX_PUSH_N:g} N (a multirotor's push)")
     if n_tilt < 1:
         raise ComshiftInputError(f"{where}: n_tilt = {n_tilt} must be at least 1")
     if dof < 1:
         raise ComshiftInputError(f"{where}: dof = {dof} must be at least 1")
-    return HfRow(str(data["system"]).strip(), mass, dof, n_tilt, f_p)
+    from comshift.params.schema import check_label
+
+    try:
+        system = check_label("system", str(data["system"]).strip()[:200])
+    except ValueError as exc:
+        raise ComshiftInputError(f"{where}: {exc}") from None
+    return HfRow(system, mass, dof, n_tilt, f_p)
 
 
 def _records_csv(path: Path) -> list[Any]:
@@ -142,9 +157,15 @@ def _records_csv(path: Path) -> list[Any]:
         header = [h.strip() for h in (reader.fieldnames or [])]
         missing = [c for c in COLUMNS if c not in header]
         if missing:
-            raise ComshiftInputError(
-                f"{path}: missing column '{missing[0]}' (header: {', '.join(header) or 'empty'})"
-            )
+            from comshift.params.load import _NAME_LIKE
+            from comshift.text import printable
+
+            if header and all(_NAME_LIKE.fullmatch(h) for h in header):
+                seen = f"header: {printable(', '.join(header))}"
+            else:  # not a header of names: the file's text is not echoed
+                seen = (f"the first line is not a header of column names ({len(header)} "
+                        "fields; the file's content is not shown)" if header else "header: empty")
+            raise ComshiftInputError(f"{path}: missing column '{missing[0]}' ({seen})")
         return [{(k or "").strip(): v for k, v in rec.items()} for rec in reader]
     except csv.Error as exc:
         raise ComshiftInputError(f"{path}: not a valid CSV file ({exc})") from None

@@ -223,20 +223,46 @@ def push_scenario(params: PlatformParams, case: StabilityCase, duration_s: float
     )
 
 
+#: Largest latency the analysis adds [s]: its linearised state holds every sensor sample in
+#: flight (0.1 s at the bundled rates is about 200 samples, 600 coordinates, and a Jacobian of
+#: 1200 period maps per push force: hours), and 0.1 s is 25 control periods at 250 Hz.
+MAX_ADDED_LATENCY_S = 0.1
+#: Most sensor samples in flight (latency x rate, summed over the channels) of a case.
+MAX_SAMPLES_IN_FLIGHT = 1000
+
+
+def _real(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def check_case(params: PlatformParams, case: StabilityCase) -> None:
     """Refuse a case the analysis cannot linearise (one line naming the field and the rule).
 
     Raises:
-        ComshiftInputError: a non-positive or non-finite force, a negative friction or latency,
-            a plate outside [0, the controller's limit], an unknown projection or sensor suite.
+        ComshiftInputError: a non-positive or non-finite force, a negative friction, a latency
+            outside [0, :data:`MAX_ADDED_LATENCY_S`] or one whose samples in flight pass
+            :data:`MAX_SAMPLES_IN_FLIGHT`, a plate outside [0, the controller's limit], an
+            unknown projection or sensor suite.
     """
+    if not isinstance(params, PlatformParams):
+        raise ComshiftInputError(f"stability params: must be PlatformParams "
+                                 f"(comshift.load_params), not a {type(params).__name__}")
+    if not isinstance(case, StabilityCase):
+        raise ComshiftInputError(f"stability case: must be a StabilityCase, not a "
+                                 f"{type(case).__name__}")
     checks = [
-        ("push force", case.push_N, math.isfinite(case.push_N) and case.push_N > 0, "> 0 N"),
+        ("push force", case.push_N, _real(case.push_N) and 0 < case.push_N <= 1e5,
+         "in (0, 1e5] N"),
         ("friction", case.friction, case.friction is None
-         or (math.isfinite(case.friction) and case.friction >= 0), ">= 0"),
-        ("latency", case.latency_s, math.isfinite(case.latency_s) and case.latency_s >= 0,
-         ">= 0 s"),
-        ("plate", case.plate_l_m, 0.0 <= case.plate_l_m <= law.plate_limit_m(params),
+         or (_real(case.friction) and 0 <= case.friction <= 10), "in [0, 10]"),
+        ("latency", case.latency_s, _real(case.latency_s)
+         and 0 <= case.latency_s <= MAX_ADDED_LATENCY_S,
+         f"in [0, {MAX_ADDED_LATENCY_S:g}] s (the linearised state holds every sensor sample "
+         "in flight)"),
+        ("v_eps", case.v_eps_m_s, _real(case.v_eps_m_s) and 0 < case.v_eps_m_s <= 10,
+         "in (0, 10] m/s"),
+        ("plate", case.plate_l_m, _real(case.plate_l_m)
+         and 0.0 <= case.plate_l_m <= law.plate_limit_m(params),
          f"in [0, {law.plate_limit_m(params):.4g}] m"),
         ("projection", case.projection, case.projection in law.FORCE_PROJECTIONS,
          " or ".join(law.FORCE_PROJECTIONS)),
@@ -246,6 +272,16 @@ def check_case(params: PlatformParams, case: StabilityCase) -> None:
     for name, value, ok, rule in checks:
         if not ok:
             raise ComshiftInputError(f"stability {name} = {value}: must be {rule}")
+    if not isinstance(case.overrides, dict):
+        raise ComshiftInputError("stability overrides: must be a mapping of parameter keys")
+    p = case_params(params, case)
+    chans = ("mocap", "gyro", "rotor_speed", "tilt_encoder", "plate_encoder")
+    flight = sum(getattr(p.sensors, ch).latency_s * getattr(p.sensors, ch).rate_hz
+                 for ch in chans)
+    if flight > MAX_SAMPLES_IN_FLIGHT:
+        raise ComshiftInputError(
+            f"stability: the sensors' latency x rate is {flight:.4g} samples in flight, more than "
+            f"{MAX_SAMPLES_IN_FLIGHT} (the linearised state holds each; lower a latency)")
 
 
 def pack_push(params: PlatformParams, case: StabilityCase, duration_s: float = 7000.0) -> LoopState:

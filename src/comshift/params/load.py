@@ -14,7 +14,7 @@ import math
 import re
 import reprlib
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
@@ -25,6 +25,7 @@ from pydantic import BaseModel, ValidationError
 from comshift.errors import ComshiftInputError, ComshiftWarning
 from comshift.params.layout import layout_inertia
 from comshift.params.schema import PlatformParams
+from comshift.text import printable
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -346,17 +347,61 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key, value
 
 
+#: pydantic error types of a number outside its bounds (the field's reason is added).
+_BOUND_ERRORS = frozenset({"greater_than", "greater_than_equal", "less_than", "less_than_equal",
+                           "finite_number"})
+
+
+def bounds_reason(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
+    """The ``bounds`` text (why the bounds are what they are) of the field at ``loc``.
+
+    A field without one gives its description (what it is); an unknown location "".
+
+    ``loc`` is a pydantic error location; nested models are followed, list and tuple indices
+    skipped.
+    """
+    node: Any = model
+    extra: Any = None
+    info: Any = None
+    for part in loc:
+        if isinstance(part, int) or (isinstance(part, str) and part.isdigit()):
+            continue
+        if not (isinstance(node, type) and issubclass(node, BaseModel)):
+            return ""
+        info = node.model_fields.get(str(part))
+        if info is None:
+            return ""
+        extra = info.json_schema_extra
+        ann = info.annotation
+        node = ann
+        for arg in getattr(ann, "__args__", ()) or ():  # X | None, list[X]
+            if isinstance(arg, type) and issubclass(arg, BaseModel):
+                node = arg
+    if isinstance(extra, dict) and extra.get("bounds"):
+        return str(extra["bounds"])
+    return str(info.description or "") if info is not None else ""
+
+
 def format_validation_error(exc: ValidationError, source: str,
                             model: type[BaseModel] | None = None) -> str:
     """One line for a pydantic error: ``source: field = value: rule`` (and how many more).
 
-    With ``model``, an unknown key gets the closest known key as a hint.
+    With ``model``, an unknown key gets the closest known key as a hint and a number outside
+    its bounds the reason for them (the field's ``bounds``). Keys are echoed through
+    :func:`comshift.text.printable` (control characters escaped).
     """
     msgs = []
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"])
+        loc = printable(".".join(str(p) for p in err["loc"]))
         msg = err["msg"].removeprefix("Value error, ")
         kind = err["type"]
+        if kind in _BOUND_ERRORS:
+            ctx = err.get("ctx") or {}
+            ops = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+            rule = " and ".join(f"{ops[k]} {float(v):g}" for k, v in ctx.items() if k in ops)
+            msg = f"must be {rule}" if rule else "must be a finite number"
+            why = bounds_reason(model, tuple(err["loc"]))
+            msg = f"{msg} ({why})" if why else msg
         if kind == "extra_forbidden":
             hint = did_you_mean(loc, model_keys(model)) if model is not None else ""
             msgs.append(f"unknown key '{loc}'{hint}")
@@ -369,12 +414,65 @@ def format_validation_error(exc: ValidationError, source: str,
             msgs.append(msg)  # our validators name their fields in full
         else:
             msgs.append(f"{loc} = {short_repr(err.get('input'))}: {msg}")
-    more = f" (and {len(msgs) - 1} more: {'; '.join(msgs[1:])})" if len(msgs) > 1 else ""
+    listed = msgs[1:MAX_LISTED]
+    others = len(msgs) - 1 - len(listed)
+    tail = f"; and {others} others" if others else ""
+    more = f" (and {len(msgs) - 1} more: {'; '.join(listed)}{tail})" if len(msgs) > 1 else ""
     return f"{source}: {msgs[0]}{more}"
 
 
+#: What a file of each model is, for "not a ... file" (:func:`check_known_keys`).
+_KINDS = {"PlatformParams": "parameter file", "Scenario": "scenario file",
+          "FlightConfig": "flight configuration", "Study": "study file",
+          "FaultStudy": "fault study file"}
+#: A key that can be echoed as it is: a name (letters, digits, ``_ . -``).
+_NAME_LIKE = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,99}")
+
+
+def check_known_keys(model: type[BaseModel], data: Any, source: str,
+                     known: Sequence[str] = ()) -> None:
+    """Refuse a mapping none of whose top-level keys ``model`` knows, without echoing them.
+
+    Such a file is not a file of this kind (``--params /etc/shadow`` parses as a mapping of
+    its lines): the message names the file, how many keys it has and a few keys it should
+    have, never the file's own text. One unknown key that looks like a name is left to the
+    usual message (``unknown key 'x'; did you mean ...``).
+
+    Args:
+        model: the schema.
+        data: the parsed file.
+        source: the file (for the message).
+        known: keys accepted besides the model's fields (input-only keys).
+
+    Raises:
+        ComshiftInputError: ``source: not a parameter file: none of its N top-level keys ...``.
+    """
+    if not isinstance(data, Mapping) or not data:
+        return
+    fields = set(model.model_fields) | set(known) | {k.split(".", 1)[0] for k in known}
+    keys = list(data)
+    if any(isinstance(k, str) and k in fields for k in keys):
+        return
+    if len(keys) == 1 and isinstance(keys[0], str) and _NAME_LIKE.fullmatch(keys[0]):
+        return
+    kind = _KINDS.get(model.__name__, f"{model.__name__} file")
+    expected = ", ".join(list(model.model_fields)[:6])
+    raise ComshiftInputError(
+        f"{source}: not a {kind}: none of its {len(keys)} top-level keys is a key of one "
+        f"(expected keys such as {expected}; the file's content is not shown)")
+
+
+#: Unknown keys listed in one message (the others are counted).
+MAX_LISTED = 4
+
+
 def validate(model: type[M], data: Mapping[str, Any], source: str) -> M:
-    """Validate ``data`` into ``model``; raise a one-line :class:`ComshiftInputError`."""
+    """Validate ``data`` into ``model``; raise a one-line :class:`ComshiftInputError`.
+
+    A mapping none of whose keys is the model's is refused without echoing it
+    (:func:`check_known_keys`).
+    """
+    check_known_keys(model, data, source)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -501,6 +599,39 @@ def resolve_inertia(params: PlatformParams, source: str, own_values: bool = Fals
     return params
 
 
+def check_keyed(value: Any, what: str) -> dict[str, Any]:
+    """``value`` as a dict of text keys, or a one-line error (an API argument's type).
+
+    Args:
+        value: a mapping of dotted keys (``{"mass.total_kg": 3.3}``) or None (empty).
+        what: the argument, for the message (``load_params overrides``).
+
+    Raises:
+        ComshiftInputError: not a mapping, or a key that is not text.
+    """
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ComshiftInputError(f"{what}: must be a mapping of dotted keys to values "
+                                 f"({{'mass.total_kg': 3.3}}), not a {type(value).__name__}")
+    for key in value:
+        if not isinstance(key, str):
+            raise ComshiftInputError(f"{what}: key {printable(repr(key))} must be text "
+                                     f"(a dotted key), not a {type(key).__name__}")
+    return dict(value)
+
+
+def check_path_arg(value: Any, what: str) -> None:
+    """Refuse an argument that is neither None, text nor a path (one line).
+
+    Raises:
+        ComshiftInputError: ``what: must be a file path ..., not a <type>``.
+    """
+    if value is not None and not isinstance(value, str | Path):
+        raise ComshiftInputError(f"{what}: must be a file path (str or pathlib.Path) or None, "
+                                 f"not a {type(value).__name__}")
+
+
 def load_params(
     path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
     source: str | None = None,
@@ -524,6 +655,8 @@ def load_params(
     Raises:
         ComshiftInputError: one line naming the field, the value and the rule.
     """
+    check_path_arg(path, "load_params path")
+    overrides = check_keyed(overrides, "load_params overrides")
     data = default_params_dict()
     source_file = "default parameters"
     thrust: Any = None
@@ -531,7 +664,9 @@ def load_params(
     if path is not None:
         source_file = str(path)
         try:
-            user, thrust, _ = _take_thrust(read_yaml(path), False, source_file)
+            raw = read_yaml(path)
+            check_known_keys(PlatformParams, raw, source_file, (THRUST_KEY,))
+            user, thrust, _ = _take_thrust(raw, False, source_file)
             own_inertia = _names_inertia(user, False)
             data = deep_merge(data, user)
         except ComshiftInputError as exc:
@@ -539,7 +674,8 @@ def load_params(
             raise ComshiftInputError(msg) from None
     label = source
     if label is None:
-        label = f"{source_file} with overrides {', '.join(overrides)}" if overrides else source_file
+        label = (f"{source_file} with overrides {printable(', '.join(overrides), 400)}"
+                 if overrides else source_file)
     try:
         over, t_over, omega_over = _take_thrust(overrides or {}, True, "overrides")
         if t_over is not None or omega_over:
@@ -562,6 +698,10 @@ def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> Plat
     ``rotor.thrust_max_n`` is accepted as in :func:`load_params`; the inertia of an
     ``inertia.model`` auto or layout set follows the new masses and geometry.
     """
+    if not isinstance(params, PlatformParams):
+        raise ComshiftInputError(f"with_overrides: params must be PlatformParams "
+                                 f"(comshift.load_params), not a {type(params).__name__}")
+    overrides = check_keyed(overrides, "with_overrides overrides")
     data = params.model_dump(mode="json")
     over, thrust, _ = _take_thrust(overrides, True, "overrides")
     for key, value in over.items():

@@ -69,10 +69,10 @@ class FaultSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     kind: Literal[KINDS]  # type: ignore[valid-type]
-    at_s: Annotated[StrictFloat | None, Field(ge=0)] = None
+    at_s: Annotated[StrictFloat | None, Field(ge=0, le=1e12)] = None
     phase: str | None = None
-    after_s: Annotated[StrictFloat, Field(ge=0)] = 0.0
-    duration_s: Annotated[StrictFloat | None, Field(gt=0)] = None
+    after_s: Annotated[StrictFloat, Field(ge=0, le=1e12)] = 0.0
+    duration_s: Annotated[StrictFloat | None, Field(gt=0, le=1e12)] = None
     rotor: Annotated[StrictInt | None, Field(ge=1, le=8)] = None
     scale: Annotated[StrictFloat, Field(ge=0, le=1)] = 0.0
     extra_s: Annotated[StrictFloat | None, Field(gt=0, le=10)] = None
@@ -87,6 +87,16 @@ class FaultSpec(BaseModel):
 
     @model_validator(mode="after")
     def _keys_fit_the_kind(self) -> FaultSpec:
+        if self.phase is not None:
+            from comshift.params.schema import check_label
+
+            check_label("faults: phase", self.phase)
+        for name, v, top, why in (("bias_rad_s", self.bias_rad_s, 100.0, "a gyro's bias"),
+                                  ("f_W_N", self.f_W_N, 1e4, "a force on a multirotor")):
+            for i, x in enumerate(v or ()):
+                if not -top <= x <= top:
+                    raise ValueError(f"faults: {name}[{i}] = {x:g} must be in [{-top:g}, "
+                                     f"{top:g}] ({why})")
         if (self.at_s is None) == (self.phase is None):
             raise ValueError(f"fault '{self.kind}': give exactly one of at_s (time from the "
                              "start) or phase (with after_s)")

@@ -13,13 +13,73 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
+from comshift.params.schema import (
+    CONTROL_RATE_HZ,
+    CONTROL_RATE_WHY,
+    DAMPING_NS_M,
+    DAMPING_WHY,
+    FRICTION,
+    FRICTION_WHY,
+    LENGTH_M,
+    PLATE_SPEED_M_S,
+    STIFFNESS_N_M,
+    STIFFNESS_WHY,
+    check_label,
+)
 from comshift.scenarios.faults import FaultSpec
 
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
 #: Most phases of one scenario (each phase's statistics pass over the whole log).
 MAX_PHASES = 1000
+#: Positions of the wall, the vehicle and its set points [m]: a 10 km flight area around W's
+#: origin (the numbers stay far from where products of them overflow).
+POSITION_M = 1e4
+#: Initial speed [m/s]: a multirotor's, at most 100 m/s.
+SPEED_M_S = 100.0
+#: Longest phase [s]: the phases' sum stays finite; the log-row limit
+#: (:data:`comshift.sim.setup.MAX_LOG_ROWS` control steps) is what bounds a run.
+PHASE_S = 1e12
+#: Push depths [m]: at most 10 m into or out of the wall.
+DP_M = 10.0
+#: Physics rate [Hz]: at least the slowest control rate; the limit of physics steps per
+#: control step (:data:`comshift.sim.setup.MAX_SUBSTEPS`) bounds it from above.
+PHYSICS_RATE_HZ = (CONTROL_RATE_HZ[0], 1e9)
+#: Characters of a name or title.
+MAX_NAME = 200
+
+
+def _check_range(field: str, v: tuple[float, ...] | None, top: float, why: str) -> None:
+    """Each component of ``v`` within [-top, top]."""
+    for i, x in enumerate(v or ()):
+        if not -top <= x <= top:
+            raise ValueError(f"{field}[{i}] = {x:g} must be in [{-top:g}, {top:g}] ({why})")
+
+
+_WHERE = "within a 10 km flight area"
+_ANGLE = "an angle in degrees, one turn"
+_SLIP = "a slip speed, at most 10 m/s"
+_DP = "a push depth, at most 10 m into or out of the wall"
+_PITCH = "a pitch a multirotor holds, at most 60 deg"
+_SCREW = "a lead screw's speed, at most 10 m/s"
+_PLATE = "a plate position on the airframe, at most 10 m"
+_PHASE = "a phase's length, at most 1e12 s (the log-row limit bounds a run)"
+_PHYSICS = ("a physics rate of at least the slowest control rate, 10 Hz (one physics step per "
+            "control step or more)")
+
+
+def B(why: str, **constraints: Any) -> Any:
+    """A bounded field; ``why`` says why (a value outside is refused with it)."""
+    return Field(json_schema_extra={"bounds": why}, **constraints)
 
 
 class _Frozen(BaseModel):
@@ -30,13 +90,14 @@ class WallSpec(_Frozen):
     """The wall: a vertical plane through (x_m, y_m, 0) facing the vehicle at yaw_deg = 0."""
 
     enabled: bool = True
-    x_m: StrictFloat = 1.0
-    y_m: StrictFloat = 0.0
-    yaw_deg: Annotated[StrictFloat, Field(ge=-180, le=180)] = 0.0
-    stiffness_n_m: Annotated[StrictFloat | None, Field(gt=0)] = None  # None: params.contact
-    damping_ns_m: Annotated[StrictFloat | None, Field(ge=0)] = None
-    friction: Annotated[StrictFloat | None, Field(ge=0)] = None
-    friction_v_eps_m_s: Annotated[StrictFloat, Field(gt=0)] = 0.05
+    x_m: Annotated[StrictFloat, B(_WHERE, ge=-POSITION_M, le=POSITION_M)] = 1.0
+    y_m: Annotated[StrictFloat, B(_WHERE, ge=-POSITION_M, le=POSITION_M)] = 0.0
+    yaw_deg: Annotated[StrictFloat, B(_ANGLE, ge=-180, le=180)] = 0.0
+    # None: params.contact; bounds of params.contact (comshift.params.schema)
+    stiffness_n_m: Annotated[StrictFloat | None, B(STIFFNESS_WHY, gt=0, le=STIFFNESS_N_M)] = None
+    damping_ns_m: Annotated[StrictFloat | None, B(DAMPING_WHY, ge=0, le=DAMPING_NS_M)] = None
+    friction: Annotated[StrictFloat | None, B(FRICTION_WHY, ge=0, le=FRICTION)] = None
+    friction_v_eps_m_s: Annotated[StrictFloat, B(_SLIP, gt=0, le=10)] = 0.05
 
 
 class InitialSpec(_Frozen):
@@ -45,27 +106,41 @@ class InitialSpec(_Frozen):
     p_WB_m: Vec3 = (0.0, 0.0, 1.0)
     rpy_deg: Vec3 = (0.0, 0.0, 0.0)
     v_WB_W_m_s: Vec3 = (0.0, 0.0, 0.0)
-    plate_l_m: Annotated[StrictFloat, Field(ge=0)] = 0.0
+    plate_l_m: Annotated[StrictFloat, B(_PLATE, ge=0, le=LENGTH_M[1])] = 0.0
     hover: bool = True
+
+    @model_validator(mode="after")
+    def _bounded(self) -> InitialSpec:
+        _check_range("initial.p_WB_m", self.p_WB_m, POSITION_M, _WHERE)
+        _check_range("initial.rpy_deg", self.rpy_deg, 180.0, "an angle in degrees")
+        _check_range("initial.v_WB_W_m_s", self.v_WB_W_m_s, SPEED_M_S, "a multirotor's speed")
+        return self
 
 
 class PhaseSpec(_Frozen):
     """One timed phase. Unset set points carry over from the previous phase."""
 
-    name: str
-    duration_s: Annotated[StrictFloat, Field(gt=0)]
+    name: Annotated[str, Field(max_length=MAX_NAME)]
+    duration_s: Annotated[StrictFloat, B(_PHASE, gt=0, le=PHASE_S)]
     mode: Literal["navigation", "interaction"] = "navigation"
     position_m: Vec3 | None = None
-    dp_m: StrictFloat | None = None
-    pitch_deg: Annotated[StrictFloat | None, Field(ge=-60, le=60)] = None
-    yaw_deg: Annotated[StrictFloat | None, Field(ge=-180, le=180)] = None
-    plate_target_m: Annotated[StrictFloat | None, Field(ge=0)] = None
-    plate_speed_m_s: Annotated[StrictFloat | None, Field(gt=0)] = None
+    dp_m: Annotated[StrictFloat | None, B(_DP, ge=-DP_M, le=DP_M)] = None
+    pitch_deg: Annotated[StrictFloat | None, B(_PITCH, ge=-60, le=60)] = None
+    yaw_deg: Annotated[StrictFloat | None, B(_ANGLE, ge=-180, le=180)] = None
+    plate_target_m: Annotated[StrictFloat | None, B(_PLATE, ge=0, le=LENGTH_M[1])] = None
+    plate_speed_m_s: Annotated[StrictFloat | None, B(_SCREW,
+                                                      gt=0, le=PLATE_SPEED_M_S)] = None
     ramp_s: Annotated[StrictFloat, Field(ge=0)] = 0.0
     settle_s: Annotated[StrictFloat | None, Field(ge=0)] = None  # stats start; None: half
 
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, v: str) -> str:
+        return check_label("phase name", v)
+
     @model_validator(mode="after")
     def _ramp_fits(self) -> PhaseSpec:
+        _check_range(f"phase '{self.name}': position_m", self.position_m, POSITION_M, _WHERE)
         if self.ramp_s > self.duration_s:
             raise ValueError(
                 f"phase '{self.name}': ramp_s = {self.ramp_s} exceeds duration_s = "
@@ -87,13 +162,16 @@ class PhaseSpec(_Frozen):
 class Scenario(_Frozen):
     """A closed-loop experiment: rates, wall, initial state and phases."""
 
-    name: str
-    title: str = ""  # one line for `comshift scenarios list`
-    description: str = ""
+    name: Annotated[str, Field(max_length=MAX_NAME)]
+    title: Annotated[str, Field(max_length=MAX_NAME)] = ""  # one line for `scenarios list`
+    description: Annotated[str, Field(max_length=10_000)] = ""
     fast: bool = False  # a shortened form (for quick runs and tests), labelled wherever shown
-    seed: Annotated[StrictInt, Field(ge=0)] = 0
-    physics_rate_hz: Annotated[StrictFloat, Field(gt=0)] = 1000.0
-    control_rate_hz: Annotated[StrictFloat | None, Field(gt=0)] = None  # None: params
+    seed: Annotated[StrictInt, Field(ge=0, lt=2**63)] = 0
+    physics_rate_hz: Annotated[StrictFloat, B(_PHYSICS, ge=PHYSICS_RATE_HZ[0],
+                                                  le=PHYSICS_RATE_HZ[1])] = 1000.0
+    # None: params (control.rate_hz); the bounds of control.rate_hz
+    control_rate_hz: Annotated[StrictFloat | None, B(CONTROL_RATE_WHY, ge=CONTROL_RATE_HZ[0],
+                                                         le=CONTROL_RATE_HZ[1])] = None
     wall: WallSpec = WallSpec()
     initial: InitialSpec = InitialSpec()
     phases: Annotated[list[PhaseSpec], Field(min_length=1, max_length=MAX_PHASES)]
@@ -104,6 +182,11 @@ class Scenario(_Frozen):
     allocator: Literal["pinv", "bounded"] = "pinv"
     sensors: Literal["realistic", "ideal"] = "realistic"  # ideal: the controller sees the truth
     faults: Annotated[list[FaultSpec], Field(max_length=16)] = []  # comshift.scenarios.faults
+
+    @field_validator("name", "title", "description")
+    @classmethod
+    def _printable(cls, v: str, info: Any) -> str:
+        return check_label(info.field_name, v, lines=info.field_name == "description")
 
     @model_validator(mode="after")
     def _checks(self) -> Scenario:
