@@ -106,12 +106,22 @@ def plugin_lambda(allocator: AllocatorPlugin, lambda_max: float, a: float, wrenc
     """A plug-in's lambda for one step, checked and clipped to [0, lambda_max].
 
     Raises:
-        ValueError: the plug-in did not return 8 finite numbers (its name in the message).
+        PluginError: the plug-in raised or did not return 8 finite numbers (its name in the
+            message; a :class:`~comshift.errors.ComshiftInputError`).
     """
-    lam = np.asarray(allocator.allocate(float(a), np.array(wrench, dtype=float)), dtype=float)
-    if lam.shape != (8,) or not np.isfinite(lam).all():
-        raise ValueError(f"allocator {type(allocator).__name__}.allocate returned "
-                         f"{lam.shape} {lam!r}: expected 8 finite numbers (Omega^2 [(rad/s)^2])")
+    from comshift.errors import PluginError
+    from comshift.text import printable
+
+    name = getattr(allocator, "name", None) or type(allocator).__name__
+    raw = allocator.allocate(float(a), np.array(wrench, dtype=float))
+    try:
+        lam = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        lam = None
+    if lam is None or lam.shape != (8,) or not np.isfinite(lam).all():
+        shown = printable(repr(raw), 160)
+        raise PluginError(f"plug-in {printable(name)}: allocate returned {shown}: expected 8 "
+                          "finite numbers (Omega^2 [(rad/s)^2])")
     return np.clip(lam, 0.0, lambda_max)
 
 

@@ -36,13 +36,18 @@ from comshift.control.types import (
     pack_estimate,
     pack_reference,
 )
-from comshift.errors import ComshiftInputError
+from comshift.errors import ComshiftInputError, PluginError
 from comshift.model.wrench import WrenchMap
 from comshift.params import PlatformParams
+from comshift.text import printable
 
 _OUT_SIZE = OUTPUT.size
 _OMEGA = OUTPUT.slice("omega")
 _TILT, _PLATE, _MODE = law.O.tilt_cmd, law.O.plate_cmd, law.RF.mode
+
+
+#: Longest mode-switch blend [s] (a time constant longer than any phase is no blend).
+MAX_BLEND_S = 100.0
 
 
 class Controller:
@@ -62,7 +67,8 @@ class Controller:
         state: (law.STATE.size,) the state row (updated by every step).
 
     Raises:
-        ValueError: an unknown allocator or a negative blend time.
+        ComshiftInputError: (a ``ValueError``) params that are not :class:`PlatformParams`, an
+            unknown allocator, a blend time outside [0, :data:`MAX_BLEND_S`].
     """
 
     def __init__(
@@ -73,8 +79,21 @@ class Controller:
         plate_requires_contact: bool = True,
         blend_time_s: float = 0.25,
     ) -> None:
-        if allocator not in ALLOCATORS:
-            raise ValueError(f"allocator = {allocator!r}: must be one of {', '.join(ALLOCATORS)}")
+        if not isinstance(params, PlatformParams):
+            raise ComshiftInputError(f"Controller: params must be PlatformParams "
+                                     f"(comshift.load_params), not a {type(params).__name__}")
+        if not isinstance(allocator, str) or allocator not in ALLOCATORS:
+            raise ComshiftInputError(f"Controller: allocator = {printable(repr(allocator))}: "
+                                     f"must be one of {', '.join(ALLOCATORS)}")
+        if not isinstance(plate_requires_contact, bool | np.bool_):
+            raise ComshiftInputError(f"Controller: plate_requires_contact = "
+                                     f"{printable(repr(plate_requires_contact))}: must be True "
+                                     "or False")
+        if (isinstance(blend_time_s, bool) or not isinstance(blend_time_s, int | float)
+                or not 0.0 <= blend_time_s <= MAX_BLEND_S):
+            raise ComshiftInputError(f"Controller: blend_time_s = "
+                                     f"{printable(repr(blend_time_s))}: must be a finite number "
+                                     f"in [0, {MAX_BLEND_S:g}] s")
         self.params = params.model_copy(deep=True)
         self.dt = 1.0 / self.params.control.rate_hz
         self.allocator_name: AllocatorName = allocator
@@ -204,9 +223,13 @@ def load_plugin(spec: Any, option: str) -> tuple[Callable[..., Any] | None, str]
     if spec is None:
         return None, ""
     if not isinstance(spec, str):
+        if isinstance(spec, GuardedFactory):
+            return spec, spec.name
         if not callable(spec):
-            raise ComshiftInputError(f"{option}: {spec!r} is not a class or factory")
-        return spec, f"{getattr(spec, '__module__', '?')}:{getattr(spec, '__qualname__', spec)}"
+            raise ComshiftInputError(f"{option}: {printable(repr(spec))} is not a class or "
+                                     "factory")
+        name = f"{getattr(spec, '__module__', '?')}:{getattr(spec, '__qualname__', spec)}"
+        return GuardedFactory(spec, name, option), name
     mod_name, sep, attr = spec.rpartition(":")
     if not sep or not mod_name or not attr:
         raise ComshiftInputError(f"{option} {spec}: expected module:Class or file.py:Class")
@@ -231,4 +254,110 @@ def load_plugin(spec: Any, option: str) -> tuple[Callable[..., Any] | None, str]
     obj = getattr(module, attr, None)
     if obj is None or not callable(obj):
         raise ComshiftInputError(f"{option} {spec}: {mod_name} has no class or factory {attr}")
-    return obj, spec
+    return GuardedFactory(obj, spec, option), spec
+
+
+#: Methods of each kind of plug-in (:class:`ControllerPlugin`, ``AllocatorPlugin``).
+_PLUGIN_METHODS = {"controller": ("reset", "step_rows"), "allocator": ("allocate",)}
+
+
+def _kind(option: str) -> str:
+    return "allocator" if "allocator" in option else "controller"
+
+
+def _failed(name: str, what: str, exc: BaseException) -> PluginError:
+    return PluginError(f"plug-in {printable(name)}: {what} raised {type(exc).__name__}: "
+                       f"{printable(exc, 300)}")
+
+
+class GuardedFactory:
+    """A plug-in's factory whose products fail only with :class:`~comshift.errors.PluginError`.
+
+    Building checks that the object has its protocol's methods; every call of one is guarded:
+    an exception becomes a one-line :class:`~comshift.errors.PluginError` naming the plug-in
+    and the method, and a controller's output row is checked for finite rotor speeds, tilt
+    and plate commands after each step (an allocator's lambda is checked by
+    :func:`comshift.control.allocation.plugin_lambda`). :func:`load_plugin` returns one.
+
+    Args:
+        factory: the user's class or factory.
+        name: its ``module:Name`` (for messages).
+        option: ``--controller`` or ``--allocator`` (which protocol).
+    """
+
+    def __init__(self, factory: Callable[..., Any], name: str, option: str) -> None:
+        self.factory = factory
+        self.name = name
+        self.kind = _kind(option)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        """Build the plug-in (``factory(*args, **kwargs)``), checked and guarded."""
+        try:
+            obj = self.factory(*args, **kwargs)
+        except ComshiftInputError:
+            raise
+        except Exception as exc:
+            raise _failed(self.name, "construction", exc) from None
+        missing = [m for m in _PLUGIN_METHODS[self.kind] if not callable(getattr(obj, m, None))]
+        if missing:
+            proto = ("allocation.AllocatorPlugin" if self.kind == "allocator"
+                     else "controller.ControllerPlugin")
+            raise PluginError(f"plug-in {printable(self.name)}: the {self.kind} it built (a "
+                              f"{printable(type(obj).__name__)}) has no method "
+                              f"{', '.join(missing)} (see comshift.control.{proto})")
+        return (_GuardedAllocator if self.kind == "allocator" else _GuardedController)(
+            obj, self.name)
+
+    def __repr__(self) -> str:
+        return f"GuardedFactory({self.name})"
+
+
+class _Guarded:
+    def __init__(self, inner: Any, name: str) -> None:
+        self.inner = inner
+        self.name = name
+
+    def __getattr__(self, attr: str) -> Any:  # other attributes of the user's object
+        if attr in ("inner", "name"):
+            raise AttributeError(attr)
+        return getattr(self.inner, attr)
+
+
+class _GuardedController(_Guarded):
+    """A user's controller whose failures are :class:`~comshift.errors.PluginError`."""
+
+    def reset(self, est: Estimate | None = None, mode: Mode = Mode.NAVIGATION) -> None:
+        try:
+            self.inner.reset(est, mode)
+        except ComshiftInputError:
+            raise
+        except Exception as exc:
+            raise _failed(self.name, "reset", exc) from None
+
+    def step_rows(self, est: np.ndarray, ref: np.ndarray, out: np.ndarray) -> None:
+        try:
+            self.inner.step_rows(est, ref, out)
+        except ComshiftInputError:
+            raise
+        except Exception as exc:
+            raise _failed(self.name, "step_rows", exc) from None
+        o = law.O
+        for field, lo, n in (("omega", o.omega, 8), ("tilt_cmd", o.tilt_cmd, 1),
+                             ("plate_cmd", o.plate_cmd, 1)):
+            part = out[lo:lo + n]
+            if not np.isfinite(part).all():
+                raise PluginError(f"plug-in {printable(self.name)}: step_rows wrote {field} = "
+                                  f"{printable(np.array2string(part, precision=4), 200)}: "
+                                  "must be finite")
+
+
+class _GuardedAllocator(_Guarded):
+    """A user's allocator whose exceptions are :class:`~comshift.errors.PluginError`."""
+
+    def allocate(self, a: float, wrench: np.ndarray) -> Any:
+        try:
+            return self.inner.allocate(a, wrench)
+        except ComshiftInputError:
+            raise
+        except Exception as exc:
+            raise _failed(self.name, "allocate", exc) from None

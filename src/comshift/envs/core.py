@@ -56,6 +56,7 @@ import numpy as np
 from comshift.control.law import CONFIG, plate_limit_m
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.errors import ComshiftInputError
+from comshift.params.load import check_keyed
 from comshift.scenarios.keys import target_key
 from comshift.scenarios.load import load_scenario
 from comshift.scenarios.schema import Scenario
@@ -65,9 +66,10 @@ from comshift.sim.engines import ENGINES
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES
 from comshift.sim.phases import phase_index, reference_at, wall_of
 from comshift.sim.run import Vehicle, pack_vehicle
-from comshift.sim.setup import RunSetup, resolve
+from comshift.sim.setup import MAX_SEED, RunSetup, check_whole, resolve
 from comshift.sim.state import TRUTH
 from comshift.sweep.spec import Draw, parse_draw
+from comshift.text import printable
 
 #: The action interfaces (the ``action=`` keyword).
 ACTIONS = ("high", "residual", "low")
@@ -88,6 +90,13 @@ RESIDUAL_PLATE_M = 0.05
 #: [N m].
 RESIDUAL_FORCE_N = 2.0
 RESIDUAL_TORQUE_NM = 0.2
+
+#: Most control periods of one environment step (a step longer than any scenario ends it).
+MAX_PERIODS = 10**7
+#: Largest residual bounds: set point and plate [m], force [N], torque [N m].
+RESIDUAL_MAX_M = 10.0
+RESIDUAL_MAX_N = 1e4
+RESIDUAL_MAX_NM = 1e3
 
 #: Observation fields (name, size), in order.
 OBS_FIELDS = (("e_p_W", 3), ("v_WB_W", 3), ("R_WB", 9), ("w_WB_B", 3), ("plate_l", 1),
@@ -233,22 +242,39 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
     Raises:
         ComshiftInputError: one line naming the keyword and the rule.
     """
-    if action not in ACTIONS:
-        raise ComshiftInputError(f"action={action!r}: choose one of {', '.join(ACTIONS)}")
-    if engine not in ENGINES:
-        raise ComshiftInputError(f"engine={engine!r}: choose one of {', '.join(ENGINES)}")
-    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
-        raise ComshiftInputError(f"periods={periods!r}: must be a whole number >= 1")
-    if not (residual_m > 0 and residual_plate_m >= 0):
-        raise ComshiftInputError("residual_m must be > 0 and residual_plate_m >= 0")
-    if residual not in RESIDUALS:
-        raise ComshiftInputError(f"residual={residual!r}: choose one of {', '.join(RESIDUALS)}")
-    for name, v in (("residual_force_n", residual_force_n),
-                    ("residual_torque_nm", residual_torque_nm)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < math.inf:
-            raise ComshiftInputError(f"{name}={v!r}: must be a finite number >= 0")
+    if not isinstance(action, str) or action not in ACTIONS:
+        raise ComshiftInputError(f"action={printable(repr(action))}: choose one of "
+                                 f"{', '.join(ACTIONS)}")
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ComshiftInputError(f"engine={printable(repr(engine))}: choose one of "
+                                 f"{', '.join(ENGINES)}")
+    if (isinstance(periods, bool) or not isinstance(periods, int)
+            or not 1 <= periods <= MAX_PERIODS):
+        raise ComshiftInputError(f"periods={printable(repr(periods))}: must be a whole number "
+                                 f"in [1, {MAX_PERIODS}] (control periods per step)")
+    if not (_real(residual_m) and 0 < residual_m <= RESIDUAL_MAX_M and _real(residual_plate_m)
+            and 0 <= residual_plate_m <= RESIDUAL_MAX_M):
+        raise ComshiftInputError(f"residual_m = {printable(repr(residual_m))} and "
+                                 f"residual_plate_m = {printable(repr(residual_plate_m))}: "
+                                 f"residual_m must be in (0, {RESIDUAL_MAX_M:g}] m and "
+                                 f"residual_plate_m in [0, {RESIDUAL_MAX_M:g}] m")
+    if not isinstance(residual, str) or residual not in RESIDUALS:
+        raise ComshiftInputError(f"residual={printable(repr(residual))}: choose one of "
+                                 f"{', '.join(RESIDUALS)}")
+    for name, v, top in (("residual_force_n", residual_force_n, RESIDUAL_MAX_N),
+                         ("residual_torque_nm", residual_torque_nm, RESIDUAL_MAX_NM)):
+        if not (_real(v) and 0 <= v <= top):
+            raise ComshiftInputError(f"{name}={printable(repr(v))}: must be a finite number "
+                                     f"in [0, {top:g}] (a multirotor's)")
     scn = load_scenario(scenario) if isinstance(scenario, str) else scenario
-    sets = dict(sets or {})
+    sets = check_keyed(sets, "sets")
+    if isinstance(draws, str | bytes) or not isinstance(draws, Sequence):
+        raise ComshiftInputError(f"draws: must be a list of KEY=uniform:LO:HI texts, not a "
+                                 f"{type(draws).__name__}")
+    for text in draws:
+        if not isinstance(text, str):
+            raise ComshiftInputError(f"draws: {printable(repr(text))} must be a text "
+                                     "KEY=uniform:LO:HI")
     parsed = []
     for text in draws:
         name, dist, a, b = parse_draw(text)
@@ -293,12 +319,55 @@ def episode_draws(task: Task, rng: np.random.Generator,
     Returns:
         (draws ``{name: value}``, noise seed, the episode's extra ``sets``).
     """
-    options = dict(options or {})
+    options = check_options(options)
     drawn: dict[str, Any] = draw_values(task, rng)
     seed = int(rng.integers(2**31 - 1))
     if options.get("noise_seed") is not None:
         seed = int(options["noise_seed"])
     return drawn, seed, dict(options.get("sets") or {})
+
+
+#: Keys of ``reset(options=...)`` (the vector environment adds ``mask``).
+RESET_OPTIONS = ("sets", "noise_seed")
+
+
+def check_options(options: Any, extra: Sequence[str] = ()) -> dict[str, Any]:
+    """``reset`` options as a dict, checked: a mapping of known keys with values of their type.
+
+    Args:
+        options: None or ``{"sets": {key: value}, "noise_seed": int}`` (and ``extra`` keys).
+        extra: further keys allowed (``mask`` of the vector environment; checked there).
+
+    Raises:
+        ComshiftInputError: not a mapping, an unknown key, ``sets`` not a mapping of text keys,
+            ``noise_seed`` not a whole number in [0, 2^63 - 1].
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ComshiftInputError(f"reset(options=...): must be a mapping ({{'sets': {{...}}, "
+                                 f"'noise_seed': 0}}), not a {type(options).__name__}")
+    known = (*RESET_OPTIONS, *extra)
+    for key in options:
+        if key not in known:
+            raise ComshiftInputError(f"reset(options=...): unknown option "
+                                     f"{printable(repr(key))} (known: {', '.join(known)})")
+    out = dict(options)
+    out["sets"] = check_keyed(out.get("sets"), "reset(options=...) sets")
+    if out.get("noise_seed") is not None:
+        check_whole(out["noise_seed"], "reset(options=...) noise_seed", 0, MAX_SEED)
+    return out
+
+
+def check_seed(seed: Any, where: str = "reset(seed=...)") -> int | None:
+    """``seed`` if None or a whole number in [0, 2^63 - 1], else a one-line error."""
+    if seed is None:
+        return None
+    return check_whole(seed, where, 0, MAX_SEED)
+
+
+def _real(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
 
 
 def shares_pack(task: Task, drawn: Mapping[str, Any], extra: Mapping[str, Any]) -> bool:

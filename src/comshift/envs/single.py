@@ -93,6 +93,8 @@ class ComshiftEnv(gym.Env):
             options: ``sets`` (this episode's overrides) and ``noise_seed`` (see
                 :func:`comshift.envs.core.new_vehicle`).
         """
+        core.check_seed(seed)
+        core.check_options(options)
         super().reset(seed=seed)
         self._veh, self._draws = core.new_vehicle(self.task, self.np_random, options,
                                                   record=self.record)
@@ -111,7 +113,7 @@ class ComshiftEnv(gym.Env):
                 check_action`).
         """
         if self._veh is None:
-            raise RuntimeError("call reset() before step()")
+            raise ComshiftInputError("step: call reset() before step()")
         a = core.check_action(self.task, action)
         rows = self._veh.row[None, :]
         core.set_action(rows, self.task, a[None, :])

@@ -41,10 +41,31 @@ from comshift.envs import core
 from comshift.errors import ComshiftInputError
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
-from comshift.sim.fleet import MujocoBatch, layout, mj_state, run_reference_to
+from comshift.sim.fleet import (
+    MAX_VEHICLES,
+    VEHICLES_WHY,
+    MujocoBatch,
+    layout,
+    mj_state,
+    run_reference_to,
+)
 from comshift.sim.log import LOG
+from comshift.sim.setup import check_whole
 
 V, LS = lp.V, lp.LS
+
+
+def _mask(mask: Any, n: int) -> np.ndarray | None:
+    """``reset(options={"mask": ...})`` as an (n,) bool array, or a one-line error."""
+    if mask is None:
+        return None
+    arr = np.asarray(mask) if isinstance(mask, Sequence | np.ndarray) and not isinstance(
+        mask, str | bytes) else None
+    if arr is None or arr.shape != (n,) or arr.dtype != np.bool_:
+        shape = "?" if arr is None else arr.shape
+        raise ComshiftInputError(f"reset(options=...) mask: must be ({n},) booleans (one per "
+                                 f"environment), not a {type(mask).__name__} of shape {shape}")
+    return arr
 
 
 class ComshiftVectorEnv(VectorEnv):
@@ -71,8 +92,7 @@ class ComshiftVectorEnv(VectorEnv):
                  residual_force_n: float = core.RESIDUAL_FORCE_N,
                  residual_torque_nm: float = core.RESIDUAL_TORQUE_NM,
                  render_mode: str | None = None) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number >= 1")
+        check_whole(num_envs, "num_envs", 1, MAX_VEHICLES, VEHICLES_WHY)
         self.task = core.make_task(scenario, action=action, engine=engine, periods=periods,
                                    sets=sets, draws=draws, params_file=params_file,
                                    residual_m=residual_m, residual_plate_m=residual_plate_m,
@@ -104,15 +124,21 @@ class ComshiftVectorEnv(VectorEnv):
             options: as the single environment's (``sets``, ``noise_seed``), for every
                 vehicle; ``mask`` ((N,) bool) resets only those vehicles.
         """
-        options = dict(options or {})
-        mask = options.pop("mask", None)
-        if seed is None or isinstance(seed, int):
+        options = core.check_options(options, ("mask",))
+        mask = _mask(options.pop("mask", None), self.num_envs)
+        if seed is None or (isinstance(seed, int) and not isinstance(seed, bool)):
+            core.check_seed(seed)
+            core.check_seed(None if seed is None else seed + self.num_envs - 1)
             seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
         else:
+            if isinstance(seed, str | bytes) or not isinstance(seed, Sequence | np.ndarray):
+                raise ComshiftInputError(f"reset(seed=...): must be a whole number, a list of "
+                                         f"{self.num_envs} or None, not a {type(seed).__name__}")
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ComshiftInputError(f"reset(seed=...): {len(seeds)} seeds for "
                                          f"{self.num_envs} environments")
+            seeds = [core.check_seed(s, f"reset(seed=...)[{i}]") for i, s in enumerate(seeds)]
         first = not self._rngs
         if first:
             self._rngs = [seeding.np_random(s)[0] for s in seeds]

@@ -127,8 +127,15 @@ def load_scenario(name_or_path: str, sets: dict[str, Any] | None = None) -> Scen
     Raises:
         ComshiftInputError: one line naming the field, the value and the rule.
     """
+    from comshift.params.load import check_keyed, check_path_arg
+
+    check_path_arg(name_or_path, "load_scenario name_or_path")
+    if name_or_path is None:
+        raise ComshiftInputError("load_scenario: give a bundled scenario's name or a YAML path "
+                                 "(comshift scenarios list)")
+    sets = check_keyed(sets, "load_scenario sets")
     data, label = scenario_dict(name_or_path)
-    for key, value in (sets or {}).items():
+    for key, value in sets.items():
         set_path(data, key, value)
     scn = validate(Scenario, data, label)
     check_param_sections(scn, label)

@@ -34,6 +34,7 @@ import numpy as np
 
 from comshift.control import law
 from comshift.control.types import OUTPUT, REFERENCE
+from comshift.errors import ComshiftInputError
 from comshift.jit import jit, pjit, prange
 from comshift.params import with_overrides
 from comshift.sim import loop as lp
@@ -45,7 +46,15 @@ from comshift.sim.mujoco_plant import MJ_CONFIG, mj_controls, mj_truth
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES
 from comshift.sim.reference import PLANT_CONFIG
 from comshift.sim.run import Vehicle, pack_vehicle
-from comshift.sim.setup import RunSetup, contact_params
+from comshift.sim.setup import (
+    MAX_LOG_ROWS,
+    MAX_SEED,
+    RunSetup,
+    check_real,
+    check_setup,
+    check_whole,
+    contact_params,
+)
 from comshift.sim.state import TRUTH
 
 V, VN, LS, O, RF = lp.V, lp.VN, lp.LS, OUTPUT.ix, REFERENCE.ix
@@ -125,8 +134,16 @@ class Fleet:
             ValueError: mixed engines, or vehicles with other phases, rates or sensor rows.
             ComshiftInputError: a scenario with faults, or plug-in control (single runs only).
         """
-        for s in setups:
+        if isinstance(setups, RunSetup | str | bytes) or not isinstance(setups, Sequence):
+            raise ComshiftInputError(f"Fleet.from_setups: setups must be a list of RunSetup, "
+                                     f"not a {type(setups).__name__}")
+        check_whole(len(setups), "Fleet.from_setups: number of setups", 1, MAX_VEHICLES,
+                    VEHICLES_WHY)
+        for i, s in enumerate(setups):
+            check_setup(s, f"Fleet.from_setups: setups[{i}]")
             _no_faults(s)
+        if record:
+            _check_record(len(setups), setups[0], "Fleet.from_setups")
         engines = {s.engine for s in setups}
         if len(engines) != 1:
             raise ValueError(f"one engine per fleet, got {sorted(engines)}")
@@ -166,7 +183,14 @@ class Fleet:
         Raises:
             ComshiftInputError: a scenario with faults, or plug-in control (single runs only).
         """
+        check_setup(setup, "Fleet.perturbed")
+        n = check_whole(n, "Fleet.perturbed: n", 1, MAX_VEHICLES, VEHICLES_WHY)
+        seed = check_whole(seed, "Fleet.perturbed: seed", 0, MAX_SEED)
+        spread = check_real(spread, "Fleet.perturbed: spread", 0.0, 0.9,
+                            "a relative half-range: the gains stay positive")
         _no_faults(setup)
+        if record:
+            _check_record(n, setup, "Fleet.perturbed")
         base = pack_vehicle(setup, record=record)
         vehs = np.repeat(base.row[None, :], n, axis=0)
         var = variations(n, seed=seed, spread=spread)
@@ -464,6 +488,24 @@ def _no_faults(setup: RunSetup) -> None:
             f"scenario '{setup.scenario.name}': faults are injected in single runs, sweeps and "
             "process-pool batches, not in fleets (comshift.Fleet); remove 'faults' or use "
             "comshift.run")
+
+
+#: Most vehicles of a fleet or a vector environment: each is a packed row of about 9 kB (and, on
+#: MuJoCo, a model and a simulation of its own); 100 000 vehicles are about 1 GB of rows.
+MAX_VEHICLES = 100_000
+VEHICLES_WHY = "each vehicle is a packed row of about 9 kB: 100 000 are about 1 GB"
+
+
+def _check_record(n: int, setup: Any, where: str) -> None:
+    """Refuse a recorded fleet whose logs would pass a single run's log limit in all."""
+    from comshift.sim.setup import control_steps
+
+    rows = n * control_steps(setup)
+    if rows > MAX_LOG_ROWS:
+        raise ComshiftInputError(
+            f"{where}: record=True keeps {n} logs of {rows // n} rows, {rows:.4g} rows in all, "
+            f"more than the limit of {MAX_LOG_ROWS} (about 1.5 GB): fewer vehicles or "
+            "record=False")
 
 
 def variations(n: int, *, seed: int = 0, spread: float = 0.1) -> dict[str, np.ndarray]:

@@ -7,6 +7,7 @@ scenario's initial state.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from comshift.scenarios.schema import Scenario
 from comshift.sim.engines import ENGINES
 from comshift.sim.phases import wall_of
 from comshift.sim.state import InitialState
+from comshift.text import printable
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +62,49 @@ class RunSetup:
     controller_name: str = ""
     allocator_name: str = ""
     warnings: tuple[str, ...] = ()
+
+
+def check_setup(setup: Any, where: str) -> RunSetup:
+    """``setup`` if it is a :class:`RunSetup`, else a one-line error (an API argument's type).
+
+    The check of every public entry point that takes a setup (:func:`comshift.sim.run.run`,
+    :class:`comshift.sim.fleet.Fleet`).
+
+    Raises:
+        ComshiftInputError: ``where: setup must be a RunSetup (comshift.resolve), not a X``.
+    """
+    if not isinstance(setup, RunSetup):
+        raise ComshiftInputError(f"{where}: setup must be a RunSetup (comshift.resolve), not a "
+                                 f"{type(setup).__name__}")
+    return setup
+
+
+def check_whole(value: Any, where: str, lo: int, hi: int, why: str = "") -> int:
+    """``value`` if it is a whole number in [lo, hi] (not a bool), else a one-line error."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lo <= value <= hi:
+        rule = f"a whole number in [{lo}, {hi}]" + (f" ({why})" if why else "")
+        raise ComshiftInputError(f"{where} = {printable(repr(value), 60)}: must be {rule}")
+    return int(value)
+
+
+def check_real(value: Any, where: str, lo: float, hi: float, why: str = "") -> float:
+    """``value`` if it is a finite real number in [lo, hi] (not a bool), else a one-line error."""
+    ok = (not isinstance(value, bool) and isinstance(value, int | float | np.floating | np.integer)
+          and math.isfinite(float(value)) and lo <= float(value) <= hi)
+    if not ok:
+        rule = f"a finite number in [{lo:g}, {hi:g}]" + (f" ({why})" if why else "")
+        raise ComshiftInputError(f"{where} = {printable(repr(value), 60)}: must be {rule}")
+    return float(value)
+
+
+def control_steps(setup: RunSetup) -> int:
+    """Control steps of a setup's run (its log rows): duration x control rate."""
+    rate = setup.scenario.control_rate_hz or setup.controller_params.control.rate_hz
+    return round(setup.scenario.duration_s * rate)
+
+
+#: Largest seed of a generator (numpy accepts any non-negative int; 2^63 keeps it one word).
+MAX_SEED = 2**63 - 1
 
 
 def resolve(
@@ -103,10 +148,16 @@ def resolve(
     elif not isinstance(scenario, Scenario):
         raise ComshiftInputError(f"resolve: scenario must be a Scenario, a bundled scenario's "
                                  f"name or a YAML path, not a {type(scenario).__name__}")
-    if engine not in ENGINES:
+    from comshift.params.load import check_keyed, check_path_arg
+
+    check_path_arg(params_file, "resolve params_file")
+    sets = check_keyed(sets, "resolve sets")
+    if not isinstance(engine, str) or engine not in ENGINES:
         raise ComshiftInputError(f"--engine {engine}: choose one of {', '.join(ENGINES)}")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ComshiftInputError(f"--seed {seed}: must be a whole number >= 0")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
+                             or not 0 <= seed <= MAX_SEED):
+        raise ComshiftInputError(f"--seed {printable(repr(seed), 60)}: must be a whole number "
+                                 f"in [0, 2^63 - 1]")
     keyed = concrete_sets(scenario, sets or {})
     scenario = with_sets(scenario, keyed.scenario)
     both, plant, ctrl = dict(scenario.params), dict(scenario.plant), dict(scenario.controller)
@@ -164,20 +215,39 @@ def setup_from_provenance(prov: Mapping[str, Any]) -> RunSetup:
     Raises:
         ComshiftInputError: a provenance record that is incomplete or no longer valid.
     """
-    from comshift.params.load import validate
+    from comshift.params.load import check_keyed, validate
     from comshift.params.schema import PlatformParams
 
+    if not isinstance(prov, Mapping):
+        raise ComshiftInputError(f"provenance: must be a mapping (summary.json's "
+                                 f"\"provenance\"), not a {type(prov).__name__}")
     try:
         scn = validate(Scenario, prov["scenario"], "provenance: scenario")
         plant = validate(PlatformParams, prov["plant_params"], "provenance: plant_params")
         ctrl = validate(PlatformParams, prov["controller_params"],
                         "provenance: controller_params")
-        engine, seed = str(prov["engine"]), int(prov["seed"])
-        c_name, a_name = str(prov.get("controller", "")), str(prov.get("allocator", ""))
+        engine, seed = prov["engine"], prov["seed"]
+        c_name, a_name = prov.get("controller") or "", prov.get("allocator") or ""
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, ComshiftInputError):
             raise
-        raise ComshiftInputError(f"provenance: incomplete record ({exc})") from None
+        raise ComshiftInputError(f"provenance: incomplete record (missing "
+                                 f"{printable(exc)})") from None
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ComshiftInputError(f"provenance: engine = {printable(repr(engine))}: must be one "
+                                 f"of {', '.join(ENGINES)}")
+    seed = check_whole(seed, "provenance: seed", 0, MAX_SEED)
+    for what, name in (("controller", c_name), ("allocator", a_name)):
+        if not isinstance(name, str):
+            raise ComshiftInputError(f"provenance: {what} = {printable(repr(name))}: must be "
+                                     "text (module:Class) or empty")
+    check_keyed(prov.get("overrides"), "provenance: overrides")
+    if prov.get("params_file") is not None and not isinstance(prov["params_file"], str):
+        raise ComshiftInputError("provenance: params_file must be text or null")
+    # a tampered record is checked like a new run: sizes and feasibility before any work
+    _check_plate(scn, ctrl)
+    check_run_size(scn, plant, ctrl)
+    check_feasible(scn, plant)
     from comshift.control.controller import load_plugin
 
     c_factory, c_name = load_plugin(c_name if ":" in c_name else None, "provenance controller")
@@ -264,7 +334,7 @@ def check_run_size(scenario: Scenario, plant: PlatformParams, ctrl: PlatformPara
     rate = scenario.control_rate_hz or ctrl.control.rate_hz
     duration = scenario.duration_s
     rows = duration * rate
-    if rows > MAX_LOG_ROWS:
+    if not rows <= MAX_LOG_ROWS:
         raise ComshiftInputError(
             f"scenario '{name}': duration {duration:.6g} s at the control rate {rate:g} Hz is "
             f"{rows:.4g} log rows, more than the limit of {MAX_LOG_ROWS} (shorten the phases' "
@@ -273,6 +343,12 @@ def check_run_size(scenario: Scenario, plant: PlatformParams, ctrl: PlatformPara
         raise ComshiftInputError(
             f"scenario '{name}': physics_rate_hz = {scenario.physics_rate_hz:g} is more than "
             f"{MAX_SUBSTEPS} physics steps per control step at {rate:g} Hz")
+    for ph in scenario.phases:  # a phase without a control step is not run at all
+        if ph.duration_s * rate < 1.0 - 1e-9:
+            raise ComshiftInputError(
+                f"scenario '{name}': phase '{ph.name}': duration_s = {ph.duration_s:g} is "
+                f"shorter than one control period at {rate:g} Hz ({1.0 / rate:.4g} s): nothing "
+                "of it would run")
     for ch_name in type(plant.sensors).model_fields:
         ch = getattr(plant.sensors, ch_name)
         latency, ch_rate = getattr(ch, "latency_s", None), getattr(ch, "rate_hz", None)
@@ -305,9 +381,9 @@ def check_feasible(scenario: Scenario, plant: PlatformParams) -> None:
     plates = [scenario.initial.plate_l_m] + [p.plate_target_m for p in scenario.phases
                                              if p.plate_target_m is not None]
     for l_m in sorted(set(plates)):
-        need = hover_speeds(plant, l_m)
-        i = int(np.argmax(need))
-        if need[i] > omega_max * (1.0 + 1e-9):
+        need = np.asarray(hover_speeds(plant, l_m), dtype=float)
+        i = int(np.argmax(np.where(np.isfinite(need), need, np.inf)))
+        if not need[i] <= omega_max * (1.0 + 1e-9):  # NaN and inf fail too (never pass)
             t_need = plant.rotor.k_t * need[i] ** 2
             raise ComshiftInputError(
                 f"scenario '{name}': cannot hover: at plate l = {l_m:g} m rotor {i + 1} needs "
