@@ -369,7 +369,7 @@ def test_api_entry_points_raise_comshift_input_error(hover_setup):
         except ComshiftInputError as exc:
             assert "\n" not in str(exc), label
             continue
-        except Exception as exc:  # noqa: BLE001 - the point of the test
+        except Exception as exc:
             pytest.fail(f"{label}: {type(exc).__name__}: {exc}")
         pytest.fail(f"{label}: accepted")
 

@@ -11,27 +11,29 @@ from pathlib import Path
 
 SRC = Path(__file__).parents[1] / "src" / "comshift"
 
-#: Layer of each top-level module or package, and the layers it may import.
+#: Layer of each top-level module or package, and the layers it may import (``text``, the
+#: escaping of echoed names, is a leaf below ``errors``: it imports nothing of comshift).
 ALLOWED = {
-    "jit": set(), "rows": set(), "errors": set(), "text": set(),
-    "params": {"errors"},
-    "model": {"params", "jit", "rows", "errors"},
-    "control": {"params", "model", "jit", "rows", "errors"},
-    "scenarios": {"params", "errors"},
-    "estimation": {"params", "model", "jit", "rows", "errors"},
+    "jit": set(), "rows": set(), "text": set(), "errors": {"text"},
+    "params": {"errors", "text"},
+    "model": {"params", "jit", "rows", "errors", "text"},
+    "control": {"params", "model", "jit", "rows", "errors", "text"},
+    "scenarios": {"params", "errors", "text"},
+    "estimation": {"params", "model", "jit", "rows", "errors", "text"},
     "analysis": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
-                 "errors"},
-    "sim": {"params", "model", "control", "scenarios", "estimation", "jit", "rows", "errors"},
+                 "errors", "text"},
+    "sim": {"params", "model", "control", "scenarios", "estimation", "jit", "rows", "errors",
+            "text"},
     "sweep": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis", "flight",
               "jit", "rows", "errors", "text"},
     "report": {"params", "model", "control", "scenarios", "estimation", "sim", "analysis",
                "sweep", "jit", "rows", "errors", "text"},
     "flight": {"params", "model", "control", "scenarios", "estimation", "sim", "jit", "rows",
-               "errors"},
+               "errors", "text"},
     "envs": {"params", "model", "control", "scenarios", "estimation", "sim", "sweep", "jit",
-             "rows", "errors"},
+             "rows", "errors", "text"},
     "bench": {"params", "model", "control", "scenarios", "sim", "envs", "jit", "rows",
-              "errors"},
+              "errors", "text"},
 }
 
 

@@ -157,10 +157,10 @@ def _records_csv(path: Path) -> list[Any]:
         header = [h.strip() for h in (reader.fieldnames or [])]
         missing = [c for c in COLUMNS if c not in header]
         if missing:
-            from comshift.params.load import _NAME_LIKE
+            from comshift.params.load import NAME_LIKE
             from comshift.text import printable
 
-            if header and all(_NAME_LIKE.fullmatch(h) for h in header):
+            if header and all(NAME_LIKE.fullmatch(h) for h in header):
                 seen = f"header: {printable(', '.join(header))}"
             else:  # not a header of names: the file's text is not echoed
                 seen = (f"the first line is not a header of column names ({len(header)} "

@@ -412,6 +412,8 @@ def format_validation_error(exc: ValidationError, source: str,
             msgs.append(f"missing key '{loc}'")
         elif kind == "value_error":
             msgs.append(msg)  # our validators name their fields in full
+        elif not loc:  # the whole document (a scalar or a list where a mapping belongs)
+            msgs.append(f"{short_repr(err.get('input'))}: {msg}")
         else:
             msgs.append(f"{loc} = {short_repr(err.get('input'))}: {msg}")
     listed = msgs[1:MAX_LISTED]
@@ -426,7 +428,7 @@ _KINDS = {"PlatformParams": "parameter file", "Scenario": "scenario file",
           "FlightConfig": "flight configuration", "Study": "study file",
           "FaultStudy": "fault study file"}
 #: A key that can be echoed as it is: a name (letters, digits, ``_ . -``).
-_NAME_LIKE = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,99}")
+NAME_LIKE = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,99}")
 
 
 def check_known_keys(model: type[BaseModel], data: Any, source: str,
@@ -453,7 +455,7 @@ def check_known_keys(model: type[BaseModel], data: Any, source: str,
     keys = list(data)
     if any(isinstance(k, str) and k in fields for k in keys):
         return
-    if len(keys) == 1 and isinstance(keys[0], str) and _NAME_LIKE.fullmatch(keys[0]):
+    if len(keys) == 1 and isinstance(keys[0], str) and NAME_LIKE.fullmatch(keys[0]):
         return
     kind = _KINDS.get(model.__name__, f"{model.__name__} file")
     expected = ", ".join(list(model.model_fields)[:6])
