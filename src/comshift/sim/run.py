@@ -40,7 +40,7 @@ from comshift.sim.faults import schedule as schedule_faults
 from comshift.sim.log import LOG, frame, new_log
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES, Outcome, advice
 from comshift.sim.phases import PhasePlan, pack_plans, plan_phases, wall_of
-from comshift.sim.setup import RunSetup, contact_params, initial_state
+from comshift.sim.setup import RunSetup, check_setup, contact_params, initial_state
 from comshift.sim.state import TRUTH, TrueState
 from comshift.sim.summary import RunResult, summarize
 
@@ -163,6 +163,7 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     from comshift.sim.mujoco_plant import MujocoPlant, mujoco_config
     from comshift.sim.reference import reference_config, reference_state
 
+    setup = check_setup(setup, "pack_vehicle")
     scn = setup.scenario
     rate, n_sub = control_rate(setup)
     dt = 1.0 / scn.physics_rate_hz
@@ -371,8 +372,11 @@ def run(
     Returns:
         The log (one row per control step, columns :data:`comshift.sim.log.COLUMNS`), the
         summary and the setup.
+
+    Raises:
+        ComshiftInputError: ``setup`` is not a RunSetup, or its rates or sensors do not fit.
     """
-    veh = pack_vehicle(setup)
+    veh = pack_vehicle(check_setup(setup, "run"))
     log = new_log(veh.n_ctrl)
     chunk = 1 if on_step is not None else max(1, round(CHUNK_S * veh.rate))
     advance = stepper(veh, log, chunk)
