@@ -397,12 +397,16 @@ def test_tampered_provenance_is_refused(hover_setup):
         setup_from_provenance({**prov, "scenario": long})
 
 
-def test_run_refuses_what_is_not_a_setup():
-    """``comshift.run(None)``: sim/run.py calls :func:`check_setup` (see the issue's report)."""
-    from comshift.sim.setup import check_setup
+@pytest.mark.parametrize("bad", [None, "scenario1-v1", 3, {}])
+def test_run_refuses_what_is_not_a_setup(bad):
+    """``comshift.run(None)`` and friends: one line naming the entry point, no AttributeError."""
+    import comshift
+    from comshift.sim.run import pack_vehicle
 
-    with pytest.raises(ComshiftInputError, match="RunSetup"):
-        check_setup(None, "run")
+    with pytest.raises(ComshiftInputError, match="^run: setup must be a RunSetup"):
+        comshift.run(bad)
+    with pytest.raises(ComshiftInputError, match="^pack_vehicle: setup must be a RunSetup"):
+        pack_vehicle(bad)
 
 
 # --- F. plug-ins that raise or return the wrong shape -----------------------------------------
