@@ -403,9 +403,9 @@ def test_run_refuses_what_is_not_a_setup(bad):
     import comshift
     from comshift.sim.run import pack_vehicle
 
-    with pytest.raises(ComshiftInputError, match="^run: setup must be a RunSetup"):
+    with pytest.raises(ComshiftInputError, match=r"^run: setup must be a RunSetup"):
         comshift.run(bad)
-    with pytest.raises(ComshiftInputError, match="^pack_vehicle: setup must be a RunSetup"):
+    with pytest.raises(ComshiftInputError, match=r"^pack_vehicle: setup must be a RunSetup"):
         pack_vehicle(bad)
 
 
