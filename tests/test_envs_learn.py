@@ -148,7 +148,7 @@ def test_too_many_envs_and_bad_reset_options_are_one_line_input_errors():
     with pytest.raises(ComshiftInputError) as exc:
         gym.make_vec("comshift/Push-v2", num_envs=10**6)
     msg = str(exc.value)
-    assert "num_envs=1000000" in msg and str(core.MAX_ENVS) in msg and "\n" not in msg
+    assert "num_envs = 1000000" in msg and str(core.MAX_ENVS) in msg and "\n" not in msg
     for bad in (0, -1, 2.0, True, "4"):
         with pytest.raises(ComshiftInputError, match="num_envs"):
             ComshiftVectorEnv(bad)
@@ -159,12 +159,13 @@ def test_too_many_envs_and_bad_reset_options_are_one_line_input_errors():
         venv.reset(options={"reset_mask": np.array([True, False])})
     venv.reset(seed=0)
     before = venv.vehs.copy()
-    bad_options = {"unknown option 'mask'": {"mask": np.array([True, False])},
-                   "expected a dict": [("sets", {})],
-                   "noise_seed": {"noise_seed": "seven"},
-                   "noise_seed'": {"noise_seed": -1},
-                   "str keys": {"sets": {1: 2}},
-                   "'sets'": {"sets": "thrust_max=7"},
+    bad_options = {"unknown option 'masks'": {"masks": np.array([True, False])},
+                   "must be a mapping": [("sets", {})],
+                   "noise_seed = 'seven'": {"noise_seed": "seven"},
+                   "noise_seed = -1": {"noise_seed": -1},
+                   "key 1 must be text": {"sets": {1: 2}},
+                   "sets: must be a mapping": {"sets": "thrust_max=7"},
+                   "not both": {"mask": np.ones(2, bool), "reset_mask": np.ones(2, bool)},
                    "bool ndarray of shape (2,), got list": {"reset_mask": [True, False]},
                    "got int64 array": {"reset_mask": np.array([1, 0])},
                    "got bool array of shape (3,)": {"reset_mask": np.ones(3, bool)},
@@ -173,7 +174,7 @@ def test_too_many_envs_and_bad_reset_options_are_one_line_input_errors():
         with pytest.raises(ComshiftInputError) as exc:
             venv.reset(options=options)
         assert what in str(exc.value) and "\n" not in str(exc.value), (what, str(exc.value))
-    for seed in ("1", [1], [1, "2"], 1.5):
+    for seed in ("1", [1], [1, "2"], 1.5, -1, [0, -1], "12"):
         with pytest.raises(ComshiftInputError, match="seed"):
             venv.reset(seed=seed)
     np.testing.assert_array_equal(venv.vehs, before)  # nothing was reset

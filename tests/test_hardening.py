@@ -272,7 +272,9 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
 #: stamp, a sweep's own temporary folder of scenario copies, the sweep's append-only row journal
 #: (a torn last line is repaired on resume), and the atomic writer itself (None: the file).
 _IN_PLACE_ALLOWED = {"jit.py": "stamp.write_text(", "sweep/backends.py": "target.write_text(",
-                     "sweep/store.py": 'rows_path.open("a"', "sim/summary.py": None}
+                     "sweep/store.py": 'rows_path.open("a"', "sim/summary.py": None,
+                     # writes into a temporary folder that is renamed into place whole
+                     "flight/security.py": "(out / "}
 
 
 def test_every_output_file_is_written_through_atomic_write():
@@ -299,6 +301,9 @@ def test_every_output_file_is_written_through_atomic_write():
                   for a in n.args if isinstance(a, ast.Name)}
         spans = [(f.lineno, f.end_lineno) for f in ast.walk(tree)
                  if isinstance(f, ast.FunctionDef) and f.name in handed]
+        # the writers given inline to a call of atomic_write_all (several files, all or none)
+        spans += [(n.lineno, n.end_lineno) for n in ast.walk(tree) if isinstance(n, ast.Call)
+                  and getattr(n.func, "id", getattr(n.func, "attr", "")) == "atomic_write_all"]
         for i, line in enumerate(lines, 1):
             code = line.split("#")[0]
             if not writes.search(code) or "atomic_write" in code or (allowed and allowed in code):
@@ -537,11 +542,11 @@ def test_messages_name_the_option_the_phase_and_the_file(tmp_path, capsys):
     (["simulate", "hover", "--set", "phases.0.duration_s=1e12"], "log rows, more than"),
     (["simulate", "hover", "--set", "physics_rate_hz=1e9"], "physics steps per control step"),
     (["simulate", "hover", "--set", "params.sensors.mocap.latency_s=1e6"],
-     "sensors.mocap.latency_s = 1e+06 s is not shorter than the run"),
+     "sensors.mocap.latency_s = 1000000.0: must be <= 1 (a transport delay"),
     (["simulate", "hover", "--set", "params.sensors.gyro.rate_hz=1e9",
-      "--set", "params.sensors.gyro.latency_s=5"], "samples in flight"),
+      "--set", "params.sensors.gyro.latency_s=5"], "sensors.gyro.rate_hz = 1000000000.0: must be"),
     (["simulate", "hover", "--set", "thrust_max=3"], "cannot hover"),
-    (["simulate", "scenario1-fast-v1", "--set", "phases.3.plate_speed_m_s=100"],
+    (["simulate", "scenario1-fast-v1", "--set", "phases.3.plate_speed_m_s=5"],
      "above the platform's plate speed limit"),
 ])
 def test_sizes_and_feasibility_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv,

@@ -64,6 +64,7 @@ import numpy as np
 from comshift.control.law import CONFIG, plate_limit_m
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.errors import ComshiftInputError
+from comshift.params.load import check_keyed
 from comshift.scenarios.keys import target_key
 from comshift.scenarios.load import load_scenario
 from comshift.scenarios.schema import Scenario
@@ -73,9 +74,10 @@ from comshift.sim.engines import ENGINES
 from comshift.sim.outcomes import OC_COMPLETE, OUTCOMES
 from comshift.sim.phases import phase_index, reference_at, wall_of
 from comshift.sim.run import Vehicle, pack_vehicle
-from comshift.sim.setup import RunSetup, resolve
+from comshift.sim.setup import MAX_SEED, RunSetup, check_whole, resolve
 from comshift.sim.state import TRUTH
 from comshift.sweep.spec import Draw, parse_draw
+from comshift.text import printable
 
 #: The action interfaces (the ``action=`` keyword).
 ACTIONS = ("high", "residual", "low")
@@ -100,6 +102,13 @@ RESIDUAL_PLATE_M = 0.05
 #: [N m].
 RESIDUAL_FORCE_N = 2.0
 RESIDUAL_TORQUE_NM = 0.2
+
+#: Most control periods of one environment step (a step longer than any scenario ends it).
+MAX_PERIODS = 10**7
+#: Largest residual bounds: set point and plate [m], force [N], torque [N m].
+RESIDUAL_MAX_M = 10.0
+RESIDUAL_MAX_N = 1e4
+RESIDUAL_MAX_NM = 1e3
 
 #: Observation fields (name, size), in order.
 OBS_FIELDS = (("e_p_W", 3), ("v_WB_W", 3), ("R_WB", 9), ("w_WB_B", 3), ("plate_l", 1),
@@ -275,25 +284,42 @@ def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: s
     Raises:
         ComshiftInputError: one line naming the keyword and the rule.
     """
-    if action not in ACTIONS:
-        raise ComshiftInputError(f"action={action!r}: choose one of {', '.join(ACTIONS)}")
-    if action_scale not in ACTION_SCALES:
-        raise ComshiftInputError(f"action_scale={action_scale!r}: choose one of "
+    if not isinstance(action, str) or action not in ACTIONS:
+        raise ComshiftInputError(f"action={printable(repr(action))}: choose one of "
+                                 f"{', '.join(ACTIONS)}")
+    if not isinstance(action_scale, str) or action_scale not in ACTION_SCALES:
+        raise ComshiftInputError(f"action_scale={printable(repr(action_scale))}: choose one of "
                                  f"{', '.join(ACTION_SCALES)}")
-    if engine not in ENGINES:
-        raise ComshiftInputError(f"engine={engine!r}: choose one of {', '.join(ENGINES)}")
-    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
-        raise ComshiftInputError(f"periods={periods!r}: must be a whole number >= 1")
-    if not (residual_m > 0 and residual_plate_m >= 0):
-        raise ComshiftInputError("residual_m must be > 0 and residual_plate_m >= 0")
-    if residual not in RESIDUALS:
-        raise ComshiftInputError(f"residual={residual!r}: choose one of {', '.join(RESIDUALS)}")
-    for name, v in (("residual_force_n", residual_force_n),
-                    ("residual_torque_nm", residual_torque_nm)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < math.inf:
-            raise ComshiftInputError(f"{name}={v!r}: must be a finite number >= 0")
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ComshiftInputError(f"engine={printable(repr(engine))}: choose one of "
+                                 f"{', '.join(ENGINES)}")
+    if (isinstance(periods, bool) or not isinstance(periods, int)
+            or not 1 <= periods <= MAX_PERIODS):
+        raise ComshiftInputError(f"periods={printable(repr(periods))}: must be a whole number "
+                                 f"in [1, {MAX_PERIODS}] (control periods per step)")
+    if not (_real(residual_m) and 0 < residual_m <= RESIDUAL_MAX_M and _real(residual_plate_m)
+            and 0 <= residual_plate_m <= RESIDUAL_MAX_M):
+        raise ComshiftInputError(f"residual_m = {printable(repr(residual_m))} and "
+                                 f"residual_plate_m = {printable(repr(residual_plate_m))}: "
+                                 f"residual_m must be in (0, {RESIDUAL_MAX_M:g}] m and "
+                                 f"residual_plate_m in [0, {RESIDUAL_MAX_M:g}] m")
+    if not isinstance(residual, str) or residual not in RESIDUALS:
+        raise ComshiftInputError(f"residual={printable(repr(residual))}: choose one of "
+                                 f"{', '.join(RESIDUALS)}")
+    for name, v, top in (("residual_force_n", residual_force_n, RESIDUAL_MAX_N),
+                         ("residual_torque_nm", residual_torque_nm, RESIDUAL_MAX_NM)):
+        if not (_real(v) and 0 <= v <= top):
+            raise ComshiftInputError(f"{name}={printable(repr(v))}: must be a finite number "
+                                     f"in [0, {top:g}] (a multirotor's)")
     scn = load_scenario(scenario) if isinstance(scenario, str) else scenario
-    sets = dict(sets or {})
+    sets = check_keyed(sets, "sets")
+    if isinstance(draws, str | bytes) or not isinstance(draws, Sequence):
+        raise ComshiftInputError(f"draws: must be a list of KEY=uniform:LO:HI texts, not a "
+                                 f"{type(draws).__name__}")
+    for text in draws:
+        if not isinstance(text, str):
+            raise ComshiftInputError(f"draws: {printable(repr(text))} must be a text "
+                                     "KEY=uniform:LO:HI")
     parsed = []
     for text in draws:
         name, dist, a, b = parse_draw(text)
@@ -318,14 +344,10 @@ def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: s
 
 def check_num_envs(num_envs: Any) -> int:
     """``num_envs`` as an int in [1, :data:`MAX_ENVS`], or one line naming it and the bound."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
-            or not 1 <= num_envs <= MAX_ENVS:
-        raise ComshiftInputError(f"num_envs={num_envs!r}: must be a whole number in "
-                                 f"[1, {MAX_ENVS}] (MAX_ENVS; about 40 kB per vehicle)")
-    return int(num_envs)
+    return check_whole(num_envs, "num_envs", 1, MAX_ENVS, "MAX_ENVS; about 40 kB per vehicle")
 
 
-#: Keys of ``reset(options=...)`` (the vector environment adds ``reset_mask``).
+#: Keys of ``reset(options=...)`` (the vector environment adds ``reset_mask``, alias ``mask``).
 RESET_OPTIONS = ("sets", "noise_seed")
 
 
@@ -333,9 +355,10 @@ def check_options(options: Any, num_envs: int | None = None) -> dict[str, Any]:
     """``reset`` options checked: a copy, or one line naming the option and the rule.
 
     Args:
-        options: None or a dict of :data:`RESET_OPTIONS` (``sets``: a mapping of str keys,
-            ``noise_seed``: None or an int in [0, 2**32)); the vector environment also takes
-            ``reset_mask``, a (num_envs,) bool ndarray with at least one True.
+        options: None or a mapping of :data:`RESET_OPTIONS` (``sets``: a mapping of text keys,
+            ``noise_seed``: None or a whole number in [0, 2^63 - 1]); the vector environment
+            also takes ``reset_mask`` (Gymnasium's name; ``mask`` is the same), a (num_envs,)
+            bool ndarray with at least one True. The copy has it as ``reset_mask``.
         num_envs: the vector environment's N, or None (a single environment).
 
     Raises:
@@ -344,24 +367,22 @@ def check_options(options: Any, num_envs: int | None = None) -> dict[str, Any]:
     if options is None:
         return {}
     if not isinstance(options, Mapping):
-        raise ComshiftInputError(f"reset(options=...): expected a dict, got "
-                                 f"{type(options).__name__}")
-    allowed = RESET_OPTIONS + (() if num_envs is None else ("reset_mask",))
-    unknown = [k for k in options if k not in allowed]
-    if unknown:
-        raise ComshiftInputError(f"reset(options=...): unknown option {unknown[0]!r}; "
-                                 f"choose from {', '.join(allowed)}")
+        raise ComshiftInputError(f"reset(options=...): must be a mapping ({{'sets': {{...}}, "
+                                 f"'noise_seed': 0}}), not a {type(options).__name__}")
+    allowed = RESET_OPTIONS + (() if num_envs is None else ("reset_mask", "mask"))
+    for key in options:
+        if key not in allowed:
+            raise ComshiftInputError(f"reset(options=...): unknown option "
+                                     f"{printable(repr(key))} (known: {', '.join(allowed)})")
     out = dict(options)
-    sets = out.get("sets")
-    if sets is not None and (not isinstance(sets, Mapping)
-                             or not all(isinstance(k, str) for k in sets)):
-        raise ComshiftInputError("reset(options={'sets': ...}): expected a dict of "
-                                 f"{{key: value}} with str keys, got {type(sets).__name__}")
-    seed = out.get("noise_seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
-                             or not 0 <= seed < 2**32):
-        raise ComshiftInputError(f"reset(options={{'noise_seed': {seed!r}}}): must be None or a "
-                                 "whole number in [0, 2**32)")
+    out["sets"] = check_keyed(out.get("sets"), "reset(options=...) sets")
+    if out.get("noise_seed") is not None:
+        check_whole(out["noise_seed"], "reset(options=...) noise_seed", 0, MAX_SEED)
+    if "mask" in out:
+        if "reset_mask" in out:
+            raise ComshiftInputError("reset(options=...): give reset_mask or mask (the same), "
+                                     "not both")
+        out["reset_mask"] = out.pop("mask")
     if "reset_mask" in out:
         mask = out["reset_mask"]
         if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ \
@@ -399,12 +420,23 @@ def episode_draws(task: Task, rng: np.random.Generator,
     Returns:
         (draws ``{name: value}``, noise seed, the episode's extra ``sets``).
     """
-    options = dict(options or {})
+    options = check_options(options)
     drawn: dict[str, Any] = draw_values(task, rng)
     seed = int(rng.integers(2**31 - 1))
     if options.get("noise_seed") is not None:
         seed = int(options["noise_seed"])
     return drawn, seed, dict(options.get("sets") or {})
+
+
+def check_seed(seed: Any, where: str = "reset(seed=...)") -> int | None:
+    """``seed`` if None or a whole number in [0, 2^63 - 1], else a one-line error."""
+    if seed is None:
+        return None
+    return check_whole(seed, where, 0, MAX_SEED)
+
+
+def _real(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
 
 
 def shares_pack(task: Task, drawn: Mapping[str, Any], extra: Mapping[str, Any]) -> bool:

@@ -108,6 +108,7 @@ class ComshiftEnv(gym.Env):
         Raises:
             ComshiftInputError: bad options (:func:`comshift.envs.core.check_options`).
         """
+        core.check_seed(seed)
         options = core.check_options(options)
         super().reset(seed=seed)
         self._veh, self._draws = core.new_vehicle(self.task, self.np_random, options,
@@ -135,7 +136,7 @@ class ComshiftEnv(gym.Env):
                 check_action`).
         """
         if self._veh is None:
-            raise RuntimeError("call reset() before step()")
+            raise ComshiftInputError("step: call reset() before step()")
         a = core.to_physical(self.task, core.check_action(self.task, action))
         rows = self._veh.row[None, :]
         core.set_action(rows, self.task, a[None, :])

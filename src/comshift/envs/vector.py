@@ -60,7 +60,12 @@ from comshift.envs import core
 from comshift.errors import ComshiftInputError
 from comshift.sim import loop as lp
 from comshift.sim import sensors as sn
-from comshift.sim.fleet import MujocoBatch, layout, mj_state, run_reference_to
+from comshift.sim.fleet import (
+    MujocoBatch,
+    layout,
+    mj_state,
+    run_reference_to,
+)
 from comshift.sim.log import LOG
 
 V, LS = lp.V, lp.LS
@@ -283,11 +288,13 @@ class ComshiftVectorEnv(VectorEnv):
         """Per-slot seeds of ``reset(seed=...)``, or one line saying what is wrong."""
         n = self.num_envs
         if seed is None or (isinstance(seed, int | np.integer) and not isinstance(seed, bool)):
+            core.check_seed(seed)
+            core.check_seed(None if seed is None else int(seed) + n - 1)
             return [None if seed is None else int(seed) + i for i in range(n)]
-        if isinstance(seed, Sequence) and len(seed) == n and all(
+        if isinstance(seed, Sequence) and not isinstance(seed, str) and len(seed) == n and all(
                 s is None or (isinstance(s, int | np.integer) and not isinstance(s, bool))
                 for s in seed):
-            return [None if s is None else int(s) for s in seed]
+            return [core.check_seed(s, f"reset(seed=...)[{i}]") for i, s in enumerate(seed)]
         what = f"{len(seed)} entries" if isinstance(seed, Sequence) else type(seed).__name__
         raise ComshiftInputError(f"reset(seed=...): expected None, an int or a list of {n} ints "
                                  f"or None (one per environment), got {what}")
