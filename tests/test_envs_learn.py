@@ -5,6 +5,7 @@ DummyVecEnv."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -293,3 +294,99 @@ def test_ppo_runs_on_the_sb3_vec_env():
     assert len(model.ep_info_buffer) >= 4  # VecMonitor saw the ends through our dones
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 2) and np.all(np.abs(action) <= 1.0)
+
+
+# --- the hold reward ------------------------------------------------------------------------
+def _pushing_row():
+    """A vehicle row holding the paper's push (the schedule to 10 s: in contact, stuck)."""
+    env = ComshiftEnv("push_map", "high", action_scale="physical", record=False)
+    env.reset(seed=0)
+    for _ in range(100):
+        _, r, te, tr, info = env.step(env.scheduled_action().astype(np.float32))
+    assert not (te or tr) and info["push_held"] and info["f_n"] > 5.0 and r > 0.0
+    return env.task, env._veh.row.copy()
+
+
+def test_hold_reward_pays_force_only_while_stuck_with_margin_and_level():
+    """Each condition of the hold on its own removes the reward; ``force`` pays regardless."""
+    task, row = _pushing_row()
+    force_task = replace(task, reward="force")
+    tr = slice(core.V.tr, core.V.tr + core.VN.tr)
+    T = core.TRUTH.ix
+    f_n = row[tr][T.f_n]
+    n = row[core.V.act + core._A.n_W:core.V.act + core._A.n_W + 3]
+    h = task.periods / 250.0
+    no_end = np.array([False])
+    r0 = core.reward(row[None], task, no_end)[0]
+    assert r0 == pytest.approx(h * f_n / core.FORCE_SCALE_N)
+
+    def broken(edit):
+        r = row.copy()
+        edit(r[tr])
+        return r
+
+    along = np.cross(n, [0.0, 0.0, 1.0])  # a direction in the wall's plane
+    cases = {
+        "slipping": lambda t: t.__setitem__(slice(T.v_WB_W, T.v_WB_W + 3),
+                                            t[T.v_WB_W:T.v_WB_W + 3] + 0.05 * along),
+        "leaning on friction": lambda t: t.__setitem__(
+            slice(T.f_C_W, T.f_C_W + 3), f_n * n + 0.2 * f_n * np.array([0.0, 0.0, 1.0])),
+        "rotor at its limit": lambda t: t.__setitem__(
+            T.omega, 0.97 * np.sqrt(row[core.V.cc + core._C.lambda_max])),
+        "pitched": lambda t: t.__setitem__(slice(T.R_WB, T.R_WB + 9), np.array(
+            [[np.cos(0.25), 0, np.sin(0.25)], [0, 1, 0], [-np.sin(0.25), 0, np.cos(0.25)]]
+        ).ravel()),
+    }
+    for what, edit in cases.items():
+        r = broken(edit)
+        assert not core.push_held(r[None])[0], what
+        assert core.reward(r[None], task, no_end)[0] == 0.0, what
+        assert core.reward(r[None], force_task, no_end)[0] > 0.0, what  # v1 pays it
+    # just inside each limit it still pays
+    ok = broken(lambda t: t.__setitem__(slice(T.v_WB_W, T.v_WB_W + 3),
+                                        t[T.v_WB_W:T.v_WB_W + 3] + 0.01 * along))
+    assert core.reward(ok[None], task, no_end)[0] > 0.0
+    # no contact, no reward
+    off = broken(lambda t: t.__setitem__(T.f_n, 0.0))
+    assert not core.push_held(off[None])[0]
+
+
+def test_a_termination_costs_an_episodes_worth_of_held_force():
+    task, row = _pushing_row()
+    end = np.array([True])
+    lc = row[core.V.lc:core.V.lc + core.VN.lc]
+    duration = lc[core.LC.n_ctrl] / lc[core.LC.rate]
+    assert duration == pytest.approx(38.0)
+    assert core.terminal_penalty(row[None], task)[0] == pytest.approx(
+        duration * core.PENALTY_FORCE_N / core.FORCE_SCALE_N)
+    assert core.reward(row[None], task, end)[0] < -100.0
+    assert core.terminal_penalty(row[None], replace(task, reward="force"))[0] == \
+        core.TERMINAL_PENALTY
+    assert gym.spec("comshift/Push-v2").kwargs["reward"] == "hold"
+    assert gym.spec("comshift/Push-v1").kwargs["reward"] == "force"
+    with pytest.raises(ComshiftInputError, match="reward"):
+        ComshiftEnv(reward="forces")
+
+
+def test_pushing_the_rotors_to_their_limit_no_longer_pays():
+    """The loophole: the deepest push (dp = 2 m) holds the most force on the reference plant
+    with the rotors at ~98 % of their speed limit. ``force`` ranks it first; ``hold`` pays it
+    only while the rotors keep margin and ranks a push with margin above it."""
+    def episode(dp, reward):
+        env = ComshiftEnv("push_map", "high", action_scale="physical", reward=reward,
+                          record=False)
+        env.reset(seed=0)
+        ret, held, t = 0.0, 0, 0.0
+        while True:
+            a = env.scheduled_action() if t < 8.0 else np.array([dp, 0.18])
+            _, r, te, tr, info = env.step(a.astype(np.float32))
+            ret, held, t = ret + r, held + info["push_held"], info["t"]
+            if te or tr:
+                return ret, held, info["outcome"]
+
+    deep_f, _, out = episode(2.0, "force")
+    margin_f, _, _ = episode(1.6, "force")
+    deep_h, deep_held, _ = episode(2.0, "hold")
+    margin_h, margin_held, _ = episode(1.6, "hold")
+    assert out == "complete" and deep_f > margin_f  # the old reward's favourite
+    assert margin_h > deep_h and deep_held < 0.2 * margin_held

@@ -3,14 +3,15 @@
 Importing this package registers, with Gymnasium:
 
 * ``comshift/Push-v2``: the ``push_map`` scenario (approach, contact at dp = 0.4 m, plate to its
-  target, hold a push depth), push reward;
+  target, hold a push depth), the ``hold`` push reward (the force held without sliding,
+  saturating or tipping; :mod:`comshift.envs.core`);
 * ``comshift/Hover-v2``: the ``hover`` scenario (free flight at 1 m), hover reward.
 
 Both default to the reference plant (``engine="reference"``) and 25 control periods per step
 (``periods=25``: 0.1 s at 250 Hz), written in the spec's kwargs (``env.spec.kwargs``), with
 actions in [-1, 1] (``action_scale="unit"``) and a bounded float32 observation. ``-v1`` (the
-definition before: actions in the physical box) stays registered with ``action_scale=
-"physical"``.
+definition before: actions in the physical box, the push force however held) stays registered
+with ``action_scale="physical"``, ``reward="force"``.
 
 The version follows the environment's definition (scenario, observation, action, reward): any
 change of one bumps it. Make one with ``gymnasium.make("comshift/Push-v2", action="high")``
@@ -37,13 +38,13 @@ from comshift.envs.core import STEP_PERIODS
 #: Registered ids and their keywords (the defaults written out, so that ``spec`` states them).
 ENVS: dict[str, dict[str, Any]] = {
     "comshift/Push-v2": {"scenario": "push_map", "engine": "reference",
-                         "periods": STEP_PERIODS, "action_scale": "unit"},
+                         "periods": STEP_PERIODS, "action_scale": "unit", "reward": "hold"},
     "comshift/Hover-v2": {"scenario": "hover", "engine": "reference", "periods": STEP_PERIODS,
-                          "action_scale": "unit"},
+                          "action_scale": "unit", "reward": "hold"},
     "comshift/Push-v1": {"scenario": "push_map", "engine": "reference",
-                         "periods": STEP_PERIODS, "action_scale": "physical"},
+                         "periods": STEP_PERIODS, "action_scale": "physical", "reward": "force"},
     "comshift/Hover-v1": {"scenario": "hover", "engine": "reference", "periods": STEP_PERIODS,
-                          "action_scale": "physical"},
+                          "action_scale": "physical", "reward": "force"},
 }
 
 

@@ -39,12 +39,29 @@ plate_goal     1     [-0.5, 0.5]     the plate target of the set point [m]
 time           1     [0, 1]          t / scenario duration [-]
 =============  ====  ==============  =====================================================
 
-Rewards, per step of duration ``h`` = periods / control rate [s], from the truth:
+Rewards, per step of duration ``h`` = periods / control rate [s], from the truth at the step's
+end (``reward=`` keyword, :data:`REWARDS`):
 
-* push task (a wall): ``r = h f_n / 10 N`` with f_n the true normal force on the wall [N], so
-  an episode's return is the time integral of the push force in units of 10 N s;
-* hover task (no wall): ``r = -h (|p_WB - p_WD| / 1 m + 0.1 |w_WB_B| / 1 rad/s)``;
-* both: ``-TERMINAL_PENALTY`` on the step that terminates the episode.
+* push task, ``reward="hold"`` (the default, ``-v2``): the push force the vehicle *holds*,
+  ``r = h f_n / 10 N`` counted only while the hold is one the paper's static model stands
+  behind (:func:`push_held`, ``info["push_held"]``): the tip touches and is stuck (tangential
+  tip speed < :data:`HOLD_TIP_SPEED_M_S`), the wall's friction carries at most
+  :data:`HOLD_FRICTION_SHARE` of f_n (the model neglects friction: a push leaning on it is not
+  counted), every rotor has thrust margin (``(Omega / Omega_max)^2 <= 1 -``
+  :data:`HOLD_THRUST_MARGIN`) and the body is level within :data:`HOLD_LEVEL_DEG`; a
+  terminating step costs the return of holding :data:`PENALTY_FORCE_N` for the scenario's whole
+  duration T (``T PENALTY_FORCE_N / 10 N``: the scale of a whole episode's return, so no force
+  held before a flip or a saturation pays for it). The quantity tracked is the paper's push
+  force f_n (the wall's normal force at the tip, N), held in its quasi-static sense: an
+  episode's return is the held push impulse in 10 N s (dimensionless; a steady 26 N, the
+  paper's push, held 10 s returns 26), so the policy that scores best is the one that holds
+  the largest push within the static envelope (``comshift analyze envelope``: rotor limits,
+  friction neglected) for longest;
+* push task, ``reward="force"`` (``-v1``): ``r = h f_n / 10 N`` however the force is held,
+  ``-TERMINAL_PENALTY`` on termination (the loophole: leaning on friction, rotors at their
+  limit);
+* hover task (no wall; either): ``r = -h (|p_WB - p_WD| / 1 m + 0.1 |w_WB_B| / 1 rad/s)``,
+  ``-TERMINAL_PENALTY`` on the step that terminates the episode.
 
 Termination: any run outcome other than ``complete`` (:mod:`comshift.sim.outcomes`):
 ``flipped``, ``diverged``, ``non_finite_state``, a MuJoCo warning (which stop the run) and
@@ -91,6 +108,18 @@ STEP_PERIODS = 25
 TERMINAL_PENALTY = 10.0
 #: Force scale of the push reward [N].
 FORCE_SCALE_N = 10.0
+#: The reward functions (the ``reward=`` keyword): see the module's docstring.
+REWARDS = ("hold", "force")
+#: ``hold``: tangential tip speed below which the tip counts as stuck [m/s].
+HOLD_TIP_SPEED_M_S = 0.02
+#: ``hold``: largest share of f_n the wall's friction may carry (|f_t| <= share f_n) [-].
+HOLD_FRICTION_SHARE = 0.1
+#: ``hold``: thrust margin every rotor keeps, (Omega / Omega_max)^2 <= 1 - margin [-].
+HOLD_THRUST_MARGIN = 0.1
+#: ``hold``: largest angle between z_B and the vertical [deg].
+HOLD_LEVEL_DEG = 10.0
+#: ``hold``: a termination costs holding this force for the scenario's duration [N].
+PENALTY_FORCE_N = 30.0
 #: Range of the high-level push depth [m] (the tip inside the wall is positive).
 DP_RANGE_M = (-0.5, 2.0)
 #: What the residual interface adds to the paper's law (the ``residual=`` keyword).
@@ -137,6 +166,7 @@ class Task:
         scenario: the base scenario (before the per-episode overrides).
         action: one of :data:`ACTIONS`.
         action_scale: one of :data:`ACTION_SCALES` (``unit``: the agent acts in [-1, 1]).
+        reward: one of :data:`REWARDS` (the push task's reward; the module's docstring).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step.
         sets: fixed overrides of every episode (keys of ``comshift simulate --set``).
@@ -173,6 +203,7 @@ class Task:
     base: RunSetup | None = None
     packed: dict[bool, Vehicle] = field(default_factory=dict, compare=False, repr=False)
     action_scale: str = "unit"
+    reward: str = "hold"
 
     @property
     def space_low_high(self) -> tuple[np.ndarray, np.ndarray]:
@@ -256,6 +287,7 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
 
 
 def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: str = "unit",
+              reward: str = "hold",
               engine: str = "reference",
               periods: int = STEP_PERIODS, sets: Mapping[str, Any] | None = None,
               draws: Sequence[str] = (), params_file: str | None = None,
@@ -269,6 +301,8 @@ def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: s
         action: ``high``, ``residual`` or ``low``.
         action_scale: ``unit`` (the agent acts in [-1, 1], mapped onto the physical box) or
             ``physical`` (the physical box).
+        reward: ``hold`` (the force held without sliding, saturating or tipping) or ``force``
+            (the force however held): the push task's reward (the module's docstring).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step (>= 1).
         sets: fixed overrides, ``{key: value}`` (scenario keys, parameter keys or aliases).
@@ -290,6 +324,9 @@ def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: s
     if not isinstance(action_scale, str) or action_scale not in ACTION_SCALES:
         raise ComshiftInputError(f"action_scale={printable(repr(action_scale))}: choose one of "
                                  f"{', '.join(ACTION_SCALES)}")
+    if not isinstance(reward, str) or reward not in REWARDS:
+        raise ComshiftInputError(f"reward={printable(repr(reward))}: choose one of "
+                                 f"{', '.join(REWARDS)}")
     if not isinstance(engine, str) or engine not in ENGINES:
         raise ComshiftInputError(f"engine={printable(repr(engine))}: choose one of "
                                  f"{', '.join(ENGINES)}")
@@ -339,7 +376,7 @@ def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: s
                 float(residual_m), float(residual_plate_m), residual=residual,
                 residual_force_n=float(residual_force_n),
                 residual_torque_nm=float(residual_torque_nm), base=base,
-                action_scale=action_scale)
+                action_scale=action_scale, reward=reward)
 
 
 def check_num_envs(num_envs: Any) -> int:
@@ -660,17 +697,59 @@ def finished(rows: np.ndarray, warned: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return terminated, truncated
 
 
+def push_held(rows: np.ndarray) -> np.ndarray:
+    """(N,) bool: the vehicle holds its push as the paper's static model allows (``hold``).
+
+    The tip touches the wall (f_n > 0) and is stuck (the tip's velocity along the wall below
+    :data:`HOLD_TIP_SPEED_M_S`), the wall's tangential force is at most
+    :data:`HOLD_FRICTION_SHARE` f_n, every rotor keeps :data:`HOLD_THRUST_MARGIN` of its thrust
+    and z_B is within :data:`HOLD_LEVEL_DEG` of the vertical. False without a wall.
+    """
+    tr = rows[:, V.tr:V.tr + VN.tr]
+    act = rows[:, V.act:V.act + VN.act]
+    n = act[:, _A.n_W:_A.n_W + 3]
+    f_n = tr[:, _T.f_n]
+    R = tr[:, _T.R_WB:_T.R_WB + 9].reshape(-1, 3, 3)
+    w = tr[:, _T.w_WB_B:_T.w_WB_B + 3]
+    # tip T at (tip_x, 0, 0) in B (tip_z_m = 0, the default, neglected): v_T = v_WB + R (w x p_BT)
+    w_x_p = np.stack([np.zeros_like(f_n), w[:, 2] * act[:, _A.tip_x],
+                      -w[:, 1] * act[:, _A.tip_x]], axis=1)
+    v_t = tr[:, _T.v_WB_W:_T.v_WB_W + 3] + np.einsum("nij,nj->ni", R, w_x_p)
+    v_t -= np.einsum("ni,ni->n", v_t, n)[:, None] * n
+    f = tr[:, _T.f_C_W:_T.f_C_W + 3]
+    f_t = f - np.einsum("ni,ni->n", f, n)[:, None] * n
+    lam = rows[:, V.cc + _C.lambda_max]
+    omega2 = tr[:, _T.omega:_T.omega + 8] ** 2
+    with np.errstate(invalid="ignore"):
+        held = ((f_n > 0.0)
+                & (np.linalg.norm(v_t, axis=1) < HOLD_TIP_SPEED_M_S)
+                & (np.linalg.norm(f_t, axis=1) <= HOLD_FRICTION_SHARE * f_n)
+                & np.all(omega2 <= (1.0 - HOLD_THRUST_MARGIN) * lam[:, None], axis=1)
+                & (R[:, 2, 2] >= math.cos(math.radians(HOLD_LEVEL_DEG))))
+    return held & (np.linalg.norm(n, axis=1) > 0.0)
+
+
+def terminal_penalty(rows: np.ndarray, task: Task) -> np.ndarray:
+    """(N,) the reward a terminating step loses (the module's docstring)."""
+    if task.pushing and task.reward == "hold":
+        lc = rows[:, V.lc:V.lc + VN.lc]
+        return lc[:, LC.n_ctrl] / lc[:, LC.rate] * PENALTY_FORCE_N / FORCE_SCALE_N
+    return np.full(rows.shape[0], TERMINAL_PENALTY)
+
+
 def reward(rows: np.ndarray, task: Task, terminated: np.ndarray) -> np.ndarray:
     """(N,) rewards of the step just run (see the module's docstring)."""
     tr = rows[:, V.tr:V.tr + VN.tr]
     h = task.periods / rows[:, V.lc + LC.rate]
     if task.pushing:
         r = h * tr[:, _T.f_n] / FORCE_SCALE_N
+        if task.reward == "hold":
+            r = np.where(push_held(rows), r, 0.0)
     else:
         ref = rows[:, V.ref:V.ref + VN.ref]
         e = np.linalg.norm(tr[:, _T.p_WB:_T.p_WB + 3] - ref[:, _RF.p_WD:_RF.p_WD + 3], axis=1)
         r = -h * (e + 0.1 * np.linalg.norm(tr[:, _T.w_WB_B:_T.w_WB_B + 3], axis=1))
-    return r - TERMINAL_PENALTY * terminated
+    return r - terminal_penalty(rows, task) * terminated
 
 
 def outcome_names(rows: np.ndarray, warned: np.ndarray) -> list[str]:
@@ -686,13 +765,18 @@ INFO_FIELDS = ("t", "p_WB", "R_WB", "v_WB_W", "w_WB_B", "omega", "tilt", "plate_
 
 
 def truth_info(rows: np.ndarray) -> dict[str, np.ndarray]:
-    """The true state of each vehicle, ``{field: (N, size) or (N,)}`` (TRUTH's fields)."""
+    """The true state of each vehicle, ``{field: (N, size) or (N,)}`` (TRUTH's fields).
+
+    With ``push_held`` ((N,) bool, :func:`push_held`): the push is held as the ``hold`` reward
+    counts it.
+    """
     tr = rows[:, V.tr:V.tr + VN.tr]
     out = {}
     for name in INFO_FIELDS:
         f = TRUTH.field(name)
         sl = TRUTH.slice(name)
         out[name] = tr[:, sl].copy() if f.size > 1 else tr[:, sl.start].copy()
+    out["push_held"] = push_held(rows)
     return out
 
 
@@ -712,8 +796,10 @@ __all__ = [
     "OBS_HIGH",
     "OBS_LOW",
     "OBS_SIZE",
+    "PENALTY_FORCE_N",
     "RESET_OPTIONS",
     "RESIDUALS",
+    "REWARDS",
     "STEP_PERIODS",
     "TERMINAL_PENALTY",
     "Task",
@@ -730,6 +816,7 @@ __all__ = [
     "observe",
     "outcome_names",
     "push_depth",
+    "push_held",
     "reward",
     "scheduled_action",
     "set_action",
@@ -737,6 +824,7 @@ __all__ = [
     "start_episode",
     "started_template",
     "step_end",
+    "terminal_penalty",
     "to_physical",
     "truth_info",
 ]

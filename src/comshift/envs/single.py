@@ -39,6 +39,10 @@ class ComshiftEnv(gym.Env):
             or ``physical`` (the physical box, float32). The physical box is
             ``info["action_low"]``, ``info["action_high"]`` at reset and the physical action
             applied is ``info["action_physical"]`` at every step.
+        reward: the push task's reward: ``hold`` (default: the push force counted only while
+            the tip is stuck, friction carries little, the rotors keep thrust margin and the
+            body is level; a termination costs an episode's worth) or ``force`` (the force
+            however held, ``-v1``); :mod:`comshift.envs.core`.
         engine: ``reference`` (default: the fast plant) or ``mujoco``.
         periods: control periods per step (default 25: 0.1 s at 250 Hz).
         sets: fixed overrides of every episode (``comshift simulate --set`` keys).
@@ -67,7 +71,7 @@ class ComshiftEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, scenario: str = "push_map", action: str = "high", *,
-                 action_scale: str = "unit", engine: str = "reference",
+                 action_scale: str = "unit", reward: str = "hold", engine: str = "reference",
                  periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
@@ -76,7 +80,8 @@ class ComshiftEnv(gym.Env):
                  residual_torque_nm: float = core.RESIDUAL_TORQUE_NM, record: bool = True,
                  render_mode: str | None = None) -> None:
         self.task = core.make_task(scenario, action=action, action_scale=action_scale,
-                                   engine=engine, periods=periods, sets=sets, draws=draws,
+                                   reward=reward, engine=engine, periods=periods, sets=sets,
+                                   draws=draws,
                                    params_file=params_file, residual_m=residual_m,
                                    residual_plate_m=residual_plate_m, residual=residual,
                                    residual_force_n=residual_force_n,

@@ -93,8 +93,8 @@ class ComshiftVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of vehicles N, 1 to :data:`comshift.envs.core.MAX_ENVS`.
-        scenario, action, action_scale, engine, periods, sets, draws, params_file, residual_m,
-            residual_plate_m, residual, residual_force_n, residual_torque_nm: as
+        scenario, action, action_scale, reward, engine, periods, sets, draws, params_file,
+            residual_m, residual_plate_m, residual, residual_force_n, residual_torque_nm: as
             :class:`~comshift.envs.single.ComshiftEnv`.
         autoreset_mode: ``NEXT_STEP`` (default), ``SAME_STEP`` or ``DISABLED`` (see the
             module's docstring).
@@ -107,7 +107,7 @@ class ComshiftVectorEnv(VectorEnv):
                                           "render_modes": []}
 
     def __init__(self, num_envs: int, scenario: str = "push_map", action: str = "high", *,
-                 action_scale: str = "unit", engine: str = "reference",
+                 action_scale: str = "unit", reward: str = "hold", engine: str = "reference",
                  periods: int = core.STEP_PERIODS,
                  sets: Mapping[str, Any] | None = None, draws: Sequence[str] = (),
                  params_file: str | None = None, residual_m: float = core.RESIDUAL_M,
@@ -119,7 +119,8 @@ class ComshiftVectorEnv(VectorEnv):
         num_envs = core.check_num_envs(num_envs)
         self.autoreset_mode = autoreset_mode_of(autoreset_mode)
         self.task = core.make_task(scenario, action=action, action_scale=action_scale,
-                                   engine=engine, periods=periods, sets=sets, draws=draws,
+                                   reward=reward, engine=engine, periods=periods, sets=sets,
+                                   draws=draws,
                                    params_file=params_file, residual_m=residual_m,
                                    residual_plate_m=residual_plate_m, residual=residual,
                                    residual_force_n=residual_force_n,
