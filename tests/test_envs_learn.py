@@ -390,3 +390,90 @@ def test_pushing_the_rotors_to_their_limit_no_longer_pays():
     margin_h, margin_held, _ = episode(1.6, "hold")
     assert out == "complete" and deep_f > margin_f  # the old reward's favourite
     assert margin_h > deep_h and deep_held < 0.2 * margin_held
+
+
+# --- the examples: training, evaluation ----------------------------------------------------
+def _example(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_evaluate_learned_fixed_plates_scale_the_schedule_and_pair_the_draws():
+    """The ``paper`` policy is the scenario's schedule; ``best_fixed``'s hold depth scales the
+    ramp from the contact depth 0.4 m; its plate replaces the schedule's; slots seeded alike
+    meet the same draw (the paired comparison)."""
+    ex = _example("evaluate_learned")
+    env = ComshiftVectorEnv(4, "push_map", "high", draws=ex.DRAWS)
+    env.reset(seed=[3, 3, 3, 4])
+    dp, pl = np.array([1.2, 2.0, 1.2, 1.2]), np.array([0.18, 0.18, 0.06, 0.18])
+    rets, deep = np.zeros(4), 0
+    for _ in range(400):
+        sched = core.to_physical(env.task, env.scheduled_actions())
+        a = ex.fixed_actions(env, dp, pl)
+        phys = core.to_physical(env.task, a)
+        np.testing.assert_allclose(phys[0], sched[0], atol=1e-5)  # paper = the schedule
+        d = sched[1, 0]
+        want = 0.4 + 2.0 * (d - 0.4) if d > 0.4 else d  # (2.0 - 0.4) / (1.2 - 0.4) = 2
+        assert phys[1, 0] == pytest.approx(want, abs=1e-5)
+        deep += d > 0.5
+        assert phys[2, 1] == pytest.approx(0.06 if sched[2, 1] > 0 else 0.0, abs=1e-6)
+        _, r, te, tr, _ = env.step(a)
+        rets += r
+        if (te | tr).any():
+            break
+    assert deep > 0  # the ramp was reached
+    assert rets[0] != rets[3]  # another seed, another draw
+    res = ex.rollout(ComshiftVectorEnv(3, "push_map", "high", draws=ex.DRAWS), [5, 5, 6],
+                     lambda e, o: ex.fixed_actions(e, np.full(3, 1.2), np.full(3, 0.18)))
+    assert res["return"][0] == res["return"][1] != res["return"][2]
+    assert res["outcome"][0] == res["outcome"][1] != "running"
+
+
+def test_train_ppo_runs_and_scores_the_schedule_as_single_envs_do(tmp_path):
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 not installed "
+                                                    "(pip install 'comshift[learn]')")
+    import json
+
+    ex = _example("train_ppo")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tiny rollout truncates SB3's mini-batch
+        assert ex.main(["--n-envs", "2", "--steps", "256", "--eval-episodes", "2",
+                        "--out", str(tmp_path), "--figure", str(tmp_path / "f.png")]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["env_steps"] == 256 and (tmp_path / "model.zip").exists()
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    # the schedule's held-out score, episode by episode on single environments
+    want = []
+    for seed in (10_000, 10_001):
+        env = ComshiftEnv("push_map", "high", draws=ex.DRAWS, record=False)
+        env.reset(seed=seed)
+        ret, end = 0.0, False
+        while not end:
+            _, r, te, tr, _ = env.step(env.scheduled_action().astype(np.float32))
+            ret, end = ret + r, te or tr
+        want.append(ret)
+    assert s["eval_scheduled"]["mean"] == pytest.approx(np.mean(want), abs=1e-3)
+    assert s["eval_scheduled"]["sem"] == pytest.approx(np.std(want, ddof=1) / np.sqrt(2),
+                                                       abs=1e-3)
+
+
+def test_cleanrl_ppo_runs_and_its_saved_agent_scores_as_reported(tmp_path):
+    torch = pytest.importorskip("torch", reason="PyTorch not installed "
+                                               "(pip install 'comshift[learn]')")
+    import json
+
+    ex = _example("cleanrl_ppo")
+    assert ex.main(["--n-envs", "2", "--rollout", "8", "--steps", "32", "--eval-episodes", "2",
+                    "--out", str(tmp_path), "--figure", str(tmp_path / "f.png")]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["env_steps"] == 32
+    agent = ex.Agent(core.OBS_SIZE, 2)
+    agent.load_state_dict(torch.load(tmp_path / "agent.pt"))
+    assert ex.held_out_return(agent, 2, s["eval_seed0"]) == s["eval_after"]
+    assert s["eval_after"] != s["eval_before"]  # the update moved the policy
