@@ -446,11 +446,23 @@ class _CtorRaises:
 @pytest.mark.parametrize(("plugin", "needle"), [
     (_Raises, "step_rows raised RuntimeError: boom"),
     (_NaN, "step_rows wrote omega"),
+])
+def test_controller_plugin_failures_in_the_loop_end_the_run_named(plugin, needle):
+    """A plug-in failing in the loop ends the run ``plugin_error``: the log so far is kept."""
+    setup = resolve("hover", controller=plugin)
+    result = comshift.run(setup, observer=False)
+    s = result.summary
+    assert s["outcome"] == "plugin_error"
+    assert needle in s["outcome_message"] and plugin.__qualname__ in s["outcome_message"]
+    assert len(result.log) < round(setup.scenario.duration_s * 250)
+
+
+@pytest.mark.parametrize(("plugin", "needle"), [
     (_ResetRaises, "reset raised ZeroDivisionError"),
     (_NoMethods, "has no method reset, step_rows"),
     (_CtorRaises, "construction raised KeyError"),
 ])
-def test_controller_plugin_failures_are_named_errors(plugin, needle):
+def test_controller_plugins_that_cannot_be_built_are_named_errors(plugin, needle):
     setup = resolve("hover", controller=plugin)
     with pytest.raises(PluginError, match=needle) as exc:
         comshift.run(setup, observer=False)

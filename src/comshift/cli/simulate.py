@@ -130,6 +130,8 @@ def _simulate(args: argparse.Namespace) -> int:
                             "f_est_N", "pos_rmse_m", "att_rmse_rad"], rows))
     print(f"{s['scenario']} on {s['engine']}: {s['outcome']} ({s['outcome_message']}); "
           f"{s['sim_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s")
+    if s["outcome"] == Outcome.PLUGIN_ERROR.value:  # the user's code: said where errors go
+        print(f"comshift: {s['outcome_message']}", file=sys.stderr)
     for c in s.get("contacts", []):
         settle = "never settles" if c["settle_time_s"] is None else \
             f"settles in {c['settle_time_s']:.2f} s"

@@ -27,7 +27,7 @@ import numpy as np
 from comshift.control import law
 from comshift.control.allocation import bounded_lambda, plugin_lambda
 from comshift.control.types import ESTIMATE, REFERENCE, Mode, estimate_of
-from comshift.errors import ComshiftInputError
+from comshift.errors import ComshiftInputError, PluginError
 from comshift.model.wrench import WrenchMap
 from comshift.params import with_overrides
 from comshift.sim import interrupts
@@ -110,7 +110,7 @@ class Vehicle:
                 self.controller.step_rows(self.part("est", ESTIMATE.size),
                                           self.part("ref", REFERENCE.size), co)
             except (Exception, SystemExit) as exc:
-                raise PluginError(name, "step_rows", exc) from None
+                raise plugin_failure(name, "step_rows", exc) from None
             co[law.O.needs_bounded] = 0.0
             return
         a = float(co[o.tilt_cmd])
@@ -120,8 +120,8 @@ class Vehicle:
             try:
                 lam = plugin_lambda(self.allocator, lam_max, a, wrench)
             except (Exception, SystemExit) as exc:
-                raise PluginError(f"allocator {self.setup.allocator_name}", "allocate",
-                                    exc) from None
+                raise plugin_failure(f"allocator {self.setup.allocator_name}", "allocate",
+                                     exc) from None
         else:
             assert self.wmap is not None
             lam = bounded_lambda(self.wmap, lam_max, a, wrench)
@@ -225,28 +225,30 @@ def pack_vehicle(setup: RunSetup, *, record: bool = True) -> Vehicle:
     if veh.controller is not None:
         try:
             veh.controller.reset(estimate_of(est), plans[0].mode)
+        except PluginError:  # already names the plug-in and its method
+            raise
         except (Exception, SystemExit) as exc:
             raise ComshiftInputError(f"plug-in {setup.controller_name}: reset failed "
                                      f"({_plugin_text(exc)})") from None
     return veh
 
 
-class PluginError(Exception):
-    """A plug-in controller or allocator failed during a run.
+def plugin_failure(name: str, call: str, what: BaseException | str) -> PluginError:
+    """The :class:`~comshift.errors.PluginError` of a plug-in that failed during a run.
 
     It raised, called ``sys.exit`` or returned the wrong shape: :func:`run` ends the run there
-    with outcome ``plugin_error`` and keeps the log so far.
+    with outcome ``plugin_error`` and keeps the log so far. An error that already is a
+    PluginError (the guard of :mod:`comshift.control.controller` names the plug-in and the
+    method) is kept as it is.
 
     Args:
         name: ``controller module:Class`` or ``allocator module:Class``.
         call: the method that failed (``step_rows``, ``allocate``).
         what: the exception it raised, or a description of what it returned.
     """
-
-    def __init__(self, name: str, call: str, what: BaseException | str) -> None:
-        self.name, self.call = name, call
-        self.what = _plugin_text(what)
-        super().__init__(f"{name}: {call} {self.what}")
+    if isinstance(what, PluginError):
+        return what
+    return PluginError(f"{name}: {call} {_plugin_text(what)}")
 
 
 #: Longest text of a plug-in's error kept in a summary.
