@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from comshift.flight import frames as fr
-from comshift.model.rotations import rpy_to_R
+from comshift.model.rotations import R_to_quat, quat_to_R, rpy_to_R
 
 C30, S30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
 C20, S20 = np.cos(np.pi / 9), np.sin(np.pi / 9)
@@ -48,14 +48,14 @@ POSES = [
 def test_known_poses(name, q_px4, R_expected, q_expected, yaw_w):
     q_wb = fr.quat_ned_frd_to_world_body(q_px4)
     np.testing.assert_allclose(q_wb, q_expected, atol=1e-12)
-    R_wb = fr.quat_to_rotmat(q_wb)
+    R_wb = quat_to_R(q_wb)
     np.testing.assert_allclose(R_wb, R_expected, atol=1e-12)
-    np.testing.assert_allclose(fr.rotmat_ned_frd_to_world_body(fr.quat_to_rotmat(q_px4)),
+    np.testing.assert_allclose(fr.rotmat_ned_frd_to_world_body(quat_to_R(q_px4)),
                                R_expected, atol=1e-12)
     # comshift's yaw of R_WB = Rz Ry Rx and back to PX4.
     np.testing.assert_allclose(np.arctan2(R_wb[1, 0], R_wb[0, 0]), yaw_w, atol=1e-12)
     np.testing.assert_allclose(fr.quat_world_body_to_ned_frd(q_wb), q_px4, atol=1e-12)
-    np.testing.assert_allclose(fr.rotmat_world_body_to_ned_frd(R_wb), fr.quat_to_rotmat(q_px4),
+    np.testing.assert_allclose(fr.rotmat_world_body_to_ned_frd(R_wb), quat_to_R(q_px4),
                                atol=1e-12)
 
 
@@ -117,19 +117,19 @@ def _random_quats(n: int, seed: int = 0) -> np.ndarray:
 
 def test_random_rotations_formulas_and_round_trips():
     q = _random_quats(2000)
-    R = fr.quat_to_rotmat(q)
+    R = quat_to_R(q)
     np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape),
                                atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     R_wb = fr.rotmat_ned_frd_to_world_body(R)
     np.testing.assert_allclose(R_wb, fr.T @ R @ fr.T, atol=1e-15)  # R_WB = T R_NED_FRD T
-    np.testing.assert_allclose(fr.quat_to_rotmat(fr.quat_ned_frd_to_world_body(q)), R_wb,
+    np.testing.assert_allclose(quat_to_R(fr.quat_ned_frd_to_world_body(q)), R_wb,
                                atol=1e-12)
     np.testing.assert_allclose(fr.rotmat_world_body_to_ned_frd(R_wb), R, atol=1e-15)
     np.testing.assert_array_equal(fr.quat_world_body_to_ned_frd(fr.quat_ned_frd_to_world_body(q)),
                                   q)
-    # rotmat_to_quat inverts quat_to_rotmat up to the sign of q
-    q2 = fr.rotmat_to_quat(R)
+    # R_to_quat inverts quat_to_R up to the sign of q
+    q2 = R_to_quat(R)
     np.testing.assert_allclose(np.abs(np.sum(q2 * q, axis=1)), 1.0, atol=1e-12)
     assert (q2[:, 0] >= 0).all()
     # a vector: mapping then rotating equals rotating then mapping
@@ -191,9 +191,9 @@ def test_angular_velocity_matches_quaternion_derivative():
     dt = 1e-5
     q_plus = _qmul(q, _qexp(w_frd, dt))
     q_minus = _qmul(q, _qexp(w_frd, -dt))
-    R = fr.quat_to_rotmat(fr.quat_ned_frd_to_world_body(q))
-    dR = (fr.quat_to_rotmat(fr.quat_ned_frd_to_world_body(q_plus))
-          - fr.quat_to_rotmat(fr.quat_ned_frd_to_world_body(q_minus))) / (2 * dt)
+    R = quat_to_R(fr.quat_ned_frd_to_world_body(q))
+    dR = (quat_to_R(fr.quat_ned_frd_to_world_body(q_plus))
+          - quat_to_R(fr.quat_ned_frd_to_world_body(q_minus))) / (2 * dt)
     S = np.swapaxes(R, -1, -2) @ dR  # = skew(w_B)
     w_b = np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], -1)
     np.testing.assert_allclose(w_b, fr.frd_to_flu(w_frd), atol=1e-6)

@@ -40,6 +40,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from comshift.model.rotations import quat_to_R
+
 F64 = NDArray[np.float64]
 
 #: T = diag(1, -1, -1): NED <-> W (NWU) and FRD <-> B (FLU), its own inverse.
@@ -173,59 +175,6 @@ def rotmat_world_body_to_ned_frd(R_wb: ArrayLike) -> F64:
     return rotmat_ned_frd_to_world_body(R_wb)
 
 
-def quat_to_rotmat(q: ArrayLike) -> F64:
-    """Rotation matrices of scalar-first quaternions, normalised first (PX4 sends float32).
-
-    Args:
-        q: (..., 4) (w, x, y, z), non-zero.
-
-    Returns:
-        (..., 3, 3) R with v_parent = R v_child (Hamilton convention, as PX4 and comshift).
-    """
-    q = np.asarray(q, dtype=float)
-    if q.shape[-1:] != (4,):
-        raise ValueError(f"expected shape (..., 4), got {q.shape}")
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    R = np.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ], axis=-1)
-    return R.reshape((*q.shape[:-1], 3, 3))
-
-
-def rotmat_to_quat(R: ArrayLike) -> F64:
-    """Scalar-first unit quaternions (w >= 0) of rotation matrices (Shepperd's method).
-
-    Args:
-        R: (..., 3, 3) rotation matrices.
-
-    Returns:
-        (..., 4) (w, x, y, z) with w >= 0.
-    """
-    M = np.asarray(R, dtype=float)
-    if M.shape[-2:] != (3, 3):
-        raise ValueError(f"expected shape (..., 3, 3), got {M.shape}")
-    m00, m11, m22 = M[..., 0, 0], M[..., 1, 1], M[..., 2, 2]
-    tr = m00 + m11 + m22
-    # Candidates 4 w^2, 4 x^2, 4 y^2, 4 z^2; take the largest for a well-conditioned root.
-    cand = np.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
-    i = np.argmax(cand, axis=-1)
-    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, i[..., None], -1)[..., 0], 1e-300))
-    Mt = np.swapaxes(M, -1, -2)
-    d21, d02, d10 = (M - Mt)[..., 2, 1], (M - Mt)[..., 0, 2], (M - Mt)[..., 1, 0]
-    a01, a02, a12 = (M + Mt)[..., 0, 1], (M + Mt)[..., 0, 2], (M + Mt)[..., 1, 2]
-    options = np.stack([
-        np.stack([0.25 * s, d21 / s, d02 / s, d10 / s], -1),
-        np.stack([d21 / s, 0.25 * s, a01 / s, a02 / s], -1),
-        np.stack([d02 / s, a01 / s, 0.25 * s, a12 / s], -1),
-        np.stack([d10 / s, a02 / s, a12 / s, 0.25 * s], -1),
-    ], -2)
-    q = np.take_along_axis(options, i[..., None, None], -2)[..., 0, :]
-    return np.where(q[..., :1] < 0, -q, q)
-
-
 def yaw_ned_to_world(yaw_ned: ArrayLike) -> F64:
     """PX4 yaw (about z down, from north toward east) -> comshift yaw: -yaw, wrapped to [-pi, pi).
 
@@ -294,7 +243,7 @@ def odometry_to_world(position: ArrayLike, q: ArrayLike, velocity: ArrayLike,
     q_wb = quat_ned_frd_to_world_body(q)
     q_wb = q_wb / np.linalg.norm(q_wb, axis=-1, keepdims=True)
     q_wb = np.where(q_wb[..., :1] < 0, -q_wb, q_wb)
-    R_wb = quat_to_rotmat(q_wb)
+    R_wb = quat_to_R(q_wb)
     v = _vec(velocity) * _S
     if velocity_frame == _VELOCITY_FRAME_BODY_FRD:
         v_w = np.einsum("...ij,...j->...i", R_wb, v)

@@ -31,6 +31,7 @@ from comshift.flight.engage import Ack
 from comshift.flight.node import Inputs
 from comshift.flight.odometry import Odometry
 from comshift.flight.sitl import NAV_OFFBOARD, Commands
+from comshift.model.rotations import R_to_quat
 
 #: This node's MAVLink identity in ``VehicleCommand`` (PX4 acks to it: target = our source).
 SOURCE_SYSTEM, SOURCE_COMPONENT = 1, 1
@@ -311,7 +312,7 @@ class DdsBus:
                  w_WB_B: np.ndarray, age_s: float = 0.0) -> None:
         """``VehicleOdometry`` in NED/FRD, stamped as PX4 does (epoch; sample ``age_s`` ago)."""
         t = _now_us()
-        q = frames.rotmat_to_quat(frames.rotmat_world_body_to_ned_frd(R_WB))
+        q = R_to_quat(frames.rotmat_world_body_to_ned_frd(R_WB))
         self.io.write("vehicle_odometry", msg.VehicleOdometry(
             timestamp=t, timestamp_sample=t - round(age_s * 1e6), pose_frame=msg.POSE_FRAME_NED,
             position=[float(x) for x in frames.world_to_ned(p_WB)],

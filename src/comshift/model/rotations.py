@@ -114,13 +114,6 @@ def skew(a: ArrayLike) -> F64:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def cross3(a: F64, b: F64) -> F64:
-    """A x b for two (3,) arrays, written out (np.cross costs ~15x more on 3-vectors)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
 def vee(S: ArrayLike) -> F64:
     """Inverse of :func:`skew` for a (3, 3) matrix: returns (S[2,1], S[0,2], S[1,0])."""
     M = np.asarray(S, dtype=float)
@@ -142,38 +135,51 @@ def R_to_rpy(R: ArrayLike) -> F64:
 
 
 def quat_to_R(q: ArrayLike) -> F64:
-    """Rotation matrix (3, 3) of a unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, dtype=float).tolist()
-    R = np.empty(9)
-    quat_to_R_into(w, x, y, z, R)
-    return R.reshape(3, 3)
+    """Rotation matrices of scalar-first quaternions, normalised first (PX4 sends float32).
+
+    Args:
+        q: (4,) or (..., 4) (w, x, y, z), non-zero.
+
+    Returns:
+        (3, 3) or (..., 3, 3) R with v_parent = R v_child (Hamilton convention, as PX4).
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"expected shape (..., 4), got {q.shape}")
+    rows = (q / np.linalg.norm(q, axis=-1, keepdims=True)).reshape(-1, 4)
+    R = np.empty((len(rows), 9))
+    for k, (w, x, y, z) in enumerate(rows.tolist()):
+        quat_to_R_into(w, x, y, z, R[k])
+    return R.reshape((*q.shape[:-1], 3, 3))
 
 
 def R_to_quat(R: ArrayLike) -> F64:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (3, 3) (Shepperd's method)."""
+    """Scalar-first unit quaternions (w >= 0) of rotation matrices (Shepperd's method).
+
+    Args:
+        R: (3, 3) or (..., 3, 3) rotation matrices.
+
+    Returns:
+        (4,) or (..., 4) (w, x, y, z) with w >= 0.
+    """
     M = np.asarray(R, dtype=float)
-    tr = M[0, 0] + M[1, 1] + M[2, 2]
-    i = int(np.argmax([tr, M[0, 0], M[1, 1], M[2, 2]]))
-    if i == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (M[2, 1] - M[1, 2]) / s, (M[0, 2] - M[2, 0]) / s, (M[1, 0] - M[0, 1]) / s]
-    elif i == 1:
-        s = 2.0 * np.sqrt(1.0 + M[0, 0] - M[1, 1] - M[2, 2])
-        q = [(M[2, 1] - M[1, 2]) / s, 0.25 * s, (M[0, 1] + M[1, 0]) / s, (M[0, 2] + M[2, 0]) / s]
-    elif i == 2:
-        s = 2.0 * np.sqrt(1.0 - M[0, 0] + M[1, 1] - M[2, 2])
-        q = [(M[0, 2] - M[2, 0]) / s, (M[0, 1] + M[1, 0]) / s, 0.25 * s, (M[1, 2] + M[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 - M[0, 0] - M[1, 1] + M[2, 2])
-        q = [(M[1, 0] - M[0, 1]) / s, (M[0, 2] + M[2, 0]) / s, (M[1, 2] + M[2, 1]) / s, 0.25 * s]
-    out = np.array(q)
-    return out if out[0] >= 0 else -out
-
-
-def quat_derivative(q: ArrayLike, w_B: ArrayLike) -> F64:
-    """dq/dt (4,) for body angular velocity w_B (3,) [rad/s]: q' = 0.5 q (x) (0, w_B)."""
-    out = np.empty(4)
-    w0, w1, w2 = np.asarray(w_B, dtype=float).tolist()
-    qw, qx, qy, qz = np.asarray(q, dtype=float).tolist()
-    quat_rate_into(qw, qx, qy, qz, w0, w1, w2, out, 0)
-    return out
+    if M.shape[-2:] != (3, 3):
+        raise ValueError(f"expected shape (..., 3, 3), got {M.shape}")
+    tr = M[..., 0, 0] + M[..., 1, 1] + M[..., 2, 2]
+    # 4 w^2, 4 x^2, 4 y^2, 4 z^2: the root of the largest is the well-conditioned one.
+    cand = np.stack([1 + tr, 1 + 2 * M[..., 0, 0] - tr, 1 + 2 * M[..., 1, 1] - tr,
+                     1 + 2 * M[..., 2, 2] - tr], -1)
+    i = np.argmax(cand, axis=-1)[..., None]
+    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, i, -1)[..., 0], 1e-300))
+    d = M - np.swapaxes(M, -1, -2)  # antisymmetric part: 4 w (x, y, z) at (2,1), (0,2), (1,0)
+    a = M + np.swapaxes(M, -1, -2)  # symmetric part: 4 (xy, xz, yz) off the diagonal
+    d21, d02, d10 = d[..., 2, 1], d[..., 0, 2], d[..., 1, 0]
+    a01, a02, a12 = a[..., 0, 1], a[..., 0, 2], a[..., 1, 2]
+    options = np.stack([
+        np.stack([0.25 * s, d21 / s, d02 / s, d10 / s], -1),
+        np.stack([d21 / s, 0.25 * s, a01 / s, a02 / s], -1),
+        np.stack([d02 / s, a01 / s, 0.25 * s, a12 / s], -1),
+        np.stack([d10 / s, a02 / s, a12 / s, 0.25 * s], -1),
+    ], -2)
+    q = np.take_along_axis(options, i[..., None], -2)[..., 0, :]
+    return np.where(q[..., :1] < 0, -q, q)
