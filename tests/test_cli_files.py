@@ -265,26 +265,31 @@ def test_locked_folders_refuse_rerun_sweep_resume_and_faults(recorded, tmp_path,
 
 
 def test_two_resumes_of_one_sweep_at_once(tmp_path):
-    """Two real ``sweep --resume`` processes of one folder started together: one runs them all,
-    the other is refused in one line; no run has two rows."""
-    d = tmp_path / "sw"
+    """Two real ``sweep --resume`` processes of one folder: while the first runs (its runs held
+    at a gate, tests/data/gated.py), the second is refused in one line; no run has two rows."""
+    import gated
+
+    d, gate = tmp_path / "sw", tmp_path / "gate"
     from comshift.sweep import SweepDir, make_sweep
 
-    n = 40
-    SweepDir(d).create(make_sweep("push_map_fast", [f"dp=0.2:1.2:{n}"], engine="reference"))
+    n = 4
+    SweepDir(d).create(make_sweep("push_map_fast", [f"dp=0.2:1.2:{n}"], engine="reference",
+                                  controller=gated.SPEC))
     cmd = [sys.executable, "-m", "comshift", "sweep", "--resume", str(d), "--workers", "1",
-           "--quiet", "--no-plots"]
-    procs = [subprocess.Popen(cmd, env=_env(), stderr=subprocess.PIPE, text=True)
-             for _ in range(2)]
-    errs = [p.communicate(timeout=900)[1] for p in procs]
+           "--quiet", "--no-plots", "--controller", gated.SPEC]
+    env = {**_env(), **gated.closed_gate(gate)}
+    first = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        assert gated.blocked(gate, proc=first)
+        second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        gated.release(gate)
+    err = first.communicate(timeout=900)[1]
+    assert first.returncode == 0, err
+    assert second.returncode == 2, second.stderr
+    assert "in use by another comshift process" in _one_line(second.stderr)
     runs = [json.loads(x)["run"] for x in (d / "rows.jsonl").read_text().splitlines()]
-    assert sorted(runs) == list(range(n))  # no duplicate rows, whoever ran them
-    codes = sorted(p.returncode for p in procs)
-    if codes == [0, 0]:  # one ended before the other started: nothing ran twice either way
-        pytest.skip("the two resumes did not overlap")
-    assert codes == [0, 2], errs
-    refused = errs[[p.returncode for p in procs].index(2)]
-    assert "in use by another comshift process" in _one_line(refused)
+    assert sorted(runs) == list(range(n))  # each run once
 
 
 def _full_disk_on(name: str, monkeypatch) -> None:
@@ -436,8 +441,7 @@ def test_faults_workers_die_with_their_sigkilled_parent(tmp_path):
         while len(kids) < 2 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
             kids = _children(proc.pid)
-        if proc.poll() is not None:
-            pytest.skip(f"the matrix ended before its workers were seen ({proc.returncode})")
+        assert proc.poll() is None, f"the matrix (60 s runs) ended first ({proc.returncode})"
         assert len(kids) >= 2
     finally:
         os.kill(proc.pid, signal.SIGKILL)

@@ -642,23 +642,29 @@ def test_forked_children_do_not_inherit_the_stop_handler():
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
 
 
-def _sweep_until_first_row(out: Path, n_runs: int):
+def _sweep_until_first_row(out: Path, n_runs: int, gate: Path):
     """``comshift sweep push_map_fast`` of ``n_runs`` on 2 workers in a subprocess, returned once
-    its first row is on disk (or after 120 s): (process, rows.jsonl)."""
+    its first row is on disk and a later run waits at the closed gate (tests/data/gated.py):
+    (process, rows.jsonl). The caller opens the gate."""
     import os
     import subprocess
     import sys
     import time
 
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    import gated
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src"),
+           **gated.closed_gate(gate, free=1)}
     proc = subprocess.Popen([sys.executable, "-m", "comshift", "sweep", "push_map_fast",
                              "--vary", f"dp=0.2:1.2:{n_runs}", "--workers", "2", "--out",
-                             str(out), "--quiet", "--no-plots"], stderr=subprocess.PIPE, text=True,
-                            env=env)
+                             str(out), "--quiet", "--no-plots", "--controller", gated.SPEC],
+                            stderr=subprocess.PIPE, text=True, env=env)
     rows = out / "rows.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+    deadline = time.monotonic() + 300
+    while (proc.poll() is None and time.monotonic() < deadline
+           and not (rows.exists() and rows.read_text().strip())):
         time.sleep(0.05)
+    assert gated.blocked(gate, 1, proc=proc), proc.stderr.read() if proc.poll() else "timeout"
     return proc, rows
 
 
@@ -668,22 +674,21 @@ def test_a_killed_worker_keeps_the_rows_and_names_the_failure(tmp_path):
     import os
     import signal
 
+    import gated
+
     out = tmp_path / "s"
-    proc, rows = _sweep_until_first_row(out, 12)
+    proc, rows = _sweep_until_first_row(out, 12, tmp_path / "gate")
     kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
-    if not kids:
-        proc.wait(120)
-        pytest.skip("the sweep finished before a worker could be killed")
+    assert kids, "the sweep has runs held at the gate but no worker process"
     os.kill(int(kids[0]), signal.SIGKILL)
-    _, err = proc.communicate(timeout=120)
+    gated.release(tmp_path / "gate")
+    _, err = proc.communicate(timeout=300)
     kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
-    if len(kept) == 12:
-        pytest.skip("every run finished before the worker was killed")
     assert proc.returncode == 1, err
     assert "Traceback" not in err and "worker process died" in err and "--resume" in err
     import pandas as pd
 
-    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+    assert 1 <= len(pd.read_csv(out / "table.csv")) == len(kept) < 12
 
 
 def test_special_files_are_never_replaced_and_odd_folders_refused(tmp_path, capsys):
@@ -722,20 +727,21 @@ def test_stop_signals_on_a_sweep_keep_its_rows_and_tables(tmp_path, signals):
     import signal
     import time
 
+    import gated
+
     out = tmp_path / "s"
-    proc, rows = _sweep_until_first_row(out, 10)
+    proc, rows = _sweep_until_first_row(out, 10, tmp_path / "gate")
     for name in signals:
         proc.send_signal(getattr(signal, name))
         time.sleep(0.2)
-    _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the sweep finished before the signal")
+    gated.release(tmp_path / "gate")
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
     kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
     import pandas as pd
 
-    assert len(pd.read_csv(out / "table.csv")) == len(kept) >= 1
+    assert 1 <= len(pd.read_csv(out / "table.csv")) == len(kept) < 10
     assert len(set(kept)) == len(kept)
 
 

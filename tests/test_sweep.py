@@ -196,25 +196,35 @@ def test_resume_and_out_refuse_to_mix_sweeps(tmp_path, capsys):
 
 
 def test_ctrl_c_on_the_command_line_then_resume(tmp_path):
-    out = tmp_path / "s"
+    """Ctrl-C while runs are under way (held at a gate, tests/data/gated.py): exit 130 with the
+    rows so far; --resume runs each of the others once."""
+    import os
+
+    import gated
+
+    out, gate = tmp_path / "s", tmp_path / "gate"
+    env = {**os.environ, **gated.closed_gate(gate, free=1)}
     cmd = [sys.executable, "-m", "comshift", "sweep", SCN, "--vary", "dp=0.2:1.2:8",
-           "--workers", "2", "--out", str(out), "--quiet", "--no-plots"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+           "--workers", "2", "--out", str(out), "--quiet", "--no-plots",
+           "--controller", gated.SPEC]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
     rows = out / "rows.jsonl"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (rows.exists() and rows.read_text().strip()):
+    deadline = time.monotonic() + 300
+    while (proc.poll() is None and time.monotonic() < deadline
+           and not (rows.exists() and rows.read_text().strip())):
         time.sleep(0.05)
+    assert gated.blocked(gate, 1, proc=proc)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    gated.release(gate)
+    _, err = proc.communicate(timeout=300)
     kept = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
-    if proc.returncode == 0:  # every run finished before the signal arrived
-        pytest.skip("the sweep finished before Ctrl-C")
     assert proc.returncode == 130, err
     assert "--resume" in err and 1 <= len(kept) < 8
     assert len(pd.read_csv(out / "table.csv")) == len(kept)
     done = subprocess.run([sys.executable, "-m", "comshift", "sweep", "--resume", str(out),
-                           "--workers", "2", "--quiet", "--no-plots"], capture_output=True,
-                          text=True, timeout=120)
+                           "--workers", "2", "--quiet", "--no-plots", "--controller",
+                           gated.SPEC], capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0, done.stderr
     runs = [json.loads(x)["run"] for x in rows.read_text().splitlines()]
     assert sorted(runs) == list(range(8)) and runs[: len(kept)] == kept  # each run once
