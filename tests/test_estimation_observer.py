@@ -1,18 +1,12 @@
 """The external wrench observer: closed-form convergence, unbiased in steady contact, compiled
 equal to interpreted."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 from scipy.spatial.transform import Rotation
 
-import comshift
 from comshift.estimation.observer import (
     ObserverInput,
     add_estimates,
@@ -150,31 +144,6 @@ def test_input_from_log_and_add_estimates_name_the_columns():
     np.testing.assert_array_equal(out.f_n_est_N, -w[:, 0])
     assert list(log.columns) == list(cols)  # the input log is left alone
     assert add_estimates(log, P, None).f_n_est_N.isna().all()
-
-
-def test_interpreted_equals_compiled(tmp_path):
-    inp = manoeuvre(np.array([-14.0, 2.5, 3.0, 0.04, -0.3, 0.12]), n=300)
-    np.savez(tmp_path / "inp.npz", **{f: getattr(inp, f) for f in inp.__slots__})
-    script = (
-        "import json, sys, numpy as np\n"
-        "import comshift.jit\n"
-        "from comshift.estimation.observer import ObserverInput, estimate_wrench\n"
-        "from comshift.params import load_params\n"
-        "d = np.load(sys.argv[1])\n"
-        "w = estimate_wrench(ObserverInput(**{k: d[k] for k in d.files}), load_params())\n"
-        "np.save(sys.argv[2], w)\n"
-        "print(json.dumps({'jit': comshift.jit.ENABLED}))\n"
-    )
-    env = {**os.environ, "COMSHIFT_JIT": "0",
-           "PYTHONPATH": str(Path(comshift.__file__).parents[1])}
-    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "inp.npz"),
-                           str(tmp_path / "w.npy")], env=env, capture_output=True, text=True,
-                          check=True)
-    assert json.loads(done.stdout.splitlines()[-1]) == {"jit": False}
-    interpreted = np.load(tmp_path / "w.npy")
-    compiled = estimate_wrench(inp, P)
-    assert np.abs(compiled).max() > 1.0
-    np.testing.assert_allclose(compiled, interpreted, rtol=1e-12, atol=1e-12)
 
 
 def test_unbiased_in_steady_contact_on_the_reference_plant():

@@ -79,7 +79,7 @@ from comshift.sim.setup import resolve
 out = {{}}
 for engine in ("reference", "mujoco"):
     scn = golden_scenario().model_copy(update={{"allocator": {allocator!r}}})
-    res = run(resolve(scn, engine=engine, sets={sets!r}), observer=False)
+    res = run(resolve(scn, engine=engine, sets={sets!r}))
     np.save({out!r} + "_" + engine + ".npy", res.log.to_numpy(dtype=float))
     out[engine] = res.summary["outcome"]
 print(json.dumps(out))
@@ -91,6 +91,8 @@ print(json.dumps(out))
     ("bounded", {"params.rotor.omega_max_rad_s": 600.0}),  # saturates: SciPy's steps run
 ])
 def test_interpreted_equals_compiled_on_both_engines(tmp_path, allocator, sets):
+    """The one compiled-vs-interpreted check: the closed loop (law, allocation, plants, sensors,
+    contact, faults' hooks) and the wrench observer on its log, on both engines."""
     out = str(tmp_path / "log")
     code = _INTERPRETED.format(data=str(DATA), allocator=allocator, sets=sets, out=out)
     env = {**os.environ, "COMSHIFT_JIT": "0"}
@@ -99,10 +101,11 @@ def test_interpreted_equals_compiled_on_both_engines(tmp_path, allocator, sets):
     outcomes = json.loads(proc.stdout.strip().splitlines()[-1])
     scn = golden_scenario().model_copy(update={"allocator": allocator})
     for engine in ("reference", "mujoco"):
-        res = run(resolve(scn, engine=engine, sets=sets), observer=False)
+        res = run(resolve(scn, engine=engine, sets=sets))
         assert res.summary["outcome"] == outcomes[engine]
+        assert res.log.f_n_est_N.abs().max() > 1.0 and res.log.in_contact.any()
         assert_rows_close(np.load(f"{out}_{engine}.npy"), res.log.to_numpy(dtype=float),
-                          COLUMNS)
+                          list(res.log.columns))
         if allocator == "bounded":
             assert res.log.rotor_saturated.mean() > 0.05
 

@@ -1,12 +1,9 @@
 """The sensor suite and the reference plant's kernels: delay lines, noise order, golden values,
-and the same functions interpreted (COMSHIFT_JIT=0) against compiled."""
+(compiled against interpreted: tests/test_sim_loop.py, on the closed loop)."""
 
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -104,23 +101,6 @@ def test_plant_and_sensors_match_the_golden_values(contact):
     np.testing.assert_allclose(got["read"][::10], gold[f"{key}_read"], rtol=1e-12, atol=1e-12)
     in_contact = got["truth"][:, TRUTH.ix.in_contact]
     assert (in_contact.sum() > 50) == contact
-
-
-def test_interpreted_equals_compiled(tmp_path):
-    """The same plant and sensor functions, run by Python (COMSHIFT_JIT=0) and by Numba."""
-    out = tmp_path / "interpreted.npz"
-    code = (f"import sys; sys.path.insert(0, {str(HERE)!r})\n"
-            "import numpy as np, comshift.jit\n"
-            "assert not comshift.jit.ENABLED\n"
-            "from test_sim_sensors import trajectory\n"
-            f"np.savez({str(out)!r}, **trajectory(150))\n")
-    env = {**os.environ, "COMSHIFT_JIT": "0"}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=300)
-    interpreted = np.load(out)
-    compiled = trajectory(150)
-    assert compiled["truth"][:, TRUTH.ix.in_contact].any()  # the contact law ran
-    for key, value in compiled.items():
-        np.testing.assert_allclose(interpreted[key], value, rtol=1e-12, atol=1e-12, err_msg=key)
 
 
 def _moving_truth(t: float, tr: TrueState) -> TrueState:
