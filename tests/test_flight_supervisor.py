@@ -603,13 +603,13 @@ def test_plan_state_of_a_phase_plan():
 # ---- config -----------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name,value,rule", [
-    ("odometry_timeout_s", 0.0, "greater than or equal to 0.02"),
-    ("odometry_timeout_s", 1e9, "less than or equal to 0.5"),
+    ("odometry_timeout_s", 0.0, "must be >= 0.02 (PX4 sends odometry at 100 Hz)"),
+    ("odometry_timeout_s", 1e9, "must be <= 0.5"),
     ("odometry_timeout_s", math.nan, "finite number"),
-    ("hold_then_land_s", -1.0, "greater than or equal to 0"),
-    ("contact_lost_s", 1e300, "less than or equal to 5"),
-    ("standoff_m", 0.0, "greater than or equal to 0.1"),
-    ("max_tilt_deg", 180.0, "less than or equal to 60"),
+    ("hold_then_land_s", -1.0, "must be >= 0"),
+    ("contact_lost_s", 1e300, "must be <= 5"),
+    ("standoff_m", 0.0, "must be >= 0.1"),
+    ("max_tilt_deg", 180.0, "must be <= 60"),
     ("max_rate_rad_s", math.inf, "finite number"),
     ("plate_tolerance_m", "5 mm", "must be a number, not str"),
     ("plate_stall_s", True, "must be a number, not bool"),
