@@ -205,3 +205,91 @@ def gl_backend() -> str | None:
                           timeout=60).returncode == 0:
             return backend
     return None
+
+
+# ---- tiers -------------------------------------------------------------------------------------
+# The fast tier (``python -m pytest -m "not full"``): unit and closed-form tests, no process
+# started, no DDS, each well under a second. The full tier (``-m full``) is the rest: command
+# lines in subprocesses, DDS between processes, sweeps, the stability analysis, rendering, long
+# simulations. A new test that starts a process or takes over a second on a quiet machine goes
+# here: its module in FULL_MODULES, or the test's name in FULL_TESTS.
+
+#: Modules whose every test is in the full tier.
+FULL_MODULES = frozenset({
+    "test_analysis_plots", "test_analysis_stability", "test_bench", "test_cli_analyze",
+    "test_cli_files", "test_cli_plot", "test_cli_simulate", "test_examples", "test_flight_config",
+    "test_flight_intrusion", "test_flight_node", "test_flight_ops", "test_flight_safety",
+    "test_flight_security", "test_hardening", "test_hardening_fuzz", "test_layout", "test_report",
+    "test_report_figures", "test_report_run_figures", "test_sim_video", "test_sweep",
+    "test_sweep_faults", "test_sweep_plots",
+})
+
+#: Tests (function names, any parameters) of other modules that are in the full tier.
+FULL_TESTS = frozenset({
+    "test_reference_plant_saturates_at_the_sagging_ceiling",
+    "test_wake_loss_on_the_back_rotors_only",
+    "test_converges_to_a_constant_force_within_its_time_constant",
+    "test_recovers_a_constant_wrench_in_closed_form_while_manoeuvring",
+    "test_observer_map_with_per_rotor_thrust_coefficients",
+    "test_interpreted_equals_compiled_on_both_engines", "test_fleet_vehicles_equal_single_runs",
+    "test_closed_loop_integrals_remove_model_error", "test_control_imports_without_mujoco",
+    "test_allocator_wrench_map_and_pinv_match_numpy", "test_closed_loop_with_model_converges",
+    "test_pinv_reproduces_wrench_consistent_with_the_tilt",
+    "test_render_gives_an_rgb_frame_of_the_video_camera",
+    "test_high_interface_with_the_schedule_reproduces_simulate",
+    "test_example_largest_push_follows_the_static_envelope",
+    "test_vector_env_equals_single_envs_step_for_step",
+    "test_arbitrary_sequences_never_raise_and_killed_absorbs",
+    "test_altitude_and_position_error_hold_after_they_last",
+    "test_cli_errors_in_a_subprocess_are_one_line_without_traceback",
+    "test_controller_plugin_failure_on_the_command_line",
+    "test_push_above_the_contact_gives_the_static_torque_f_dz",
+    "test_simulate_set_takes_a_dotted_phase_name",
+    "test_simulate_set_takes_aliases_and_phase_names",
+    "test_anchor_set_on_touch_dragged_at_slip_and_dropped_off_the_wall",
+    "test_rotating_one_body_vector_at_many_attitudes_matches_scipy",
+    "test_faults_by_set_on_the_command_line", "test_both_plants_hold_the_tip_over_a_long_push",
+    "test_the_loop_modules_start_without_pandas", "test_simulate_cli_writes_log_and_summary",
+    "test_dds_round_trip_between_processes_on_loopback",
+    "test_fleet_and_single_runs_agree_through_a_mujoco_warning",
+    "test_mujoco_vector_env_equals_single_envs_through_physics_warnings",
+    "test_envelope_grows_with_plate_position", "test_envelope_reduces_to_planar_analysis",
+})
+
+#: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).
+FAST_TIER_LIMIT_S = 2.0
+
+
+def pytest_configure(config) -> None:
+    """Declare the tier marker."""
+    config.addinivalue_line("markers", "full: the full tier (processes, DDS, long runs); the "
+                            "fast tier is -m 'not full'")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark the full tier's tests (FULL_MODULES, FULL_TESTS)."""
+    import pytest
+
+    for item in items:
+        name = getattr(item, "originalname", item.name)
+        if item.module.__name__.rpartition(".")[2] in FULL_MODULES or name in FULL_TESTS:
+            item.add_marker(pytest.mark.full)
+
+
+_SLOW_FAST: list[tuple[float, str]] = []
+
+
+def pytest_runtest_logreport(report) -> None:
+    """Collect fast-tier tests whose call took longer than FAST_TIER_LIMIT_S."""
+    if (report.when == "call" and "full" not in report.keywords
+            and report.duration > FAST_TIER_LIMIT_S):
+        _SLOW_FAST.append((report.duration, report.nodeid))
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Name the fast-tier tests that were slow (a hint, not a failure: the machine may be busy)."""
+    if _SLOW_FAST:
+        terminalreporter.write_line(f"fast-tier tests over {FAST_TIER_LIMIT_S:g} s (a busy "
+                                    "machine, or a test for the full tier):")
+        for d, nodeid in sorted(_SLOW_FAST, reverse=True)[:10]:
+            terminalreporter.write_line(f"  {d:6.1f} s  {nodeid}")
