@@ -13,7 +13,6 @@ import html
 from pathlib import Path
 from typing import Any
 
-from comshift.sim.summary import atomic_write_text
 from comshift.text import cell_text as _f  # table cells and numbers in the text
 
 Block = tuple[Any, ...]
@@ -460,12 +459,3 @@ def to_html(bl: list[Block], root: Path) -> str:
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<title>comshift reproduction report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
-
-
-def write_report(out: Path, data: dict[str, Any]) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into ``out``."""
-    bl = blocks(data)
-    md, page = out / "report.md", out / "report.html"
-    atomic_write_text(md, to_markdown(bl))
-    atomic_write_text(page, to_html(bl, out))
-    return md, page
