@@ -231,8 +231,8 @@ def main(argv: list[str] | None = None) -> int:
                "eval_before": before, "eval_after": after, "eval_seed0": args.eval_seed0,
                "load_1min": os.getloadavg()[0], "cpus": os.cpu_count()}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    plot_curve(rows, Path(args.figure), f"CleanRL-style PPO (PyTorch), Push-v2 high, {n} "
-               f"vehicles, domain-randomised ({wall / 60:.1f} min wall)")
+    plot_curve(rows, Path(args.figure), f"CleanRL-style PPO, Push-v2 high, {n} vehicles, "
+               f"domain-randomised ({wall / 60:.1f} min wall)")
     print(json.dumps(summary))
     return 0
 
