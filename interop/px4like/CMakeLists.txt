@@ -1,0 +1,7 @@
+cmake_minimum_required(VERSION 3.16)
+project(px4like_client C)
+find_package(microxrcedds_client 2.4 REQUIRED)
+find_package(microcdr 2.0 REQUIRED)
+add_executable(px4like_client px4like_client.c)
+target_compile_options(px4like_client PRIVATE -Wall -Wextra -O2)
+target_link_libraries(px4like_client PRIVATE microxrcedds_client microcdr m)

@@ -1,0 +1,135 @@
+"""Helpers of the interop suite: paths of the built artefacts, and the Agent and the PX4-like
+client run as child processes whose JSON output lines are collected."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+INTEROP = Path(__file__).resolve().parents[1]
+CACHE = Path(os.environ.get("INTEROP_CACHE", INTEROP / ".cache"))
+PREFIX = CACHE / "prefix"
+AGENT = PREFIX / "bin" / "MicroXRCEAgent"
+CLIENT = PREFIX / "bin" / "px4like_client"
+
+#: The DDS domain of this test run: one of 100..199, so that other DDS programs on a shared
+#: machine (domain 0 by default) neither see nor disturb it. INTEROP_DOMAIN overrides it.
+DOMAIN = int(os.environ.get("INTEROP_DOMAIN", random.Random().randrange(100, 200)))
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing is bound to now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["LD_LIBRARY_PATH"] = f"{PREFIX / 'lib'}:{env.get('LD_LIBRARY_PATH', '')}".rstrip(":")
+    return env
+
+
+class Process:
+    """A child process whose stdout lines are collected by a thread (JSON lines parsed)."""
+
+    def __init__(self, argv: list[str], name: str) -> None:
+        self.name = name
+        self.argv = argv
+        self.lines: list[str] = []
+        self.events: list[dict[str, Any]] = []
+        self._lock = threading.Lock()
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=_env(), start_new_session=True)
+        self._out = threading.Thread(target=self._pump, args=(self.proc.stdout, True),
+                                     daemon=True)
+        self._err = threading.Thread(target=self._pump, args=(self.proc.stderr, False),
+                                     daemon=True)
+        self.stderr: list[str] = []
+        self._out.start()
+        self._err.start()
+
+    def _pump(self, stream: Any, is_stdout: bool) -> None:
+        for line in stream:
+            line = line.rstrip("\n")
+            with self._lock:
+                if not is_stdout:
+                    self.stderr.append(line)
+                    continue
+                self.lines.append(line)
+                if line.startswith("{"):
+                    try:
+                        self.events.append(json.loads(line))
+                    except json.JSONDecodeError:
+                        pass
+
+    def find(self, pred: Callable[[dict[str, Any]], bool]) -> list[dict[str, Any]]:
+        """The events so far for which ``pred`` holds."""
+        with self._lock:
+            return [e for e in self.events if pred(e)]
+
+    def wait_event(self, pred: Callable[[dict[str, Any]], bool], timeout: float,
+                   what: str) -> dict[str, Any]:
+        """The first event for which ``pred`` holds, waiting up to ``timeout`` s."""
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            found = self.find(pred)
+            if found:
+                return found[0]
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.02)
+        raise AssertionError(f"{self.name}: no {what} within {timeout} s; "
+                             f"exit={self.proc.poll()} stderr tail={self.stderr[-8:]}")
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGTERM, then SIGKILL after ``timeout`` s; the exit status."""
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout)
+        self._out.join(2.0)
+        self._err.join(2.0)
+        return self.proc.returncode
+
+
+def start_agent(port: int) -> Process:
+    """``MicroXRCEAgent udp4 -p PORT``, waiting until its UDP port is bound."""
+    agent = Process([str(AGENT), "udp4", "-p", str(port)], "MicroXRCEAgent")
+    t_end = time.monotonic() + 10.0
+    while time.monotonic() < t_end:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return agent  # bound by the agent
+        if agent.proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    agent.stop()
+    raise AssertionError(f"MicroXRCEAgent did not bind UDP {port}: {agent.stderr[-8:]}")
+
+
+def start_client(port: int, *, synct: bool, duration_s: float = 120.0,
+                 key: int | None = None, extra: list[str] | None = None) -> Process:
+    """The PX4-like client on the Agent at ``port``, in :data:`DOMAIN`."""
+    key = key if key is not None else random.Random().randrange(1, 2**31)
+    argv = [str(CLIENT), "--port", str(port), "--domain", str(DOMAIN), "--synct",
+            "1" if synct else "0", "--duration", str(duration_s), "--key", str(key)]
+    client = Process(argv + (extra or []), "px4like_client")
+    client.wait_event(lambda e: e.get("ev") == "ready", 20.0, "'ready' (session and entities)")
+    return client
+
+
