@@ -15,6 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 INTEROP = Path(__file__).resolve().parents[1]
 CACHE = Path(os.environ.get("INTEROP_CACHE", INTEROP / ".cache"))
 PREFIX = CACHE / "prefix"
@@ -24,6 +26,35 @@ CLIENT = PREFIX / "bin" / "px4like_client"
 #: The DDS domain of this test run: one of 100..199, so that other DDS programs on a shared
 #: machine (domain 0 by default) neither see nor disturb it. INTEROP_DOMAIN overrides it.
 DOMAIN = int(os.environ.get("INTEROP_DOMAIN", random.Random().randrange(100, 200)))
+
+
+#: What the client's vehicle stub sends (interop/px4like/px4like_client.c, ODOMETRY_TEMPLATE).
+ODOMETRY = {
+    "pose_frame": 1, "velocity_frame": 1, "reset_counter": 7, "quality": 100,
+    "position": [1.5, -2.25, -3.125], "q": [0.968912422, 0.0, 0.0, 0.247403959],
+    "velocity": [0.25, -0.5, 0.125], "angular_velocity": [0.01, -0.02, 0.03],
+    "position_variance": [0.001, 0.002, 0.003], "orientation_variance": [0.0004, 0.0005, 0.0006],
+    "velocity_variance": [0.007, 0.008, 0.009],
+}
+ODOMETRY_SAMPLE_AGE_US = 2000
+
+def f32(x: float) -> float:
+    return float(np.float32(x))
+
+
+def now_epoch_us() -> int:
+    return time.time_ns() // 1000
+
+
+def wait_for(pred: Callable[[], Any], timeout: float, what: str, period: float = 0.01) -> Any:
+    """Poll ``pred`` until it returns something truthy; that value."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        got = pred()
+        if got:
+            return got
+        time.sleep(period)
+    raise AssertionError(f"no {what} within {timeout} s")
 
 
 def free_udp_port() -> int:
@@ -42,14 +73,15 @@ def _env() -> dict[str, str]:
 class Process:
     """A child process whose stdout lines are collected by a thread (JSON lines parsed)."""
 
-    def __init__(self, argv: list[str], name: str) -> None:
+    def __init__(self, argv: list[str], name: str, env: dict[str, str] | None = None) -> None:
         self.name = name
         self.argv = argv
         self.lines: list[str] = []
         self.events: list[dict[str, Any]] = []
         self._lock = threading.Lock()
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=_env(), start_new_session=True)
+                                     text=True, env=_env() if env is None else env,
+                                     start_new_session=True)
         self._out = threading.Thread(target=self._pump, args=(self.proc.stdout, True),
                                      daemon=True)
         self._err = threading.Thread(target=self._pump, args=(self.proc.stderr, False),
@@ -133,3 +165,39 @@ def start_client(port: int, *, synct: bool, duration_s: float = 120.0,
     return client
 
 
+
+
+# ---- ROS 2 (interop/build.sh, INTEROP_ROS) -----------------------------------------------------
+ROS_NODE = INTEROP / "ros" / "px4_ros_node.py"
+
+
+def ros_distros() -> list[str]:
+    """The ROS 2 distributions whose venv and px4_msgs build are complete in the cache."""
+    return sorted(p.name.removeprefix("ros-") for p in CACHE.glob("ros-*")
+                  if (p / ".complete").exists()
+                  and (CACHE / f"px4_msgs-{p.name.removeprefix('ros-')}" / ".complete").exists())
+
+
+def ros_env(distro: str, **extra: str) -> dict[str, str]:
+    """The environment of a ROS 2 ``distro`` process on the suite's domain (rmw_fastrtps_cpp)."""
+    venv, msgs = CACHE / f"ros-{distro}", CACHE / f"px4_msgs-{distro}"
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("ROS_", "RMW_", "AMENT_", "PYTHON", "CYCLONEDDS", "FASTRTPS",
+                                "FASTDDS", "VIRTUAL_ENV", "LD_LIBRARY_PATH"))}
+    env.update({
+        "AMENT_PREFIX_PATH": f"{msgs}:{venv}",
+        "LD_LIBRARY_PATH": f"{msgs / 'lib'}:{venv / 'lib'}:{venv / 'lib64'}",
+        "PYTHONPATH": str(msgs / "lib" / "python3.11" / "site-packages"),
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "ROS_DOMAIN_ID": str(DOMAIN),
+    })
+    env.update(extra)
+    return env
+
+
+def start_ros_node(distro: str, args: list[str], **extra_env: str) -> Process:
+    """``interop/ros/px4_ros_node.py ARGS`` with ``distro``'s Python, once it is 'ready'."""
+    node = Process([str(CACHE / f"ros-{distro}" / "bin" / "python"), str(ROS_NODE), *args],
+                   f"rclpy ({distro})", env=ros_env(distro, **extra_env))
+    node.wait_event(lambda e: e.get("ev") == "ready", 60.0, "'ready' from the rclpy node")
+    return node

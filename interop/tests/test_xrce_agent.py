@@ -23,10 +23,15 @@ import pytest
 from interop_support import (
     CACHE,
     DOMAIN,
+    ODOMETRY,
+    ODOMETRY_SAMPLE_AGE_US,
     Process,
+    f32,
     free_udp_port,
+    now_epoch_us,
     start_agent,
     start_client,
+    wait_for,
 )
 
 cyclonedds = pytest.importorskip("cyclonedds", reason="comshift[flight] (cyclonedds) not installed")
@@ -41,36 +46,8 @@ from comshift.flight.link import DdsLink  # noqa: E402
 
 pytestmark = pytest.mark.interop
 
-#: What the client's vehicle stub sends (interop/px4like/px4like_client.c, ODOMETRY_TEMPLATE).
-ODOMETRY = {
-    "pose_frame": 1, "velocity_frame": 1, "reset_counter": 7, "quality": 100,
-    "position": [1.5, -2.25, -3.125], "q": [0.968912422, 0.0, 0.0, 0.247403959],
-    "velocity": [0.25, -0.5, 0.125], "angular_velocity": [0.01, -0.02, 0.03],
-    "position_variance": [0.001, 0.002, 0.003], "orientation_variance": [0.0004, 0.0005, 0.0006],
-    "velocity_variance": [0.007, 0.008, 0.009],
-}
-ODOMETRY_SAMPLE_AGE_US = 2000
 #: Results of this run (timings), written to interop/.cache/results-agent.json.
 RESULTS: dict[str, Any] = {"domain": DOMAIN}
-
-
-def _f32(x: float) -> float:
-    return float(np.float32(x))
-
-
-def _now_epoch_us() -> int:
-    return time.time_ns() // 1000
-
-
-def wait_for(pred: Callable[[], Any], timeout: float, what: str, period: float = 0.01) -> Any:
-    """Poll ``pred`` until it returns something truthy; that value."""
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        got = pred()
-        if got:
-            return got
-        time.sleep(period)
-    raise AssertionError(f"no {what} within {timeout} s")
 
 
 class Raw:
@@ -135,12 +112,12 @@ def test_odometry_arrives_in_comshift_with_px4s_values_and_epoch_stamps(vehicle_
     link, raw = comshift_side
     samples = wait_for(lambda: raw.take("rt/fmu/out/vehicle_odometry"), 10.0,
                        "VehicleOdometry via the Agent")
-    t_rx = _now_epoch_us()
+    t_rx = now_epoch_us()
     s = samples[-1]
     for k, v in ODOMETRY.items():
         got = getattr(s, k)
         if isinstance(v, list):
-            assert [float(x) for x in got] == [_f32(x) for x in v], k
+            assert [float(x) for x in got] == [f32(x) for x in v], k
         else:
             assert got == v, k
     # time sync on: both stamps in the Agent's clock (Unix epoch us), one sample age apart
@@ -165,7 +142,7 @@ def test_odometry_latency_and_rate(vehicle_synct, comshift_side):
     t_end = time.monotonic() + 2.0
     while time.monotonic() < t_end:
         for s in raw.take("rt/fmu/out/vehicle_odometry"):
-            lat.append(_now_epoch_us() - s.timestamp)
+            lat.append(now_epoch_us() - s.timestamp)
             stamps.append(s.timestamp)
         time.sleep(0.002)
     assert len(stamps) > 100
@@ -189,7 +166,7 @@ def test_vehicle_status_v1_layout_and_state(vehicle_synct, comshift_side):
     assert s.gcs_connection_lost_counter == 3
     assert s.power_input_valid and s.pre_flight_checks_pass
     assert not (s.failsafe or s.safety_off or s.calibration_enabled)
-    assert 0 <= _now_epoch_us() - s.timestamp < 1_000_000
+    assert 0 <= now_epoch_us() - s.timestamp < 1_000_000
     inp = wait_for(lambda: (i := link.poll()).armed is not None and i, 5.0, "DdsLink status")
     assert inp.armed is False and inp.offboard is False
 
@@ -206,14 +183,14 @@ def test_motors_servos_setpoint_and_heartbeat_reach_px4_with_values(vehicle_sync
     t_sent = {}
     for k in range(40):
         motors[0] = 0.001 * k  # marks each sample, for the latency
-        t_sent[k] = _now_epoch_us()
+        t_sent[k] = now_epoch_us()
         link.heartbeat(direct_actuator=True, position=False)
         link.actuators(motors, servos, sample_us=123_456)
         link.setpoint(np.array([1.0, 2.0, 3.0]), 0.25)
         time.sleep(0.02)
     m = client.wait_event(_rx(client, "actuator_motors"), 5.0, "ActuatorMotors at the client")
     assert m["len"] == 8 + 8 + 2 + 2 + 12 * 4  # XCDR1: u16 then padding to the float32 array
-    assert m["control"][1:8] == [_f32(0.125 * i) for i in range(1, 8)]
+    assert m["control"][1:8] == [f32(0.125 * i) for i in range(1, 8)]
     assert all(math.isnan(x) for x in m["control"][8:])
     assert m["timestamp_sample"]["raw"] == 123_456
     sv = client.wait_event(_rx(client, "actuator_servos"), 5.0, "ActuatorServos")
@@ -224,13 +201,13 @@ def test_motors_servos_setpoint_and_heartbeat_reach_px4_with_values(vehicle_sync
                                    "thrust_and_torque"))
     sp = client.wait_event(_rx(client, "trajectory_setpoint"), 5.0, "TrajectorySetpoint")
     assert sp["position"] == [1.0, -2.0, -3.0]  # NWU -> NED
-    assert sp["yaw"] == [_f32(-0.25)]
+    assert sp["yaw"] == [f32(-0.25)]
     assert all(math.isnan(x) for x in sp["velocity"] + sp["acceleration"] + sp["jerk"])
     # one-way latency comshift write -> PX4-like client read, from the marked samples
     lat = []
     for e in client.find(_rx(client, "actuator_motors")):
         k = round(e["control"][0] / 0.001)
-        if k in t_sent and abs(e["control"][0] - _f32(0.001 * k)) < 1e-9:
+        if k in t_sent and abs(e["control"][0] - f32(0.001 * k)) < 1e-9:
             lat.append(e["epoch_us"] - t_sent[k])
     assert len(lat) >= 20, len(lat)
     lat.sort()
@@ -268,7 +245,7 @@ def test_commands_and_acks_arm_offboard_hold_land(vehicle_synct, comshift_side):
     assert (cmd["target_system"], cmd["target_component"]) == (1, 1)
     assert (cmd["source_system"], cmd["source_component"], cmd["from_external"]) == (1, 1, True)
     assert (ack.target_system, ack.target_component) == (1, 1)
-    assert 0 <= _now_epoch_us() - ack.timestamp < 1_000_000  # epoch-stamped via time sync
+    assert 0 <= now_epoch_us() - ack.timestamp < 1_000_000  # epoch-stamped via time sync
 
     # with the heartbeat streaming: offboard, then arm (PX4's order), then hold and land
     stop = time.monotonic() + 6.0
