@@ -9,6 +9,7 @@ import random
 import signal
 import socket
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -201,3 +202,22 @@ def start_ros_node(distro: str, args: list[str], **extra_env: str) -> Process:
                    f"rclpy ({distro})", env=ros_env(distro, **extra_env))
     node.wait_event(lambda e: e.get("ev") == "ready", 60.0, "'ready' from the rclpy node")
     return node
+
+
+COMSHIFT_SIDE = Path(__file__).resolve().parent / "comshift_side.py"
+#: Cyclone DDS ``<Compatibility>`` that makes comshift match Fast DDS 3 (ROS 2 Kilted) peers:
+#: ignore the type information of eProsima's participants (vendor id 1.15 = 0x010f).
+IGNORE_FASTDDS_TYPE_INFORMATION = (
+    "<Compatibility><IgnoreTypeInformation>1.15</IgnoreTypeInformation></Compatibility>")
+
+
+def start_comshift(mode: str, ns: str, *, duration_s: float = 40.0,
+                   cyclone_extra: str = "") -> Process:
+    """``comshift_side.py MODE`` (comshift's link in a process of its own), once 'ready'."""
+    argv = [sys.executable, str(COMSHIFT_SIDE), mode, "--domain", str(DOMAIN), "--ns", ns,
+            "--duration", str(duration_s)]
+    if cyclone_extra:
+        argv += ["--cyclone-extra", cyclone_extra]
+    side = Process(argv, f"comshift {mode}", env=dict(os.environ))
+    side.wait_event(lambda e: e.get("ev") == "ready", 30.0, "'ready' from comshift's side")
+    return side
