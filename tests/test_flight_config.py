@@ -7,6 +7,7 @@ Cyclone for real: a discovery tag set there keeps two processes apart.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -128,3 +129,64 @@ def test_a_broken_cyclonedds_uri_is_one_line(tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "CYCLONEDDS_URI" in lines[0], lines
+
+
+# ----------------------------------------------------------------------------- Fast DDS peers
+EFFECTIVE = textwrap.dedent("""
+    import sys
+    from cyclonedds.domain import Domain
+    from comshift.flight.config import FlightConfig
+    from comshift.flight.link import dds_config
+    cfg = FlightConfig(interfaces=sys.argv[1], dds_config=sys.argv[2] or None)
+    trace = ('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Tracing>'
+             '<Category>config</Category><OutputFile>' + sys.argv[3] + '</OutputFile>'
+             '</Tracing></Domain></CycloneDDS>')
+    Domain(int(sys.argv[4]), dds_config(cfg) + "," + trace)
+""")
+
+
+def _effective_ignore_type_information(tmp_path, interfaces: str, uri: str = "",
+                                       user_file: str = "") -> str:
+    """What Cyclone DDS itself reports for Compatibility/IgnoreTypeInformation (config trace)."""
+    pytest.importorskip("cyclonedds")
+    trace = tmp_path / f"trace-{interfaces}-{bool(uri)}-{bool(user_file)}.log"
+    env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
+    if uri:
+        env["CYCLONEDDS_URI"] = uri
+    r = subprocess.run([sys.executable, "-c", EFFECTIVE, interfaces, user_file, str(trace),
+                        str(100 + os.getpid() % 100)], env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    found = re.findall(r"Domain/Compatibility/IgnoreTypeInformation/#text: ?(\S*) \{",
+                       trace.read_text())
+    assert len(found) == 1, trace.read_text()[-2000:]
+    return found[0]
+
+
+def test_comshift_ignores_fast_dds_type_information_by_default():
+    """Fast DDS 3 (ROS 2 Kilted) type objects of fixed arrays never match in Cyclone without it
+    (interop/tests/test_ros2.py proves both ways); first in the list, for both interfaces."""
+    from comshift.flight.dds import VENDOR_EPROSIMA, compatibility_config
+    from comshift.flight.link import dds_config
+
+    assert VENDOR_EPROSIMA == "1.15"  # 0x010f, the RTPS vendor id of eProsima (Fast DDS)
+    for interfaces in ("loopback", "default"):
+        parts = dds_config(FlightConfig(interfaces=interfaces), environ={}).split(",")
+        assert parts[0] == compatibility_config(), interfaces
+        assert "<IgnoreTypeInformation>1.15</IgnoreTypeInformation>" in parts[0]
+    env = {"CYCLONEDDS_URI": "file:///etc/user.xml"}
+    parts = dds_config(FlightConfig(interfaces="default"), environ=env).split(",")
+    assert parts == [compatibility_config(), "file:///etc/user.xml"]
+
+
+def test_cyclone_applies_comshifts_compatibility_and_a_user_overrides_it(tmp_path):
+    assert _effective_ignore_type_information(tmp_path, "loopback") == "1.15"
+    assert _effective_ignore_type_information(tmp_path, "default") == "1.15"
+    user = ('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Compatibility>'
+            "<IgnoreTypeInformation>1.1</IgnoreTypeInformation></Compatibility></Domain>"
+            "</CycloneDDS>")
+    assert _effective_ignore_type_information(tmp_path, "default", uri=user) == "1.1"
+    f = tmp_path / "user.xml"
+    f.write_text(user.replace("1.1<", "1.3<"))
+    assert _effective_ignore_type_information(tmp_path, "loopback", uri=user,
+                                              user_file=str(f)) == "1.3"

@@ -51,6 +51,32 @@ def domain_id_from_env(environ: Mapping[str, str] | None = None) -> int:
     return value
 
 
+#: eProsima's RTPS vendor id (Fast DDS: PX4's MicroXRCEAgent, ROS 2's default RMW), as Cyclone
+#: DDS spells vendor ids (0x010f = 1.15).
+VENDOR_EPROSIMA = "1.15"
+
+
+def compatibility_config() -> str:
+    """Cyclone DDS XML that lets comshift match Fast DDS 2.x and 3.x peers out of the box.
+
+    ``<Compatibility><IgnoreTypeInformation>`` with eProsima's vendor id: Cyclone matches the
+    endpoints of Fast DDS participants by type name and QoS, as DDS did before XTypes, and ignores
+    the type information they announce. Fast DDS 3 (ROS 2 Kilted) announces a type object for
+    every message with a fixed-size array that Cyclone refuses ("invalid type object"), so none of
+    PX4's topics with arrays would ever match; Fast DDS 2 (ROS 2 Jazzy, MicroXRCEAgent v2.4)
+    matches either way. comshift's message types equal px4_msgs' by construction and are tested
+    byte for byte (``tests/test_flight_px4_msgs.py``), which is what the type information would
+    otherwise have checked. Put first in :func:`comshift.flight.link.dds_config`, so a user's
+    XML overrides it (``<IgnoreTypeInformation></IgnoreTypeInformation>``: none ignored).
+
+    Returns:
+        The XML, one element of a Cyclone configuration list.
+    """
+    return ('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Compatibility>'
+            f"<IgnoreTypeInformation>{VENDOR_EPROSIMA}</IgnoreTypeInformation>"
+            "</Compatibility></Domain></CycloneDDS>")
+
+
 def loopback_config(max_participants: int = 20, interface: str = "lo") -> str:
     """Cyclone DDS XML that binds to the loopback interface only.
 

@@ -26,7 +26,13 @@ import numpy as np
 from comshift.flight import frames
 from comshift.flight import px4_msgs as msg
 from comshift.flight.config import FlightConfig
-from comshift.flight.dds import loopback_config, participant, reader_qos, writer_qos
+from comshift.flight.dds import (
+    compatibility_config,
+    loopback_config,
+    participant,
+    reader_qos,
+    writer_qos,
+)
 from comshift.flight.engage import Ack
 from comshift.flight.node import Inputs
 from comshift.flight.odometry import Odometry
@@ -49,23 +55,26 @@ def _now_us() -> int:
     return time.time_ns() // 1000
 
 
-def dds_config(cfg: FlightConfig, environ: Mapping[str, str] | None = None) -> str | None:
+def dds_config(cfg: FlightConfig, environ: Mapping[str, str] | None = None) -> str:
     """The Cyclone DDS configuration of a participant: a list Cyclone merges, later wins.
 
-    comshift's loopback configuration (``interfaces: loopback``), then ``$CYCLONEDDS_URI`` (a
-    user's settings, e.g. Compatibility options for another DDS), then ``cfg.dds_config``; with
-    ``cfg.security``, its ``<Security>`` element (:func:`comshift.flight.security.security_xml`;
-    the binding is checked for DDS Security first, one line if it has none).
+    comshift's compatibility settings (:func:`comshift.flight.dds.compatibility_config`: Fast DDS
+    2.x and 3.x peers match), then its loopback configuration (``interfaces: loopback``), then
+    ``$CYCLONEDDS_URI`` (a user's settings), then ``cfg.dds_config``; with ``cfg.security``, its
+    ``<Security>`` element (:func:`comshift.flight.security.security_xml`; the binding is checked
+    for DDS Security first, one line if it has none).
 
     Args:
         cfg: the flight configuration.
         environ: the environment (None: ``os.environ``).
 
     Returns:
-        The configuration for ``Domain(id, config)``, or None (Cyclone's defaults).
+        The configuration for ``Domain(id, config)``.
     """
     env = os.environ if environ is None else environ
-    parts = [loopback_config()] if cfg.interfaces == "loopback" else []
+    parts = [compatibility_config()]
+    if cfg.interfaces == "loopback":
+        parts.append(loopback_config())
     uri = env.get("CYCLONEDDS_URI", "").strip()
     if uri:
         parts.append(uri)
@@ -78,7 +87,7 @@ def dds_config(cfg: FlightConfig, environ: Mapping[str, str] | None = None) -> s
         check_cyclone_security()
         parts.append(f'<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any">{element}'
                      "</Domain></CycloneDDS>")
-    return ",".join(parts) or None
+    return ",".join(parts)
 
 
 class _Endpoints:
