@@ -32,7 +32,9 @@
  * tests check; every vehicle_command for system 1 is answered with a vehicle_command_ack:
  * arm/disarm accepted, DO_SET_MODE offboard accepted only while offboard_control_mode has
  * arrived in the last 0.5 s (else TEMPORARILY_REJECTED), auto-loiter and land accepted, anything
- * else UNSUPPORTED.
+ * else UNSUPPORTED. Two test hooks: --deny arm|offboard|hold|land answers that command DENIED
+ * (a hand-made denying ack; the state does not change), and --odometry-stop-after-arm S stops the
+ * odometry S seconds after the vehicle armed (a vehicle whose estimator went silent).
  *
  * Output: one JSON object per line on stdout ("ev": "sync", "tx", "rx", "ack", "ready",
  * "summary"); diagnostics on stderr. Exits after --duration seconds or on SIGINT/SIGTERM.
@@ -664,10 +666,28 @@ enum {
     CMD_ARM_DISARM = 400,
     RESULT_ACCEPTED = 0,
     RESULT_TEMPORARILY_REJECTED = 1,
+    RESULT_DENIED = 2,
     RESULT_UNSUPPORTED = 3,
 };
 
 static VehicleStatus g_status;
+static const char *g_deny; /* --deny: "arm", "offboard", "hold" or "land"; NULL: none */
+
+/* The name of a command as --deny spells it ("" for the others). */
+static const char *command_name(const VehicleCommand *c)
+{
+    int main_mode = (int)lroundf(c->param2), sub_mode = (int)lroundf(c->param3);
+    switch (c->command) {
+    case CMD_ARM_DISARM:
+        return c->param1 >= 0.5f ? "arm" : "disarm";
+    case CMD_DO_SET_MODE:
+        return main_mode == 6 ? "offboard" : (main_mode == 4 && sub_mode == 3) ? "hold" : "";
+    case CMD_NAV_LAND:
+        return "land";
+    default:
+        return "";
+    }
+}
 
 static void handle_command(const VehicleCommand *c)
 {
@@ -676,7 +696,8 @@ static void handle_command(const VehicleCommand *c)
     }
     uint64_t now = hrt_absolute_time();
     uint8_t result = RESULT_UNSUPPORTED;
-    switch (c->command) {
+    bool denied = g_deny && !strcmp(g_deny, command_name(c));
+    switch (denied ? 0u : c->command) {
     case CMD_ARM_DISARM:
         g_status.arming_state = c->param1 >= 0.5f ? ARMING_STATE_ARMED : ARMING_STATE_DISARMED;
         if (c->param1 >= 0.5f) {
@@ -703,6 +724,7 @@ static void handle_command(const VehicleCommand *c)
         result = RESULT_ACCEPTED;
         break;
     default:
+        result = denied ? RESULT_DENIED : RESULT_UNSUPPORTED;
         break;
     }
     if (result == RESULT_ACCEPTED) {
@@ -754,7 +776,8 @@ static void usage(void)
 {
     fprintf(stderr,
             "usage: px4like_client [--ip A] [--port P] [--key K] [--domain D] [--ns NS]\n"
-            "                      [--synct 0|1] [--localhost-only 0|1] [--duration S]\n");
+            "                      [--synct 0|1] [--localhost-only 0|1] [--duration S]\n"
+            "                      [--deny arm|offboard|hold|land] [--odometry-stop-after-arm S]\n");
 }
 
 int main(int argc, char **argv)
@@ -763,7 +786,7 @@ int main(int argc, char **argv)
     uint32_t key = 0xC0FFEE01u;
     uint16_t domain = 0;
     bool localhost_only = false;
-    double duration_s = 10.0;
+    double duration_s = 10.0, odometry_stop_s = -1.0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
@@ -786,6 +809,14 @@ int main(int argc, char **argv)
             localhost_only = atoi(v) != 0;
         } else if (!strcmp(a, "--duration")) {
             duration_s = atof(v);
+        } else if (!strcmp(a, "--deny")) {
+            if (strcmp(v, "arm") && strcmp(v, "offboard") && strcmp(v, "hold") && strcmp(v, "land")) {
+                fprintf(stderr, "px4like: --deny takes arm, offboard, hold or land, not '%s'\n", v);
+                return 2;
+            }
+            g_deny = v;
+        } else if (!strcmp(a, "--odometry-stop-after-arm")) {
+            odometry_stop_s = atof(v);
         } else {
             usage();
             return 2;
@@ -891,9 +922,16 @@ int main(int argc, char **argv)
 
     uint64_t t_end = hrt_absolute_time() + (uint64_t)(duration_s * 1e6);
     uint64_t next_odometry = 0, next_status = 0, next_sync = hrt_absolute_time() + 1000000;
+    bool odometry_stopped = false;
     while (!g_stop && hrt_absolute_time() < t_end) {
         uint64_t now = hrt_absolute_time();
-        if (now >= next_odometry) {
+        bool odometry_on = odometry_stop_s < 0 || g_status.arming_state != ARMING_STATE_ARMED
+                           || now - g_status.armed_time < (uint64_t)(odometry_stop_s * 1e6);
+        if (!odometry_on && !odometry_stopped) {
+            odometry_stopped = true;
+            printf("{\"ev\":\"odometry_stopped\",\"hrt_us\":%" PRIu64 "}\n", now);
+        }
+        if (odometry_on && now >= next_odometry) {
             next_odometry = next_odometry + 10000 > now ? next_odometry + 10000 : now + 10000;
             /* 100 Hz, without drift */
             VehicleOdometry o = ODOMETRY_TEMPLATE;

@@ -7,10 +7,9 @@ Run with comshift's Python: ``python comshift_side.py MODE --domain D --ns NS --
 - ``sitl``: :class:`comshift.flight.link.DdsBus` writes every ``fmu/out`` topic at 20 Hz;
 - ``link``: ``DdsLink.poll()`` at 100 Hz, printing what arrives (odometry, armed/offboard).
 
-``--cyclone-extra XML`` adds elements to the ``<Domain>`` of comshift's loopback Cyclone DDS
-configuration (what a ``dds:`` section or ``CYCLONEDDS_URI`` would let a user add; comshift has
-neither yet, so this script patches :func:`comshift.flight.link.loopback_config`). Prints one
-JSON object per line: ``ready`` once the participant exists, then ``rx`` (``link``), ``done``.
+comshift's own Cyclone DDS configuration (:func:`comshift.flight.link.dds_config`, loopback);
+a user's settings come, as for ``comshift fly``, from ``$CYCLONEDDS_URI``. Prints one JSON object
+per line: ``ready`` once the participant exists, then ``rx`` (``link``), ``done``.
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ from comshift.flight.config import FlightConfig
 
 MOTORS = [0.0625 * i for i in range(8)] + [math.nan] * 4
 SERVOS = [-0.5] + [math.nan] * 7
+SITL_SAMPLE_AGE_S = 0.0125  # the SITL's odometry: timestamp - timestamp_sample [s]
 
 
 def main(argv: list[str]) -> int:
@@ -37,15 +37,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--domain", type=int, required=True)
     ap.add_argument("--ns", default="")
     ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--cyclone-extra", default="")
     args = ap.parse_args(argv)
-    if args.cyclone_extra:
-        base = link_module.loopback_config
-
-        def patched(*a, **k):
-            return base(*a, **k).replace("</Domain>", args.cyclone_extra + "</Domain>")
-
-        link_module.loopback_config = patched
     cfg = FlightConfig(domain_id=args.domain, namespace=args.ns, interfaces="loopback")
     end = (link_module.DdsBus if args.mode == "sitl" else link_module.DdsLink)(cfg)
     print(json.dumps({"ev": "ready", "mode": args.mode}), flush=True)
@@ -59,8 +51,8 @@ def main(argv: list[str]) -> int:
             end.command("arm")
             time.sleep(0.05)
         elif args.mode == "sitl":
-            end.odometry(12.5, np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), np.eye(3),
-                         np.array([0.01, 0.02, 0.03]))
+            end.odometry(0.0, np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), np.eye(3),
+                         np.array([0.01, 0.02, 0.03]), age_s=SITL_SAMPLE_AGE_S)
             end.status(True, 14)
             end.esc(np.full(8, 100.0))
             time.sleep(0.05)
@@ -71,7 +63,8 @@ def main(argv: list[str]) -> int:
                 print(json.dumps({"ev": "rx", "what": "odometry", "t_us": time.time_ns() // 1000,
                                   "p_WB": o.p_WB.tolist(), "v_WB_W": o.v_WB_W.tolist(),
                                   "w_WB_B": o.w_WB_B.tolist(), "R_WB": o.R_WB.tolist(),
-                                  "t_s": o.t_s, "stamp_us": o.stamp_us}), flush=True)
+                                  "stamp_us": o.stamp_us, "sample_us": o.sample_us}),
+                      flush=True)
             if inp.armed is not None:
                 print(json.dumps({"ev": "rx", "what": "status", "armed": inp.armed,
                                   "offboard": inp.offboard}), flush=True)

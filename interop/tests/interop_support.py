@@ -205,19 +205,26 @@ def start_ros_node(distro: str, args: list[str], **extra_env: str) -> Process:
 
 
 COMSHIFT_SIDE = Path(__file__).resolve().parent / "comshift_side.py"
-#: Cyclone DDS ``<Compatibility>`` that makes comshift match Fast DDS 3 (ROS 2 Kilted) peers:
-#: ignore the type information of eProsima's participants (vendor id 1.15 = 0x010f).
-IGNORE_FASTDDS_TYPE_INFORMATION = (
-    "<Compatibility><IgnoreTypeInformation>1.15</IgnoreTypeInformation></Compatibility>")
+#: A user's Cyclone DDS XML (``$CYCLONEDDS_URI``) that takes comshift's default compatibility
+#: setting back: no participant's type information is ignored (comshift.flight.dds).
+CHECK_EVERY_TYPE_INFORMATION = (
+    '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Compatibility>'
+    "<IgnoreTypeInformation></IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>")
+
+
+def comshift_env(cyclonedds_uri: str = "") -> dict[str, str]:
+    """The environment of a comshift process: this one's, ``CYCLONEDDS_URI`` as given only."""
+    env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
+    if cyclonedds_uri:
+        env["CYCLONEDDS_URI"] = cyclonedds_uri
+    return env
 
 
 def start_comshift(mode: str, ns: str, *, duration_s: float = 40.0,
-                   cyclone_extra: str = "") -> Process:
+                   cyclonedds_uri: str = "") -> Process:
     """``comshift_side.py MODE`` (comshift's link in a process of its own), once 'ready'."""
     argv = [sys.executable, str(COMSHIFT_SIDE), mode, "--domain", str(DOMAIN), "--ns", ns,
             "--duration", str(duration_s)]
-    if cyclone_extra:
-        argv += ["--cyclone-extra", cyclone_extra]
-    side = Process(argv, f"comshift {mode}", env=dict(os.environ))
+    side = Process(argv, f"comshift {mode}", env=comshift_env(cyclonedds_uri))
     side.wait_event(lambda e: e.get("ev") == "ready", 30.0, "'ready' from comshift's side")
     return side

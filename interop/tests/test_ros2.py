@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from interop_support import (
-    IGNORE_FASTDDS_TYPE_INFORMATION,
+    CHECK_EVERY_TYPE_INFORMATION,
     ODOMETRY,
     Process,
     f32,
@@ -36,11 +36,9 @@ pytest.importorskip("cyclonedds", reason="comshift[flight] (cyclonedds) not inst
 
 pytestmark = pytest.mark.interop
 LOCALHOST = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-KILTED_ARRAYS = ("issue 21 item 2: Cyclone DDS rejects Fast DDS 3's type object of a message "
-                 "with a fixed array ('ddsi_xt_type_add_typeobj with invalid type object'); "
-                 "comshift's configuration cannot add <Compatibility><IgnoreTypeInformation>")
-SITL_VOLATILE = ("issue 21 item 4: comshift sitl's fmu/out writers are VOLATILE; a "
-                 "TRANSIENT_LOCAL reader (PX4's ROS 2 examples) does not match them")
+KILTED_ARRAYS = ("without comshift's <Compatibility><IgnoreTypeInformation>1.15: Cyclone DDS "
+                 "rejects Fast DDS 3's type object of a message with a fixed array "
+                 "('ddsi_xt_type_add_typeobj with invalid type object'), nothing matches")
 
 
 def distros(kilted_xfail: str | None = None) -> pytest.MarkDecorator:
@@ -131,9 +129,10 @@ def _check_fmu_in(node: Process, ns: str) -> None:
         (400, 1.0, 1, True)
 
 
-@distros(kilted_xfail=KILTED_ARRAYS)
+@distros()
 def test_ros2_echoes_every_fmu_in_topic_comshift_fly_writes(distro):
-    """DdsLink's writers, read with PX4's own reader QoS (best effort, volatile)."""
+    """DdsLink's writers with comshift's defaults (no user XML), read with PX4's own reader QoS
+    (best effort, volatile)."""
     side = start_comshift("fly", "fly")
     node = None
     try:
@@ -144,10 +143,11 @@ def test_ros2_echoes_every_fmu_in_topic_comshift_fly_writes(distro):
         stop(node, side)
 
 
-@distros()
-def test_ros2_fixed_arrays_match_with_ignore_type_information(distro):
-    """The Cyclone DDS setting comshift needs for Fast DDS 3 peers (issue 21 item 2), proven."""
-    side = start_comshift("fly", "flyi", cyclone_extra=IGNORE_FASTDDS_TYPE_INFORMATION)
+@distros(kilted_xfail=KILTED_ARRAYS)
+def test_ros2_without_comshifts_compatibility_setting(distro):
+    """A user's XML that takes the default back (type information checked for everyone): Jazzy
+    (Fast DDS 2) still matches, Kilted (Fast DDS 3) does not: the default is what makes it."""
+    side = start_comshift("fly", "flyi", cyclonedds_uri=CHECK_EVERY_TYPE_INFORMATION)
     node = None
     try:
         node = start_ros_node(distro, echo_args("flyi", "in", FMU_IN, "volatile"), **LOCALHOST)
@@ -176,9 +176,8 @@ def test_ros2_default_discovery_does_not_find_comshift(distro):
 
 # ---- comshift sitl's fmu/out topics -------------------------------------------------------------
 
-@distros(kilted_xfail=KILTED_ARRAYS)
-@pytest.mark.parametrize("qos", [
-    "volatile", pytest.param("px4", marks=pytest.mark.xfail(strict=True, reason=SITL_VOLATILE))])
+@distros()
+@pytest.mark.parametrize("qos", ["volatile", "px4"])
 def test_ros2_echoes_every_fmu_out_topic_comshift_sitl_writes(distro, qos):
     """DdsBus's writers (the SITL vehicle), read as ROS 2 users read PX4 (``px4``) or volatile."""
     ns = f"sitl{qos[0]}"
@@ -190,7 +189,8 @@ def test_ros2_echoes_every_fmu_out_topic_comshift_sitl_writes(distro, qos):
         o = node.find(_rx(f"/{ns}/fmu/out/vehicle_odometry"))[-1]["msg"]
         assert o["position"] == [1.0, -2.0, -3.0] and o["q"] == [1.0, 0.0, 0.0, 0.0]
         assert o["velocity"] == [f32(0.1), f32(-0.2), f32(-0.3)]
-        assert o["timestamp_sample"] == 12_500_000
+        assert o["timestamp"] - o["timestamp_sample"] == 12_500  # epoch, the sample's age
+        assert abs(time.time_ns() // 1000 - o["timestamp"]) < 5_000_000
         s = node.find(_rx(f"/{ns}/fmu/out/vehicle_status_v1"))[-1]["msg"]
         assert (s["arming_state"], s["nav_state"]) == (2, 14)
         e = node.find(_rx(f"/{ns}/fmu/out/esc_status"))[-1]["msg"]
@@ -201,7 +201,7 @@ def test_ros2_echoes_every_fmu_out_topic_comshift_sitl_writes(distro, qos):
 
 # ---- an rclpy vehicle for comshift's link -------------------------------------------------------
 
-@distros(kilted_xfail=KILTED_ARRAYS)
+@distros()
 def test_rclpy_vehicle_replaces_the_sitl_for_comshifts_link(distro):
     """An rclpy publisher (PX4's QoS, epoch stamps) as the vehicle; DdsLink reads it."""
     side = start_comshift("link", "rosveh")
@@ -218,6 +218,7 @@ def test_rclpy_vehicle_replaces_the_sitl_for_comshifts_link(distro):
         R = np.array(odo["R_WB"])
         assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.3, abs=1e-6)
         assert 0 <= odo["t_us"] - odo["stamp_us"] < 1_000_000  # a ROS 2 node's epoch stamps
-        assert st["armed"] is True and st["offboard"] is True
+        assert odo["stamp_us"] - odo["sample_us"] == 3000
+        assert st["armed"] is False and st["offboard"] is False  # disarmed, position mode
     finally:
         stop(node, side)

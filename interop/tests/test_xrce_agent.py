@@ -41,8 +41,8 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 from comshift.flight import px4_msgs as msg  # noqa: E402
 from comshift.flight.config import FlightConfig  # noqa: E402
-from comshift.flight.dds import loopback_config, participant, reader_qos  # noqa: E402
-from comshift.flight.link import DdsLink  # noqa: E402
+from comshift.flight.dds import participant, reader_qos  # noqa: E402
+from comshift.flight.link import DdsLink, dds_config  # noqa: E402
 
 pytestmark = pytest.mark.interop
 
@@ -54,7 +54,8 @@ class Raw:
     """Plain Cyclone DDS readers on PX4's DDS names, with comshift's message types."""
 
     def __init__(self, namespace: str = "") -> None:
-        self.dp = participant(DOMAIN, loopback_config())
+        # comshift's own configuration (the same Domain as DdsLink's in this process)
+        self.dp = participant(DOMAIN, dds_config(FlightConfig(domain_id=DOMAIN)))
         self.prefix = f"rt/{namespace}/" if namespace else "rt/"
         self.readers: dict[str, DataReader] = {}
         for name, typ in (("rt/fmu/out/vehicle_odometry", msg.VehicleOdometry),
@@ -72,7 +73,7 @@ class Raw:
 @pytest.fixture(scope="module")
 def comshift_side() -> Iterator[tuple[DdsLink, Raw]]:
     """comshift's link (the flight node's) and raw readers, loopback, in the suite's domain."""
-    link = DdsLink(FlightConfig(domain_id=DOMAIN, interfaces="loopback"))
+    link = DdsLink(FlightConfig(domain_id=DOMAIN))  # interfaces: loopback, the default
     yield link, Raw()
     (CACHE / "results-agent.json").write_text(json.dumps(RESULTS, indent=2) + "\n")
 
@@ -131,7 +132,8 @@ def test_odometry_arrives_in_comshift_with_px4s_values_and_epoch_stamps(vehicle_
     np.testing.assert_allclose(odo.w_WB_B, [0.01, 0.02, -0.03], rtol=0, atol=1e-6)
     yaw_W = math.atan2(odo.R_WB[1, 0], odo.R_WB[0, 0])
     assert yaw_W == pytest.approx(-0.5, abs=1e-6)  # 0.5 rad NED (clockwise from above)
-    assert abs(odo.t_s * 1e6 - (odo.stamp_us - ODOMETRY_SAMPLE_AGE_US)) < 2.0
+    assert odo.stamp_us - odo.sample_us == ODOMETRY_SAMPLE_AGE_US
+    assert abs(now_epoch_us() - odo.sample_us) < 1_000_000  # epoch (time sync): age = now - it
 
 
 def test_odometry_latency_and_rate(vehicle_synct, comshift_side):
@@ -282,10 +284,9 @@ def test_commands_and_acks_arm_offboard_hold_land(vehicle_synct, comshift_side):
 
 # ---- PX4's rule for incoming stamps ------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason="issue 21 item 1: comshift stamps time.monotonic_ns(); "
-                   "PX4 (time sync on) reads min(ts - offset, now) with offset = epoch - boot, "
-                   "so every stamp wraps and is clamped to 'now'")
 def test_comshift_stamps_survive_px4s_rule_with_time_sync(vehicle_synct, comshift_side):
+    """comshift stamps in the epoch (the Agent's clock): PX4's ``min(ts - offset, now)`` gives
+    its boot time back, unclamped, a few ms old (issue 21 item 1)."""
     _, client = vehicle_synct
     link, _ = comshift_side
     stream_until_matched(link, client)
