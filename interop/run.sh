@@ -9,8 +9,9 @@ t0=$(date +%s)
 PYTHON="$PY" "$HERE/build.sh"
 t1=$(date +%s)
 cd "$HERE/.."
+"$PY" -c 'import importlib.metadata as m, comshift; print("[interop] comshift", comshift.__file__, "; cyclonedds", m.version("cyclonedds"), "(tested: 11.0.1)")'
 set +e
-nice -n 10 "$PY" -m pytest -p no:cacheprovider -m interop -rxs "$HERE/tests" "$@"
+nice -n 10 "$PY" -m pytest -p no:cacheprovider -m interop -vv -rxs "$HERE/tests" "$@"
 rc=$?
 set -e
 t2=$(date +%s)

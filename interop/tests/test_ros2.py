@@ -1,7 +1,7 @@
 """comshift <-> ROS 2 (rclpy from the PyPI wheels, rmw_fastrtps_cpp) with px4_msgs v1.17.0.
 
 The rclpy node (``interop/ros/px4_ros_node.py``) runs with the ROS venv's Python, built by
-``interop/build.sh`` (``INTEROP_ROS``, default ``jazzy``; ``jazzy,kilted`` for both); each case
+``interop/build.sh`` (``INTEROP_ROS``, default ``jazzy,kilted``); each case
 runs for every distribution found built in the cache and is skipped when there is none.
 comshift's side (``comshift_side.py``) runs in a process of its own with its loopback
 configuration and starts first, as ``comshift fly`` or ``comshift sitl`` would be running when
@@ -13,6 +13,7 @@ own (``rt/<ns>/...``).
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -85,6 +86,15 @@ FMU_OUT = {"vehicle_odometry": "VehicleOdometry", "vehicle_status_v1": "VehicleS
 def echo_args(ns: str, direction: str, topics: dict[str, str], qos: str) -> list[str]:
     return ["echo", "--duration", "40", "--qos", qos] + [
         f"/{ns}/fmu/{direction}/{k}:{v}" for k, v in topics.items()]
+
+
+def test_every_requested_ros2_distribution_is_built():
+    """The ROS cases run for the distributions found built; this one fails where one that
+    ``INTEROP_ROS`` asks for (default ``jazzy,kilted``, as ``interop/build.sh``) is missing, so
+    a half-built cache cannot pass as a run on both."""
+    wanted = [d for d in os.environ.get("INTEROP_ROS", "jazzy,kilted").split(",") if d]
+    missing = [d for d in wanted if d not in ros_distros()]
+    assert not missing, f"ROS 2 {missing} not built in the cache (interop/build.sh)"
 
 
 # ---- the Agent (Fast DDS 2.14) as ROS 2 sees it ------------------------------------------------
