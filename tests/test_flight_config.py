@@ -190,3 +190,8 @@ def test_cyclone_applies_comshifts_compatibility_and_a_user_overrides_it(tmp_pat
     f.write_text(user.replace("1.1<", "1.3<"))
     assert _effective_ignore_type_information(tmp_path, "loopback", uri=user,
                                               user_file=str(f)) == "1.3"
+    # an empty element takes nothing back (Cyclone skips it when it merges): the documented way
+    # to check Fast DDS's type information again is a vendor list of one's own, as above
+    empty = user.replace("1.1<", "<")
+    assert "<IgnoreTypeInformation></IgnoreTypeInformation>" in empty
+    assert _effective_ignore_type_information(tmp_path, "loopback", uri=empty) == "1.15"

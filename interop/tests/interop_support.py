@@ -206,10 +206,12 @@ def start_ros_node(distro: str, args: list[str], **extra_env: str) -> Process:
 
 COMSHIFT_SIDE = Path(__file__).resolve().parent / "comshift_side.py"
 #: A user's Cyclone DDS XML (``$CYCLONEDDS_URI``) that takes comshift's default compatibility
-#: setting back: no participant's type information is ignored (comshift.flight.dds).
-CHECK_EVERY_TYPE_INFORMATION = (
+#: setting back for Fast DDS: a vendor list without eProsima's 1.15 (RTI's 1.1 only), so Fast
+#: DDS's type information is checked as with Cyclone's defaults (comshift.flight.dds). An empty
+#: element would not do it: Cyclone skips empty elements when it merges, 1.15 would stay.
+CHECK_FAST_DDS_TYPE_INFORMATION = (
     '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Compatibility>'
-    "<IgnoreTypeInformation></IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>")
+    "<IgnoreTypeInformation>1.1</IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>")
 
 
 def comshift_env(cyclonedds_uri: str = "") -> dict[str, str]:

@@ -111,7 +111,8 @@ def test_fly_engages_then_holds_and_lands_each_acknowledged(vehicle, tmp_path):
     # PX4's order, each answered: offboard, arm, then the supervisor's hold and land
     assert [a for a in acks if a[1] == ACCEPTED][:4] == [
         (SET_MODE, ACCEPTED), (ARM_DISARM, ACCEPTED), (SET_MODE, ACCEPTED),
-        (NAV_LAND, ACCEPTED)], (acks, proc.stderr)
+        (NAV_LAND, ACCEPTED)], (acks, s.get("outcome"), s.get("reason"), causes(s),
+                                proc.stderr[-2000:])
     assert v.main.find(lambda e: e.get("ev") == "odometry_stopped")
     c = causes(s)
     assert "engaged" in c, c

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from interop_support import (
-    CHECK_EVERY_TYPE_INFORMATION,
+    CHECK_FAST_DDS_TYPE_INFORMATION,
     ODOMETRY,
     Process,
     f32,
@@ -155,9 +155,10 @@ def test_ros2_echoes_every_fmu_in_topic_comshift_fly_writes(distro):
 
 @distros(kilted_xfail=KILTED_ARRAYS)
 def test_ros2_without_comshifts_compatibility_setting(distro):
-    """A user's XML that takes the default back (type information checked for everyone): Jazzy
-    (Fast DDS 2) still matches, Kilted (Fast DDS 3) does not: the default is what makes it."""
-    side = start_comshift("fly", "flyi", cyclonedds_uri=CHECK_EVERY_TYPE_INFORMATION)
+    """A user's XML that takes the default back (Fast DDS's type information checked, vendor
+    list ``1.1``): Jazzy (Fast DDS 2) still matches, Kilted (Fast DDS 3) does not: the default is
+    what makes it."""
+    side = start_comshift("fly", "flyi", cyclonedds_uri=CHECK_FAST_DDS_TYPE_INFORMATION)
     node = None
     try:
         node = start_ros_node(distro, echo_args("flyi", "in", FMU_IN, "volatile"), **LOCALHOST)

@@ -67,7 +67,10 @@ def compatibility_config() -> str:
     matches either way. comshift's message types equal px4_msgs' by construction and are tested
     byte for byte (``tests/test_flight_px4_msgs.py``), which is what the type information would
     otherwise have checked. Put first in :func:`comshift.flight.link.dds_config`, so a user's
-    XML overrides it (``<IgnoreTypeInformation></IgnoreTypeInformation>``: none ignored).
+    XML overrides it with a vendor list of its own, e.g. ``<IgnoreTypeInformation>1.1
+    </IgnoreTypeInformation>`` (RTI's only: Fast DDS's type information checked again). An empty
+    element does not: Cyclone skips empty elements when it merges a list, so 1.15 stays, and it
+    accepts no "none" (only vendor ids it knows).
 
     Returns:
         The XML, one element of a Cyclone configuration list.
