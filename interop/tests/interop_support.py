@@ -38,6 +38,11 @@ ODOMETRY = {
     "velocity_variance": [0.007, 0.008, 0.009],
 }
 ODOMETRY_SAMPLE_AGE_US = 2000
+#: How far an epoch stamp may be from "now" where it is read [us]: tells the Unix epoch from a
+#: boot or monotonic clock (decades apart), not a latency bound (test_odometry_latency_and_rate
+#: measures that); 5 s because the suite runs niced on shared machines, where a process may wait
+#: a second for a core (seen at load 11 on 2 cores: 1.0-1.2 s).
+EPOCH_WINDOW_US = 5_000_000
 
 def f32(x: float) -> float:
     return float(np.float32(x))

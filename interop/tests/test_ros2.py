@@ -21,6 +21,7 @@ import pytest
 
 from interop_support import (
     CHECK_FAST_DDS_TYPE_INFORMATION,
+    EPOCH_WINDOW_US,
     ODOMETRY,
     Process,
     f32,
@@ -114,7 +115,7 @@ def test_ros2_reads_the_agents_px4_topics_with_px4s_qos(distro):
         for k, v in ODOMETRY.items():
             assert o[k] == ([f32(x) for x in v] if isinstance(v, list) else v), k
         assert o["timestamp"] - o["timestamp_sample"] == 2000
-        assert abs(time.time_ns() // 1000 - o["timestamp"]) < 1_000_000  # epoch (time sync)
+        assert abs(time.time_ns() // 1000 - o["timestamp"]) < EPOCH_WINDOW_US  # epoch (synct)
         s = node.wait_event(_rx("/px4a/fmu/out/vehicle_status_v1"), 10.0, "status")["msg"]
         assert (s["arming_state"], s["nav_state"], s["system_id"]) == (1, 2, 1)
         assert s["valid_nav_states_mask"] == 0x0027401F and s["pre_flight_checks_pass"] is True
@@ -201,7 +202,7 @@ def test_ros2_echoes_every_fmu_out_topic_comshift_sitl_writes(distro, qos):
         assert o["position"] == [1.0, -2.0, -3.0] and o["q"] == [1.0, 0.0, 0.0, 0.0]
         assert o["velocity"] == [f32(0.1), f32(-0.2), f32(-0.3)]
         assert o["timestamp"] - o["timestamp_sample"] == 12_500  # epoch, the sample's age
-        assert abs(time.time_ns() // 1000 - o["timestamp"]) < 5_000_000
+        assert abs(time.time_ns() // 1000 - o["timestamp"]) < EPOCH_WINDOW_US
         s = node.find(_rx(f"/{ns}/fmu/out/vehicle_status_v1"))[-1]["msg"]
         assert (s["arming_state"], s["nav_state"]) == (2, 14)
         e = node.find(_rx(f"/{ns}/fmu/out/esc_status"))[-1]["msg"]
@@ -228,7 +229,7 @@ def test_rclpy_vehicle_replaces_the_sitl_for_comshifts_link(distro):
         np.testing.assert_allclose(odo["w_WB_B"], [0.1, -0.2, 0.3], atol=1e-6)
         R = np.array(odo["R_WB"])
         assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.3, abs=1e-6)
-        assert 0 <= odo["t_us"] - odo["stamp_us"] < 1_000_000  # a ROS 2 node's epoch stamps
+        assert 0 <= odo["t_us"] - odo["stamp_us"] < EPOCH_WINDOW_US  # a ROS 2 node's epoch
         assert odo["stamp_us"] - odo["sample_us"] == 3000
         assert st["armed"] is False and st["offboard"] is False  # disarmed, position mode
     finally:

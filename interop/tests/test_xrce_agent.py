@@ -23,6 +23,7 @@ import pytest
 from interop_support import (
     CACHE,
     DOMAIN,
+    EPOCH_WINDOW_US,
     ODOMETRY,
     ODOMETRY_SAMPLE_AGE_US,
     Process,
@@ -123,7 +124,7 @@ def test_odometry_arrives_in_comshift_with_px4s_values_and_epoch_stamps(vehicle_
             assert got == v, k
     # time sync on: both stamps in the Agent's clock (Unix epoch us), one sample age apart
     assert s.timestamp - s.timestamp_sample == ODOMETRY_SAMPLE_AGE_US
-    assert 0 <= t_rx - s.timestamp < 500_000, (t_rx, s.timestamp)
+    assert 0 <= t_rx - s.timestamp < EPOCH_WINDOW_US, (t_rx, s.timestamp)
 
     # the same sample through comshift's link, in comshift's frames (W = NWU, B = FLU)
     odo = wait_for(lambda: link.poll().odometry, 5.0, "DdsLink odometry")
@@ -133,7 +134,7 @@ def test_odometry_arrives_in_comshift_with_px4s_values_and_epoch_stamps(vehicle_
     yaw_W = math.atan2(odo.R_WB[1, 0], odo.R_WB[0, 0])
     assert yaw_W == pytest.approx(-0.5, abs=1e-6)  # 0.5 rad NED (clockwise from above)
     assert odo.stamp_us - odo.sample_us == ODOMETRY_SAMPLE_AGE_US
-    assert abs(now_epoch_us() - odo.sample_us) < 1_000_000  # epoch (time sync): age = now - it
+    assert abs(now_epoch_us() - odo.sample_us) < EPOCH_WINDOW_US  # epoch (time sync)
 
 
 def test_odometry_latency_and_rate(vehicle_synct, comshift_side):
@@ -168,7 +169,7 @@ def test_vehicle_status_v1_layout_and_state(vehicle_synct, comshift_side):
     assert s.gcs_connection_lost_counter == 3
     assert s.power_input_valid and s.pre_flight_checks_pass
     assert not (s.failsafe or s.safety_off or s.calibration_enabled)
-    assert 0 <= now_epoch_us() - s.timestamp < 1_000_000
+    assert 0 <= now_epoch_us() - s.timestamp < EPOCH_WINDOW_US
     inp = wait_for(lambda: (i := link.poll()).armed is not None and i, 5.0, "DdsLink status")
     assert inp.armed is False and inp.offboard is False
 
@@ -247,7 +248,7 @@ def test_commands_and_acks_arm_offboard_hold_land(vehicle_synct, comshift_side):
     assert (cmd["target_system"], cmd["target_component"]) == (1, 1)
     assert (cmd["source_system"], cmd["source_component"], cmd["from_external"]) == (1, 1, True)
     assert (ack.target_system, ack.target_component) == (1, 1)
-    assert 0 <= now_epoch_us() - ack.timestamp < 1_000_000  # epoch-stamped via time sync
+    assert 0 <= now_epoch_us() - ack.timestamp < EPOCH_WINDOW_US  # epoch via time sync
 
     # with the heartbeat streaming: offboard, then arm (PX4's order), then hold and land
     stop = time.monotonic() + 6.0
