@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 
 from comshift.control import law
 from comshift.errors import ComshiftInputError
+from comshift.model.push import set_point_depth_m
 from comshift.params import PlatformParams, with_overrides
 from comshift.scenarios.schema import InitialSpec, PhaseSpec, Scenario, WallSpec
 from comshift.sim import loop as lp
@@ -204,8 +205,11 @@ def case_params(params: PlatformParams, case: StabilityCase) -> PlatformParams:
 
 
 def push_depth_m(params: PlatformParams, push_N: float) -> float:
-    """The push depth dp [m] whose static normal force is ``push_N``: f = K_x (dp - f / k)."""
-    return push_N * (1.0 / params.control.K_p[0] + 1.0 / params.contact.stiffness_n_m)
+    """The push depth dp [m] whose static normal force is ``push_N``: f = K_x (dp - f / k).
+
+    :func:`comshift.model.push.set_point_depth_m` of the parameters' K_x and foam.
+    """
+    return set_point_depth_m(push_N, params.control.K_p[0], params.contact.stiffness_n_m)
 
 
 def push_scenario(params: PlatformParams, case: StabilityCase, duration_s: float) -> Scenario:

@@ -85,7 +85,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from comshift.sim import interrupts
     from comshift.sim.outcomes import Outcome
     from comshift.sim.run import run
-    from comshift.sim.setup import resolve
+    from comshift.sim.setup import derived_notes, resolve
     from comshift.sim.summary import write_outputs
 
     sets = dict(parse_assignment(text) for text in args.sets)
@@ -94,6 +94,8 @@ def _simulate(args: argparse.Namespace) -> int:
         setup = resolve(load_scenario(args.scenario), params_file=args.params, sets=sets,
                         engine=args.engine, seed=args.seed, **plugins)
     scenario = setup.scenario
+    for note in derived_notes(setup):
+        print(note)
     out = Path(args.out) if args.out else Path("runs") / safe_name(scenario.name)
     check_out_dir(out, results=RESULTS, force=args.force)  # before the run, not after it
     if args.video:
@@ -130,7 +132,7 @@ def _simulate(args: argparse.Namespace) -> int:
                             "f_est_N", "pos_rmse_m", "att_rmse_rad"], rows))
     print(f"{s['scenario']} on {s['engine']}: {s['outcome']} ({s['outcome_message']}); "
           f"{s['sim_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s")
-    for c in s.get("contacts", []):
+    for c in [] if args.quiet else s.get("contacts", []):
         settle = "never settles" if c["settle_time_s"] is None else \
             f"settles in {c['settle_time_s']:.2f} s"
         print(f"contact at {c['t_touch_s']:.2f} s ({c['phase']}): impact peak "

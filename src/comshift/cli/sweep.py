@@ -252,7 +252,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _sweep_locked(args: argparse.Namespace, held: contextlib.ExitStack) -> int:
     """The sweep, with its folder locked (one sweep or resume at a time per folder)."""
-    from comshift.scenarios.keys import split_overrides
+    from comshift.scenarios.keys import ALIASES, split_overrides
     from comshift.scenarios.load import load_scenario
     from comshift.sweep.driver import run_sweep
     from comshift.sweep.plots import pick_keys
@@ -272,7 +272,11 @@ def _sweep_locked(args: argparse.Namespace, held: contextlib.ExitStack) -> int:
         held.enter_context(lock_out_dir(args.resume, "--resume"))
         defn = _resume_plugins(store.load(), args)
         scn_sets, _ = split_overrides(defn.sets)
-        now = scenario_hash(load_scenario(defn.scenario, scn_sets))
+        if any(k in ALIASES for k in scn_sets):  # target_force: its dp needs the parameters
+            now = scenario_hash(check_overrides(defn.scenario, defn.sets, defn.params_file,
+                                                defn.engine))
+        else:
+            now = scenario_hash(load_scenario(defn.scenario, scn_sets))
         first = defn.runs()[0].spec  # a tampered definition stops here, not as error rows
         check_overrides(defn.scenario, first.overrides, defn.params_file, defn.engine)
         if defn.scenario_hash and now != defn.scenario_hash:
@@ -292,6 +296,8 @@ def _sweep_locked(args: argparse.Namespace, held: contextlib.ExitStack) -> int:
         store.create(defn)
     loud = not args.quiet
     if loud:
+        for note in _target_notes(defn):
+            print(note, file=sys.stderr)
         shape = " x ".join(str(len(a.values)) for a in defn.axes)
         print(f"sweep {Path(defn.scenario).stem} on {defn.engine}: {defn.n_runs} runs "
               f"({shape} cells x {defn.seeds} seed{'s' if defn.seeds > 1 else ''}), "
@@ -359,3 +365,24 @@ def summary_text(result: Any, x: str | None, y: str | None) -> str:
     counts = t["verdict"].value_counts()
     lines.append("verdicts: " + ", ".join(f"{v} {counts[v]}" for v in counts.index))
     return "\n".join(lines)
+
+
+def _target_notes(defn: Any) -> list[str]:
+    """The set-point depth of each ``target_force`` value of a sweep (first run's platform)."""
+    from comshift.model.push import push_stiffnesses, set_point_depth_m
+    from comshift.scenarios.load import load_scenario
+    from comshift.sim.setup import resolve
+
+    values = [v for k, v in defn.sets.items() if k == "target_force"]
+    values += [v for a in defn.axes if a.name == "target_force" for v in a.values]
+    if not values and not any(d.name == "target_force" for d in defn.draws):
+        return []
+    setup = resolve(load_scenario(defn.scenario), params_file=defn.params_file,
+                    sets=defn.runs()[0].spec.overrides, engine=defn.engine)
+    k_x, k_foam = push_stiffnesses(setup.controller_params, setup.plant_params,
+                                   setup.scenario.wall.stiffness_n_m)
+    (key,) = setup.derived or {"phases.dp_m": None}
+    shown = ", ".join(f"{v:g} N -> {set_point_depth_m(float(v), k_x, k_foam):.4g} m"
+                      for v in values)
+    return [f"target_force sets {key} to dp = f (1/K_x + 1/k) with K_x = {k_x:g} N/m and foam "
+            f"k = {k_foam:g} N/m (each run converts with its own): {shown or 'drawn per run'}"]

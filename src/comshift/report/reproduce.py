@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from comshift import __version__
+from comshift.model.push import static_push_force_n
 from comshift.params import PlatformParams, load_params
 from comshift.scenarios import load_scenario
 from comshift.sim.run import run
@@ -242,8 +243,7 @@ def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     T_b = sqrt((m g (1 - d/L) / 2)^2 + f^2), front rotors T_f = m g (1 + d/L) / 2, each over 4.
     """
     m, g, L = params.mass.total_kg, params.gravity_m_s2, params.geometry.arm_x_m
-    K, k = params.control.K_p[0], params.contact.stiffness_n_m
-    f = K * dp / (1 + K / k)
+    f = static_push_force_n(dp, params.control.K_p[0], params.contact.stiffness_n_m)
     rows = []
     for l in (0.0, params.plate.operational_max_m):
         d = params.com_ratio * l
@@ -377,8 +377,8 @@ def bias_hypothesis(rows: list[dict[str, Any]], params: PlatformParams) -> dict[
     """
     from comshift.estimation.observer import stand_bias
 
-    K, k = params.control.K_p[0], params.contact.stiffness_n_m
-    df = K * BIAS_OFFSET_M / (1 + K / k)
+    df = static_push_force_n(BIAS_OFFSET_M, params.control.K_p[0],
+                             params.contact.stiffness_n_m)
     out_rows, e_stand, e_offset, e_none = [], [], [], []
     bias = stand_bias(BIAS_ETA)
     for r in rows:
@@ -430,12 +430,12 @@ def pipeline_reading(engine: str, fast: bool, smoke: bool,
     stand = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
     true_model = add_estimates(log, with_overrides(cp, {"rotor.coaxial_efficiency": BIAS_ETA}),
                                n_W)
-    K, k = cp.control.K_p[0], cp.contact.stiffness_n_m
     return {"eta": BIAS_ETA, "dp_m": 0.8, "outcome": res.summary["outcome"],
             "f_true_N": float(log.f_n_N[win].mean()),
             "f_stand_estimate_N": float(stand.f_n_est_N[win].mean()),
             "f_true_model_estimate_N": float(true_model.f_n_est_N[win].mean()),
-            "f_impedance_N": K * 0.8 / (1 + K / k)}
+            "f_impedance_N": static_push_force_n(0.8, cp.control.K_p[0],
+                                                 cp.contact.stiffness_n_m)}
 
 
 def platform_differences(params: PlatformParams) -> list[dict[str, Any]]:
@@ -573,9 +573,9 @@ def reproduce(
         figures.reaction(logs, out / "figures" / "reaction.png",
                          f"Plate, set point and push force ({engine}){tag}", depth)
         rows = force_rows(results)
-        K, k = params.control.K_p[0], params.contact.stiffness_n_m
         for r in rows:
-            r["f_impedance_N"] = K * r["dp_m"] / (1 + K / k)
+            r["f_impedance_N"] = static_push_force_n(r["dp_m"], params.control.K_p[0],
+                                                     params.contact.stiffness_n_m)
         figures.force_comparison(rows, out / "figures" / "forces.png",
                                  f"Steady push force: simulation vs paper{tag}")
         data["figures"].update(reaction="figures/reaction.png", forces="figures/forces.png")

@@ -42,8 +42,10 @@ class Alias:
         target: a concrete key, or ``phase:<field>`` for the field of the phase that
             :func:`alias_phase` picks.
         help: one line for ``--help``.
-        transform: ``identity`` or ``omega_from_thrust`` (a per-rotor thrust [N] to
-            ``Omega_max = sqrt(T / k_t)``).
+        transform: ``identity``, ``omega_from_thrust`` (a per-rotor thrust [N] to
+            ``Omega_max = sqrt(T / k_t)``) or ``dp_from_force`` (a steady push force [N] to the
+            set-point depth dp = f (1 / K_x + 1 / k) [m]; converted when the run is resolved,
+            with that run's controller K_x and wall stiffness k: :data:`DEFERRED`).
     """
 
     name: str
@@ -60,6 +62,10 @@ ALIASES: dict[str, Alias] = {a.name: a for a in (
     Alias("dp", "phase:dp_m",
           "push depth dp [m]: dp_m of the last interaction phase with a positive one "
           "(push_map: phases.4, 'hold')"),
+    Alias("target_force", "phase:dp_m",
+          "steady push force you ask for [N]: sets the 'dp' alias's dp_m to f (1 / K_x + 1 / k), "
+          "the controller's K_x and the wall's foam k in series (comshift.model.push)",
+          "dp_from_force"),
     Alias("plate_speed", "phase:plate_speed_m_s",
           "plate speed [m/s] of the 'plate' alias's phase"),
     Alias("friction", "wall.friction", "wall friction coefficient [-]"),
@@ -76,6 +82,28 @@ ALIASES: dict[str, Alias] = {a.name: a for a in (
     Alias("ctrl_plate_mass", "controller.mass.plate_kg",
           "model error: the controller's plate mass [kg]"),
 )}
+
+
+#: Transforms that need a run's resolved parameters: a sweep passes the alias itself to each
+#: run (:func:`comshift.sim.setup.resolve` converts it there).
+DEFERRED = ("dp_from_force",)
+#: Largest target force [N] (the bound of a contact force of a multirotor's push).
+TARGET_FORCE_N = 1e4
+
+
+def depth_from_force(value: Any, k_x_n_m: float, k_foam_n_m: float) -> float:
+    """The set-point depth [m] of a ``target_force`` value [N] (12 significant digits).
+
+    Raises:
+        ComshiftInputError: not a positive number of at most :data:`TARGET_FORCE_N`.
+    """
+    from comshift.model.push import set_point_depth_m
+
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not math.isfinite(value) or not 0 < value <= TARGET_FORCE_N:
+        raise ComshiftInputError(f"target_force = {value!r}: must be a positive number of at "
+                                 f"most {TARGET_FORCE_N:g} [N]")
+    return clean(set_point_depth_m(float(value), k_x_n_m, k_foam_n_m))
 
 
 def alias_help() -> str:
@@ -99,7 +127,7 @@ def alias_phase(scn: Scenario, name: str) -> int:
         hits = [i for i, p in enumerate(scn.phases)
                 if p.plate_target_m is not None and p.plate_target_m > 0]
         what = "a positive plate_target_m"
-    elif name == "dp":
+    elif name in ("dp", "target_force"):
         hits = [i for i, p in enumerate(scn.phases)
                 if p.mode == "interaction" and p.dp_m is not None and p.dp_m > 0]
         what = "an interaction phase with a positive dp_m"
@@ -186,6 +214,8 @@ def apply_transform(transform: str, value: Any, k_t: float) -> Any:
         if not isinstance(value, int | float) or isinstance(value, bool) or value <= 0:
             raise ComshiftInputError(f"thrust_max = {value!r}: must be a positive number [N]")
         return clean(math.sqrt(float(value) / k_t))
+    if transform in DEFERRED:  # pragma: no cover - resolve converts these (needs K_x and k)
+        raise ValueError(f"{transform}: converted by comshift.sim.setup.resolve")
     raise ValueError(f"unknown transform {transform}")  # pragma: no cover
 
 

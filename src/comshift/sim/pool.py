@@ -69,6 +69,8 @@ def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     prov = summary.get("provenance") or {}
     for f in PROVENANCE_FIELDS:
         row[f] = prov.get(f)
+    for key, value in (prov.get("derived_sets") or {}).items():  # target_force's dp_m
+        row[key] = value
     return row
 
 

@@ -17,10 +17,17 @@ from typing import Any
 import numpy as np
 
 from comshift.errors import ComshiftInputError, ComshiftWarning
+from comshift.model.push import push_stiffnesses
 from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import PlatformParams, load_params, with_overrides
-from comshift.scenarios.keys import apply_transform, concrete_sets, with_sets
+from comshift.scenarios.keys import (
+    DEFERRED,
+    apply_transform,
+    concrete_sets,
+    depth_from_force,
+    with_sets,
+)
 from comshift.scenarios.load import load_scenario
 from comshift.scenarios.schema import Scenario
 from comshift.sim.engines import ENGINES
@@ -48,6 +55,8 @@ class RunSetup:
         controller_name: ``module:Class`` of the plug-in controller, or "" (provenance).
         allocator_name: ``module:Class`` of the plug-in allocator, or "" (provenance).
         warnings: the parameter warnings issued while resolving (provenance).
+        derived: scenario keys computed from an alias that needs the resolved parameters
+            (``target_force``: ``{"phases.4.dp_m": dp}``, dp = f (1 / K_x + 1 / k) [m]).
     """
 
     scenario: Scenario
@@ -62,6 +71,7 @@ class RunSetup:
     controller_name: str = ""
     allocator_name: str = ""
     warnings: tuple[str, ...] = ()
+    derived: Mapping[str, Any] = field(default_factory=dict)
 
 
 def check_setup(setup: Any, where: str) -> RunSetup:
@@ -176,11 +186,23 @@ def resolve(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ComshiftWarning)
         plant_params = load_params(params_file, {**both, **plant})
-        if keyed.converted:  # aliases in the plant's units (thrust_max: sqrt(T / k_t))
-            for key, transform, value in keyed.converted:
+        in_plant = [c for c in keyed.converted if c[1] not in DEFERRED]
+        if in_plant:  # aliases in the plant's units (thrust_max: sqrt(T / k_t))
+            for key, transform, value in in_plant:
                 put(key, apply_transform(transform, value, plant_params.rotor.k_t))
             plant_params = load_params(params_file, {**both, **plant})
         ctrl_params = load_params(params_file, {**both, **ctrl})
+    derived: dict[str, Any] = {}
+    for key, transform, value in keyed.converted:
+        if transform == "dp_from_force":  # f = K_x dp / (1 + K_x / k): the run's K_x and foam
+            if key in keyed.scenario:
+                raise ComshiftInputError(f"target_force and {key} (or dp) both set {key}; "
+                                         "give one")
+            k_x, k_foam = push_stiffnesses(ctrl_params, plant_params,
+                                           scenario.wall.stiffness_n_m)
+            derived[key] = depth_from_force(value, k_x, k_foam)
+    if derived:
+        scenario = with_sets(scenario, derived)
     said = tuple(dict.fromkeys(str(w.message) for w in caught
                                if issubclass(w.category, ComshiftWarning)))
     for text in said:
@@ -199,7 +221,19 @@ def resolve(
     pfile = None if params_file is None else str(Path(params_file).resolve())
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed, pfile, dict(sets or {}),
-                    c_factory, a_factory, c_name, a_name, said)
+                    c_factory, a_factory, c_name, a_name, said, derived)
+
+
+def derived_notes(setup: RunSetup) -> list[str]:
+    """One line per scenario key an alias computed (``target_force``'s dp), for the terminal."""
+    out = []
+    over = setup.sets or {}
+    for key, dp in (setup.derived or {}).items():
+        k_x, k_foam = push_stiffnesses(setup.controller_params, setup.plant_params,
+                                       setup.scenario.wall.stiffness_n_m)
+        out.append(f"target_force = {over.get('target_force')!s} N -> {key} = {dp:.4g} m "
+                   f"(dp = f (1/K_x + 1/k), K_x = {k_x:g} N/m, foam k = {k_foam:g} N/m)")
+    return out
 
 
 def setup_from_provenance(prov: Mapping[str, Any]) -> RunSetup:

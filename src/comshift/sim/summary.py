@@ -246,7 +246,8 @@ def provenance(setup: RunSetup) -> dict[str, Any]:
         resolved scenario), ``scenario_hash``, ``params_file`` (absolute) and
         ``params_file_sha1``, ``overrides`` (the keys as given), ``plant_params`` and
         ``controller_params`` (every resolved value) with their ``*_hash``, ``controller``,
-        ``allocator`` and ``warnings`` (the parameter warnings of the setup).
+        ``allocator``, ``warnings`` (the parameter warnings of the setup) and
+        ``derived_sets`` (scenario keys an alias computed: ``target_force``'s dp).
     """
     scn = setup.scenario.model_dump(mode="json")
     pfile = setup.params_file
@@ -271,6 +272,7 @@ def provenance(setup: RunSetup) -> dict[str, Any]:
         "controller": setup.controller_name or "comshift.control.law (compiled, the paper's)",
         "allocator": setup.allocator_name or setup.scenario.allocator,
         "warnings": list(getattr(setup, "warnings", ())),
+        "derived_sets": jsonable(dict(getattr(setup, "derived", {}) or {})),
     }
 
 

@@ -7,8 +7,8 @@ verdict; where a cell holds several runs, the most common verdict of those that 
 with their count) over two axes, plus the success rate (stable runs / runs) when cells hold several
 runs. Other axes are pooled. When the axes are the ``plate`` and ``dp`` aliases and the platform is
 the same in every run, the static envelope (:func:`comshift.analysis.envelope.push_envelope`,
-frictionless) is drawn as the depth dp* = f_max(l) / K_x at which the impedance law's steady force
-K_x dp reaches it.
+frictionless) is drawn as the depth dp* = f_max(l) (1 / K_x + 1 / k) at which the impedance law's
+steady force K_x dp / (1 + K_x / k) (:mod:`comshift.model.push`) reaches it.
 
 ``lines.png``: the force and the success rate against one axis, a curve per value of the other
 heat-map axis; the success rate is drawn as markers joined by horizontal steps (no diagonals
@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
 from comshift.errors import ComshiftInputError
+from comshift.model.push import push_stiffnesses, set_point_depth_m
 from comshift.sim.summary import atomic_write
 from comshift.sweep.spec import SweepDef
 from comshift.sweep.verdict import COLORS, VERDICTS, modal_verdict
@@ -191,9 +192,14 @@ def grid(table: pd.DataFrame, x: str, y: str) -> dict[str, Any]:
 
 
 def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F64] | None:
-    """(f_max [N], dp* = f_max / K_x [m]) of the static envelope at the plate positions.
+    """(f_max [N], dp* [m]) of the static envelope at the plate positions.
 
-    None when an axis or draw changes the platform (then no single envelope applies).
+    dp* = f_max (1 / K_x + 1 / k) is the set-point depth whose steady force reaches f_max, the
+    impedance spring K_x and the foam k in series (:func:`comshift.model.push.set_point_depth_m`;
+    k the run's wall, ``wall.stiffness_n_m`` or the plant's ``contact.stiffness_n_m``).
+
+    None when an axis or draw changes the platform or the wall's stiffness (then no single
+    envelope applies).
     """
     from comshift.analysis.envelope import push_envelope
     from comshift.scenarios.keys import is_param_key
@@ -202,13 +208,15 @@ def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F6
 
     varied = [a.key for a in defn.axes if a.name not in ("plate", "dp")]
     varied += [d.key for d in defn.draws]
-    if any(is_param_key(k) for k in varied):
+    if any(is_param_key(k) or k == "wall.stiffness_n_m" for k in varied):
         return None
     setup = resolve(load_scenario(defn.scenario), params_file=defn.params_file, sets=defn.sets,
                     engine=defn.engine)
     env = push_envelope(setup.plant_params, plate_l_m=list(plate_l_m))
     f = np.array([p.f_max_n for p in env.points], dtype=float)
-    return f, f / setup.controller_params.control.K_p[0]
+    k_x, k_foam = push_stiffnesses(setup.controller_params, setup.plant_params,
+                                   setup.scenario.wall.stiffness_n_m)
+    return f, set_point_depth_m(f, k_x, k_foam)
 
 
 def _fmt(v: Any) -> str:
@@ -242,9 +250,9 @@ def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64] | None) -> str | N
     inside = (dp_star >= ys.min()) & (dp_star <= ys.max())
     if inside.any():
         ax.plot(np.arange(len(g["xs"]))[inside], jy[inside], "w--", lw=2,
-                label="static envelope: $f_{max}(l)/K_x$")
+                label="static envelope: $f_{max}(l)(1/K_x + 1/k)$")
         return None
-    return f"static envelope f_max/K_x = {dp_star.min():.2f}..{dp_star.max():.2f} m: off the map"
+    return f"static envelope dp* = {dp_star.min():.2f}..{dp_star.max():.2f} m: off the map"
 
 
 def _cell_texts(ax: Any, im: Any, values: F64, fmt: Any, fontsize: float = 7) -> None:
@@ -351,7 +359,7 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
                path: Path) -> Path:
     """Force and success rate against ``key``, one curve per value of ``hue``.
 
-    Against ``dp`` with a fixed platform, the impedance law's steady force K_x dp is drawn, and
+    Against ``dp`` with a fixed platform, the static push force K_x dp / (1 + K_x / k) is drawn, and
     with ``plate`` as ``hue`` the static envelope f_max(l) of each plate position (where it lies
     near the forces shown). The success rate is drawn as steps between the measured values
     (each value held halfway to its neighbours), slightly offset per curve so that equal rates
@@ -393,9 +401,10 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         if refs is not None and hue == "plate" and refs[0][k] < 1.3 * f_top:
             a1.axhline(refs[0][k], color=color, ls=":", lw=1)
     if refs is not None:
-        k_x = float(refs[0][0] / refs[1][0])
+        k_s = float(refs[0][0] / refs[1][0])  # K_x and the foam in series
         dps = np.array(sorted(table[key].dropna().unique()), dtype=float)
-        a1.plot(dps, k_x * dps, "k--", lw=0.8, label=f"$K_x$ dp ($K_x$ = {k_x:g} N/m)")
+        a1.plot(dps, k_s * dps, "k--", lw=0.8,
+                label=f"$K_x$ dp / (1 + $K_x$/k) (= {k_s:.4g} N/m x dp)")
         if hue == "plate" and (refs[0] < 1.3 * f_top).any():
             a1.plot([], [], "k:", lw=1, label="static envelope $f_{max}(l)$")
     a1.set_ylabel("steady push force [N]")

@@ -32,6 +32,7 @@ from comshift import __version__
 from comshift.errors import ComshiftInputError
 from comshift.params.load import load_yaml_text, parse_assignment
 from comshift.scenarios.keys import (
+    DEFERRED,
     apply_transform,
     clean,
     is_param_key,
@@ -514,7 +515,9 @@ def make_sweep(
     for text in sets:
         name, value = parse_assignment(text)
         key, transform = claimed(name, text, "--set")
-        if transform == "identity":
+        if transform in DEFERRED:  # converted per run by resolve (the run's K_x and foam)
+            fixed[name] = clean(value)
+        elif transform == "identity":
             fixed[key] = clean(value)
         else:
             pending.append((text, key, transform, value))
@@ -541,11 +544,15 @@ def make_sweep(
         if name in (a.name for a in axes):
             raise ComshiftInputError(f"--vary '{text}': {name} is varied twice")
         key, transform = claimed(name, text, "--vary")
+        if transform in DEFERRED:  # each run gets the alias; resolve converts it
+            key, transform = name, "identity"
         axes.append(Axis(text, name, key, transform, tuple(values)))
     draw_list = []
     for text in draws:
         name, dist, a, b = parse_draw(text)
         key, transform = claimed(name, text, "--draw")
+        if transform in DEFERRED:
+            key, transform = name, "identity"
         draw_list.append(Draw(text, name, key, transform, dist, a, b))
 
     # every value of every axis, the ends of every draw and the smallest and largest value it
