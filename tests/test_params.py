@@ -259,7 +259,9 @@ def test_paper_inertia_kept_for_another_vehicle_warns(tmp_path):
                    "izz0_kgm2: 0.1, iyy_slope_kg: 0.8, izz_slope_kg: 0.8}\n")
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", ComshiftWarning)
-        q = load_params(own)  # own values: auto keeps them, no warning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ComshiftWarning)
+        q = load_params(own)  # own values: auto keeps them, no inertia warning
+    # (the paper's gains on a 4.2 kg vehicle are warned about: control.gains)
+    assert [str(w.message) for w in caught if "inertia." in str(w.message)] == []
     assert (q.inertia.model, q.inertia.ixx_kgm2) == ("fit", 0.06)

@@ -70,6 +70,8 @@ control:
   nav_K_p: [8.0, 8.0, 12.0]     # assumed: navigation (PX4-like) position gains, N/m
   nav_K_d: [6.0, 6.0, 8.0]      # assumed, N s/m
   nav_K_i: [1.0, 1.0, 2.0]      # assumed, N/(m s)
+  gains: paper                  # paper: the gains above as given | scaled: the paper's gains
+                                #   scaled to this vehicle's mass and inertia (comshift.params.gains)
 sensors:
   mocap:
     rate_hz: 120.0              # assumed: OptiTrack-class

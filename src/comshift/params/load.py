@@ -23,6 +23,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from comshift.errors import ComshiftInputError, ComshiftWarning
+from comshift.params.derive import apply_rules, following_in, named
 from comshift.params.layout import layout_inertia
 from comshift.params.schema import PlatformParams
 from comshift.text import printable
@@ -636,20 +637,24 @@ def check_path_arg(value: Any, what: str) -> None:
 
 def load_params(
     path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
-    source: str | None = None,
+    source: str | None = None, sources: dict[str, str] | None = None,
 ) -> PlatformParams:
     """Resolve parameters: default, then the partial file at ``path``, then dotted overrides.
 
     Input-only keys: ``rotor.thrust_max_n`` (a per-rotor thrust limit [N]) may replace
     ``rotor.omega_max_rad_s`` in a file or an override (never both in one; the later layer
     wins); it is converted to Omega_max = sqrt(T / k_t). The inertia of ``inertia.model`` auto or
-    layout is filled in (:func:`resolve_inertia`).
+    layout is filled in (:func:`resolve_inertia`). Values the user does not give follow the
+    ones they do by the rules of :mod:`comshift.params.derive` (foam shear from the normal
+    stiffness, the plate range from the frame, scaled gains with ``control.gains: scaled``).
 
     Args:
         path: YAML file with any subset of the keys of ``default.yaml``; None for the default.
         overrides: ``{"mass.plate_kg": 0.5, ...}`` applied last.
         source: where the overrides come from, for messages (a scenario file's section);
             None: "... with overrides KEYS".
+        sources: a dict filled in with the origin of each value the defaults do not give:
+            ``given (FILE)``, ``override`` or ``derived: <rule>`` (:mod:`comshift.params.derive`).
 
     Returns:
         The validated, frozen :class:`PlatformParams`.
@@ -691,7 +696,77 @@ def load_params(
         msg = str(exc)
         raise ComshiftInputError(f"{label}: {msg}" if source and not msg.startswith(label)
                                  else msg) from None
-    return resolve_inertia(validate(PlatformParams, data, label), label, own_inertia)
+    given = _leaf_keys(user) if path is not None else set()
+    named_over = set(over) | ({THRUST_KEY} if t_over is not None else set())
+    default = default_params_dict()
+    follows = _follows(given | named_over | ({THRUST_KEY} if thrust is not None else set()))
+    pre = apply_rules(data, default, "pre", follows)
+    params = resolve_inertia(validate(PlatformParams, data, label), label, own_inertia)
+    params, post = _post_rules(params, default, follows, label)
+    _warn_paper_gains(params, default, given | named_over, label)
+    if sources is not None:
+        sources.update({k: f"given ({source_file})" for k in given})
+        sources.update({k: "override" for k in named_over})
+        if thrust is not None:
+            sources[THRUST_KEY] = sources.get(THRUST_KEY) or (
+                "override" if t_over is not None else f"given ({source_file})")
+            sources[OMEGA_KEY] = "derived: sqrt(T_max / k_t) from rotor.thrust_max_n"
+        for rule in (*pre, *post):
+            sources[rule.key] = f"derived: {rule.text}"
+    return params
+
+
+def _leaf_keys(data: Mapping[str, Any], prefix: str = "") -> set[str]:
+    """Dotted keys of the leaves of a nested mapping (a user's file)."""
+    out: set[str] = set()
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        out |= _leaf_keys(v, f"{key}.") if isinstance(v, Mapping) else {key}
+    return out
+
+
+def _follows(given: set[str]) -> Any:
+    """A rule's target follows its inputs unless the user named it."""
+    return lambda rule: not named(rule.key, given)
+
+
+def _post_rules(params: PlatformParams, default: Mapping[str, Any], follows: Any, label: str
+                ) -> tuple[PlatformParams, list[Any]]:
+    """``params`` with the rules that read the filled-in inertia applied (scaled gains)."""
+    data = params.model_dump(mode="json")
+    done = apply_rules(data, default, "post", follows)
+    return (validate(PlatformParams, data, label) if done else params), done
+
+
+#: The paper's gains on a vehicle whose mass or an inertia I_i(0) differs from the paper's by
+#: more than this share are warned about (a model-error study's few percent are not).
+GAIN_WARN_SHARE = 0.1
+
+
+def _warn_paper_gains(params: PlatformParams, default: Mapping[str, Any], given: set[str],
+                      label: str) -> None:
+    """Warn when ``control.gains: paper`` keeps the paper's gains on another vehicle.
+
+    Another vehicle: its mass or an inertia at l = 0 more than :data:`GAIN_WARN_SHARE` away
+    from the paper's; only gains the user did not give are named.
+    """
+    from comshift.params.gains import INERTIA_GAINS, INERTIA_KEYS, MASS_GAINS
+
+    if params.control.gains != "paper":
+        return
+    m0, m = default["mass"]["total_kg"], params.mass.total_kg
+    inertia = params.inertia.model_dump()
+    pairs = [(m, m0), *((inertia[k], default["inertia"][k]) for k in INERTIA_KEYS)]
+    same = all(abs(a / b - 1.0) <= GAIN_WARN_SHARE for a, b in pairs)
+    kept = [g for g in (*MASS_GAINS[:2], *INERTIA_GAINS) if not named(f"control.{g}", given)
+            and list(getattr(params.control, g)) == default["control"][g]]
+    if same or not kept:
+        return
+    warnings.warn(
+        f"{label}: control.{', control.'.join(kept)} keep the paper's gains, tuned for its "
+        f"{m0:g} kg prototype, on this {m:g} kg vehicle (control.gains: paper); set "
+        "control.gains: scaled for the paper's bandwidths and damping on this vehicle "
+        "(comshift.params.gains), or give gains of your own", ComshiftWarning, stacklevel=3)
 
 
 def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> PlatformParams:
@@ -705,22 +780,41 @@ def with_overrides(params: PlatformParams, overrides: Mapping[str, Any]) -> Plat
                                  f"(comshift.load_params), not a {type(params).__name__}")
     overrides = check_keyed(overrides, "with_overrides overrides")
     data = params.model_dump(mode="json")
+    default = default_params_dict()
+    following = following_in(data, default)  # derived values that follow their inputs now
     over, thrust, _ = _take_thrust(overrides, True, "overrides")
     for key, value in over.items():
         set_dotted(data, key, value)
     if thrust is not None:
         _thrust_to_speed(data, thrust, "overrides")
-    return resolve_inertia(validate(PlatformParams, data, "overrides"), "overrides",
-                           _names_inertia(over, True))
+    names = set(over) | ({THRUST_KEY} if thrust is not None else set())
+
+    def follows(rule: Any) -> bool:
+        return rule.key in following and not named(rule.key, names)
+
+    apply_rules(data, default, "pre", follows)
+    new = resolve_inertia(validate(PlatformParams, data, "overrides"), "overrides",
+                          _names_inertia(over, True))
+    return _post_rules(new, default, follows, "overrides")[0]
 
 
-def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
+#: Unit of each sensor channel's ``noise`` (1 sigma), by channel.
+NOISE_UNITS = {"gyro": "rad/s", "rotor_speed": "rad/s", "tilt_encoder": "deg",
+               "plate_encoder": "m"}
+
+
+def field_table(params: PlatformParams, sources: Mapping[str, str] | None = None
+                ) -> list[tuple[str, Any, str, str]]:
     """Rows (dotted key, value, unit, source) for every leaf field.
 
     ``source`` is ``paper`` or ``assumed`` for bundled defaults and ``override`` where the value
     differs from the bundled default; ``layout`` for inertia values computed by the layout,
-    ``derived`` for ``rotor.thrust_max_n``.
+    ``derived: k_t Omega_max^2`` for ``rotor.thrust_max_n``. ``sources`` (what
+    :func:`load_params` fills in) names the values the user gave (``given (FILE)``,
+    ``override``) and those derived from them (``derived: <rule>``); then a given
+    ``rotor.thrust_max_n`` reads ``given`` and the speed limit computed from it ``derived``.
     """
+    sources = dict(sources or {})
     default = default_params_dict()
     rows: list[tuple[str, Any, str, str]] = []
 
@@ -739,10 +833,18 @@ def field_table(params: PlatformParams) -> list[tuple[str, Any, str, str]]:
                 src = "override"
             if key.startswith("inertia.") and name in _PAPER_INERTIA and src == "override" \
                     and params.inertia.model in ("auto", "layout"):
-                src = "layout"
-            rows.append((key, plain, str(extra.get("unit", "-")), src))
+                src = "layout: from the masses and geometry (inertia.model)"
+            given = next((v for k, v in sources.items() if named(key, [k])), None)
+            if given is not None and not (key == OMEGA_KEY and THRUST_KEY in sources
+                                          and not given.startswith("derived")):
+                src = given
+            unit = str(extra.get("unit", "-"))
+            if name == "noise" and prefix.startswith("sensors."):
+                unit = NOISE_UNITS.get(prefix.split(".")[1], unit)
+            rows.append((key, plain, unit, src))
             if key == OMEGA_KEY:
-                rows.append((THRUST_KEY, params.thrust_max_n, "N", "derived: k_t Omega_max^2"))
+                rows.append((THRUST_KEY, params.thrust_max_n, "N",
+                             sources.get(THRUST_KEY, "derived: k_t Omega_max^2")))
 
     walk(params, "", default)
     return rows

@@ -390,6 +390,10 @@ class Control(_Frozen):
     nav_K_p: Annotated[Vec3, P("N/m", "assumed", "navigation position gain (diag, in W)")]
     nav_K_d: Annotated[Vec3, P("N s/m", "assumed", "navigation velocity gain (diag, in W)")]
     nav_K_i: Annotated[Vec3, P("N/(m s)", "assumed", "navigation position integral gain")]
+    gains: Annotated[Literal["paper", "scaled"], P(
+        "-", "assumed", "paper: the gains as given; scaled: the paper's gains scaled to this "
+        "vehicle's mass and inertia, the paper's bandwidths and damping kept "
+        "(comshift.params.gains)")] = "paper"
 
     @model_validator(mode="after")
     def _gains(self) -> Control:

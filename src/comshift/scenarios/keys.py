@@ -91,21 +91,6 @@ DEFERRED = ("dp_from_force",)
 TARGET_FORCE_N = 1e4
 
 
-def depth_from_force(value: Any, k_x_n_m: float, k_foam_n_m: float) -> float:
-    """The set-point depth [m] of a ``target_force`` value [N] (12 significant digits).
-
-    Raises:
-        ComshiftInputError: not a positive number of at most :data:`TARGET_FORCE_N`.
-    """
-    from comshift.model.push import set_point_depth_m
-
-    if isinstance(value, bool) or not isinstance(value, int | float) \
-            or not math.isfinite(value) or not 0 < value <= TARGET_FORCE_N:
-        raise ComshiftInputError(f"target_force = {value!r}: must be a positive number of at "
-                                 f"most {TARGET_FORCE_N:g} [N]")
-    return clean(set_point_depth_m(float(value), k_x_n_m, k_foam_n_m))
-
-
 def alias_help() -> str:
     """The alias table as text for ``--help``."""
     width = max(len(n) for n in ALIASES)

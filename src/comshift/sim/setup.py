@@ -17,15 +17,16 @@ from typing import Any
 import numpy as np
 
 from comshift.errors import ComshiftInputError, ComshiftWarning
-from comshift.model.push import push_stiffnesses
+from comshift.model.push import push_stiffnesses, set_point_depth_m
 from comshift.model.rotations import R_to_quat, rpy_to_R
 from comshift.model.wrench import hover_speeds
 from comshift.params import PlatformParams, load_params, with_overrides
 from comshift.scenarios.keys import (
     DEFERRED,
+    TARGET_FORCE_N,
     apply_transform,
+    clean,
     concrete_sets,
-    depth_from_force,
     with_sets,
 )
 from comshift.scenarios.load import load_scenario
@@ -222,6 +223,22 @@ def resolve(
     return RunSetup(scenario, plant_params, ctrl_params, engine,
                     scenario.seed if seed is None else seed, pfile, dict(sets or {}),
                     c_factory, a_factory, c_name, a_name, said, derived)
+
+
+def depth_from_force(value: Any, k_x_n_m: float, k_foam_n_m: float) -> float:
+    """The set-point depth [m] of a ``target_force`` value [N] (12 significant digits).
+
+    dp = f (1 / K_x + 1 / k): :func:`comshift.model.push.set_point_depth_m`.
+
+    Raises:
+        ComshiftInputError: not a positive number of at most
+            :data:`~comshift.scenarios.keys.TARGET_FORCE_N`.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not math.isfinite(value) or not 0 < value <= TARGET_FORCE_N:
+        raise ComshiftInputError(f"target_force = {printable(repr(value), 60)}: must be a "
+                                 f"positive number of at most {TARGET_FORCE_N:g} [N]")
+    return clean(set_point_depth_m(float(value), k_x_n_m, k_foam_n_m))
 
 
 def derived_notes(setup: RunSetup) -> list[str]:
