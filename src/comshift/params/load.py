@@ -762,9 +762,12 @@ def _warn_paper_gains(params: PlatformParams, default: Mapping[str, Any], given:
             and list(getattr(params.control, g)) == default["control"][g]]
     if same or not kept:
         return
+    i_now = ", ".join(f"{inertia[k]:.3g}" for k in INERTIA_KEYS)
+    i_paper = ", ".join(f"{default['inertia'][k]:.3g}" for k in INERTIA_KEYS)
     warnings.warn(
         f"{label}: control.{', control.'.join(kept)} keep the paper's gains, tuned for its "
-        f"{m0:g} kg prototype, on this {m:g} kg vehicle (control.gains: paper); set "
+        f"{m0:g} kg prototype (I(0) = {i_paper} kg m^2), on this {m:g} kg vehicle (I(0) = "
+        f"{i_now} kg m^2) (control.gains: paper); set "
         "control.gains: scaled for the paper's bandwidths and damping on this vehicle "
         "(comshift.params.gains), or give gains of your own", ComshiftWarning, stacklevel=3)
 
