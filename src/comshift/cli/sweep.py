@@ -33,8 +33,16 @@ success rate against --line). Ctrl-C keeps every finished row; --resume DIR runs
 
 A run is "stable" when its outcome is complete (no contact lost for 0.5 s, no rotor saturation for
 1 s, no flip or divergence), the tip touched the wall throughout the steady phase's window
-(contact_fraction = 1) and the force's standard deviation there is at most max(0.5 N, 5 % of its
-mean). Otherwise its verdict is unsteady, contact_lost, saturated, flipped, failed or error.
+(contact_fraction = 1), the force's standard deviation there is at most max(0.5 N, 5 % of its
+mean), the rotors kept off their limit there (saturated in at most 1 % of the steps, the most
+loaded rotor at least 1 % below its thrust limit: thrust_margin), the first impact was not violent
+(violent: a peak above both max(1.5 f, f + 5 N), f the steady force, and 1.2 times the vehicle's
+weight; or more than 10 bounces), and the tip slid at most 5 mm along the wall with yaw and
+pitch drifting at most 1 deg each. Otherwise its verdict is, first
+match: unsteady, saturating (rotors at their limit in bursts), violent_impact, creeping (slip or
+drift), or the outcome: contact_lost, saturated, flipped, failed, error. --limit NAME=VALUE
+changes a limit (names and defaults below); the table repeats impact_peak_N, impact_bounces,
+thrust_margin, saturated_fraction, tip_slip_m, yaw_drift_rad and pitch_drift_rad of each run.
 The steady phase is --phase, by default the last interaction phase pushing at dp > 0.
 """
 
@@ -44,6 +52,9 @@ keys (params.X for both copies, plant.X or controller.X for one: model error) or
 """
 
 EPILOG_TAIL = """
+verdict limits (--limit NAME=VALUE; comshift.sweep.verdict.LIMITS):
+{limits}
+
 examples:
   comshift sweep push_map --vary plate=0:0.18:7 --vary dp=0.2:1.2:11
   comshift sweep push_map --vary plate=0,0.18 --vary dp=0.2:1.2:6 --seeds 10 \\
@@ -60,7 +71,7 @@ MAX_WORKERS = 1024
 #: Most resubmissions of a failed Ray task.
 MAX_RETRIES = 100
 DEFINITION_OPTS = ("scenario", "study", "vary", "draw", "sets", "seeds", "draw_seed", "engine",
-                   "params", "phase", "out")
+                   "params", "phase", "out", "limit")
 OPTION_NAMES = {"scenario": "SCENARIO", "sets": "--set"}
 
 
@@ -86,6 +97,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="draw KEY per replicate: uniform:LO:HI, normal:MEAN:STD, loguniform:LO:HI")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="fix a key for every run (repeatable)")
+    p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
+                   help="change a verdict limit (list below; stored in sweep.json; repeatable)")
     p.add_argument("--seeds", type=int, metavar="N",
                    help="runs per cell, seeds scenario.seed .. + N - 1 (default 1)")
     p.add_argument("--draw-seed", dest="draw_seed", type=int, metavar="S",
@@ -122,8 +135,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _epilog() -> str:
     from comshift.scenarios.keys import alias_help
+    from comshift.sweep.verdict import LIMIT_HELP, LIMITS
 
-    return EPILOG_HEAD + alias_help() + "\n" + EPILOG_TAIL
+    limits = "\n".join(f"  {k:<24} {LIMITS[k]:<10.6g} {LIMIT_HELP[k]}" for k in LIMITS)
+    return EPILOG_HEAD + alias_help() + "\n" + EPILOG_TAIL.replace("{limits}", limits)
 
 
 def _pick(cli: Any, study: Any, default: Any) -> Any:
@@ -176,6 +191,7 @@ def _make(make_sweep: Any, scenario: str, vary: list[str], args: argparse.Namesp
         phase=_pick(args.phase, g("phase"), None),
         title=study.title if study else "",
         plot={k: v for k, v in plot.items() if v},
+        limits=_pick(args.limit, g("limit"), []),
     )
 
 
@@ -332,8 +348,9 @@ def _sweep_locked(args: argparse.Namespace, held: contextlib.ExitStack) -> int:
     return 0
 
 
-ABBR = {"stable": "ok", "unsteady": "unst", "contact_lost": "lost", "saturated": "sat",
-        "flipped": "flip", "failed": "fail", "error": "err"}
+ABBR = {"stable": "ok", "unsteady": "unst", "creeping": "creep", "violent_impact": "hit",
+        "saturating": "sating", "contact_lost": "lost", "saturated": "sat", "flipped": "flip",
+        "failed": "fail", "error": "err"}
 
 
 def _cell_text(force: float, verdict: str, n: int, n_ok: int) -> str:

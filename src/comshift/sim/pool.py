@@ -25,9 +25,10 @@ from comshift.scenarios.load import load_scenario
 
 PHASE_FIELDS = ("f_contact_mean_N", "f_contact_std_N", "f_contact_max_N", "contact_fraction",
                 "pos_rmse_m", "att_rmse_rad", "plate_l_m", "saturated_fraction",
-                "f_contact_peak_N")
+                "f_contact_peak_N", "thrust_margin", "tip_slip_m", "yaw_drift_rad",
+                "pitch_drift_rad")
 #: Impact metrics of the first contact episode in a row (``impact.<field>``).
-IMPACT_FIELDS = ("t_touch_s", "peak_force_N", "bounces", "settle_time_s")
+IMPACT_FIELDS = ("t_touch_s", "peak_force_N", "bounces", "settle_time_s", "phase", "peak_g")
 #: Provenance columns of a row (the full parameters are behind their hashes and the file; a
 #: sweep adds its command line, the same for every row).
 PROVENANCE_FIELDS = ("comshift_version", "engine", "params_file", "params_file_sha1",

@@ -90,16 +90,20 @@ def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
 
 
 def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
-                p_BT: F64 | None = None) -> dict[str, Any]:
+                p_BT: F64 | None = None, omega_max_rad_s: float | None = None) -> dict[str, Any]:
     """Statistics of one phase over its settled window [t_start + settle, t_end), and its creep.
 
-    The creep metrics come from :func:`creep_stats`.
+    The creep metrics come from :func:`creep_stats`. ``thrust_margin`` [-] is the smallest share
+    of one rotor's thrust limit left over the window: min over steps of 1 - max_i
+    (Omega_i / Omega_max)^2, the true rotor speeds against the plant's ``rotor.omega_max_rad_s``
+    (0: a rotor at its limit; None without ``omega_max_rad_s``).
 
     Args:
         df: the run's log (:data:`comshift.sim.log.COLUMNS`).
         plan: the phase.
         n_W: (3,) the wall's outward normal, or None without a wall.
         p_BT: (3,) the tip in B [m] (the plant's), or None: no tip slip.
+        omega_max_rad_s: the plant's rotor speed limit [rad/s], or None.
     """
     t0 = plan.t_start + plan.spec.stats_start_s
     t = df.t_s.to_numpy()
@@ -121,6 +125,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
         "pos_rmse_m": None,
         "att_rmse_rad": None,
         "saturated_fraction": None,
+        "thrust_margin": None,
         "samples": len(win),
         **creep_stats(df, plan, n_W, p_BT),
     }
@@ -141,6 +146,9 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
         att_rmse_rad=float(np.sqrt(np.mean(win.att_err_rad.to_numpy() ** 2))),
         saturated_fraction=float(win.rotor_saturated.to_numpy().mean()),
     )
+    if omega_max_rad_s:
+        om = win[[f"omega_{i}_rad_s" for i in range(1, 9)]].to_numpy()
+        out["thrust_margin"] = float(1.0 - (om.max(axis=1) / omega_max_rad_s).max() ** 2)
     return out
 
 
@@ -317,10 +325,17 @@ def summarize(
         "stats_window": "each phase from t_start_s + settle_s (default: half its duration) to "
         "t_end_s; pos_rmse_m is tangential only while pushing; tip_slip_m, yaw_drift_rad and "
         "pitch_drift_rad: largest excursion from drift_from_s (the end of the ramp) to t_end_s",
-        "phases": [phase_stats(df, p, n_W, tip) for p in plans],
-        "contacts": contact_events(df, plans) if scn.wall.enabled else [],
+        "phases": [phase_stats(df, p, n_W, tip, pp.rotor.omega_max_rad_s) for p in plans],
+        "contacts": [{**e, "peak_g": impact_g(e["peak_force_N"], pp.mass.total_kg,
+                                              pp.gravity_m_s2)}
+                     for e in (contact_events(df, plans) if scn.wall.enabled else [])],
         "provenance": provenance(setup),
     }
+
+
+def impact_g(peak_force_n: float, mass_kg: float, g_m_s2: float) -> float:
+    """An impact peak as the deceleration it gives the whole vehicle [g]: F / (m g)."""
+    return float(peak_force_n / (mass_kg * g_m_s2))
 
 
 def _written_tmp(path: Path, write: Any) -> str:

@@ -30,7 +30,7 @@ from comshift.sweep.backends import (
 )
 from comshift.sweep.spec import SweepDef, SweepRun
 from comshift.sweep.store import SweepDir
-from comshift.sweep.verdict import add_derived, cell_table
+from comshift.sweep.verdict import STEADY_NAMES, add_derived, cell_table, check_limits
 
 #: Columns that differ between identical runs (timing): left out of row comparisons.
 TIMING_COLUMNS = ("wall_time_s",)
@@ -140,11 +140,12 @@ def table_of(rows: list[dict[str, Any]], defn: SweepDef) -> pd.DataFrame:
         cols = ["run", "cell", "replicate", "seed", *defn.names, "outcome", "key"]
         return add_derived(pd.DataFrame(columns=cols), defn.steady_phase)
     df = pd.DataFrame(rows).sort_values("run").reset_index(drop=True)
-    df = add_derived(df, defn.steady_phase)
+    df = add_derived(df, defn.steady_phase, check_limits(defn.limits))
     labels = [a.name for a in defn.axes] + [d.name for d in defn.draws]
     keys = list(defn.sets) + [a.key for a in defn.axes] + [d.key for d in defn.draws]
     front = ["run", "cell", "replicate", "seed", *labels, *keys, "outcome", "verdict", "stable",
-             "f_steady_N", "outcome_message", "outcome_time_s", "sim_time_s", "wall_time_s"]
+             "f_steady_N", *STEADY_NAMES, "outcome_message", "outcome_time_s", "sim_time_s",
+             "wall_time_s"]
     front = list(dict.fromkeys(c for c in front if c in df.columns))
     rest = [c for c in df.columns if c not in front and c not in ("key", "error")]
     tail = [c for c in ("error", "key") if c in df.columns]

@@ -267,6 +267,8 @@ class SweepDef:
     controller: str | None = None
     allocator: str | None = None
     command: str = ""
+    #: Verdict limits changed from :data:`comshift.sweep.verdict.LIMITS` (``--limit``).
+    limits: dict[str, float] = field(default_factory=dict)
 
     @property
     def n_cells(self) -> int:
@@ -333,6 +335,7 @@ class SweepDef:
             "controller": self.controller,
             "allocator": self.allocator,
             "command": self.command,
+            "limits": self.limits,
         }
 
     @classmethod
@@ -368,6 +371,7 @@ class SweepDef:
                 controller=data.get("controller"),
                 allocator=data.get("allocator"),
                 command=str(data.get("command", "")),
+                limits=dict(data.get("limits", {})),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ComshiftInputError(f"{source}: not a complete sweep definition ({exc})") from None
@@ -434,6 +438,7 @@ def make_sweep(
     plot: Mapping[str, str] | None = None,
     controller: str | None = None,
     allocator: str | None = None,
+    limits: Sequence[str] = (),
 ) -> SweepDef:
     """Resolve and check a sweep before anything runs.
 
@@ -452,6 +457,8 @@ def make_sweep(
         plot: ``{"x": name, "y": name, "line": name}`` defaults for the plots.
         controller: a plug-in controller ``module:Class`` (or ``file.py:Class``) for every run.
         allocator: a plug-in allocator ``module:Class`` for every run.
+        limits: ``NAME=VALUE`` texts changing a verdict limit
+            (:data:`comshift.sweep.verdict.LIMITS`).
 
     Returns:
         The definition; :meth:`SweepDef.runs` lists its runs.
@@ -584,7 +591,35 @@ def make_sweep(
         engine=engine, params_file=params_file, steady_phase=steady, k_t=k_t,
         scenario_hash=scenario_hash(base_scn), title=title, plot=dict(plot or {}),
         controller=plugins[0], allocator=plugins[1], command=command_line(),
+        limits=parse_limits(limits),
     )
+
+
+def parse_limits(texts: Sequence[str]) -> dict[str, float]:
+    """``NAME=VALUE`` texts (``--limit``) as the verdict limits they change.
+
+    Raises:
+        ComshiftInputError: not ``NAME=VALUE``, an unknown name, a value that is not a finite
+            number >= 0, or a name given twice (one line naming the text).
+    """
+    from comshift.sweep.verdict import check_limits
+
+    out: dict[str, float] = {}
+    for text in texts:
+        name, eq, value = str(text).partition("=")
+        name = name.strip()
+        if not eq or not name or not value.strip():
+            raise ComshiftInputError(f"--limit {text}: expected NAME=VALUE")
+        if name in out:
+            raise ComshiftInputError(f"--limit {text}: limit {name} given twice")
+        try:
+            num = float(value)
+        except ValueError:
+            raise ComshiftInputError(f"--limit {text}: VALUE {value.strip()!r} is not a "
+                                     "number") from None
+        check_limits({name: num}, "--limit")
+        out[name] = num
+    return out
 
 
 def _plant_k_t(scn: Scenario, fixed: Mapping[str, Any], params_file: str | None,

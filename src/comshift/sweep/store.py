@@ -240,7 +240,7 @@ def _row_of_line(raw: bytes, where: str) -> dict[str, Any]:
 #: Optional fields of ``sweep.json`` and the JSON types they must have (None: null).
 _OPTIONAL: dict[str, tuple[Any, ...]] = {
     "controller": (str, None), "allocator": (str, None), "title": (str,), "command": (str,),
-    "scenario_hash": (str,), "plot": (dict,)}
+    "scenario_hash": (str,), "plot": (dict,), "limits": (dict,)}
 
 #: Fields of ``sweep.json`` and the JSON types they must have.
 _FIELDS: dict[str, tuple[type, ...]] = {
@@ -273,6 +273,10 @@ def check_definition(data: Any, source: str) -> None:
         if isinstance(v, bool) or not isinstance(v, tuple(t for t in types if t is not None)):
             want = " or ".join("null" if t is None else t.__name__ for t in types)
             raise ComshiftInputError(f"{source}: {name} = {short_repr(v)} must be {want}")
+    if isinstance(data.get("limits"), dict):
+        from comshift.sweep.verdict import check_limits
+
+        check_limits(data["limits"], f"{source}: limits")
     if data["engine"] not in ENGINES:
         raise ComshiftInputError(f"{source}: engine = {short_repr(data['engine'])}: choose one "
                                  f"of {', '.join(ENGINES)}")

@@ -3,7 +3,8 @@
 Keys (all optional but ``scenario`` and ``vary``): ``title``, ``description``, ``scenario``
 (bundled name or a path relative to the study file), ``engine``, ``params`` (path relative to the
 study file), ``vary``, ``draw`` and ``set`` (lists of the command-line texts), ``seeds``,
-``draw_seed``, ``phase``, and ``plot`` (``x``, ``y``, ``line``). Options given on the command line
+``draw_seed``, ``phase``, ``limit`` (``NAME=VALUE`` texts, as ``--limit``), and ``plot``
+(``x``, ``y``, ``line``). Options given on the command line
 take precedence over the file's.
 """
 
@@ -42,6 +43,7 @@ class Study(BaseModel):
     seeds: Annotated[int, Field(ge=1)] = 1
     draw_seed: int = 0
     phase: str | None = None
+    limit: list[str] = []
     plot: PlotSpec = PlotSpec()
 
 
