@@ -117,7 +117,7 @@ def test_dotted_phase_names_work_in_resolve_sweeps_and_load_scenario():
 
 
 def test_simulate_set_takes_a_dotted_phase_name(tmp_path):
-    text = (comshift.scenarios.load._library_text("hover")
+    text = (comshift.scenarios.load.library_text("hover")
             .replace("hover_nav", "nav_1.0").replace("hover_int", "int_1.0"))
     f = tmp_path / "dotted.yaml"
     f.write_text(text)

@@ -18,7 +18,8 @@ def library_names() -> list[str]:
     return sorted(p.name[:-5] for p in lib.iterdir() if p.name.endswith(".yaml"))
 
 
-def _library_text(name: str) -> str:
+def library_text(name: str) -> str:
+    """The YAML text of a bundled scenario (comments and layout kept)."""
     return resources.files("comshift.scenarios").joinpath("library", f"{name}.yaml").read_text(
         encoding="utf-8"
     )
@@ -27,7 +28,7 @@ def _library_text(name: str) -> str:
 def scenario_dict(name_or_path: str) -> tuple[dict[str, Any], str]:
     """Raw scenario data and a label for messages, from a bundled name or a file path."""
     if name_or_path in library_names():
-        return load_yaml_text(_library_text(name_or_path)), f"scenario '{name_or_path}'"
+        return load_yaml_text(library_text(name_or_path)), f"scenario '{name_or_path}'"
     path = Path(name_or_path)
     if path.suffix in {".yaml", ".yml"} or path.exists():
         return read_yaml(path), str(path)
