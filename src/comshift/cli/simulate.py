@@ -132,11 +132,14 @@ def _simulate(args: argparse.Namespace) -> int:
                             "f_est_N", "pos_rmse_m", "att_rmse_rad"], rows))
     print(f"{s['scenario']} on {s['engine']}: {s['outcome']} ({s['outcome_message']}); "
           f"{s['sim_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s")
+    if s["outcome"] == Outcome.PLUGIN_ERROR.value:  # the user's code: said where errors go
+        print(f"comshift: {s['outcome_message']}", file=sys.stderr)
     for c in [] if args.quiet else s.get("contacts", []):
         settle = "never settles" if c["settle_time_s"] is None else \
             f"settles in {c['settle_time_s']:.2f} s"
+        g = f" ({c['peak_g']:.2f} m g)" if c.get("peak_g") is not None else ""
         print(f"contact at {c['t_touch_s']:.2f} s ({c['phase']}): impact peak "
-              f"{c['peak_force_N']:.1f} N at {c['t_peak_s']:.2f} s, {c['bounces']} bounces, "
+              f"{c['peak_force_N']:.1f} N{g} at {c['t_peak_s']:.2f} s, {c['bounces']} bounces, "
               f"{settle}")
     print(f"wrote {log_path} and {sum_path}")
     if recorder is not None:
