@@ -8,7 +8,7 @@ from matplotlib.colors import to_rgb
 
 import comshift.report.figures as rf
 from comshift.report.reproduce import force_rows
-from conftest import axis_label_problems, capture_figures, synthetic_log
+from conftest import axis_label_problems, capture_figures, synthetic_log, texts_outside
 
 
 @pytest.fixture
@@ -39,9 +39,19 @@ def test_reaction_keeps_the_scenarios_apart_and_the_spike_clear(figs, tmp_path):
     logs = two_runs()
     rf.reaction(logs, tmp_path / "reaction.png", "reaction", {k: (1.0, 0.53) for k in logs})
     fig = figs[0]
-    assert axis_label_problems(fig) == []
-    force_axes = [ax for ax in fig.axes if ax.get_legend() is not None]
-    assert len(force_axes) == 2  # one panel per scenario: neither lies over the other
+    assert axis_label_problems(fig) == [] and texts_outside(fig) == []
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    assert len(fig.axes) == 8
+    grid = np.array(fig.axes).reshape(4, 2)  # rows: plate, dp, force, the zoom on the impact
+    # equal columns: a short run is not squeezed into a sliver
+    w = [ax.get_window_extent(r).width for ax in grid[0]]
+    assert w[0] == pytest.approx(w[1], rel=0.02)
+    # the legend is the figure's and covers no panel
+    (leg,) = fig.legends
+    box = leg.get_window_extent(r)
+    assert not any(box.overlaps(ax.get_window_extent(r)) for ax in fig.axes)
+    force_axes = list(grid[2])
     colors = []
     for ax in force_axes:
         colors += [to_rgb(ln.get_color()) for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
@@ -50,13 +60,18 @@ def test_reaction_keeps_the_scenarios_apart_and_the_spike_clear(figs, tmp_path):
     for i in range(4):
         for j in range(i + 1, 4):
             assert np.abs(np.subtract(colors[i], colors[j])).sum() > 0.3, (i, j)
-    fig.canvas.draw()
-    r = fig.canvas.get_renderer()
-    for ax in force_axes:
-        box = ax.get_legend().get_window_extent(r)
+    # the zoom row: the first impact marked inside its limits and named in the title (33 N:
+    # 13 + 20 N at the synthetic log's touch), not drawn over the trace
+    for ax, k in zip(grid[3], (1.0, 0.5), strict=True):
         marker = next(ln for ln in ax.get_lines() if ln.get_marker() == "v")
-        x, y = ax.transData.transform((marker.get_xdata()[0], marker.get_ydata()[0]))
-        assert not box.contains(x, y)  # the legend does not cover the impact peak
+        x0, x1 = ax.get_xlim()
+        assert x0 <= marker.get_xdata()[0] <= x1
+        assert marker.get_ydata()[0] < ax.get_ylim()[1]
+        assert f"first impact: {33.0 * k:.1f} N" in ax.get_title()
+        assert not ax.texts
+    # the dp = 0 line explains a negative set-point depth
+    assert any(ln.get_ydata()[0] == 0.0 and "tip on the wall" in ln.get_label()
+               for ln in grid[1][0].get_lines())
 
 
 def test_attitude_roll_set_point_is_thin_and_the_response_on_top(figs, tmp_path):

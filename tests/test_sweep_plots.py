@@ -8,7 +8,7 @@ import pytest
 
 import comshift.sweep.plots as sp
 from comshift.sweep import make_sweep
-from conftest import axis_label_problems, capture_figures
+from conftest import axis_label_problems, capture_figures, texts_outside
 
 
 def contrast(a, b) -> float:
@@ -71,15 +71,89 @@ def test_text_colour_keeps_contrast_on_any_background():
             assert contrast(c, rgb) >= 4.5, rgb
 
 
-def test_success_rate_drawn_as_steps_not_diagonals(captured, tmp_path):
-    t, defn = table(3)
+@pytest.mark.parametrize("seeds", [1, 3])
+def test_success_rate_drawn_only_at_sampled_values_within_0_1(captured, tmp_path, seeds):
+    t, defn = table(seeds)
     sp.plot_lines(t, defn, "dp", "plate", tmp_path / "lines.png")
     fig = captured[0]
-    assert axis_label_problems(fig) == []
-    a2 = fig.axes[1]
+    assert axis_label_problems(fig) == [] and texts_outside(fig) == []
+    a1, a2 = fig.axes[:2]
     joined = [ln for ln in a2.get_lines() if ln.get_linestyle() not in ("None", "")]
-    assert joined and all(ln.get_drawstyle().startswith("steps") for ln in joined)
+    assert joined and all(ln.get_drawstyle() == "steps-post" for ln in joined)
+    sampled = {0.6, 1.0, 1.4}
+    for ln in a2.get_lines():  # every point and every step edge at a value that was run
+        assert set(np.round(np.asarray(ln.get_xdata(), float), 9)) <= sampled
+        y = np.asarray(ln.get_ydata(), float)
+        assert ((y >= 0.0) & (y <= 1.0)).all()  # no offset above 1 or below 0
     assert a2.get_xlabel() == "push depth dp [m]"
+    # the legends stand off the panels
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in (a1, a2):
+        box = ax.get_legend().get_window_extent(r)
+        assert not any(box.overlaps(b.get_window_extent(r)) for b in (a1, a2))
+
+
+def test_a_cell_with_some_failures_is_not_coloured_stable(captured, tmp_path):
+    t, defn = table(1)
+    rows = [{"plate": 0.0, "dp": 1.4, "seed": s, "f_steady_N": 24.0,
+             "verdict": "saturating" if s < 3 else "stable", "stable": s >= 3}
+            for s in range(10)]
+    t = pd.concat([t[~((t.plate == 0.0) & (t.dp == 1.4))], pd.DataFrame(rows)])
+    sp.plot_lines(t, defn, "dp", "plate", tmp_path / "lines.png")
+    a1 = captured[0].axes[0]
+    first = a1.collections[[c.get_offsets().shape[0] for c in a1.collections].index(3)]
+    from matplotlib.colors import to_hex
+
+    colors = [to_hex(c) for c in first.get_facecolors()]
+    assert colors[2] == sp.COLORS["saturating"] and colors[0] == sp.COLORS["stable"]
+    assert any(a.get_text() == "3/10" for a in a1.texts)
+
+
+def test_the_outcome_map_names_every_cell_and_the_envelope_stays_inside(captured, tmp_path,
+                                                                       monkeypatch):
+    t, defn = table(1)
+    dp_star = np.array([0.9, 1.2, 1.7])  # the last one off the map (dp up to 1.4)
+    monkeypatch.setattr(sp, "envelope_depths",
+                        lambda *a, **k: (dp_star * 20.0, dp_star, "static envelope (test)"))
+    sp.plot_map(t, defn, "plate", "dp", tmp_path / "map.png")
+    fig = captured[0]
+    assert texts_outside(fig) == []
+    force, outcome = fig.axes[0], fig.axes[2] if len(fig.axes) > 2 and \
+        fig.axes[1].get_label() == "<colorbar>" else fig.axes[1]
+    assert sorted(t_.get_text() for t_ in outcome.texts).count("ok") == 7
+    assert sorted(t_.get_text() for t_ in outcome.texts).count("SAT") == 2
+    for ax in (force, outcome):
+        assert ax.get_xlim() == pytest.approx((-0.5, 2.5)) and ax.get_ylim() == \
+            pytest.approx((-0.5, 2.5))
+        env = next(ln for ln in ax.get_lines() if "envelope" in ln.get_label())
+        y = np.asarray(env.get_ydata(), float)
+        assert np.isnan(y[2]) and np.isfinite(y[:2]).all()  # a gap, not a line to the edge
+    # one verdict everywhere: the title says so
+    t2 = t.assign(verdict="stable", stable=True)
+    sp.plot_map(t2, defn, "plate", "dp", tmp_path / "map2.png")
+    titles = [ax.get_title() for ax in captured[1].axes]
+    assert any("every cell stable" in x for x in titles)
+
+
+def test_envelope_uses_the_runs_friction_or_says_it_is_a_lower_bound():
+    fixed = make_sweep("push_map_fast", ["plate=0,0.18", "dp=0.6,1.0"],
+                       sets=["thrust_max=7", "friction=0.4"])
+    none = make_sweep("push_map_fast", ["plate=0,0.18", "dp=0.6,1.0"],
+                      sets=["thrust_max=7", "friction=0"])
+    drawn = make_sweep("push_map_fast", ["plate=0,0.18", "dp=0.6,1.0"], sets=["thrust_max=7"],
+                       draws=["friction=uniform:0.2:0.8"], seeds=2)
+    f_mu, _, lab_mu = sp.envelope_depths(fixed, [0.0, 0.18])
+    f_0, dp_0, lab_0 = sp.envelope_depths(none, [0.0, 0.18])
+    f_d, _, lab_d = sp.envelope_depths(drawn, [0.0, 0.18])
+    assert "mu = 0.4" in lab_mu and "no friction" in lab_0 and "lower bound" in lab_d
+    assert (f_mu >= f_0 - 1e-9).all() and (f_mu > f_0 + 1e-6).any()
+    assert np.allclose(f_d, f_0)
+    from comshift.params import load_params
+
+    p = load_params(None, {"rotor.omega_max_rad_s": float(np.sqrt(7 / 1.2e-5))})
+    k_x = p.control.K_p[0]
+    assert np.allclose(dp_0, f_0 * (1 / k_x + 1 / p.contact.stiffness_n_m))
 
 
 def test_axis_labels_name_units():

@@ -85,28 +85,33 @@ def tracking_attitude(log: pd.DataFrame, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
+#: The zoom row of :func:`reaction`: from this long before the first contact to this long after
+#: it [s].
+IMPACT_ZOOM_S = (-0.25, 1.5)
+
+
 def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str,
              depth: dict[str, tuple[float, float]] | None = None) -> Path:
     """Counterpart of figure ``reaction``: plate position, set-point depth and push force.
 
-    One column per run ("scenario1", "scenario2"), rows shared in y so the two compare: the
-    plate, the set-point depth and the push force (true dark, the observer's estimate light
-    and thin), in each scenario's own colour. Time starts at each run's first contact.
-    ``depth`` maps a run to (x_wall, tip offset L + L0) [m] so the plotted set-point depth is the
-    ramped one, dp = x_D + (L + L0) - x_wall (wall facing -x_W, yaw 0); else the phase's dp.
+    One column per run ("scenario1", "scenario2"), equally wide, rows shared in y so the two
+    compare: the plate, the set-point depth and the push force (true dark, the observer's
+    estimate light and thin), in each scenario's own colour, and a fourth row zoomed on the
+    first contact (:data:`IMPACT_ZOOM_S`) where the impact peak is marked and named in the
+    panel's title (a spike of a few milliseconds is a line on the y axis at a minute's scale).
+    Time starts at each run's first contact. ``depth`` maps a run to (x_wall, tip offset
+    L + L0) [m] so the plotted set-point depth is the ramped one, dp = x_D + (L + L0) - x_wall
+    (wall facing -x_W, yaw 0); else the phase's dp. dp < 0 (the approach) puts the set point
+    short of the wall, marked by the dp = 0 line. The legend is the figure's, below the panels,
+    so it covers no data.
     """
     names = [n for n in ("scenario1", "scenario2") if n in logs] + \
         [n for n in logs if n not in ("scenario1", "scenario2")]
-    spans = []
-    for name in names:
-        log = logs[name]
-        contact = log.index[log.in_contact.to_numpy()]
-        t0 = log.t_s[contact[0]] if len(contact) else 0.0
-        spans.append(max(float(log.t_s.iloc[-1] - t0) + 2.0, 1.0) if len(log) else 1.0)
-    fig = _figure(11, 7.4)
-    axes = np.atleast_2d(fig.subplots(3, max(len(names), 1), sharex="col", sharey="row",
-                                      squeeze=False,
-                                      width_ratios=spans or None))
+    fig = _figure(11, 9.4)
+    axes = np.atleast_2d(fig.subplots(4, max(len(names), 1), sharey="row", squeeze=False,
+                                      height_ratios=[1, 1, 1.2, 1.1]))
+    handles: dict[str, Any] = {}
+    tops = [0.0]
     for col, name in enumerate(names):
         log = logs[name]
         dark, light = SCENARIO_COLORS.get(name, ("C2", "C8"))
@@ -116,7 +121,8 @@ def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str,
         keep = (log.t_s - t0) >= -2.0
         lg = log[keep]
         t = (lg.t_s - t0).to_numpy(dtype=float)
-        ax_l, ax_d, ax_f = axes[:, col]
+        t_end = max(float(t[-1]) if t.size else 1.0, 1.0)
+        ax_l, ax_d, ax_f, ax_z = axes[:, col]
         _line(ax_l, t, lg.plate_l_m, color=dark, lw=1.6, label="plate $l$")
         if depth and name in depth:
             x_wall, x_tip = depth[name]
@@ -124,29 +130,56 @@ def reaction(logs: dict[str, pd.DataFrame], path: Path, title: str,
         else:
             dp = lg.dp_m
         _line(ax_d, t, dp.where(lg.mode_interaction), color=dark, lw=1.6,
-              label="set-point depth dp")
-        if "f_n_est_N" in lg:
-            _line(ax_f, t, lg.f_n_est_N, color=light, lw=0.6, label="estimated (observer)")
-        _line(ax_f, t, lg.f_n_N, color=dark, lw=1.4, label="true", zorder=3)
-        peaks = impact_peaks(t, lg.f_n_N.to_numpy(dtype=float),
-                             lg.in_contact.to_numpy(dtype=bool))
+              label="set-point depth dp (interaction)")
+        ax_d.axhline(0.0, color="0.4", lw=0.8, ls=":",
+                     label="dp = 0: set point with the tip on the wall (below: short of it)")
+        f = lg.f_n_N.to_numpy(dtype=float)
+        for ax in (ax_f, ax_z):
+            if "f_n_est_N" in lg:
+                _line(ax, t, lg.f_n_est_N, color=light, lw=0.6,
+                      label="push force, observer's estimate")
+            _line(ax, t, f, color=dark, lw=1.4, label="push force, true", zorder=3)
+        zoom = (t >= IMPACT_ZOOM_S[0]) & (t <= IMPACT_ZOOM_S[1])
+        ax_z.set_xlim(*IMPACT_ZOOM_S)
+        peaks = impact_peaks(t, f, lg.in_contact.to_numpy(dtype=bool))
+        what = "no contact"
         if peaks:
             tp, fp = peaks[0]
-            ax_f.plot([tp], [fp], "v", color=dark, ms=5)
-            ax_f.annotate(f"first impact {fp:.1f} N", (tp, fp), textcoords="offset points",
-                          xytext=(8, -2), va="top", fontsize=7, color=dark)
+            ax_z.plot([tp], [fp], "v", color="k", ms=6, zorder=4, label="first impact peak")
+            what = f"first impact: {fp:.1f} N at {tp:.3f} s"
+        ax_z.set_title(f"first {IMPACT_ZOOM_S[1]:g} s of contact; {what}", fontsize=9)
         ax_l.set_title(label, color=dark, fontsize=10)
-        for ax in (ax_l, ax_d, ax_f):
+        for ax in (ax_l, ax_d):
+            ax.sharex(ax_f)
+            ax.tick_params(labelbottom=False)
+        ax_f.set_xlim(-2.0, t_end)
+        for ax in (ax_l, ax_d, ax_f, ax_z):
             ax.grid(alpha=0.3)
-            ax.set_xlim(-2.0, -2.0 + spans[col])
-        ax_f.legend(fontsize=7, loc="upper right")
-        ax_f.set_xlabel("time since first contact [s]")
+            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+                key = lab if "push force" not in lab else lab + name
+                handles.setdefault(key, (h, lab if "push force" not in lab
+                                         else f"{lab} ({label.split(' (')[0]})"))
+        ax_f.set_xlabel("time since first contact [s]", fontsize=9)
+        ax_z.set_xlabel("time since first contact [s]", fontsize=9)
+        tops.append(float(np.nanmax(f[zoom], initial=0.0)) if zoom.any() else 0.0)
+    axes[3, 0].set_ylim(bottom=0.0, top=1.15 * max(tops) if max(tops) > 0 else 1.0)
     axes[0, 0].set_ylabel("plate position $l$ [m]")
     axes[1, 0].set_ylabel("set-point depth dp [m]")
     axes[2, 0].set_ylabel("push force $f_n$ [N]")
+    axes[3, 0].set_ylabel("push force $f_n$ [N]")
     top = max((float(np.nanmax(logs[n].f_n_N.to_numpy(), initial=0.0)) for n in names),
               default=1.0)
-    axes[2, 0].set_ylim(top=1.15 * top if top > 0 else 1.0)
+    axes[2, 0].set_ylim(bottom=0.0, top=1.1 * top if top > 0 else 1.0)
+    from matplotlib.lines import Line2D
+
+    for key in list(handles):  # rows drawn alike in every column: a neutral colour
+        h, lab = handles[key]
+        if "push force" not in lab and isinstance(h, Line2D) and h.get_marker() in ("None", ""):
+            handles[key] = (Line2D([], [], color="0.3", ls=h.get_linestyle(),
+                                   lw=h.get_linewidth()), lab)
+    hs = list(handles.values())
+    fig.legend([h for h, _ in hs], [lab for _, lab in hs], loc="outside lower center",
+               ncols=3, fontsize=8, frameon=False)
     fig.suptitle(title)
     return _save(fig, path)
 

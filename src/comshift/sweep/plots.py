@@ -7,12 +7,14 @@ verdict; where a cell holds several runs, the most common verdict of those that 
 with their count) over two axes, plus the success rate (stable runs / runs) when cells hold several
 runs. Other axes are pooled. When the axes are the ``plate`` and ``dp`` aliases and the platform is
 the same in every run, the static envelope (:func:`comshift.analysis.envelope.push_envelope`,
-frictionless) is drawn as the depth dp* = f_max(l) (1 / K_x + 1 / k) at which the impedance law's
-steady force K_x dp / (1 + K_x / k) (:mod:`comshift.model.push`) reaches it.
+with the runs' friction where it is fixed, frictionless where it varies) is drawn as the depth
+dp* = f_max(l) (1 / K_x + 1 / k) at which the impedance law's steady force
+K_x dp / (1 + K_x / k) (:mod:`comshift.model.push`) reaches it.
 
 ``lines.png``: the force and the success rate against one axis, a curve per value of the other
-heat-map axis; the success rate is drawn as markers joined by horizontal steps (no diagonals
-between values that were never measured). Axis labels carry units (:func:`axis_label`), titles
+heat-map axis; the success rate is drawn as markers joined by steps that change only at measured
+values (no diagonals, no edge at a value that was never run), never offset off its value. Axis
+labels carry units (:func:`axis_label`), titles
 name the platform. Cell numbers are black or white by the cell colour's luminance. No pyplot state
 is touched: each figure has its own Agg canvas. Both files are written atomically
 (:func:`comshift.sim.summary.atomic_write`): a failure while saving leaves the old file whole.
@@ -40,6 +42,10 @@ from comshift.sweep.spec import SweepDef
 from comshift.sweep.verdict import COLORS, VERDICTS, modal_verdict
 
 F64 = np.ndarray
+#: Verdicts written in the outcome map's cells.
+SHORT = {"stable": "ok", "unsteady": "unst", "creeping": "creep", "violent_impact": "hit",
+         "saturating": "sat.", "contact_lost": "lost", "saturated": "SAT", "flipped": "flip",
+         "failed": "fail", "error": "err"}
 
 #: Face colour of cells that are not coloured by the force (their verdict is not stable).
 NOT_ON_SCALE = "#d9d9d9"
@@ -191,12 +197,15 @@ def grid(table: pd.DataFrame, x: str, y: str) -> dict[str, Any]:
             "verdict": verdict, "failure": failure}
 
 
-def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F64] | None:
-    """(f_max [N], dp* [m]) of the static envelope at the plate positions.
+def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F64, str] | None:
+    """(f_max [N], dp* [m], label) of the static envelope at the plate positions.
 
     dp* = f_max (1 / K_x + 1 / k) is the set-point depth whose steady force reaches f_max, the
     impedance spring K_x and the foam k in series (:func:`comshift.model.push.set_point_depth_m`;
-    k the run's wall, ``wall.stiffness_n_m`` or the plant's ``contact.stiffness_n_m``).
+    k the run's wall, ``wall.stiffness_n_m`` or the plant's ``contact.stiffness_n_m``). With the
+    runs' friction mu > 0 (``wall.friction`` or ``contact.friction``, fixed) the envelope holds
+    |f_t| <= mu f_n; where the friction is varied or drawn it is the frictionless one, a lower
+    bound of every run's (friction only adds a tangential reaction), and the label says so.
 
     None when an axis or draw changes the platform or the wall's stiffness (then no single
     envelope applies).
@@ -208,15 +217,27 @@ def envelope_depths(defn: SweepDef, plate_l_m: Sequence[float]) -> tuple[F64, F6
 
     varied = [a.key for a in defn.axes if a.name not in ("plate", "dp")]
     varied += [d.key for d in defn.draws]
-    if any(is_param_key(k) or k == "wall.stiffness_n_m" for k in varied):
+    friction_varies = any(k == "wall.friction" or k.endswith("contact.friction") for k in varied)
+    if any((is_param_key(k) and not k.endswith("contact.friction"))
+           or k == "wall.stiffness_n_m" for k in varied):
         return None
     setup = resolve(load_scenario(defn.scenario), params_file=defn.params_file, sets=defn.sets,
                     engine=defn.engine)
-    env = push_envelope(setup.plant_params, plate_l_m=list(plate_l_m))
+    pp = setup.plant_params
+    mu = setup.scenario.wall.friction
+    mu = pp.contact.friction if mu is None else mu
+    if friction_varies or mu <= 0:
+        env = push_envelope(pp, plate_l_m=list(plate_l_m))
+        label = ("static envelope, no friction (a lower bound: the runs' friction varies)"
+                 if friction_varies else "static envelope (no friction, as the runs)")
+    else:
+        pp_mu = pp.model_copy(update={"contact": pp.contact.model_copy(update={"friction": mu})})
+        env = push_envelope(pp_mu, friction=True, plate_l_m=list(plate_l_m))
+        label = f"static envelope with the runs' friction mu = {mu:g}"
     f = np.array([p.f_max_n for p in env.points], dtype=float)
-    k_x, k_foam = push_stiffnesses(setup.controller_params, setup.plant_params,
+    k_x, k_foam = push_stiffnesses(setup.controller_params, pp,
                                    setup.scenario.wall.stiffness_n_m)
-    return f, set_point_depth_m(f, k_x, k_foam)
+    return f, set_point_depth_m(f, k_x, k_foam), label
 
 
 def _fmt(v: Any) -> str:
@@ -240,8 +261,8 @@ def _value_to_index(values: Sequence[float], v: F64) -> F64:
                      left=np.nan, right=np.nan)
 
 
-def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64] | None) -> str | None:
-    """Draw dp* over the map; returns a note when it lies outside the dp range."""
+def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64, str] | None) -> str | None:
+    """Draw dp* over the map, only within its cells; returns a note when it lies off the map."""
     if env is None:
         return None
     ys = np.asarray(g["ys"], dtype=float)
@@ -249,10 +270,14 @@ def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64] | None) -> str | N
     jy = np.interp(dp_star, ys, np.arange(len(ys)))
     inside = (dp_star >= ys.min()) & (dp_star <= ys.max())
     if inside.any():
-        ax.plot(np.arange(len(g["xs"]))[inside], jy[inside], "w--", lw=2,
-                label="static envelope: $f_{max}(l)(1/K_x + 1/k)$")
+        lims = ax.get_xlim(), ax.get_ylim()
+        jx = np.arange(len(g["xs"]), dtype=float)
+        line = np.where(inside, jy, np.nan)  # a gap where it leaves the map, never an edge
+        ax.plot(jx, line, "w--", lw=2, label=f"{env[2]}: $f_{{max}}(l)(1/K_x + 1/k)$")
+        ax.set_xlim(*lims[0])
+        ax.set_ylim(*lims[1])
         return None
-    return f"static envelope dp* = {dp_star.min():.2f}..{dp_star.max():.2f} m: off the map"
+    return f"{env[2]}: dp* = {dp_star.min():.2f}..{dp_star.max():.2f} m, off the map"
 
 
 def _cell_texts(ax: Any, im: Any, values: F64, fmt: Any, fontsize: float = 7) -> None:
@@ -309,7 +334,7 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
     if off.any():
         title += "\ngrey, hatched: not stable (force and verdict written)"
     if env is not None and note is None:
-        title += "\ndashed: static envelope $f_{max}(l)/K_x$ (no friction)"
+        title += f"\ndashed: {env[2]}"
     ax.set_title(title, fontsize=10)
     # outcome: the verdict of single runs; the most common failure where cells hold several
     ax = axes[1]
@@ -319,17 +344,18 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
     im_v = ax.imshow(np.ma.masked_invalid(codes), origin="lower", aspect="auto",
                      cmap=ListedColormap([COLORS[v] for v in VERDICTS]), vmin=-0.5,
                      vmax=len(VERDICTS) - 0.5)
-    if multi:
-        for (i, j), k in np.ndenumerate(g["n"]):
-            if k and math.isfinite(codes[i, j]):
-                ax.text(j, i, f"{k - g['n_ok'][i, j]}/{k}", ha="center", va="center",
-                        fontsize=7, color=text_color(im_v.cmap(im_v.norm(codes[i, j]))))
+    for (i, j), k in np.ndenumerate(g["n"]):
+        if k and math.isfinite(codes[i, j]):
+            txt = f"{k - g['n_ok'][i, j]}/{k}" if multi else SHORT.get(shown[i, j], shown[i, j])
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7,
+                    color=text_color(im_v.cmap(im_v.norm(codes[i, j]))))
     present = [v for v in VERDICTS if (shown == v).any()]
     ax.legend(handles=[Patch(color=COLORS[v], label=v) for v in present], loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     _ticks(ax, xs, ys, xl, yl)
-    ax.set_title("most common failure (not stable / runs)" if multi else "outcome (verdict)",
-                 fontsize=10)
+    same = f": every cell {present[0]}" if len(present) == 1 else ""
+    ax.set_title(("most common failure (not stable / runs)" if multi else "outcome (verdict)")
+                 + same, fontsize=10)
     _overlay(ax, g, env)
     if multi:
         ax = axes[2]
@@ -350,23 +376,33 @@ def plot_map(table: pd.DataFrame, defn: SweepDef, x: str, y: str, path: Path) ->
 
 
 def _steps(ax: Any, xs: Sequence[float], ys: Sequence[float], **kw: Any) -> None:
-    """Markers at the measured points joined by horizontal steps halfway between them."""
-    ax.step(xs, ys, where="mid", lw=1.0, alpha=0.8, color=kw.get("color"))
-    ax.plot(xs, ys, "o", ls="none", ms=4, **kw)
+    """Markers at the measured points, joined by steps that change only at measured points.
+
+    Each value holds up to the next measured value (``where="post"``), so no edge is drawn at
+    a value that was never run; no point is moved off its value.
+    """
+    ax.step(xs, ys, where="post", lw=1.0, alpha=0.8, color=kw.get("color"))
+    ax.plot(xs, ys, ls="none", **kw)
+
+
+#: Marker shapes of the success-rate curves (several curves at one rate stay apart).
+MARKERS = ("o", "s", "D", "^", "v", "P", "X", "*")
 
 
 def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
                path: Path) -> Path:
     """Force and success rate against ``key``, one curve per value of ``hue``.
 
-    Against ``dp`` with a fixed platform, the static push force K_x dp / (1 + K_x / k) is drawn, and
-    with ``plate`` as ``hue`` the static envelope f_max(l) of each plate position (where it lies
-    near the forces shown). The success rate is drawn as steps between the measured values
-    (each value held halfway to its neighbours), slightly offset per curve so that equal rates
-    stay visible.
+    Against ``dp`` with a fixed platform, the static push force K_x dp / (1 + K_x / k) is drawn,
+    and with ``plate`` as ``hue`` the static envelope f_max(l) of each plate position (where it
+    lies near the forces shown). A force marker's colour is the cell's verdict: ``stable`` only
+    where every run of it was, else its most common failure, with the count of runs that were
+    not stable beside it. The success rate is drawn at its measured values only: markers (one
+    shape and size per curve, so equal rates stay visible as nested rings) joined by steps
+    that change at measured points. Both legends stand right of the panels, off the data.
     """
     keys = _keys(defn)
-    fig = Figure(figsize=(7.0, 6.6), layout="constrained")
+    fig = Figure(figsize=(9.0, 6.6), layout="constrained")
     FigureCanvasAgg(fig)
     a1, a2 = fig.subplots(2, 1, sharex=True, height_ratios=(1.6, 1.0))
     groups = [(None, table)] if hue is None else list(table.groupby(hue, sort=True))
@@ -380,10 +416,10 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         except Exception:  # the figure does not depend on it
             refs = None
     f_top = float(np.nanmax(table["f_steady_N"])) if table["f_steady_N"].notna().any() else 1.0
-    spread = 0.012 * max(len(groups) - 1, 0)
+    single = bool((table.groupby([c for c in (hue, key) if c is not None]).size() == 1).all())
     for k, (hv, g) in enumerate(groups):
         color = cmap(k / max(len(groups) - 1, 1))
-        xs, mean, std, succ, verd = [], [], [], [], []
+        xs, mean, std, succ, verd, bad = [], [], [], [], [], []
         for xv, gg in g.groupby(key, sort=True):
             f = gg["f_steady_N"].to_numpy(dtype=float)
             f = f[np.isfinite(f)]
@@ -391,13 +427,19 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
             mean.append(f.mean() if f.size else np.nan)
             std.append(f.std() if f.size > 1 else 0.0)
             succ.append(float(gg["stable"].mean()))
-            verd.append(modal_verdict(list(gg["verdict"])))
+            failed = [v for v in gg["verdict"] if v != "stable"]
+            verd.append(modal_verdict(failed) if failed else "stable")
+            bad.append((len(failed), len(gg)))
         label = None if hue is None else f"{hue} = {_fmt(hv)} {hue_unit}".rstrip()
         a1.errorbar(xs, mean, yerr=std, color=color, label=label, capsize=2, lw=1.2)
         a1.scatter(xs, mean, c=[COLORS.get(v, "#000") for v in verd], edgecolors=[color],
                    s=36, zorder=3)
-        offset = (k / max(len(groups) - 1, 1) - 0.5) * spread if len(groups) > 1 else 0.0
-        _steps(a2, xs, [s_ + offset for s_ in succ], color=color, label=label)
+        for xv, fv, (nb, n) in zip(xs, mean, bad, strict=True):
+            if nb and n > 1 and math.isfinite(fv):
+                a1.annotate(f"{nb}/{n}", (xv, fv), textcoords="offset points", xytext=(5, 4),
+                            fontsize=6, color="0.25")
+        _steps(a2, xs, succ, color=color, marker=MARKERS[k % len(MARKERS)],
+               ms=max(3.0, 9.0 - 1.5 * k), mfc="none", mew=1.3, label=label)
         if refs is not None and hue == "plate" and refs[0][k] < 1.3 * f_top:
             a1.axhline(refs[0][k], color=color, ls=":", lw=1)
     if refs is not None:
@@ -406,20 +448,23 @@ def plot_lines(table: pd.DataFrame, defn: SweepDef, key: str, hue: str | None,
         a1.plot(dps, k_s * dps, "k--", lw=0.8,
                 label=f"$K_x$ dp / (1 + $K_x$/k) (= {k_s:.4g} N/m x dp)")
         if hue == "plate" and (refs[0] < 1.3 * f_top).any():
-            a1.plot([], [], "k:", lw=1, label="static envelope $f_{max}(l)$")
+            a1.plot([], [], "k:", lw=1, label=f"$f_{{max}}(l)$, {refs[2]}")
     a1.set_ylabel("steady push force [N]")
-    a1.set_title(f"'{defn.steady_phase}' phase; marker colour: most common verdict", fontsize=10)
+    a1.set_title(f"'{defn.steady_phase}' phase; marker colour: the cell's verdict (its most "
+                 "common failure, n/N not stable)", fontsize=9)
     a2.set_ylabel("success rate, stable / runs [-]")
-    a2.set_ylim(-0.08, 1.08)
+    a2.set_ylim(-0.06, 1.06)
+    a2.set_yticks([0.0, 0.25, 0.5, 0.75, 1.0])
     a2.set_xlabel(axis_label(key, keys.get(key)))
-    if hue is not None or refs is not None:
-        a1.legend(fontsize=7, ncols=2, loc="upper left")
+    if single:
+        a2.set_title("one run per point: 0 (not stable) or 1 (stable)", loc="right",
+                     fontsize=7, color="0.4")
+    if a1.get_legend_handles_labels()[0]:
+        a1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     present = [v for v in VERDICTS if (table["verdict"] == v).any()]
     a2.legend(handles=[Patch(color=COLORS[v], label=v) for v in present], fontsize=7,
-              loc="lower left", title="marker colour (force panel)", title_fontsize=7)
-    if spread:
-        a2.set_title(f"curves offset by up to \u00b1{spread / 2:.3f} to stay visible",
-                     loc="right", fontsize=7, color="0.4")
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), title="marker colour (force panel)",
+              title_fontsize=7, frameon=False)
     fig.suptitle(_title(defn), fontsize=10)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
     return path
