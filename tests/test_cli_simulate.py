@@ -14,12 +14,14 @@ def test_simulate_with_a_platform_and_an_allocator_then_rerun(tmp_path, capsys, 
     f.write_text("name: octo\nmass: {total_kg: 4.2, plate_kg: 1.2}\nrotor: {thrust_max_n: 9}\n"
                  "contact: {stiffness_n_m: 8000.0}\n")
     out = tmp_path / "run"
-    argv = ["simulate", "push_map_fast", "--params", str(f), *SHORT, "--out", str(out),
+    # the plate's range follows this frame and masses (0.177 m): a target inside it
+    argv = ["simulate", "push_map_fast", "--params", str(f), *SHORT,
+            "--set", "phases.plate.plate_target_m=0.17", "--out", str(out),
             "--allocator", f"{EXAMPLE}:PrioritisedAllocator"]
     monkeypatch.setattr("sys.argv", ["/usr/local/bin/comshift", *argv])
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "impact peak" in text and "bounces" in text
+    assert "impact peak" not in text  # --quiet: the outcome line only, the impacts in the file
     s = json.loads((out / "summary.json").read_text())
     prov = s["provenance"]
     assert prov["allocator"].endswith("prioritised_allocator.py:PrioritisedAllocator")
@@ -52,4 +54,22 @@ def test_paper_values_kept_for_another_vehicle_print_one_warning_line(tmp_path, 
     f.write_text("mass: {total_kg: 4.2}\ninertia: {model: fit}\n")
     assert main(["params", "check", str(f)]) == 0
     err = capsys.readouterr().err
-    assert err.count("comshift: warning:") == 1 and "keep the paper's values" in err
+    # one line per warning: the paper's inertia fits, and the paper's gains on this vehicle
+    lines = err.strip().split("\n")
+    assert len(lines) == 2 and all(ln.startswith("comshift: warning:") for ln in lines)
+    assert "keep the paper's values" in lines[0] and "keep the paper's gains" in lines[1]
+
+
+def test_the_contact_line_gives_the_impact_in_weights(tmp_path, capsys):
+    import re
+
+    out = tmp_path / "r"
+    argv = ["simulate", "push_map_fast", *[a for a in SHORT if a != "--quiet"], "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    m = re.search(r"impact peak ([\d.]+) N \(([\d.]+) m g\)", text)
+    assert m, text
+    prov = json.loads((out / "summary.json").read_text())["provenance"]["plant_params"]
+    weight = prov["mass"]["total_kg"] * prov["gravity_m_s2"]
+    assert float(m.group(2)) == round(float(m.group(1)) / weight, 2) or \
+        abs(float(m.group(2)) - float(m.group(1)) / weight) < 0.006
