@@ -246,3 +246,30 @@ def test_a_failed_plot_save_leaves_the_previous_figure_whole(tmp_path, monkeypat
     with pytest.raises(OSError, match="No space left"):
         st.plot_stability(res, str(path))
     assert_kept_whole(path, old, asked)
+
+
+def test_the_growth_panel_draws_what_it_lists_in_a_range_that_fits(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from matplotlib import figure as mfig
+
+    from conftest import capture_figures
+
+    figs = capture_figures(monkeypatch, mfig)
+    table = [{"push_N": f, "growth_1_s": {"x": -4.5, "y": -0.6 if f == 4.0 else None, "z": 0.0,
+                                          "roll": -4.1, "pitch": -0.09, "yaw": -0.04,
+                                          "creep": 0.0 if f > 4 else None}}
+             for f in (4.0, 8.0, 12.0)]
+    res = SimpleNamespace(growth_table=lambda: table, critical={m: None for m in st.MODES},
+                          base=st.StabilityCase(), params=load_params(), sweeps=[])
+    st.plot_stability(res, str(tmp_path / "s.png"))
+    ax = figs[0].axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["y", "z (on the zero line)", "pitch", "yaw", "creep (on the zero line)"]
+    assert "not drawn: x (-4.5), roll (-4.1)" in ax.get_title()
+    lo, hi = ax.get_ylim()
+    assert lo == pytest.approx(-0.6 - 0.06) and hi == pytest.approx(0.06)
+    for ln in ax.get_lines():  # every drawn mode has a point inside the axes
+        y = np.asarray(ln.get_ydata(), float)
+        if ln.get_label() in labels:
+            assert (np.isfinite(y) & (y >= lo) & (y <= hi)).any()

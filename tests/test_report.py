@@ -29,6 +29,13 @@ def test_reproduce_end_to_end_smoke(tmp_path):
     for link in re.findall(r"\]\(([^)]+)\)", md):
         assert (tmp_path / link).exists(), link
     assert "SMOKE TEST" in md and "FAST-FORM" in md
+    # every figure is embedded in the page; "ran" is not "agrees"; the default platform named
+    figs = [f for f in (tmp_path / "figures").iterdir() if f.suffix == ".png"]
+    assert len(srcs) == len(figs) == len(res["figures"]) and "stability" in res["figures"]
+    for rel in res["figures"].values():
+        assert f"]({rel})" in md
+    assert "| stage | ran |" in md and "not that its numbers agree" in md
+    assert "the bundled default platform" in md
     # the stability section comes from the linearised push, not from a fixed formula
     assert "9.3 N: that drops" in md and "Stability of the push" in md
     crit = res["stability"]["cases"]["implemented"]["critical_N"]
@@ -98,6 +105,11 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     md = (out / "report.md").read_text()
     assert "Platform: octo-4.2" in md and "| mass.total_kg | 4.2 | 3.12 |" in md
     assert f"sha1 {data['provenance']['params_hash']}" in md and str(pfile.resolve()) in md
+    # the header names this platform, never the bundled default; the two hashes are told apart
+    head = md.split("## Stages")[0]
+    assert "bundled default platform" not in head and "your platform `octo-4.2`" in head
+    assert f"file sha1 {data['platform']['params_file_sha1']}" in md
+    assert "resolved-parameter sha1" in md
     # the runs were on that platform
     s1 = json.loads((out / "runs" / "scenario1-fast-v1" / "summary.json").read_text())
     assert s1["provenance"]["plant_params"]["mass"]["total_kg"] == 4.2

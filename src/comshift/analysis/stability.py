@@ -1122,8 +1122,20 @@ def analyse(params: PlatformParams, base: StabilityCase,
     return StabilityAnalysis(params, base, tuple(forces), lins, crit, rows)
 
 
+#: Modes whose largest growth rate stays below this are named in the title, not drawn [1/s].
+FAST_MODE_1_S = -3.0
+#: Modes within this of zero at every force are marked as on the zero line [1/s].
+ON_ZERO_1_S = 1e-3
+#: Marker shapes of the modes (modes on one line stay visible as nested rings).
+MODE_MARKERS = ("o", "s", "D", "^", "v", "P", "X")
+
+
 def plot_stability(res: StabilityAnalysis, path: str) -> None:
     """The figure: growth rate per mode against push force; critical forces against each sweep.
+
+    The y range is that of the drawn data and zero; modes far from the boundary (largest
+    growth below :data:`FAST_MODE_1_S`) are named, not drawn, and modes on the zero line
+    (within :data:`ON_ZERO_1_S`) are named as such, each with its own marker.
 
     Args:
         res: from :func:`analyse`.
@@ -1140,12 +1152,23 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
     ax = axes[0]
     table = res.growth_table()
     f = np.array([r["push_N"] for r in table])
+    drawn, fast, flat = {}, [], []
     for m in MODES:
         g = np.array([np.nan if r["growth_1_s"][m] is None else r["growth_1_s"][m]
-                      for r in table])
-        if np.isfinite(g).any():
-            ax.plot(f, g, marker=".", label=m)
-    ax.axhline(0.0, color="k", lw=0.8)
+                      for r in table], dtype=float)
+        if not np.isfinite(g).any():
+            continue
+        if np.nanmax(g) < FAST_MODE_1_S:  # far from the boundary: named, not drawn
+            fast.append(f"{m} ({np.nanmax(g):.3g})")
+            continue
+        g = np.where(g < FAST_MODE_1_S, np.nan, g)
+        drawn[m] = g
+        if np.nanmax(np.abs(g)) < ON_ZERO_1_S:
+            flat.append(m)
+    ax.axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
+    for k, (m, g) in enumerate(drawn.items()):
+        ax.plot(f, g, marker=MODE_MARKERS[k % len(MODE_MARKERS)], ms=7 - 0.6 * k, mfc="none",
+                lw=1.2, label=m + (" (on the zero line)" if m in flat else ""), zorder=3)
     for m, fc in res.critical.items():
         if fc is not None and fc > 0:
             ax.axvline(fc, color="0.6", ls=":", lw=0.8)
@@ -1154,12 +1177,19 @@ def plot_stability(res: StabilityAnalysis, path: str) -> None:
     ax.set_ylabel("largest Re(s) of the mode [1/s]")
     b = res.base
     mu = b.friction if b.friction is not None else res.params.contact.friction
-    ax.set_title(f"linearised push: mu {mu:g}, l {b.plate_l_m:g} m, {b.projection} angles",
-                 fontsize=9)
-    finite = [g for r in table for g in r["growth_1_s"].values() if g is not None]
-    top = max([0.0, *finite])
-    ax.set_ylim(-3.0 if not finite else max(min(finite), -3.0) - 0.1, 1.3 * top + 0.2)
-    ax.legend(fontsize=7)
+    title = f"linearised push: mu {mu:g}, l {b.plate_l_m:g} m, {b.projection} angles"
+    notes = []
+    if flat:
+        notes.append(f"|Re s| < {ON_ZERO_1_S:g} 1/s (marginal): {', '.join(flat)}")
+    if fast:
+        notes.append(f"below {FAST_MODE_1_S:g} 1/s, not drawn: {', '.join(fast)}")
+    ax.set_title(title + "".join("\n" + n for n in notes), fontsize=8)
+    vals = np.concatenate([g[np.isfinite(g)] for g in drawn.values()]) if drawn else np.zeros(1)
+    lo, hi = min(float(vals.min()), 0.0), max(float(vals.max()), 0.0)
+    pad = 0.1 * (hi - lo) if hi > lo else 0.1
+    ax.set_ylim(lo - pad, hi + pad)
+    if drawn:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     units = {"friction": "mu [-]", "plate": "plate l [m]", "latency": "added latency [s]",
              "v_eps": "v_eps [m/s]", "span": "foam patch span s [m]"}
     for ax, name in zip(axes[1:], names, strict=True):

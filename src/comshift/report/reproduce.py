@@ -463,7 +463,8 @@ def platform_blocks(data: dict[str, Any]) -> list[Any]:
     return [
         ("h2", f"Platform: {pl['name']}"),
         ("p", f"**This report is for the platform `{pl['name']}`** (parameters "
-              f"`{pl['params_file']}`, sha1 {pl['params_file_sha1']}), not the paper's "
+              f"`{pl['params_file']}`, file sha1 {pl['params_file_sha1']}: its bytes), not the "
+              "paper's "
               "prototype: the simulated figures below are this platform's, the paper's numbers "
               "beside them are the paper's prototype's. The stages still run the paper's "
               "scenarios (their depths, plate targets and timing). Values that differ from the "
@@ -476,8 +477,10 @@ def provenance_block(data: dict[str, Any]) -> tuple[str, str]:
     """One report paragraph: how this report was made (command, parameters and their hash)."""
     pv = data["provenance"]
     where = f"`{pv['params_file']}`" if pv["params_file"] else "the bundled default"
-    return ("p", f"Provenance: `{pv['command']}`; parameters {where} (resolved, sha1 "
-                 f"{pv['params_hash']}; every value in results.json under provenance); each "
+    return ("p", f"Provenance: `{pv['command']}`; parameters {where} (resolved-parameter "
+                 f"sha1 {pv['params_hash']}: every value after the defaults, derivations and "
+                 "overrides, so it differs from the file's own sha1; all of them in results.json "
+                 "under provenance); each "
                  "run's summary.json records its own (`comshift rerun runs/NAME` repeats it).")
 
 

@@ -28,8 +28,7 @@ def blocks(data: dict[str, Any]) -> list[Block]:
         ("p", f"Engine **{data['engine']}**, mode **{mode}**, comshift {data['comshift_version']}, "
               f"written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}. Paper: Hui "
               "et al., *Dynamic Center-of-Mass Displacement in Aerial Manipulation*. Parameters: "
-              "the bundled default platform (paper values plus the assumed values of "
-              "comshift's docs/conventions.md); nothing was tuned to match the paper's numbers."),
+              + _params_text(data) + "; nothing was tuned to match the paper's numbers."),
     ]
     if data.get("smoke"):
         b.append(("p", "**SMOKE TEST: every phase cut to 1 s. These numbers test the pipeline, "
@@ -39,7 +38,9 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                        "ten times faster than the paper's lead screw. Use `comshift reproduce` "
                        "without `--fast` for the paper's timing."))
     b.append(("h2", "Stages"))
-    b.append(("table", ["stage", "passed", "seconds", "message"],
+    b.append(("p", "\"ran\" says that a stage ran to its end without an error, not that its "
+                   "numbers agree with the paper's: the sections below compare them."))
+    b.append(("table", ["stage", "ran", "seconds", "message"],
               [[s["name"], _f(s["ok"]), _f(s["seconds"], 1), s["message"] or ""]
                for s in data["stages"]]))
 
@@ -111,6 +112,18 @@ def blocks(data: dict[str, Any]) -> list[Block]:
     return b
 
 
+def _params_text(data: dict[str, Any]) -> str:
+    """Which platform the report's parameters describe (the header's words)."""
+    pl = data.get("platform") or {}
+    pfile = (data.get("provenance") or {}).get("params_file") or pl.get("params_file")
+    if not pfile:
+        return ("the bundled default platform (paper values plus the assumed values of "
+                "comshift's docs/conventions.md)")
+    n = len(pl.get("differences") or [])
+    return (f"your platform `{pl.get('name', '?')}` from `{pfile}` over the bundled default "
+            f"({n} values differ from the paper's prototype: section Platform)")
+
+
 def differences(data: dict[str, Any]) -> list[Block]:
     """The section on where the simulation and the paper differ, and why (data-driven)."""
     b: list[Block] = [("h2", "5. Where the simulation and the paper differ, and why")]
@@ -154,6 +167,11 @@ def differences(data: dict[str, Any]) -> list[Block]:
                 f"fraction {_f(r08['contact_fraction'])}, force std {_f(r08['f_sim_std_N'])} N, "
                 f"peak {_f(r08['f_sim_max_N'])} N), as the paper reports.")
     items += _stability_items(data.get("stability"))
+    if items and data.get("figures", {}).get("stability"):
+        b.append(("ul", items))
+        b.append(("img", data["figures"]["stability"],
+                  "linearised push: the critical push force of each mode against plate position"))
+        items = []
     items += _bias_items(data.get("bias"))
     sens = data.get("sensitivity")
     if sens:
