@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 import comshift.analysis.plots as ap
@@ -59,6 +60,21 @@ def test_envelope_names_the_binding_limit_and_draws_the_tilt(figs, tmp_path):
                                          if pt.feasible))
     assert p.name in top.get_title()
     assert axis_label_problems(fig) == [] and texts_outside(fig) == []
+
+
+def test_envelope_main_curve_stays_visible_under_the_planar_formula(figs, tmp_path):
+    from comshift.analysis.envelope import planar_envelope
+
+    p = load_params()
+    env = push_envelope(p, points=5)
+    ap.plot_envelope(env, p, tmp_path / "env.png")
+    top = figs[0].axes[0]
+    main = next(ln for ln in top.get_lines() if ln.get_label().startswith("octocopter"))
+    planar = next(ln for ln in top.get_lines() if ln.get_label().startswith("planar"))
+    assert main.get_linewidth() >= 2 * planar.get_linewidth()  # the thick line shows beside
+    assert planar.get_linestyle() == "--"
+    gap = np.abs(env.f_max_n - planar_envelope(p, env.plate_l_m, env.back_thrust_max_n)).max()
+    assert f"within {gap:.2g} N" in planar.get_label()
 
 
 def test_a_failed_save_leaves_the_previous_figure_whole(tmp_path, monkeypatch):

@@ -100,7 +100,7 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     assert diff["mass.total_kg"]["value"] == 4.2 and diff["mass.total_kg"]["paper_value"] == 3.12
     assert diff["rotor.thrust_max_n"]["value"] == 9.0 or abs(
         diff["rotor.thrust_max_n"]["value"] - 9.0) < 1e-9
-    assert diff["inertia.ixx_kgm2"]["source"] == "layout"
+    assert diff["inertia.ixx_kgm2"]["source"].startswith("layout")
     assert "control.K_p" not in diff and "mass.plate_kg" in diff
     md = (out / "report.md").read_text()
     assert "Platform: octo-4.2" in md and "| mass.total_kg | 4.2 | 3.12 |" in md

@@ -144,8 +144,10 @@ def plot_envelope(env: Envelope, params: PlatformParams, path: str | Path) -> Pa
 
     Top: the envelope, each point's marker naming the set of limits every optimum touches
     (:func:`comshift.analysis.envelope.binding_limits`), with the paper's planar formula
-    sqrt(T2^2 - (m g r_l)^2) dashed for comparison (T2 the sum of the back rotors' limits,
-    r_l = (L - d) / (2 L)). Bottom: the optimal back-rotor tilt a [deg] with the servo range.
+    sqrt(T2^2 - (m g r_l)^2) for comparison (T2 the sum of the back rotors' limits,
+    r_l = (L - d) / (2 L)), dashed thin over the thick envelope with its largest gap in the
+    legend, so either shows where they coincide. Bottom: the optimal back-rotor tilt a [deg]
+    with the servo range.
 
     Args:
         env: from :func:`comshift.analysis.envelope.push_envelope`.
@@ -158,7 +160,7 @@ def plot_envelope(env: Envelope, params: PlatformParams, path: str | Path) -> Pa
     l = env.plate_l_m
     label = "octocopter, " + (f"friction $\\mu$ = {params.contact.friction:g}" if env.friction
                               else "no friction")
-    ax.plot(l, env.f_max_n, "-", color="C0", lw=1.5, label=label)
+    ax.plot(l, env.f_max_n, "-", color="C0", lw=2.4, label=label, zorder=3)
     markers = "osD^v<>ph*"
     groups: dict[tuple[str, ...], list[int]] = {}
     for i, pt in enumerate(env.points):
@@ -176,8 +178,12 @@ def plot_envelope(env: Envelope, params: PlatformParams, path: str | Path) -> Pa
     if env.back_thrust_max_n is not None:
         t2 = env.back_thrust_max_n
         fine = np.linspace(float(l.min()), float(l.max()), 200)
-        ax.plot(fine, planar_envelope(params, fine, t2), "--", color="C1",
-                label=f"planar (paper), $T_2$ = {t2:.4g} N")
+        gap = np.abs(np.asarray(env.f_max_n, float) - planar_envelope(params, l, t2))
+        gap = gap[np.isfinite(gap)]
+        near = f"; within {gap.max():.2g} N of the octocopter's" if gap.size else ""
+        # thin and on top of the thick octocopter curve: where they agree both stay visible
+        ax.plot(fine, planar_envelope(params, fine, t2), "--", color="C1", lw=1.0, zorder=4,
+                dashes=(4, 3), label=f"planar (paper), $T_2$ = {t2:.4g} N{near}")
     ax.set_ylabel("largest steady push force $f_{max}$ [N]")
     ax.set_title(f"Push-force envelope: {params.name}, {params.thrust_max_n:.3g} N per rotor")
     finite = [float(f) for f in env.f_max_n if np.isfinite(f)]
