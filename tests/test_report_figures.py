@@ -92,3 +92,24 @@ def test_attitude_roll_set_point_is_thin_and_the_response_on_top(figs, tmp_path)
 def test_position_figure_has_units(figs, tmp_path):
     rf.tracking_position(synthetic_log(500), tmp_path / "lin.png", "position")
     assert axis_label_problems(figs[0]) == []
+
+
+def test_tracking_figures_mark_the_phases_and_thin_any_noisy_set_point(figs, tmp_path):
+    log = synthetic_log(3000)
+    log["phase_index"] = (log.t_s >= 10.0).astype(int) + (log.t_s >= 20.0).astype(int)
+    rng = np.random.default_rng(1)
+    log["rpy_WD_pitch_rad"] = np.where(log.t_s < 3.0, 0.01 * rng.standard_normal(len(log)),
+                                       np.radians(10.0) * (log.t_s > 12.0))
+    rf.tracking_attitude(log, tmp_path / "att.png", "attitude", ["hover", "push", "back"])
+    rf.tracking_position(log, tmp_path / "lin.png", "position", ["hover", "push", "back"])
+    for fig in figs:
+        assert axis_label_problems(fig) == [] and texts_outside(fig) == []
+        fig.canvas.draw()
+        sec = [c for c in fig.axes[0].get_children() if type(c).__name__ == "SecondaryAxis"]
+        assert [t.get_text() for t in sec[0].get_xticklabels()] == ["hover", "push", "back"]
+        starts = sorted({round(ln.get_xdata()[0], 6) for ax in fig.axes[:3]
+                         for ln in ax.get_lines() if ln.get_linestyle() == ":"})
+        assert starts == [10.0, 20.0]
+    pitch, yaw = figs[0].axes[1], figs[0].axes[2]
+    assert any("raw" in ln.get_label() and ln.get_linewidth() <= 0.5 for ln in pitch.get_lines())
+    assert not any("raw" in ln.get_label() for ln in yaw.get_lines())  # a clean set point

@@ -40,9 +40,37 @@ def _line(ax: Any, t: Any, y: Any, *args: Any, **kw: Any) -> None:
     ax.plot(*thin_minmax(np.asarray(t, dtype=float), np.asarray(y, dtype=float)), *args, **kw)
 
 
-def tracking_position(log: pd.DataFrame, path: Path, title: str) -> Path:
-    """Figure ``real_tests_lin``: x, y, z of O_B (solid) and their set points (dashed)."""
-    fig = _figure(8, 6.5)
+def phase_marks(axes: Any, log: pd.DataFrame, phases: list[str] | None) -> None:
+    """Phase marks: a dotted line where each phase starts, the names over the top panel.
+
+    A phase starts where ``log.phase_index`` changes; its name (``phases``, by index, else
+    "phase k") stands at its midpoint on a secondary x axis over the top panel.
+    """
+    if "phase_index" not in log or not len(log):
+        return
+    t = log.t_s.to_numpy(dtype=float)
+    k = log.phase_index.to_numpy().astype(int)
+    starts = np.r_[0, np.flatnonzero(np.diff(k)) + 1]
+    ends = np.r_[starts[1:], len(t) - 1]
+    for ax in axes:
+        for i in starts[1:]:
+            ax.axvline(t[i], color="0.6", lw=0.7, ls=":", zorder=0)
+    mids = [0.5 * (t[a] + t[b]) for a, b in zip(starts, ends, strict=True)]
+    names = [phases[k[a]] if phases and 0 <= k[a] < len(phases) else f"phase {k[a]}"
+             for a in starts]
+    top = axes[0].secondary_xaxis("top")
+    top.set_xticks(mids, names, fontsize=7, rotation=20, ha="left")
+    top.tick_params(length=0)
+    top.set_xlabel("phase (dotted: where each starts)", fontsize=8)
+
+
+def tracking_position(log: pd.DataFrame, path: Path, title: str,
+                      phases: list[str] | None = None) -> Path:
+    """Figure ``real_tests_lin``: x, y, z of O_B (solid) and their set points (dashed).
+
+    Phases are marked (:func:`phase_marks`; ``phases``: the scenario's phase names).
+    """
+    fig = _figure(8, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
     for ax, a in zip(axes, "xyz", strict=True):
         _line(ax, log.t_s, log[f"p_WD_W_{a}_m"], "--", color="0.3", label=f"{a} set point")
@@ -50,29 +78,40 @@ def tracking_position(log: pd.DataFrame, path: Path, title: str) -> Path:
         ax.set_ylabel(f"{a} of $O_B$ in W [m]")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
+    phase_marks(axes, log, phases)
+    fig.suptitle(title)
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
 
 
-def tracking_attitude(log: pd.DataFrame, path: Path, title: str) -> Path:
+#: A set point whose steps jump by more than this (median) is drawn raw and thin, its mean over
+#: it [deg].
+NOISY_SET_POINT_DEG = 0.01
+
+
+def tracking_attitude(log: pd.DataFrame, path: Path, title: str,
+                      phases: list[str] | None = None) -> Path:
     """Figure ``real_tests_att``: roll, pitch, yaw (solid) and their set points [deg].
 
-    Desired roll is the controller's, from eq. `desired_roll`, and carries the sensors' noise: it
-    is drawn as a thin light line with its centred :data:`SET_POINT_MEAN_S` mean dashed over it,
-    so the response stays visible. Pitch and yaw set points are the scenario's.
+    Desired roll is the controller's, from eq. `desired_roll`, and carries the sensors' noise;
+    so may pitch and yaw where the controller sets them (the take-off). A set point that is
+    noisy (median step beyond :data:`NOISY_SET_POINT_DEG`, at any time) is drawn as a thin light
+    line with its centred :data:`SET_POINT_MEAN_S` mean dashed over it, so the response stays
+    visible; a clean one dashed. Phases are marked (:func:`phase_marks`).
     """
-    fig = _figure(8, 6.5)
+    fig = _figure(8, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
     t = log.t_s.to_numpy(dtype=float)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     n_mean = max(1, round(SET_POINT_MEAN_S / max(dt, 1e-6)))
     for ax, a in zip(axes, ("roll", "pitch", "yaw"), strict=True):
         d = np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float))
-        if a == "roll":
-            _line(ax, t, d, color="0.55", lw=0.4, alpha=0.6, label="roll set point (raw)")
+        steps = np.abs(np.diff(d))
+        noisy = a == "roll" or (steps.size > 0 and _noisy(steps, n_mean))
+        if noisy:
+            _line(ax, t, d, color="0.55", lw=0.4, alpha=0.6, label=f"{a} set point (raw)")
             _line(ax, t, moving_mean(d, n_mean), "--", color="0.15", lw=1.0,
-                  label=f"roll set point ({SET_POINT_MEAN_S:g} s mean)")
+                  label=f"{a} set point ({SET_POINT_MEAN_S:g} s mean)")
         else:
             _line(ax, t, d, "--", color="0.3", label=f"{a} set point")
         _line(ax, t, np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy(dtype=float)), color="C3",
@@ -80,9 +119,20 @@ def tracking_attitude(log: pd.DataFrame, path: Path, title: str) -> Path:
         ax.set_ylabel(f"{a} [deg]")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
+    phase_marks(axes, log, phases)
+    fig.suptitle(title)
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
+
+
+def _noisy(steps: Any, n: int) -> bool:
+    """Whether any window of ``n`` steps has a median step beyond NOISY_SET_POINT_DEG."""
+    if steps.size < n:
+        return bool(np.median(steps) > NOISY_SET_POINT_DEG)
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    return bool((np.median(sliding_window_view(steps, n)[::max(1, n // 2)], axis=1)
+                 > NOISY_SET_POINT_DEG).any())
 
 
 #: The zoom row of :func:`reaction`: from this long before the first contact to this long after

@@ -549,10 +549,13 @@ def reproduce(
     def freeflight(st: Stage) -> None:
         res = _run_scenario(names["freeflight"], engine, out, smoke, params_file)
         results["freeflight"] = res
+        phases = [p.name for p in res.setup.scenario.phases]
         figures.tracking_position(res.log, out / "figures" / "real_tests_lin.png",
-                                  f"Position tracking ({names['freeflight']}, {engine}){tag}")
+                                  f"Position tracking ({names['freeflight']}, {engine}){tag}",
+                                  phases)
         figures.tracking_attitude(res.log, out / "figures" / "real_tests_att.png",
-                                  f"Attitude tracking ({names['freeflight']}, {engine}){tag}")
+                                  f"Attitude tracking ({names['freeflight']}, {engine}){tag}",
+                                  phases)
         data["figures"].update(real_tests_lin="figures/real_tests_lin.png",
                                real_tests_att="figures/real_tests_att.png")
         data["tracking"] = {"scenario": names["freeflight"], "outcome": res.summary["outcome"],
