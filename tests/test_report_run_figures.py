@@ -117,3 +117,50 @@ def test_figures_png_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
         with pytest.raises(OSError, match="No space left"):
             run_figure(synthetic_log(), SUMMARY, params, path)
     assert_kept_whole(path, old, asked)
+
+
+def test_rotor_groups_join_only_coinciding_traces_of_one_side_and_level():
+    from comshift.report.run_figures import rotor_groups
+
+    n = 200
+    th = np.tile(np.linspace(3.0, 5.0, n)[:, None], (1, 8))
+    th[:, 2] += 1.0  # rotor 3 (back, upper) apart from rotor 4
+    th[:, 5] += 0.1  # rotor 6 (front, lower): within 2 % of 12 N of rotor 7? 0.1 < 0.24
+    groups = dict(rotor_groups(th, np.full(8, 12.0)))
+    assert groups == {"1 = 2": [0, 1], "6 = 7": [5, 6], "3": [2], "4": [3], "8 = 5": [7, 4]}
+    # front never joins back, upper never joins lower, though the traces are equal
+    same = np.full((n, 8), 4.0)
+    labels = [g for g, _ in rotor_groups(same, np.full(8, 12.0))]
+    assert labels == ["1 = 2", "6 = 7", "3 = 4", "8 = 5"]
+
+
+def test_one_impact_marker_per_contact_and_set_points_inside_the_wall_cut(tmp_path):
+    log = synthetic_log()
+    inter = log.mode_interaction.to_numpy(bool)
+    log.loc[inter, "p_WD_W_x_m"] = 1.94  # a push set point inside the wall
+    summary = {**SUMMARY, "contacts": [{"t_touch_s": 10.0, "t_peak_s": 10.0,
+                                        "peak_force_N": 33.0, "bounces": 13}]}
+    fig = draw_run_figure(log, summary, load_params(), wall=None)
+    force_ax = next(ax for ax in fig.axes if "push force" in ax.get_ylabel())
+    marks = [ln for ln in force_ax.get_lines() if ln.get_marker() == "v"]
+    assert len(marks) == 1 and len(marks[0].get_xdata()) == 1
+    legend = [t.get_text() for t in force_ax.get_legend().get_texts()]
+    assert any("1 contact, 13 bounces" in s and "33.0 N" in s for s in legend), legend
+    pos = next(ax for ax in fig.axes if "position" in ax.get_ylabel())
+    x_sp = next(ln for ln in pos.get_lines() if ln.get_label() == "x set point")
+    y = np.asarray(x_sp.get_ydata(), float)
+    assert np.nanmax(y) < 1.94 and np.isnan(y).any()
+    assert "1.94 m" in pos.get_legend().get_title().get_text()
+    assert pos.get_ylim()[1] < 1.94
+    # the legends of position and attitude stand above their data
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in (pos, next(a for a in fig.axes if "attitude" in a.get_ylabel())):
+        box = ax.get_legend().get_window_extent(r)
+        for ln in ax.get_lines():
+            xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+            xy = xy[np.isfinite(xy).all(axis=1)]
+            if len(xy) > 2:
+                pts = ax.transData.transform(xy)
+                assert not ((pts[:, 1] > box.y0) & (pts[:, 0] > box.x0)
+                            & (pts[:, 0] < box.x1)).any(), ln.get_label()

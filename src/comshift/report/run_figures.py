@@ -159,6 +159,39 @@ def thin_minmax(t: F64, y: F64, n: int = MAX_POINTS) -> tuple[F64, F64]:
     return t[keep], y[keep]
 
 
+#: Front rotors (x = +L) and back rotors (x = -L), indices 0..7 (docs/conventions.md).
+FRONT_ROTORS = (0, 1, 5, 6)
+BACK_ROTORS = (2, 3, 4, 7)
+#: Two rotors' thrust traces coincide within this share of the limit [-].
+SAME_TRACE = 0.02
+
+
+def rotor_groups(thrust: F64, limit: F64, n_mean: int = 1) -> list[tuple[str, list[int]]]:
+    """Rotors whose thrust traces coincide (within :data:`SAME_TRACE` of the limit), grouped.
+
+    Traces are compared after a centred mean over ``n_mean`` samples (the sensor noise that the
+    allocation passes on is not a difference one sees).
+
+    Returns:
+        (label, rotor indices) per group: ``"1 = 2"`` for two coinciding rotors, ``"3"`` alone;
+        front rotors first, then back ones; upper before lower in each pair.
+    """
+    order = [0, 5, 1, 6, 2, 7, 3, 4]  # the pairs (1,6), (2,7), (3,8), (4,5), upper first
+    smooth = np.column_stack([moving_mean(thrust[:, i], n_mean) for i in range(thrust.shape[1])]) \
+        if thrust.size else thrust
+    left, out = list(order), []
+    while left:
+        i = left.pop(0)
+        same = [j for j in left if (i in FRONT_ROTORS) == (j in FRONT_ROTORS)
+                and IS_LOWER[i] == IS_LOWER[j] and thrust.size
+                and np.nanmax(np.abs(smooth[:, i] - smooth[:, j]))
+                <= SAME_TRACE * max(float(limit[i]), 1e-9)]
+        for j in same:
+            left.remove(j)
+        out.append((" = ".join(str(k + 1) for k in (i, *same)), [i, *same]))
+    return out
+
+
 def _line(ax: Any, t: F64, y: F64, *args: Any, **kw: Any) -> None:
     ax.plot(*thin_minmax(t, y), *args, **kw)
 
@@ -230,28 +263,44 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
                         hspace=0.12)
     ax_p, ax_a, ax_f, ax_l, ax_t, ax_r = axes.ravel()
 
+    # the y range of the motion and the navigation set points; a push's set point lies inside
+    # the wall (dp beyond the tip) and would flatten the motion: cut where it leaves the range,
+    # and said in the legend
+    inter = log["mode_interaction"].to_numpy(dtype=bool)
+    resp = log[[f"p_WB_W_{a}_m" for a in _AXES]].to_numpy(dtype=float)
+    sp = log[[f"p_WD_W_{a}_m" for a in _AXES]].to_numpy(dtype=float)
+    lo, hi = _range(np.concatenate([resp.ravel(), sp[~inter].ravel()]))
+    off = inter[:, None] & ((sp > hi + 0.05 * (hi - lo)) | (sp < lo - 0.05 * (hi - lo)))
+    note = None
+    if off.any():
+        note = (f"push set points inside the wall (to {sp[off].max():.2f} m) cut off: "
+                "they lie beyond the motion")
     for i, a in enumerate(_AXES):
-        _line(ax_p, t, log[f"p_WD_W_{a}_m"].to_numpy(), "--", color=f"C{i}", lw=1.0,
+        _line(ax_p, t, np.where(off[:, i], np.nan, sp[:, i]), "--", color=f"C{i}", lw=1.0,
               label=f"{a} set point")
-        _line(ax_p, t, log[f"p_WB_W_{a}_m"].to_numpy(), color=f"C{i}", lw=1.4, label=f"{a}")
+        _line(ax_p, t, resp[:, i], color=f"C{i}", lw=1.4, label=f"{a}")
     ax_p.set_ylabel("position of O_B in W [m]")
-    ax_p.legend(fontsize=7, ncols=3, loc="best")
+    _headroom(ax_p, lo, hi)
+    ax_p.legend(fontsize=7, ncols=3, loc="upper center", title=note, title_fontsize=7)
 
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     n_mean = max(1, round(SET_POINT_MEAN_S / max(dt, 1e-6)))
+    drawn = []
     for i, a in enumerate(_RPY):
         # the controller's desired roll and pitch (eq. `desired_roll`, navigation) carry the
         # sensors' noise: their centred mean keeps the response visible
         y_d = moving_mean(np.degrees(log[f"rpy_WD_{a}_rad"].to_numpy(dtype=float)), n_mean)
+        y_b = np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy(dtype=float))
         _line(ax_a, t, y_d, "--", color=f"C{i}", lw=0.9, label=f"{a} set point")
-        _line(ax_a, t, np.degrees(log[f"rpy_WB_{a}_rad"].to_numpy()), color=f"C{i}", lw=1.4,
-              label=a)
+        _line(ax_a, t, y_b, color=f"C{i}", lw=1.4, label=a)
+        drawn += [y_d, y_b]
     ax_a.set_ylabel("attitude (ZYX) [deg]")
-    ax_a.legend(fontsize=7, ncols=3, loc="best",
+    _headroom(ax_a, *_range(np.concatenate(drawn)))
+    ax_a.legend(fontsize=7, ncols=3, loc="upper center",
                 title=f"set points: centred {SET_POINT_MEAN_S:g} s mean", title_fontsize=7)
 
     k_x = params.control.K_p[0] if k_x_n_m is None else k_x_n_m
-    _force_panel(ax_f, log, t, params, wall, k_x)
+    _force_panel(ax_f, log, t, params, wall, k_x, summary.get("contacts"))
 
     _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate l")
     _line(ax_l, t, log["plate_cmd_m"].to_numpy(), "--", color="k", lw=0.8,
@@ -288,8 +337,30 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
     return fig
 
 
+def _range(y: F64) -> tuple[float, float]:
+    """The finite range of ``y`` (0..1 without one)."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    return (float(y.min()), float(y.max())) if y.size else (0.0, 1.0)
+
+
+#: Share of a panel's height left free above its data for the legend [-].
+LEGEND_ROOM = 0.4
+
+
+def _headroom(ax: Any, lo: float, hi: float) -> None:
+    """Set y limits that leave the top :data:`LEGEND_ROOM` of the panel free for the legend.
+
+    The data (with 5 % margins) fill the rest, so an ``upper center`` legend covers none.
+    """
+    span = hi - lo if hi > lo else max(abs(hi), 1.0) * 0.1
+    bottom = lo - 0.05 * span
+    ax.set_ylim(bottom, bottom + 1.1 * span / (1.0 - LEGEND_ROOM))
+
+
 def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
-                 wall: Wall | None, k_x: float) -> None:
+                 wall: Wall | None, k_x: float,
+                 contacts: Sequence[Mapping[str, Any]] | None = None) -> None:
     f = log["f_n_N"].to_numpy(dtype=float)
     _line(ax, t, f, color="C0", lw=1.4, label="true f_n", zorder=3)
     if "f_n_est_N" in log and log["f_n_est_N"].notna().any():
@@ -304,8 +375,18 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
     if np.isfinite(kdp).any():
         ax.plot(t, kdp, "--", color="k", lw=1.0, zorder=5,
                 label=f"K_x dp (K_x = {k_x:g} N/m)")
-    peaks = impact_peaks(t, f, log["in_contact"].to_numpy(dtype=bool))
-    if peaks:
+    episodes = [c for c in (contacts or []) if c.get("peak_force_N") is not None]
+    if episodes:  # one marker per contact episode; its bounces are counted, not drawn
+        tp = [float(c["t_peak_s"]) for c in episodes]
+        fp = [float(c["peak_force_N"]) for c in episodes]
+        k = int(np.argmax(fp))
+        nb = sum(int(c.get("bounces") or 0) for c in episodes)
+        ax.plot(tp, fp, "v", color="C3", ms=7, zorder=6,
+                label=f"impact peak per contact ({len(episodes)} contact"
+                f"{'s' if len(episodes) > 1 else ''}, {nb} bounces): largest {fp[k]:.1f} N "
+                f"at {tp[k]:.2f} s")
+        ax.set_ylim(top=1.1 * max(float(np.nanmax(f)), fp[k]))
+    elif peaks := impact_peaks(t, f, log["in_contact"].to_numpy(dtype=bool)):
         tp, fp = zip(*peaks, strict=True)
         k = int(np.argmax(fp))
         ax.plot(tp, fp, "v", color="C3", ms=6, zorder=6,
@@ -323,9 +404,16 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
     cols = [f"omega_{i + 1}_rad_s" for i in range(N_ROTORS)]
     thrust = rotor_thrusts_n(log[cols].to_numpy(dtype=float), params)
     limit = rotor_thrust_limits_n(params)
-    for i in range(N_ROTORS):
-        _line(ax, t, thrust[:, i], color=f"C{i}", lw=0.9, ls="--" if IS_LOWER[i] else "-",
-              label=f"{i + 1}")
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    for group, members in rotor_groups(thrust, limit, max(1, round(SET_POINT_MEAN_S / dt))):
+        i = members[0]
+        front = i in FRONT_ROTORS
+        shade = ("#08519c", "#6baed6") if front else ("#a50f15", "#fb6a4a")
+        color = shade[len([m for m in FRONT_ROTORS if m < i]) % 2] if front else \
+            shade[len([m for m in BACK_ROTORS if m < i]) % 2]
+        _line(ax, t, thrust[:, i], color=color, lw=0.9 if IS_LOWER[i] else 1.5,
+              ls=(0, (3, 2)) if IS_LOWER[i] else "-",
+              label=f"{'front' if front else 'back'} {group}", zorder=3 if IS_LOWER[i] else 2)
     lims: dict[float, str] = {}
     for i in range(N_ROTORS):  # one line per distinct limit, naming its rotors
         key = next((v for v in lims if np.isclose(v, limit[i])), float(limit[i]))
@@ -348,5 +436,6 @@ def _thrust_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams) ->
                         alpha=0.15, lw=0, label="allocation saturated")
     ax.set_ylim(0.0, 1.15 * float(max(limit.max(), np.nanmax(thrust, initial=0.0))))
     ax.set_ylabel("rotor thrust k_t,i \u03a9_i\u00b2 [N]")
-    ax.legend(fontsize=6, ncols=5, loc="lower left", title="rotor (dashed: lower)",
+    ax.legend(fontsize=6, ncols=3, loc="lower left",
+              title="rotors (blue: front, red: back; dashed: lower; '=' traces that coincide)",
               title_fontsize=6)
