@@ -26,6 +26,11 @@ def test_force_comparison_ticks_are_distinct_and_axes_labelled(figs, tmp_path):
     assert len(ticks) == len(rows) and len(set(ticks)) == len(ticks), ticks
     assert ax.get_xlabel() and axis_label_problems(figs[0]) == []
     assert (tmp_path / "forces.png").stat().st_size > 0
+    # a std too small to see is written on each bar and said in the legend
+    assert sum("\u00b10.10" in t.get_text() for t in ax.texts) == len(rows)
+    legend = " ".join(t.get_text() for t in ax.get_legend().get_texts())
+    assert "std at most 0.1 N: written, too small to draw" in legend
+    assert texts_outside(figs[0]) == []
 
 
 def two_runs():

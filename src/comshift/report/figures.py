@@ -252,7 +252,15 @@ def force_comparison(rows: list[dict], path: Path, title: str) -> Path:
     x = np.arange(len(rows))
     fig = _figure(max(8.0, 1.15 * len(rows)), 4.4)
     ax = fig.add_subplot()
-    ax.bar(x - 0.2, sim, 0.4, yerr=err, label="simulation (mean, std)", color="C0")
+    top = 1.25 * max([*sim, *paper, 1.0])
+    small = max(err, default=0.0) < 0.01 * top  # error bars below a pixel or two
+    ax.bar(x - 0.2, sim, 0.4, yerr=err, color="C0",
+           label="simulation, mean" + (f" (std at most {max(err, default=0.0):.2g} N: "
+                                        "written, too small to draw)" if small
+                                        else " and std (error bars)"))
+    for xi, m, e in zip(x, sim, err, strict=True):
+        ax.text(xi - 0.2, m + e + 0.01 * top, f"{m:.1f}\n\u00b1{e:.2f}", ha="center",
+                va="bottom", fontsize=6, color="C0")
     ax.bar(x + 0.2, paper, 0.4, label="paper", color="C7")
     imp = [(i, r["f_impedance_N"]) for i, r in enumerate(rows) if r.get("f_impedance_N")]
     if imp:
@@ -262,7 +270,7 @@ def force_comparison(rows: list[dict], path: Path, title: str) -> Path:
     ax.set_xticks(x, labels, fontsize=7)
     ax.set_xlabel("scenario and phase (set-point depth dp, plate position l over the window)")
     ax.set_ylabel("steady push force [N]")
-    ax.set_ylim(0.0, 1.25 * max([*sim, *paper, 1.0]))
+    ax.set_ylim(0.0, top)
     ax.set_title(title)
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8, loc="upper left")
