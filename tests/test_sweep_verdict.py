@@ -195,3 +195,33 @@ def test_help_lists_every_limit_and_verdict(capsys):
         assert name in text
     for v in ("creeping", "saturating", "violent_impact"):
         assert v in text
+
+
+def test_progress_prints_at_the_first_run_then_every_15_s(monkeypatch):
+    import io
+
+    from comshift.sweep import driver
+
+    clock = [100.0]
+    monkeypatch.setattr(driver.time, "monotonic", lambda: clock[0])
+    out = io.StringIO()
+    p = driver.Progress(10, 0, 0, "t", enabled=True, stream=out)
+    clock[0] += 2.0
+    p.update({"outcome": "complete"})
+    assert out.getvalue().count("\n") == 1 and "1/10 runs" in out.getvalue()  # at 2 s, not 15
+    clock[0] += 10.0
+    p.update({"outcome": "complete"})
+    assert out.getvalue().count("\n") == 1
+    clock[0] += 6.0
+    p.update({"outcome": "complete"})
+    assert out.getvalue().count("\n") == 2
+
+
+def test_ray_note_points_to_the_dashboard_or_says_how_to_get_one():
+    from comshift.sweep.backends import ray_note
+
+    assert ray_note("127.0.0.1:8265", "auto", 64.0) == (
+        "Ray at auto with 64 CPUs; its dashboard (tasks, workers, logs): http://127.0.0.1:8265")
+    note = ray_note(None, None, 4.0)
+    assert note.startswith("a local Ray instance with 4 CPUs; no dashboard")
+    assert "ray start --head" in note and "--address auto" in note

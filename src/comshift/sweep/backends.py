@@ -127,6 +127,23 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(inner).__name__}: {text[0] if text else ''}".strip().rstrip(":")
 
 
+def ray_note(dashboard_url: str | None, address: str | None, cpus: float) -> str:
+    """The line a Ray sweep starts with: where it runs and where to watch it.
+
+    Args:
+        dashboard_url: the session's dashboard (``ray.init(...).dashboard_url``), or None.
+        address: the ``--address`` given (None: a local instance started for the sweep).
+        cpus: CPUs of the cluster (0: unknown).
+    """
+    where = "a local Ray instance" if address in (None, "local") else f"Ray at {address}"
+    size = f" with {cpus:g} CPUs" if cpus else ""
+    if dashboard_url:
+        url = dashboard_url if "://" in dashboard_url else f"http://{dashboard_url}"
+        return f"{where}{size}; its dashboard (tasks, workers, logs): {url}"
+    return (f"{where}{size}; no dashboard for it (to watch the tasks: `ray start --head`, "
+            "then --address auto, and open http://127.0.0.1:8265)")
+
+
 def ray_rows(
     specs: Sequence[RunSpec],
     *,
@@ -169,12 +186,17 @@ def ray_rows(
         if address in (None, "local") and workers:
             kwargs["num_cpus"] = int(workers)
         try:
-            ray.init(**kwargs)
+            ctx = ray.init(**kwargs)
         except (ConnectionError, ValueError, RuntimeError) as exc:
             where = address or "a local instance"
             raise ComshiftInputError(f"--backend ray: cannot start or reach {where}: "
                                      f"{_one_line(exc)}") from None
         started = True
+        try:
+            cpus = float(ray.cluster_resources().get("CPU", 0))
+        except Exception:  # the note does not depend on it
+            cpus = 0.0
+        say(ray_note(getattr(ctx, "dashboard_url", None), address, cpus))
     remote = ray.remote(num_cpus=1, max_retries=0)(task or ray_chunk)
     files = portable(specs)
     files_ref = ray.put(files)

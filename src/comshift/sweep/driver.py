@@ -8,6 +8,7 @@ also after Ctrl-C, from every row finished so far. Resuming lists the runs again
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -63,7 +64,10 @@ class SweepResult:
 
 
 class Progress:
-    """Runs done, failures and time left: a tqdm bar on a terminal, else a line every 15 s."""
+    """Runs done, failures and time left: a tqdm bar on a terminal, else progress lines.
+
+    Off a terminal, a line comes at the first finished run and then every 15 s.
+    """
 
     def __init__(self, total: int, initial: int, failed: int, label: str, enabled: bool,
                  stream: Any = None) -> None:
@@ -73,7 +77,7 @@ class Progress:
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.t0 = time.monotonic()
-        self.last = self.t0
+        self.last = -math.inf  # the first finished run prints at once
         self.bar = None
         if enabled and getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
