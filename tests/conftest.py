@@ -254,6 +254,7 @@ FULL_TESTS = frozenset({
     "test_fleet_and_single_runs_agree_through_a_mujoco_warning",
     "test_mujoco_vector_env_equals_single_envs_through_physics_warnings",
     "test_envelope_grows_with_plate_position", "test_envelope_reduces_to_planar_analysis",
+    "test_a_run_reports_margin_and_impact_deceleration_that_its_log_gives",
 })
 
 #: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).
