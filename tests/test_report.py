@@ -130,3 +130,18 @@ def test_a_creeping_push_is_not_labelled_stable():
     assert not stable({**steady, "tip_slip_m": 2 * TIP_SLIP_MAX_M})
     assert not stable({**steady, "yaw_drift_rad": 2 * YAW_DRIFT_MAX_RAD})
     assert not stable({**steady, "f_contact_std_N": 2.0})
+
+
+def test_a_rerun_that_could_not_run_says_why_in_the_contrast_table():
+    from comshift.report.write import differences
+
+    rows = [{"variation": "thrust limit", "plate_l_m": l, "dp_m": 0.8, "outcome": o,
+             "error": e, "f_mean_N": None, "f_std_N": None, "contact_fraction": None,
+             "stable": False}
+            for l, o, e in ((0.0, "complete", None),
+                            (0.18, "error", "ComshiftInputError: plate_l_m = 0.18 m is beyond"))]
+    rows[0]["f_mean_N"], rows[0]["stable"] = 17.5, True
+    blocks = differences({"forces": [], "sensitivity": rows, "figures": {}})
+    table = next(b for b in blocks if b[0] == "table")
+    (line,) = table[2]
+    assert line[1] == "complete" and line[5].startswith("error: ComshiftInputError: plate_l_m")

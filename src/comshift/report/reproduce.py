@@ -226,6 +226,7 @@ def sensitivity(engine: str, fast: bool, say: Callable[[str], None],
         rows.append({
             "variation": v["_label"], "plate_l_m": v["initial.plate_l_m"], "dp_m": 0.8,
             "outcome": r["outcome"],
+            "error": _error_text(r.get("error")),
             "f_mean_N": None if f is None or (isinstance(f, float) and math.isnan(f)) else f,
             "f_std_N": r.get("push.f_contact_std_N"),
             "contact_fraction": r.get("push.contact_fraction"),
@@ -234,6 +235,14 @@ def sensitivity(engine: str, fast: bool, say: Callable[[str], None],
                 "contact_fraction": r.get("push.contact_fraction")})),
         })
     return rows
+
+
+def _error_text(err: Any) -> str | None:
+    """A row's error as one short line (None without one)."""
+    if not isinstance(err, str) or not err:
+        return None
+    line = " ".join(err.split())
+    return line if len(line) <= 160 else line[:157] + "..."
 
 
 def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:

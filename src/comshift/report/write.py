@@ -111,6 +111,13 @@ def blocks(data: dict[str, Any]) -> list[Block]:
     return b
 
 
+def _outcome(r: dict[str, Any]) -> str:
+    """A rerun's outcome; an ``error`` with what went wrong (the run could not be set up)."""
+    if r.get("outcome") == "error" and r.get("error"):
+        return f"error: {r['error']}"
+    return str(r.get("outcome"))
+
+
 def _params_text(data: dict[str, Any]) -> str:
     """Which platform the report's parameters describe (the header's words)."""
     pl = data.get("platform") or {}
@@ -181,8 +188,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
         for label, d in by.items():
             a, c = d.get(0.0), d.get(0.18)
             if a and c:
-                lines.append([label, a["outcome"], _f(a["f_mean_N"]), _f(a["f_std_N"], 3),
-                              _f(a["stable"]), c["outcome"], _f(c["f_mean_N"]),
+                lines.append([label, _outcome(a), _f(a["f_mean_N"]), _f(a["f_std_N"], 3),
+                              _f(a["stable"]), _outcome(c), _f(c["f_mean_N"]),
                               _f(c["f_std_N"], 3), _f(c["stable"])])
         which = [ln[0] for ln in lines if ln[4] == "no" and ln[8] == "yes"]
         items.append(
