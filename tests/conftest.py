@@ -255,6 +255,7 @@ FULL_TESTS = frozenset({
     "test_mujoco_vector_env_equals_single_envs_through_physics_warnings",
     "test_envelope_grows_with_plate_position", "test_envelope_reduces_to_planar_analysis",
     "test_a_run_reports_margin_and_impact_deceleration_that_its_log_gives",
+    "test_the_issue_vehicle_with_scaled_gains_holds_the_series_force_and_hits_hard",
 })
 
 #: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).

@@ -225,3 +225,28 @@ def test_ray_note_points_to_the_dashboard_or_says_how_to_get_one():
     note = ray_note(None, None, 4.0)
     assert note.startswith("a local Ray instance with 4 CPUs; no dashboard")
     assert "ray start --head" in note and "--address auto" in note
+
+
+def test_the_issue_vehicle_with_scaled_gains_holds_the_series_force_and_hits_hard(tmp_path):
+    """Issue 26's 5 kg vehicle, gains scaled: the push holds K_x dp / (1 + K_x / k) with the
+    scaled K_x, and its approach (about 1.9 m g) is a violent impact unless the limit is raised."""
+    from comshift.model.push import static_push_force_n
+    from comshift.sim.pool import flatten_summary
+
+    f = tmp_path / "v5.yaml"
+    f.write_text("name: v5\nmass: {total_kg: 5.0, plate_kg: 1.5}\nrotor: {thrust_max_n: 10.0}\n"
+                 "geometry: {arm_x_m: 0.162, arm_y_m: 0.192, frame_length_m: 0.48}\n"
+                 "contact: {stiffness_n_m: 12000.0}\ncontrol: {gains: scaled}\n")
+    setup = resolve(load_scenario("sensitivity-v1"), params_file=str(f),
+                    sets={"initial.plate_l_m": 0.0})
+    k_x = setup.controller_params.control.K_p[0]
+    assert k_x == pytest.approx(22.0 * 5.0 / 3.12, rel=1e-9)  # w = sqrt(K / m) kept
+    summ = run(setup).summary
+    assert summ["outcome"] == "complete"
+    push = next(p for p in summ["phases"] if p["name"] == "push")
+    assert push["f_contact_mean_N"] == pytest.approx(static_push_force_n(0.8, k_x, 12000.0),
+                                                     rel=0.005)
+    row = flatten_summary(summ)
+    assert row["impact.peak_g"] > 1.2 and verdict(row, "push") == "violent_impact"
+    assert verdict(row, "push", check_limits({"impact_g_max": 3.0, "bounces_max": 50})) == \
+        "stable"
