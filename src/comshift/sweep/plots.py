@@ -277,7 +277,8 @@ def _overlay(ax: Any, g: dict[str, Any], env: tuple[F64, F64, str] | None) -> st
         ax.set_xlim(*lims[0])
         ax.set_ylim(*lims[1])
         return None
-    return f"{env[2]}: dp* = {dp_star.min():.2f}..{dp_star.max():.2f} m, off the map"
+    lo, hi = f"{dp_star.min():.2f}", f"{dp_star.max():.2f}"
+    return f"{env[2]}: dp* = {lo if lo == hi else lo + '..' + hi} m, off the map"
 
 
 def _cell_texts(ax: Any, im: Any, values: F64, fmt: Any, fontsize: float = 7) -> None:
