@@ -113,6 +113,11 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     # the runs were on that platform
     s1 = json.loads((out / "runs" / "scenario1-fast-v1" / "summary.json").read_text())
     assert s1["provenance"]["plant_params"]["mass"]["total_kg"] == 4.2
+    # its plate range (0.177 m, from its frame and masses) ends short of the paper's 0.18 m: the
+    # scenario drives the plate to its end, and the report says so
+    top = s1["provenance"]["plant_params"]["plate"]["operational_max_m"]
+    assert top < 0.18 and max(p["plate_l_m"] or 0 for p in s1["phases"]) <= top + 1e-6
+    assert f"ends at {top:.4g} m" in md
     assert data["provenance"]["params_file"] == str(pfile.resolve())
     # the wrench analysis used the platform: G0 = m g, T2 = 4 x 9 N
     w = data["wrench"]

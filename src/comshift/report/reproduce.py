@@ -98,10 +98,27 @@ def smoke_sets(name: str, cap_s: float = 1.0) -> dict[str, Any]:
     return sets
 
 
+def plate_sets(name: str, params: PlatformParams) -> dict[str, float]:
+    """Plate targets of scenario ``name`` beyond the platform's plate range, held at its end.
+
+    The paper drove the plate to 0.18 m; a platform whose range (``plate.operational_max_m``,
+    derived from its frame and masses) ends short of that runs the scenario to the end of its
+    range instead (the report says so), rather than not at all.
+    """
+    top = params.plate.operational_max_m
+    scn = load_scenario(name)
+    out = {f"phases.{i}.plate_target_m": top for i, ph in enumerate(scn.phases)
+           if ph.plate_target_m is not None and ph.plate_target_m > top}
+    if scn.initial.plate_l_m > top:
+        out["initial.plate_l_m"] = top
+    return out
+
+
 def _run_scenario(name: str, engine: str, out: Path, smoke: bool = False,
                   params_file: str | None = None) -> RunResult:
-    sets = smoke_sets(name) if smoke else None
-    res = run(resolve(load_scenario(name, sets), engine=engine, params_file=params_file))
+    sets = {**(smoke_sets(name) if smoke else {}), **plate_sets(name, load_params(params_file))}
+    res = run(resolve(load_scenario(name, sets or None), engine=engine,
+                      params_file=params_file))
     write_outputs(res, out / "runs" / name)
     return res
 
@@ -479,6 +496,10 @@ def platform_blocks(data: dict[str, Any]) -> list[Any]:
               "scenarios (their depths, plate targets and timing). Values that differ from the "
               "paper's:"),
         ("table", ["key", "this platform", "paper's platform", "unit", "source"], rows),
+        *([("p", f"The plate's range on this platform ends at {pl['plate_max_m']:.4g} m "
+                 "(`plate.operational_max_m`): the scenarios' plate targets beyond it (the "
+                 "paper's 0.18 m) are held at its end.")]
+          if pl.get("plate_max_m") is not None and pl["plate_max_m"] < 0.18 else []),
     ]
 
 
@@ -535,7 +556,8 @@ def reproduce(
         data["platform"] = {
             "name": params.name, "params_file": pfile,
             "params_file_sha1": hashlib.sha1(Path(params_file).read_bytes()).hexdigest()[:16],
-            "differences": platform_differences(params)}
+            "differences": platform_differences(params),
+            "plate_max_m": params.plate.operational_max_m}
     tag = " [FAST FORM]" if fast else ""
 
     def wrench(st: Stage) -> None:
