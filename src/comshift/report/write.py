@@ -80,8 +80,8 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                            f"{_f(s['wall_time_s'], 1)} s."))
     if "reaction" in data["figures"]:
         b.append(("img", data["figures"]["reaction"],
-                  "plate position, set-point depth and push force (true and estimated); "
-                  "Scenario 1 solid, Scenario 2 dashed"))
+                  "plate position, set-point depth and push force (true and estimated), one "
+                  "column per scenario; the bottom row zoomed on the first contact"))
     rows = data.get("forces", [])
     if rows:
         b.append(("p", "Steady push force over the settled part of each phase (the phase's "
