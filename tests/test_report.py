@@ -29,6 +29,13 @@ def test_reproduce_end_to_end_smoke(tmp_path):
     for link in re.findall(r"\]\(([^)]+)\)", md):
         assert (tmp_path / link).exists(), link
     assert "SMOKE TEST" in md and "FAST-FORM" in md
+    # every figure is embedded in the page; "ran" is not "agrees"; the default platform named
+    figs = [f for f in (tmp_path / "figures").iterdir() if f.suffix == ".png"]
+    assert len(srcs) == len(figs) == len(res["figures"]) and "stability" in res["figures"]
+    for rel in res["figures"].values():
+        assert f"]({rel})" in md
+    assert "| stage | ran |" in md and "not that its numbers agree" in md
+    assert "the bundled default platform" in md
     # the stability section comes from the linearised push, not from a fixed formula
     assert "9.3 N: that drops" in md and "Stability of the push" in md
     crit = res["stability"]["cases"]["implemented"]["critical_N"]
@@ -93,14 +100,24 @@ def test_reproduce_for_another_platform_names_it_and_its_differences(tmp_path):
     assert diff["mass.total_kg"]["value"] == 4.2 and diff["mass.total_kg"]["paper_value"] == 3.12
     assert diff["rotor.thrust_max_n"]["value"] == 9.0 or abs(
         diff["rotor.thrust_max_n"]["value"] - 9.0) < 1e-9
-    assert diff["inertia.ixx_kgm2"]["source"] == "layout"
+    assert diff["inertia.ixx_kgm2"]["source"].startswith("layout")
     assert "control.K_p" not in diff and "mass.plate_kg" in diff
     md = (out / "report.md").read_text()
     assert "Platform: octo-4.2" in md and "| mass.total_kg | 4.2 | 3.12 |" in md
     assert f"sha1 {data['provenance']['params_hash']}" in md and str(pfile.resolve()) in md
+    # the header names this platform, never the bundled default; the two hashes are told apart
+    head = md.split("## Stages")[0]
+    assert "bundled default platform" not in head and "your platform `octo-4.2`" in head
+    assert f"file sha1 {data['platform']['params_file_sha1']}" in md
+    assert "resolved-parameter sha1" in md
     # the runs were on that platform
     s1 = json.loads((out / "runs" / "scenario1-fast-v1" / "summary.json").read_text())
     assert s1["provenance"]["plant_params"]["mass"]["total_kg"] == 4.2
+    # its plate range (0.177 m, from its frame and masses) ends short of the paper's 0.18 m: the
+    # scenario drives the plate to its end, and the report says so
+    top = s1["provenance"]["plant_params"]["plate"]["operational_max_m"]
+    assert top < 0.18 and max(p["plate_l_m"] or 0 for p in s1["phases"]) <= top + 1e-6
+    assert f"ends at {top:.4g} m" in md
     assert data["provenance"]["params_file"] == str(pfile.resolve())
     # the wrench analysis used the platform: G0 = m g, T2 = 4 x 9 N
     w = data["wrench"]
@@ -118,3 +135,18 @@ def test_a_creeping_push_is_not_labelled_stable():
     assert not stable({**steady, "tip_slip_m": 2 * TIP_SLIP_MAX_M})
     assert not stable({**steady, "yaw_drift_rad": 2 * YAW_DRIFT_MAX_RAD})
     assert not stable({**steady, "f_contact_std_N": 2.0})
+
+
+def test_a_rerun_that_could_not_run_says_why_in_the_contrast_table():
+    from comshift.report.write import differences
+
+    rows = [{"variation": "thrust limit", "plate_l_m": l, "dp_m": 0.8, "outcome": o,
+             "error": e, "f_mean_N": None, "f_std_N": None, "contact_fraction": None,
+             "stable": False}
+            for l, o, e in ((0.0, "complete", None),
+                            (0.18, "error", "ComshiftInputError: plate_l_m = 0.18 m is beyond"))]
+    rows[0]["f_mean_N"], rows[0]["stable"] = 17.5, True
+    blocks = differences({"forces": [], "sensitivity": rows, "figures": {}})
+    table = next(b for b in blocks if b[0] == "table")
+    (line,) = table[2]
+    assert line[1] == "complete" and line[5].startswith("error: ComshiftInputError: plate_l_m")
