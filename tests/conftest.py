@@ -217,6 +217,7 @@ def gl_backend() -> str | None:
 #: Modules whose every test is in the full tier.
 FULL_MODULES = frozenset({
     "test_analysis_plots", "test_analysis_stability", "test_bench", "test_cli_analyze",
+    "test_envs_learn",
     "test_cli_files", "test_cli_plot", "test_cli_simulate", "test_examples", "test_flight_config",
     "test_flight_intrusion", "test_flight_node", "test_flight_ops", "test_flight_safety",
     "test_flight_security", "test_hardening", "test_hardening_fuzz", "test_layout", "test_report",
