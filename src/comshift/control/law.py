@@ -94,6 +94,7 @@ CONFIG = row(
     Field("I0", 3, "kg m^2", "B", "inertia diag at l = 0"),
     Field("I2", 3, "kg", "B", "coefficients of l^2 in the inertia diag"),
     Field("com_ratio", 1, "-", "", "m_S / m: d = com_ratio l"),
+    Field("com_y", 1, "m", "B", "the model's lateral CoM offset y_c (mass.com_y_m)"),
     Field("L", 1, "m", "B", "rotor offset along x_B"),
     Field("a_min", 1, "rad", "", "lower tilt-servo limit"),
     Field("a_max", 1, "rad", "", "upper tilt-servo limit"),
@@ -187,7 +188,8 @@ def config(
         e_I_limit=c.integral_limit, nav_K_p=c.nav_K_p, nav_K_d=c.nav_K_d, nav_K_i=nav_K_i,
         e_pI_limit=e_pI_limit, nav_max_tilt=NAV_MAX_TILT_RAD,
         min_vertical=MIN_VERTICAL_FRACTION * m * g, roll_max=ROLL_MAX_RAD, I0=I0,
-        I2=inertia_diag(1.0, params) - I0, com_ratio=params.com_ratio, L=L, a_min=a_min,
+        I2=inertia_diag(1.0, params) - I0, com_ratio=params.com_ratio,
+        com_y=params.mass.com_y_m, L=L, a_min=a_min,
         a_max=a_max, tilt_x_min=2.0 * L * TILT_MIN_BACK_THRUST_FRACTION * m * g,
         plate_max=plate_limit_m(params), plate_speed=params.plate.speed_m_s,
         blend_decay=math.exp(-dt / blend_time_s) if blend_time_s > 0.0 else 0.0, dt=dt,
@@ -688,6 +690,13 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     I1 = inertia_at(cc[C.I0 + 1], cc[C.I2 + 1], l)
     I2 = inertia_at(cc[C.I0 + 2], cc[C.I2 + 2], l)
     tg1, tg2 = gravity_torque_yz(cc[C.m] * cc[C.g] * d, R)
+    # the model's lateral CoM offset (mass.com_y_m): -m g y_c R[2,2] about x_B, +m g y_c R[2,0]
+    # about z_B (model.dynamics.gravity_torque_xyz); not formed at y_c = 0 (the paper's model)
+    tg0 = 0.0
+    mgy = cc[C.m] * cc[C.g] * cc[C.com_y]
+    if mgy != 0.0:
+        tg0 = -mgy * R[8]
+        tg2 += mgy * R[6]
 
     law = wk[_W_LAW:_W_LAW + 8]
     if (cs[S.mode] != 0.0) == interaction:
@@ -728,7 +737,7 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     ff2 = (w0 * u1 - w1 * u0) - a2
     eI0, eI1, eI2 = cs[S.e_I], cs[S.e_I + 1], cs[S.e_I + 2]
     # attitude law (eq. `torque`, erratum 2): w x I w - tau_g - K_R e_R - K_w e_w - K_I e_I - I ff
-    g0 = ((I2 - I1) * w1 * w2 - 0.0) - cc[C.K_R] * eR0 - cc[C.K_w] * ew0 - cc[C.K_I] * eI0 \
+    g0 = ((I2 - I1) * w1 * w2 - tg0) - cc[C.K_R] * eR0 - cc[C.K_w] * ew0 - cc[C.K_I] * eI0 \
         - I0 * ff0
     g1 = ((I0 - I2) * w2 * w0 - tg1) - cc[C.K_R + 1] * eR1 - cc[C.K_w + 1] * ew1 \
         - cc[C.K_I + 1] * eI1 - I1 * ff1

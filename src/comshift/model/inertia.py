@@ -17,13 +17,15 @@ def com_offset(l: ArrayLike, params: PlatformParams) -> F64:
 
 
 def com_B(l: ArrayLike, params: PlatformParams) -> F64:
-    """p_B,CoM: (..., 3) the CoM in B [m]: (d(l), 0, z_c), z_c = ``vertical.com_z_m``.
+    """p_B,CoM: (..., 3) the CoM in B [m]: (d(l), y_c, z_c), ``mass.com_y_m``, ``vertical.com_z_m``.
 
-    The plate moves along x_B, so only d depends on l (eq. `shift_com`); z_c is the vehicle's CoM
-    height at l = 0 (the plate's own height ``vertical.plate_z_m`` is inside it).
+    The plate moves along x_B, so only d depends on l (eq. `shift_com`); y_c and z_c are the
+    vehicle's lateral offset and height at l = 0 (the plate's own height ``vertical.plate_z_m``
+    is inside z_c; the plate slides on the x_B axis, so y_c does not change with l).
     """
     d = com_offset(l, params)
-    return np.stack(np.broadcast_arrays(d, 0.0 * d, 0.0 * d + params.vertical.com_z_m), axis=-1)
+    return np.stack(np.broadcast_arrays(d, 0.0 * d + params.mass.com_y_m,
+                                        0.0 * d + params.vertical.com_z_m), axis=-1)
 
 
 def inertia_slopes(params: PlatformParams) -> tuple[float, float]:

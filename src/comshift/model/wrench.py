@@ -170,10 +170,11 @@ def wrench_apply_into(H: np.ndarray, k: int, alpha: float, lam: np.ndarray,
 def hover_speeds(params: PlatformParams, plate_l_m: float = 0.0) -> F64:
     """Omega (8,) [rad/s] that hold level hover at plate position l with the back rotors at a = 0.
 
-    Solves H(0) lambda = [0, 0, m g, 0, -m g d, 0] (gravity torque cancelled) by pseudo-inverse.
+    Solves H(0) lambda = [0, 0, m g, m g y_c, -m g d, 0] (gravity torque cancelled, y_c the
+    lateral CoM offset ``mass.com_y_m``) by pseudo-inverse.
     """
     m, g = params.mass.total_kg, params.gravity_m_s2
     d = params.com_ratio * plate_l_m
-    w = np.array([0.0, 0.0, m * g, 0.0, -m * g * d, 0.0])
+    w = np.array([0.0, 0.0, m * g, m * g * params.mass.com_y_m, -m * g * d, 0.0])
     lam = np.linalg.pinv(wrench_map(0.0, params)) @ w
     return np.sqrt(np.clip(lam, 0.0, None))

@@ -6,6 +6,7 @@ gravity_m_s2: 9.81              # paper (as |g|)
 mass:
   total_kg: 3.12                # paper
   plate_kg: 0.8775              # assumed: m L / 0.48, from (m/m_S) L = 0.48 m
+  com_y_m: 0.0                  # assumed: lateral CoM offset y_c along y_B (0 = symmetric)
 geometry:
   arm_x_m: 0.135                # paper: 2L = 0.27 m
   arm_y_m: 0.16                 # assumed: H-frame with 10" props

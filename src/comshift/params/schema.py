@@ -91,6 +91,9 @@ CONTROL_RATE_WHY = ("a flight controller's loop rate, 10 Hz (slower cannot hold 
 TILT_WHY = "a tilt of the back rotors, at most 90 deg (thrust horizontal)"
 #: Heights along z_B [m].
 VERTICAL_WHY = "a height on the airframe, within 0.5 m of the rotor plane"
+#: Lateral CoM offset [m]: within the rotor footprint (|y_c| < W is checked too).
+COM_Y_M = 0.5
+COM_Y_WHY = "a lateral CoM offset, within 0.5 m and inside the rotor footprint (|y_c| < W)"
 #: Gains of the controller (each component).
 GAIN_MAX = 1e6
 #: Sensor sample rates [Hz].
@@ -140,6 +143,9 @@ class Mass(_Frozen):
     plate_kg: Annotated[StrictFloat, P("kg", "assumed", "shifting-mass plate mass m_S",
                                        "a part of the vehicle (below mass.total_kg)", gt=0,
                                        le=MASS_KG[1])]
+    com_y_m: Annotated[StrictFloat, P(
+        "m", "assumed", "y_B of the vehicle's CoM (lateral mass asymmetry; the paper: "
+        "'not symmetric around the body axes')", COM_Y_WHY, ge=-COM_Y_M, le=COM_Y_M)]
 
     @model_validator(mode="after")
     def _plate_below_total(self) -> Mass:
@@ -472,6 +478,10 @@ class PlatformParams(_Frozen):
     def _plate_limits(self) -> PlatformParams:
         m, m_s = self.mass.total_kg, self.mass.plate_kg
         g = self.geometry
+        if abs(self.mass.com_y_m) >= g.arm_y_m:
+            raise ValueError(
+                f"mass.com_y_m = {self.mass.com_y_m} puts the CoM outside the rotor footprint "
+                f"|y_c| < geometry.arm_y_m = W = {g.arm_y_m} m (the rotors could not hold roll)")
         l_max = self.plate.operational_max_m
         d_max = m_s / m * l_max
         if d_max > g.arm_x_m:

@@ -63,6 +63,7 @@ class MassLayout:
     plate_kg: float
     airframe_com_x_m: float
     airframe_com_z_m: float
+    airframe_com_y_m: float
     airframe_inertia: tuple[float, float, float]
     tilt_inertia: tuple[float, float, float]
     plate_inertia: tuple[float, float, float]
@@ -70,6 +71,8 @@ class MassLayout:
 
 #: The (x, y) diagonal of a parallel-axis term of a height along z_B: (z^2, z^2, 0).
 ZZ = np.array([1.0, 1.0, 0.0])
+#: The diagonal of a parallel-axis term of a lateral offset along y_B: (y^2, 0, y^2).
+YY = np.array([1.0, 0.0, 1.0])
 
 
 def _box_inertia(m: float, a: float, b: float, c: float) -> np.ndarray:
@@ -109,9 +112,15 @@ def mass_layout(params: PlatformParams) -> MassLayout:
         zz = (m * v.com_z_m**2 - m_t * v.rotor_back_z_m**2 - m_s * v.plate_z_m**2
               - m_a * z_a * z_a)
         air = target - others - m_a * np.array([0.0, x_a * x_a, x_a * x_a]) + zz * ZZ
+        # lateral offset (mass.com_y_m): the airframe's CoM alone carries it (every other body
+        # is on the x-z plane), so the total CoM is at (0, y_c, z_c) at l = 0; its
+        # parallel-axis terms are moved like the heights' (products of inertia not compensated)
+        y_a = m * params.mass.com_y_m / m_a
+        if y_a != 0.0:
+            air = air + (m * params.mass.com_y_m**2 - m_a * y_a * y_a) * YY
         if np.all(air > 0) and all(air[i] + air[j] >= air[k] * (1 + 1e-9)
                                    for i, j, k in ((0, 1, 2), (1, 2, 0), (0, 2, 1))):
-            return MassLayout(m_a, m_t, m_tip, m_s, x_a, z_a, tuple(air), tuple(tilt_I),
+            return MassLayout(m_a, m_t, m_tip, m_s, x_a, z_a, y_a, tuple(air), tuple(tilt_I),
                               tuple(plate_I))
         frac_t, frac_tip = 0.7 * frac_t, 0.7 * frac_tip
     raise ComshiftInputError(
@@ -206,7 +215,7 @@ def build_mjcf(
     {wall_xml}
     <body name="airframe" pos="{_v(p_WB0)}">
       <freejoint name="root"/>
-      <inertial pos="{lay.airframe_com_x_m:.10g} 0 {lay.airframe_com_z_m:.10g}" mass="{lay.airframe_kg:.10g}" diaginertia="{_v(lay.airframe_inertia)}"/>
+      <inertial pos="{lay.airframe_com_x_m:.10g} {lay.airframe_com_y_m:.10g} {lay.airframe_com_z_m:.10g}" mass="{lay.airframe_kg:.10g}" diaginertia="{_v(lay.airframe_inertia)}"/>
       <geom class="visual" type="box" size="{L:.10g} 0.015 0.01" rgba="0.1 0.1 0.1 1"/>
       <geom class="visual" type="box" size="0.015 {g.arm_y_m:.10g} 0.01" pos="{L:.10g} 0 0" rgba="0.1 0.1 0.1 1"/>
       <geom class="visual" type="box" size="0.015 {g.arm_y_m:.10g} 0.01" pos="{-L:.10g} 0 0" rgba="0.1 0.1 0.1 1"/>

@@ -99,6 +99,7 @@ PLANT_CONFIG = row(
     Field("I2", 3, "kg", "B", "coefficients of l^2 in I(l) (x: 0)"),
     Field("com_ratio", 1, "-", "", "m_S / m: CoM offset d = (m_S/m) l (eq. `shift_com`)"),
     Field("com_z", 1, "m", "B", "CoM height z_c along z_B (vertical.com_z_m)"),
+    Field("com_y", 1, "m", "B", "CoM lateral offset y_c along y_B (mass.com_y_m)"),
     Field("dt", 1, "s", "", "physics step"),
     Field("has_wall", 1, "0/1", "", "a wall is present (else free flight)"),
     Field("n_W", 3, "-", "W", "unit outward wall normal, toward the vehicle"),
@@ -206,7 +207,7 @@ def reference_config(
         tilt_step=params.tilt.rate_limit_rad_s * dt, plate_hi=plate_travel_m(params),
         plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
         I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
-        com_z=params.vertical.com_z_m,
+        com_z=params.vertical.com_z_m, com_y=params.mass.com_y_m,
         aero=aero_config(params, params_rotor_positions(params),
                          None if wall is None else wall.n_W,
                          None if wall is None else wall.p_W0),
@@ -463,7 +464,8 @@ def _deriv(pc: np.ndarray, ps: np.ndarray, x: np.ndarray, u: np.ndarray, I: np.n
     quat_rate_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], x[_X.w_WB_B],
                    x[_X.w_WB_B + 1], x[_X.w_WB_B + 2], out, _X.q_WB)
     body_accel_into(R, x, u[0] + fb0, u[1] + fb1, u[2] + fb2, u[3] + t0, u[4] + t1,
-                    u[5] + t2, pc[_C.m], I, d, pc[_C.com_z], pc[_C.g], out, _X.v_WB_B)
+                    u[5] + t2, pc[_C.m], I, d, pc[_C.com_z], pc[_C.g], out, _X.v_WB_B,
+                    pc[_C.com_y])
 
 
 @jit
