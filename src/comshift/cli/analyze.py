@@ -29,13 +29,15 @@ def _check_points(option: str, points: int, limit: int, least: int = 2) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` command group."""
-    p = sub.add_parser("analyze", help="analyses: wrench, hf, envelope, stability")
+    p = sub.add_parser("analyze",
+                       help="analyses: wrench, hf, envelope, stability, lateral")
     psub = p.add_subparsers(dest="analyze_command", metavar="ANALYSIS")
     psub.required = True
     _register_wrench(psub)
     _register_hf(psub)
     _register_envelope(psub)
     _register_stability(psub)
+    _register_lateral(psub)
 
 
 def _add_output_args(p: argparse.ArgumentParser) -> None:
@@ -336,4 +338,77 @@ def _stability(args: argparse.Namespace) -> int:
         atomic_write(args.csv, write_csv)
     if plot is not None:
         plot_stability(res, str(plot))
+    return 0
+
+
+def _floats(option: str, text: str, lo: float, hi: float) -> tuple[float, ...]:
+    """``V1,V2,...`` -> finite values in [lo, hi] (one line, exit 2, otherwise)."""
+    from comshift.errors import ComshiftInputError
+
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ComshiftInputError(f"{option} {text}: must be numbers, comma-separated") from None
+    if not vals or len(vals) > 100 or not all(math.isfinite(v) and lo <= v <= hi for v in vals):
+        raise ComshiftInputError(f"{option} {text}: 1..100 values, each in [{lo:g}, {hi:g}]")
+    return vals
+
+
+def _register_lateral(psub: argparse._SubParsersAction) -> None:
+    la = psub.add_parser(
+        "lateral", help="a lateral CoM offset with K_I,x = 0: roll error, sideways force",
+        description="Steady pushes and a free hover with the plant's CoM y_c to the side and "
+        "the controller unaware (the paper's K_I,x = 0): steady roll error, lateral position "
+        "error, the tip's sideways force and the share of the friction cone it uses, beside "
+        "the closed forms; each push twice: approached in free flight (push) and with the set "
+        "point then moved onto the stuck tip (pinned).")
+    add_params_arg(la)
+    la.add_argument("--offsets", default="0,0.005,0.01,0.02", metavar="M1,M2",
+                    help="plant lateral CoM offsets y_c [m] (0,0.005,0.01,0.02)")
+    la.add_argument("--dp", default="0.2,0.6,1.2", metavar="M1,M2",
+                    help="push depths [m] (0.2,0.6,1.2)")
+    la.add_argument("--plates", default="0,0.18", metavar="M1,M2",
+                    help="plate positions [m] (0,0.18)")
+    la.add_argument("--friction", default="0.4", metavar="MU1,MU2",
+                    help="tip-wall friction coefficients (0.4)")
+    la.add_argument("--engine", choices=("reference", "mujoco"), default="reference",
+                    help="plant")
+    _add_output_args(la)
+    la.set_defaults(func=_lateral)
+
+
+def _lateral(args: argparse.Namespace) -> int:
+    import sys
+
+    from comshift.analysis.lateral import lateral_effect
+
+    if args.plot is not None:
+        from comshift.errors import ComshiftInputError
+
+        raise ComshiftInputError("--plot: analyze lateral has no figure; use --json")
+    params = params_from_args(args)
+    W = params.geometry.arm_y_m
+    offsets = _floats("--offsets", args.offsets, -W * 0.999, W * 0.999)
+    rows = lateral_effect(offsets_m=offsets, dps_m=_floats("--dp", args.dp, 0.0, 10.0),
+                          plates_m=_floats("--plates", args.plates, 0.0,
+                                           params.plate.operational_max_m),
+                          frictions=_floats("--friction", args.friction, 0.0, 10.0),
+                          engine=args.engine, params_file=args.params,
+                          say=lambda s: print(s, file=sys.stderr, flush=True))
+    if args.json:
+        print_json({"platform": params.name, "engine": args.engine,
+                    "rows": [r.as_json() for r in rows]})
+        return 0
+    print(f"# platform {params.name}, {args.engine} plant; controller unaware of y_c, K_I,x = "
+          f"{params.control.K_I[0]:g}; closed forms: e_R,x = -m g y_c / K_R,x, free hover "
+          "e_y = (m g)^2 y_c / (K_R,x K_y)")
+    print(format_table(
+        ["case", "y_c_m", "dp_m", "plate_m", "mu", "outcome", "e_R_x_deg", "cf_deg",
+         "roll_deg", "bal_roll_deg", "yaw_deg", "e_y_m", "cf_e_y_m", "f_n_N", "f_y_N",
+         "bal_f_y_N", "rigid_f_y_N", "f_z_N", "cone_use", "slip_m"],
+        [[r.case, r.com_y_m, "hover" if r.dp_m is None else r.dp_m, r.plate_l_m, r.friction,
+          r.outcome, r.e_R_x_deg, r.e_R_x_closed_form_deg, r.roll_deg, r.roll_balance_deg,
+          r.yaw_deg, r.e_y_m, r.e_y_closed_form_m, r.f_n_N, r.f_y_N, r.f_y_balance_N,
+          r.f_y_rigid_N, r.f_z_N,
+          r.friction_demand, r.slip_m] for r in rows]))
     return 0
