@@ -705,11 +705,14 @@ def mode_label(v: NDArray[np.complex128], s: complex, coords: Coordinates, x_T: 
     """The name of the mode with eigenvector ``v`` and exponent ``s`` (module docstring).
 
     Pose: the position of O_B (3) [m] and the rotation vector times x_T [m]; the largest of the
-    six names the mode (``internal`` where the body does not move); a lateral one (y or yaw)
-    slower than :data:`CREEP_RATE` whose tip moves along the wall more than x_T times its yaw
-    is ``creep``; one whose velocity over displacement exceeds the control rate's Nyquist
-    frequency is ``fast`` (:data:`INTEGRATION_NYQUIST`; its own velocities give its true
-    frequency, which the map's period aliases).
+    six names the mode (``internal`` where the body does not move), the lateral pair decided by
+    the point of x_B that does not move sideways: ``yaw`` when it lies within 2 x_T of O_B (a
+    turn about O_B or the tip), ``y`` otherwise (a translation); a lateral oscillation (|Im s|
+    above |Re s|) slower than :data:`CREEP_RATE` whose tip moves along the wall more than x_T
+    times its yaw is ``creep`` (a slow real root, as the frictionless yaw divergence's second
+    one, keeps the name of its motion: issue 24); one whose velocity over displacement exceeds
+    the control rate's Nyquist frequency is ``fast`` (:data:`INTEGRATION_NYQUIST`; its own
+    velocities give its true frequency, which the map's period aliases).
     """
     p = np.abs(v[coords.i_p])
     r = np.abs(v[coords.i_rot]) * x_T
@@ -720,9 +723,14 @@ def mode_label(v: NDArray[np.complex128], s: complex, coords: Coordinates, x_T: 
     if np.linalg.norm(vel) > INTEGRATION_NYQUIST * coords.nyquist * np.linalg.norm(pose):
         return FAST
     name = ("x", "y", "z", "roll", "pitch", "yaw")[int(np.argmax(pose))]
-    if name in ("y", "yaw") and abs(s) < CREEP_RATE:
+    if name in ("y", "yaw"):
+        # the lateral pair by where the body turns: the point of B's x axis that does not
+        # move sideways is -p_y / psi from O_B; within 2 x_T of O_B (about O_B, the tip or
+        # between) the mode is a turn (yaw), beyond it a sideways translation (y). A
+        # pinned-tip yaw has |p_y| = x_T |psi|, where the pose's argmax alone is a coin toss.
         tip_y = abs(v[coords.i_p[1]] + x_T * v[coords.i_rot[2]])
-        if tip_y > r[2]:
+        name = "yaw" if p[1] <= 2.0 * r[2] else "y"
+        if abs(s) < CREEP_RATE and abs(s.imag) > abs(s.real) and tip_y > r[2]:
             return "creep"
     return name
 
@@ -1004,6 +1012,26 @@ def simulate_push(params: PlatformParams, case: StabilityCase, kick: str, size: 
 # -------------------------------------------------------------------------------------------
 # Closed forms, the whole analysis, tables and the figure
 # -------------------------------------------------------------------------------------------
+#: What the linearisation's thresholds are, in words (the JSON's ``local`` field).
+LOCAL_NOTE = ("local: growth rates of infinitesimal disturbances about the steady push; 'no "
+              "threshold' means no mode turns unstable on the force grid for small "
+              "disturbances, not that a finite one is survived (a stuck tip never slides in "
+              "the linear model): see the nonlinear margins (analyze stability --margin)")
+
+
+def split_critical(critical: dict[str, float | None], forces: tuple[float, ...]
+                   ) -> dict[str, Any]:
+    """The JSON form of :func:`critical_forces`: numbers only where a threshold was found.
+
+    ``critical_N[mode]``: the critical force [N], or None (stable on the grid, or unstable from
+    its first force); ``unstable_from_first_force``: the modes already unstable at the grid's
+    first force ``first_force_N`` (internally ``-forces[0]``), said as a list, not a number.
+    """
+    first = [m for m, v in critical.items() if v is not None and v < 0]
+    return {"critical_N": {m: (None if v is None or v < 0 else v) for m, v in critical.items()},
+            "unstable_from_first_force": first, "first_force_N": forces[0]}
+
+
 def closed_forms(params: PlatformParams) -> dict[str, float]:
     """Hand-derived thresholds of the frictionless push, force fixed in W (measured angles) [N].
 
@@ -1066,25 +1094,34 @@ class StabilityAnalysis:
                        "K_w": list(self.params.control.K_w), "c2": self.params.control.c2,
                        "engine": b.engine},
             "closed_forms_N": closed_forms(self.params),
-            "critical_N": self.critical,
+            **split_critical(self.critical, self.forces),
             "force_sweep": self.growth_table(),
-            "sweeps": self.sweeps,
+            "sweeps": [{**{k: v for k, v in sw.items() if k != "critical_N"},
+                        **split_critical(sw["critical_N"], self.forces)} for sw in self.sweeps],
+            "local": LOCAL_NOTE,
         }
 
     def csv_rows(self) -> list[dict[str, Any]]:
         """Long-form table: one row per (table, parameter, value, mode)."""
         out = []
+        def num(f: float | None) -> float | None:
+            return None if f is None or f < 0 else f
+
         for r in self.growth_table():
             for m, g in r["growth_1_s"].items():
                 out.append({"table": "growth", "parameter": "push_N", "value": r["push_N"],
-                            "mode": m, "re_s_1_s": g, "critical_N": None})
+                            "mode": m, "re_s_1_s": g, "critical_N": None,
+                            "unstable_from_first_force": None})
         for m, f in self.critical.items():
             out.append({"table": "critical", "parameter": "base", "value": None, "mode": m,
-                        "re_s_1_s": None, "critical_N": f})
+                        "re_s_1_s": None, "critical_N": num(f),
+                        "unstable_from_first_force": f is not None and f < 0})
         for sw in self.sweeps:
             for m, f in sw["critical_N"].items():
                 out.append({"table": "critical", "parameter": sw["parameter"],
-                            "value": sw["value"], "mode": m, "re_s_1_s": None, "critical_N": f})
+                            "value": sw["value"], "mode": m, "re_s_1_s": None,
+                            "critical_N": num(f),
+                            "unstable_from_first_force": f is not None and f < 0})
         return out
 
 

@@ -242,6 +242,14 @@ def _register_stability(psub: argparse._SubParsersAction) -> None:
                    help="critical forces against friction, plate, latency, v_eps or any scalar "
                         "parameter params.<key> (repeatable)")
     s.add_argument("--csv", metavar="FILE.csv", help="also write the long-form table as CSV")
+    s.add_argument("--margin", action="store_true",
+                   help="also the nonlinear margins: the largest sideways impulse and force "
+                        "step at the tip a steady push survives, by batched simulation "
+                        "(reference plant), against friction and push depth at --plate")
+    s.add_argument("--margin-friction", default="0.05,0.2,0.4,1.0", metavar="MU1,MU2",
+                   help="frictions of --margin (0.05,0.2,0.4,1.0)")
+    s.add_argument("--margin-dp", default="0.6,1.2", metavar="M1,M2",
+                   help="push depths of --margin [m] (0.6,1.2: 13 and 26 N)")
     _add_output_args(s)
     s.set_defaults(func=_stability)
 
@@ -299,8 +307,19 @@ def _stability(args: argparse.Namespace) -> int:
                          v_eps_m_s=args.v_eps, engine=args.engine)
     if not (math.isfinite(args.v_eps) and args.v_eps > 0):
         raise ComshiftInputError(f"--v-eps {args.v_eps}: must be > 0")
+    mu_m = _floats("--margin-friction", args.margin_friction, 0.0, 10.0)
+    dp_m = _floats("--margin-dp", args.margin_dp, 0.0, 10.0)
     res = analyse(params, case, _force_grid(args.forces), _sweeps(args.sweep))
     data = res.as_json()
+    if args.margin:
+        import sys
+
+        from comshift.analysis.robustness import margins
+
+        rows = margins(frictions=mu_m, dps_m=dp_m, plates_m=(args.plate,),
+                       params_file=args.params,
+                       say=lambda t: print(t, file=sys.stderr, flush=True))
+        data["nonlinear_margins"] = [r.as_json() for r in rows]
     if args.json:
         print_json(data)
     else:
@@ -313,17 +332,31 @@ def _stability(args: argparse.Namespace) -> int:
               f"{cf['yaw_static_N']:.3g} N (Routh {cf['yaw_routh_N']:.3g}), pitch "
               f"{cf['pitch_static_N']:.3g} N (Routh {cf['pitch_routh_N']:.3g})")
 
-        def crit(v: float | None) -> str:
+        def crit(m: str, v: float | None, first: list[str], f0: float) -> str:
+            if m in first:
+                return f"unstable from the first force ({f0:g} N)"
             if v is None:
-                return "none"
-            return f"< {-v:g} (grid start)" if v < 0 else f"{v:.2f}"
+                return "none on the grid (locally stable)" if m != STOPPED else "none"
+            return f"{v:.2f}"
 
         print(format_table(["mode", "critical_N"],
-                           [[m, crit(v)] for m, v in data["critical_N"].items()]))
+                           [[m, crit(m, v, data["unstable_from_first_force"],
+                                     data["first_force_N"])]
+                            for m, v in data["critical_N"].items()]))
         for sw in data["sweeps"]:
-            body = ", ".join(f"{m} {crit(v)}" for m, v in sw["critical_N"].items()
-                             if v is not None or m == STOPPED)
+            first, f0 = sw["unstable_from_first_force"], sw["first_force_N"]
+            body = ", ".join(f"{m} {crit(m, v, first, f0)}" for m, v in sw["critical_N"].items()
+                             if v is not None or m == STOPPED or m in first)
             print(f"# {sw['parameter']} = {sw['value']:g}: {body}")
+        print("# these thresholds are local (infinitesimal disturbances); --margin simulates "
+              "finite sideways impulses and force steps")
+    if args.margin and not args.json:
+        print("# nonlinear margins (batched simulation, reference plant): largest sideways "
+              "impulse / force step (0.3 s) at the tip the push survives")
+        print(format_table(["kind", "dp_m", "plate_m", "mu", "f_push_N", "margin"],
+                           [[r["kind"], r["dp_m"], r["plate_l_m"], r["friction"],
+                             r["f_push_N"], r["margin_text"]]
+                            for r in data["nonlinear_margins"]]))
     if args.csv is not None:
         from comshift.sim.summary import atomic_write
 

@@ -277,14 +277,18 @@ BIAS_ETA = 0.85
 BIAS_OFFSET_M = 0.067
 
 
-def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> dict[str, Any]:
+def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path,
+              params_file: str | None = None) -> dict[str, Any]:
     """The linearised push (:mod:`comshift.analysis.stability`) for :data:`STABILITY_CASES`.
 
     Both plants (the reference plant's regularised friction, MuJoCo's soft contact), the sensors
     without noise, the controller as compiled. Per case: the
     critical force of each mode [N] (None: stable on the grid) and, for the former regularised
     friction, the slow creep mode's period at 20 N [s] and critical forces against friction; the
-    frictionless closed forms; the figure of the implemented case (growth rate against force).
+    frictionless closed forms; the figure of the implemented case (growth rate against force);
+    and, beside these local thresholds, the nonlinear margins of steady pushes against friction
+    (:func:`comshift.analysis.robustness.margins`: the largest sideways impulse and force step at
+    the tip that a push survives, by batched simulation; not in the smoke run).
     """
     from comshift.analysis import stability as sa
 
@@ -323,6 +327,14 @@ def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path) -> 
                                                           if z.imag else None)}
                 entry["friction_sweep"] = res.sweeps
         out["cases"][key] = entry
+    out["local_note"] = sa.LOCAL_NOTE
+    if not smoke:
+        from comshift.analysis.robustness import margins
+
+        rows = margins(frictions=(0.02, 0.1, 0.4) if fast else (0.02, 0.05, 0.1, 0.2, 0.4, 1.0),
+                       dps_m=(0.6, 1.2), plates_m=(0.0,) if fast else (0.0, 0.18),
+                       params_file=params_file)
+        out["margins"] = [r.as_json() for r in rows]
     return out
 
 
@@ -591,7 +603,8 @@ def reproduce(
         data["static_demand_dp_0.8"] = static_demand(params, 0.8)
 
     def stab(st: Stage) -> None:
-        data["stability"] = stability(params, fast, smoke, out / "figures" / "stability.png")
+        data["stability"] = stability(params, fast, smoke, out / "figures" / "stability.png",
+                                      params_file)
         data["figures"]["stability"] = "figures/stability.png"
 
     def bias(st: Stage) -> None:

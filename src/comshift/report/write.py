@@ -263,8 +263,9 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
             return f"{mode}: not computed"
         v = c["critical_N"].get(mode)
         if v is None:
-            return f"{mode} does not buckle up to {top:.0f} N"
-        return (f"{mode} is unstable already at {-v:.0f} N" if v < 0
+            return (f"{mode} has no local threshold up to {top:.0f} N (small disturbances "
+                    "only)")
+        return (f"{mode} is unstable from the grid's first force, {-v:.0f} N" if v < 0
                 else f"{mode} buckles at {v:.1f} N")
 
     impl = cases.get("implemented", {})
@@ -333,7 +334,30 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
                     if r["critical_N"].get("stopped") else "") for r in sweep]
         text2 += (" Regularised friction, critical forces against mu: " + "; ".join(cells)
                   + ".")
-    return [*out, text2]
+    return [*out, text2, *_margin_items(stab)]
+
+
+def _margin_items(stab: dict[str, Any]) -> list[str]:
+    """The nonlinear margins beside the local thresholds (data['stability']['margins'])."""
+    rows = stab.get("margins")
+    if not rows:
+        return []
+    parts = []
+    for kind, what in (("impulse", "sideways impulse at the tip"),
+                       ("step", "sideways force step at the tip (0.3 s)")):
+        cells = [f"mu {r['friction']:g}, {r['f_push_N']:.0f} N, plate {r['plate_l_m']:g} m: "
+                 f"{r['margin_text']}" for r in rows if r["kind"] == kind]
+        if cells:
+            parts.append(f"largest {what}: " + "; ".join(cells))
+    return [
+        "**These thresholds are local.** A linearisation sees infinitesimal disturbances: with "
+        "the tip held by friction the stuck tip never slides in the linear model, so \"no "
+        "threshold\" holds for any mu > 0 and says nothing about a finite push sideways. The "
+        "nonlinear margins (`comshift analyze stability --margin`, batched simulation of the "
+        "reference plant: a steady push settles, then one disturbance; survived when, 4 s "
+        "later, the run has not failed, the tip touches, the force is within 20 % of its "
+        "value before and the body moved less than 5 cm along the wall) see the friction: "
+        + "; ".join(parts) + "."]
 
 
 def _value(cases: dict[str, Any], key: str, mode: str) -> float | None:
