@@ -55,3 +55,15 @@ def test_cli_refuses_bad_input_in_one_line():
         r = subprocess.run([sys.executable, "-m", "comshift", "analyze", "lateral", *bad],
                            capture_output=True, text=True, check=False)
         assert r.returncode == 2 and r.stderr.count("\n") == 1, (bad, r.stderr)
+
+
+def test_cli_json_has_no_nan():
+    import json
+
+    r = subprocess.run([sys.executable, "-m", "comshift", "analyze", "lateral", "--offsets",
+                        "0.01", "--dp", "0.6", "--plates", "0", "--json"],
+                       capture_output=True, text=True, check=True)
+    rows = json.loads(r.stdout)["rows"]
+    hover = next(x for x in rows if x["case"] == "hover")
+    assert hover["friction_demand"] is None and hover["dp_m"] is None
+    assert {x["case"] for x in rows} == {"push", "pinned", "hover"}

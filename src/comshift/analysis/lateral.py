@@ -111,8 +111,10 @@ class LateralRow:
     slip_m: float  # tip (O_B) travel along y_W over the window
 
     def as_json(self) -> dict[str, Any]:
-        """A JSON-ready dict."""
-        return dict(self.__dict__)
+        """A JSON-ready dict (NaN, e.g. the hover's friction demand, as None)."""
+        from comshift.sim.summary import jsonable
+
+        return jsonable(dict(self.__dict__))
 
 
 def _mean(rows: np.ndarray, name: str, i: int = 0) -> float:

@@ -68,8 +68,10 @@ class MarginRow:
     unit: str
 
     def as_json(self) -> dict[str, Any]:
-        """JSON-ready dict."""
-        return dict(self.__dict__)
+        """JSON-ready dict (non-finite values as None)."""
+        from comshift.sim.summary import jsonable
+
+        return jsonable(dict(self.__dict__))
 
 
 def _margin(sizes: Sequence[float], ok: Sequence[bool], unit: str
