@@ -38,6 +38,13 @@ def test_reproduce_end_to_end_smoke(tmp_path):
     assert res["impact"]["t_contact_s"] is not None and res["impact"]["peak_N"] > 0
     assert abs(res["bias"]["stand_bias"] - 2 / 1.85) < 1e-12 and "pipeline" in res["bias"]
     assert "2 / (1 + eta)" in md and "approach transient" in md
+    # the S1/S2 contrast with the identified unknowns (issue 24): a calibrated platform file,
+    # both scenarios judged beside the bundled assumptions, the unexplained observations named
+    idt = res["identified"]
+    assert (tmp_path / idt["platform_file"]).exists() and idt["n_sets"] == 2
+    assert {r["scenario"] for r in idt["rows"]} == {"scenario1", "scenario2"}
+    assert "The paper's contrast with the identified unknowns" in md
+    assert "Why no rotor limit gives the contrast (statics)" in md
 
 
 def test_a_failing_stage_is_reported_and_the_rest_runs(tmp_path, monkeypatch):

@@ -30,13 +30,14 @@ def _check_points(option: str, points: int, limit: int, least: int = 2) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` command group."""
     p = sub.add_parser("analyze",
-                       help="analyses: wrench, hf, envelope, stability, lateral")
+                       help="analyses: wrench, hf, envelope, stability, identify, lateral")
     psub = p.add_subparsers(dest="analyze_command", metavar="ANALYSIS")
     psub.required = True
     _register_wrench(psub)
     _register_hf(psub)
     _register_envelope(psub)
     _register_stability(psub)
+    _register_identify(psub)
     _register_lateral(psub)
 
 
@@ -385,6 +386,133 @@ def _floats(option: str, text: str, lo: float, hi: float) -> tuple[float, ...]:
     if not vals or len(vals) > 100 or not all(math.isfinite(v) and lo <= v <= hi for v in vals):
         raise ComshiftInputError(f"{option} {text}: 1..100 values, each in [{lo:g}, {hi:g}]")
     return vals
+
+
+def _register_identify(psub: argparse._SubParsersAction) -> None:
+    from comshift.analysis.identify import UNKNOWNS
+
+    i = psub.add_parser(
+        "identify", help="the paper's unknowns from its experiments (batched simulation)",
+        description="Search the unknowns the paper leaves open (per-rotor thrust limit, lower "
+        "coaxial rotors' efficiency, lateral CoM offset, tip friction; the force estimate's "
+        "affine map fitted per set) for the sets consistent with every observation it reports "
+        "(Scenario 1 stable to 28 N with the plate at 0.18 m; Scenario 2 risky at dp 0.8 m "
+        "with the plate at 0; the eight force readings; free flight), running the experiments "
+        "on every set with the fleet kernels. Writes the calibrated platform with --write.")
+    add_params_arg(i)
+    i.add_argument("--fast", action="store_true",
+                   help="coarse grids (16 sets, about 1 min on 2 cores once compiled)")
+    i.add_argument("--engine", choices=("reference", "mujoco"), default="reference",
+                   help="plant (reference: the parallel fleet kernels; mujoco: mujoco.batch)")
+    for u in UNKNOWNS:
+        i.add_argument(f"--{u.name.replace('_', '-')}", metavar="V1,V2",
+                       help=f"grid of {u.text} [{u.unit}] "
+                            f"({','.join(f'{v:g}' for v in u.grid)})")
+    i.add_argument("--force-tol", type=float, default=1.5, metavar="N",
+                   help="largest residual of the force-estimate map [N] (1.5)")
+    i.add_argument("--free-flight-tol", type=float, default=0.05, metavar="M",
+                   help="largest final error of a free-flight position step [m] (0.05)")
+    i.add_argument("--write", metavar="FILE.yaml", help="write the calibrated platform file")
+    i.add_argument("--force", action="store_true", help="overwrite --write's file")
+    i.add_argument("--chunk", type=int, default=12, metavar="N",
+                   help="vehicles per fleet (memory ~ 10 MB each; 12)")
+    i.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    _add_output_args(i)
+    i.set_defaults(func=_identify)
+
+
+def _identify(args: argparse.Namespace) -> int:
+    import sys
+
+    from comshift.analysis.identify import (
+        OBSERVATION_TEXT,
+        OBSERVATIONS,
+        UNKNOWNS,
+        Criteria,
+        calibrated_yaml,
+        identify,
+    )
+    from comshift.errors import ComshiftInputError
+
+    plot = check_png_path(args.plot)
+    out = None
+    if args.write is not None:
+        from comshift.cli._common import check_out_file
+
+        out = check_out_file(args.write, "--write", suffix=".yaml", force=args.force)
+    bounds = {"thrust_max_n": (0.01, 1000.0), "coaxial_efficiency": (1e-3, 1.0),
+              "com_y_m": (-0.5, 0.5), "friction": (0.0, 10.0)}
+    grids = {}
+    for u in UNKNOWNS:
+        text = getattr(args, u.name)
+        if text is not None:
+            grids[u.name] = _floats(f"--{u.name.replace('_', '-')}", text, *bounds[u.name])
+    for opt, v, hi in (("--force-tol", args.force_tol, 100.0),
+                       ("--free-flight-tol", args.free_flight_tol, 10.0)):
+        if not (math.isfinite(v) and 0 < v <= hi):
+            raise ComshiftInputError(f"{opt} {v}: must be in (0, {hi:g}]")
+    _check_points("--chunk", args.chunk, 100, least=1)
+    if args.params is not None:
+        params_from_args(args)  # a bad file is one line before any run
+    crit = Criteria(force_tol_n=args.force_tol, free_flight_tol_m=args.free_flight_tol)
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    res = identify(fast=args.fast, engine=args.engine, params_file=args.params, grids=grids,
+                   criteria=crit, chunk=args.chunk, say=say)
+    data = res.as_json()
+    if out is not None:
+        from comshift.sim.summary import atomic_write_text
+
+        atomic_write_text(out, calibrated_yaml(res))
+        data["written"] = str(out)
+    if args.json:
+        print_json(data)
+    else:
+        _identify_text(data, OBSERVATIONS, OBSERVATION_TEXT)
+    if plot is not None:
+        from comshift.analysis.identify import plot_identify
+
+        plot_identify(res, str(plot))
+    return 0
+
+
+def _identify_text(data: dict[str, Any], observations: tuple[str, ...],
+                   texts: dict[str, str]) -> None:
+    """The identification as text: per observation what it allows, the choice, the gaps."""
+    print(f"# {data['n_sets']} parameter sets on the {data['engine']} plant"
+          f"{' (fast grid)' if data['fast'] else ''}, {data['wall_time_s']:.0f} s; consistent "
+          f"with every observation: {data['n_consistent']}")
+    names = [u["name"] for u in data["unknowns"]]
+    rows = []
+    for ob in data["per_observation"]:
+        cells = []
+        for n in names:
+            r = ob["unknowns"][n]
+            v = r["values"]
+            cells.append("none" if not v else
+                         (f"{min(v):g}..{max(v):g}" if r["constrains"] else "any"))
+        rows.append([ob["observation"], ob["passing_sets"], *cells])
+    print(format_table(["observation", "sets", *names], rows))
+    ch = data["chosen"]
+    print(f"# chosen: {', '.join(f'{k} {v:g}' for k, v in ch['values'].items())}; passes "
+          f"{sum(ch['passes'].values())}/{len(observations)}")
+    fit = ch["fit"]
+    if fit.get("gain") is not None:
+        print(f"# force map f_paper = {fit['gain']:.3f} f_est {fit['offset_N']:+.2f} N, "
+              f"residuals {', '.join(f'{r:+.1f}' for r in fit['residuals_N'])} N")
+    for ob in data["never_passed"]:
+        print(f"# no set explains: {ob}: {texts[ob]}")
+    for ob in data["unexplained_by_best"]:
+        if ob not in data["never_passed"]:
+            print(f"# not with the others: {ob}: {texts[ob]}")
+    for r in data["static_constraints"]:
+        print(f"# statics, eta {r['coaxial_efficiency']:g}: S1 dp 1.2 m needs T_max >= "
+              f"{r['s1_needs_T_max_at_least_N']:.2f} N; S2 dp 0.8 m saturates only below "
+              f"{r['s2_saturates_if_T_max_below_N']:.2f} N: "
+              f"{'overlap' if r['overlap'] else 'no T_max does both'}")
 
 
 def _register_lateral(psub: argparse._SubParsersAction) -> None:

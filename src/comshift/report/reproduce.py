@@ -450,6 +450,78 @@ def pipeline_reading(engine: str, fast: bool, smoke: bool,
             "f_impedance_N": K * 0.8 / (1 + K / k)}
 
 
+def identified_contrast(engine: str, fast: bool, smoke: bool, params_file: str | None,
+                        out: Path, results: dict[str, RunResult],
+                        say: Callable[[str], None]) -> dict[str, Any]:
+    """The paper's S1/S2 contrast with the identified unknowns beside the bundled assumptions.
+
+    Runs ``comshift analyze identify`` (the fast grid, reference fleet kernels), writes the
+    calibrated platform to ``out/identified-platform.yaml``, reruns Scenario 1 and Scenario 2
+    on ``engine`` with the chosen set (the unknowns on their copies, the controller keeping the
+    paper's model: :func:`comshift.analysis.identify.controller_sets`) and judges every pushing
+    phase of both runs with the same tests (:func:`comshift.analysis.identify.push_stable`,
+    :func:`~comshift.analysis.identify.push_risky`).
+    """
+    from comshift.analysis import identify as idf
+
+    # the smoke run: two sets (the bundled 12 N rotors and 6 N ones), a pipeline check only
+    grids = ({"thrust_max_n": (6.0, 12.0), "coaxial_efficiency": (1.0,), "com_y_m": (0.0,),
+              "friction": (0.4,)} if smoke else None)
+    ident = idf.identify(fast=True, params_file=params_file, grids=grids, say=say)
+    atomic_write_text(out / "identified-platform.yaml", idf.calibrated_yaml(ident))
+    ch = ident.chosen()
+    sets = {**idf.overrides(ch.values), **idf.controller_sets()}
+    names = _names(fast)
+    crit = idf.Criteria()
+    runs = {}
+    for key, which in (("scenario1", "s1"), ("scenario2", "s2")):
+        name = names[key]
+        res = run(resolve(load_scenario(name, smoke_sets(name) if smoke else None),
+                          engine=engine, params_file=params_file, sets=sets))
+        write_outputs(res, out / "runs" / f"{name}-identified")
+        runs[which] = res
+    rows = []
+    for which, key in (("s1", "scenario1"), ("s2", "scenario2")):
+        for phase, dp, f_paper, note in PAPER_FORCES[key]:
+            row = {"scenario": key, "phase": phase, "dp_m": dp, "f_paper_N": f_paper,
+                   "note": note}
+            for tag, res in (("bundled", results.get(key)), ("identified", runs[which])):
+                m = _judged_phase(res, phase) if res is not None else None
+                row[f"{tag}_f_N"] = None if m is None else m["f_mean_N"]
+                row[f"{tag}_peak_N"] = None if m is None else m["f_peak_N"]
+                row[f"{tag}_verdict"] = (None if m is None else
+                                         "risky" if idf.push_risky(m, crit) else
+                                         "stable" if idf.push_stable(m, crit) else "kept")
+            rows.append(row)
+    return {"chosen": ch.values, "passes": ch.passes, "fit": ch.fit,
+            "n_sets": len(ident.sets), "n_consistent": len(ident.consistent),
+            "never_passed": ident.never(), "unexplained_by_best": ident.unexplained(),
+            "per_observation": ident.per_observation(),
+            "static_constraints": idf.static_constraints(load_params(params_file)),
+            "observation_text": idf.OBSERVATION_TEXT, "sets_applied": sets, "rows": rows,
+            "outcomes": {k: r.summary["outcome"] for k, r in runs.items()},
+            "platform_file": "identified-platform.yaml"}
+
+
+def _judged_phase(res: RunResult, phase: str) -> dict[str, Any] | None:
+    """One phase of a run in the terms of :func:`comshift.analysis.identify.push_risky`."""
+    ph = next((p for p in res.summary["phases"] if p["name"] == phase), None)
+    if ph is None or ph.get("f_contact_mean_N") is None:
+        return None
+    log = res.log
+    seg = log[(log.t_s >= ph["t_start_s"]) & (log.t_s < ph["t_end_s"])]
+    stop = res.summary.get("outcome") in ("diverged", "flipped", "non_finite_state",
+                                          "physics_warning")
+    t_stop = res.summary.get("outcome_time_s")
+    failed = bool(stop and (t_stop is None or t_stop < ph["t_end_s"]))
+    return {"failed": failed, "f_mean_N": ph["f_contact_mean_N"],
+            "f_std_N": ph["f_contact_std_N"] or 0.0,
+            "f_peak_N": float(seg["f_n_N"].max()) if not seg.empty else math.nan,
+            "contact_fraction": ph["contact_fraction"],
+            "saturated_fraction": ph.get("saturated_fraction") or 0.0,
+            "att_err_max_rad": float(seg["att_err_rad"].max()) if not seg.empty else math.nan}
+
+
 def platform_differences(params: PlatformParams) -> list[dict[str, Any]]:
     """The parameters of ``params`` that differ from the bundled (the paper's) platform.
 
@@ -616,11 +688,17 @@ def reproduce(
     def hf(st: Stage) -> None:
         data["hf"] = hf_rows(results, params)
 
+    def identified(st: Stage) -> None:
+        data["identified"] = identified_contrast(engine, fast, smoke, params_file, out,
+                                                 results, say)
+
     _stage(stages, "wrench analysis (paper eqs. force_com..force_com3)", wrench, say)
     _stage(stages, f"free flight ({names['freeflight']})", freeflight, say)
     _stage(stages, f"Scenario 1 ({names['scenario1']})", scenario("scenario1"), say)
     _stage(stages, f"Scenario 2 ({names['scenario2']})", scenario("scenario2"), say)
     _stage(stages, "push forces against the paper (figure reaction)", reaction, say)
+    _stage(stages, "S1/S2 contrast with the identified unknowns (comshift analyze identify)",
+           identified, say)
     _stage(stages, "sensitivity reruns and envelope", sens, say)
     _stage(stages, "linearised stability (comshift analyze stability)", stab, say)
     _stage(stages, "approach transient and force-estimate bias", bias, say)

@@ -96,6 +96,7 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                     _f(r["f_est_mean_N"]), _f(r["f_impedance_N"]), _f(r["f_paper_N"], 0),
                     _f(r["difference_N"]), r["note"]] for r in rows]))
         b.append(("img", data["figures"]["forces"], "simulated against measured push force"))
+    b += identified_blocks(data.get("identified"))
 
     b.append(("h2", "4. Force comparison factor h_f"))
     hf = data.get("hf", [])
@@ -108,6 +109,66 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                   [[r["system"], r["source"], _f(r["mass_kg"]), r["dof"], r["n_tilt"],
                     _f(r["f_p_N"], 1), _f(r["h_f"], 3), _f(r["h_f_paper"])] for r in hf]))
     b += differences(data)
+    return b
+
+
+def identified_blocks(idt: dict[str, Any] | None) -> list[Block]:
+    """Scenario 1 and 2 with the identified unknowns beside the bundled assumptions."""
+    if not idt:
+        return []
+    b: list[Block] = [("p", "**The paper's contrast with the identified unknowns "
+                            "(comshift analyze identify).**")]
+    ch = idt["chosen"]
+    texts = idt["observation_text"]
+    fit = idt["fit"]
+    passed = [o for o, ok in idt["passes"].items() if ok]
+    failed = [o for o, ok in idt["passes"].items() if not ok]
+    b.append(("p", f"{idt['n_sets']} sets of the unknowns (fast grid, reference fleet kernels) "
+                   f"were run through the paper's experiments; {idt['n_consistent']} pass every "
+                   "observation. Chosen (the best force fit among the sets passing the most "
+                   f"observations; `{idt['platform_file']}`): per-rotor limit "
+                   f"{ch['thrust_max_n']:g} N, lower coaxial rotors {ch['coaxial_efficiency']:g}"
+                   f", lateral CoM offset {1000 * ch['com_y_m']:g} mm, friction "
+                   f"{ch['friction']:g}; it passes {', '.join(passed) or 'none'} and fails "
+                   f"{', '.join(failed) or 'none'}."
+                   + (f" Force estimate map f_paper = {fit['gain']:.3f} f_est "
+                      f"{fit['offset_N']:+.2f} N, largest residual "
+                      f"{fit['max_abs_residual_N']:.2f} N." if fit.get("gain") is not None
+                      else "")))
+    b.append(("table", ["scenario", "phase", "dp [m]", "paper [N]", "bundled f [N]",
+                        "bundled peak [N]", "bundled verdict", "identified f [N]",
+                        "identified peak [N]", "identified verdict", "paper's note"],
+              [[r["scenario"], r["phase"], _f(r["dp_m"], 1), _f(r["f_paper_N"], 0),
+                _f(r["bundled_f_N"]), _f(r["bundled_peak_N"]), r["bundled_verdict"] or "-",
+                _f(r["identified_f_N"]), _f(r["identified_peak_N"]),
+                r["identified_verdict"] or "-", r["note"]] for r in idt["rows"]]))
+    items = []
+    for ob in idt["never_passed"]:
+        items.append(f"**No parameter set explains** `{ob}`: {texts[ob]}.")
+    for ob in idt["unexplained_by_best"]:
+        if ob not in idt["never_passed"]:
+            items.append(f"**Not together with the others:** `{ob}`: {texts[ob]} (some sets "
+                         "pass it, none of those passing the most observations).")
+    sc = idt.get("static_constraints") or []
+    if sc:
+        r = sc[0]
+        items.append(
+            "**Why no rotor limit gives the contrast (statics).** The back rotors carry the push "
+            "and the vertical share m g (1 - d/L) / 2: Scenario 1's hold at dp 1.2 m with the "
+            f"plate at 0.18 m needs {r['s1_needs_T_max_at_least_N']:.2f} N per back rotor, "
+            f"Scenario 2 at dp 0.8 m with the plate at 0 only "
+            f"{r['s2_saturates_if_T_max_below_N']:.2f} N (eta 1; "
+            + ", ".join(f"eta {x['coaxial_efficiency']:g}: {x['s1_needs_T_max_at_least_N']:.2f}"
+                        f" against {x['s2_saturates_if_T_max_below_N']:.2f} N" for x in sc[1:])
+            + "). A limit that saturates Scenario 2's top saturates Scenario 1's top first: "
+            "the plate lowers the vertical share by less than the deeper set point adds to "
+            "the push.")
+    for ob in idt["per_observation"]:
+        cons = [f"{n} {min(v['values']):g}..{max(v['values']):g}" if v["values"] else
+                f"{n} none" for n, v in ob["unknowns"].items() if v["constrains"]]
+        items.append(f"`{ob['observation']}` ({ob['passing_sets']} of {idt['n_sets']} sets): "
+                     + ("; ".join(cons) if cons else "constrains no unknown on this grid"))
+    b.append(("ul", items))
     return b
 
 
