@@ -3,14 +3,14 @@
 #   comshift faults studies/faults.yaml --out runs/faults
 title: "fault matrix, paper Scenario 1 (fast form), MuJoCo"
 description: >-
-  Each fault starts at one of three moments: just after contact (0.5 s into the first push at
-  dp 0.6 m), while the plate moves (5 s into its travel to 0.18 m) and at the full push
+  Each fault starts at one of three moments: just after contact (0.5 s after the first contact
+  of the fault-free run, found from its log), while the plate moves (5 s into its travel to 0.18 m) and at the full push
   (3 s into dp 1.2 m). Transient faults last as given; the others last to the end of the run.
 scenario: scenario1-fast-v1
 engine: mujoco
 seed: 0
 moments:
-  contact: {phase: dp_0.6, after_s: 0.5}
+  contact: {after_contact_s: 0.5}
   plate_moving: {phase: plate_to_0.18, after_s: 5.0}
   full_push: {phase: dp_1.2, after_s: 3.0}
 faults:

@@ -104,6 +104,32 @@ def test_fault_metrics_against_a_hand_made_force_trace():
     assert m["fail_s"] == pytest.approx(0.5) and m["recover_s"] is None
 
 
+def test_fault_metrics_say_force_kept_push_lost_and_vehicle_lost():
+    """Issue 24: what a reader needs: the push kept, when it was lost, when the vehicle was."""
+    t = np.arange(0.0, 10.0, 0.01)
+    ev = schedule(with_faults(push_scenario(dp=0.4, hold=8.0),
+                              [{"kind": "gyro_bias", "at_s": 5.0, "bias_rad_s": [0, 0, 0.1]}]))[0]
+    ref = np.full_like(t, 12.0)
+    f = np.where(t >= 5.0, 2.0, 12.0)  # drops to 2 N for good
+    m = fault_metrics(t, f, ev, None, ref)
+    # the centred 0.5 s mean crosses 6 N (half the reference) 0.06 s after the drop, stays below
+    assert m["push_lost_s"] == pytest.approx(0.06, abs=0.011)
+    # 2 N, plus the mean's ramp over the first 0.25 s: 0.65 N s over the 5 s left
+    assert m["f_kept_N"] == pytest.approx(2.0 + 0.65 / 5.0, abs=0.02)
+    assert m["f_kept_frac"] == pytest.approx(m["f_kept_N"] / 12.0)
+    assert m["vehicle_lost_s"] is None and m["recover_s"] is None
+    # a one-second dip and back: the push is not lost, the force kept is near all of it
+    g = np.where((t >= 5.0) & (t < 5.4), 4.0, 12.0)
+    m = fault_metrics(t, g, ev, None, ref)
+    assert m["push_lost_s"] is None and m["f_kept_frac"] > 0.9
+    # a terminal stop at 7 s of a 10 s scenario: the last 3 s count as 0 N
+    n = int(np.searchsorted(t, 7.0))
+    m = fault_metrics(t[:n], np.full(n, 12.0), ev, 7.0, ref[:n], t_end_s=10.0)
+    assert m["vehicle_lost_s"] == pytest.approx(2.0) and m["fail_s"] == pytest.approx(2.0)
+    assert m["push_lost_s"] == pytest.approx(2.0)  # kept to the stop, lost with the vehicle
+    assert m["f_kept_N"] == pytest.approx(12.0 * 2.0 / 5.0, rel=0.01)
+
+
 # ----------------------------------------------------------------------------- effects
 def _window(log, t0, t1):
     t = log["t_s"].to_numpy()

@@ -15,7 +15,7 @@ from conftest import push_scenario
 STUDY = {
     "title": "test matrix",
     "engine": "reference",
-    "moments": {"push": {"phase": "push", "after_s": 3.0}},
+    "moments": {"push": {"phase": "push", "after_s": 3.0}, "touch": {"after_contact_s": 0.5}},
     "faults": [{"kind": "wall", "action": "remove"},
                {"kind": "mocap_dropout", "duration_s": 0.6},
                {"kind": "gyro_bias", "bias_rad_s": [0.0, 0.0, 0.02]}],
@@ -35,11 +35,19 @@ def test_matrix_rows_outcomes_and_the_supervisor_replay(study, tmp_path):
     out = tmp_path / "m"
     assert main(["faults", str(study), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     data = json.loads((out / "matrix.json").read_text())
-    rows = {r["label"]: r for r in data["rows"]}
+    rows = {r["label"]: r for r in data["rows"] if r["moment"] in ("push", "-")}
     assert rows["none"]["outcome"] == "complete"
+    # moments after touch: 0.5 s after the fault-free run's first contact (issue 24)
+    t_c = rows["none"]["t_contact_s"]
+    assert t_c is not None and t_c > 0
+    touch = [r for r in data["rows"] if r["moment"] == "touch"]
+    assert len(touch) == 3 and all(r["t_fault_s"] == pytest.approx(t_c + 0.5) for r in touch)
+    assert all(r["f_before_N"] is not None for r in touch)
     gone = rows["wall removed"]
     assert gone["outcome"] == "contact_lost"
     assert gone["f_lost_N"] >= 0.95 * gone["f_before_N"]  # all of the push
+    assert gone["f_kept_N"] < 0.1 * gone["f_before_N"] and gone["push_lost_s"] < 1.0
+    assert gone["vehicle_lost_s"] is None  # contact lost, the vehicle is not
     assert gone["supervisor_caught"] and gone["supervisor_failsafe"] == "retreat"
     assert gone["supervisor_cause"] == "contact_lost"
     drop = rows["mocap dropout"]
@@ -57,6 +65,7 @@ def test_matrix_rows_outcomes_and_the_supervisor_replay(study, tmp_path):
 
 @pytest.mark.parametrize("change, words", [
     ({"moments": {"x": {"phase": "nosuch"}}}, "no phase 'nosuch'"),
+    ({"moments": {"x": {"phase": "push", "after_contact_s": 0.5}}}, "exactly one of"),
     ({"faults": [{"kind": "rotor", "rotor": 1, "at_s": 3.0}]}, "sets the start"),
     ({"faults": [{"kind": "rotor"}]}, "needs rotor"),
     ({"faults": []}, "faults"),

@@ -119,6 +119,8 @@ RECOVER_FRACTION = 0.1
 RECOVER_HOLD_S = 1.0
 #: ... judged where the reference pushes with at least this force [N].
 PUSHING_N = 0.5
+#: Share of the reference's force below which the push counts as lost [-] (``push_lost_s``).
+LOST_FRACTION = 0.5
 
 
 def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
@@ -134,8 +136,38 @@ def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
+def _kept_and_lost(fa: np.ndarray, ref: np.ndarray, ta: np.ndarray, pushing: np.ndarray,
+                   t0: float, t_stop_s: float | None, t_end_s: float | None,
+                   dt: float) -> dict[str, Any]:
+    """``f_kept_N``, ``f_kept_frac`` and ``push_lost_s`` of :func:`fault_metrics`.
+
+    After a terminal stop the log ends; the time from the stop to ``t_end_s`` (the scenario's
+    end) counts as pushing 0 N against the reference's mean (the arrays do not reach there).
+    """
+    n_push = int(pushing.sum())
+    gone = max(0.0, t_end_s - t_stop_s) if t_stop_s is not None and t_end_s is not None else 0.0
+    span = n_push * dt + gone
+    ref_mean = float(np.mean(ref[pushing]))
+    f_kept = float(np.sum(fa[pushing]) * dt / span) if span > 0 else 0.0
+    out: dict[str, Any] = {"f_kept_N": f_kept,
+                           "f_kept_frac": f_kept / ref_mean if ref_mean > 0 else None,
+                           "push_lost_s": None}
+    low = pushing & (fa < LOST_FRACTION * ref)
+    need = max(1, round(RECOVER_HOLD_S / dt)) if dt > 0 else 1
+    for i in np.flatnonzero(low):
+        # low from here for RECOVER_HOLD_S of pushing, or to the end of the log
+        ahead = low[i:i + need] | ~pushing[i:i + need]
+        if ahead.all():
+            out["push_lost_s"] = float(ta[i] - t0)
+            break
+    if out["push_lost_s"] is None and t_stop_s is not None:
+        out["push_lost_s"] = max(0.0, t_stop_s - t0)
+    return out
+
+
 def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: float | None,
-                  f_ref: np.ndarray | None = None) -> dict[str, Any]:
+                  f_ref: np.ndarray | None = None,
+                  t_end_s: float | None = None) -> dict[str, Any]:
     """What a fault cost in push force, and the time to recover or to fail.
 
     Args:
@@ -146,8 +178,17 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         f_ref: (n,) the push force of the same run without the fault on the same times [N]
             (the fault matrix gives it); None: the mean over :data:`BEFORE_S` before the start
             stands for it (right for a fault during a steady hold).
+        t_end_s: the scenario's end [s]: after a terminal stop, the span to it counts as a
+            push of 0 N in ``f_kept_N`` (None: the log's end).
 
     Returns:
+        What a reader needs first (issue 24): ``f_kept_N`` (the mean push force from the start
+        to the end of the run, 0 N after a terminal stop; None where the reference never
+        pushes), ``f_kept_frac`` (over the reference's mean on the same span), ``push_lost_s``
+        (from the start to the first time from which the force stays below
+        :data:`LOST_FRACTION` of the reference while it pushes, for :data:`RECOVER_HOLD_S` or
+        to the end or stop; None: the push was kept) and ``vehicle_lost_s`` (from the start to
+        a terminal stop, or None; the same as ``fail_s``); then
         ``f_before_N`` (mean over :data:`BEFORE_S` before the start), ``f_lost_N`` (largest
         shortfall against the reference from the start on, both as :data:`SMOOTH_S`
         means; the run's end counts as 0 N after a
@@ -161,8 +202,10 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
     t0 = event.t_start_s
     before = (t >= t0 - BEFORE_S) & (t < t0)
     after = t >= t0
-    out: dict[str, Any] = {"f_before_N": None, "f_lost_N": None, "recover_s": None,
-                           "fail_s": None if t_stop_s is None else max(0.0, t_stop_s - t0)}
+    fail = None if t_stop_s is None else max(0.0, t_stop_s - t0)
+    out: dict[str, Any] = {"f_kept_N": None, "f_kept_frac": None, "push_lost_s": None,
+                           "vehicle_lost_s": fail, "f_before_N": None, "f_lost_N": None,
+                           "recover_s": None, "fail_s": fail}
     if before.any():
         out["f_before_N"] = float(np.mean(f_n[before]))
     if f_ref is None:
@@ -178,10 +221,13 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         ref = _smooth(np.asarray(f_ref), t, SMOOTH_S)[after]
     short = ref - fa
     out["f_lost_N"] = float(max(np.max(short), np.max(ref) if t_stop_s is not None else 0.0))
+    pushing = ref >= PUSHING_N
+    dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
+    if pushing.any():
+        out.update(_kept_and_lost(fa, ref, ta, pushing, t0, t_stop_s, t_end_s, dt))
     if t_stop_s is not None:
         return out
     # recovery is judged while the reference pushes (two idle vehicles agree on nothing)
-    pushing = ref >= PUSHING_N
     if not pushing.any():
         return out
     ok = np.abs(fa - ref) <= RECOVER_FRACTION * np.abs(ref)
@@ -191,7 +237,6 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         return out
     last_bad = int(np.flatnonzero(bad)[-1])
     later = pushing[last_bad + 1:]
-    dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
     if later.sum() * dt >= RECOVER_HOLD_S:
         out["recover_s"] = float(ta[last_bad + 1 + int(np.argmax(later))] - t0)
     return out

@@ -1,13 +1,18 @@
 """The fault matrix: every fault of a study at every chosen moment of a scenario.
 
 A fault study (``studies/faults.yaml``; ``comshift faults``) names a scenario, the moments (a
-phase and an offset into it) and the faults (:mod:`comshift.scenarios.faults`, without their
-timing). Each cell runs the scenario with one fault starting at one moment and is compared with
+phase and an offset into it, or an offset after the first contact of the fault-free run, which
+the matrix finds from that run's log before it starts a cell) and the faults
+(:mod:`comshift.scenarios.faults`, without their timing). Each cell runs the scenario with one
+fault starting at one moment and is compared with
 the same scenario run without faults, on the same engine and seed:
 
 * the outcome and when it came (``fail_s`` after the fault for a terminal one);
-* the push force lost: the largest shortfall against the fault-free run from the fault on
-  (:func:`comshift.sim.faults.fault_metrics`);
+* what a reader needs first (issue 24): the push force kept (the mean from the fault to the
+  run's end, 0 N after a terminal stop, and its share of the fault-free run's), the time until
+  the push is lost (the force below half the fault-free run's for a second) and the time until
+  the vehicle is lost (a terminal outcome); then the push force lost: the largest shortfall
+  against the fault-free run from the fault on (:func:`comshift.sim.faults.fault_metrics`);
 * the time to recover: from the fault to the moment from which the force stays within 10 % of
   the fault-free run's;
 * whether the flight supervisor (:mod:`comshift.flight.supervisor`), **replayed on the run's log**
@@ -30,7 +35,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, model_validator
 
 from comshift.params.load import read_yaml, validate
 from comshift.scenarios.faults import FaultSpec
@@ -42,11 +47,24 @@ _TIMING = ("at_s", "phase", "after_s")
 
 
 class Moment(BaseModel):
-    """When a fault starts: ``after_s`` seconds into phase ``phase``."""
+    """When a fault starts.
+
+    ``after_s`` seconds into phase ``phase``, or ``after_contact_s`` seconds after the first
+    contact of the fault-free run (found from its log).
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    phase: str
+    phase: str | None = None
     after_s: Annotated[StrictFloat, Field(ge=0)] = 0.0
+    after_contact_s: Annotated[StrictFloat | None, Field(ge=0, le=1e6)] = None
+
+    @model_validator(mode="after")
+    def _one_timing(self) -> Moment:
+        if (self.phase is None) == (self.after_contact_s is None):
+            raise ValueError("give exactly one of phase (with after_s) or after_contact_s")
+        if self.after_contact_s is not None and "after_s" in self.model_fields_set:
+            raise ValueError("after_s goes with phase, not with after_contact_s")
+        return self
 
 
 class FaultStudy(BaseModel):
@@ -87,7 +105,7 @@ def load_fault_study(path: str | Path) -> FaultStudy:
     scn = load_scenario(study.scenario)
     starts = scn.phase_starts_s
     for name, m in study.moments.items():
-        if m.phase not in starts:
+        if m.phase is not None and m.phase not in starts:
             raise ComshiftInputError(f"{p}: moments.{name}.phase: no phase '{m.phase}' in "
                                      f"scenario {scn.name} (phases: {', '.join(starts)})")
     for i, f in enumerate(study.faults):
@@ -99,8 +117,19 @@ def load_fault_study(path: str | Path) -> FaultStudy:
     return study
 
 
-def cells(study: FaultStudy, scn: Scenario, where: str = "fault study") -> list[Cell]:
-    """Every (fault, moment) of the study, validated against the scenario."""
+def first_contact_s(log: Any) -> float | None:
+    """The first control step in contact of a run's log [s], or None (it never touched)."""
+    c = log["in_contact"].to_numpy() > 0.5
+    return float(log["t_s"].to_numpy()[int(np.argmax(c))]) if c.any() else None
+
+
+def cells(study: FaultStudy, scn: Scenario, where: str = "fault study",
+          t_contact_s: float | None = None) -> list[Cell]:
+    """Every (fault, moment) of the study, validated against the scenario.
+
+    ``t_contact_s``: the fault-free run's first contact [s] (:func:`first_contact_s`), which
+    moments given by ``after_contact_s`` count from (0 while only validating the study).
+    """
     from pydantic import ValidationError
 
     from comshift.errors import ComshiftInputError
@@ -109,7 +138,10 @@ def cells(study: FaultStudy, scn: Scenario, where: str = "fault study") -> list[
     for i, f in enumerate(study.faults):
         for name, m in study.moments.items():
             try:
-                spec = FaultSpec(**f, phase=m.phase, after_s=m.after_s)
+                if m.after_contact_s is not None:
+                    spec = FaultSpec(**f, at_s=(t_contact_s or 0.0) + m.after_contact_s)
+                else:
+                    spec = FaultSpec(**f, phase=m.phase, after_s=m.after_s)
                 faults = [spec.model_dump(exclude_unset=True)]
                 Scenario.model_validate({**scn.model_dump(), "faults": faults})
             except ValidationError as exc:
@@ -230,7 +262,8 @@ def run_cell(study: FaultStudy, cell: Cell, t_ref: np.ndarray,
     n = min(t.size, t_ref.size)
     ref = np.interp(t, t_ref[:n], f_ref[:n])
     m = fault_metrics(t, log["f_n_N"].to_numpy(), ev[0],
-                      s["outcome_time_s"] if terminal else None, ref)
+                      s["outcome_time_s"] if terminal else None, ref,
+                      t_end_s=sum(p.duration_s for p in scn.phases))
     sup = supervisor_replay(log, result.setup, ev)
     return {**row, "t_fault_s": ev[0].t_start_s, "outcome": s["outcome"], **m,
             **{f"supervisor_{k}": v for k, v in sup.items()}}
@@ -260,9 +293,16 @@ def run_matrix(study: FaultStudy, *, workers: int | None = None,
     base = _run(scn, study.engine, study.seed)
     t_ref = base.log["t_s"].to_numpy()
     f_ref = base.log["f_n_N"].to_numpy()
+    t_contact = first_contact_s(base.log)
     yield {"fault": -1, "label": "none", "kind": "none", "moment": "-",
-           "outcome": base.summary["outcome"]}
-    todo = cells(study, scn)
+           "outcome": base.summary["outcome"], "t_contact_s": t_contact}
+    if t_contact is None and any(m.after_contact_s is not None
+                                 for m in study.moments.values()):
+        from comshift.errors import ComshiftInputError
+
+        raise ComshiftInputError(f"fault study: moments after_contact_s: the fault-free run of "
+                                 f"{study.scenario} never touches the wall")
+    todo = cells(study, scn, t_contact_s=t_contact)
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     bar = None
     if progress:
@@ -303,7 +343,11 @@ def _by_fault(rows: Sequence[Mapping[str, Any]]
 
 
 def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
-    """A Markdown table: one line per fault, per moment the outcome, force lost, recovery."""
+    """A Markdown table: one line per fault, per moment what the fault cost.
+
+    The outcome, the push force kept (and its share of the fault-free run's), the time until
+    the push is lost and until the vehicle is lost (after the fault), or the recovery time.
+    """
     head = "| fault | " + " | ".join(moments) + " |"
     lines = [head, "|" + "---|" * (len(moments) + 1)]
     faults, by = _by_fault(rows)
@@ -318,14 +362,16 @@ def table(rows: Sequence[Mapping[str, Any]], moments: Sequence[str]) -> str:
                 cells_.append("error")
                 continue
             text = r["outcome"].replace("_", " ")
-            if r.get("f_lost_N") is not None:
-                text += f", {cell_text(r['f_lost_N'], 1)} N lost"
-            if r.get("fail_s") is not None:
-                text += f", fails {cell_text(r['fail_s'], 1)} s"
-            elif r.get("recover_s") is not None:
+            if r.get("f_kept_N") is not None:
+                frac = r.get("f_kept_frac")
+                text += (f", keeps {cell_text(r['f_kept_N'], 1)} N"
+                         + (f" ({cell_text(100 * frac, 0)} %)" if frac is not None else ""))
+            if r.get("push_lost_s") is not None:
+                text += f", push lost +{cell_text(r['push_lost_s'], 1)} s"
+            if r.get("vehicle_lost_s") is not None:
+                text += f", vehicle lost +{cell_text(r['vehicle_lost_s'], 1)} s"
+            elif r.get("push_lost_s") is None and r.get("recover_s") is not None:
                 text += f", back {cell_text(r['recover_s'], 1)} s"
-            else:
-                text += ", not back"
             if r.get("supervisor_caught"):
                 caught = cell_text(r["supervisor_caught_s"], 2)
                 text += f"; sup. {r['supervisor_failsafe']} +{caught} s"
@@ -342,7 +388,10 @@ OUTCOME_COLOURS = {"complete": "#4daf4a", "saturated": "#ffbf00", "contact_lost"
 
 def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str,
            path: Path) -> None:
-    """The matrix as a grid: colour = outcome, text = force lost [N] and recovery [s]."""
+    """The matrix as a grid: colour = outcome, text = what the fault cost.
+
+    Force kept [N], push lost or recovered and vehicle lost [s] after the fault.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch, Rectangle
@@ -358,11 +407,13 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
             r = by.get((i, m), {"outcome": "error"})
             colour = OUTCOME_COLOURS.get(r["outcome"], "#000000")
             ax.add_patch(Rectangle((xi, yi), 0.96, 0.9, color=colour))
-            text = "" if r.get("f_lost_N") is None else f"{r['f_lost_N']:.1f} N"
-            if r.get("fail_s") is not None:
-                text += f" fail {r['fail_s']:.1f} s"
+            text = "" if r.get("f_kept_N") is None else f"{r['f_kept_N']:.1f} N kept"
+            if r.get("push_lost_s") is not None:
+                text += f" lost +{r['push_lost_s']:.1f} s"
             elif r.get("recover_s") is not None:
-                text += f" {r['recover_s']:.1f} s"
+                text += f" back {r['recover_s']:.1f} s"
+            if r.get("vehicle_lost_s") is not None:
+                text += f" fail +{r['vehicle_lost_s']:.1f} s"
             if r.get("supervisor_caught"):
                 text += " S"
             ax.text(xi + 0.48, yi + 0.45, text.strip(), ha="center", va="center", fontsize=7,
