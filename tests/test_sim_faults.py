@@ -112,13 +112,17 @@ def test_fault_metrics_say_force_kept_push_lost_and_vehicle_lost():
     ref = np.full_like(t, 12.0)
     f = np.where(t >= 5.0, 2.0, 12.0)  # drops to 2 N for good
     m = fault_metrics(t, f, ev, None, ref)
-    # the centred 0.5 s mean crosses 6 N (half the reference) 0.06 s after the drop, stays below
-    assert m["push_lost_s"] == pytest.approx(0.06, abs=0.011)
+    # the next second holds less than half the reference's force from the drop on: lost at once
+    assert m["push_lost_s"] == pytest.approx(0.0, abs=0.011)
     # 2 N, plus the mean's ramp over the first 0.25 s: 0.65 N s over the 5 s left
     assert m["f_kept_N"] == pytest.approx(2.0 + 0.65 / 5.0, abs=0.02)
     assert m["f_kept_frac"] == pytest.approx(m["f_kept_N"] / 12.0)
     assert m["vehicle_lost_s"] is None and m["recover_s"] is None
-    # a one-second dip and back: the push is not lost, the force kept is near all of it
+    # intermittent contact (0.2 s touches every second at 12 N): lost, though never 1 s at 0
+    h = np.where((t >= 5.0) & ((t - 5.0) % 1.0 > 0.2), 0.0, 12.0)
+    m = fault_metrics(t, h, ev, None, ref)
+    assert m["push_lost_s"] == pytest.approx(0.0, abs=0.011) and m["f_kept_frac"] < 0.3
+    # a 0.4 s dip and back: the push is not lost, the force kept is near all of it
     g = np.where((t >= 5.0) & (t < 5.4), 4.0, 12.0)
     m = fault_metrics(t, g, ev, None, ref)
     assert m["push_lost_s"] is None and m["f_kept_frac"] > 0.9

@@ -152,14 +152,15 @@ def _kept_and_lost(fa: np.ndarray, ref: np.ndarray, ta: np.ndarray, pushing: np.
     out: dict[str, Any] = {"f_kept_N": f_kept,
                            "f_kept_frac": f_kept / ref_mean if ref_mean > 0 else None,
                            "push_lost_s": None}
-    low = pushing & (fa < LOST_FRACTION * ref)
-    need = max(1, round(RECOVER_HOLD_S / dt)) if dt > 0 else 1
-    for i in np.flatnonzero(low):
-        # low from here for RECOVER_HOLD_S of pushing, or to the end of the log
-        ahead = low[i:i + need] | ~pushing[i:i + need]
-        if ahead.all():
-            out["push_lost_s"] = float(ta[i] - t0)
-            break
+    # lost from the first pushing sample whose next RECOVER_HOLD_S hold less than LOST_FRACTION
+    # of the reference's force over the same span (intermittent contact counts as lost)
+    j = np.searchsorted(ta, ta + RECOVER_HOLD_S - 0.5 * dt)
+    cf = np.concatenate([[0.0], np.cumsum(fa)])
+    cr = np.concatenate([[0.0], np.cumsum(ref)])
+    idx = np.arange(fa.size)
+    low = pushing & (cf[j] - cf[idx] < LOST_FRACTION * (cr[j] - cr[idx]))
+    if low.any():
+        out["push_lost_s"] = float(ta[int(np.argmax(low))] - t0)
     if out["push_lost_s"] is None and t_stop_s is not None:
         out["push_lost_s"] = max(0.0, t_stop_s - t0)
     return out
