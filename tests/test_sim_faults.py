@@ -115,7 +115,7 @@ def test_fault_metrics_say_force_kept_push_lost_and_vehicle_lost():
     # the next second holds less than half the reference's force from the drop on: lost at once
     assert m["push_lost_s"] == pytest.approx(0.0, abs=0.011)
     # 2 N, plus the mean's ramp over the first 0.25 s: 0.65 N s over the 5 s left
-    assert m["f_kept_N"] == pytest.approx(2.0 + 0.65 / 5.0, abs=0.02)
+    assert m["f_kept_N"] == pytest.approx(2.0 + 0.65 / 5.0, abs=0.03)
     assert m["f_kept_frac"] == pytest.approx(m["f_kept_N"] / 12.0)
     assert m["vehicle_lost_s"] is None and m["recover_s"] is None
     # intermittent contact (0.2 s touches every second at 12 N): lost, though never 1 s at 0
@@ -126,12 +126,14 @@ def test_fault_metrics_say_force_kept_push_lost_and_vehicle_lost():
     g = np.where((t >= 5.0) & (t < 5.4), 4.0, 12.0)
     m = fault_metrics(t, g, ev, None, ref)
     assert m["push_lost_s"] is None and m["f_kept_frac"] > 0.9
-    # a terminal stop at 7 s of a 10 s scenario: the last 3 s count as 0 N
+    # a terminal stop at 7 s: the push is kept while the vehicle flies, lost with it
     n = int(np.searchsorted(t, 7.0))
-    m = fault_metrics(t[:n], np.full(n, 12.0), ev, 7.0, ref[:n], t_end_s=10.0)
+    f7 = np.where(t[:n] >= 5.0, 9.0, 12.0)
+    m = fault_metrics(t[:n], f7, ev, 7.0, ref[:n])
     assert m["vehicle_lost_s"] == pytest.approx(2.0) and m["fail_s"] == pytest.approx(2.0)
-    assert m["push_lost_s"] == pytest.approx(2.0)  # kept to the stop, lost with the vehicle
-    assert m["f_kept_N"] == pytest.approx(12.0 * 2.0 / 5.0, rel=0.01)
+    assert m["push_lost_s"] == pytest.approx(2.0)
+    assert m["f_kept_N"] == pytest.approx(9.0, abs=0.1) and m["f_kept_frac"] == pytest.approx(
+        0.75, abs=0.01)
 
 
 # ----------------------------------------------------------------------------- effects

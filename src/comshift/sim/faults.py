@@ -137,18 +137,15 @@ def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
 
 
 def _kept_and_lost(fa: np.ndarray, ref: np.ndarray, ta: np.ndarray, pushing: np.ndarray,
-                   t0: float, t_stop_s: float | None, t_end_s: float | None,
-                   dt: float) -> dict[str, Any]:
+                   t0: float, t_stop_s: float | None, dt: float) -> dict[str, Any]:
     """``f_kept_N``, ``f_kept_frac`` and ``push_lost_s`` of :func:`fault_metrics`.
 
-    After a terminal stop the log ends; the time from the stop to ``t_end_s`` (the scenario's
-    end) counts as pushing 0 N against the reference's mean (the arrays do not reach there).
+    The force kept is the mean while the vehicle flies (to the stop or the log's end, where
+    the reference pushes): what the vehicle still pushes; ``push_lost_s`` and
+    ``vehicle_lost_s`` say for how long.
     """
-    n_push = int(pushing.sum())
-    gone = max(0.0, t_end_s - t_stop_s) if t_stop_s is not None and t_end_s is not None else 0.0
-    span = n_push * dt + gone
     ref_mean = float(np.mean(ref[pushing]))
-    f_kept = float(np.sum(fa[pushing]) * dt / span) if span > 0 else 0.0
+    f_kept = float(np.mean(fa[pushing]))
     out: dict[str, Any] = {"f_kept_N": f_kept,
                            "f_kept_frac": f_kept / ref_mean if ref_mean > 0 else None,
                            "push_lost_s": None}
@@ -167,8 +164,7 @@ def _kept_and_lost(fa: np.ndarray, ref: np.ndarray, ta: np.ndarray, pushing: np.
 
 
 def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: float | None,
-                  f_ref: np.ndarray | None = None,
-                  t_end_s: float | None = None) -> dict[str, Any]:
+                  f_ref: np.ndarray | None = None) -> dict[str, Any]:
     """What a fault cost in push force, and the time to recover or to fail.
 
     Args:
@@ -179,13 +175,11 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         f_ref: (n,) the push force of the same run without the fault on the same times [N]
             (the fault matrix gives it); None: the mean over :data:`BEFORE_S` before the start
             stands for it (right for a fault during a steady hold).
-        t_end_s: the scenario's end [s]: after a terminal stop, the span to it counts as a
-            push of 0 N in ``f_kept_N`` (None: the log's end).
 
     Returns:
         What a reader needs first (issue 24): ``f_kept_N`` (the mean push force from the start
-        to the end of the run, 0 N after a terminal stop; None where the reference never
-        pushes), ``f_kept_frac`` (over the reference's mean on the same span), ``push_lost_s``
+        while the vehicle flies, to a terminal stop or the run's end; None where the reference
+        never pushes), ``f_kept_frac`` (over the reference's mean on the same span), ``push_lost_s``
         (from the start to the first time from which the force stays below
         :data:`LOST_FRACTION` of the reference while it pushes, for :data:`RECOVER_HOLD_S` or
         to the end or stop; None: the push was kept) and ``vehicle_lost_s`` (from the start to
@@ -225,7 +219,7 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
     pushing = ref >= PUSHING_N
     dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
     if pushing.any():
-        out.update(_kept_and_lost(fa, ref, ta, pushing, t0, t_stop_s, t_end_s, dt))
+        out.update(_kept_and_lost(fa, ref, ta, pushing, t0, t_stop_s, dt))
     if t_stop_s is not None:
         return out
     # recovery is judged while the reference pushes (two idle vehicles agree on nothing)

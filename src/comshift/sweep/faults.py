@@ -8,8 +8,8 @@ fault starting at one moment and is compared with
 the same scenario run without faults, on the same engine and seed:
 
 * the outcome and when it came (``fail_s`` after the fault for a terminal one);
-* what a reader needs first (issue 24): the push force kept (the mean from the fault to the
-  run's end, 0 N after a terminal stop, and its share of the fault-free run's), the time until
+* what a reader needs first (issue 24): the push force kept (the mean from the fault while the
+  vehicle flies, and its share of the fault-free run's), the time until
   the push is lost (the force below half the fault-free run's for a second) and the time until
   the vehicle is lost (a terminal outcome); then the push force lost: the largest shortfall
   against the fault-free run from the fault on (:func:`comshift.sim.faults.fault_metrics`);
@@ -262,8 +262,7 @@ def run_cell(study: FaultStudy, cell: Cell, t_ref: np.ndarray,
     n = min(t.size, t_ref.size)
     ref = np.interp(t, t_ref[:n], f_ref[:n])
     m = fault_metrics(t, log["f_n_N"].to_numpy(), ev[0],
-                      s["outcome_time_s"] if terminal else None, ref,
-                      t_end_s=sum(p.duration_s for p in scn.phases))
+                      s["outcome_time_s"] if terminal else None, ref)
     sup = supervisor_replay(log, result.setup, ev)
     return {**row, "t_fault_s": ev[0].t_start_s, "outcome": s["outcome"], **m,
             **{f"supervisor_{k}": v for k, v in sup.items()}}
