@@ -398,7 +398,7 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
     faults, by = _by_fault(rows)
     order = sorted(faults)
     # a figure of its own (no pyplot): the caller's Matplotlib backend and state are untouched
-    fig = Figure(figsize=(2.2 + 2.1 * len(moments), 0.9 + 0.42 * len(order)))
+    fig = Figure(figsize=(2.2 + 2.6 * len(moments), 0.9 + 0.42 * len(order)))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     for yi, i in enumerate(order):
@@ -430,8 +430,9 @@ def figure(rows: Sequence[Mapping[str, Any]], moments: Sequence[str], title: str
     ax.legend(handles=[Patch(color=OUTCOME_COLOURS.get(o, "#000"), label=o.replace("_", " "))
                        for o in seen], loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
               title="outcome", title_fontsize=8, frameon=False)
-    ax.set_title(f"{title}\ntext: push force lost [N], time to recover or to fail [s]; "
-                 "S: the supervisor (replayed) raised a failsafe", fontsize=9)
+    ax.set_title(f"{title}\ntext: push force kept [N], push lost / back and vehicle lost "
+                 "(fail) [s after the fault]; S: the supervisor (replayed) raised a failsafe",
+                 fontsize=9)
     fig.tight_layout()
     from comshift.sim.summary import atomic_write
 
