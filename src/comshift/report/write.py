@@ -442,26 +442,35 @@ def _bias_items(bias: dict[str, Any] | None) -> list[str]:
     def pct(x: float | None) -> str:
         return "-" if x is None else f"{100 * x:.1f} %"
 
+    pl = bias.get("pipeline")
     text = (
-        "**Why the paper's forces sit above K_x dp: a bias of its force estimate.** Paper over "
+        "**The force estimate's bias does not explain the paper's forces.** Paper over "
         f"simulated force in Scenario 1: {ratios or '-'}. The paper's pipeline estimated the force"
         " from rotor thrusts with thrust-stand coefficients on all eight rotors; if the lower "
         f"rotor of each coaxial pair gives eta = {bias['eta']:g} of the stand's thrust at the "
         f"same speed, the estimate reads 2 / (1 + eta) = {bias['stand_bias']:.3f} of the true "
-        f"force. A position offset of {100 * bias['offset_m']:.1f} cm in dp adds "
-        f"{bias['offset_force_N']:.2f} N instead. RMS log error of the paper's points: "
-        f"{pct(e['none'])} as simulated, {pct(e['stand'])} with the stand bias, "
-        f"{pct(e['offset'])} with the offset.")
-    pl = bias.get("pipeline")
+        "force. But the controller that flew the pushes used the same single-rotor model: the "
+        "force it commands and the force the estimate reads are then one number, the impedance's "
+        "K_x dp, and the bias lowers the true push instead of raising the reading")
     if pl:
         text += (
-            f" Rerun at dp = {pl['dp_m']:g} m with the plant's lower rotors at {pl['eta']:g} and "
-            f"the controller on the stand's model (outcome {pl['outcome']}): the true force is "
-            f"{pl['f_true_N']:.2f} N (K_x dp in series with the foam: {pl['f_impedance_N']:.2f} N:"
-            " the lost lower-rotor thrust lowers the push), the paper's pipeline would read "
-            f"{pl['f_stand_estimate_N']:.2f} N ({pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} "
-            f"of it; closed form {bias['stand_bias']:.3f}), the true rotor model "
-            f"{pl['f_true_model_estimate_N']:.2f} N.")
+            f" (rerun at dp = {pl['dp_m']:g} m, lower rotors at {pl['eta']:g}, outcome "
+            f"{pl['outcome']}: the stand estimate reads {pl['f_stand_estimate_N']:.2f} N, K_x dp "
+            f"through the foam is {pl['f_impedance_N']:.2f} N, the true force "
+            f"{pl['f_true_N']:.2f} N, {pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} of it; "
+            f"closed form {bias['stand_bias']:.3f}; the true rotor model reads "
+            f"{pl['f_true_model_estimate_N']:.2f} N)")
+    text += (
+        ". No constant factor fits the ratios either"
+        + (f" (from {min(r['paper_over_sim'] for r in rows):.2f} to "
+           f"{max(r['paper_over_sim'] for r in rows):.2f})" if rows else "")
+        + ". A position offset of "
+        f"{100 * bias['offset_m']:.1f} cm in dp (+{bias['offset_force_N']:.2f} N): RMS log "
+        f"error of the paper's points {pct(e['none'])} as simulated, {pct(e['offset'])} with the "
+        f"offset ({pct(e['stand'])} for a constant 2 / (1 + eta), a model in which the "
+        "controller knows eta and the estimator does not, which is not the paper's). Over all "
+        "eight readings no affine map of the estimate fits within 1.5 N (the identification "
+        "above): nothing among the unknowns searched explains the offsets.")
     return [text]
 
 
@@ -474,10 +483,12 @@ def _demand_text(rows: list[dict[str, float]] | None) -> str:
         f"push needs {a['back_rotor_N']:.2f} N per back rotor and {a['front_rotor_N']:.2f} N per "
         f"front rotor with the plate at 0, but {c['back_rotor_N']:.2f} N and "
         f"{c['front_rotor_N']:.2f} N with the plate at {c['plate_l_m']:.2f} m: moving the CoM "
-        "forward frees back-rotor thrust for pushing and loads the front rotors. A per-rotor "
-        "limit between the two back-rotor demands (and above the displaced front demand) makes "
-        "the fixed-CoM push saturate while the displaced one holds, the paper's contrast; with "
-        "the assumed 12 N rotors neither is near a limit.")
+        "forward frees back-rotor thrust for pushing and loads the front rotors. At the same "
+        "depth a per-rotor limit between the two back-rotor demands would make the fixed-CoM "
+        "push saturate while the displaced one holds; but the paper's Scenario 1 holds its "
+        "28 N deeper (dp 1.2 m), where the displaced push needs more than the fixed one at "
+        "dp 0.8 m, so no single limit gives the paper's contrast (the identification above); "
+        "with the assumed 12 N rotors neither is near a limit.")
 
 
 def to_markdown(bl: list[Block]) -> str:
