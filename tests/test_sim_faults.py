@@ -104,6 +104,38 @@ def test_fault_metrics_against_a_hand_made_force_trace():
     assert m["fail_s"] == pytest.approx(0.5) and m["recover_s"] is None
 
 
+def test_fault_metrics_say_force_kept_push_lost_and_vehicle_lost():
+    """Issue 24: what a reader needs: the push kept, when it was lost, when the vehicle was."""
+    t = np.arange(0.0, 10.0, 0.01)
+    ev = schedule(with_faults(push_scenario(dp=0.4, hold=8.0),
+                              [{"kind": "gyro_bias", "at_s": 5.0, "bias_rad_s": [0, 0, 0.1]}]))[0]
+    ref = np.full_like(t, 12.0)
+    f = np.where(t >= 5.0, 2.0, 12.0)  # drops to 2 N for good
+    m = fault_metrics(t, f, ev, None, ref)
+    # the next second holds less than half the reference's force from the drop on: lost at once
+    assert m["push_lost_s"] == pytest.approx(0.0, abs=0.011)
+    # 2 N, plus the mean's ramp over the first 0.25 s: 0.65 N s over the 5 s left
+    assert m["f_kept_N"] == pytest.approx(2.0 + 0.65 / 5.0, abs=0.03)
+    assert m["f_kept_frac"] == pytest.approx(m["f_kept_N"] / 12.0)
+    assert m["vehicle_lost_s"] is None and m["recover_s"] is None
+    # intermittent contact (0.2 s touches every second at 12 N): lost, though never 1 s at 0
+    h = np.where((t >= 5.0) & ((t - 5.0) % 1.0 > 0.2), 0.0, 12.0)
+    m = fault_metrics(t, h, ev, None, ref)
+    assert m["push_lost_s"] == pytest.approx(0.0, abs=0.011) and m["f_kept_frac"] < 0.3
+    # a 0.4 s dip and back: the push is not lost, the force kept is near all of it
+    g = np.where((t >= 5.0) & (t < 5.4), 4.0, 12.0)
+    m = fault_metrics(t, g, ev, None, ref)
+    assert m["push_lost_s"] is None and m["f_kept_frac"] > 0.9
+    # a terminal stop at 7 s: the push is kept while the vehicle flies, lost with it
+    n = int(np.searchsorted(t, 7.0))
+    f7 = np.where(t[:n] >= 5.0, 9.0, 12.0)
+    m = fault_metrics(t[:n], f7, ev, 7.0, ref[:n])
+    assert m["vehicle_lost_s"] == pytest.approx(2.0) and m["fail_s"] == pytest.approx(2.0)
+    assert m["push_lost_s"] == pytest.approx(2.0)
+    assert m["f_kept_N"] == pytest.approx(9.0, abs=0.1) and m["f_kept_frac"] == pytest.approx(
+        0.75, abs=0.01)
+
+
 # ----------------------------------------------------------------------------- effects
 def _window(log, t0, t1):
     t = log["t_s"].to_numpy()
