@@ -429,7 +429,9 @@ def test_make_vec_uses_the_compiled_vector_env():
 
 def test_draws_reach_one_copy_for_model_error():
     """A controller-only draw changes the controller's mass, not the plant's (model error)."""
-    task = core.make_task("push_map", draws=["controller.mass.total_kg=uniform:3.0:3.6"])
+    # from 3.2 kg: below about 3.12 kg the controller copy's derived plate range
+    # (params/derive.py, 0.375 (m / m_S) L) falls under push_map's 0.18 m plate goal
+    task = core.make_task("push_map", draws=["controller.mass.total_kg=uniform:3.2:3.6"])
     rng = np.random.default_rng(0)
     masses = set()
     for _ in range(3):

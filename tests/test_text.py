@@ -27,8 +27,8 @@ def test_default_is_two_decimals():
 def test_report_and_fault_matrix_share_the_formatter():
     assert write._f is cell_text  # the report's text and tables
     rows = [{"fault": 0, "label": "rotor 1 out", "moment": "m", "outcome": "recovered",
-             "f_lost_N": 2.25, "fail_s": None, "recover_s": math.nan,
+             "f_kept_N": 2.25, "f_kept_frac": 0.5, "push_lost_s": None, "recover_s": math.nan,
              "supervisor_caught": True, "supervisor_failsafe": "land",
              "supervisor_caught_s": 0.125}]
     line = faults.table(rows, ["m"]).splitlines()[2]
-    assert line == "| rotor 1 out | recovered, 2.2 N lost, back - s; sup. land +0.12 s |"
+    assert line == "| rotor 1 out | recovered, keeps 2.2 N (50 %), back - s; sup. land +0.12 s |"
