@@ -181,8 +181,10 @@ def test_wrench_and_hf_follow_the_platform_with_params(capsys, tmp_path):
     inp = out["inputs"]
     assert inp["g0_N"] == pytest.approx(4.2 * 9.81) and inp["t2_N"] == pytest.approx(36.0)
     assert inp["spacing_m"] == pytest.approx(0.27)
-    # r_l reached with the plate at its limit: (L - (m_S/m) l_max) / 2L
-    assert inp["r_l_reach"][0] == pytest.approx((0.135 - 1.2 / 4.2 * 0.18) / 0.27)
+    # r_l reached with the plate at its limit: (L - (m_S/m) l_max) / 2L, where the derived
+    # l_max = 0.375 (m / m_S) L keeps the paper's largest CoM shift d = 0.375 L (params/derive.py)
+    l_max = 0.375 * 4.2 / 1.2 * 0.135
+    assert inp["r_l_reach"][0] == pytest.approx((0.135 - 1.2 / 4.2 * l_max) / 0.27)
     # f_c at r_l = 0 is T2 (closed form), at r_l = 0.5 sqrt(T2^2 - (G0/2)^2)
     rows = {r["r_l"]: r["f_c_N"] for r in out["rows"]}
     assert rows[0.0] == pytest.approx(36.0)

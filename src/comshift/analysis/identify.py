@@ -600,14 +600,16 @@ def plot_identify(ident: Identification, path: str) -> None:
         ident: from :func:`identify`.
         path: the PNG file.
     """
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from comshift.sim.summary import atomic_write
 
+    fig = Figure(figsize=(12, 6.5))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 3, sharex=True, sharey=True)
     T = sorted({s.values["thrust_max_n"] for s in ident.sets})
     etas = sorted({s.values["coaxial_efficiency"] for s in ident.sets})
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), sharex=True, sharey=True)
     for ax, ob in zip(axes.ravel(), OBSERVATIONS, strict=True):
         for eta in etas:
             share = []
@@ -627,5 +629,4 @@ def plot_identify(ident: Identification, path: str) -> None:
     fig.suptitle(f"comshift analyze identify: {len(ident.sets)} sets on the {ident.engine} "
                  f"plant; over the other unknowns (y_c, mu)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
