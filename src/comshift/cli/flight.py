@@ -98,19 +98,33 @@ def _fly(args: argparse.Namespace) -> int:
     setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
                     engine="reference")
     check_for_flight(setup.scenario, setup.controller_params, cfg)
+    sup_cfg = SupervisorConfig.from_mapping(cfg.supervisor)
+    servo = _plate_servo_and_plan(setup, cfg, sup_cfg)  # refused before anything starts
     out = Path(args.out) if args.out else Path("runs") / safe_name(f"fly_{setup.scenario.name}")
     check_out_dir(out, results=("summary.json", "log.parquet"), force=args.force)
-    sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))
+    if servo is None and not args.quiet:  # (also in summary.json's warnings)
+        from comshift.flight.node import NO_PLATE_WARNING
+
+        print(f"comshift: warning: {NO_PLATE_WARNING}", file=sys.stderr)
+    sup = Supervisor(sup_cfg)
     link = _dds("DdsLink", cfg, "fly")
     plate = None
-    if cfg.plate is not None:
-        from comshift.flight.plate import PlateServoConfig, PlateServoError
+    if servo is not None:
+        from comshift.flight.plate import PlateServoError
         from comshift.flight.plate_thread import PlateThread
 
         try:
-            plate = PlateThread(PlateServoConfig.from_mapping(cfg.plate))
+            plate = PlateThread(servo)
         except PlateServoError as exc:
             print(f"comshift: {exc}", file=sys.stderr)
+            return 1
+        start = setup.scenario.initial.plate_l_m
+        if abs(plate.info.l_m - start) > sup_cfg.plate_tolerance_m:
+            plate.close()
+            print(f"comshift: the plate servo reads l = {plate.info.l_m:.4f} m, the plan starts "
+                  f"the plate at {start:.4f} m (initial.plate_l_m; tolerance "
+                  f"{sup_cfg.plate_tolerance_m * 1e3:g} mm): move the plate or set the plan's "
+                  "start", file=sys.stderr)
             return 1
     node = Node(setup.scenario, setup.controller_params, cfg, link, arm=args.arm,
                 dry_run=args.dry_run, supervisor=sup, plate=plate)
@@ -119,6 +133,11 @@ def _fly(args: argparse.Namespace) -> int:
         from comshift.flight.console import Console
 
         console = Console()
+        node.on_event = console.event
+    elif not args.quiet:
+        from comshift.flight.console import print_event
+
+        node.on_event = print_event
     try:
         # with a console the operator's go is the key ``a``; without one, --arm is the go
         res = node.run(operator=console.key if console else None,
@@ -137,14 +156,35 @@ def _fly(args: argparse.Namespace) -> int:
     with interrupts.saving():
         log_path, sum_path = write_outputs(res, out)
     s = res.summary
+    from comshift.flight.console import fmt_us
+
     print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
-          f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
+          f"{fmt_us(s['period_jitter_p99_us'])}, {s['deadline_misses']} deadline misses")
     print(f"wrote {log_path} and {sum_path}")
     if s["outcome"] not in ("complete", "monitored"):
         why = s["reason"] if s["reason"].startswith(s["outcome"]) \
             else f"{s['outcome']}: {s['reason']}"
         print(f"comshift: {why}", file=sys.stderr)
     return 0 if s["outcome"] in ("complete", "monitored") else 1
+
+
+def _plate_servo_and_plan(setup: Any, cfg: Any, sup_cfg: Any) -> Any:
+    """The plate servo's configuration (None without ``plate:``), checked against the plan.
+
+    Raises:
+        ComshiftInputError: a bad ``plate:`` section, or a plate motion the servo cannot follow.
+    """
+    if cfg.plate is None:
+        return None
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.preflight import check_plate_plan
+    from comshift.sim.phases import plan_phases
+
+    servo = PlateServoConfig.from_mapping(cfg.plate, where="plate")
+    plans = plan_phases(setup.scenario, setup.controller_params.tip_x_m)
+    check_plate_plan(plans, setup.controller_params, servo, sup_cfg,
+                     setup.scenario.initial.plate_l_m)
+    return servo
 
 
 #: The files ``comshift sitl --out`` writes.

@@ -212,6 +212,15 @@ class Node:
         self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
         self._t0 = clock()
         self._rotor = np.zeros(8)
+        #: Called with each event's record the moment it fires (the console prints it).
+        self.on_event: Callable[[dict[str, Any]], None] | None = None
+        #: Each plate goal the plan set: where the plate was measured at its phase's end.
+        self.plate_goals: list[dict[str, Any]] = []
+        self.plate_tolerance_m = (supervisor.config.plate_tolerance_m if supervisor is not None
+                                  else SupervisorConfig().plate_tolerance_m)
+        #: The node's time when the plan ended [s] (None: it did not).
+        self.plan_end_s: float | None = None
+        self._ending: tuple[float, np.ndarray, np.ndarray] | None = None
 
     # ---------------------------------------------------------------- inputs
     def wait_for_vehicle(self, timeout_s: float) -> None:
@@ -242,7 +251,7 @@ class Node:
         n = self.rejected.get(key, 0)
         self.rejected[key] = n + 1
         if n == 0:
-            self.events.append({"t_s": (self.clock() - self._t0) * 1e-9,
+            self._event({"t_s": (self.clock() - self._t0) * 1e-9,
                                 "cause": "odometry_rejected", "state": "-",
                                 "message": f"odometry sample rejected: {reason} (counted as "
                                 "missing; later ones of this kind are counted in the summary)",
@@ -341,7 +350,12 @@ class Node:
         k = 0
         try:
             for k in range(len(self.log)):
-                if self._plan_t >= self.plan.duration_s - 1e-9 or k >= len(self.log):
+                if self._plan_t >= self.plan.duration_s - 1e-9 and self._ending is None:
+                    self._plate_goal_check(self._kp)
+                    self.plan_end_s = (self.clock() - self._t0) * 1e-9
+                    if not self._begin_end(state, self.plan_end_s):
+                        break
+                if self._ending is not None and self._end_done(state):
                     break
                 deadline = t0 + k * period_ns
                 now = self.clock()
@@ -351,21 +365,27 @@ class Node:
                     t0 += now - deadline
                     deadline = now
                 start = self.clock()
-                t = (start - self._t0) * 1e-9
                 inp = self.link.poll()
                 if self.plate is not None:
                     inp.plate_l_m = self.plate.l_m
                     if self.plate.fault is not None:
                         inp.extra["plate_fault"] = _PLATE_FAULTS[self.plate.fault]
                 self._take(inp)
+                # the cycle's time: after the inputs are taken (no sample is younger than it)
+                t = (self.clock() - self._t0) * 1e-9
                 new_odom, self._fresh = self._fresh, False
                 self._estimate()
                 tau = self._plan_t  # the plan's clock: it starts when the vehicle engages
                 kp = phase_index(self.table, self._kp, tau)
+                if kp != self._kp:
+                    self._plate_goal_check(self._kp)
                 self._kp = kp
                 pl, plan = self.table[kp], self.plans[kp]
                 reference_at(pl, tau, self.ref)
-                self.controller.step_rows(self.est, self.ref, self.out)
+                if self._ending is not None:  # the plan is over: off the wall, then PX4 holds
+                    self._end_reference(t)
+                if state not in FROZEN_STATES:  # in a failsafe the last command stands
+                    self.controller.step_rows(self.est, self.ref, self.out)
                 self.est[E.tilt] = self.out[O.tilt_cmd]  # no servo feedback: it follows
                 if self.plate is None:  # no servo here: a plate node follows the command
                     self.est[E.plate_l] = self.out[O.plate_cmd]
@@ -377,10 +397,12 @@ class Node:
                 decision = None
                 if self.supervisor is not None:
                     o = self._odom
+                    plan_state = PlanState.of_phase(plan, t0_s=t - tau) if self._ending is None \
+                        else PlanState(phase_start_s=self._ending[0], ramp_s=END_RAMP_S)
                     decision = self.supervisor.step(SupervisorInput(
                         t=t, odom_stamp_s=o.t_s, odom_new=new_odom, p_WB=o.p_WB, R_WB=o.R_WB,
                         w_WB_B=o.w_WB_B, in_contact=bool(self.est[E.in_contact]),
-                        plan=PlanState.of_phase(plan, t0_s=t - tau),
+                        plan=plan_state,
                         plate_cmd_m=float(self.out[O.plate_cmd]),
                         plate_meas_m=float(self.est[E.plate_l]),
                         plate_fault=inp.extra.get("plate_fault"),
@@ -391,13 +413,14 @@ class Node:
                         intrusion=self._intrusion))
                     state = decision.state.value
                     for ev in decision.events:
-                        self.events.append(ev.record())
+                        self._event(ev.record())
                 self._send(decision, pl, t)
-                if self.plate is not None:
+                if self.plate is not None:  # without --arm (or dry) the plate stays put too
                     self.plate.command(float(self.out[O.plate_cmd]),
-                                       decision is not None and decision.plate_hold)
-                if decision is None or not self.arm or self.dry_run \
-                        or decision.state.value != "idle":
+                                       (decision is not None and decision.plate_hold)
+                                       or not self.arm or self.dry_run)
+                if self._ending is None and (decision is None or not self.arm or self.dry_run
+                                             or decision.state.value != "idle"):
                     self._plan_t += self.dt  # (a dry run follows the plan from the start)
                 end = self.clock()
                 write_log_row(self.log[k], tau, kp, pl, self.est, self.ref, self.out,
@@ -428,9 +451,82 @@ class Node:
         finally:
             if gc_was:
                 gc.enable()
-            if self.arm and state in ("navigation", "interaction", "retreat"):
+            if self.arm and not self.dry_run and state in ("navigation", "interaction",
+                                                           "retreat"):
                 self.link.command("hold")  # the plan is over: PX4 holds the vehicle
         return self._result(interrupted, state)
+
+    # ---------------------------------------------------------------- events, goals, the end
+    def _event(self, record: dict[str, Any]) -> None:
+        """Keep an event for the summary and tell the operator at once (``on_event``)."""
+        self.events.append(record)
+        if self.on_event is not None:
+            self.on_event(record)
+
+    def _plate_goal_check(self, kp: int) -> None:
+        """At the end of phase ``kp``: if it set a plate goal, where the plate was measured."""
+        p = self.plans[kp]
+        if p.spec.plate_target_m is None or any(g["index"] == kp for g in self.plate_goals):
+            return
+        meas = float(self.est[E.plate_l])
+        tol = self.plate_tolerance_m
+        err = meas - float(p.plate_goal)
+        self.plate_goals.append({
+            "index": kp, "phase": p.spec.name, "goal_m": float(p.plate_goal),
+            "measured_m": meas, "error_m": err, "tolerance_m": tol,
+            "feedback": self.plate is not None,
+            "reached": bool(abs(err) <= tol) if self.plate is not None else None})
+
+    def _begin_end(self, state: str, t: float) -> bool:
+        """The plan is over: whether the node flies an end retreat before PX4 holds.
+
+        With ``--arm``, in the plan's modes, with the tip within the supervisor's ``standoff_m``
+        of the plan's wall: the set point ramps over :data:`END_RAMP_S` to the tip ``standoff_m``
+        before the wall (PX4's position control flies it), held :data:`END_SETTLE_S`; then PX4
+        holds there. Anywhere else PX4 holds where the vehicle is (a named event either way).
+        """
+        if not self.arm or self.dry_run or state not in ("navigation", "interaction") \
+                or self._odom is None:
+            return False
+        o = self._odom
+        depth = None
+        if self._wall is not None:
+            p0, n_W = self._wall
+            depth = float(n_W @ (p0 - (o.p_WB + self.params.tip_x_m * o.R_WB[:, 0])))
+        standoff = self.supervisor.config.standoff_m if self.supervisor is not None else 0.3
+        if depth is None or depth < -standoff:
+            gap = "" if depth is None else f" (the tip {-depth:.3f} m before the wall)"
+            self._event({"t_s": t, "cause": "plan_end_hold", "state": state,
+                         "message": f"plan over: PX4 holds where the vehicle is{gap}"})
+            return False
+        p_end = self._retreat_to(standoff)
+        self._ending = (t, o.p_WB.copy(), p_end)
+        self._event({"t_s": t, "cause": "plan_end_retreat", "state": state,
+                     "message": f"plan over with the tip {depth * 1e3:+.0f} mm into the wall: "
+                     f"retreat to {standoff:g} m before it, then PX4 holds",
+                     "setpoint_x_m": float(p_end[0]), "setpoint_y_m": float(p_end[1]),
+                     "setpoint_z_m": float(p_end[2])})
+        return True
+
+    def _retreat_to(self, standoff: float) -> np.ndarray:
+        """(3,) O_B in W [m] that puts the tip ``standoff`` before the plan's wall."""
+        p0, n_W = self._wall
+        o = self._odom
+        depth = float(n_W @ (p0 - (o.p_WB + self.params.tip_x_m * o.R_WB[:, 0])))
+        return o.p_WB + (depth + standoff) * n_W
+
+    def _end_reference(self, t: float) -> None:
+        """The end retreat's set point at time ``t``: a navigation reference ramped to it."""
+        t0, p_a, p_b = self._ending
+        s = min(max((t - t0) / END_RAMP_S, 0.0), 1.0)
+        self.ref[RF.mode] = 0.0
+        self.ref[RF.p_WD:RF.p_WD + 3] = p_a + s * (p_b - p_a)
+
+    def _end_done(self, state: str) -> bool:
+        """Whether the end retreat is over: ramped and settled, or PX4 or nobody flies."""
+        t = (self.clock() - self._t0) * 1e-9
+        return (t - self._ending[0] >= END_RAMP_S + END_SETTLE_S
+                or state in ("px4", "disarmed", "killed"))
 
     def _engage(self, t: float) -> None:
         """With ``arm``, while idle: PX4's order (set points streaming, offboard, arm)."""
@@ -439,7 +535,7 @@ class Node:
         step = self.engagement.step(t, self._armed, self._offboard, self._acks)
         self._acks.clear()
         if step.message is not None:
-            self.events.append({"t_s": t, "cause": f"engage_{self.engagement.phase.value}",
+            self._event({"t_s": t, "cause": f"engage_{self.engagement.phase.value}",
                                 "state": "idle", "message": step.message})
         if step.send is not None:
             self.link.command(step.send)
@@ -450,7 +546,7 @@ class Node:
         Without ``arm`` (and in a dry run) nothing is sent but the operator's kill: the node
         monitors only, even if PX4 is armed and in offboard by another hand.
         """
-        cmd = (Command.INTERACTION if pl[P.mode] else Command.NAVIGATION) \
+        cmd = (Command.INTERACTION if self.ref[RF.mode] else Command.NAVIGATION) \
             if decision is None else decision.command
         if not self.arm or self.dry_run:
             if cmd is Command.KILL:
@@ -524,7 +620,15 @@ class Node:
         if self._plan_t < self.plan.duration_s - 0.5 * self.dt:
             return "plan_unfinished", (f"the plan stopped at {self._plan_t:.2f} s of "
                                        f"{self.plan.duration_s:.2f} s")
-        return "complete", "the plan followed to its end within every failsafe threshold"
+        short = next((g for g in self.plate_goals if g["reached"] is False), None)
+        if short is not None:
+            return "plate_short", (
+                f"phase '{short['phase']}' ended with the plate at {short['measured_m']:.4f} m, "
+                f"{abs(short['error_m']) * 1e3:.1f} mm from its goal {short['goal_m']:.4f} m "
+                f"(tolerance {short['tolerance_m'] * 1e3:g} mm)")
+        return "complete", "the plan followed to its end within every failsafe threshold" + (
+            "" if not self.plate_goals or self.plate is None
+            else f", the plate within {self.plate_tolerance_m * 1e3:g} mm of each goal")
 
     def _result(self, interrupted: bool, state: str) -> FlightResult:
         rows = self.rows
@@ -554,13 +658,29 @@ class Node:
             "odometry_age_ms": _stats(df["odometry_age_ms"].to_numpy()),
             "odometry_rejected": dict(self.rejected),
             "intrusion": self._intrusion,
+            "plate_feedback": self.plate is not None,
+            "warnings": [NO_PLATE_WARNING] if self.plate is None else [],
+            "plate_goals": self.plate_goals,
+            "plan_end_s": self.plan_end_s,
+            "end": next((e["cause"] for e in self.events
+                         if e["cause"] in ("plan_end_retreat", "plan_end_hold")), None),
             "events": self.events,
         }
         return FlightResult(df, summary)
 
 
+#: Said when the flight configuration has no ``plate:`` section (console and summary).
+NO_PLATE_WARNING = ("no plate: section in the flight configuration: the plate has no feedback; "
+                    "the node takes it to follow its command (the log's plate_l_m is the "
+                    "command, not a measurement)")
 #: How long the node goes on logging after a state with nothing left to command [s].
 FINAL_LINGER_S = 1.0
+#: The end retreat (a plan that ends at the wall): set-point ramp to the standoff, then a settle
+#: before PX4 is told to hold [s].
+END_RAMP_S, END_SETTLE_S = 2.0, 1.0
+#: Supervisor states in which the controller is not stepped: PX4 (or nobody) flies the vehicle,
+#: or comshift flies a set point; the last command (and its force) stands in the log and console.
+FROZEN_STATES = frozenset({"retreat", "hold", "px4", "land", "disarmed", "killed"})
 
 #: Events that end a flight's claim to ``complete``: the outcome is the first one's cause.
 FAILSAFE_CAUSES = frozenset({
@@ -570,7 +690,8 @@ FAILSAFE_CAUSES = frozenset({
     "operator_hold", "operator_retreat", "operator_land", "operator_kill"})
 
 #: Every outcome of ``fly`` (exit status 0 only for ``complete`` and ``monitored``).
-OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinished", "no_ack",
+OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinished",
+            "plate_short", "no_ack",
             "offboard_denied", "arm_denied", "offboard_rejected", "arm_rejected", "offboard_lost",
             *sorted(FAILSAFE_CAUSES))
 
