@@ -64,7 +64,7 @@ def emu():
 def config(path: str, **kw) -> PlateServoConfig:
     base = dict(port=path, baud=57600, id=1, pitch_m_per_rev=PITCH, ticks_per_rev=4096,
                 zero_ticks=0, direction=1, l_max_m=0.18, speed_m_s=SPEED, tolerance_m=0.001,
-                stall_time_s=STALL_TIME, timeout_s=TIMEOUT)
+                stall_time_s=STALL_TIME, timeout_s=TIMEOUT, connect_timeout_s=1.0)
     base.update(kw)
     return PlateServoConfig(**base)
 
@@ -191,10 +191,38 @@ def test_connect_pings_checks_the_model_and_sets_position_mode(emu):
     with pytest.raises(PlateServoError, match="model number 1020, expected 1060") as exc:
         PlateServo(config(emu.path, model_number=1060)).connect()
     assert "\n" not in str(exc.value)
-    with pytest.raises(PlateServoError, match=r"ping: .*no status packet"):
+    with pytest.raises(PlateServoError, match=r"ping: .*no status packet.*dead bus") as exc:
         PlateServo(config(emu.path, id=7)).connect()
-    with pytest.raises(PlateServoError, match="cannot open the port"):
+    assert "\n" not in str(exc.value) and exc.value.kind == "silent"
+    with pytest.raises(PlateServoError, match=r"cannot open the port.*nothing there") as exc:
         PlateServo(config("/dev/does-not-exist")).connect()
+    assert "\n" not in str(exc.value) and exc.value.kind == "port"
+
+
+def test_connect_waits_for_a_late_emulator_and_names_a_dead_bus(tmp_path):
+    """A port that appears late, a servo that answers late: connect tries again; a bus that
+    opens and never answers is named as such, within ``connect_timeout_s``."""
+    link = tmp_path / "plate"
+    with dx.DxlEmulator(dxl_id=1, velocity_limit=4000, speed_ticks_s=1e6) as e:
+        timer = threading.Timer(0.6, lambda: os.symlink(e.path, link))  # late port
+        timer.start()
+        p = PlateServo(config(str(link), connect_timeout_s=3.0))
+        t0 = time.monotonic()
+        info = p.connect()
+        timer.join()
+        assert info.model_number == 1020 and p.connect_tries > 1
+        assert 0.5 < time.monotonic() - t0 < 3.0
+        p.close()
+        e.set_no_answer(True)  # an emulator that answers late (a busy machine)
+        threading.Timer(0.5, lambda: e.set_no_answer(False)).start()
+        p = PlateServo(config(e.path, connect_timeout_s=3.0))
+        assert p.connect().model_number == 1020 and p.connect_tries > 1
+        p.close()
+        e.set_no_answer(True)  # a dead bus: the port opens, nothing answers
+        t0 = time.monotonic()
+        with pytest.raises(PlateServoError, match="port opened but no servo answered"):
+            PlateServo(config(e.path, connect_timeout_s=1.0)).connect()
+        assert 1.0 <= time.monotonic() - t0 < 3.0
 
 
 def test_connect_refuses_a_speed_above_the_velocity_limit(emu):

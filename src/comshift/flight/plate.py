@@ -90,7 +90,17 @@ _PREFIX = "plate_servo"
 
 
 class PlateServoError(RuntimeError):
-    """The servo cannot be brought up or driven (one-line message naming the step)."""
+    """The servo cannot be brought up or driven (one-line message naming the step).
+
+    Attributes:
+        kind: ``port`` (the port cannot be opened), ``silent`` (no valid status packet: a
+            communication failure), ``refused`` (the servo answered, and the answer rules it
+            out: model, hardware error, a setting); only the first two are tried again.
+    """
+
+    def __init__(self, message: str, kind: str = "refused") -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 class PlateFault(enum.Enum):
@@ -144,6 +154,9 @@ class PlateServoConfig:
         model_number: the Model Number the servo must report (e.g. 1020 for XM430-W350), or None
             to accept any X-series-compatible servo that answers the ping.
         torque_off_on_close: turn torque off in :meth:`PlateServo.close`.
+        connect_timeout_s: how long :meth:`PlateServo.connect` keeps trying while the port is
+            not there yet or the servo does not answer (an emulator or adapter that comes up
+            late, a busy machine) before it gives up, naming which of the two it was [s].
     """
 
     port: str
@@ -162,6 +175,7 @@ class PlateServoConfig:
     operating_mode: int = MODE_EXTENDED_POSITION
     model_number: int | None = None
     torque_off_on_close: bool = False
+    connect_timeout_s: float = 5.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
@@ -172,7 +186,7 @@ class PlateServoConfig:
         if not _is_int(self.id) or not 0 <= self.id <= 252:
             raise _fail("id", "must be an integer in 0..252", self.id)
         for name in ("pitch_m_per_rev", "l_max_m", "speed_m_s", "tolerance_m", "stall_time_s",
-                     "timeout_s"):
+                     "timeout_s", "connect_timeout_s"):
             v = getattr(self, name)
             if not _is_real(v) or v <= 0:
                 raise _fail(name, "must be a finite number > 0", v)
@@ -374,6 +388,8 @@ class PlateServo:
         self._ph: Any = None
         self._sdk: Any = None
         self.info: PlateInfo | None = None
+        #: Handshakes :meth:`connect` needed (1: the first answered).
+        self.connect_tries = 0
         self.held = False
         self.last_command: PlateCommand | None = None
         #: Counters: commands range-clamped, rate-limited; transactions failed.
@@ -392,17 +408,51 @@ class PlateServo:
 
     # --- bring-up ---------------------------------------------------------------------------------
 
-    def connect(self) -> PlateInfo:
+    def connect(self, *, sleep: Callable[[float], None] = time.sleep) -> PlateInfo:
         """Open the port and bring the servo up in position mode, holding where it is.
+
+        The handshake is tried again, from opening the port, while the port is not there or
+        the servo does not answer, for ``connect_timeout_s`` (0.1 s, then up to 0.5 s apart);
+        a servo that answers and is ruled out (model, hardware error, a setting) is not.
 
         Returns:
             What was found (model, firmware, position).
 
         Raises:
-            PlateServoError: the port cannot be opened, the servo does not answer, has the wrong
-                model, reports a hardware error, refuses a setting, or cannot reach the plate
-                speed.
+            PlateServoError: the port cannot be opened (nothing there: one line saying so), the
+                servo does not answer (a dead bus: one line saying the port opened), has the
+                wrong model, reports a hardware error, refuses a setting, or cannot reach the
+                plate speed.
         """
+        cfg = self.config
+        clock = time.monotonic  # real time (the injected clock may stand still in tests)
+        t0 = clock()
+        tries, opened = 0, False
+        while True:
+            tries += 1
+            try:
+                info = self._connect_once()
+            except PlateServoError as exc:
+                opened = opened or exc.kind != "port"
+                waited = clock() - t0
+                if exc.kind == "refused" or waited >= cfg.connect_timeout_s:
+                    if exc.kind == "refused":
+                        raise
+                    why = ("the port opened but no servo answered: a dead bus (power, wiring, "
+                           "baud rate or ID)" if opened else
+                           "nothing there (not plugged in, or the emulator not started)")
+                    raise PlateServoError(f"{exc} [{tries} tries over {waited:.1f} s: {why}]",
+                                          exc.kind) from None
+                sleep(min(0.5, 0.1 * tries))
+                continue
+            if tries > 1:
+                log.warning("plate servo ID %d on %s: answered at try %d, after %.1f s",
+                            cfg.id, cfg.port, tries, clock() - t0)
+            self.connect_tries = tries
+            return info
+
+    def _connect_once(self) -> PlateInfo:
+        """One handshake (:meth:`connect`)."""
         import dynamixel_sdk as sdk
 
         cfg = self.config
@@ -414,11 +464,11 @@ class PlateServo:
             where = f"plate servo ID {cfg.id} on {cfg.port} at {cfg.baud} bit/s"
             try:
                 if not port.setBaudRate(cfg.baud):  # opens the port at that rate
-                    raise PlateServoError(f"{where}: cannot open the port")
+                    raise PlateServoError(f"{where}: cannot open the port", "port")
             except PlateServoError:
                 raise
             except Exception as exc:
-                raise PlateServoError(f"{where}: cannot open the port ({exc})") from None
+                raise PlateServoError(f"{where}: cannot open the port ({exc})", "port") from None
             self._port, self._ph = port, sdk.PacketHandler(2.0)
             try:
                 self.info = self._bring_up(where)
@@ -434,7 +484,7 @@ class PlateServo:
         """One SDK transaction that must succeed; the value read (0 for a write)."""
         out = self._txrx(fn, *args)
         if out is None:
-            raise PlateServoError(f"{where}: {what}: {self._last_fail}")
+            raise PlateServoError(f"{where}: {what}: {self._last_fail}", "silent")
         value, error = out
         if error & 0x7F:
             raise PlateServoError(f"{where}: {what}: the servo answered "
