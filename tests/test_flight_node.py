@@ -131,16 +131,18 @@ def test_push_flown_through_the_sitl_vehicle_gives_the_simulated_force(push_flig
     truth = np.array(v.record)
     sim = run(sitl_setup(scn), observer=False)
     push = next(p for p in sim.summary["phases"] if p["name"] == "push")
-    # the last 2.5 s of the push, flown (plan time) and simulated
-    t_end = truth[-1, 0]
-    f_fly = truth[truth[:, 0] > t_end - 2.5, 4].mean()
+    # the last 2.5 s of the push, flown (plan time) and simulated; then off the wall
+    t_end = res.summary["plan_end_s"]
+    f_fly = truth[(truth[:, 0] > t_end - 2.5) & (truth[:, 0] <= t_end), 4].mean()
+    assert res.summary["end"] == "plan_end_retreat" and truth[-1, 4] == 0.0
     assert f_fly == pytest.approx(push["f_contact_mean_N"], rel=0.03)
     assert f_fly == pytest.approx(22.0 * 0.6 / (1 + 22.0 / 3000.0), rel=0.03)  # K dp in series
     # the flight log reads like a simulate log: the wrench observer runs on it unchanged
     from comshift.estimation.observer import add_estimates
 
     log = add_estimates(res.log, P, np.array([-1.0, 0.0, 0.0]))
-    pushing = log[log.phase_index == 2].tail(400)
+    in_plan = log.t_s < scn.duration_s - 1e-6  # (then the retreat, at the plan's last time)
+    pushing = log[in_plan & (log.phase_index == 2)].tail(400)
     assert pushing.f_n_est_N.mean() == pytest.approx(f_fly, rel=0.1)
     assert {"compute_us", "period_us", "odometry_age_ms", "deadline_missed"} <= set(log.columns)
     # PX4 flew navigation (set points), comshift the interaction (actuators)
@@ -232,7 +234,9 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
-    assert log[log.phase_index == 2].in_contact.tail(200).all()
+    in_plan = log.t_s < push_scenario(dp=0.6, hold=3.0).duration_s - 1e-6
+    assert log[in_plan & (log.phase_index == 2)].in_contact.tail(200).all()
+    assert s["end"] == "plan_end_retreat" and not log.in_contact.iloc[-1]  # then off the wall
 
 
 # ----------------------------------------------------------------------------- the plate servo
@@ -280,7 +284,10 @@ def test_plate_servo_moves_the_simulated_plate_while_pushing():
     scn = push_scenario(dp=0.6, hold=4.0, plate=0.02, plate_speed=0.01)
     res, v = fly_with_plate(scn)
     assert res.summary["outcome"] == "complete", res.summary["events"]
-    assert causes(res) == ["engaged", "mode_switch"], res.summary["events"]
+    # the plan, then its end: off the wall (a navigation set point), PX4 holds
+    assert causes(res) == ["engaged", "mode_switch", "plan_end_retreat", "mode_switch"], \
+        res.summary["events"]
+    assert res.summary["plate_goals"][0]["reached"] is True
     assert v.plant.state.plate_l_m == pytest.approx(0.02, abs=0.5e-3)
     assert res.log.plate_l_m.iloc[-1] == pytest.approx(0.02, abs=0.5e-3)  # read back
 
