@@ -1,5 +1,6 @@
 # Flight configuration for rehearsing against `comshift sitl ... --plate-link /tmp/comshift-plate`
-# (see the README, "Fly it"). Every key is optional; `comshift fly --help` describes them.
+# (see the README, "Fly it"). Every key is optional but plate.port; `comshift fly --print-config`
+# lists every key with its default, unit, range and meaning.
 namespace: ""              # DDS topics rt/fmu/...
 rate_hz: 250
 wait_for_vehicle_s: 20.0   # the SITL vehicle loads its kernels first

@@ -189,3 +189,118 @@ def test_a_plan_ending_off_the_wall_is_a_named_hold():
     res, _, link = fly(scn)
     assert res.summary["end"] == "plan_end_hold", res.summary["events"]
     assert link.sent.get("hold") == 1
+
+
+# ----------------------------------------------------------------------------- configuration
+def test_print_config_documents_every_key_with_unit_default_and_meaning(capsys):
+    import dataclasses
+
+    from comshift.cli import main
+    from comshift.flight.config import FlightConfig, MotorMap, Security, ServoMap
+
+    assert main(["fly", "--print-config"]) == 0
+    text = capsys.readouterr().out
+    rows = {}
+    for line in text.splitlines():
+        if line.startswith("#"):
+            continue
+        key, rest = line.split(" = ", 1)
+        rows[key] = rest
+    want = [*FlightConfig.model_fields, *(f"motors.{k}" for k in MotorMap.model_fields),
+            *(f"servo.{k}" for k in ServoMap.model_fields),
+            *(f"security.{k}" for k in Security.model_fields),
+            *(f"supervisor.{k}" for k in SupervisorConfig.model_fields),
+            *(f"plate.{f.name}" for f in dataclasses.fields(PlateServoConfig))]
+    assert sorted(rows) == sorted(want)
+    for key, rest in rows.items():
+        meaning = rest.split("  ", 3)[-1]
+        assert len(meaning) > 10, (key, rest)  # every key says what it means
+    assert rows["rate_hz"].startswith("250  [Hz]  [50, 1000]")
+    assert rows["supervisor.plate_tolerance_m"].startswith("0.005  [m]  [0.0005, 0.05]")
+    assert rows["plate.speed_m_s"].startswith("0.001  [m/s]")
+    assert rows["plate.port"].startswith("(required)")
+
+
+def _env(tag: int) -> dict:
+    import os
+
+    return {**os.environ, "ROS_DOMAIN_ID": str(100 + (os.getpid() + tag) % 100)}
+
+
+def _check(tmp_path, plan, config, env):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "comshift", "fly", str(plan), "--check",
+                           "--config", str(config), "--out", str(tmp_path / "fly")],
+                          capture_output=True, text=True, timeout=180, env=env)
+
+
+def _items(stdout: str) -> dict[str, str]:
+    lines = stdout.strip().splitlines()
+    assert lines[-1].startswith("pre-flight check:")
+    out = {}
+    for line in lines[:-1]:
+        verdict, rest = line.split("  ", 1)
+        assert verdict in ("PASS", "FAIL"), line
+        out[rest.split(":", 1)[0]] = line
+    return out
+
+
+def test_check_fails_without_vehicle_or_servo_and_beyond_the_envelope(tmp_path):
+    pytest.importorskip("cyclonedds")
+    import yaml
+
+    plan = tmp_path / "plan.yaml"  # a push at dp 1.8 m: K dp about 39 N, the envelope 45 N
+    plan.write_text(yaml.safe_dump(push_scenario(dp=1.8, hold=3.0).model_dump(mode="json")))
+    cfg = tmp_path / "flight.yaml"
+    cfg.write_text(f"wait_for_vehicle_s: 1.0\nplate: {{port: {tmp_path / 'no-servo'}, "
+                   "speed_m_s: 0.02}\n")
+    proc = _check(tmp_path, plan, cfg, _env(1))
+    assert proc.returncode == 1, proc.stderr
+    items = _items(proc.stdout)
+    assert len(items) == 13
+    for name in ("vehicle_odometry", "vehicle_status", "esc_status", "px4_clock", "arming",
+                 "plate_servo", "envelope"):
+        assert items[name].startswith("FAIL"), items[name]
+    assert "cannot open the port" in items["plate_servo"]
+    assert "39." in items["envelope"] and "at most 80%" in items["envelope"]
+    for name in ("plan", "dds", "plate_plan", "rotor_margin", "supervisor", "log_folder"):
+        assert items[name].startswith("PASS"), items[name]
+    assert not (tmp_path / "fly").exists()  # the check writes nothing
+
+
+def test_check_passes_against_the_sitl_vehicle_with_its_plate(tmp_path):
+    pytest.importorskip("cyclonedds")
+    pytest.importorskip("dynamixel_sdk")
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    env = _env(2)
+    plan = tmp_path / "plan.yaml"
+    plan.write_text(yaml.safe_dump(push_scenario(dp=0.6, hold=3.0, plate=0.02,
+                                                 plate_speed=0.01).model_dump(mode="json")))
+    link = tmp_path / "plate"
+    cfg = tmp_path / "flight.yaml"
+    cfg.write_text(f"wait_for_vehicle_s: 60.0\nplate: {{port: {link}, speed_m_s: 0.02}}\n")
+    sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(plan), "--config",
+                             str(cfg), "--duration", "120", "--plate-link", str(link)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        for line in sitl.stderr:  # the vehicle is up once it says so
+            if "start `comshift fly` now" in line:
+                break
+        time.sleep(2.0)
+        proc = _check(tmp_path, plan, cfg, env)
+    finally:
+        sitl.terminate()
+        sitl.wait(timeout=30)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    items = _items(proc.stdout)
+    assert all(v.startswith("PASS") for v in items.values()), proc.stdout
+    assert "model 1020" in items["plate_servo"] and "l = 0.0000 m" in items["plate_servo"]
+

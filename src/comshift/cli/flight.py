@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fly", help="fly a plan on PX4 over DDS (the real-time control node)",
                        description=FLY_HELP,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("plan", metavar="PLAN", help="bundled scenario name or a scenario YAML file")
+    p.add_argument("plan", metavar="PLAN", nargs="?",
+                   help="bundled scenario name or a scenario YAML file")
     add_params_arg(p)
     p.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
     mode = p.add_mutually_exclusive_group()
@@ -49,6 +50,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="override a plan or controller key (as simulate --set)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/fly_PLAN)")
     p.add_argument("--quiet", action="store_true", help="no console")
+    mode.add_argument("--check", action="store_true",
+                      help="pre-flight check, nothing sent: DDS and the vehicle's topics (rates, "
+                      "ages), PX4's clock, arming state, the plate servo, the plan against the "
+                      "servo and the push envelope, the rotor margin, the supervisor's "
+                      "thresholds, the log folder; one line per item, exit 0 only if all pass")
+    p.add_argument("--print-config", dest="print_config", action="store_true",
+                   help="print every key of the flight configuration (--config) with its "
+                   "default, unit, range and meaning, then exit")
     add_force_arg(p, "the flight log in the output folder")
     p.set_defaults(func=_fly)
 
@@ -93,14 +102,23 @@ def _fly(args: argparse.Namespace) -> int:
     from comshift.sim.setup import resolve
     from comshift.sim.summary import write_outputs
 
+    if args.print_config:
+        from comshift.flight.config import format_config_reference
+
+        sys.stdout.write(format_config_reference())
+        return 0
+    if args.plan is None:
+        raise ComshiftInputError("fly: PLAN is missing (a bundled scenario name or a YAML file)")
     cfg = load_flight_config(args.config)
     sets = dict(parse_assignment(t) for t in args.sets)
     setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
                     engine="reference")
     check_for_flight(setup.scenario, setup.controller_params, cfg)
     sup_cfg = SupervisorConfig.from_mapping(cfg.supervisor)
-    servo = _plate_servo_and_plan(setup, cfg, sup_cfg)  # refused before anything starts
     out = Path(args.out) if args.out else Path("runs") / safe_name(f"fly_{setup.scenario.name}")
+    if args.check:
+        return _check(setup, cfg, sup_cfg, out, args)
+    servo = _plate_servo_and_plan(setup, cfg, sup_cfg)  # refused before anything starts
     check_out_dir(out, results=("summary.json", "log.parquet"), force=args.force)
     if servo is None and not args.quiet:  # (also in summary.json's warnings)
         from comshift.flight.node import NO_PLATE_WARNING
@@ -166,6 +184,27 @@ def _fly(args: argparse.Namespace) -> int:
             else f"{s['outcome']}: {s['reason']}"
         print(f"comshift: {why}", file=sys.stderr)
     return 0 if s["outcome"] in ("complete", "monitored") else 1
+
+
+def _check(setup: Any, cfg: Any, sup_cfg: Any, out: Path, args: argparse.Namespace) -> int:
+    """``fly PLAN --check``: one line per item on stdout; 0 only when every item passes."""
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.preflight import run_check
+
+    try:
+        __import__("cyclonedds")
+    except ImportError as exc:
+        raise ComshiftInputError(f"comshift fly --check needs the flight extra "
+                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    servo = None if cfg.plate is None else PlateServoConfig.from_mapping(cfg.plate, where="plate")
+    items = run_check(setup, cfg, sup_cfg, servo, out, ("summary.json", "log.parquet"),
+                      args.force)
+    for it in items:
+        print(it.line(), flush=True)
+    bad = [it.name for it in items if not it.ok]
+    print(f"pre-flight check: {len(items) - len(bad)} of {len(items)} pass"
+          + (f"; failed: {', '.join(bad)}" if bad else ""))
+    return 0 if not bad else 1
 
 
 def _plate_servo_and_plan(setup: Any, cfg: Any, sup_cfg: Any) -> Any:

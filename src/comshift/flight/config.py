@@ -72,9 +72,15 @@ class MotorMap(_Frozen):
         thr_mdl_fac: PX4's ``THR_MDL_FAC`` f in [0, 1].
     """
 
-    index: Annotated[list[StrictInt], Field(min_length=8, max_length=8)] = list(range(8))
-    thrust_model: Literal["normalized_thrust", "throttle"] = "normalized_thrust"
-    thr_mdl_fac: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    index: Annotated[list[StrictInt], Field(
+        min_length=8, max_length=8,
+        description="PX4 motor output (0..7) of each paper rotor 1..8")] = list(range(8))
+    thrust_model: Annotated[Literal["normalized_thrust", "throttle"], Field(
+        description="normalized_thrust: ActuatorMotors carries T / T_max (PX4 applies its "
+        "curve); throttle: comshift inverts PX4's curve with thr_mdl_fac")] = "normalized_thrust"
+    thr_mdl_fac: Annotated[float, Field(
+        ge=0.0, le=1.0, description="PX4's THR_MDL_FAC f: T / T_max = f u^2 + (1 - f) u "
+        "(thrust_model: throttle)")] = 0.0
 
     @field_validator("index")
     @classmethod
@@ -89,9 +95,13 @@ class MotorMap(_Frozen):
 class ServoMap(_Frozen):
     """The back-rotor tilt onto a PX4 servo output (linear: -1 at ``tilt_min``, +1 at ``max``)."""
 
-    index: Annotated[StrictInt, Field(ge=0, lt=N_SERVO_OUTPUTS)] = 0
-    tilt_min_deg: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] = -90.0
-    tilt_max_deg: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] = 90.0
+    index: Annotated[StrictInt, Field(
+        ge=0, lt=N_SERVO_OUTPUTS, description="PX4 servo output of the back-rotor tilt")] = 0
+    tilt_min_deg: Annotated[float, Field(
+        ge=-180.0, le=180.0, allow_inf_nan=False,
+        description="tilt a at servo output -1 (a > 0 tilts thrust toward the wall)")] = -90.0
+    tilt_max_deg: Annotated[float, Field(
+        ge=-180.0, le=180.0, allow_inf_nan=False, description="tilt a at servo output +1")] = 90.0
 
     @model_validator(mode="after")
     def _range(self) -> ServoMap:
@@ -109,28 +119,48 @@ class Security(_Frozen):
         name: this participant (``node`` for ``fly``, ``vehicle`` for ``sitl`` by convention).
     """
 
-    dir: Path
-    name: Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_-]*$")]
+    dir: Annotated[Path, Field(description="folder made by comshift dds-security init (CA, "
+                                           "governance, identities, permissions)")]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_-]*$",
+                               description="this participant: node for fly, vehicle for sitl")]
 
 
 class FlightConfig(_Frozen):
     """The flight node's configuration (module docstring)."""
 
     # a ROS 2 / PX4 namespace: a letter or underscore first (rt/9uav is no valid topic name)
-    namespace: Annotated[str, Field(pattern=r"^([A-Za-z_][A-Za-z0-9_]*)?$")] = ""
-    domain_id: Annotated[StrictInt | None, Field(ge=0, le=232)] = None
-    interfaces: Literal["loopback", "default"] = "loopback"
-    dds_config: Path | None = None
-    security: Security | None = None
-    rate_hz: Annotated[float, Field(ge=FLIGHT_RATE_HZ[0], le=FLIGHT_RATE_HZ[1])] = 250.0
-    wait_for_vehicle_s: Annotated[float, Field(gt=0.0, le=60.0)] = 10.0
-    heartbeat_hz: Annotated[float, Field(ge=2.0, le=1000.0)] = 250.0
-    motors: MotorMap = MotorMap()
-    servo: ServoMap = ServoMap()
-    contact_margin_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.01
-    contact_max_compression_m: Annotated[float, Field(gt=0.0, le=0.5)] = 0.03
-    supervisor: dict[str, Any] = {}
-    plate: dict[str, Any] | None = None
+    namespace: Annotated[str, Field(
+        pattern=r"^([A-Za-z_][A-Za-z0-9_]*)?$",
+        description="PX4's uXRCE-DDS namespace: '' gives topics rt/fmu/..., NS rt/NS/fmu/...")] = ""
+    domain_id: Annotated[StrictInt | None, Field(
+        ge=0, le=232, description="DDS domain id; null: $ROS_DOMAIN_ID, else 0")] = None
+    interfaces: Annotated[Literal["loopback", "default"], Field(
+        description="loopback: DDS on this computer only (unicast to 127.0.0.1); default: "
+        "Cyclone's choice, every network the computer is on")] = "loopback"
+    dds_config: Annotated[Path | None, Field(
+        description="Cyclone DDS XML merged after comshift's and $CYCLONEDDS_URI (relative to "
+        "this file)")] = None
+    security: Annotated[Security | None, Field(
+        description="DDS Security participant (null: off)")] = None
+    rate_hz: Annotated[float, Field(
+        ge=FLIGHT_RATE_HZ[0], le=FLIGHT_RATE_HZ[1],
+        description="control rate when the plan sets none (control_rate_hz)")] = 250.0
+    wait_for_vehicle_s: Annotated[float, Field(
+        gt=0.0, le=60.0, description="how long fly waits for valid odometry")] = 10.0
+    heartbeat_hz: Annotated[float, Field(
+        ge=2.0, le=1000.0, description="OffboardControlMode rate (PX4 wants > 2 Hz)")] = 250.0
+    motors: Annotated[MotorMap, Field(description="rotors onto PX4 motor outputs")] = MotorMap()
+    servo: Annotated[ServoMap, Field(description="the tilt onto a PX4 servo output")] = ServoMap()
+    contact_margin_m: Annotated[float, Field(
+        ge=0.0, le=0.2, description="the tip counts as touching from this far before the "
+        "plan's wall")] = 0.01
+    contact_max_compression_m: Annotated[float, Field(
+        gt=0.0, le=0.5, description="... to this deep past it (deeper: no wall there)")] = 0.03
+    supervisor: Annotated[dict[str, Any], Field(
+        description="failsafe thresholds (comshift.flight.supervisor.SupervisorConfig)")] = {}
+    plate: Annotated[dict[str, Any] | None, Field(
+        description="the plate's Dynamixel servo (comshift.flight.plate.PlateServoConfig); "
+        "null: no feedback, the plate taken to follow its command")] = None
 
     def resolved_domain_id(self) -> int:
         """The DDS domain: this file's, else ``$ROS_DOMAIN_ID`` (as ROS 2), else 0.
@@ -146,6 +176,140 @@ class FlightConfig(_Frozen):
         if not raw.isdigit() or int(raw) > 232:
             raise ComshiftInputError(f"ROS_DOMAIN_ID = {raw!r}: must be a whole number 0..232")
         return int(raw)
+
+
+#: Units of keys by the end of their name (the longest ending that matches wins).
+_UNITS = {"_hz": "Hz", "_s": "s", "_m": "m", "_deg": "deg", "_m_s": "m/s", "_rad_s": "rad/s",
+          "_m_s2": "m/s^2", "_rad": "rad", "_m_per_rev": "m/rev", "_ticks": "ticks",
+          "ticks_per_rev": "ticks/rev", "baud": "bit/s"}
+
+
+def _unit(name: str) -> str:
+    ends = [e for e in _UNITS if name == e or name.endswith(e)]
+    return _UNITS[max(ends, key=len)] if ends else "-"
+
+
+def _doc_attributes(cls: type) -> dict[str, str]:
+    """The ``Attributes:`` section of a Google-style class docstring: name -> text."""
+    import inspect
+    import re
+
+    doc = inspect.getdoc(cls) or ""
+    out: dict[str, str] = {}
+    inside, name = False, None
+    for line in doc.splitlines():
+        if line.strip() == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        if line and not line.startswith(" "):
+            break
+        m = re.match(r"^    (\w+)(?:, \w+)*: (.*)$", line)
+        if m:
+            name = m.group(1)
+            out[name] = m.group(2).strip()
+        elif name is not None and line.strip():
+            out[name] += " " + line.strip()
+    return out
+
+
+def _range(field: Any) -> str:
+    import annotated_types as at
+
+    lo = hi = None
+    for m in field.metadata:
+        if isinstance(m, at.Ge):
+            lo = f"[{m.ge:g}"
+        elif isinstance(m, at.Gt):
+            lo = f"({m.gt:g}"
+        elif isinstance(m, at.Le):
+            hi = f"{m.le:g}]"
+        elif isinstance(m, at.Lt):
+            hi = f"{m.lt:g})"
+    if lo is None and hi is None:
+        args = getattr(field.annotation, "__args__", ())
+        if args and all(isinstance(a, str) for a in args):
+            return "one of " + " | ".join(args)
+        return "-"
+    return f"{lo or '(-inf'}, {hi or 'inf)'}"
+
+
+def config_reference() -> list[tuple[str, str, str, str, str]]:
+    """Every key of the flight configuration: (key, default, unit, range, meaning).
+
+    Generated from the models: :class:`FlightConfig` and its sections (their Field
+    descriptions), ``supervisor`` (:class:`~comshift.flight.supervisor.SupervisorConfig`: its
+    documented meaning, and why its range) and ``plate``
+    (:class:`~comshift.flight.plate.PlateServoConfig`, its documented attributes).
+    """
+    import dataclasses
+    import json
+    import re
+
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.supervisor import RULES, SupervisorConfig
+
+    def show(v: Any) -> str:
+        if isinstance(v, BaseModel):
+            return "(section)"
+        if isinstance(v, Path):
+            return str(v)
+        return json.dumps(v) if not isinstance(v, float) else f"{v:g}"
+
+    rows: list[tuple[str, str, str, str, str]] = []
+
+    def walk(model: type[BaseModel], prefix: str) -> None:
+        docs = _doc_attributes(model)
+        for name, f in model.model_fields.items():
+            key = prefix + name
+            sub = f.annotation if isinstance(f.annotation, type) else None
+            if name == "supervisor" and model is FlightConfig:
+                rows.append((key, "{}", "-", "-", f.description or ""))
+                sdocs = _doc_attributes(SupervisorConfig)
+                for sn, sf in SupervisorConfig.model_fields.items():
+                    # less the docstring's "(default, [range] unit)": the columns say it
+                    meaning = re.sub(r" \((?:[^()]|\([^()]*\])*\)(?=\.?$|:)", "",
+                                     sdocs.get(sn, "")).rstrip(".")
+                    if sn == "disable":
+                        meaning = f"rules switched off by name, each logged: one of " \
+                                  f"{', '.join(RULES)}"
+                    why = f" (why this range: {sf.description})" if sf.description else ""
+                    rows.append((f"{key}.{sn}", show(sf.default), _unit(sn), _range(sf),
+                                 meaning + why))
+                continue
+            if name == "plate" and model is FlightConfig:
+                rows.append((key, "null", "-", "-", f.description or ""))
+                pdocs = _doc_attributes(PlateServoConfig)
+                for pf in dataclasses.fields(PlateServoConfig):
+                    default = "(required)" if pf.default is dataclasses.MISSING \
+                        else show(pf.default)
+                    rows.append((f"{key}.{pf.name}", default, _unit(pf.name), "-",
+                                 pdocs.get(pf.name, "")))
+                continue
+            if name == "security" and model is FlightConfig:
+                rows.append((key, "null", "-", "-", f.description or ""))
+                walk(Security, key + ".")
+                continue
+            if sub is not None and issubclass(sub, BaseModel):
+                rows.append((key, "(section)", "-", "-", f.description or docs.get(name, "")))
+                walk(sub, key + ".")
+                continue
+            default = "(required)" if f.is_required() else show(f.default)
+            rows.append((key, default, _unit(name), _range(f),
+                         f.description or docs.get(name, "")))
+
+    walk(FlightConfig, "")
+    return rows
+
+
+def format_config_reference() -> str:
+    """:func:`config_reference` as text: one key a line (key = default [unit] range: meaning)."""
+    lines = ["# comshift flight configuration (comshift fly --config FLIGHT.yaml): every key is "
+             "optional but plate.port;", "# key = default  [unit]  range  meaning"]
+    for key, default, unit, rng, meaning in config_reference():
+        lines.append(f"{key} = {default}  [{unit}]  {rng}  {meaning}")
+    return "\n".join(lines) + "\n"
 
 
 def load_flight_config(path: str | Path | None) -> FlightConfig:
