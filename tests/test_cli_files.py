@@ -461,7 +461,7 @@ class _FakeVehicle:
     def __init__(self, setup, cfg, bus, plate):
         self.plate = plate
 
-    def run(self, duration):
+    def run(self, duration, **kw):
         link = Path(_FakeVehicle.seen["link"]) if "link" in _FakeVehicle.seen else None
         if link is not None:
             _FakeVehicle.seen["during"] = (link.is_symlink(), os.readlink(link)
@@ -469,6 +469,7 @@ class _FakeVehicle:
             _FakeVehicle.seen["emulator"] = str(self.plate[0].path)
         if _FakeVehicle.seen.get("fail"):
             raise RuntimeError("the vehicle failed")
+        return True
 
     def write_truth(self, out):
         (Path(out) / "truth.parquet").write_text("truth")

@@ -304,3 +304,60 @@ def test_check_passes_against_the_sitl_vehicle_with_its_plate(tmp_path):
     assert all(v.startswith("PASS") for v in items.values()), proc.stdout
     assert "model 1020" in items["plate_servo"] and "l = 0.0000 m" in items["plate_servo"]
 
+
+# ----------------------------------------------------------------------------- a late node
+class _Bus:
+    """The vehicle's side of a link: a heartbeat from the node from poll ``beat_at`` on."""
+
+    def __init__(self, beat_at: int | None) -> None:
+        self.beat_at, self.polls, self.odometry_n = beat_at, 0, 0
+
+    def poll_commands(self):
+        from comshift.flight.sitl import Commands
+
+        self.polls += 1
+        beat = self.beat_at is not None and self.polls >= self.beat_at
+        return Commands(heartbeat=(False, True) if beat else None)
+
+    def odometry(self, *a, **k):
+        self.odometry_n += 1
+
+    def status(self, *a, **k):
+        pass
+
+    def ack(self, *a, **k):
+        pass
+
+    def esc(self, *a, **k):
+        pass
+
+
+def test_sitl_plan_clock_starts_at_the_node_heartbeat():
+    pytest.importorskip("mujoco")
+    from comshift.flight.config import FlightConfig
+    from comshift.flight.sitl import SitlVehicle, sitl_setup
+
+    setup = sitl_setup(push_scenario(dp=0.6, hold=2.0))
+    bus = _Bus(beat_at=300)  # the node's first heartbeat 0.3 s into the vehicle's life
+    v = SitlVehicle(setup, FlightConfig(), bus)
+    seen = []
+    assert v.run(0.2, realtime=False, wait_for_node_s=60.0, on_node=seen.append) is True
+    assert bus.polls == 300 + 200  # the wait, then the whole duration after the heartbeat
+    assert bus.odometry_n > 40 and len(seen) == 1  # topics published while waiting
+    bus = _Bus(beat_at=None)  # no node: the wait ends, nothing more is stepped
+    v = SitlVehicle(setup, FlightConfig(), bus)
+    told = []
+    assert v.run(10.0, wait_for_node_s=0.3, on_wait=told.append) is False
+    assert v.t < 1.0 and told == []
+
+
+def test_sitl_says_it_is_waiting_and_exits_1_without_a_node(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("mujoco")
+    from comshift.cli import main
+
+    monkeypatch.setattr("comshift.cli.flight._dds", lambda kind, cfg, command: _Bus(None))
+    assert main(["sitl", "hover", "--wait-for-node", "0.5", "--duration", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "waiting up to 0.5 s" in err and "no heartbeat from the node in 0.5 s" in err
+    assert main(["sitl", "hover", "--wait-for-node", "-1"]) == 2
+    assert "--wait-for-node -1.0: must be in [0, 86400] s" in capsys.readouterr().err

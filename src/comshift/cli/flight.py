@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_params_arg(s)
     s.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
     s.add_argument("--duration", type=float, metavar="S",
-                   help="seconds to run (default: the scenario's duration plus 10 s)")
+                   help="seconds to run from the node's first heartbeat (default: the "
+                   "scenario's duration plus 10 s)")
+    s.add_argument("--wait-for-node", dest="wait_for_node", type=float, default=600.0,
+                   metavar="S", help="how long to wait for the node's first heartbeat (an armed "
+                   "`comshift fly`; the vehicle hovers under PX4 meanwhile, its topics "
+                   "published) before --duration starts counting; 0: count from the start "
+                   "(default 600 s; no heartbeat by then: sitl stops, exit 1)")
     s.add_argument("--seed", type=int, metavar="N", help="sensor noise seed")
     s.add_argument("--plate-link", dest="plate_link", metavar="PATH",
                    help="emulate the plate's Dynamixel servo on a pseudo-terminal linked at PATH "
@@ -242,6 +249,9 @@ def _sitl(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
     if not 0.0 < duration <= 24 * 3600:
         raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
+    wait = args.wait_for_node
+    if not (math.isfinite(wait) and 0.0 <= wait <= 24 * 3600):
+        raise ComshiftInputError(f"--wait-for-node {wait}: must be in [0, 86400] s")
     out = Path(args.out) if args.out else None
     if out is not None:  # before anything starts, not after the flight
         check_out_dir(out, results=SITL_RESULTS, force=args.force)
@@ -253,14 +263,29 @@ def _sitl(args: argparse.Namespace) -> int:
         with contextlib.ExitStack() as plate_held:  # the emulator and its link end with the run
             plate = None if link is None else _plate_emulator(cfg, setup, link, plate_held)
             vehicle = SitlVehicle(setup, cfg, bus, plate)
+            when = (f"{duration:g} s from the node's first heartbeat (waiting up to "
+                    f"{wait:g} s for it)" if wait > 0 else f"{duration:g} s")
             print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
-                  f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
+                  f"{when}; start `comshift fly` now", file=sys.stderr, flush=True)
+
+            def waiting(s: float) -> None:
+                print(f"sitl: waiting for the node's heartbeat ({s:.0f} s; an armed `comshift "
+                      "fly` sends it)", file=sys.stderr, flush=True)
+
+            came = True
             try:
-                vehicle.run(duration)
+                came = vehicle.run(duration, wait_for_node_s=wait, on_wait=waiting,
+                                   on_node=lambda s: print(
+                                       f"sitl: the node's heartbeat after {s:.1f} s; "
+                                       f"{duration:g} s from now", file=sys.stderr, flush=True))
             except KeyboardInterrupt:
                 pass
         if out is not None:
             vehicle.write_truth(out)
+    if not came:
+        print(f"sitl: no heartbeat from the node in {wait:g} s (an armed `comshift fly` sends "
+              "it); stopped", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 

@@ -239,13 +239,42 @@ class SitlVehicle:
             self.bus.esc(s.omega)
             self._next_esc += 1.0 / ESC_HZ
 
-    def run(self, duration_s: float, *, realtime: bool = True) -> None:
-        """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``."""
-        n = round(duration_s / self.dt)
-        t0 = time.monotonic()
+    def run(self, duration_s: float, *, realtime: bool = True, wait_for_node_s: float = 0.0,
+            on_wait: Any = None, on_node: Any = None) -> bool:
+        """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``.
+
+        With ``wait_for_node_s`` > 0 the vehicle first steps (PX4 holding it, its topics
+        published) until the node's first heartbeat (``OffboardControlMode``), at most that
+        long in real time, and ``duration_s`` counts from the heartbeat: a node started late
+        still finds its whole plan ahead. ``on_wait(seconds_waited)`` is called about every
+        5 s of waiting (the CLI says it is waiting), ``on_node(seconds_waited)`` once the
+        heartbeat came.
+
+        Returns:
+            False when the wait ended without a heartbeat (then nothing more is stepped).
+        """
         gc_was = gc.isenabled()
         gc.disable()  # no collector pauses while the vehicle runs in real time
         try:
+            if wait_for_node_s > 0:
+                t0, k, told = time.monotonic(), 0, 0.0
+                while self.last_heartbeat == -math.inf:
+                    waited = time.monotonic() - t0
+                    if waited >= wait_for_node_s:
+                        return False
+                    if on_wait is not None and waited - told >= 5.0:
+                        told = waited
+                        on_wait(waited)
+                    if realtime:
+                        lag = t0 + k * self.dt - time.monotonic()
+                        if lag > 0:
+                            time.sleep(lag)
+                    self.step()
+                    k += 1
+                if on_node is not None:
+                    on_node(time.monotonic() - t0)
+            n = round(duration_s / self.dt)
+            t0 = time.monotonic()
             for k in range(n):
                 if realtime:
                     lag = t0 + k * self.dt - time.monotonic()
@@ -255,7 +284,7 @@ class SitlVehicle:
         finally:
             if gc_was:
                 gc.enable()
-
+        return True
 
     def write_truth(self, out_dir: Any) -> None:
         """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``.
