@@ -8,11 +8,27 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from comshift.scenarios import Scenario
 
 #: Where the tests keep their data (golden logs and the script that makes them).
 DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
+
+
+def pytest_addoption(parser):
+    """``--cpu-load N``: N busy processes beside the whole session (tests/cpu_load.py)."""
+    parser.addoption("--cpu-load", dest="cpu_load", type=int, default=0, metavar="N",
+                     help="keep N busy processes running during the tests (a loaded machine)")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cpu_load(request):
+    from cpu_load import cpu_load
+
+    with cpu_load(request.config.getoption("cpu_load")) as procs:
+        yield procs
 
 
 def push_scenario(*, plate=None, dp=0.6, hold=6.0, friction=None, sensors="realistic", seed=0,

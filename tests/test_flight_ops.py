@@ -361,3 +361,14 @@ def test_sitl_says_it_is_waiting_and_exits_1_without_a_node(tmp_path, capsys, mo
     assert "waiting up to 0.5 s" in err and "no heartbeat from the node in 0.5 s" in err
     assert main(["sitl", "hover", "--wait-for-node", "-1"]) == 2
     assert "--wait-for-node -1.0: must be in [0, 86400] s" in capsys.readouterr().err
+
+
+def test_the_load_generator_keeps_busy_processes_and_ends_them():
+    from cpu_load import cpu_load
+
+    with cpu_load(2) as procs:
+        assert len(procs) == 2 and all(p.poll() is None for p in procs)
+    assert all(p.poll() is not None for p in procs)
+    with pytest.raises(ValueError, match=r"cpu load -1: must be >= 0"):
+        with cpu_load(-1):
+            pass
