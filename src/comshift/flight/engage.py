@@ -70,11 +70,16 @@ class Engagement:
         ack_timeout_s: how long to wait for an ack (or PX4's reported state) [s].
         tries: attempts per command (the first and the retries).
         backoff_s: wait before the first retry [s]; doubled for each further one.
+        state_timeout_s: once PX4 accepted a command, how long to wait for its reported state
+            to show it [s] (``vehicle_status`` comes at 5 Hz over the bridge, later on a busy
+            machine: an accepted command is not taken as refused one status late).
     """
 
     def __init__(self, stream_s: float = 1.0, ack_timeout_s: float = 0.5, tries: int = 3,
-                 backoff_s: float = 0.25) -> None:
+                 backoff_s: float = 0.25, state_timeout_s: float = 2.0) -> None:
         self.stream_s, self.ack_timeout_s = stream_s, ack_timeout_s
+        self.state_timeout_s = state_timeout_s
+        self._accepted = False
         self.tries, self.backoff_s = tries, backoff_s
         self.phase = Phase.STREAM
         self.failure: str | None = None  # the outcome name when FAILED
@@ -116,13 +121,16 @@ class Engagement:
                                 msg.VEHICLE_CMD_RESULT_FAILED, msg.VEHICLE_CMD_RESULT_CANCELLED):
                     return self._fail(f"{name}_denied",
                                       f"PX4 answered {name}: {RESULTS[a.result]}")
-                if a.result == msg.VEHICLE_CMD_RESULT_ACCEPTED and name == "arm":
-                    self.arm_spent = True
+                if a.result == msg.VEHICLE_CMD_RESULT_ACCEPTED:
+                    self.arm_spent = self.arm_spent or name == "arm"
+                    if not self._accepted:  # now wait for PX4's state to say so
+                        self._accepted, self._sent_at = True, t
                 if a.result == msg.VEHICLE_CMD_RESULT_IN_PROGRESS:
                     self._sent_at = t  # PX4 is working on it: wait afresh
                 if a.result == msg.VEHICLE_CMD_RESULT_TEMPORARILY_REJECTED:
                     self._sent_at = -math.inf  # retry after the backoff
-        if self._retry_at is None and t - self._sent_at > self.ack_timeout_s:
+        wait = self.state_timeout_s if self._accepted else self.ack_timeout_s
+        if self._retry_at is None and t - self._sent_at > wait:
             if self._n >= self.tries or (name == "arm" and self.arm_spent):
                 what = RESULTS.get(self._last_result, "no answer") \
                     if self._last_result is not None else "no answer"
@@ -143,6 +151,7 @@ class Engagement:
             self._last_result = None
         self._n += 1
         self._sent_at = t
+        self._accepted = False
         return Step(send=name, message=f"requesting {name} (try {self._n} of {self.tries})")
 
     def _fail(self, outcome: str, message: str) -> Step:
