@@ -14,8 +14,10 @@ import subprocess
 import sys
 from collections.abc import Iterator
 
-#: What each load process runs: a pure-Python spin (one core each, no memory).
-SPIN = "while True:\n    pass\n"
+#: What each load process runs: a pure-Python spin (one core each, no memory) that ends by itself
+#: once its parent is gone (a test run killed without its teardown leaves nothing spinning).
+SPIN = ("import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n"
+        "    for _ in range(200000):\n        pass\n")
 
 
 @contextlib.contextmanager
