@@ -239,3 +239,29 @@ def test_stand_coefficients_read_two_over_one_plus_eta_of_the_true_force(eta):
     assert stand_bias(eta) == pytest.approx(2.0 / (1.0 + eta))
     assert ratio == pytest.approx(2.0 / (1.0 + eta), rel=0.01)
     assert float(truth_model.f_n_est_N[win].mean()) == pytest.approx(f_true, rel=0.01)
+
+
+@pytest.mark.parametrize("plate_step", [0.0, None])
+def test_online_observer_steps_as_the_batch_recursion(plate_step):
+    """fly's observer, one sample at a time: the batch estimate (exactly when I(l) is
+    recomputed every sample; within 1e-3 with the default plate step)."""
+    from comshift.estimation.observer import OnlineObserver
+
+    w_ext = np.array([-14.0, 2.5, 3.0, 0.04, -0.3, 0.12])
+    inp = manoeuvre(w_ext)
+    batch = estimate_wrench(inp, P)
+    n_W = np.array([-1.0, 0.0, 0.0])
+    obs = OnlineObserver(P, n_W)
+    if plate_step is not None:
+        obs.PLATE_STEP_M = plate_step
+    R = inp.R_WB
+    online = np.empty_like(batch)
+    f_n = np.empty(len(inp.t))
+    for k in range(len(inp.t)):
+        obs.update(inp.t[k], R[k], inp.v_WB_W[k], inp.w_WB_B[k], inp.omega[k], inp.tilt[k],
+                   inp.plate[k])
+        online[k], f_n[k] = obs.w_hat, obs.f_n
+    tol = dict(rtol=1e-9, atol=1e-9) if plate_step == 0.0 else dict(rtol=1e-3, atol=1e-3)
+    np.testing.assert_allclose(online, batch, **tol)
+    np.testing.assert_allclose(f_n, batch[:, :3] @ n_W, **tol)
+    assert OnlineObserver(P, None).f_n != OnlineObserver(P, None).f_n  # NaN without a wall

@@ -144,6 +144,10 @@ def test_push_flown_through_the_sitl_vehicle_gives_the_simulated_force(push_flig
     in_plan = log.t_s < scn.duration_s - 1e-6  # (then the retreat, at the plan's last time)
     pushing = log[in_plan & (log.phase_index == 2)].tail(400)
     assert pushing.f_n_est_N.mean() == pytest.approx(f_fly, rel=0.1)
+    # ... and online in the node: the log's f_n_N is the observer's, every cycle
+    assert pushing.f_n_N.notna().all() and log.f_C_W_x_N.notna().all()
+    assert pushing.f_n_N.mean() == pytest.approx(f_fly, rel=0.1)
+    assert pushing.f_n_N.mean() == pytest.approx(pushing.f_n_est_N.mean(), rel=0.05)
     assert {"compute_us", "period_us", "odometry_age_ms", "deadline_missed"} <= set(log.columns)
     # PX4 flew navigation (set points), comshift the interaction (actuators)
     assert link.sent["setpoint"] > 100 and link.sent["actuators"] > 100
@@ -229,14 +233,22 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "fly" / "summary.json").read_text())
     assert s["outcome"] == "complete"
-    assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")][:2] \
-        == ["engaged", "mode_switch"]
+    # (a stale sample from DDS's history at the start is rejected, counted: not a failure)
+    assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")
+            and e["cause"] != "odometry_rejected"][:2] == ["engaged", "mode_switch"]
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
     in_plan = log.t_s < push_scenario(dp=0.6, hold=3.0).duration_s - 1e-6
     assert log[in_plan & (log.phase_index == 2)].in_contact.tail(200).all()
     assert s["end"] == "plan_end_retreat" and not log.in_contact.iloc[-1]  # then off the wall
+    # the summary has simulate's per-phase figures (the observer's force) and provenance
+    push = next(p for p in s["phases"] if p["name"] == "push")
+    assert push["f_contact_mean_N"] == pytest.approx(22.0 * 0.6 / (1 + 22.0 / 3000.0), rel=0.1)
+    assert push["contact_fraction"] == 1.0 and s["scenario"] == "test_push"
+    assert {"comshift_version", "scenario", "controller_params", "flight_config"} \
+        <= set(s["provenance"])
+    assert "wrench observer" in s["force_source"]
 
 
 # ----------------------------------------------------------------------------- the plate servo

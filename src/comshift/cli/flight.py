@@ -102,7 +102,7 @@ def _dds(kind: str, cfg: Any, command: str) -> Any:
 
 def _fly(args: argparse.Namespace) -> int:
     from comshift.flight.config import check_for_flight, load_flight_config
-    from comshift.flight.node import FlightError, Node
+    from comshift.flight.node import FlightError, Node, add_run_record
     from comshift.flight.supervisor import Supervisor, SupervisorConfig
     from comshift.params.load import parse_assignment
     from comshift.scenarios import load_scenario
@@ -178,6 +178,7 @@ def _fly(args: argparse.Namespace) -> int:
             plate.close()
     from comshift.sim import interrupts
 
+    add_run_record(res, setup, cfg)
     with interrupts.saving():
         log_path, sum_path = write_outputs(res, out)
     s = res.summary

@@ -132,9 +132,11 @@ def run_setup(summary: Mapping[str, Any], args: argparse.Namespace,
         raise ComshiftInputError(
             f"{exc}; pass the run's scenario file with --scenario FILE"
         ) from None
-    engine = summary.get("engine", "mujoco")
+    from comshift.sim.engines import ENGINES
+
+    engine = summary.get("engine", "mujoco")  # (a flight's: "fly", drawn with the model's)
     return resolve(scenario, params_file=args.params, sets=sets,
-                   engine=engine if isinstance(engine, str) else "mujoco")
+                   engine=engine if engine in ENGINES else "reference")
 
 
 def _plot(args: argparse.Namespace) -> int:

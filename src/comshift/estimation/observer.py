@@ -31,6 +31,7 @@ come from :mod:`comshift.model.inertia`, vectorised over the samples before the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,28 +174,107 @@ def observer_kernel(t: np.ndarray, rpy: np.ndarray, v_W: np.ndarray, w_B: np.nda
         p0[3 + i] = I_diag[0, i] * w_B[0, i]
     for k in range(n - 1):
         rpy_to_R_into(rpy[k, 0], rpy[k, 1], rpy[k, 2], R)
-        for j in range(8):
-            lam[j] = omega[k, j] * omega[k, j]
-        wrench_apply_into(H, 0, tilt[k], lam, ua)  # [F_a; Gamma_a] in B
-        # u = [R_WB F_a - m g e3; Gamma_a + tau_g - w x I w]
-        for i in range(3):
-            u[i] = R[3 * i] * ua[0] + R[3 * i + 1] * ua[1] + R[3 * i + 2] * ua[2]
-        u[2] -= m * g
-        tgy, tgz = gravity_torque_yz(m * g * d[k], R)
-        w0, w1, w2 = w_B[k, 0], w_B[k, 1], w_B[k, 2]
-        Iw0, Iw1, Iw2 = I_diag[k, 0] * w0, I_diag[k, 1] * w1, I_diag[k, 2] * w2
-        u[3] = ua[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)
-        u[4] = ua[4] + tgy - (w2 * Iw0 - w0 * Iw2)
-        u[5] = ua[5] + tgz - (w0 * Iw1 - w1 * Iw0)
-        dt = t[k + 1] - t[k]
-        for i in range(6):
-            integral[i] += (u[i] + w_hat[i]) * dt
-        for i in range(3):
-            w_hat[i] = K[i] * (m * v_W[k + 1, i] - p0[i] - integral[i])
-            w_hat[3 + i] = K[3 + i] * (I_diag[k + 1, i] * w_B[k + 1, i] - p0[3 + i]
-                                       - integral[3 + i])
+        observer_step(t[k + 1] - t[k], R, v_W[k], w_B[k], omega[k], tilt[k], I_diag[k], d[k],
+                      v_W[k + 1], w_B[k + 1], I_diag[k + 1], m, g, K, H, p0, integral, w_hat,
+                      lam, ua, u)
         for i in range(6):
             out[k + 1, i] = w_hat[i]
+
+
+@jit
+def observer_step(dt: float, R: np.ndarray, v_W: np.ndarray, w_B: np.ndarray,
+                  omega: np.ndarray, tilt: float, I_diag: np.ndarray, d: float,
+                  v_W1: np.ndarray, w_B1: np.ndarray, I_diag1: np.ndarray, m: float, g: float,
+                  K: np.ndarray, H: np.ndarray, p0: np.ndarray, integral: np.ndarray,
+                  w_hat: np.ndarray, lam: np.ndarray, ua: np.ndarray, u: np.ndarray) -> None:
+    """One step of the recursion (module docstring): sample k to k + 1, in place, no allocation.
+
+    ``R`` (9,) is R_WB at sample k (row-major); ``v_W``, ``w_B``, ``omega``, ``tilt``,
+    ``I_diag``, ``d`` are sample k's, ``v_W1``, ``w_B1``, ``I_diag1`` sample k + 1's; ``p0`` the
+    momentum at the first sample; ``integral`` and ``w_hat`` (6,) carried from step to step;
+    ``lam`` (8,), ``ua``, ``u`` (6,) are scratch.
+    """
+    for j in range(8):
+        lam[j] = omega[j] * omega[j]
+    wrench_apply_into(H, 0, tilt, lam, ua)  # [F_a; Gamma_a] in B
+    # u = [R_WB F_a - m g e3; Gamma_a + tau_g - w x I w]
+    for i in range(3):
+        u[i] = R[3 * i] * ua[0] + R[3 * i + 1] * ua[1] + R[3 * i + 2] * ua[2]
+    u[2] -= m * g
+    tgy, tgz = gravity_torque_yz(m * g * d, R)
+    w0, w1, w2 = w_B[0], w_B[1], w_B[2]
+    Iw0, Iw1, Iw2 = I_diag[0] * w0, I_diag[1] * w1, I_diag[2] * w2
+    u[3] = ua[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)
+    u[4] = ua[4] + tgy - (w2 * Iw0 - w0 * Iw2)
+    u[5] = ua[5] + tgz - (w0 * Iw1 - w1 * Iw0)
+    for i in range(6):
+        integral[i] += (u[i] + w_hat[i]) * dt
+    for i in range(3):
+        w_hat[i] = K[i] * (m * v_W1[i] - p0[i] - integral[i])
+        w_hat[3 + i] = K[3 + i] * (I_diag1[i] * w_B1[i] - p0[3 + i] - integral[3 + i])
+
+
+class OnlineObserver:
+    """The observer run sample by sample (``comshift fly``): the same recursion, no allocation.
+
+    Each :meth:`update` takes the newest sample (R_WB, v, w, rotor speeds, tilt, plate) and
+    steps the recursion from the previous one; :attr:`w_hat` is then the estimate after it (zero
+    at the first sample), :attr:`f_n` its push force along ``n_W`` (NaN without a wall). The
+    plate's inertia and CoM offset are recomputed only when the plate moved by more than
+    :data:`PLATE_STEP_M` (they are linear in l: an error below 1e-4 of their change).
+    """
+
+    #: Plate motion that makes :class:`OnlineObserver` recompute I(l) and d(l) [m].
+    PLATE_STEP_M = 1e-4
+
+    def __init__(self, params: PlatformParams, n_W: F64 | None,
+                 gain: float = DEFAULT_GAIN) -> None:
+        self.params = params
+        self.m, self.g = float(params.mass.total_kg), float(params.gravity_m_s2)
+        self.K = np.ascontiguousarray(np.broadcast_to(np.asarray(gain, dtype=np.float64), (6,)))
+        self.H = observer_wrench_map(params)
+        self.n_W = None if n_W is None else np.asarray(n_W, dtype=float)
+        self.w_hat = np.zeros(6)
+        self.f_n = math.nan if n_W is None else 0.0
+        self._integral, self._p0 = np.zeros(6), np.zeros(6)
+        self._lam, self._ua, self._u = np.empty(8), np.empty(6), np.empty(6)
+        self._R, self._v, self._w = np.empty(9), np.empty(3), np.empty(3)
+        self._omega, self._I, self._I1 = np.empty(8), np.empty(3), np.empty(3)
+        self._tilt = self._d = self._d1 = self._l = math.nan
+        self._t: float | None = None
+        z3, z6 = np.zeros(3), np.zeros(6)  # compile (or load) the kernel now, not mid-flight
+        observer_step(0.0, np.eye(3).reshape(9), z3, z3, np.zeros(8), 0.0, np.ones(3), 0.0, z3,
+                      z3, np.ones(3), self.m, self.g, self.K, self.H, z6.copy(), z6.copy(),
+                      z6.copy(), self._lam, self._ua, self._u)
+
+    def _inertia(self, l: float) -> None:
+        if not abs(l - self._l) <= self.PLATE_STEP_M:  # (NaN: the first sample)
+            self._l = l
+            self._I1[:] = inertia_diag(l, self.params)
+            self._d1 = float(com_offset(l, self.params))
+
+    def update(self, t: float, R_WB: F64, v_WB_W: F64, w_WB_B: F64, omega: F64, tilt: float,
+               plate_l: float) -> None:
+        """Step to the sample at ``t`` [s] (the first one only starts the recursion)."""
+        self._inertia(float(plate_l))
+        if self._t is None:
+            self._p0[:3] = self.m * np.asarray(v_WB_W)
+            self._p0[3:] = self._I1 * np.asarray(w_WB_B)
+        else:
+            observer_step(t - self._t, self._R, self._v, self._w, self._omega, self._tilt,
+                          self._I, self._d, v_WB_W, w_WB_B, self._I1, self.m, self.g, self.K,
+                          self.H, self._p0, self._integral, self.w_hat, self._lam, self._ua,
+                          self._u)
+            if self.n_W is not None:
+                w = self.w_hat
+                self.f_n = w[0] * self.n_W[0] + w[1] * self.n_W[1] + w[2] * self.n_W[2]
+        self._t = t
+        self._R[:] = R_WB.reshape(9)
+        self._v[:] = v_WB_W
+        self._w[:] = w_WB_B
+        self._omega[:] = omega
+        self._tilt, self._d = float(tilt), self._d1
+        self._I[:] = self._I1
 
 
 def stand_coefficients(params: PlatformParams) -> F64:

@@ -53,6 +53,8 @@ import pandas as pd
 
 from comshift.control import Controller
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
+from comshift.estimation.observer import DEFAULT_GAIN as DEFAULT_OBSERVER_GAIN
+from comshift.estimation.observer import OnlineObserver
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
 from comshift.flight.engage import Ack, Engagement, Phase
 from comshift.flight.odometry import Odometry, OdometryLimits, check
@@ -212,6 +214,12 @@ class Node:
         self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
         self._t0 = clock()
         self._rotor = np.zeros(8)
+        #: The wrench observer, online: stepped on each new odometry sample (its PX4 sample
+        #: time), with the measured rotor speeds, the commanded tilt and the plate.
+        self.observer = OnlineObserver(params, self._wall[1] if self._wall is not None else None)
+        #: Its push force along the plan's wall normal [N] (NaN without a wall).
+        self.f_n_est_N = self.observer.f_n
+        self._obs_us = -1
         #: Called with each event's record the moment it fires (the console prints it).
         self.on_event: Callable[[dict[str, Any]], None] | None = None
         #: Each plate goal the plan set: where the plate was measured at its phase's end.
@@ -309,8 +317,15 @@ class Node:
             depth = float(n_W @ (p0 - p_WT))
             est[E.in_contact] = float(-self.cfg.contact_margin_m < depth
                                       < self.cfg.contact_max_compression_m)
-        tr[T.f_C_W:T.f_C_W + 3] = math.nan  # not measured in flight: the observer estimates it
-        tr[T.f_n] = math.nan
+        if o.sample_us != self._obs_us and math.isfinite(o.v_WB_W[0] + o.w_WB_B[0]
+                                                         + o.R_WB[0, 0]):
+            self._obs_us = o.sample_us  # a new sample: one observer step (PX4's sample time)
+            self.observer.update(o.sample_us * 1e-6, o.R_WB, o.v_WB_W, o.w_WB_B, self._rotor,
+                                 est[E.tilt], est[E.plate_l])
+            self.f_n_est_N = self.observer.f_n
+        # not measured in flight: the wrench observer's estimate (the external force on B)
+        tr[T.f_C_W:T.f_C_W + 3] = self.observer.w_hat[:3]
+        tr[T.f_n] = self.f_n_est_N
         tr[T.in_contact] = est[E.in_contact]
 
     @property
@@ -715,3 +730,37 @@ def _stats(x: np.ndarray) -> dict[str, float] | None:
         return None
     return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99)),
             "max": float(x.max())}
+
+
+def add_run_record(result: FlightResult, setup: Any, cfg: Any) -> None:
+    """Give ``fly``'s summary what ``simulate``'s has: per-phase figures and provenance.
+
+    Adds ``scenario``, ``fast``, ``stats_window``, ``phases`` (:func:`comshift.sim.summary.
+    phase_stats` over the log's plan time: the flown force is the wrench observer's, run
+    online), ``contacts``, ``force_source``, ``provenance`` (as ``simulate``'s, plus
+    ``flight_config``: every key of the flight configuration).
+    """
+    from comshift.sim.phases import plan_phases
+    from comshift.sim.summary import contact_events, jsonable, phase_stats, provenance
+
+    scn, params = setup.scenario, setup.controller_params
+    plans = plan_phases(scn, params.tip_x_m)
+    n_W = wall_of(scn).n_W if scn.wall.enabled else None
+    tip = np.array([params.tip_x_m, 0.0, params.vertical.tip_z_m])
+    log = result.log
+    in_plan = log[log.t_s < scn.duration_s - 1e-9]  # not the end retreat (at the plan's end)
+    s = result.summary
+    s["scenario"] = scn.name
+    s["fast"] = scn.fast
+    s["engine"] = "fly"  # (provenance.engine: the model the plan was resolved with)
+    s["stats_window"] = ("each phase from t_start_s + settle_s (default: half its duration) to "
+                         "t_end_s in the plan's time (t_s); the forces are the wrench "
+                         "observer's estimate (force_source)")
+    s["force_source"] = ("wrench observer, online in fly (comshift.estimation.observer, K_o "
+                         f"{DEFAULT_OBSERVER_GAIN:g} 1/s): measured rotor speeds, commanded "
+                         "tilt, odometry")
+    s["phases"] = [phase_stats(in_plan, p, n_W, tip) for p in plans]
+    s["contacts"] = contact_events(in_plan, plans) if scn.wall.enabled else []
+    prov = provenance(setup)
+    prov["flight_config"] = jsonable(cfg.model_dump(mode="json"), nonfinite_as_text=True)
+    s["provenance"] = prov

@@ -251,7 +251,8 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
                 title=f"set points: centred {SET_POINT_MEAN_S:g} s mean", title_fontsize=7)
 
     k_x = params.control.K_p[0] if k_x_n_m is None else k_x_n_m
-    _force_panel(ax_f, log, t, params, wall, k_x)
+    _force_panel(ax_f, log, t, params, wall, k_x,
+                 "flown f_n (wrench observer)" if "force_source" in summary else "true f_n")
 
     _line(ax_l, t, log["plate_l_m"].to_numpy(), color="C2", lw=1.6, label="plate l")
     _line(ax_l, t, log["plate_cmd_m"].to_numpy(), "--", color="k", lw=0.8,
@@ -289,9 +290,9 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
 
 
 def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
-                 wall: Wall | None, k_x: float) -> None:
+                 wall: Wall | None, k_x: float, label: str = "true f_n") -> None:
     f = log["f_n_N"].to_numpy(dtype=float)
-    _line(ax, t, f, color="C0", lw=1.4, label="true f_n", zorder=3)
+    _line(ax, t, f, color="C0", lw=1.4, label=label, zorder=3)
     if "f_n_est_N" in log and log["f_n_est_N"].notna().any():
         _line(ax, t, log["f_n_est_N"].to_numpy(dtype=float), color="C1", lw=0.8, alpha=0.8,
               label="estimated (observer)", zorder=2)
