@@ -89,6 +89,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_force_arg(s, "the truth in the --out folder")
     s.set_defaults(func=_sitl)
 
+    c = sub.add_parser("compare", help="a flown run beside its simulation: per-phase table and "
+                       "figure", description="Set a run (a `comshift fly` folder) beside another "
+                       "(SIM_DIR), or beside its simulation: without SIM_DIR the plan RUN_DIR's "
+                       "summary.json records is simulated first (--engine, into "
+                       "RUN_DIR/simulated). Per phase: mean push force of both and their "
+                       "difference [%], plate, tangential position RMSE, contact fraction; "
+                       "compare.md, compare.json and compare.png in --out (default RUN_DIR).")
+    c.add_argument("run_dir", metavar="RUN_DIR", help="the flown run (log.parquet, summary.json)")
+    c.add_argument("sim_dir", metavar="SIM_DIR", nargs="?",
+                   help="the run to set beside it (default: simulate RUN_DIR's plan)")
+    c.add_argument("--engine", choices=("mujoco", "reference"), default="mujoco",
+                   help="the simulation's engine without SIM_DIR (default mujoco: the SITL "
+                   "vehicle's plant)")
+    c.add_argument("--out", metavar="DIR", help="folder for compare.* (default RUN_DIR)")
+    c.set_defaults(func=_compare)
+
 
 def _dds(kind: str, cfg: Any, command: str) -> Any:
     """The DDS end ``kind`` of :mod:`comshift.flight.link`, or one line if the extra is missing."""
@@ -232,6 +248,57 @@ def _plate_servo_and_plan(setup: Any, cfg: Any, sup_cfg: Any) -> Any:
     check_plate_plan(plans, setup.controller_params, servo, sup_cfg,
                      setup.scenario.initial.plate_l_m)
     return servo
+
+
+def _compare(args: argparse.Namespace) -> int:
+    import json
+
+    from comshift.cli.plot import read_run
+    from comshift.flight import compare as cmp
+    from comshift.sim.summary import atomic_write_text, jsonable
+
+    run_dir = Path(args.run_dir)
+    log_a, sum_a = read_run(run_dir)
+    if args.sim_dir is not None:
+        sim_dir = Path(args.sim_dir)
+        log_b, sum_b = read_run(sim_dir)
+    else:
+        from comshift.sim.run import run
+        from comshift.sim.summary import setup_of_record, write_outputs
+
+        prov = sum_a.get("provenance")
+        source = str(run_dir / "summary.json")
+        if isinstance(prov, dict):
+            prov = {**prov, "engine": args.engine}
+        setup = setup_of_record(prov, source)
+        sim_dir = run_dir / "simulated"
+        print(f"simulating {setup.scenario.name} on {args.engine} into {sim_dir} ...",
+              file=sys.stderr, flush=True)
+        res = run(setup)
+        write_outputs(res, sim_dir)
+        log_b, sum_b = res.log, res.summary
+    rows = cmp.compare_phases(sum_a, sum_b, log_b)
+    if not rows:
+        raise ComshiftInputError(f"{run_dir} and {sim_dir}: no phase in common (by name)")
+    out = Path(args.out) if args.out else run_dir
+    out.mkdir(parents=True, exist_ok=True)
+    labels = ("flown" if sum_a.get("engine") == "fly" else str(run_dir.name),
+              "simulated" if args.sim_dir is None else str(sim_dir.name))
+    table = cmp.format_table(rows, labels)
+    atomic_write_text(out / "compare.md", f"# {sum_a.get('scenario', '')}: {labels[0]} "
+                      f"({run_dir}) beside {labels[1]} ({sim_dir})\n\n{table}")
+    atomic_write_text(out / "compare.json", json.dumps(jsonable(
+        {"a": str(run_dir), "b": str(sim_dir), "labels": labels, "phases": rows},
+        nonfinite_as_text=True), indent=2) + "\n")
+    png = cmp.figure(cmp.in_plan(log_a, sum_a), log_b, sum_a, labels, out / "compare.png")
+    sys.stdout.write(table)
+    push = [r for r in rows if r["pushing"] and math.isfinite(r["f_diff_pct"])]
+    if push:
+        worst = max(push, key=lambda r: abs(r["f_diff_pct"]))
+        print(f"pushing phases: largest force difference {worst['f_diff_pct']:+.2f} % "
+              f"({worst['phase']})")
+    print(f"wrote {out / 'compare.md'}, {out / 'compare.json'} and {png}")
+    return 0
 
 
 #: The files ``comshift sitl --out`` writes.
