@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 
@@ -228,8 +229,8 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
                                "--config", str(cfg), "--quiet", "--out", str(tmp_path / "fly")],
                               capture_output=True, text=True, timeout=120, env=env)
     finally:
-        sitl.terminate()
-        sitl.wait(timeout=30)
+        sitl.send_signal(signal.SIGINT)  # as Ctrl-C: the vehicle writes its truth
+        sitl.wait(timeout=60)
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "fly" / "summary.json").read_text())
     assert s["outcome"] == "complete"
@@ -249,6 +250,18 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     assert {"comshift_version", "scenario", "controller_params", "flight_config"} \
         <= set(s["provenance"])
     assert "wrench observer" in s["force_source"]
+    # one time base: the node's time_us and the SITL's timestamp_us (PX4's epoch stamps)
+    truth = pd.read_parquet(tmp_path / "sitl" / "truth.parquet")
+    push = log[in_plan & (log.phase_index == 2)].tail(500)
+    t_us = push.time_us.to_numpy()
+    assert truth.timestamp_us.iloc[0] < t_us[0] and t_us[-1] < truth.timestamp_us.iloc[-1]
+    assert (push.odometry_sample_us.to_numpy() <= t_us).all()
+    f_true = np.interp(t_us, truth.timestamp_us.to_numpy(), truth.f_n_N.to_numpy())
+    assert push.f_n_N.mean() == pytest.approx(f_true.mean(), rel=0.1)  # observer vs truth
+    from comshift.cli import main
+
+    assert main(["plot", str(tmp_path / "fly")]) == 0  # a fly folder draws as a simulate one
+    assert (tmp_path / "fly" / "figures.png").is_file()
 
 
 # ----------------------------------------------------------------------------- the plate servo

@@ -85,9 +85,12 @@ E, RF, O, T, L, P = ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix, TRUTH.ix, LOG.ix, PLAN
 
 #: Longest the node waits for PX4 to arm and take offboard before giving up [s].
 ENGAGE_MAX_S = 30.0
-#: Timing columns a flight log has beyond a simulated one.
+#: Timing columns a flight log has beyond a simulated one. ``time_us``: the cycle's start on
+#: the epoch clock PX4's messages are stamped with (``timestamp``, as the SITL truth's
+#: ``timestamp_us``): the time base common to the node's log, PX4's (or the SITL's) records;
+#: ``odometry_sample_us``: the ``timestamp_sample`` of the odometry the cycle used.
 TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
-                  "supervisor_state")
+                  "supervisor_state", "time_us", "odometry_sample_us")
 
 
 class FlightError(RuntimeError):
@@ -380,6 +383,7 @@ class Node:
                     t0 += now - deadline
                     deadline = now
                 start = self.clock()
+                start_us = self.wall_us()
                 inp = self.link.poll()
                 if self.plate is not None:
                     inp.plate_l_m = self.plate.l_m
@@ -446,7 +450,7 @@ class Node:
                 odom_age = (t - self._odom.t_s) * 1e3
                 self.timing[k] = ((end - start) * 1e-3, (start - last) * 1e-3, odom_age,
                                   float(end - deadline > period_ns),
-                                  STATE_CODES.get(state, -1))
+                                  STATE_CODES.get(state, -1), start_us, self._odom.sample_us)
                 last = start
                 self.rows = k + 1
                 if on_cycle is not None:
@@ -651,6 +655,8 @@ class Node:
         for i, name in enumerate(TIMING_COLUMNS):
             df[name] = self.timing[:rows, i]
         df["deadline_missed"] = df["deadline_missed"].astype(bool)
+        for name in ("time_us", "odometry_sample_us"):
+            df[name] = df[name].astype(np.int64)
         period = df["period_us"].to_numpy()[1:]
         compute = df["compute_us"].to_numpy()
         outcome, reason = self._outcome(interrupted, state)

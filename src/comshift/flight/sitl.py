@@ -136,7 +136,8 @@ class SitlVehicle:
         #: PX4's own failsafe flag (``VehicleStatus.failsafe``; a test raises it)
         self.failsafe = False
         #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l,
-        #: and whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh).
+        #: whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh), and
+        #: the epoch time [us] its messages are stamped with (the node log's ``time_us``).
         self.record: list[tuple[float, ...]] = []
 
     # ---------------------------------------------------------------- PX4's part
@@ -225,7 +226,8 @@ class SitlVehicle:
         if round(self.t / self.dt) % n_ctrl == 0:
             node_flies = (self.nav_state == NAV_OFFBOARD and self.direct
                           and self.t - self.last_heartbeat <= OFFBOARD_LOSS_S)
-            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m, float(node_flies)))
+            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m, float(node_flies),
+                                time.time_ns() // 1000))
         self.sensors.sample(s)
         if self.t + 1e-12 >= self._next_odom:
             est = self.sensors.estimate(s)
@@ -302,7 +304,8 @@ class SitlVehicle:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
-                                                "f_n_N", "plate_l_m", "node_flies"])
+                                                "f_n_N", "plate_l_m", "node_flies",
+                                                "timestamp_us"])
         lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
         text = json.dumps({"odometry_to_command_latency_us": {
             "samples": int(lat.size), "median": float(np.median(lat)),
