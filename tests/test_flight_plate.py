@@ -121,7 +121,10 @@ def test_byte_stuffing_matches_the_sdk():
     assert parsed.crc_ok and parsed.instruction == dx.INST_WRITE and parsed.params == params
 
 
-def test_emulator_answers_the_sdk(emu):
+def test_emulator_answers_the_sdk(emu, monkeypatch):
+    # the SDK waits 2 x its 16 ms latency timer for an answer: a busy machine's emulator
+    # thread may take longer (this test is about the protocol, not the timing)
+    monkeypatch.setattr("dynamixel_sdk.port_handler.LATENCY_TIMER", 250)
     port = sdk.PortHandler(emu.path)
     assert port.setBaudRate(57600)
     ph = sdk.PacketHandler(2.0)
