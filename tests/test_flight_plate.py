@@ -64,7 +64,7 @@ def emu():
 def config(path: str, **kw) -> PlateServoConfig:
     base = dict(port=path, baud=57600, id=1, pitch_m_per_rev=PITCH, ticks_per_rev=4096,
                 zero_ticks=0, direction=1, l_max_m=0.18, speed_m_s=SPEED, tolerance_m=0.001,
-                stall_time_s=STALL_TIME, timeout_s=TIMEOUT, connect_timeout_s=1.0)
+                stall_time_s=STALL_TIME, timeout_s=TIMEOUT, connect_timeout_s=5.0)
     base.update(kw)
     return PlateServoConfig(**base)
 
@@ -195,7 +195,7 @@ def test_connect_pings_checks_the_model_and_sets_position_mode(emu):
         PlateServo(config(emu.path, model_number=1060)).connect()
     assert "\n" not in str(exc.value)
     with pytest.raises(PlateServoError, match=r"ping: .*no status packet.*dead bus") as exc:
-        PlateServo(config(emu.path, id=7)).connect()
+        PlateServo(config(emu.path, id=7, connect_timeout_s=1.0)).connect()
     assert "\n" not in str(exc.value) and exc.value.kind == "silent"
     with pytest.raises(PlateServoError, match=r"cannot open the port.*nothing there") as exc:
         PlateServo(config("/dev/does-not-exist")).connect()

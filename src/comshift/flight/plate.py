@@ -427,18 +427,23 @@ class PlateServo:
         cfg = self.config
         clock = time.monotonic  # real time (the injected clock may stand still in tests)
         t0 = clock()
-        tries, opened = 0, False
+        tries, opened, answered = 0, False, False
         while True:
             tries += 1
             try:
                 info = self._connect_once()
             except PlateServoError as exc:
                 opened = opened or exc.kind != "port"
+                # silent after the ping: the servo is there, its answers came too late or broke
+                answered = answered or (exc.kind == "silent" and ": ping: " not in str(exc))
                 waited = clock() - t0
                 if exc.kind == "refused" or waited >= cfg.connect_timeout_s:
                     if exc.kind == "refused":
                         raise
-                    why = ("the port opened but no servo answered: a dead bus (power, wiring, "
+                    why = ("the servo answered, then stopped answering mid-handshake (a busy "
+                           "machine, a loose cable or noise: raise plate.connect_timeout_s or "
+                           "plate.timeout_s)" if answered else
+                           "the port opened but no servo answered: a dead bus (power, wiring, "
                            "baud rate or ID)" if opened else
                            "nothing there (not plugged in, or the emulator not started)")
                     raise PlateServoError(f"{exc} [{tries} tries over {waited:.1f} s: {why}]",
