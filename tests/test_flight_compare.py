@@ -59,6 +59,10 @@ def test_compare_simulates_the_recorded_plan_and_writes_table_and_figure(tmp_pat
     # two folders given: nothing simulated
     assert main(["compare", str(run), str(run / "simulated"), "--out", str(tmp_path / "c")]) == 0
     assert (tmp_path / "c" / "compare.png").is_file()
+    capsys.readouterr()
+    assert main(["compare", str(run), str(run / "simulated"), "--truth", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"comshift: error: --truth {tmp_path}")
 
 
 def test_compare_refuses_a_folder_that_is_no_run(tmp_path, capsys):
@@ -67,3 +71,27 @@ def test_compare_refuses_a_folder_that_is_no_run(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not a folder" in err
+
+
+def test_the_sitl_truth_is_matched_on_the_common_time_stamps():
+    import numpy as np
+    import pandas as pd
+
+    from comshift.flight.compare import with_truth
+
+    t0 = 1_700_000_000_000_000  # epoch us, as PX4's stamps
+    truth = pd.DataFrame({"timestamp_us": t0 + np.arange(0, 2_000_001, 4000),
+                          "f_n_N": np.linspace(0.0, 20.0, 501)})
+    log = pd.DataFrame({"t_s": np.arange(0.0, 1.0, 0.004),
+                        "time_us": t0 + 500_000 + np.arange(250) * 4000})
+    out = with_truth(log, truth)
+    np.testing.assert_allclose(out.f_n_true_N, 5.0 + 20.0 * np.arange(250) * 0.004 / 2.0)
+    late = with_truth(log.assign(time_us=log.time_us + 10_000_000), truth)
+    assert late.f_n_true_N.isna().all()  # outside the truth's span: no value
+    dp = {"push": 0.6}
+    a = _summary({"push": 13.5}, dp)
+    rows = compare_phases(a, _summary({"push": 13.0}, dp), None, out)
+    assert rows[0]["f_a_true_N"] == pytest.approx(out.f_n_true_N[out.t_s >= 0.5].mean())
+    with pytest.raises(ValueError, match="the flight log has no time_us column"):
+        with_truth(log.drop(columns="time_us"), truth)
+

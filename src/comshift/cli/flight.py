@@ -102,6 +102,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--engine", choices=("mujoco", "reference"), default="mujoco",
                    help="the simulation's engine without SIM_DIR (default mujoco: the SITL "
                    "vehicle's plant)")
+    c.add_argument("--truth", metavar="SITL_DIR", help="a `comshift sitl --out` folder of the "
+                   "same flight: its true force per phase beside the flown (observer) one, "
+                   "matched on the common time stamps")
     c.add_argument("--out", metavar="DIR", help="folder for compare.* (default RUN_DIR)")
     c.set_defaults(func=_compare)
 
@@ -277,7 +280,17 @@ def _compare(args: argparse.Namespace) -> int:
         res = run(setup)
         write_outputs(res, sim_dir)
         log_b, sum_b = res.log, res.summary
-    rows = cmp.compare_phases(sum_a, sum_b, log_b)
+    if args.truth is not None:
+        import pandas as pd
+
+        tpath = Path(args.truth) / "truth.parquet"
+        try:
+            truth = pd.read_parquet(tpath)
+            log_a = cmp.with_truth(log_a, truth)
+        except (OSError, ValueError) as exc:  # (pyarrow's errors are OSError or ValueError)
+            text = " ".join(str(exc).split())[:200]
+            raise ComshiftInputError(f"--truth {tpath}: {text}") from None
+    rows = cmp.compare_phases(sum_a, sum_b, log_b, log_a)
     if not rows:
         raise ComshiftInputError(f"{run_dir} and {sim_dir}: no phase in common (by name)")
     out = Path(args.out) if args.out else run_dir
@@ -333,8 +346,10 @@ def _sitl(args: argparse.Namespace) -> int:
             vehicle = SitlVehicle(setup, cfg, bus, plate)
             when = (f"{duration:g} s from the node's first heartbeat (waiting up to "
                     f"{wait:g} s for it)" if wait > 0 else f"{duration:g} s")
-            print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
-                  f"{when}; start `comshift fly` now", file=sys.stderr, flush=True)
+
+            def ready() -> None:
+                print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
+                      f"{when}; start `comshift fly` now", file=sys.stderr, flush=True)
 
             def waiting(s: float) -> None:
                 print(f"sitl: waiting for the node's heartbeat ({s:.0f} s; an armed `comshift "
@@ -343,6 +358,7 @@ def _sitl(args: argparse.Namespace) -> int:
             came = True
             try:
                 came = vehicle.run(duration, wait_for_node_s=wait, on_wait=waiting,
+                                   on_ready=ready,
                                    on_node=lambda s: print(
                                        f"sitl: the node's heartbeat after {s:.1f} s; "
                                        f"{duration:g} s from now", file=sys.stderr, flush=True))

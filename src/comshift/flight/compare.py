@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 #: Columns of :func:`compare_phases`' rows, in the table's order.
-ROW_KEYS = ("phase", "mode", "pushing", "f_a_N", "f_b_N", "f_diff_pct", "f_b_est_N",
+ROW_KEYS = ("phase", "mode", "pushing", "f_a_N", "f_b_N", "f_diff_pct", "f_b_est_N", "f_a_true_N",
             "plate_a_m", "plate_b_m", "pos_rmse_a_m", "pos_rmse_b_m", "contact_a", "contact_b")
 
 
@@ -41,13 +41,38 @@ def _window_mean(log: pd.DataFrame, phase: dict[str, Any], column: str) -> float
     return float(v.mean()) if v.size else math.nan
 
 
+def with_truth(log: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame:
+    """``log`` with ``f_n_true_N``: the SITL truth's force at each row's ``time_us``.
+
+    The node's log and the SITL's truth share one clock (the log's ``time_us``, the truth's
+    ``timestamp_us``: the epoch stamps of PX4's messages); linear interpolation, NaN outside
+    the truth's span.
+
+    Raises:
+        ValueError: a column missing (a log or truth written before the common time base).
+    """
+    for frame, col, what in ((log, "time_us", "the flight log"),
+                             (truth, "timestamp_us", "the SITL truth")):
+        if col not in frame:
+            raise ValueError(f"{what} has no {col} column (written by an older comshift)")
+    ts = truth.timestamp_us.to_numpy(dtype=float)
+    t = log.time_us.to_numpy(dtype=float)
+    out = log.copy()
+    out["f_n_true_N"] = np.interp(t, ts, truth.f_n_N.to_numpy(dtype=float), left=np.nan,
+                                  right=np.nan)
+    return out
+
+
 def compare_phases(sum_a: dict[str, Any], sum_b: dict[str, Any],
-                   log_b: pd.DataFrame | None = None) -> list[dict[str, Any]]:
+                   log_b: pd.DataFrame | None = None,
+                   log_a: pd.DataFrame | None = None) -> list[dict[str, Any]]:
     """One row per phase of ``sum_a`` that ``sum_b`` has too (matched by name).
 
     ``a`` is the flown run, ``b`` the simulated one; ``f_diff_pct`` = 100 (f_a - f_b) / f_b
     (NaN where a force is missing or f_b is 0); ``f_b_est_N``: the simulated log's observer
-    estimate over the same window (``log_b`` with ``f_n_est_N``), else NaN.
+    estimate over the same window (``log_b`` with ``f_n_est_N``), else NaN; ``f_a_true_N``:
+    the SITL's true force over the flown phase's window (``log_a`` from :func:`with_truth`),
+    else NaN.
     """
     by_name = {p.get("name"): p for p in sum_b.get("phases", []) if isinstance(p, dict)}
     rows = []
@@ -63,6 +88,8 @@ def compare_phases(sum_a: dict[str, Any], sum_b: dict[str, Any],
             "f_a_N": fa, "f_b_N": fb,
             "f_diff_pct": 100.0 * (fa - fb) / fb if fb and math.isfinite(fa + fb) else math.nan,
             "f_b_est_N": _window_mean(log_b, pb, "f_n_est_N") if log_b is not None else math.nan,
+            "f_a_true_N": _window_mean(log_a, pa, "f_n_true_N") if log_a is not None
+            else math.nan,
             "plate_a_m": _num(pa.get("plate_l_m")), "plate_b_m": _num(pb.get("plate_l_m")),
             "pos_rmse_a_m": _num(pa.get("pos_rmse_m")), "pos_rmse_b_m": _num(pb.get("pos_rmse_m")),
             "contact_a": _num(pa.get("contact_fraction")),
@@ -79,14 +106,15 @@ def format_table(rows: Sequence[dict[str, Any]], labels: tuple[str, str]) -> str
         return "-" if not math.isfinite(x) else format(x, spec)
 
     head = (f"| phase | mode | f {a} [N] | f {b} [N] | diff [%] | f {b} observer [N] | "
-            f"plate {a} [m] | plate {b} [m] | pos RMSE {a} [m] | pos RMSE {b} [m] | "
-            f"contact {a} | contact {b} |")
-    lines = [head, "|" + "---|" * 12]
+            f"f {a} true (SITL) [N] | plate {a} [m] | plate {b} [m] | pos RMSE {a} [m] | "
+            f"pos RMSE {b} [m] | contact {a} | contact {b} |")
+    lines = [head, "|" + "---|" * 13]
     for r in rows:
         lines.append(
             f"| {r['phase']}{' (push)' if r['pushing'] else ''} | {r['mode']} | "
             f"{f(r['f_a_N'], '.2f')} | {f(r['f_b_N'], '.2f')} | {f(r['f_diff_pct'], '+.2f')} | "
-            f"{f(r['f_b_est_N'], '.2f')} | {f(r['plate_a_m'], '.4f')} | "
+            f"{f(r['f_b_est_N'], '.2f')} | {f(r['f_a_true_N'], '.2f')} | "
+            f"{f(r['plate_a_m'], '.4f')} | "
             f"{f(r['plate_b_m'], '.4f')} | {f(r['pos_rmse_a_m'], '.4f')} | "
             f"{f(r['pos_rmse_b_m'], '.4f')} | {f(r['contact_a'], '.2f')} | "
             f"{f(r['contact_b'], '.2f')} |")

@@ -242,7 +242,7 @@ class SitlVehicle:
             self._next_esc += 1.0 / ESC_HZ
 
     def run(self, duration_s: float, *, realtime: bool = True, wait_for_node_s: float = 0.0,
-            on_wait: Any = None, on_node: Any = None) -> bool:
+            on_wait: Any = None, on_node: Any = None, on_ready: Any = None) -> bool:
         """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``.
 
         With ``wait_for_node_s`` > 0 the vehicle first steps (PX4 holding it, its topics
@@ -250,7 +250,8 @@ class SitlVehicle:
         long in real time, and ``duration_s`` counts from the heartbeat: a node started late
         still finds its whole plan ahead. ``on_wait(seconds_waited)`` is called about every
         5 s of waiting (the CLI says it is waiting), ``on_node(seconds_waited)`` once the
-        heartbeat came.
+        heartbeat came; ``on_ready()`` once the first step is done (its kernels compiled or
+        loaded, its first messages out: the moment to start the node).
 
         Returns:
             False when the wait ended without a heartbeat (then nothing more is stepped).
@@ -258,6 +259,9 @@ class SitlVehicle:
         gc_was = gc.isenabled()
         gc.disable()  # no collector pauses while the vehicle runs in real time
         try:
+            self.step()  # the first step compiles (or loads) the plant's kernels
+            if on_ready is not None:
+                on_ready()
             if wait_for_node_s > 0:
                 t0, k, told = time.monotonic(), 0, 0.0
                 while self.last_heartbeat == -math.inf:
