@@ -13,30 +13,55 @@ Functions over stacked vehicle rows ((N, vehicle size) arrays) compute the obser
 reward, the termination and the info, so the single and the vector environments use the same
 code (:mod:`comshift.envs.single`, :mod:`comshift.envs.vector`).
 
-Observation (float64, :data:`OBS_FIELDS`), all from what the controller sees (the sensors'
-:data:`~comshift.control.types.ESTIMATE` of the last control period of the step, the set point
-and the command it produced), never the truth:
+Actions: with ``action_scale="unit"`` (the default) every entry is a float32 in [-1, 1],
+mapped affinely onto the physical box of :attr:`Task.action_low_high` (``-1`` its low end,
+``+1`` its high end; :func:`to_physical`); ``action_scale="physical"`` takes the physical box
+itself (float32). Physical ranges: ``high`` [dp in [-0.5, 2.0] m, plate target in [0,
+plate limit] m] (plate target alone without a wall); ``residual`` [-1, 1] times its bounds (both
+scales are the same); ``low`` rotor speeds / omega_max in [0, 1], tilt in [-1, 1] over the servo
+range. Actions outside the box are clipped.
 
-=============  ====  =======================================================================
-e_p_W          3     measured p_WB - p_WD [m], W
-v_WB_W         3     measured velocity [m/s], W
-R_WB           9     measured attitude, row-major
-w_WB_B         3     gyro rate [rad/s], B
-plate_l        1     plate encoder [m]
-in_contact     1     tip contact switch 0/1
-tilt           1     tilt encoder [rad]
-omega_cmd      8     rotor speed commands / omega_max [-] (1 = the rotor limit)
-dp             1     set-point push depth at the tip [m] (0 without a wall)
-plate_goal     1     the plate target of the set point [m]
-time           1     t / scenario duration [-]
-=============  ====  =======================================================================
+Observation (float32, :data:`OBS_FIELDS`, clipped to the box :data:`OBS_LOW`, :data:`OBS_HIGH`),
+all from what the controller sees (the sensors' :data:`~comshift.control.types.ESTIMATE` of the
+last control period of the step, the set point and the command it produced), never the truth:
 
-Rewards, per step of duration ``h`` = periods / control rate [s], from the truth:
+=============  ====  ==============  =====================================================
+e_p_W          3     [-5, 5]         measured p_WB - p_WD [m], W
+v_WB_W         3     [-10, 10]       measured velocity [m/s], W
+R_WB           9     [-1, 1]         measured attitude, row-major
+w_WB_B         3     [-35, 35]       gyro rate [rad/s], B
+plate_l        1     [-0.5, 0.5]     plate encoder [m]
+in_contact     1     [0, 1]          tip contact switch 0/1
+tilt           1     [-pi, pi]       tilt encoder [rad]
+omega_cmd      8     [0, 1.5]        rotor speed commands / omega_max [-] (1 = the limit)
+dp             1     [-5, 5]         set-point push depth at the tip [m] (0 without a wall)
+plate_goal     1     [-0.5, 0.5]     the plate target of the set point [m]
+time           1     [0, 1]          t / scenario duration [-]
+=============  ====  ==============  =====================================================
 
-* push task (a wall): ``r = h f_n / 10 N`` with f_n the true normal force on the wall [N], so
-  an episode's return is the time integral of the push force in units of 10 N s;
-* hover task (no wall): ``r = -h (|p_WB - p_WD| / 1 m + 0.1 |w_WB_B| / 1 rad/s)``;
-* both: ``-TERMINAL_PENALTY`` on the step that terminates the episode.
+Rewards, per step of duration ``h`` = periods / control rate [s], from the truth at the step's
+end (``reward=`` keyword, :data:`REWARDS`):
+
+* push task, ``reward="hold"`` (the default, ``-v2``): the push force the vehicle *holds*,
+  ``r = h f_n / 10 N`` counted only while the hold is one the paper's static model stands
+  behind (:func:`push_held`, ``info["push_held"]``): the tip touches and is stuck (tangential
+  tip speed < :data:`HOLD_TIP_SPEED_M_S`), the wall's friction carries at most
+  :data:`HOLD_FRICTION_SHARE` of f_n (the model neglects friction: a push leaning on it is not
+  counted), every rotor has thrust margin (``(Omega / Omega_max)^2 <= 1 -``
+  :data:`HOLD_THRUST_MARGIN`) and the body is level within :data:`HOLD_LEVEL_DEG`; a
+  terminating step costs the return of holding :data:`PENALTY_FORCE_N` for the scenario's whole
+  duration T (``T PENALTY_FORCE_N / 10 N``: the scale of a whole episode's return, so no force
+  held before a flip or a saturation pays for it). The quantity tracked is the paper's push
+  force f_n (the wall's normal force at the tip, N), held in its quasi-static sense: an
+  episode's return is the held push impulse in 10 N s (dimensionless; a steady 26 N, the
+  paper's push, held 10 s returns 26), so the policy that scores best is the one that holds
+  the largest push within the static envelope (``comshift analyze envelope``: rotor limits,
+  friction neglected) for longest;
+* push task, ``reward="force"`` (``-v1``): ``r = h f_n / 10 N`` however the force is held,
+  ``-TERMINAL_PENALTY`` on termination (the loophole: leaning on friction, rotors at their
+  limit);
+* hover task (no wall; either): ``r = -h (|p_WB - p_WD| / 1 m + 0.1 |w_WB_B| / 1 rad/s)``,
+  ``-TERMINAL_PENALTY`` on the step that terminates the episode.
 
 Termination: any run outcome other than ``complete`` (:mod:`comshift.sim.outcomes`):
 ``flipped``, ``diverged``, ``non_finite_state``, a MuJoCo warning (which stop the run) and
@@ -73,12 +98,28 @@ from comshift.text import printable
 
 #: The action interfaces (the ``action=`` keyword).
 ACTIONS = ("high", "residual", "low")
+#: How the agent's action maps onto the physical box (the ``action_scale=`` keyword).
+ACTION_SCALES = ("unit", "physical")
+#: Most vehicles of one vector environment (about 40 kB each on the reference plant).
+MAX_ENVS = 16384
 #: Control periods per environment step by default.
 STEP_PERIODS = 25
 #: Reward on the step that terminates an episode is lowered by this much.
 TERMINAL_PENALTY = 10.0
 #: Force scale of the push reward [N].
 FORCE_SCALE_N = 10.0
+#: The reward functions (the ``reward=`` keyword): see the module's docstring.
+REWARDS = ("hold", "force")
+#: ``hold``: tangential tip speed below which the tip counts as stuck [m/s].
+HOLD_TIP_SPEED_M_S = 0.02
+#: ``hold``: largest share of f_n the wall's friction may carry (|f_t| <= share f_n) [-].
+HOLD_FRICTION_SHARE = 0.1
+#: ``hold``: thrust margin every rotor keeps, (Omega / Omega_max)^2 <= 1 - margin [-].
+HOLD_THRUST_MARGIN = 0.1
+#: ``hold``: largest angle between z_B and the vertical [deg].
+HOLD_LEVEL_DEG = 10.0
+#: ``hold``: a termination costs holding this force for the scenario's duration [N].
+PENALTY_FORCE_N = 30.0
 #: Range of the high-level push depth [m] (the tip inside the wall is positive).
 DP_RANGE_M = (-0.5, 2.0)
 #: What the residual interface adds to the paper's law (the ``residual=`` keyword).
@@ -103,6 +144,15 @@ OBS_FIELDS = (("e_p_W", 3), ("v_WB_W", 3), ("R_WB", 9), ("w_WB_B", 3), ("plate_l
               ("in_contact", 1), ("tilt", 1), ("omega_cmd", 8), ("dp", 1), ("plate_goal", 1),
               ("time", 1))
 OBS_SIZE = sum(n for _, n in OBS_FIELDS)
+#: Bounds of each observation field (low, high), in the units of the module's table.
+OBS_BOUNDS = {"e_p_W": (-5.0, 5.0), "v_WB_W": (-10.0, 10.0), "R_WB": (-1.0, 1.0),
+              "w_WB_B": (-35.0, 35.0), "plate_l": (-0.5, 0.5), "in_contact": (0.0, 1.0),
+              "tilt": (-math.pi, math.pi), "omega_cmd": (0.0, 1.5), "dp": (-5.0, 5.0),
+              "plate_goal": (-0.5, 0.5), "time": (0.0, 1.0)}
+#: (OBS_SIZE,) float32: the observation box (observations are clipped into it).
+OBS_LOW = np.concatenate([np.full(n, OBS_BOUNDS[f][0]) for f, n in OBS_FIELDS]).astype(np.float32)
+OBS_HIGH = np.concatenate([np.full(n, OBS_BOUNDS[f][1]) for f, n in OBS_FIELDS]).astype(
+    np.float32)
 
 V, VN, LS, LC = lp.V, lp.VN, lp.LS, lp.LC
 _E, _RF, _O, _C, _A, _T = (ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix, CONFIG.ix, ACTION.ix, TRUTH.ix)
@@ -115,6 +165,8 @@ class Task:
     Attributes:
         scenario: the base scenario (before the per-episode overrides).
         action: one of :data:`ACTIONS`.
+        action_scale: one of :data:`ACTION_SCALES` (``unit``: the agent acts in [-1, 1]).
+        reward: one of :data:`REWARDS` (the push task's reward; the module's docstring).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step.
         sets: fixed overrides of every episode (keys of ``comshift simulate --set``).
@@ -150,10 +202,26 @@ class Task:
     residual_torque_nm: float = RESIDUAL_TORQUE_NM
     base: RunSetup | None = None
     packed: dict[bool, Vehicle] = field(default_factory=dict, compare=False, repr=False)
+    action_scale: str = "unit"
+    reward: str = "hold"
+
+    @property
+    def space_low_high(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the agent's action space: (low, high) float64 arrays (-1, 1 when unit)."""
+        lo, hi = self.action_low_high
+        if self.action_scale == "unit":
+            return -np.ones(lo.size), np.ones(lo.size)
+        return lo, hi
+
+    @property
+    def action_mid_half(self) -> tuple[np.ndarray, np.ndarray]:
+        """(mid, half-width) of the physical box: physical = mid + half * unit action."""
+        lo, hi = self.action_low_high
+        return 0.5 * (lo + hi), 0.5 * (hi - lo)
 
     @property
     def action_low_high(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the action space: (low, high) arrays."""
+        """Bounds of the physical action: (low, high) float64 arrays (units in the docstring)."""
         if self.action == "high":
             if self.pushing:
                 return (np.array([DP_RANGE_M[0], 0.0]), np.array([DP_RANGE_M[1],
@@ -180,7 +248,8 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     """The action as a float64 array of the space's shape, or one line saying what is wrong.
 
     Values outside the box are accepted (:func:`set_action` clips them); a wrong shape, entries
-    that are not numbers, and non-finite entries are not.
+    that are not numbers, and non-finite entries are not. The array is in the agent's units
+    (``action_scale``): :func:`to_physical` maps it.
 
     Args:
         task: the task (its action interface gives the space).
@@ -199,7 +268,8 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     who = "ComshiftEnv.step(action)" if n is None else "ComshiftVectorEnv.step(actions)"
     entries = ", ".join(f"{nm} in [{a:g}, {b:g}]"
                         for nm, a, b in zip(task.action_names, lo, hi, strict=True))
-    space = f"the {task.action} action [{entries}]{'' if n is None else ' per vehicle'}"
+    unit = " in [-1, 1] for" if task.action_scale == "unit" else ""
+    space = f"the {task.action} action{unit} [{entries}]{'' if n is None else ' per vehicle'}"
     expected = f"{who}: expected shape {shape} of finite numbers, {space}; got"
     try:
         a = np.asarray(action, dtype=float)
@@ -216,7 +286,9 @@ def check_action(task: Task, action: Any, n: int | None = None) -> np.ndarray:
     return a
 
 
-def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "reference",
+def make_task(scenario: str | Scenario, *, action: str = "high", action_scale: str = "unit",
+              reward: str = "hold",
+              engine: str = "reference",
               periods: int = STEP_PERIODS, sets: Mapping[str, Any] | None = None,
               draws: Sequence[str] = (), params_file: str | None = None,
               residual_m: float = RESIDUAL_M, residual_plate_m: float = RESIDUAL_PLATE_M,
@@ -227,6 +299,10 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
     Args:
         scenario: bundled scenario name, YAML file or :class:`Scenario`.
         action: ``high``, ``residual`` or ``low``.
+        action_scale: ``unit`` (the agent acts in [-1, 1], mapped onto the physical box) or
+            ``physical`` (the physical box).
+        reward: ``hold`` (the force held without sliding, saturating or tipping) or ``force``
+            (the force however held): the push task's reward (the module's docstring).
         engine: ``reference`` or ``mujoco``.
         periods: control periods per environment step (>= 1).
         sets: fixed overrides, ``{key: value}`` (scenario keys, parameter keys or aliases).
@@ -245,6 +321,12 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
     if not isinstance(action, str) or action not in ACTIONS:
         raise ComshiftInputError(f"action={printable(repr(action))}: choose one of "
                                  f"{', '.join(ACTIONS)}")
+    if not isinstance(action_scale, str) or action_scale not in ACTION_SCALES:
+        raise ComshiftInputError(f"action_scale={printable(repr(action_scale))}: choose one of "
+                                 f"{', '.join(ACTION_SCALES)}")
+    if not isinstance(reward, str) or reward not in REWARDS:
+        raise ComshiftInputError(f"reward={printable(repr(reward))}: choose one of "
+                                 f"{', '.join(REWARDS)}")
     if not isinstance(engine, str) or engine not in ENGINES:
         raise ComshiftInputError(f"engine={printable(repr(engine))}: choose one of "
                                  f"{', '.join(ENGINES)}")
@@ -293,7 +375,63 @@ def make_task(scenario: str | Scenario, *, action: str = "high", engine: str = "
                 base.scenario.wall.enabled, plate_limit_m(base.controller_params),
                 float(residual_m), float(residual_plate_m), residual=residual,
                 residual_force_n=float(residual_force_n),
-                residual_torque_nm=float(residual_torque_nm), base=base)
+                residual_torque_nm=float(residual_torque_nm), base=base,
+                action_scale=action_scale, reward=reward)
+
+
+def check_num_envs(num_envs: Any) -> int:
+    """``num_envs`` as an int in [1, :data:`MAX_ENVS`], or one line naming it and the bound."""
+    return check_whole(num_envs, "num_envs", 1, MAX_ENVS, "MAX_ENVS; about 40 kB per vehicle")
+
+
+#: Keys of ``reset(options=...)`` (the vector environment adds ``reset_mask``, alias ``mask``).
+RESET_OPTIONS = ("sets", "noise_seed")
+
+
+def check_options(options: Any, num_envs: int | None = None) -> dict[str, Any]:
+    """``reset`` options checked: a copy, or one line naming the option and the rule.
+
+    Args:
+        options: None or a mapping of :data:`RESET_OPTIONS` (``sets``: a mapping of text keys,
+            ``noise_seed``: None or a whole number in [0, 2^63 - 1]); the vector environment
+            also takes ``reset_mask`` (Gymnasium's name; ``mask`` is the same), a (num_envs,)
+            bool ndarray with at least one True. The copy has it as ``reset_mask``.
+        num_envs: the vector environment's N, or None (a single environment).
+
+    Raises:
+        ComshiftInputError: a ``ValueError``.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ComshiftInputError(f"reset(options=...): must be a mapping ({{'sets': {{...}}, "
+                                 f"'noise_seed': 0}}), not a {type(options).__name__}")
+    allowed = RESET_OPTIONS + (() if num_envs is None else ("reset_mask", "mask"))
+    for key in options:
+        if key not in allowed:
+            raise ComshiftInputError(f"reset(options=...): unknown option "
+                                     f"{printable(repr(key))} (known: {', '.join(allowed)})")
+    out = dict(options)
+    out["sets"] = check_keyed(out.get("sets"), "reset(options=...) sets")
+    if out.get("noise_seed") is not None:
+        check_whole(out["noise_seed"], "reset(options=...) noise_seed", 0, MAX_SEED)
+    if "mask" in out:
+        if "reset_mask" in out:
+            raise ComshiftInputError("reset(options=...): give reset_mask or mask (the same), "
+                                     "not both")
+        out["reset_mask"] = out.pop("mask")
+    if "reset_mask" in out:
+        mask = out["reset_mask"]
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ \
+                or mask.shape != (num_envs,):
+            what = (f"{mask.dtype} array of shape {mask.shape}" if isinstance(mask, np.ndarray)
+                    else type(mask).__name__)
+            raise ComshiftInputError(f"reset(options={{'reset_mask': ...}}): expected a bool "
+                                     f"ndarray of shape ({num_envs},), got {what}")
+        if not mask.any():
+            raise ComshiftInputError("reset(options={'reset_mask': ...}): no slot is True "
+                                     "(reset at least one)")
+    return out
 
 
 def draw_values(task: Task, rng: np.random.Generator) -> dict[str, float]:
@@ -325,38 +463,6 @@ def episode_draws(task: Task, rng: np.random.Generator,
     if options.get("noise_seed") is not None:
         seed = int(options["noise_seed"])
     return drawn, seed, dict(options.get("sets") or {})
-
-
-#: Keys of ``reset(options=...)`` (the vector environment adds ``mask``).
-RESET_OPTIONS = ("sets", "noise_seed")
-
-
-def check_options(options: Any, extra: Sequence[str] = ()) -> dict[str, Any]:
-    """``reset`` options as a dict, checked: a mapping of known keys with values of their type.
-
-    Args:
-        options: None or ``{"sets": {key: value}, "noise_seed": int}`` (and ``extra`` keys).
-        extra: further keys allowed (``mask`` of the vector environment; checked there).
-
-    Raises:
-        ComshiftInputError: not a mapping, an unknown key, ``sets`` not a mapping of text keys,
-            ``noise_seed`` not a whole number in [0, 2^63 - 1].
-    """
-    if options is None:
-        return {}
-    if not isinstance(options, Mapping):
-        raise ComshiftInputError(f"reset(options=...): must be a mapping ({{'sets': {{...}}, "
-                                 f"'noise_seed': 0}}), not a {type(options).__name__}")
-    known = (*RESET_OPTIONS, *extra)
-    for key in options:
-        if key not in known:
-            raise ComshiftInputError(f"reset(options=...): unknown option "
-                                     f"{printable(repr(key))} (known: {', '.join(known)})")
-    out = dict(options)
-    out["sets"] = check_keyed(out.get("sets"), "reset(options=...) sets")
-    if out.get("noise_seed") is not None:
-        check_whole(out["noise_seed"], "reset(options=...) noise_seed", 0, MAX_SEED)
-    return out
 
 
 def check_seed(seed: Any, where: str = "reset(seed=...)") -> int | None:
@@ -507,8 +613,28 @@ def push_depth(rows: np.ndarray, refs: np.ndarray) -> np.ndarray:
             - act[:, _A.tip_x] * nb1)
 
 
+def to_physical(task: Task, actions: np.ndarray) -> np.ndarray:
+    """Agent actions (..., size) in the physical box's units (the identity when ``physical``).
+
+    Unit actions map as ``mid + half a`` (:attr:`Task.action_mid_half`): exact where the box is
+    [-1, 1] (the residual, the tilt).
+    """
+    if task.action_scale != "unit":
+        return actions
+    mid, half = task.action_mid_half
+    return mid + half * actions
+
+
+def from_physical(task: Task, actions: np.ndarray) -> np.ndarray:
+    """Physical actions (..., size) in the agent's units (the inverse of :func:`to_physical`)."""
+    if task.action_scale != "unit":
+        return actions
+    mid, half = task.action_mid_half
+    return (actions - mid) / half
+
+
 def set_action(rows: np.ndarray, task: Task, actions: np.ndarray) -> None:
-    """Write actions (N, action size) into the vehicles' ACTION blocks, clipped to the space."""
+    """Write physical actions (N, action size) into the vehicles' ACTION blocks, clipped."""
     lo, hi = task.action_low_high
     a = np.clip(np.asarray(actions, dtype=float).reshape(rows.shape[0], lo.size), lo, hi)
     act = rows[:, V.act:V.act + VN.act]
@@ -530,10 +656,15 @@ def set_action(rows: np.ndarray, task: Task, actions: np.ndarray) -> None:
         act[:, _A.u_tilt] = a[:, 8]
 
 
-def observe(rows: np.ndarray) -> np.ndarray:
-    """(N, OBS_SIZE) observations of the vehicles (N, vehicle size): see the module's table.
+def observe(rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """(N, OBS_SIZE) float32 observations of the vehicles (N, vehicle size): the module's table.
 
-    Non-finite entries (the last observation of a ``non_finite_state`` episode) become 0.
+    Non-finite entries (the last observation of a ``non_finite_state`` episode) become 0; all
+    are clipped into [:data:`OBS_LOW`, :data:`OBS_HIGH`].
+
+    Args:
+        rows: (N, vehicle size) vehicle rows.
+        out: (N, OBS_SIZE) float32 to write into (a new array when None).
     """
     est = rows[:, V.est:V.est + VN.est]
     ref = rows[:, V.ref:V.ref + VN.ref]
@@ -541,16 +672,21 @@ def observe(rows: np.ndarray) -> np.ndarray:
     cc = rows[:, V.cc:V.cc + VN.cc]
     lc, ls = rows[:, V.lc:V.lc + VN.lc], rows[:, V.ls:V.ls + VN.ls]
     w_max = np.sqrt(cc[:, _C.lambda_max])
-    obs = np.concatenate([
+    if out is None:
+        out = np.empty((rows.shape[0], OBS_SIZE), dtype=np.float32)
+    o = 0
+    for part in (
         est[:, _E.p_WB:_E.p_WB + 3] - ref[:, _RF.p_WD:_RF.p_WD + 3],
         est[:, _E.v_WB_W:_E.v_WB_W + 3], est[:, _E.R_WB:_E.R_WB + 9],
         est[:, _E.w_WB_B:_E.w_WB_B + 3], est[:, _E.plate_l:_E.plate_l + 1],
         est[:, _E.in_contact:_E.in_contact + 1], est[:, _E.tilt:_E.tilt + 1],
         co[:, _O.omega:_O.omega + 8] / w_max[:, None],
         push_depth(rows, ref)[:, None], ref[:, _RF.plate_goal:_RF.plate_goal + 1],
-        (ls[:, LS.k] / lc[:, LC.n_ctrl])[:, None],
-    ], axis=1)
-    return np.nan_to_num(obs, nan=0.0, posinf=1e9, neginf=-1e9)
+        (ls[:, LS.k] / lc[:, LC.n_ctrl])[:, None]):
+        out[:, o:o + part.shape[1]] = part
+        o += part.shape[1]
+    np.nan_to_num(out, copy=False, nan=0.0)
+    return np.clip(out, OBS_LOW, OBS_HIGH, out=out)
 
 
 def finished(rows: np.ndarray, warned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -561,17 +697,59 @@ def finished(rows: np.ndarray, warned: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return terminated, truncated
 
 
+def push_held(rows: np.ndarray) -> np.ndarray:
+    """(N,) bool: the vehicle holds its push as the paper's static model allows (``hold``).
+
+    The tip touches the wall (f_n > 0) and is stuck (the tip's velocity along the wall below
+    :data:`HOLD_TIP_SPEED_M_S`), the wall's tangential force is at most
+    :data:`HOLD_FRICTION_SHARE` f_n, every rotor keeps :data:`HOLD_THRUST_MARGIN` of its thrust
+    and z_B is within :data:`HOLD_LEVEL_DEG` of the vertical. False without a wall.
+    """
+    tr = rows[:, V.tr:V.tr + VN.tr]
+    act = rows[:, V.act:V.act + VN.act]
+    n = act[:, _A.n_W:_A.n_W + 3]
+    f_n = tr[:, _T.f_n]
+    R = tr[:, _T.R_WB:_T.R_WB + 9].reshape(-1, 3, 3)
+    w = tr[:, _T.w_WB_B:_T.w_WB_B + 3]
+    # tip T at (tip_x, 0, 0) in B (tip_z_m = 0, the default, neglected): v_T = v_WB + R (w x p_BT)
+    w_x_p = np.stack([np.zeros_like(f_n), w[:, 2] * act[:, _A.tip_x],
+                      -w[:, 1] * act[:, _A.tip_x]], axis=1)
+    v_t = tr[:, _T.v_WB_W:_T.v_WB_W + 3] + np.einsum("nij,nj->ni", R, w_x_p)
+    v_t -= np.einsum("ni,ni->n", v_t, n)[:, None] * n
+    f = tr[:, _T.f_C_W:_T.f_C_W + 3]
+    f_t = f - np.einsum("ni,ni->n", f, n)[:, None] * n
+    lam = rows[:, V.cc + _C.lambda_max]
+    omega2 = tr[:, _T.omega:_T.omega + 8] ** 2
+    with np.errstate(invalid="ignore"):
+        held = ((f_n > 0.0)
+                & (np.linalg.norm(v_t, axis=1) < HOLD_TIP_SPEED_M_S)
+                & (np.linalg.norm(f_t, axis=1) <= HOLD_FRICTION_SHARE * f_n)
+                & np.all(omega2 <= (1.0 - HOLD_THRUST_MARGIN) * lam[:, None], axis=1)
+                & (R[:, 2, 2] >= math.cos(math.radians(HOLD_LEVEL_DEG))))
+    return held & (np.linalg.norm(n, axis=1) > 0.0)
+
+
+def terminal_penalty(rows: np.ndarray, task: Task) -> np.ndarray:
+    """(N,) the reward a terminating step loses (the module's docstring)."""
+    if task.pushing and task.reward == "hold":
+        lc = rows[:, V.lc:V.lc + VN.lc]
+        return lc[:, LC.n_ctrl] / lc[:, LC.rate] * PENALTY_FORCE_N / FORCE_SCALE_N
+    return np.full(rows.shape[0], TERMINAL_PENALTY)
+
+
 def reward(rows: np.ndarray, task: Task, terminated: np.ndarray) -> np.ndarray:
     """(N,) rewards of the step just run (see the module's docstring)."""
     tr = rows[:, V.tr:V.tr + VN.tr]
     h = task.periods / rows[:, V.lc + LC.rate]
     if task.pushing:
         r = h * tr[:, _T.f_n] / FORCE_SCALE_N
+        if task.reward == "hold":
+            r = np.where(push_held(rows), r, 0.0)
     else:
         ref = rows[:, V.ref:V.ref + VN.ref]
         e = np.linalg.norm(tr[:, _T.p_WB:_T.p_WB + 3] - ref[:, _RF.p_WD:_RF.p_WD + 3], axis=1)
         r = -h * (e + 0.1 * np.linalg.norm(tr[:, _T.w_WB_B:_T.w_WB_B + 3], axis=1))
-    return r - TERMINAL_PENALTY * terminated
+    return r - terminal_penalty(rows, task) * terminated
 
 
 def outcome_names(rows: np.ndarray, warned: np.ndarray) -> list[str]:
@@ -587,13 +765,18 @@ INFO_FIELDS = ("t", "p_WB", "R_WB", "v_WB_W", "w_WB_B", "omega", "tilt", "plate_
 
 
 def truth_info(rows: np.ndarray) -> dict[str, np.ndarray]:
-    """The true state of each vehicle, ``{field: (N, size) or (N,)}`` (TRUTH's fields)."""
+    """The true state of each vehicle, ``{field: (N, size) or (N,)}`` (TRUTH's fields).
+
+    With ``push_held`` ((N,) bool, :func:`push_held`): the push is held as the ``hold`` reward
+    counts it.
+    """
     tr = rows[:, V.tr:V.tr + VN.tr]
     out = {}
     for name in INFO_FIELDS:
         f = TRUTH.field(name)
         sl = TRUTH.slice(name)
         out[name] = tr[:, sl].copy() if f.size > 1 else tr[:, sl.start].copy()
+    out["push_held"] = push_held(rows)
     return out
 
 
@@ -604,8 +787,44 @@ def step_end(rows: np.ndarray, task: Task) -> np.ndarray:
     return np.minimum(k + task.periods, n)
 
 
-__all__ = ["ACTIONS", "OBS_FIELDS", "OBS_SIZE", "RESIDUALS", "STEP_PERIODS", "TERMINAL_PENALTY",
-           "Task", "check_action", "draw_values", "episode_draws", "episode_vehicle", "finished",
-           "make_task", "new_vehicle", "observe", "outcome_names", "push_depth", "reward",
-           "scheduled_action", "set_action", "shares_pack", "start_episode", "started_template",
-           "step_end", "truth_info"]
+__all__ = [
+    "ACTIONS",
+    "ACTION_SCALES",
+    "MAX_ENVS",
+    "OBS_BOUNDS",
+    "OBS_FIELDS",
+    "OBS_HIGH",
+    "OBS_LOW",
+    "OBS_SIZE",
+    "PENALTY_FORCE_N",
+    "RESET_OPTIONS",
+    "RESIDUALS",
+    "REWARDS",
+    "STEP_PERIODS",
+    "TERMINAL_PENALTY",
+    "Task",
+    "check_action",
+    "check_num_envs",
+    "check_options",
+    "draw_values",
+    "episode_draws",
+    "episode_vehicle",
+    "finished",
+    "from_physical",
+    "make_task",
+    "new_vehicle",
+    "observe",
+    "outcome_names",
+    "push_depth",
+    "push_held",
+    "reward",
+    "scheduled_action",
+    "set_action",
+    "shares_pack",
+    "start_episode",
+    "started_template",
+    "step_end",
+    "terminal_penalty",
+    "to_physical",
+    "truth_info",
+]

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from comshift import __version__
+from comshift.model.push import static_push_force_n
 from comshift.params import PlatformParams, load_params
 from comshift.scenarios import load_scenario
 from comshift.sim.run import run
@@ -97,10 +98,27 @@ def smoke_sets(name: str, cap_s: float = 1.0) -> dict[str, Any]:
     return sets
 
 
+def plate_sets(name: str, params: PlatformParams) -> dict[str, float]:
+    """Plate targets of scenario ``name`` beyond the platform's plate range, held at its end.
+
+    The paper drove the plate to 0.18 m; a platform whose range (``plate.operational_max_m``,
+    derived from its frame and masses) ends short of that runs the scenario to the end of its
+    range instead (the report says so), rather than not at all.
+    """
+    top = params.plate.operational_max_m
+    scn = load_scenario(name)
+    out = {f"phases.{i}.plate_target_m": top for i, ph in enumerate(scn.phases)
+           if ph.plate_target_m is not None and ph.plate_target_m > top}
+    if scn.initial.plate_l_m > top:
+        out["initial.plate_l_m"] = top
+    return out
+
+
 def _run_scenario(name: str, engine: str, out: Path, smoke: bool = False,
                   params_file: str | None = None) -> RunResult:
-    sets = smoke_sets(name) if smoke else None
-    res = run(resolve(load_scenario(name, sets), engine=engine, params_file=params_file))
+    sets = {**(smoke_sets(name) if smoke else {}), **plate_sets(name, load_params(params_file))}
+    res = run(resolve(load_scenario(name, sets or None), engine=engine,
+                      params_file=params_file))
     write_outputs(res, out / "runs" / name)
     return res
 
@@ -225,6 +243,7 @@ def sensitivity(engine: str, fast: bool, say: Callable[[str], None],
         rows.append({
             "variation": v["_label"], "plate_l_m": v["initial.plate_l_m"], "dp_m": 0.8,
             "outcome": r["outcome"],
+            "error": _error_text(r.get("error")),
             "f_mean_N": None if f is None or (isinstance(f, float) and math.isnan(f)) else f,
             "f_std_N": r.get("push.f_contact_std_N"),
             "contact_fraction": r.get("push.contact_fraction"),
@@ -235,6 +254,14 @@ def sensitivity(engine: str, fast: bool, say: Callable[[str], None],
     return rows
 
 
+def _error_text(err: Any) -> str | None:
+    """A row's error as one short line (None without one)."""
+    if not isinstance(err, str) or not err:
+        return None
+    line = " ".join(err.split())
+    return line if len(line) <= 160 else line[:157] + "..."
+
+
 def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     """Per-rotor thrust [N] a level, frictionless push at depth dp needs, at l = 0 and 0.18 m.
 
@@ -242,8 +269,7 @@ def static_demand(params: PlatformParams, dp: float) -> list[dict[str, float]]:
     T_b = sqrt((m g (1 - d/L) / 2)^2 + f^2), front rotors T_f = m g (1 + d/L) / 2, each over 4.
     """
     m, g, L = params.mass.total_kg, params.gravity_m_s2, params.geometry.arm_x_m
-    K, k = params.control.K_p[0], params.contact.stiffness_n_m
-    f = K * dp / (1 + K / k)
+    f = static_push_force_n(dp, params.control.K_p[0], params.contact.stiffness_n_m)
     rows = []
     for l in (0.0, params.plate.operational_max_m):
         d = params.com_ratio * l
@@ -377,8 +403,8 @@ def bias_hypothesis(rows: list[dict[str, Any]], params: PlatformParams) -> dict[
     """
     from comshift.estimation.observer import stand_bias
 
-    K, k = params.control.K_p[0], params.contact.stiffness_n_m
-    df = K * BIAS_OFFSET_M / (1 + K / k)
+    df = static_push_force_n(BIAS_OFFSET_M, params.control.K_p[0],
+                             params.contact.stiffness_n_m)
     out_rows, e_stand, e_offset, e_none = [], [], [], []
     bias = stand_bias(BIAS_ETA)
     for r in rows:
@@ -430,12 +456,12 @@ def pipeline_reading(engine: str, fast: bool, smoke: bool,
     stand = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
     true_model = add_estimates(log, with_overrides(cp, {"rotor.coaxial_efficiency": BIAS_ETA}),
                                n_W)
-    K, k = cp.control.K_p[0], cp.contact.stiffness_n_m
     return {"eta": BIAS_ETA, "dp_m": 0.8, "outcome": res.summary["outcome"],
             "f_true_N": float(log.f_n_N[win].mean()),
             "f_stand_estimate_N": float(stand.f_n_est_N[win].mean()),
             "f_true_model_estimate_N": float(true_model.f_n_est_N[win].mean()),
-            "f_impedance_N": K * 0.8 / (1 + K / k)}
+            "f_impedance_N": static_push_force_n(0.8, cp.control.K_p[0],
+                                                 cp.contact.stiffness_n_m)}
 
 
 def platform_differences(params: PlatformParams) -> list[dict[str, Any]]:
@@ -463,12 +489,17 @@ def platform_blocks(data: dict[str, Any]) -> list[Any]:
     return [
         ("h2", f"Platform: {pl['name']}"),
         ("p", f"**This report is for the platform `{pl['name']}`** (parameters "
-              f"`{pl['params_file']}`, sha1 {pl['params_file_sha1']}), not the paper's "
+              f"`{pl['params_file']}`, file sha1 {pl['params_file_sha1']}: its bytes), not the "
+              "paper's "
               "prototype: the simulated figures below are this platform's, the paper's numbers "
               "beside them are the paper's prototype's. The stages still run the paper's "
               "scenarios (their depths, plate targets and timing). Values that differ from the "
               "paper's:"),
         ("table", ["key", "this platform", "paper's platform", "unit", "source"], rows),
+        *([("p", f"The plate's range on this platform ends at {pl['plate_max_m']:.4g} m "
+                 "(`plate.operational_max_m`): the scenarios' plate targets beyond it (the "
+                 "paper's 0.18 m) are held at its end.")]
+          if pl.get("plate_max_m") is not None and pl["plate_max_m"] < 0.18 else []),
     ]
 
 
@@ -476,8 +507,10 @@ def provenance_block(data: dict[str, Any]) -> tuple[str, str]:
     """One report paragraph: how this report was made (command, parameters and their hash)."""
     pv = data["provenance"]
     where = f"`{pv['params_file']}`" if pv["params_file"] else "the bundled default"
-    return ("p", f"Provenance: `{pv['command']}`; parameters {where} (resolved, sha1 "
-                 f"{pv['params_hash']}; every value in results.json under provenance); each "
+    return ("p", f"Provenance: `{pv['command']}`; parameters {where} (resolved-parameter "
+                 f"sha1 {pv['params_hash']}: every value after the defaults, derivations and "
+                 "overrides, so it differs from the file's own sha1; all of them in results.json "
+                 "under provenance); each "
                  "run's summary.json records its own (`comshift rerun runs/NAME` repeats it).")
 
 
@@ -523,7 +556,8 @@ def reproduce(
         data["platform"] = {
             "name": params.name, "params_file": pfile,
             "params_file_sha1": hashlib.sha1(Path(params_file).read_bytes()).hexdigest()[:16],
-            "differences": platform_differences(params)}
+            "differences": platform_differences(params),
+            "plate_max_m": params.plate.operational_max_m}
     tag = " [FAST FORM]" if fast else ""
 
     def wrench(st: Stage) -> None:
@@ -546,10 +580,13 @@ def reproduce(
     def freeflight(st: Stage) -> None:
         res = _run_scenario(names["freeflight"], engine, out, smoke, params_file)
         results["freeflight"] = res
+        phases = [p.name for p in res.setup.scenario.phases]
         figures.tracking_position(res.log, out / "figures" / "real_tests_lin.png",
-                                  f"Position tracking ({names['freeflight']}, {engine}){tag}")
+                                  f"Position tracking ({names['freeflight']}, {engine}){tag}",
+                                  phases)
         figures.tracking_attitude(res.log, out / "figures" / "real_tests_att.png",
-                                  f"Attitude tracking ({names['freeflight']}, {engine}){tag}")
+                                  f"Attitude tracking ({names['freeflight']}, {engine}){tag}",
+                                  phases)
         data["figures"].update(real_tests_lin="figures/real_tests_lin.png",
                                real_tests_att="figures/real_tests_att.png")
         data["tracking"] = {"scenario": names["freeflight"], "outcome": res.summary["outcome"],
@@ -573,9 +610,9 @@ def reproduce(
         figures.reaction(logs, out / "figures" / "reaction.png",
                          f"Plate, set point and push force ({engine}){tag}", depth)
         rows = force_rows(results)
-        K, k = params.control.K_p[0], params.contact.stiffness_n_m
         for r in rows:
-            r["f_impedance_N"] = K * r["dp_m"] / (1 + K / k)
+            r["f_impedance_N"] = static_push_force_n(r["dp_m"], params.control.K_p[0],
+                                                     params.contact.stiffness_n_m)
         figures.force_comparison(rows, out / "figures" / "forces.png",
                                  f"Steady push force: simulation vs paper{tag}")
         data["figures"].update(reaction="figures/reaction.png", forces="figures/forces.png")

@@ -13,7 +13,6 @@ import html
 from pathlib import Path
 from typing import Any
 
-from comshift.sim.summary import atomic_write_text
 from comshift.text import cell_text as _f  # table cells and numbers in the text
 
 Block = tuple[Any, ...]
@@ -28,8 +27,7 @@ def blocks(data: dict[str, Any]) -> list[Block]:
         ("p", f"Engine **{data['engine']}**, mode **{mode}**, comshift {data['comshift_version']}, "
               f"written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}. Paper: Hui "
               "et al., *Dynamic Center-of-Mass Displacement in Aerial Manipulation*. Parameters: "
-              "the bundled default platform (paper values plus the assumed values of "
-              "comshift's docs/conventions.md); nothing was tuned to match the paper's numbers."),
+              + _params_text(data) + "; nothing was tuned to match the paper's numbers."),
     ]
     if data.get("smoke"):
         b.append(("p", "**SMOKE TEST: every phase cut to 1 s. These numbers test the pipeline, "
@@ -39,7 +37,9 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                        "ten times faster than the paper's lead screw. Use `comshift reproduce` "
                        "without `--fast` for the paper's timing."))
     b.append(("h2", "Stages"))
-    b.append(("table", ["stage", "passed", "seconds", "message"],
+    b.append(("p", "\"ran\" says that a stage ran to its end without an error, not that its "
+                   "numbers agree with the paper's: the sections below compare them."))
+    b.append(("table", ["stage", "ran", "seconds", "message"],
               [[s["name"], _f(s["ok"]), _f(s["seconds"], 1), s["message"] or ""]
                for s in data["stages"]]))
 
@@ -80,8 +80,8 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                            f"{_f(s['wall_time_s'], 1)} s."))
     if "reaction" in data["figures"]:
         b.append(("img", data["figures"]["reaction"],
-                  "plate position, set-point depth and push force (true and estimated); "
-                  "Scenario 1 solid, Scenario 2 dashed"))
+                  "plate position, set-point depth and push force (true and estimated), one "
+                  "column per scenario; the bottom row zoomed on the first contact"))
     rows = data.get("forces", [])
     if rows:
         b.append(("p", "Steady push force over the settled part of each phase (the phase's "
@@ -109,6 +109,25 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                     _f(r["f_p_N"], 1), _f(r["h_f"], 3), _f(r["h_f_paper"])] for r in hf]))
     b += differences(data)
     return b
+
+
+def _outcome(r: dict[str, Any]) -> str:
+    """A rerun's outcome; an ``error`` with what went wrong (the run could not be set up)."""
+    if r.get("outcome") == "error" and r.get("error"):
+        return f"error: {r['error']}"
+    return str(r.get("outcome"))
+
+
+def _params_text(data: dict[str, Any]) -> str:
+    """Which platform the report's parameters describe (the header's words)."""
+    pl = data.get("platform") or {}
+    pfile = (data.get("provenance") or {}).get("params_file") or pl.get("params_file")
+    if not pfile:
+        return ("the bundled default platform (paper values plus the assumed values of "
+                "comshift's docs/conventions.md)")
+    n = len(pl.get("differences") or [])
+    return (f"your platform `{pl.get('name', '?')}` from `{pfile}` over the bundled default "
+            f"({n} values differ from the paper's prototype: section Platform)")
 
 
 def differences(data: dict[str, Any]) -> list[Block]:
@@ -154,6 +173,11 @@ def differences(data: dict[str, Any]) -> list[Block]:
                 f"fraction {_f(r08['contact_fraction'])}, force std {_f(r08['f_sim_std_N'])} N, "
                 f"peak {_f(r08['f_sim_max_N'])} N), as the paper reports.")
     items += _stability_items(data.get("stability"))
+    if items and data.get("figures", {}).get("stability"):
+        b.append(("ul", items))
+        b.append(("img", data["figures"]["stability"],
+                  "linearised push: the critical push force of each mode against plate position"))
+        items = []
     items += _bias_items(data.get("bias"))
     sens = data.get("sensitivity")
     if sens:
@@ -164,8 +188,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
         for label, d in by.items():
             a, c = d.get(0.0), d.get(0.18)
             if a and c:
-                lines.append([label, a["outcome"], _f(a["f_mean_N"]), _f(a["f_std_N"], 3),
-                              _f(a["stable"]), c["outcome"], _f(c["f_mean_N"]),
+                lines.append([label, _outcome(a), _f(a["f_mean_N"]), _f(a["f_std_N"], 3),
+                              _f(a["stable"]), _outcome(c), _f(c["f_mean_N"]),
                               _f(c["f_std_N"], 3), _f(c["stable"])])
         which = [ln[0] for ln in lines if ln[4] == "no" and ln[8] == "yes"]
         items.append(
@@ -460,12 +484,3 @@ def to_html(bl: list[Block], root: Path) -> str:
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<title>comshift reproduction report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
-
-
-def write_report(out: Path, data: dict[str, Any]) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into ``out``."""
-    bl = blocks(data)
-    md, page = out / "report.md", out / "report.html"
-    atomic_write_text(md, to_markdown(bl))
-    atomic_write_text(page, to_html(bl, out))
-    return md, page

@@ -32,6 +32,7 @@ from comshift import __version__
 from comshift.errors import ComshiftInputError
 from comshift.params.load import load_yaml_text, parse_assignment
 from comshift.scenarios.keys import (
+    DEFERRED,
     apply_transform,
     clean,
     is_param_key,
@@ -266,6 +267,8 @@ class SweepDef:
     controller: str | None = None
     allocator: str | None = None
     command: str = ""
+    #: Verdict limits changed from :data:`comshift.sweep.verdict.LIMITS` (``--limit``).
+    limits: dict[str, float] = field(default_factory=dict)
 
     @property
     def n_cells(self) -> int:
@@ -332,6 +335,7 @@ class SweepDef:
             "controller": self.controller,
             "allocator": self.allocator,
             "command": self.command,
+            "limits": self.limits,
         }
 
     @classmethod
@@ -367,6 +371,7 @@ class SweepDef:
                 controller=data.get("controller"),
                 allocator=data.get("allocator"),
                 command=str(data.get("command", "")),
+                limits=dict(data.get("limits", {})),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ComshiftInputError(f"{source}: not a complete sweep definition ({exc})") from None
@@ -433,6 +438,7 @@ def make_sweep(
     plot: Mapping[str, str] | None = None,
     controller: str | None = None,
     allocator: str | None = None,
+    limits: Sequence[str] = (),
 ) -> SweepDef:
     """Resolve and check a sweep before anything runs.
 
@@ -451,6 +457,8 @@ def make_sweep(
         plot: ``{"x": name, "y": name, "line": name}`` defaults for the plots.
         controller: a plug-in controller ``module:Class`` (or ``file.py:Class``) for every run.
         allocator: a plug-in allocator ``module:Class`` for every run.
+        limits: ``NAME=VALUE`` texts changing a verdict limit
+            (:data:`comshift.sweep.verdict.LIMITS`).
 
     Returns:
         The definition; :meth:`SweepDef.runs` lists its runs.
@@ -514,7 +522,9 @@ def make_sweep(
     for text in sets:
         name, value = parse_assignment(text)
         key, transform = claimed(name, text, "--set")
-        if transform == "identity":
+        if transform in DEFERRED:  # converted per run by resolve (the run's K_x and foam)
+            fixed[name] = clean(value)
+        elif transform == "identity":
             fixed[key] = clean(value)
         else:
             pending.append((text, key, transform, value))
@@ -541,11 +551,15 @@ def make_sweep(
         if name in (a.name for a in axes):
             raise ComshiftInputError(f"--vary '{text}': {name} is varied twice")
         key, transform = claimed(name, text, "--vary")
+        if transform in DEFERRED:  # each run gets the alias; resolve converts it
+            key, transform = name, "identity"
         axes.append(Axis(text, name, key, transform, tuple(values)))
     draw_list = []
     for text in draws:
         name, dist, a, b = parse_draw(text)
         key, transform = claimed(name, text, "--draw")
+        if transform in DEFERRED:
+            key, transform = name, "identity"
         draw_list.append(Draw(text, name, key, transform, dist, a, b))
 
     # every value of every axis, the ends of every draw and the smallest and largest value it
@@ -577,7 +591,35 @@ def make_sweep(
         engine=engine, params_file=params_file, steady_phase=steady, k_t=k_t,
         scenario_hash=scenario_hash(base_scn), title=title, plot=dict(plot or {}),
         controller=plugins[0], allocator=plugins[1], command=command_line(),
+        limits=parse_limits(limits),
     )
+
+
+def parse_limits(texts: Sequence[str]) -> dict[str, float]:
+    """``NAME=VALUE`` texts (``--limit``) as the verdict limits they change.
+
+    Raises:
+        ComshiftInputError: not ``NAME=VALUE``, an unknown name, a value that is not a finite
+            number >= 0, or a name given twice (one line naming the text).
+    """
+    from comshift.sweep.verdict import check_limits
+
+    out: dict[str, float] = {}
+    for text in texts:
+        name, eq, value = str(text).partition("=")
+        name = name.strip()
+        if not eq or not name or not value.strip():
+            raise ComshiftInputError(f"--limit {text}: expected NAME=VALUE")
+        if name in out:
+            raise ComshiftInputError(f"--limit {text}: limit {name} given twice")
+        try:
+            num = float(value)
+        except ValueError:
+            raise ComshiftInputError(f"--limit {text}: VALUE {value.strip()!r} is not a "
+                                     "number") from None
+        check_limits({name: num}, "--limit")
+        out[name] = num
+    return out
 
 
 def _plant_k_t(scn: Scenario, fixed: Mapping[str, Any], params_file: str | None,
