@@ -273,6 +273,9 @@ FULL_TESTS = frozenset({
     "test_envelope_grows_with_plate_position", "test_envelope_reduces_to_planar_analysis",
     "test_a_run_reports_margin_and_impact_deceleration_that_its_log_gives",
     "test_the_issue_vehicle_with_scaled_gains_holds_the_series_force_and_hits_hard",
+    "test_compare_simulates_the_recorded_plan_and_writes_table_and_figure",
+    "test_online_observer_steps_as_the_batch_recursion",
+    "test_connect_waits_for_a_late_emulator_and_names_a_dead_bus",
 })
 
 #: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).

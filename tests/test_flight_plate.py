@@ -195,10 +195,10 @@ def test_connect_pings_checks_the_model_and_sets_position_mode(emu):
         PlateServo(config(emu.path, model_number=1060)).connect()
     assert "\n" not in str(exc.value)
     with pytest.raises(PlateServoError, match=r"ping: .*no status packet.*dead bus") as exc:
-        PlateServo(config(emu.path, id=7, connect_timeout_s=1.0)).connect()
+        PlateServo(config(emu.path, id=7, connect_timeout_s=0.3)).connect()
     assert "\n" not in str(exc.value) and exc.value.kind == "silent"
     with pytest.raises(PlateServoError, match=r"cannot open the port.*nothing there") as exc:
-        PlateServo(config("/dev/does-not-exist")).connect()
+        PlateServo(config("/dev/does-not-exist", connect_timeout_s=0.3)).connect()
     assert "\n" not in str(exc.value) and exc.value.kind == "port"
 
 
