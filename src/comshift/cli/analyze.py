@@ -29,13 +29,16 @@ def _check_points(option: str, points: int, limit: int, least: int = 2) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` command group."""
-    p = sub.add_parser("analyze", help="analyses: wrench, hf, envelope, stability")
+    p = sub.add_parser("analyze",
+                       help="analyses: wrench, hf, envelope, stability, identify, lateral")
     psub = p.add_subparsers(dest="analyze_command", metavar="ANALYSIS")
     psub.required = True
     _register_wrench(psub)
     _register_hf(psub)
     _register_envelope(psub)
     _register_stability(psub)
+    _register_identify(psub)
+    _register_lateral(psub)
 
 
 def _add_output_args(p: argparse.ArgumentParser) -> None:
@@ -240,6 +243,14 @@ def _register_stability(psub: argparse._SubParsersAction) -> None:
                    help="critical forces against friction, plate, latency, v_eps or any scalar "
                         "parameter params.<key> (repeatable)")
     s.add_argument("--csv", metavar="FILE.csv", help="also write the long-form table as CSV")
+    s.add_argument("--margin", action="store_true",
+                   help="also the nonlinear margins: the largest sideways impulse and force "
+                        "step at the tip a steady push survives, by batched simulation "
+                        "(reference plant), against friction and push depth at --plate")
+    s.add_argument("--margin-friction", default="0.05,0.2,0.4,1.0", metavar="MU1,MU2",
+                   help="frictions of --margin (0.05,0.2,0.4,1.0)")
+    s.add_argument("--margin-dp", default="0.6,1.2", metavar="M1,M2",
+                   help="push depths of --margin [m] (0.6,1.2: 13 and 26 N)")
     _add_output_args(s)
     s.set_defaults(func=_stability)
 
@@ -297,8 +308,19 @@ def _stability(args: argparse.Namespace) -> int:
                          v_eps_m_s=args.v_eps, engine=args.engine)
     if not (math.isfinite(args.v_eps) and args.v_eps > 0):
         raise ComshiftInputError(f"--v-eps {args.v_eps}: must be > 0")
+    mu_m = _floats("--margin-friction", args.margin_friction, 0.0, 10.0)
+    dp_m = _floats("--margin-dp", args.margin_dp, 0.0, 10.0)
     res = analyse(params, case, _force_grid(args.forces), _sweeps(args.sweep))
     data = res.as_json()
+    if args.margin:
+        import sys
+
+        from comshift.analysis.robustness import margins
+
+        rows = margins(frictions=mu_m, dps_m=dp_m, plates_m=(args.plate,),
+                       params_file=args.params,
+                       say=lambda t: print(t, file=sys.stderr, flush=True))
+        data["nonlinear_margins"] = [r.as_json() for r in rows]
     if args.json:
         print_json(data)
     else:
@@ -311,17 +333,31 @@ def _stability(args: argparse.Namespace) -> int:
               f"{cf['yaw_static_N']:.3g} N (Routh {cf['yaw_routh_N']:.3g}), pitch "
               f"{cf['pitch_static_N']:.3g} N (Routh {cf['pitch_routh_N']:.3g})")
 
-        def crit(v: float | None) -> str:
+        def crit(m: str, v: float | None, first: list[str], f0: float) -> str:
+            if m in first:
+                return f"unstable from the first force ({f0:g} N)"
             if v is None:
-                return "none"
-            return f"< {-v:g} (grid start)" if v < 0 else f"{v:.2f}"
+                return "none on the grid (locally stable)" if m != STOPPED else "none"
+            return f"{v:.2f}"
 
         print(format_table(["mode", "critical_N"],
-                           [[m, crit(v)] for m, v in data["critical_N"].items()]))
+                           [[m, crit(m, v, data["unstable_from_first_force"],
+                                     data["first_force_N"])]
+                            for m, v in data["critical_N"].items()]))
         for sw in data["sweeps"]:
-            body = ", ".join(f"{m} {crit(v)}" for m, v in sw["critical_N"].items()
-                             if v is not None or m == STOPPED)
+            first, f0 = sw["unstable_from_first_force"], sw["first_force_N"]
+            body = ", ".join(f"{m} {crit(m, v, first, f0)}" for m, v in sw["critical_N"].items()
+                             if v is not None or m == STOPPED or m in first)
             print(f"# {sw['parameter']} = {sw['value']:g}: {body}")
+        print("# these thresholds are local (infinitesimal disturbances); --margin simulates "
+              "finite sideways impulses and force steps")
+    if args.margin and not args.json:
+        print("# nonlinear margins (batched simulation, reference plant): largest sideways "
+              "impulse / force step (0.3 s) at the tip the push survives")
+        print(format_table(["kind", "dp_m", "plate_m", "mu", "f_push_N", "margin"],
+                           [[r["kind"], r["dp_m"], r["plate_l_m"], r["friction"],
+                             r["f_push_N"], r["margin_text"]]
+                            for r in data["nonlinear_margins"]]))
     if args.csv is not None:
         from comshift.sim.summary import atomic_write
 
@@ -336,4 +372,204 @@ def _stability(args: argparse.Namespace) -> int:
         atomic_write(args.csv, write_csv)
     if plot is not None:
         plot_stability(res, str(plot))
+    return 0
+
+
+def _floats(option: str, text: str, lo: float, hi: float) -> tuple[float, ...]:
+    """``V1,V2,...`` -> finite values in [lo, hi] (one line, exit 2, otherwise)."""
+    from comshift.errors import ComshiftInputError
+
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ComshiftInputError(f"{option} {text}: must be numbers, comma-separated") from None
+    if not vals or len(vals) > 100 or not all(math.isfinite(v) and lo <= v <= hi for v in vals):
+        raise ComshiftInputError(f"{option} {text}: 1..100 values, each in [{lo:g}, {hi:g}]")
+    return vals
+
+
+def _register_identify(psub: argparse._SubParsersAction) -> None:
+    from comshift.analysis.identify import UNKNOWNS
+
+    i = psub.add_parser(
+        "identify", help="the paper's unknowns from its experiments (batched simulation)",
+        description="Search the unknowns the paper leaves open (per-rotor thrust limit, lower "
+        "coaxial rotors' efficiency, lateral CoM offset, tip friction; the force estimate's "
+        "affine map fitted per set) for the sets consistent with every observation it reports "
+        "(Scenario 1 stable to 28 N with the plate at 0.18 m; Scenario 2 risky at dp 0.8 m "
+        "with the plate at 0; the eight force readings; free flight), running the experiments "
+        "on every set with the fleet kernels. Writes the calibrated platform with --write.")
+    add_params_arg(i)
+    i.add_argument("--fast", action="store_true",
+                   help="coarse grids (16 sets, about 1 min on 2 cores once compiled)")
+    i.add_argument("--engine", choices=("reference", "mujoco"), default="reference",
+                   help="plant (reference: the parallel fleet kernels; mujoco: mujoco.batch)")
+    for u in UNKNOWNS:
+        i.add_argument(f"--{u.name.replace('_', '-')}", metavar="V1,V2",
+                       help=f"grid of {u.text} [{u.unit}] "
+                            f"({','.join(f'{v:g}' for v in u.grid)})")
+    i.add_argument("--force-tol", type=float, default=1.5, metavar="N",
+                   help="largest residual of the force-estimate map [N] (1.5)")
+    i.add_argument("--free-flight-tol", type=float, default=0.05, metavar="M",
+                   help="largest final error of a free-flight position step [m] (0.05)")
+    i.add_argument("--write", metavar="FILE.yaml", help="write the calibrated platform file")
+    i.add_argument("--force", action="store_true", help="overwrite --write's file")
+    i.add_argument("--chunk", type=int, default=12, metavar="N",
+                   help="vehicles per fleet (memory ~ 10 MB each; 12)")
+    i.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    _add_output_args(i)
+    i.set_defaults(func=_identify)
+
+
+def _identify(args: argparse.Namespace) -> int:
+    import sys
+
+    from comshift.analysis.identify import (
+        OBSERVATION_TEXT,
+        OBSERVATIONS,
+        UNKNOWNS,
+        Criteria,
+        calibrated_yaml,
+        identify,
+    )
+    from comshift.errors import ComshiftInputError
+
+    plot = check_png_path(args.plot)
+    out = None
+    if args.write is not None:
+        from comshift.cli._common import check_out_file
+
+        out = check_out_file(args.write, "--write", suffix=".yaml", force=args.force)
+    bounds = {"thrust_max_n": (0.01, 1000.0), "coaxial_efficiency": (1e-3, 1.0),
+              "com_y_m": (-0.5, 0.5), "friction": (0.0, 10.0)}
+    grids = {}
+    for u in UNKNOWNS:
+        text = getattr(args, u.name)
+        if text is not None:
+            grids[u.name] = _floats(f"--{u.name.replace('_', '-')}", text, *bounds[u.name])
+    for opt, v, hi in (("--force-tol", args.force_tol, 100.0),
+                       ("--free-flight-tol", args.free_flight_tol, 10.0)):
+        if not (math.isfinite(v) and 0 < v <= hi):
+            raise ComshiftInputError(f"{opt} {v}: must be in (0, {hi:g}]")
+    _check_points("--chunk", args.chunk, 100, least=1)
+    if args.params is not None:
+        params_from_args(args)  # a bad file is one line before any run
+    crit = Criteria(force_tol_n=args.force_tol, free_flight_tol_m=args.free_flight_tol)
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    res = identify(fast=args.fast, engine=args.engine, params_file=args.params, grids=grids,
+                   criteria=crit, chunk=args.chunk, say=say)
+    data = res.as_json()
+    if out is not None:
+        from comshift.sim.summary import atomic_write_text
+
+        atomic_write_text(out, calibrated_yaml(res))
+        data["written"] = str(out)
+    if args.json:
+        print_json(data)
+    else:
+        _identify_text(data, OBSERVATIONS, OBSERVATION_TEXT)
+    if plot is not None:
+        from comshift.analysis.identify import plot_identify
+
+        plot_identify(res, str(plot))
+    return 0
+
+
+def _identify_text(data: dict[str, Any], observations: tuple[str, ...],
+                   texts: dict[str, str]) -> None:
+    """The identification as text: per observation what it allows, the choice, the gaps."""
+    print(f"# {data['n_sets']} parameter sets on the {data['engine']} plant"
+          f"{' (fast grid)' if data['fast'] else ''}, {data['wall_time_s']:.0f} s; consistent "
+          f"with every observation: {data['n_consistent']}")
+    names = [u["name"] for u in data["unknowns"]]
+    rows = []
+    for ob in data["per_observation"]:
+        cells = []
+        for n in names:
+            r = ob["unknowns"][n]
+            v = r["values"]
+            cells.append("none" if not v else
+                         (f"{min(v):g}..{max(v):g}" if r["constrains"] else "any"))
+        rows.append([ob["observation"], ob["passing_sets"], *cells])
+    print(format_table(["observation", "sets", *names], rows))
+    ch = data["chosen"]
+    print(f"# chosen: {', '.join(f'{k} {v:g}' for k, v in ch['values'].items())}; passes "
+          f"{sum(ch['passes'].values())}/{len(observations)}")
+    fit = ch["fit"]
+    if fit.get("gain") is not None:
+        print(f"# force map f_paper = {fit['gain']:.3f} f_est {fit['offset_N']:+.2f} N, "
+              f"residuals {', '.join(f'{r:+.1f}' for r in fit['residuals_N'])} N")
+    for ob in data["never_passed"]:
+        print(f"# no set explains: {ob}: {texts[ob]}")
+    for ob in data["unexplained_by_best"]:
+        if ob not in data["never_passed"]:
+            print(f"# not with the others: {ob}: {texts[ob]}")
+    for r in data["static_constraints"]:
+        print(f"# statics, eta {r['coaxial_efficiency']:g}: S1 dp 1.2 m needs T_max >= "
+              f"{r['s1_needs_T_max_at_least_N']:.2f} N; S2 dp 0.8 m saturates only below "
+              f"{r['s2_saturates_if_T_max_below_N']:.2f} N: "
+              f"{'overlap' if r['overlap'] else 'no T_max does both'}")
+
+
+def _register_lateral(psub: argparse._SubParsersAction) -> None:
+    la = psub.add_parser(
+        "lateral", help="a lateral CoM offset with K_I,x = 0: roll error, sideways force",
+        description="Steady pushes and a free hover with the plant's CoM y_c to the side and "
+        "the controller unaware (the paper's K_I,x = 0): steady roll error, lateral position "
+        "error, the tip's sideways force and the share of the friction cone it uses, beside "
+        "the closed forms; each push twice: approached in free flight (push) and with the set "
+        "point then moved onto the stuck tip (pinned).")
+    add_params_arg(la)
+    la.add_argument("--offsets", default="0,0.005,0.01,0.02", metavar="M1,M2",
+                    help="plant lateral CoM offsets y_c [m] (0,0.005,0.01,0.02)")
+    la.add_argument("--dp", default="0.2,0.6,1.2", metavar="M1,M2",
+                    help="push depths [m] (0.2,0.6,1.2)")
+    la.add_argument("--plates", default="0,0.18", metavar="M1,M2",
+                    help="plate positions [m] (0,0.18)")
+    la.add_argument("--friction", default="0.4", metavar="MU1,MU2",
+                    help="tip-wall friction coefficients (0.4)")
+    la.add_argument("--engine", choices=("reference", "mujoco"), default="reference",
+                    help="plant")
+    _add_output_args(la)
+    la.set_defaults(func=_lateral)
+
+
+def _lateral(args: argparse.Namespace) -> int:
+    import sys
+
+    from comshift.analysis.lateral import lateral_effect
+
+    if args.plot is not None:
+        from comshift.errors import ComshiftInputError
+
+        raise ComshiftInputError("--plot: analyze lateral has no figure; use --json")
+    params = params_from_args(args)
+    W = params.geometry.arm_y_m
+    offsets = _floats("--offsets", args.offsets, -W * 0.999, W * 0.999)
+    rows = lateral_effect(offsets_m=offsets, dps_m=_floats("--dp", args.dp, 0.0, 10.0),
+                          plates_m=_floats("--plates", args.plates, 0.0,
+                                           params.plate.operational_max_m),
+                          frictions=_floats("--friction", args.friction, 0.0, 10.0),
+                          engine=args.engine, params_file=args.params,
+                          say=lambda s: print(s, file=sys.stderr, flush=True))
+    if args.json:
+        print_json({"platform": params.name, "engine": args.engine,
+                    "rows": [r.as_json() for r in rows]})
+        return 0
+    print(f"# platform {params.name}, {args.engine} plant; controller unaware of y_c, K_I,x = "
+          f"{params.control.K_I[0]:g}; closed forms: e_R,x = -m g y_c / K_R,x, free hover "
+          "e_y = (m g)^2 y_c / (K_R,x K_y)")
+    print(format_table(
+        ["case", "y_c_m", "dp_m", "plate_m", "mu", "outcome", "e_R_x_deg", "cf_deg",
+         "roll_deg", "bal_roll_deg", "yaw_deg", "e_y_m", "cf_e_y_m", "f_n_N", "f_y_N",
+         "bal_f_y_N", "rigid_f_y_N", "f_z_N", "cone_use", "slip_m"],
+        [[r.case, r.com_y_m, "hover" if r.dp_m is None else r.dp_m, r.plate_l_m, r.friction,
+          r.outcome, r.e_R_x_deg, r.e_R_x_closed_form_deg, r.roll_deg, r.roll_balance_deg,
+          r.yaw_deg, r.e_y_m, r.e_y_closed_form_m, r.f_n_N, r.f_y_N, r.f_y_balance_N,
+          r.f_y_rigid_N, r.f_z_N,
+          r.friction_demand, r.slip_m] for r in rows]))
     return 0

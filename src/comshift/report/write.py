@@ -96,6 +96,7 @@ def blocks(data: dict[str, Any]) -> list[Block]:
                     _f(r["f_est_mean_N"]), _f(r["f_impedance_N"]), _f(r["f_paper_N"], 0),
                     _f(r["difference_N"]), r["note"]] for r in rows]))
         b.append(("img", data["figures"]["forces"], "simulated against measured push force"))
+    b += identified_blocks(data.get("identified"))
 
     b.append(("h2", "4. Force comparison factor h_f"))
     hf = data.get("hf", [])
@@ -128,6 +129,66 @@ def _params_text(data: dict[str, Any]) -> str:
     n = len(pl.get("differences") or [])
     return (f"your platform `{pl.get('name', '?')}` from `{pfile}` over the bundled default "
             f"({n} values differ from the paper's prototype: section Platform)")
+
+
+def identified_blocks(idt: dict[str, Any] | None) -> list[Block]:
+    """Scenario 1 and 2 with the identified unknowns beside the bundled assumptions."""
+    if not idt:
+        return []
+    b: list[Block] = [("p", "**The paper's contrast with the identified unknowns "
+                            "(comshift analyze identify).**")]
+    ch = idt["chosen"]
+    texts = idt["observation_text"]
+    fit = idt["fit"]
+    passed = [o for o, ok in idt["passes"].items() if ok]
+    failed = [o for o, ok in idt["passes"].items() if not ok]
+    b.append(("p", f"{idt['n_sets']} sets of the unknowns (fast grid, reference fleet kernels) "
+                   f"were run through the paper's experiments; {idt['n_consistent']} pass every "
+                   "observation. Chosen (the best force fit among the sets passing the most "
+                   f"observations; `{idt['platform_file']}`): per-rotor limit "
+                   f"{ch['thrust_max_n']:g} N, lower coaxial rotors {ch['coaxial_efficiency']:g}"
+                   f", lateral CoM offset {1000 * ch['com_y_m']:g} mm, friction "
+                   f"{ch['friction']:g}; it passes {', '.join(passed) or 'none'} and fails "
+                   f"{', '.join(failed) or 'none'}."
+                   + (f" Force estimate map f_paper = {fit['gain']:.3f} f_est "
+                      f"{fit['offset_N']:+.2f} N, largest residual "
+                      f"{fit['max_abs_residual_N']:.2f} N." if fit.get("gain") is not None
+                      else "")))
+    b.append(("table", ["scenario", "phase", "dp [m]", "paper [N]", "bundled f [N]",
+                        "bundled peak [N]", "bundled verdict", "identified f [N]",
+                        "identified peak [N]", "identified verdict", "paper's note"],
+              [[r["scenario"], r["phase"], _f(r["dp_m"], 1), _f(r["f_paper_N"], 0),
+                _f(r["bundled_f_N"]), _f(r["bundled_peak_N"]), r["bundled_verdict"] or "-",
+                _f(r["identified_f_N"]), _f(r["identified_peak_N"]),
+                r["identified_verdict"] or "-", r["note"]] for r in idt["rows"]]))
+    items = []
+    for ob in idt["never_passed"]:
+        items.append(f"**No parameter set explains** `{ob}`: {texts[ob]}.")
+    for ob in idt["unexplained_by_best"]:
+        if ob not in idt["never_passed"]:
+            items.append(f"**Not together with the others:** `{ob}`: {texts[ob]} (some sets "
+                         "pass it, none of those passing the most observations).")
+    sc = idt.get("static_constraints") or []
+    if sc:
+        r = sc[0]
+        items.append(
+            "**Why no rotor limit gives the contrast (statics).** The back rotors carry the push "
+            "and the vertical share m g (1 - d/L) / 2: Scenario 1's hold at dp 1.2 m with the "
+            f"plate at 0.18 m needs {r['s1_needs_T_max_at_least_N']:.2f} N per back rotor, "
+            f"Scenario 2 at dp 0.8 m with the plate at 0 only "
+            f"{r['s2_saturates_if_T_max_below_N']:.2f} N (eta 1; "
+            + ", ".join(f"eta {x['coaxial_efficiency']:g}: {x['s1_needs_T_max_at_least_N']:.2f}"
+                        f" against {x['s2_saturates_if_T_max_below_N']:.2f} N" for x in sc[1:])
+            + "). A limit that saturates Scenario 2's top saturates Scenario 1's top first: "
+            "the plate lowers the vertical share by less than the deeper set point adds to "
+            "the push.")
+    for ob in idt["per_observation"]:
+        cons = [f"{n} {min(v['values']):g}..{max(v['values']):g}" if v["values"] else
+                f"{n} none" for n, v in ob["unknowns"].items() if v["constrains"]]
+        items.append(f"`{ob['observation']}` ({ob['passing_sets']} of {idt['n_sets']} sets): "
+                     + ("; ".join(cons) if cons else "constrains no unknown on this grid"))
+    b.append(("ul", items))
+    return b
 
 
 def differences(data: dict[str, Any]) -> list[Block]:
@@ -287,8 +348,9 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
             return f"{mode}: not computed"
         v = c["critical_N"].get(mode)
         if v is None:
-            return f"{mode} does not buckle up to {top:.0f} N"
-        return (f"{mode} is unstable already at {-v:.0f} N" if v < 0
+            return (f"{mode} has no local threshold up to {top:.0f} N (small disturbances "
+                    "only)")
+        return (f"{mode} is unstable from the grid's first force, {-v:.0f} N" if v < 0
                 else f"{mode} buckles at {v:.1f} N")
 
     impl = cases.get("implemented", {})
@@ -357,7 +419,30 @@ def _stability_items(stab: dict[str, Any] | None) -> list[str]:
                     if r["critical_N"].get("stopped") else "") for r in sweep]
         text2 += (" Regularised friction, critical forces against mu: " + "; ".join(cells)
                   + ".")
-    return [*out, text2]
+    return [*out, text2, *_margin_items(stab)]
+
+
+def _margin_items(stab: dict[str, Any]) -> list[str]:
+    """The nonlinear margins beside the local thresholds (data['stability']['margins'])."""
+    rows = stab.get("margins")
+    if not rows:
+        return []
+    parts = []
+    for kind, what in (("impulse", "sideways impulse at the tip"),
+                       ("step", "sideways force step at the tip (0.3 s)")):
+        cells = [f"mu {r['friction']:g}, {r['f_push_N']:.0f} N, plate {r['plate_l_m']:g} m: "
+                 f"{r['margin_text']}" for r in rows if r["kind"] == kind]
+        if cells:
+            parts.append(f"largest {what}: " + "; ".join(cells))
+    return [
+        "**These thresholds are local.** A linearisation sees infinitesimal disturbances: with "
+        "the tip held by friction the stuck tip never slides in the linear model, so \"no "
+        "threshold\" holds for any mu > 0 and says nothing about a finite push sideways. The "
+        "nonlinear margins (`comshift analyze stability --margin`, batched simulation of the "
+        "reference plant: a steady push settles, then one disturbance; survived when, 4 s "
+        "later, the run has not failed, the tip touches, the force is within 20 % of its "
+        "value before and the body moved less than 5 cm along the wall) see the friction: "
+        + "; ".join(parts) + "."]
 
 
 def _value(cases: dict[str, Any], key: str, mode: str) -> float | None:
@@ -382,26 +467,35 @@ def _bias_items(bias: dict[str, Any] | None) -> list[str]:
     def pct(x: float | None) -> str:
         return "-" if x is None else f"{100 * x:.1f} %"
 
+    pl = bias.get("pipeline")
     text = (
-        "**Why the paper's forces sit above K_x dp: a bias of its force estimate.** Paper over "
+        "**The force estimate's bias does not explain the paper's forces.** Paper over "
         f"simulated force in Scenario 1: {ratios or '-'}. The paper's pipeline estimated the force"
         " from rotor thrusts with thrust-stand coefficients on all eight rotors; if the lower "
         f"rotor of each coaxial pair gives eta = {bias['eta']:g} of the stand's thrust at the "
         f"same speed, the estimate reads 2 / (1 + eta) = {bias['stand_bias']:.3f} of the true "
-        f"force. A position offset of {100 * bias['offset_m']:.1f} cm in dp adds "
-        f"{bias['offset_force_N']:.2f} N instead. RMS log error of the paper's points: "
-        f"{pct(e['none'])} as simulated, {pct(e['stand'])} with the stand bias, "
-        f"{pct(e['offset'])} with the offset.")
-    pl = bias.get("pipeline")
+        "force. But the controller that flew the pushes used the same single-rotor model: the "
+        "force it commands and the force the estimate reads are then one number, the impedance's "
+        "K_x dp, and the bias lowers the true push instead of raising the reading")
     if pl:
         text += (
-            f" Rerun at dp = {pl['dp_m']:g} m with the plant's lower rotors at {pl['eta']:g} and "
-            f"the controller on the stand's model (outcome {pl['outcome']}): the true force is "
-            f"{pl['f_true_N']:.2f} N (K_x dp in series with the foam: {pl['f_impedance_N']:.2f} N:"
-            " the lost lower-rotor thrust lowers the push), the paper's pipeline would read "
-            f"{pl['f_stand_estimate_N']:.2f} N ({pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} "
-            f"of it; closed form {bias['stand_bias']:.3f}), the true rotor model "
-            f"{pl['f_true_model_estimate_N']:.2f} N.")
+            f" (rerun at dp = {pl['dp_m']:g} m, lower rotors at {pl['eta']:g}, outcome "
+            f"{pl['outcome']}: the stand estimate reads {pl['f_stand_estimate_N']:.2f} N, K_x dp "
+            f"through the foam is {pl['f_impedance_N']:.2f} N, the true force "
+            f"{pl['f_true_N']:.2f} N, {pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} of it; "
+            f"closed form {bias['stand_bias']:.3f}; the true rotor model reads "
+            f"{pl['f_true_model_estimate_N']:.2f} N)")
+    text += (
+        ". No constant factor fits the ratios either"
+        + (f" (from {min(r['paper_over_sim'] for r in rows):.2f} to "
+           f"{max(r['paper_over_sim'] for r in rows):.2f})" if rows else "")
+        + ". A position offset of "
+        f"{100 * bias['offset_m']:.1f} cm in dp (+{bias['offset_force_N']:.2f} N): RMS log "
+        f"error of the paper's points {pct(e['none'])} as simulated, {pct(e['offset'])} with the "
+        f"offset ({pct(e['stand'])} for a constant 2 / (1 + eta), a model in which the "
+        "controller knows eta and the estimator does not, which is not the paper's). Over all "
+        "eight readings no affine map of the estimate fits within 1.5 N (the identification "
+        "above): nothing among the unknowns searched explains the offsets.")
     return [text]
 
 
@@ -414,10 +508,12 @@ def _demand_text(rows: list[dict[str, float]] | None) -> str:
         f"push needs {a['back_rotor_N']:.2f} N per back rotor and {a['front_rotor_N']:.2f} N per "
         f"front rotor with the plate at 0, but {c['back_rotor_N']:.2f} N and "
         f"{c['front_rotor_N']:.2f} N with the plate at {c['plate_l_m']:.2f} m: moving the CoM "
-        "forward frees back-rotor thrust for pushing and loads the front rotors. A per-rotor "
-        "limit between the two back-rotor demands (and above the displaced front demand) makes "
-        "the fixed-CoM push saturate while the displaced one holds, the paper's contrast; with "
-        "the assumed 12 N rotors neither is near a limit.")
+        "forward frees back-rotor thrust for pushing and loads the front rotors. At the same "
+        "depth a per-rotor limit between the two back-rotor demands would make the fixed-CoM "
+        "push saturate while the displaced one holds; but the paper's Scenario 1 holds its "
+        "28 N deeper (dp 1.2 m), where the displaced push needs more than the fixed one at "
+        "dp 0.8 m, so no single limit gives the paper's contrast (the identification above); "
+        "with the assumed 12 N rotors neither is near a limit.")
 
 
 def to_markdown(bl: list[Block]) -> str:

@@ -119,6 +119,8 @@ RECOVER_FRACTION = 0.1
 RECOVER_HOLD_S = 1.0
 #: ... judged where the reference pushes with at least this force [N].
 PUSHING_N = 0.5
+#: Share of the reference's force below which the push counts as lost [-] (``push_lost_s``).
+LOST_FRACTION = 0.5
 
 
 def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
@@ -132,6 +134,33 @@ def _smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
     lo = np.clip(np.arange(x.size) - n // 2, 0, x.size)
     hi = np.clip(np.arange(x.size) + (n - n // 2), 0, x.size)
     return (c[hi] - c[lo]) / (hi - lo)
+
+
+def _kept_and_lost(fa: np.ndarray, ref: np.ndarray, ta: np.ndarray, pushing: np.ndarray,
+                   t0: float, t_stop_s: float | None, dt: float) -> dict[str, Any]:
+    """``f_kept_N``, ``f_kept_frac`` and ``push_lost_s`` of :func:`fault_metrics`.
+
+    The force kept is the mean while the vehicle flies (to the stop or the log's end, where
+    the reference pushes): what the vehicle still pushes; ``push_lost_s`` and
+    ``vehicle_lost_s`` say for how long.
+    """
+    ref_mean = float(np.mean(ref[pushing]))
+    f_kept = float(np.mean(fa[pushing]))
+    out: dict[str, Any] = {"f_kept_N": f_kept,
+                           "f_kept_frac": f_kept / ref_mean if ref_mean > 0 else None,
+                           "push_lost_s": None}
+    # lost from the first pushing sample whose next RECOVER_HOLD_S hold less than LOST_FRACTION
+    # of the reference's force over the same span (intermittent contact counts as lost)
+    j = np.searchsorted(ta, ta + RECOVER_HOLD_S - 0.5 * dt)
+    cf = np.concatenate([[0.0], np.cumsum(fa)])
+    cr = np.concatenate([[0.0], np.cumsum(ref)])
+    idx = np.arange(fa.size)
+    low = pushing & (cf[j] - cf[idx] < LOST_FRACTION * (cr[j] - cr[idx]))
+    if low.any():
+        out["push_lost_s"] = float(ta[int(np.argmax(low))] - t0)
+    if out["push_lost_s"] is None and t_stop_s is not None:
+        out["push_lost_s"] = max(0.0, t_stop_s - t0)
+    return out
 
 
 def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: float | None,
@@ -148,6 +177,13 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
             stands for it (right for a fault during a steady hold).
 
     Returns:
+        What a reader needs first (issue 24): ``f_kept_N`` (the mean push force from the start
+        while the vehicle flies, to a terminal stop or the run's end; None where the reference
+        never pushes), ``f_kept_frac`` (over the reference's mean on the same span), ``push_lost_s``
+        (from the start to the first time from which the force stays below
+        :data:`LOST_FRACTION` of the reference while it pushes, for :data:`RECOVER_HOLD_S` or
+        to the end or stop; None: the push was kept) and ``vehicle_lost_s`` (from the start to
+        a terminal stop, or None; the same as ``fail_s``); then
         ``f_before_N`` (mean over :data:`BEFORE_S` before the start), ``f_lost_N`` (largest
         shortfall against the reference from the start on, both as :data:`SMOOTH_S`
         means; the run's end counts as 0 N after a
@@ -161,8 +197,10 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
     t0 = event.t_start_s
     before = (t >= t0 - BEFORE_S) & (t < t0)
     after = t >= t0
-    out: dict[str, Any] = {"f_before_N": None, "f_lost_N": None, "recover_s": None,
-                           "fail_s": None if t_stop_s is None else max(0.0, t_stop_s - t0)}
+    fail = None if t_stop_s is None else max(0.0, t_stop_s - t0)
+    out: dict[str, Any] = {"f_kept_N": None, "f_kept_frac": None, "push_lost_s": None,
+                           "vehicle_lost_s": fail, "f_before_N": None, "f_lost_N": None,
+                           "recover_s": None, "fail_s": fail}
     if before.any():
         out["f_before_N"] = float(np.mean(f_n[before]))
     if f_ref is None:
@@ -178,10 +216,13 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         ref = _smooth(np.asarray(f_ref), t, SMOOTH_S)[after]
     short = ref - fa
     out["f_lost_N"] = float(max(np.max(short), np.max(ref) if t_stop_s is not None else 0.0))
+    pushing = ref >= PUSHING_N
+    dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
+    if pushing.any():
+        out.update(_kept_and_lost(fa, ref, ta, pushing, t0, t_stop_s, dt))
     if t_stop_s is not None:
         return out
     # recovery is judged while the reference pushes (two idle vehicles agree on nothing)
-    pushing = ref >= PUSHING_N
     if not pushing.any():
         return out
     ok = np.abs(fa - ref) <= RECOVER_FRACTION * np.abs(ref)
@@ -191,7 +232,6 @@ def fault_metrics(t: np.ndarray, f_n: np.ndarray, event: FaultEvent, t_stop_s: f
         return out
     last_bad = int(np.flatnonzero(bad)[-1])
     later = pushing[last_bad + 1:]
-    dt = float(np.median(np.diff(ta))) if ta.size > 1 else 0.0
     if later.sum() * dt >= RECOVER_HOLD_S:
         out["recover_s"] = float(ta[last_bad + 1 + int(np.argmax(later))] - t0)
     return out
