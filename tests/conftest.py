@@ -8,11 +8,27 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from comshift.scenarios import Scenario
 
 #: Where the tests keep their data (golden logs and the script that makes them).
 DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
+
+
+def pytest_addoption(parser):
+    """``--cpu-load N``: N busy processes beside the whole session (tests/cpu_load.py)."""
+    parser.addoption("--cpu-load", dest="cpu_load", type=int, default=0, metavar="N",
+                     help="keep N busy processes running during the tests (a loaded machine)")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cpu_load(request):
+    from cpu_load import cpu_load
+
+    with cpu_load(request.config.getoption("cpu_load")) as procs:
+        yield procs
 
 
 def push_scenario(*, plate=None, dp=0.6, hold=6.0, friction=None, sensors="realistic", seed=0,
@@ -257,6 +273,9 @@ FULL_TESTS = frozenset({
     "test_envelope_grows_with_plate_position", "test_envelope_reduces_to_planar_analysis",
     "test_a_run_reports_margin_and_impact_deceleration_that_its_log_gives",
     "test_the_issue_vehicle_with_scaled_gains_holds_the_series_force_and_hits_hard",
+    "test_compare_simulates_the_recorded_plan_and_writes_table_and_figure",
+    "test_online_observer_steps_as_the_batch_recursion",
+    "test_connect_waits_for_a_late_emulator_and_names_a_dead_bus",
 })
 
 #: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).

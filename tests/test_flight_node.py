@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 
@@ -131,17 +132,23 @@ def test_push_flown_through_the_sitl_vehicle_gives_the_simulated_force(push_flig
     truth = np.array(v.record)
     sim = run(sitl_setup(scn), observer=False)
     push = next(p for p in sim.summary["phases"] if p["name"] == "push")
-    # the last 2.5 s of the push, flown (plan time) and simulated
-    t_end = truth[-1, 0]
-    f_fly = truth[truth[:, 0] > t_end - 2.5, 4].mean()
+    # the last 2.5 s of the push, flown (plan time) and simulated; then off the wall
+    t_end = res.summary["plan_end_s"]
+    f_fly = truth[(truth[:, 0] > t_end - 2.5) & (truth[:, 0] <= t_end), 4].mean()
+    assert res.summary["end"] == "plan_end_retreat" and truth[-1, 4] == 0.0
     assert f_fly == pytest.approx(push["f_contact_mean_N"], rel=0.03)
     assert f_fly == pytest.approx(22.0 * 0.6 / (1 + 22.0 / 3000.0), rel=0.03)  # K dp in series
     # the flight log reads like a simulate log: the wrench observer runs on it unchanged
     from comshift.estimation.observer import add_estimates
 
     log = add_estimates(res.log, P, np.array([-1.0, 0.0, 0.0]))
-    pushing = log[log.phase_index == 2].tail(400)
+    in_plan = log.t_s < scn.duration_s - 1e-6  # (then the retreat, at the plan's last time)
+    pushing = log[in_plan & (log.phase_index == 2)].tail(400)
     assert pushing.f_n_est_N.mean() == pytest.approx(f_fly, rel=0.1)
+    # ... and online in the node: the log's f_n_N is the observer's, every cycle
+    assert pushing.f_n_N.notna().all() and log.f_C_W_x_N.notna().all()
+    assert pushing.f_n_N.mean() == pytest.approx(f_fly, rel=0.1)
+    assert pushing.f_n_N.mean() == pytest.approx(pushing.f_n_est_N.mean(), rel=0.05)
     assert {"compute_us", "period_us", "odometry_age_ms", "deadline_missed"} <= set(log.columns)
     # PX4 flew navigation (set points), comshift the interaction (actuators)
     assert link.sent["setpoint"] > 100 and link.sent["actuators"] > 100
@@ -222,17 +229,39 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
                                "--config", str(cfg), "--quiet", "--out", str(tmp_path / "fly")],
                               capture_output=True, text=True, timeout=120, env=env)
     finally:
-        sitl.terminate()
-        sitl.wait(timeout=30)
+        sitl.send_signal(signal.SIGINT)  # as Ctrl-C: the vehicle writes its truth
+        sitl.wait(timeout=60)
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "fly" / "summary.json").read_text())
     assert s["outcome"] == "complete"
-    assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")][:2] \
-        == ["engaged", "mode_switch"]
+    # (a stale sample from DDS's history at the start is rejected, counted: not a failure)
+    assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")
+            and e["cause"] != "odometry_rejected"][:2] == ["engaged", "mode_switch"]
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
-    assert log[log.phase_index == 2].in_contact.tail(200).all()
+    in_plan = log.t_s < push_scenario(dp=0.6, hold=3.0).duration_s - 1e-6
+    assert log[in_plan & (log.phase_index == 2)].in_contact.tail(200).all()
+    assert s["end"] == "plan_end_retreat" and not log.in_contact.iloc[-1]  # then off the wall
+    # the summary has simulate's per-phase figures (the observer's force) and provenance
+    push = next(p for p in s["phases"] if p["name"] == "push")
+    assert push["f_contact_mean_N"] == pytest.approx(22.0 * 0.6 / (1 + 22.0 / 3000.0), rel=0.1)
+    assert push["contact_fraction"] == 1.0 and s["scenario"] == "test_push"
+    assert {"comshift_version", "scenario", "controller_params", "flight_config"} \
+        <= set(s["provenance"])
+    assert "wrench observer" in s["force_source"]
+    # one time base: the node's time_us and the SITL's timestamp_us (PX4's epoch stamps)
+    truth = pd.read_parquet(tmp_path / "sitl" / "truth.parquet")
+    push = log[in_plan & (log.phase_index == 2)].tail(500)
+    t_us = push.time_us.to_numpy()
+    assert truth.timestamp_us.iloc[0] < t_us[0] and t_us[-1] < truth.timestamp_us.iloc[-1]
+    assert (push.odometry_sample_us.to_numpy() <= t_us).all()
+    f_true = np.interp(t_us, truth.timestamp_us.to_numpy(), truth.f_n_N.to_numpy())
+    assert push.f_n_N.mean() == pytest.approx(f_true.mean(), rel=0.1)  # observer vs truth
+    from comshift.cli import main
+
+    assert main(["plot", str(tmp_path / "fly")]) == 0  # a fly folder draws as a simulate one
+    assert (tmp_path / "fly" / "figures.png").is_file()
 
 
 # ----------------------------------------------------------------------------- the plate servo
@@ -280,7 +309,10 @@ def test_plate_servo_moves_the_simulated_plate_while_pushing():
     scn = push_scenario(dp=0.6, hold=4.0, plate=0.02, plate_speed=0.01)
     res, v = fly_with_plate(scn)
     assert res.summary["outcome"] == "complete", res.summary["events"]
-    assert causes(res) == ["engaged", "mode_switch"], res.summary["events"]
+    # the plan, then its end: off the wall (a navigation set point), PX4 holds
+    assert causes(res) == ["engaged", "mode_switch", "plan_end_retreat", "mode_switch"], \
+        res.summary["events"]
+    assert res.summary["plate_goals"][0]["reached"] is True
     assert v.plant.state.plate_l_m == pytest.approx(0.02, abs=0.5e-3)
     assert res.log.plate_l_m.iloc[-1] == pytest.approx(0.02, abs=0.5e-3)  # read back
 

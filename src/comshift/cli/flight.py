@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fly", help="fly a plan on PX4 over DDS (the real-time control node)",
                        description=FLY_HELP,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("plan", metavar="PLAN", help="bundled scenario name or a scenario YAML file")
+    p.add_argument("plan", metavar="PLAN", nargs="?",
+                   help="bundled scenario name or a scenario YAML file")
     add_params_arg(p)
     p.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
     mode = p.add_mutually_exclusive_group()
@@ -49,6 +51,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="override a plan or controller key (as simulate --set)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/fly_PLAN)")
     p.add_argument("--quiet", action="store_true", help="no console")
+    mode.add_argument("--check", action="store_true",
+                      help="pre-flight check, nothing sent: DDS and the vehicle's topics (rates, "
+                      "ages), PX4's clock, arming state, the plate servo, the plan against the "
+                      "servo and the push envelope, the rotor margin, the supervisor's "
+                      "thresholds, the log folder; one line per item, exit 0 only if all pass")
+    p.add_argument("--print-config", dest="print_config", action="store_true",
+                   help="print every key of the flight configuration (--config) with its "
+                   "default, unit, range and meaning, then exit")
     add_force_arg(p, "the flight log in the output folder")
     p.set_defaults(func=_fly)
 
@@ -62,7 +72,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_params_arg(s)
     s.add_argument("--config", metavar="FLIGHT.yaml", help="flight configuration (DDS, actuators)")
     s.add_argument("--duration", type=float, metavar="S",
-                   help="seconds to run (default: the scenario's duration plus 10 s)")
+                   help="seconds to run from the node's first heartbeat (default: the "
+                   "scenario's duration plus 10 s)")
+    s.add_argument("--wait-for-node", dest="wait_for_node", type=float, default=600.0,
+                   metavar="S", help="how long to wait for the node's first heartbeat (an armed "
+                   "`comshift fly`; the vehicle hovers under PX4 meanwhile, its topics "
+                   "published) before --duration starts counting; 0: count from the start "
+                   "(default 600 s; no heartbeat by then: sitl stops, exit 1)")
     s.add_argument("--seed", type=int, metavar="N", help="sensor noise seed")
     s.add_argument("--plate-link", dest="plate_link", metavar="PATH",
                    help="emulate the plate's Dynamixel servo on a pseudo-terminal linked at PATH "
@@ -72,6 +88,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--out", metavar="DIR", help="folder for the vehicle's truth (truth.parquet)")
     add_force_arg(s, "the truth in the --out folder")
     s.set_defaults(func=_sitl)
+
+    c = sub.add_parser("compare", help="a flown run beside its simulation: per-phase table and "
+                       "figure", description="Set a run (a `comshift fly` folder) beside another "
+                       "(SIM_DIR), or beside its simulation: without SIM_DIR the plan RUN_DIR's "
+                       "summary.json records is simulated first (--engine, into "
+                       "RUN_DIR/simulated). Per phase: mean push force of both and their "
+                       "difference [%], plate, tangential position RMSE, contact fraction; "
+                       "compare.md, compare.json and compare.png in --out (default RUN_DIR).")
+    c.add_argument("run_dir", metavar="RUN_DIR", help="the flown run (log.parquet, summary.json)")
+    c.add_argument("sim_dir", metavar="SIM_DIR", nargs="?",
+                   help="the run to set beside it (default: simulate RUN_DIR's plan)")
+    c.add_argument("--engine", choices=("mujoco", "reference"), default="mujoco",
+                   help="the simulation's engine without SIM_DIR (default mujoco: the SITL "
+                   "vehicle's plant)")
+    c.add_argument("--truth", metavar="SITL_DIR", help="a `comshift sitl --out` folder of the "
+                   "same flight: its true force per phase beside the flown (observer) one, "
+                   "matched on the common time stamps")
+    c.add_argument("--out", metavar="DIR", help="folder for compare.* (default RUN_DIR)")
+    c.set_defaults(func=_compare)
 
 
 def _dds(kind: str, cfg: Any, command: str) -> Any:
@@ -86,31 +121,54 @@ def _dds(kind: str, cfg: Any, command: str) -> Any:
 
 def _fly(args: argparse.Namespace) -> int:
     from comshift.flight.config import check_for_flight, load_flight_config
-    from comshift.flight.node import FlightError, Node
+    from comshift.flight.node import FlightError, Node, add_run_record
     from comshift.flight.supervisor import Supervisor, SupervisorConfig
     from comshift.params.load import parse_assignment
     from comshift.scenarios import load_scenario
     from comshift.sim.setup import resolve
     from comshift.sim.summary import write_outputs
 
+    if args.print_config:
+        from comshift.flight.config import format_config_reference
+
+        sys.stdout.write(format_config_reference())
+        return 0
+    if args.plan is None:
+        raise ComshiftInputError("fly: PLAN is missing (a bundled scenario name or a YAML file)")
     cfg = load_flight_config(args.config)
     sets = dict(parse_assignment(t) for t in args.sets)
     setup = resolve(load_scenario(args.plan), params_file=args.params, sets=sets,
                     engine="reference")
     check_for_flight(setup.scenario, setup.controller_params, cfg)
+    sup_cfg = SupervisorConfig.from_mapping(cfg.supervisor)
     out = Path(args.out) if args.out else Path("runs") / safe_name(f"fly_{setup.scenario.name}")
+    if args.check:
+        return _check(setup, cfg, sup_cfg, out, args)
+    servo = _plate_servo_and_plan(setup, cfg, sup_cfg)  # refused before anything starts
     check_out_dir(out, results=("summary.json", "log.parquet"), force=args.force)
-    sup = Supervisor(SupervisorConfig.from_mapping(cfg.supervisor))
+    if servo is None and not args.quiet:  # (also in summary.json's warnings)
+        from comshift.flight.node import NO_PLATE_WARNING
+
+        print(f"comshift: warning: {NO_PLATE_WARNING}", file=sys.stderr)
+    sup = Supervisor(sup_cfg)
     link = _dds("DdsLink", cfg, "fly")
     plate = None
-    if cfg.plate is not None:
-        from comshift.flight.plate import PlateServoConfig, PlateServoError
+    if servo is not None:
+        from comshift.flight.plate import PlateServoError
         from comshift.flight.plate_thread import PlateThread
 
         try:
-            plate = PlateThread(PlateServoConfig.from_mapping(cfg.plate))
+            plate = PlateThread(servo)
         except PlateServoError as exc:
             print(f"comshift: {exc}", file=sys.stderr)
+            return 1
+        start = setup.scenario.initial.plate_l_m
+        if abs(plate.info.l_m - start) > sup_cfg.plate_tolerance_m:
+            plate.close()
+            print(f"comshift: the plate servo reads l = {plate.info.l_m:.4f} m, the plan starts "
+                  f"the plate at {start:.4f} m (initial.plate_l_m; tolerance "
+                  f"{sup_cfg.plate_tolerance_m * 1e3:g} mm): move the plate or set the plan's "
+                  "start", file=sys.stderr)
             return 1
     node = Node(setup.scenario, setup.controller_params, cfg, link, arm=args.arm,
                 dry_run=args.dry_run, supervisor=sup, plate=plate)
@@ -119,6 +177,11 @@ def _fly(args: argparse.Namespace) -> int:
         from comshift.flight.console import Console
 
         console = Console()
+        node.on_event = console.event
+    elif not args.quiet:
+        from comshift.flight.console import print_event
+
+        node.on_event = print_event
     try:
         # with a console the operator's go is the key ``a``; without one, --arm is the go
         res = node.run(operator=console.key if console else None,
@@ -134,17 +197,121 @@ def _fly(args: argparse.Namespace) -> int:
             plate.close()
     from comshift.sim import interrupts
 
+    add_run_record(res, setup, cfg)
     with interrupts.saving():
         log_path, sum_path = write_outputs(res, out)
     s = res.summary
+    from comshift.flight.console import fmt_us
+
     print(f"{s['plan']}: {s['outcome']} after {s['flight_time_s']:.1f} s; period p99 jitter "
-          f"{s['period_jitter_p99_us']} us, {s['deadline_misses']} deadline misses")
+          f"{fmt_us(s['period_jitter_p99_us'])}, {s['deadline_misses']} deadline misses")
     print(f"wrote {log_path} and {sum_path}")
     if s["outcome"] not in ("complete", "monitored"):
         why = s["reason"] if s["reason"].startswith(s["outcome"]) \
             else f"{s['outcome']}: {s['reason']}"
         print(f"comshift: {why}", file=sys.stderr)
     return 0 if s["outcome"] in ("complete", "monitored") else 1
+
+
+def _check(setup: Any, cfg: Any, sup_cfg: Any, out: Path, args: argparse.Namespace) -> int:
+    """``fly PLAN --check``: one line per item on stdout; 0 only when every item passes."""
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.preflight import run_check
+
+    try:
+        __import__("cyclonedds")
+    except ImportError as exc:
+        raise ComshiftInputError(f"comshift fly --check needs the flight extra "
+                                 f"(pip install 'comshift[flight]'): {exc}") from None
+    servo = None if cfg.plate is None else PlateServoConfig.from_mapping(cfg.plate, where="plate")
+    items = run_check(setup, cfg, sup_cfg, servo, out, ("summary.json", "log.parquet"),
+                      args.force)
+    for it in items:
+        print(it.line(), flush=True)
+    bad = [it.name for it in items if not it.ok]
+    print(f"pre-flight check: {len(items) - len(bad)} of {len(items)} pass"
+          + (f"; failed: {', '.join(bad)}" if bad else ""))
+    return 0 if not bad else 1
+
+
+def _plate_servo_and_plan(setup: Any, cfg: Any, sup_cfg: Any) -> Any:
+    """The plate servo's configuration (None without ``plate:``), checked against the plan.
+
+    Raises:
+        ComshiftInputError: a bad ``plate:`` section, or a plate motion the servo cannot follow.
+    """
+    if cfg.plate is None:
+        return None
+    from comshift.flight.plate import PlateServoConfig
+    from comshift.flight.preflight import check_plate_plan
+    from comshift.sim.phases import plan_phases
+
+    servo = PlateServoConfig.from_mapping(cfg.plate, where="plate")
+    plans = plan_phases(setup.scenario, setup.controller_params.tip_x_m)
+    check_plate_plan(plans, setup.controller_params, servo, sup_cfg,
+                     setup.scenario.initial.plate_l_m)
+    return servo
+
+
+def _compare(args: argparse.Namespace) -> int:
+    import json
+
+    from comshift.cli.plot import read_run
+    from comshift.flight import compare as cmp
+    from comshift.sim.summary import atomic_write_text, jsonable
+
+    run_dir = Path(args.run_dir)
+    log_a, sum_a = read_run(run_dir)
+    if args.sim_dir is not None:
+        sim_dir = Path(args.sim_dir)
+        log_b, sum_b = read_run(sim_dir)
+    else:
+        from comshift.sim.run import run
+        from comshift.sim.summary import setup_of_record, write_outputs
+
+        prov = sum_a.get("provenance")
+        source = str(run_dir / "summary.json")
+        if isinstance(prov, dict):
+            prov = {**prov, "engine": args.engine}
+        setup = setup_of_record(prov, source)
+        sim_dir = run_dir / "simulated"
+        print(f"simulating {setup.scenario.name} on {args.engine} into {sim_dir} ...",
+              file=sys.stderr, flush=True)
+        res = run(setup)
+        write_outputs(res, sim_dir)
+        log_b, sum_b = res.log, res.summary
+    if args.truth is not None:
+        import pandas as pd
+
+        tpath = Path(args.truth) / "truth.parquet"
+        try:
+            truth = pd.read_parquet(tpath)
+            log_a = cmp.with_truth(log_a, truth)
+        except (OSError, ValueError) as exc:  # (pyarrow's errors are OSError or ValueError)
+            text = " ".join(str(exc).split())[:200]
+            raise ComshiftInputError(f"--truth {tpath}: {text}") from None
+    rows = cmp.compare_phases(sum_a, sum_b, log_b, log_a)
+    if not rows:
+        raise ComshiftInputError(f"{run_dir} and {sim_dir}: no phase in common (by name)")
+    out = Path(args.out) if args.out else run_dir
+    out.mkdir(parents=True, exist_ok=True)
+    labels = ("flown" if sum_a.get("engine") == "fly" else str(run_dir.name),
+              "simulated" if args.sim_dir is None else str(sim_dir.name))
+    table = cmp.format_table(rows, labels)
+    atomic_write_text(out / "compare.md", f"# {sum_a.get('scenario', '')}: {labels[0]} "
+                      f"({run_dir}) beside {labels[1]} ({sim_dir})\n\n{table}")
+    atomic_write_text(out / "compare.json", json.dumps(jsonable(
+        {"a": str(run_dir), "b": str(sim_dir), "labels": labels, "phases": rows},
+        nonfinite_as_text=True), indent=2) + "\n")
+    png = cmp.figure(cmp.in_plan(log_a, sum_a), log_b, sum_a, labels, out / "compare.png")
+    sys.stdout.write(table)
+    push = [r for r in rows if r["pushing"] and math.isfinite(r["f_diff_pct"])]
+    if push:
+        worst = max(push, key=lambda r: abs(r["f_diff_pct"]))
+        print(f"pushing phases: largest force difference {worst['f_diff_pct']:+.2f} % "
+              f"({worst['phase']})")
+    print(f"wrote {out / 'compare.md'}, {out / 'compare.json'} and {png}")
+    return 0
 
 
 #: The files ``comshift sitl --out`` writes.
@@ -163,6 +330,9 @@ def _sitl(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else setup.scenario.duration_s + 10.0
     if not 0.0 < duration <= 24 * 3600:
         raise ComshiftInputError(f"--duration {duration}: must be in (0, 86400] s")
+    wait = args.wait_for_node
+    if not (math.isfinite(wait) and 0.0 <= wait <= 24 * 3600):
+        raise ComshiftInputError(f"--wait-for-node {wait}: must be in [0, 86400] s")
     out = Path(args.out) if args.out else None
     if out is not None:  # before anything starts, not after the flight
         check_out_dir(out, results=SITL_RESULTS, force=args.force)
@@ -174,14 +344,32 @@ def _sitl(args: argparse.Namespace) -> int:
         with contextlib.ExitStack() as plate_held:  # the emulator and its link end with the run
             plate = None if link is None else _plate_emulator(cfg, setup, link, plate_held)
             vehicle = SitlVehicle(setup, cfg, bus, plate)
-            print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
-                  f"{duration:g} s; start `comshift fly` now", file=sys.stderr, flush=True)
+            when = (f"{duration:g} s from the node's first heartbeat (waiting up to "
+                    f"{wait:g} s for it)" if wait > 0 else f"{duration:g} s")
+
+            def ready() -> None:
+                print(f"sitl: {setup.scenario.name} on DDS domain {cfg.resolved_domain_id()}, "
+                      f"{when}; start `comshift fly` now", file=sys.stderr, flush=True)
+
+            def waiting(s: float) -> None:
+                print(f"sitl: waiting for the node's heartbeat ({s:.0f} s; an armed `comshift "
+                      "fly` sends it)", file=sys.stderr, flush=True)
+
+            came = True
             try:
-                vehicle.run(duration)
+                came = vehicle.run(duration, wait_for_node_s=wait, on_wait=waiting,
+                                   on_ready=ready,
+                                   on_node=lambda s: print(
+                                       f"sitl: the node's heartbeat after {s:.1f} s; "
+                                       f"{duration:g} s from now", file=sys.stderr, flush=True))
             except KeyboardInterrupt:
                 pass
         if out is not None:
             vehicle.write_truth(out)
+    if not came:
+        print(f"sitl: no heartbeat from the node in {wait:g} s (an armed `comshift fly` sends "
+              "it); stopped", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 

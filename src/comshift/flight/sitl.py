@@ -136,7 +136,8 @@ class SitlVehicle:
         #: PX4's own failsafe flag (``VehicleStatus.failsafe``; a test raises it)
         self.failsafe = False
         #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l,
-        #: and whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh).
+        #: whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh), and
+        #: the epoch time [us] its messages are stamped with (the node log's ``time_us``).
         self.record: list[tuple[float, ...]] = []
 
     # ---------------------------------------------------------------- PX4's part
@@ -225,7 +226,8 @@ class SitlVehicle:
         if round(self.t / self.dt) % n_ctrl == 0:
             node_flies = (self.nav_state == NAV_OFFBOARD and self.direct
                           and self.t - self.last_heartbeat <= OFFBOARD_LOSS_S)
-            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m, float(node_flies)))
+            self.record.append((s.t, *s.p_WB.tolist(), s.f_n_N, s.plate_l_m, float(node_flies),
+                                time.time_ns() // 1000))
         self.sensors.sample(s)
         if self.t + 1e-12 >= self._next_odom:
             est = self.sensors.estimate(s)
@@ -239,13 +241,46 @@ class SitlVehicle:
             self.bus.esc(s.omega)
             self._next_esc += 1.0 / ESC_HZ
 
-    def run(self, duration_s: float, *, realtime: bool = True) -> None:
-        """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``."""
-        n = round(duration_s / self.dt)
-        t0 = time.monotonic()
+    def run(self, duration_s: float, *, realtime: bool = True, wait_for_node_s: float = 0.0,
+            on_wait: Any = None, on_node: Any = None, on_ready: Any = None) -> bool:
+        """Step for ``duration_s`` of simulated time, in real time unless ``realtime=False``.
+
+        With ``wait_for_node_s`` > 0 the vehicle first steps (PX4 holding it, its topics
+        published) until the node's first heartbeat (``OffboardControlMode``), at most that
+        long in real time, and ``duration_s`` counts from the heartbeat: a node started late
+        still finds its whole plan ahead. ``on_wait(seconds_waited)`` is called about every
+        5 s of waiting (the CLI says it is waiting), ``on_node(seconds_waited)`` once the
+        heartbeat came; ``on_ready()`` once the first step is done (its kernels compiled or
+        loaded, its first messages out: the moment to start the node).
+
+        Returns:
+            False when the wait ended without a heartbeat (then nothing more is stepped).
+        """
         gc_was = gc.isenabled()
         gc.disable()  # no collector pauses while the vehicle runs in real time
         try:
+            self.step()  # the first step compiles (or loads) the plant's kernels
+            if on_ready is not None:
+                on_ready()
+            if wait_for_node_s > 0:
+                t0, k, told = time.monotonic(), 0, 0.0
+                while self.last_heartbeat == -math.inf:
+                    waited = time.monotonic() - t0
+                    if waited >= wait_for_node_s:
+                        return False
+                    if on_wait is not None and waited - told >= 5.0:
+                        told = waited
+                        on_wait(waited)
+                    if realtime:
+                        lag = t0 + k * self.dt - time.monotonic()
+                        if lag > 0:
+                            time.sleep(lag)
+                    self.step()
+                    k += 1
+                if on_node is not None:
+                    on_node(time.monotonic() - t0)
+            n = round(duration_s / self.dt)
+            t0 = time.monotonic()
             for k in range(n):
                 if realtime:
                     lag = t0 + k * self.dt - time.monotonic()
@@ -255,7 +290,7 @@ class SitlVehicle:
         finally:
             if gc_was:
                 gc.enable()
-
+        return True
 
     def write_truth(self, out_dir: Any) -> None:
         """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``.
@@ -273,7 +308,8 @@ class SitlVehicle:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         df = pd.DataFrame(self.record, columns=["t_s", "p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m",
-                                                "f_n_N", "plate_l_m", "node_flies"])
+                                                "f_n_N", "plate_l_m", "node_flies",
+                                                "timestamp_us"])
         lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
         text = json.dumps({"odometry_to_command_latency_us": {
             "samples": int(lat.size), "median": float(np.median(lat)),
