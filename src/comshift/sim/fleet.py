@@ -205,6 +205,9 @@ class Fleet:
                 pc[:, x.k] *= var["stiffness"]
                 pc[:, x.c] *= var["damping"]
                 pc[:, x.mu] *= var["friction"]
+                if _shear_follows(setup):  # as a single run's contact_params derives them
+                    pc[:, x.ks] *= var["stiffness"]
+                    pc[:, x.cs] *= np.sqrt(var["stiffness"])
         else:  # one model for all, the friction expanded per simulation
             geoms = friction_geoms(base.plant.model, len(contact_points(setup.plant_params)))
             friction = (geoms, var["friction"] * contact_params(setup).contact.friction)
@@ -522,6 +525,18 @@ def variations(n: int, *, seed: int = 0, spread: float = 0.1) -> dict[str, np.nd
 
     return {"K_p": f(n, 3), "D": f(n, 3), "K_R": f(n, 3), "K_w": f(n, 3), "K_I": f(n, 3),
             "stiffness": f(n), "damping": f(n), "friction": f(n)}
+
+
+def _shear_follows(setup: RunSetup) -> bool:
+    """Whether the plant's foam shear values follow the wall's stiffness.
+
+    They do unless the parameters give them (:mod:`comshift.params.derive`: k_s = k, c_s =
+    30 sqrt(k_s / 3000)): a wall stiffness scaled by s then scales k_s by s and c_s by sqrt(s),
+    as :func:`~comshift.sim.setup.contact_params` of :func:`perturbed_setup` gives them.
+    """
+    pp = contact_params(setup)
+    probe = with_overrides(pp, {"contact.stiffness_n_m": 2.0 * pp.contact.stiffness_n_m})
+    return probe.foam.shear_stiffness_n_m != pp.foam.shear_stiffness_n_m
 
 
 def perturbed_setup(setup: RunSetup, i: int, var: dict[str, np.ndarray]) -> RunSetup:
