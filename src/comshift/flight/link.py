@@ -91,7 +91,7 @@ def dds_config(cfg: FlightConfig, environ: Mapping[str, str] | None = None) -> s
     return ",".join(parts)
 
 
-class _Endpoints:
+class Endpoints:
     """Readers and writers of the topics of :data:`comshift.flight.px4_msgs.TOPICS`."""
 
     def __init__(self, cfg: FlightConfig, reads: tuple[str, ...], writes: tuple[str, ...],
@@ -170,7 +170,7 @@ class DdsLink:
 
     def __init__(self, cfg: FlightConfig) -> None:
         self.cfg = cfg
-        self.io = _Endpoints(cfg, ("vehicle_odometry", "vehicle_status", "esc_status",
+        self.io = Endpoints(cfg, ("vehicle_odometry", "vehicle_status", "esc_status",
                                    "vehicle_command_ack"),
                              ("offboard_control_mode", "trajectory_setpoint", "actuator_motors",
                               "actuator_servos", "vehicle_command"))
@@ -287,7 +287,7 @@ class DdsBus:
 
     def __init__(self, cfg: FlightConfig) -> None:
         self.cfg = cfg
-        self.io = _Endpoints(cfg, ("offboard_control_mode", "trajectory_setpoint",
+        self.io = Endpoints(cfg, ("offboard_control_mode", "trajectory_setpoint",
                                    "actuator_motors", "actuator_servos", "vehicle_command"),
                              ("vehicle_odometry", "vehicle_status", "esc_status",
                               "vehicle_command_ack"), writer_transient=True)
@@ -367,7 +367,7 @@ class WriterWatch:
         namespace: PX4's client namespace, or None.
     """
 
-    def __init__(self, io: _Endpoints, namespace: str | None) -> None:
+    def __init__(self, io: Endpoints, namespace: str | None) -> None:
         from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
 
         self.io = io

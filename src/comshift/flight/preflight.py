@@ -258,10 +258,10 @@ def listen(cfg: Any, wait_s: float, seconds: float) -> tuple[dict[str, TopicStat
 
     from cyclonedds.sub import InvalidSample
 
-    from comshift.flight.link import _Endpoints
+    from comshift.flight.link import Endpoints
 
     names = ("vehicle_odometry", "vehicle_status", "esc_status")
-    io = _Endpoints(cfg, names, ())
+    io = Endpoints(cfg, names, ())
     t_wait = time.monotonic()
     while time.monotonic() - t_wait < wait_s:
         got = [x for x in io.readers["vehicle_odometry"].take(N=64)
