@@ -19,7 +19,7 @@ pytest.importorskip("cyclonedds")
 
 from comshift.flight import px4_msgs as msg
 from comshift.flight.config import FlightConfig
-from comshift.flight.link import DdsLink, _Endpoints
+from comshift.flight.link import DdsLink, Endpoints
 
 COM_OF_LOSS_T_US = 500_000
 BOOT_AGO_US = 123_000_000  # PX4 booted two minutes before the test
@@ -43,7 +43,7 @@ def _wait(pred, timeout_s=10.0):
 def test_stamps_read_fresh_on_px4s_clock_and_carry_the_odometry_sample():
     cfg = FlightConfig(domain_id=60 + os.getpid() % 60)
     node = DdsLink(cfg)
-    px4 = _Endpoints(cfg, ("actuator_motors", "offboard_control_mode", "vehicle_command"),
+    px4 = Endpoints(cfg, ("actuator_motors", "offboard_control_mode", "vehicle_command"),
                      ("vehicle_odometry",), writer_transient=True)
     offset = time.time_ns() // 1000 - BOOT_AGO_US  # epoch at PX4's boot: what time sync finds
     sent_sample = []

@@ -75,16 +75,16 @@ def test_every_default_threshold_passes_its_own_range():
 LISTEN = textwrap.dedent("""
     import sys, time
     from comshift.flight.config import FlightConfig
-    from comshift.flight.link import _Endpoints
+    from comshift.flight.link import Endpoints
     from comshift.flight import px4_msgs as msg
     role = sys.argv[1]
     if role == "write":
-        io = _Endpoints(FlightConfig(), (), ("vehicle_status",))
+        io = Endpoints(FlightConfig(), (), ("vehicle_status",))
         for _ in range(800):
             io.write("vehicle_status", msg.VehicleStatus(timestamp=1, nav_state=14))
             time.sleep(0.01)
     else:
-        io = _Endpoints(FlightConfig(), ("vehicle_status",), ())
+        io = Endpoints(FlightConfig(), ("vehicle_status",), ())
         t_end, got = time.monotonic() + 4.0, 0
         while time.monotonic() < t_end:
             got += len(io.valid("vehicle_status"))

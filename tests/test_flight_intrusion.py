@@ -26,9 +26,9 @@ STRAY = textwrap.dedent("""
     import numpy as np
     from comshift.flight import px4_msgs as msg
     from comshift.flight.config import FlightConfig
-    from comshift.flight.link import _Endpoints
+    from comshift.flight.link import Endpoints
     topic, after_engaged, seconds = sys.argv[1], sys.argv[2] == "1", float(sys.argv[3])
-    io = _Endpoints(FlightConfig(), ("vehicle_status",), ())
+    io = Endpoints(FlightConfig(), ("vehicle_status",), ())
     t_end = time.monotonic() + 120
     while after_engaged and time.monotonic() < t_end:
         s = io.latest("vehicle_status")
