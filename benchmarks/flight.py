@@ -2,13 +2,18 @@
 
 Usage (from the repository root, with the flight extra installed)::
 
-    python benchmarks/flight.py [--minutes 5] [--out FILE.json]
+    python benchmarks/flight.py [--minutes 5] [--odometry-hz 250] [--cycle auto]
+                                [--load N] [--realtime-priority P] [--out FILE.json]
 
 Starts ``comshift sitl`` and ``comshift fly --arm`` as two processes on a private DDS domain
 (loopback interface), flying a push: approach, hand-over, then a push at dp = 0.6 m held for the
-rest of ``--minutes``. Reports from the node's log: the control period (median, p99, p99 jitter
-against 4 ms), the compute time per cycle, deadline misses; from the vehicle: the latency from an
-odometry sample to the first actuator command computed from it, and the steady push force
+rest of ``--minutes``. ``--odometry-hz`` is the vehicle's odometry rate (the flight
+configuration's ``odometry_hz``; 250 = the control rate, so the node cycles on each sample; 100 =
+PX4's stock rate, the node on its clock), ``--load N`` keeps N busy processes beside both
+(``tests/cpu_load.py``). Reports from the node's log: the control period (median, p99, p99
+jitter), the compute time per cycle, deadline misses; from the vehicle: for each odometry sample
+the latency from its publication to the first actuator command computed from it (its receipt by
+the vehicle, which polls at 1 kHz, and its publication by the node), and the steady push force
 against ``comshift simulate`` of the same plan (MuJoCo).
 """
 
@@ -20,11 +25,15 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from cpu_load import cpu_load
 
 
 def plan(minutes: float) -> dict:
@@ -46,6 +55,11 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--out", type=Path)
     ap.add_argument("--keep", type=Path, help="keep the runs' folders here")
+    ap.add_argument("--odometry-hz", type=float, default=250.0)
+    ap.add_argument("--cycle", choices=("auto", "odometry", "clock"), default="auto")
+    ap.add_argument("--load", type=int, default=0, help="busy processes beside the flight")
+    ap.add_argument("--realtime-priority", type=int, default=0,
+                    help="the flight configuration's realtime_priority (SCHED_FIFO; root)")
     args = ap.parse_args()
     env = {**os.environ, "ROS_DOMAIN_ID": str(100 + os.getpid() % 100)}
     with tempfile.TemporaryDirectory() as tmp:
@@ -53,15 +67,28 @@ def main() -> None:
         d.mkdir(parents=True, exist_ok=True)
         scn = plan(args.minutes)
         (d / "plan.yaml").write_text(yaml.safe_dump(scn))
-        (d / "flight.yaml").write_text("wait_for_vehicle_s: 30.0\n")
+        (d / "flight.yaml").write_text(yaml.safe_dump({
+            "wait_for_vehicle_s": 30.0, "odometry_hz": args.odometry_hz, "cycle": args.cycle,
+            "realtime_priority": args.realtime_priority}))
         duration = sum(p["duration_s"] for p in scn["phases"]) + 20.0
-        sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl", str(d / "plan.yaml"),
-                                 "--config", str(d / "flight.yaml"), "--duration", str(duration),
-                                 "--out", str(d / "sitl")], env=env)
-        subprocess.run([sys.executable, "-m", "comshift", "fly", str(d / "plan.yaml"), "--arm",
-                        "--config", str(d / "flight.yaml"), "--quiet", "--out", str(d / "fly")],
-                       env=env, check=False)
-        sitl.wait()
+        with cpu_load(args.load):
+            sitl = subprocess.Popen([sys.executable, "-m", "comshift", "sitl",
+                                     str(d / "plan.yaml"), "--config", str(d / "flight.yaml"),
+                                     "--duration", str(duration), "--out", str(d / "sitl")],
+                                    env=env, stderr=subprocess.PIPE, text=True)
+            for line in sitl.stderr:  # its kernels loaded (or compiled): start the node
+                sys.stderr.write(line)
+                if "start `comshift fly` now" in line:
+                    break
+            else:
+                raise SystemExit(f"flight.py: comshift sitl ended (exit {sitl.wait()}) "
+                                 "before it was ready")
+            threading.Thread(target=lambda: sys.stderr.writelines(sitl.stderr),
+                             daemon=True).start()
+            subprocess.run([sys.executable, "-m", "comshift", "fly", str(d / "plan.yaml"),
+                            "--arm", "--config", str(d / "flight.yaml"), "--quiet", "--out",
+                            str(d / "fly")], env=env, check=False)
+            sitl.wait()
         log = pd.read_parquet(d / "fly" / "log.parquet")
         summary = json.loads((d / "fly" / "summary.json").read_text())
         truth = pd.read_parquet(d / "sitl" / "truth.parquet")
@@ -76,13 +103,17 @@ def main() -> None:
     f_fly = flown[flown.t_s > flown.t_s.max() - 0.5 * (60 * args.minutes - 5)].f_n_N
     f_sim = next(p for p in sim_sum["phases"] if p["name"] == "push")["f_contact_mean_N"]
     out = {
-        "minutes": args.minutes, "outcome": summary["outcome"], "cycles": len(engaged),
+        "minutes": args.minutes, "odometry_hz": args.odometry_hz, "load": args.load,
+        "realtime_priority": args.realtime_priority,
+        "cycle": summary.get("cycle"), "loadavg_1min_after": os.getloadavg()[0],
+        "outcome": summary["outcome"], "cycles": len(engaged),
         "events": [(round(e["t_s"], 2), e["cause"]) for e in summary["events"]],
         "period_us": {"median": float(np.median(period)),
                       "p99": float(np.percentile(period, 99))},
         "period_jitter_p99_us": float(np.percentile(np.abs(period - 4000.0), 99)),
         "compute_us": {"median": float(engaged.compute_us.median()),
-                       "p99": float(engaged.compute_us.quantile(0.99))},
+                       "p99": float(engaged.compute_us.quantile(0.99)),
+                       "max": float(engaged.compute_us.max())},
         "deadline_misses": int(engaged.deadline_missed.sum()),
         "odometry_age_ms": {"median": float(engaged.odometry_age_ms.median()),
                             "p99": float(engaged.odometry_age_ms.quantile(0.99))},

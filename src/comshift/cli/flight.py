@@ -322,6 +322,7 @@ def _sitl(args: argparse.Namespace) -> int:
     import contextlib
 
     from comshift.flight.config import load_flight_config
+    from comshift.flight.realtime import RealtimeError
     from comshift.flight.sitl import SitlVehicle, sitl_setup
     from comshift.scenarios import load_scenario
 
@@ -364,6 +365,9 @@ def _sitl(args: argparse.Namespace) -> int:
                                        f"{duration:g} s from now", file=sys.stderr, flush=True))
             except KeyboardInterrupt:
                 pass
+            except RealtimeError as exc:
+                print(f"sitl: {exc}", file=sys.stderr, flush=True)
+                return 1
         if out is not None:
             vehicle.write_truth(out)
     if not came:

@@ -148,7 +148,20 @@ class FlightConfig(_Frozen):
     wait_for_vehicle_s: Annotated[float, Field(
         gt=0.0, le=60.0, description="how long fly waits for valid odometry")] = 10.0
     heartbeat_hz: Annotated[float, Field(
-        ge=2.0, le=1000.0, description="OffboardControlMode rate (PX4 wants > 2 Hz)")] = 250.0
+        ge=2.0, le=1000.0, description="OffboardControlMode rate, and at once on a change of "
+        "mode (PX4 wants > 2 Hz)")] = 50.0
+    cycle: Annotated[Literal["auto", "odometry", "clock"], Field(
+        description="when a control cycle runs: 'odometry' on each odometry sample's arrival "
+        "(at the latest 1.5 periods after the last cycle), 'clock' on the node's deadline "
+        "clock, 'auto' on odometry when the vehicle's odometry comes at the control rate "
+        "(within 10 %), else on the clock")] = "auto"
+    realtime_priority: Annotated[StrictInt, Field(
+        ge=0, le=98, description="SCHED_FIFO priority of fly's and sitl's threads while they "
+        "fly (0: off; 1..98 needs root or CAP_SYS_NICE; comshift.flight.realtime)")] = 0
+    odometry_hz: Annotated[float, Field(
+        ge=10.0, le=1000.0, description="the SITL vehicle's vehicle_odometry rate [Hz] (PX4 "
+        "1.17's dds_topics.yaml rate_limit is 100; a firmware with it at the control rate lets "
+        "the node cycle on each sample)")] = 100.0
     motors: Annotated[MotorMap, Field(description="rotors onto PX4 motor outputs")] = MotorMap()
     servo: Annotated[ServoMap, Field(description="the tilt onto a PX4 servo output")] = ServoMap()
     contact_margin_m: Annotated[float, Field(

@@ -25,6 +25,7 @@ import numpy as np
 
 from comshift.flight import frames
 from comshift.flight import px4_msgs as msg
+from comshift.flight.cdr import Codec, RawWriter, take_raw
 from comshift.flight.config import FlightConfig
 from comshift.flight.dds import (
     compatibility_config,
@@ -160,6 +161,26 @@ class Endpoints:
         """Publish ``sample`` on topic ``name``."""
         self.writers[name].write(sample)
 
+    def raw_writer(self, name: str) -> RawWriter:
+        """A preallocated message of topic ``name`` to fill and send (``flight.cdr``)."""
+        return RawWriter(self.writers[name], msg.TOPICS[name].type)
+
+    def valid_raw(self, name: str) -> list[tuple[bytes, Any]]:
+        """:meth:`valid`, as payload bytes with their sample info (decode with a ``Codec``)."""
+        reader = self.readers[name]
+        out = []
+        for data, info in take_raw(reader):
+            if data is None:
+                continue
+            if self.trusted is not None:
+                who = self.writer_of(reader, info.publication_handle)
+                if who != self.trusted:
+                    self.dropped.append(f"writer: a sample of {name} from participant {who}, "
+                                        f"not the vehicle's {self.trusted}")
+                    continue
+            out.append((data, info))
+        return out
+
 
 class DdsLink:
     """The flight node's link to PX4 (a :class:`comshift.flight.node.Link`).
@@ -176,6 +197,13 @@ class DdsLink:
                               "actuator_servos", "vehicle_command"))
         self._index = np.array(cfg.motors.index)
         self.watch = WriterWatch(self.io, cfg.namespace or None)
+        # the hot topics without per-field Python (comshift.flight.cdr)
+        self._odometry = Codec(msg.VehicleOdometry)
+        self._esc = Codec(msg.EscStatus)
+        self._motors = self.io.raw_writer("actuator_motors")
+        self._servos = self.io.raw_writer("actuator_servos")
+        self._heartbeat = self.io.raw_writer("offboard_control_mode")
+        self._odometry_ready = None  # (WaitSet, ReadCondition) once waited on
 
     def poll(self) -> Inputs:
         """Everything the vehicle sent since the last call, in comshift's frames.
@@ -186,29 +214,28 @@ class DdsLink:
         """
         inp = Inputs()
         inp.intrusion = self.watch.poll()
-        raw = self.io.readers["vehicle_odometry"].take(N=64)
-        o = self._trust_and_pick(raw)
+        o = self._trust_and_pick(take_raw(self.io.readers["vehicle_odometry"]))
         if o is not None:
-            q = np.asarray(o.q, dtype=float)
-            w = frames.odometry_to_world(o.position, q, o.velocity, o.angular_velocity,
-                                         o.velocity_frame)
+            q = o["q"].astype(float)
+            w = frames.odometry_to_world(o["position"], q, o["velocity"], o["angular_velocity"],
+                                         int(o["velocity_frame"]))
             inp.odometry = Odometry(
-                0.0, w.p_W, w.v_W, w.R_WB, w.w_B, stamp_us=int(o.timestamp),
-                sample_us=int(o.timestamp_sample), pose_frame=int(o.pose_frame),
-                velocity_frame=int(o.velocity_frame), q_norm=float(np.linalg.norm(q)),
-                quality=int(o.quality), position_variance=np.asarray(o.position_variance, float),
-                orientation_variance=np.asarray(o.orientation_variance, float),
-                velocity_variance=np.asarray(o.velocity_variance, float),
-                reset_counter=int(o.reset_counter))
+                0.0, w.p_W, w.v_W, w.R_WB, w.w_B, stamp_us=int(o["timestamp"]),
+                sample_us=int(o["timestamp_sample"]), pose_frame=int(o["pose_frame"]),
+                velocity_frame=int(o["velocity_frame"]), q_norm=float(np.linalg.norm(q)),
+                quality=int(o["quality"]), position_variance=o["position_variance"].astype(float),
+                orientation_variance=o["orientation_variance"].astype(float),
+                velocity_variance=o["velocity_variance"].astype(float),
+                reset_counter=int(o["reset_counter"]))
         s = self.io.latest("vehicle_status")
         if s is not None:
             inp.armed = s.arming_state == msg.ARMING_STATE_ARMED
             inp.offboard = s.nav_state == msg.NAVIGATION_STATE_OFFBOARD
             inp.px4_failsafe = bool(s.failsafe)
-        e = self.io.latest("esc_status")
-        if e is not None:
-            rpm = np.array([e.esc[i].esc_rpm for i in range(len(e.esc))], dtype=float)
-            inp.rotor_speeds_rad_s = np.abs(rpm[self._index]) * _RPM_TO_RAD_S
+        esc = self.io.valid_raw("esc_status")
+        if esc:
+            rpm = self._esc.decode(esc[-1][0])["esc"]["esc_rpm"]
+            inp.rotor_speeds_rad_s = np.abs(rpm[self._index].astype(float)) * _RPM_TO_RAD_S
         for a in self.io.valid("vehicle_command_ack"):
             if (a.target_system, a.target_component) in ((0, 0), (SOURCE_SYSTEM,
                                                                   SOURCE_COMPONENT)):
@@ -216,29 +243,42 @@ class DdsLink:
         inp.rejected, self.io.dropped = self.io.dropped, []
         return inp
 
-    def _trust_and_pick(self, raw: list[Any]) -> Any:
-        """The newest odometry sample of the vehicle; the first one's writer becomes trusted."""
-        from cyclonedds.sub import InvalidSample
-
+    def _trust_and_pick(self, raw: list[tuple[bytes | None, Any]]) -> Any:
+        """The newest odometry record of the vehicle; the first one's writer becomes trusted."""
         reader = self.io.readers["vehicle_odometry"]
         pick = None
-        for x in raw:
-            if isinstance(x, InvalidSample):
+        for data, info in raw:
+            if data is None:
                 continue
-            who = self.io.writer_of(reader, x.sample_info.publication_handle)
+            who = self.io.writer_of(reader, info.publication_handle)
             if self.io.trusted is None and self.watch.sole_vehicle_writer(who):
                 self.io.trusted = who
             if who != self.io.trusted:
                 self.io.dropped.append(f"writer: odometry from participant {who}, not the "
                                        f"vehicle's {self.io.trusted or '(none yet)'}")
                 continue
-            pick = x
-        return pick
+            pick = data
+        return None if pick is None else self._odometry.decode(pick)
+
+    def wait_odometry(self, timeout_s: float) -> bool:
+        """Block until an odometry sample is waiting, at most ``timeout_s``; whether one is."""
+        from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+        from cyclonedds.util import duration
+
+        if self._odometry_ready is None:
+            reader = self.io.readers["vehicle_odometry"]
+            cond = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
+            ws = WaitSet(self.io.dp)
+            ws.attach(cond)
+            self._odometry_ready = (ws, duration)
+        ws, duration = self._odometry_ready
+        return ws.wait(duration(microseconds=max(0, round(timeout_s * 1e6)))) > 0
 
     def heartbeat(self, *, direct_actuator: bool, position: bool) -> None:
         """``OffboardControlMode``."""
-        self.io.write("offboard_control_mode", msg.OffboardControlMode(
-            timestamp=_now_us(), position=position, direct_actuator=direct_actuator))
+        r = self._heartbeat.rec
+        r["timestamp"], r["position"], r["direct_actuator"] = _now_us(), position, direct_actuator
+        self._heartbeat.send()
 
     def actuators(self, motors: np.ndarray, servos: np.ndarray, sample_us: int = 0) -> None:
         """``ActuatorMotors`` and ``ActuatorServos``.
@@ -248,10 +288,10 @@ class DdsLink:
         """
         t = _now_us()
         ts = int(sample_us) or t
-        self.io.write("actuator_motors", msg.ActuatorMotors(
-            timestamp=t, timestamp_sample=ts, control=[float(x) for x in motors]))
-        self.io.write("actuator_servos", msg.ActuatorServos(
-            timestamp=t, timestamp_sample=ts, control=[float(x) for x in servos]))
+        for w, u in ((self._motors, motors), (self._servos, servos)):
+            w.rec["timestamp"], w.rec["timestamp_sample"] = t, ts
+            w.rec["control"][:] = u
+            w.send()
 
     def setpoint(self, p_WD: np.ndarray, yaw_rad: float) -> None:
         """``TrajectorySetpoint``: position and yaw, the rest not controlled (NaN)."""
@@ -292,23 +332,41 @@ class DdsBus:
                              ("vehicle_odometry", "vehicle_status", "esc_status",
                               "vehicle_command_ack"), writer_transient=True)
         self._index = list(cfg.motors.index)
-        #: Odometry-to-command latencies measured on the commands received [us].
+        #: Odometry-to-command latencies [us], one per odometry sample a command came from (its
+        #: first command): from the sample's publication to the command's receipt here, and to
+        #: its publication by the node (its DDS source time stamp; the same clock on one computer).
         self.latency_us: list[int] = []
+        self.latency_sent_us: list[int] = []
+        self._age_us = 0
+        self._last_sample_us = 0
+        self._codecs = {n: Codec(msg.TOPICS[n].type) for n in
+                        ("offboard_control_mode", "actuator_motors", "actuator_servos")}
+        self._odometry = self.io.raw_writer("vehicle_odometry")
+        self._esc = self.io.raw_writer("esc_status")
+        self._odometry.rec["pose_frame"] = msg.POSE_FRAME_NED
+        self._odometry.rec["velocity_frame"] = msg.VELOCITY_FRAME_NED
+        self._esc.rec["esc_count"] = 8
 
     def poll_commands(self) -> Commands:
         """Everything the node sent since the last call, in comshift's frames."""
         c = Commands()
-        h = self.io.latest("offboard_control_mode")
+        h = self._latest("offboard_control_mode")
         if h is not None:
-            c.heartbeat = (bool(h.direct_actuator), bool(h.position))
-        m = self.io.latest("actuator_motors")
-        if m is not None:
-            c.motors = np.array(m.control, dtype=float)
-            if m.timestamp_sample:  # odometry published -> command received, one clock
-                self.latency_us.append(_now_us() - int(m.timestamp_sample))
-        s = self.io.latest("actuator_servos")
+            c.heartbeat = (bool(h["direct_actuator"]), bool(h["position"]))
+        got = self.io.valid_raw("actuator_motors")
+        if got:
+            data, info = got[-1]
+            m = self._codecs["actuator_motors"].decode(data)
+            c.motors = m["control"].astype(float)
+            ts = int(m["timestamp_sample"])
+            if ts and ts != self._last_sample_us:  # the first command from this sample
+                self._last_sample_us = ts
+                published = ts + self._age_us
+                self.latency_us.append(_now_us() - published)
+                self.latency_sent_us.append(info.source_timestamp // 1000 - published)
+        s = self._latest("actuator_servos")
         if s is not None:
-            c.servos = np.array(s.control, dtype=float)
+            c.servos = s["control"].astype(float)
         sp = self.io.latest("trajectory_setpoint")
         if sp is not None:
             c.setpoint = (frames.ned_to_world(np.array(sp.position, dtype=float)),
@@ -317,17 +375,23 @@ class DdsBus:
             c.commands.append(_command_name(v))
         return c
 
+    def _latest(self, name: str) -> Any:
+        """The newest valid sample of a hot topic since the last call, as a record, or None."""
+        got = self.io.valid_raw(name)
+        return self._codecs[name].decode(got[-1][0]) if got else None
+
     def odometry(self, t_s: float, p_WB: np.ndarray, v_WB_W: np.ndarray, R_WB: np.ndarray,
                  w_WB_B: np.ndarray, age_s: float = 0.0) -> None:
         """``VehicleOdometry`` in NED/FRD, stamped as PX4 does (epoch; sample ``age_s`` ago)."""
         t = _now_us()
-        q = R_to_quat(frames.rotmat_world_body_to_ned_frd(R_WB))
-        self.io.write("vehicle_odometry", msg.VehicleOdometry(
-            timestamp=t, timestamp_sample=t - round(age_s * 1e6), pose_frame=msg.POSE_FRAME_NED,
-            position=[float(x) for x in frames.world_to_ned(p_WB)],
-            q=[float(x) for x in q], velocity_frame=msg.VELOCITY_FRAME_NED,
-            velocity=[float(x) for x in frames.world_to_ned(v_WB_W)],
-            angular_velocity=[float(x) for x in frames.flu_to_frd(w_WB_B)]))
+        r = self._odometry.rec
+        self._age_us = round(age_s * 1e6)
+        r["timestamp"], r["timestamp_sample"] = t, t - self._age_us
+        r["position"] = frames.world_to_ned(p_WB)
+        r["q"] = R_to_quat(frames.rotmat_world_body_to_ned_frd(R_WB))
+        r["velocity"] = frames.world_to_ned(v_WB_W)
+        r["angular_velocity"] = frames.flu_to_frd(w_WB_B)
+        self._odometry.send()
 
     def status(self, armed: bool, nav_state: int, failsafe: bool = False) -> None:
         """``VehicleStatus`` (``failsafe``: PX4's own failsafe flag)."""
@@ -346,12 +410,13 @@ class DdsBus:
 
     def esc(self, omega_rad_s: np.ndarray) -> None:
         """``EscStatus``: each rotor's speed on the ESC of its motor output."""
-        reports = [msg.EscReport() for _ in range(8)]
+        r = self._esc.rec
+        r["timestamp"] = _now_us()
+        rpm = r["esc"]["esc_rpm"]
         for i, out in enumerate(self._index):
             if out < 8:
-                reports[out] = msg.EscReport(esc_rpm=round(omega_rad_s[i] / _RPM_TO_RAD_S))
-        self.io.write("esc_status", msg.EscStatus(timestamp=_now_us(), esc_count=8,
-                                                  esc=reports))
+                rpm[out] = round(omega_rad_s[i] / _RPM_TO_RAD_S)
+        self._esc.send()
 
 
 class WriterWatch:

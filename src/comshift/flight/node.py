@@ -1,6 +1,9 @@
 """The flight node (``comshift fly``): the paper's controller at 250 Hz against PX4 over DDS.
 
-One cycle per control period, on a monotonic deadline clock:
+One cycle per control period: on each odometry sample's arrival when the vehicle sends
+odometry at the control rate (``cycle: auto``, the default, measures it; the command then follows
+the sample by the compute time alone), else on a monotonic deadline clock (PX4's stock 100 Hz
+odometry against the law's 250 Hz):
 
 1. take what PX4 sent since the last cycle (odometry in NED/FRD, status, rotor speeds) through a
    :class:`Link` and convert it to comshift's frames (:mod:`comshift.flight.frames`): the
@@ -55,6 +58,7 @@ from comshift.control import Controller
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.estimation.observer import DEFAULT_GAIN as DEFAULT_OBSERVER_GAIN
 from comshift.estimation.observer import OnlineObserver
+from comshift.flight import realtime
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
 from comshift.flight.engage import Ack, Engagement, Phase
 from comshift.flight.odometry import Odometry, OdometryLimits, check
@@ -136,6 +140,9 @@ class Link(Protocol):
 
     def command(self, name: str) -> None:
         """``VehicleCommand``: ``arm``, ``disarm``, ``offboard``, ``hold``, ``land``, ``kill``."""
+
+    # optional: wait_odometry(timeout_s: float) -> bool, block until an odometry sample waits
+    # (at most timeout_s); a link without it has the node cycle on its clock.
 
 
 @dataclass
@@ -232,6 +239,10 @@ class Node:
         #: The node's time when the plan ended [s] (None: it did not).
         self.plan_end_s: float | None = None
         self._ending: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.on_odometry = False  # cycles on each odometry sample (run: cfg.cycle)
+        self.cycle = "clock"
+        self._hb_direct: bool | None = None
+        self._hb_t = -math.inf
 
     # ---------------------------------------------------------------- inputs
     def wait_for_vehicle(self, timeout_s: float) -> None:
@@ -351,10 +362,14 @@ class Node:
         """
         self._t0 = self.clock()
         self.wait_for_vehicle(self.cfg.wait_for_vehicle_s)
+        self._choose_cycle()
         self.controller.reset(None, self.plans[0].mode)
         self._estimate()
         reference_at(self.table[0], 0.0, self.ref)
         self.controller.step_rows(self.est, self.ref, self.out)  # load the kernels now
+        phase_index(self.table, 0, 0.0)
+        write_log_row(self.log[0], 0.0, 0, self.table[0], self.est, self.ref, self.out,
+                      self.truth, self.wk)  # (row 0 is written again by the first cycle)
         self.controller.reset(None, self.plans[0].mode)
         t0 = self.clock()  # the plan's t = 0
         period_ns = round(self.dt * 1e9)
@@ -366,7 +381,12 @@ class Node:
         gc_was = gc.isenabled()
         gc.disable()  # no collector pauses inside the real-time loop (nothing cyclic is made)
         k = 0
+        rt = realtime.hold(self.cfg.realtime_priority)
         try:
+            try:
+                rt.__enter__()
+            except realtime.RealtimeError as exc:
+                raise FlightError(str(exc)) from None
             for k in range(len(self.log)):
                 if self._plan_t >= self.plan.duration_s - 1e-9 and self._ending is None:
                     self._plate_goal_check(self._kp)
@@ -375,13 +395,22 @@ class Node:
                         break
                 if self._ending is not None and self._end_done(state):
                     break
-                deadline = t0 + k * period_ns
-                now = self.clock()
-                if deadline > now:
-                    self.sleep((deadline - now) * 1e-9)
-                elif now - deadline > period_ns:  # a whole period late: resynchronise
-                    t0 += now - deadline
-                    deadline = now
+                if self.on_odometry:  # on the sample's arrival, half to 1.5 periods apart
+                    if k > 0:
+                        now = self.clock()
+                        if now < last + period_ns // 2:
+                            self.sleep((last + period_ns // 2 - now) * 1e-9)
+                        self.link.wait_odometry((last + 3 * period_ns // 2 - self.clock())
+                                                * 1e-9)
+                    deadline = self.clock()
+                else:
+                    deadline = t0 + k * period_ns
+                    now = self.clock()
+                    if deadline > now:
+                        self.sleep((deadline - now) * 1e-9)
+                    elif now - deadline > period_ns:  # a whole period late: resynchronise
+                        t0 += now - deadline
+                        deadline = now
                 start = self.clock()
                 start_us = self.wall_us()
                 inp = self.link.poll()
@@ -468,6 +497,7 @@ class Node:
         except KeyboardInterrupt:
             interrupted = True
         finally:
+            rt.__exit__(None, None, None)
             if gc_was:
                 gc.enable()
             if self.arm and not self.dry_run and state in ("navigation", "interaction",
@@ -581,25 +611,66 @@ class Node:
             return
         if cmd is Command.NONE and decision is not None and decision.state.value == "idle":
             # before offboard: PX4 takes offboard only while set points already stream
-            self.link.heartbeat(direct_actuator=False, position=True)
+            self._heartbeat(False, t)
             self.link.setpoint(self.ref[RF.p_WD:RF.p_WD + 3].copy(), float(self.ref[RF.yaw]))
             self._engage(t)
             return
         if cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
             return
         if cmd is Command.INTERACTION:
-            self.link.heartbeat(direct_actuator=True, position=False)
+            self._heartbeat(True, t)
             motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
                            self.cfg.motors, self.motors)
             servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
             self.link.actuators(self.motors, self.servos, self._odom.sample_us)
         else:
-            self.link.heartbeat(direct_actuator=False, position=True)
+            self._heartbeat(False, t)
             if cmd is Command.RETREAT:
                 p = self._retreat_point(decision)
             else:
                 p = self.ref[RF.p_WD:RF.p_WD + 3]
             self.link.setpoint(np.asarray(p, dtype=float), float(self.ref[RF.yaw]))
+
+    def _heartbeat(self, direct: bool, t: float) -> None:
+        """The offboard heartbeat at ``cfg.heartbeat_hz``, and at once when its mode changes."""
+        if direct != self._hb_direct or t - self._hb_t >= 0.9 / self.cfg.heartbeat_hz:
+            self.link.heartbeat(direct_actuator=direct, position=not direct)
+            self._hb_direct, self._hb_t = direct, t
+
+    def _choose_cycle(self) -> None:
+        """Cycle on each odometry sample or on the clock (``cfg.cycle``; the module docstring).
+
+        ``auto`` measures the vehicle's odometry rate over at most 0.5 s (12 samples) and cycles
+        on odometry when it is the control rate within 10 %; a link that cannot wait for a
+        sample (a lock-step test's) cycles on the clock. Said in an event (``cycle``).
+        """
+        mode = self.cfg.cycle
+        can_wait = hasattr(self.link, "wait_odometry")
+        rate = None
+        if mode == "auto" and can_wait:
+            stamps = [self._odom.sample_us]
+            t_end = self.clock() + 500_000_000
+            while len(stamps) < 12 and self.clock() < t_end:
+                self.link.wait_odometry(0.05)
+                self._take(self.link.poll())
+                if self._odom.sample_us != stamps[-1]:
+                    stamps.append(self._odom.sample_us)
+            if len(stamps) >= 3:
+                rate = 1e6 / float(np.median(np.diff(stamps)))
+            mode = "odometry" if rate is not None and abs(rate * self.dt - 1.0) <= 0.1 \
+                else "clock"
+        elif mode == "auto" or not can_wait:
+            mode = "clock"
+        self.on_odometry = mode == "odometry"
+        why = (f"on each odometry sample (odometry at {rate:.0f} Hz)" if self.on_odometry and rate
+               else "on each odometry sample" if self.on_odometry
+               else f"on the clock at {1 / self.dt:.0f} Hz" + (
+                   f" (odometry at {rate:.0f} Hz: set vehicle_odometry's rate_limit in PX4's "
+                   "dds_topics.yaml to the control rate to cycle on each sample)"
+                   if rate is not None else ""))
+        self.cycle = mode
+        self._event({"t_s": (self.clock() - self._t0) * 1e-9, "cause": "cycle", "state": "-",
+                     "message": f"control cycles {why}", "reason": mode})
 
     def _retreat_point(self, decision: Any) -> np.ndarray:
         """Where to retreat: the tip ``standoff_m`` before the plan's wall.
@@ -668,6 +739,7 @@ class Node:
             "armed_by_comshift": self.arm,
             "dry_run": self.dry_run,
             "rate_hz": 1.0 / self.dt,
+            "cycle": self.cycle,
             "cycles": rows,
             "flight_time_s": rows * self.dt,
             "plan_time_s": self._plan_t,
@@ -680,7 +752,8 @@ class Node:
             "odometry_rejected": dict(self.rejected),
             "intrusion": self._intrusion,
             "plate_feedback": self.plate is not None,
-            "warnings": [NO_PLATE_WARNING] if self.plate is None else [],
+            "realtime_priority": self.cfg.realtime_priority,
+            "warnings": ([NO_PLATE_WARNING] if self.plate is None else []) + realtime.demoted,
             "plate_goals": self.plate_goals,
             "plan_end_s": self.plan_end_s,
             "end": next((e["cause"] for e in self.events

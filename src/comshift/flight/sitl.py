@@ -35,6 +35,7 @@ import numpy as np
 
 from comshift.control import Controller, Mode
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
+from comshift.flight import realtime as rt
 from comshift.flight.config import FlightConfig, rotor_speeds, tilt_of_servo
 from comshift.model.wrench import thrust_coefficients
 from comshift.sim import sensors as sn
@@ -47,9 +48,10 @@ OFFBOARD_LOSS_S = 0.5
 LAND_SPEED_M_S = 0.5
 #: Navigation states reported (PX4's VehicleStatus.NAVIGATION_STATE_*).
 NAV_POSCTL, NAV_AUTO_LOITER, NAV_AUTO_LAND, NAV_OFFBOARD = 2, 4, 18, 14
-#: Publication rates [Hz] of PX4's ``dds_topics.yaml`` (release 1.17): vehicle_odometry,
-#: vehicle_status; esc_status is not in PX4's file (comshift's addition, at the ESC rate).
-ODOMETRY_HZ, STATUS_HZ, ESC_HZ = 100.0, 5.0, 100.0
+#: Publication rates [Hz] of PX4's ``dds_topics.yaml`` (release 1.17): vehicle_status; esc_status
+#: is not in PX4's file (comshift's addition, at the ESC rate). vehicle_odometry's is the flight
+#: configuration's ``odometry_hz`` (PX4's 100 Hz by default).
+STATUS_HZ, ESC_HZ = 5.0, 100.0
 #: PX4's ``VEHICLE_CMD_RESULT_*``: accepted, temporarily rejected.
 ACCEPTED, TEMPORARILY_REJECTED = 0, 1
 
@@ -233,7 +235,7 @@ class SitlVehicle:
             est = self.sensors.estimate(s)
             self.bus.odometry(self.t, est.p_WB, est.v_WB_W, est.R_WB, est.w_WB_B,
                               age_s=self.setup.plant_params.sensors.mocap.latency_s)
-            self._next_odom += 1.0 / ODOMETRY_HZ
+            self._next_odom += 1.0 / self.cfg.odometry_hz
         if self.t + 1e-12 >= self._next_status:
             self.bus.status(self.armed and not self.killed, self.nav_state, self.failsafe)
             self._next_status += 1.0 / STATUS_HZ
@@ -262,35 +264,39 @@ class SitlVehicle:
             self.step()  # the first step compiles (or loads) the plant's kernels
             if on_ready is not None:
                 on_ready()
-            if wait_for_node_s > 0:
-                t0, k, told = time.monotonic(), 0, 0.0
-                while self.last_heartbeat == -math.inf:
-                    waited = time.monotonic() - t0
-                    if waited >= wait_for_node_s:
-                        return False
-                    if on_wait is not None and waited - told >= 5.0:
-                        told = waited
-                        on_wait(waited)
-                    if realtime:
-                        lag = t0 + k * self.dt - time.monotonic()
-                        if lag > 0:
-                            time.sleep(lag)
+            with rt.hold(self.cfg.realtime_priority if realtime else 0):
+                if wait_for_node_s > 0:
+                    t0, k, told = time.monotonic(), 0, 0.0
+                    while self.last_heartbeat == -math.inf:
+                        waited = time.monotonic() - t0
+                        if waited >= wait_for_node_s:
+                            return False
+                        if on_wait is not None and waited - told >= 5.0:
+                            told = waited
+                            on_wait(waited)
+                        self._pace(realtime, t0, k)
+                        self.step()
+                        k += 1
+                    if on_node is not None:
+                        on_node(time.monotonic() - t0)
+                n = round(duration_s / self.dt)
+                t0 = time.monotonic()
+                for k in range(n):
+                    self._pace(realtime, t0, k)
                     self.step()
-                    k += 1
-                if on_node is not None:
-                    on_node(time.monotonic() - t0)
-            n = round(duration_s / self.dt)
-            t0 = time.monotonic()
-            for k in range(n):
-                if realtime:
-                    lag = t0 + k * self.dt - time.monotonic()
-                    if lag > 0:
-                        time.sleep(lag)
-                self.step()
         finally:
             if gc_was:
                 gc.enable()
         return True
+
+    def _pace(self, realtime: bool, t0: float, k: int) -> None:
+        """Wait for step ``k``'s real time; behind it, yield now and then (not to starve)."""
+        if realtime:
+            lag = t0 + k * self.dt - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)
+            elif k % 50 == 0:
+                time.sleep(1e-4)
 
     def write_truth(self, out_dir: Any) -> None:
         """Write the recorded truth (t, p_WB, f_n, plate) to ``out_dir/truth.parquet``.
@@ -311,10 +317,19 @@ class SitlVehicle:
                                                 "f_n_N", "plate_l_m", "node_flies",
                                                 "timestamp_us"])
         lat = np.array(getattr(self.bus, "latency_us", []), dtype=float)
-        text = json.dumps({"odometry_to_command_latency_us": {
-            "samples": int(lat.size), "median": float(np.median(lat)),
-            "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}}, indent=2) \
-            if lat.size else None
+        sent = np.array(getattr(self.bus, "latency_sent_us", []), dtype=float)
+
+        def stats(x: np.ndarray) -> dict[str, Any]:
+            return {"samples": int(x.size), "median": float(np.median(x)),
+                    "p99": float(np.percentile(x, 99)), "max": float(x.max())}
+
+        text = json.dumps({
+            "odometry_to_command_latency_us": stats(lat),
+            **({"odometry_to_command_sent_us": stats(sent)} if sent.size else {}),
+            "definition": "from an odometry sample's publication by the vehicle to the "
+            "receipt of the first actuator command computed from it (the vehicle polls "
+            "at its physics rate), and to that command's publication by the node (DDS "
+            "source time stamp); one clock"}, indent=2) if lat.size else None
         atomic_write_all([(out / "truth.parquet", lambda p: df.to_parquet(p, index=False)),
                           *([(out / "latency.json", lambda p: Path(p).write_text(text + "\n"))]
                             if text is not None else [])])
