@@ -30,22 +30,19 @@ import numpy as np
 from comshift.control.law import CONFIG, STATE, ctrl_step
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import ijit, jit, pjit, prange
+from comshift.monitor import CONTACT_LOST_S, CONTACT_SETTLE_S, DIVERGE_M, FLIP_DEG, SATURATED_S
 from comshift.rows import Field, concat, row
 from comshift.sim import sensors as sn
 from comshift.sim.action import ACTION, action_output, action_reference
 from comshift.sim.log import LOG, write_log_row
 from comshift.sim.mujoco_plant import MJ_CONFIG, MJ_STATE
 from comshift.sim.outcomes import (
-    CONTACT_LOST_S,
-    DIVERGE_M,
-    FLIP_DEG,
     OC_COMPLETE,
     OC_CONTACT_LOST,
     OC_DIVERGED,
     OC_FLIPPED,
     OC_NON_FINITE,
     OC_SATURATED,
-    SATURATED_S,
 )
 from comshift.sim.phases import PLAN, phase_index, reference_at
 from comshift.sim.reference import PLANT_CONFIG, PLANT_STATE, PLANT_WORK, plant_step, plant_truth
@@ -220,7 +217,7 @@ def period_monitor(veh: np.ndarray, plans: np.ndarray) -> bool:
     pl = plans[kp]
     ramp = pl[P.ramp]
     pushing = (pl[P.mode] != 0.0 and pl[P.has_dp] != 0.0 and pl[P.dp] > 0.0
-               and t - pl[P.t_start] > (1.0 if 1.0 > ramp else ramp))
+               and t - pl[P.t_start] > (CONTACT_SETTLE_S if CONTACT_SETTLE_S > ramp else ramp))
     _persisting(ls, pushing and tr[T.in_contact] == 0.0, LS.has_lost, LS.lost_since,
                 CONTACT_LOST_S, OC_CONTACT_LOST, t, kp)
     _persisting(ls, co[O.rotor_saturated] != 0.0, LS.has_sat, LS.sat_since, SATURATED_S,

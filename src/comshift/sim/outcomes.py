@@ -2,14 +2,16 @@
 
 A run stops on a terminal outcome (``non_finite_state``, ``flipped``, ``diverged``,
 ``physics_warning``, ``interrupted``, ``plugin_error``); it records, and continues after,
-``contact_lost`` (out of contact for :data:`CONTACT_LOST_S` while pushing, after the phase's
-ramp) and ``saturated`` (the allocation left the rotor box for :data:`SATURATED_S`). The
-closed-loop kernels report an outcome by its index in :data:`OUTCOMES`.
+``contact_lost`` (out of contact for ``CONTACT_LOST_S`` while pushing, after the phase's ramp)
+and ``saturated`` (the allocation left the rotor box for ``SATURATED_S``); the limits are
+:mod:`comshift.monitor`'s. The kernels report an outcome by its index in :data:`OUTCOMES`.
 """
 
 from __future__ import annotations
 
 import enum
+
+from comshift.monitor import CONTACT_LOST_S, DIVERGE_M, FLIP_DEG, SATURATED_S
 
 
 class Outcome(enum.Enum):
@@ -33,15 +35,6 @@ class Outcome(enum.Enum):
         return self in (Outcome.DIVERGED, Outcome.NON_FINITE, Outcome.FLIPPED,
                         Outcome.PHYSICS_WARNING, Outcome.INTERRUPTED, Outcome.PLUGIN_ERROR)
 
-
-#: Distance from the set point beyond which the run has diverged [m].
-DIVERGE_M = 3.0
-#: Tilt of z_B from vertical beyond which the vehicle has flipped [deg].
-FLIP_DEG = 60.0
-#: Time out of contact while pushing before ``contact_lost`` is recorded [s].
-CONTACT_LOST_S = 0.5
-#: Time of continuous rotor saturation before ``saturated`` is recorded [s].
-SATURATED_S = 1.0
 
 #: Outcomes in the order of the kernels' outcome codes (``OUTCOMES[code]``).
 OUTCOMES = (Outcome.COMPLETE, Outcome.DIVERGED, Outcome.NON_FINITE, Outcome.CONTACT_LOST,
