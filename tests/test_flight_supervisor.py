@@ -388,12 +388,12 @@ def test_plate_fault_codes_hold_the_plate(code):
 
 def test_two_plate_fault_codes_log_one_event_each():
     def make(t):
-        return nominal(t, plate_fault=PlateFault.STALL if t < 8.5 else PlateFault.COMM_LOST) \
+        return nominal(t, plate_fault=PlateFault.STALL if t < 8.5 else PlateFault.COMM_LOSS) \
             if t >= 8.0 else nominal(t)
 
     sup = Supervisor()
     fly(sup, 9.0, make)
-    assert [e.values["code"] for e in causes(sup, Cause.PLATE_FAULT)] == ["stall", "comm_lost"]
+    assert [e.values["code"] for e in causes(sup, Cause.PLATE_FAULT)] == ["stall", "comm_loss"]
 
 
 def test_plate_hold_cleared_by_the_operator_once_fault_gone():

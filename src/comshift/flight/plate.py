@@ -43,7 +43,6 @@ and a supervisor thread may share one.
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
 import threading
@@ -54,6 +53,7 @@ from types import TracebackType
 from typing import Any
 
 from comshift.errors import ComshiftInputError
+from comshift.monitor.supervisor import PlateFault
 
 log = logging.getLogger(__name__)
 
@@ -101,19 +101,6 @@ class PlateServoError(RuntimeError):
     def __init__(self, message: str, kind: str = "refused") -> None:
         super().__init__(message)
         self.kind = kind
-
-
-class PlateFault(enum.Enum):
-    """A fault :meth:`PlateServo.check` reports; each means "stop the plate and hold"."""
-
-    STALL = "stall"
-    """The plate has not followed its command within ``tolerance_m`` for ``stall_time_s``."""
-    OUT_OF_RANGE = "out_of_range"
-    """The present position is outside [0, l_max_m] by more than ``tolerance_m``."""
-    HARDWARE_ERROR = "hardware_error"
-    """The servo reports a hardware error (Alert bit; Hardware Error Status (70) non-zero)."""
-    COMM_LOSS = "comm_loss"
-    """No valid status packet for ``timeout_s`` (timeouts or corrupt packets)."""
 
 
 def _fail(name: str, rule: str, value: Any) -> ComshiftInputError:

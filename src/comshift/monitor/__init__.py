@@ -37,8 +37,3 @@ class Persisting:
         if self.since is None:
             self.since = t
         return t - self.since
-
-    def lasted(self, t: float, holds: bool, limit_s: float) -> float | None:
-        """The time held at ``t`` once that is over ``limit_s`` [s], else None."""
-        held = self.held(t, holds)
-        return held if held is not None and held > limit_s else None

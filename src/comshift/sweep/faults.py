@@ -15,7 +15,7 @@ the same scenario run without faults, on the same engine and seed:
   against the fault-free run from the fault on (:func:`comshift.sim.faults.fault_metrics`);
 * the time to recover: from the fault to the moment from which the force stays within 10 % of
   the fault-free run's;
-* whether the flight supervisor (:mod:`comshift.flight.supervisor`), **replayed on the run's log**
+* whether the flight supervisor (:mod:`comshift.monitor.supervisor`), **replayed on the run's log**
   with what the vehicle measured, raises a failsafe, when, and which. The replay shows what the
   supervisor would have seen and decided; in ``simulate`` it does not act, so the run goes on
   with the paper's controller alone (what it survives without a failsafe).
@@ -170,14 +170,14 @@ def supervisor_replay(log: Any, setup: Any, events: Sequence[Any]) -> dict[str, 
         delay after the fault), ``failsafe`` (the state entered, e.g. ``retreat``, ``hold``),
         ``cause`` (what raised it).
     """
-    from comshift.flight.supervisor import (
+    from comshift.model.rotations import rpy_to_R
+    from comshift.monitor.supervisor import (
         PlanState,
         Supervisor,
         SupervisorConfig,
         SupervisorInput,
         SupervisorState,
     )
-    from comshift.model.rotations import rpy_to_R
     from comshift.sim.phases import plan_phases, wall_of
 
     scn = setup.scenario
