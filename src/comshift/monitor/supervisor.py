@@ -33,42 +33,31 @@ Rules:
 - **Rules off.** A threshold is never disabled by a large number: each rule of :data:`RULES`
   is switched off only by naming it in ``disable``, and the first step logs one event per
   rule off.
-- **Intrusion** (``intrusion``: another writer on the vehicle's topics, found by the link) holds
-  a flying vehicle and keeps an idle one from engaging.
-- **Following the plan**: from ``max(ramp_s, contact_settle_s)`` after a phase's start, the
-  horizontal distance of O_B from the plan's set point ``p_WD`` (across the push direction
-  while pushing) beyond ``max_position_error_m``, or the height error beyond
-  ``max_altitude_error_m``, for ``tracking_error_s`` -> HOLD.
 - **Severity.** A failsafe moves the state only toward a more severe one:
   NAVIGATION = INTERACTION < RETREAT < HOLD < PX4 < LAND < KILLED. The operator's hold, retreat
   and land are obeyed from any flying state (the operator is in charge); kill from any state.
-- **Odometry** (stale: the newest sample is older than ``odometry_timeout_s``; or any of p_WB,
-  R_WB, w_WB_B non-finite or of the wrong shape) hands back to PX4: HOLD, and LAND
-  ``hold_then_land_s`` after the failsafe, whether or not the odometry comes back (the operator
-  may hold or clear before). An operator hold cancels the timed landing.
-- **Contact lost** counts only in INTERACTION while the plan pushes (dp > 0), from
-  ``max(ramp_s, contact_settle_s)`` after the phase's start (as ``simulate``'s outcome monitor);
-  out of contact for more than ``contact_lost_s`` -> RETREAT to the set point
-  ``p_WB - standoff_m * push_dir_W`` (the plan's push direction, else the horizontal projection of
-  x_B), latched at the moment of the failsafe.
-- **Attitude and rate** (tilt of z_B from z_W beyond ``max_tilt_deg``, |w_WB_B| beyond
-  ``max_rate_rad_s``) hand back to PX4: HOLD (no timed landing).
-- **The plate** not following its command (``|cmd - measured| > plate_tolerance_m`` for more than
-  ``plate_stall_s``), measured out of ``[plate_min_m, plate_max_m]`` by more than
-  ``plate_tolerance_m`` or non-finite, or a fault code from the plate node
+- **Odometry** stale (older than ``odometry_timeout_s``) or non-finite (or of the wrong shape):
+  HOLD, then LAND ``hold_then_land_s`` later, whether or not the odometry comes back (an operator
+  hold cancels the landing).
+- **Following the plan** and **contact lost** count from ``max(ramp_s, contact_settle_s)`` after
+  a phase's start (as ``simulate``'s outcome monitor); the position error is horizontal and,
+  while pushing, across the push direction; contact counts in INTERACTION while the plan pushes.
+  RETREAT flies to ``p_WB - standoff_m * push_dir_W`` (the plan's push direction, else x_B
+  levelled), latched when the failsafe fires.
+- **The plate** not following, out of range or non-finite, or a fault of the plate node
   (:class:`PlateFault`): the plate is stopped and held where it was last measured, and **the
   vehicle keeps flying its plan** (a held plate is a constant CoM offset, which the controller
   compensates from the measured l it keeps reading; a push may go on). The plate hold is latched
   until cleared. In every failsafe state the plate is held as well (PX4's controller does not
   know about a moving CoM).
+- **Intrusion** (``intrusion``: another writer on the vehicle's topics, found by the link) holds
+  a flying vehicle and keeps an idle one from engaging.
 - **PX4 leaving offboard** on its own (armed, offboard reported and then not, in a state that
   streams offboard commands) means PX4 or the pilot took over: state PX4, comshift commands
   nothing, so that it never fights PX4's own failsafe or the pilot.
-- **Saturation** of the controller's allocation for more than ``saturated_s`` is a warning event
-  only (as in ``simulate``); no state change.
-- **Events** are logged exactly once when their condition triggers: a failsafe cause fires once
-  until the operator clears (a plate fault once per fault code); the saturation warning once per
-  saturated episode; mode switches, engagement and disarming on each change.
+- **Events**: a failsafe cause is logged once until the operator clears (a plate fault once per
+  code); saturation is a warning only, once per saturated episode; mode switches, engagement and
+  disarming on each change.
 - **Time** ``t`` must not decrease; a smaller or non-finite ``t`` is replaced by the last one.
 """
 
@@ -152,6 +141,8 @@ SEVERITY = {
 
 #: States that follow the plan.
 NOMINAL = frozenset({SupervisorState.NAVIGATION, SupervisorState.INTERACTION})
+#: States after engagement (the vehicle may be flying).
+FLYING = frozenset(SupervisorState) - {SupervisorState.IDLE}
 #: Latched failsafe states.
 FAILSAFE = frozenset({SupervisorState.RETREAT, SupervisorState.HOLD, SupervisorState.PX4,
                       SupervisorState.LAND, SupervisorState.DISARMED, SupervisorState.KILLED})
@@ -544,27 +535,18 @@ class _Seen:
 
 @dataclass(frozen=True, slots=True)
 class Rule:
-    """A failsafe (or warning) of the supervisor: a condition, how long it must hold, its effect.
+    """One condition of :data:`CHECKS`, with how long it must hold and what firing does.
 
-    Attributes:
-        cause: the event it logs; it fires once until the operator clears (:attr:`rearm`).
-        when: the condition, of the step's checked inputs and the supervisor's state.
-        target: the failsafe state it moves toward (only toward a more severe one), or None.
-        message: the event's line, ``str.format`` over the config's fields, the checked inputs,
-            ``held`` (how long the condition held [s]) and what ``then`` returns.
-        values: the event's values, ``name`` or ``name=key`` of that namespace.
-        switch: the entry of :data:`RULES` that turns it off, or None (it cannot be).
-        persist: the config field of the time the condition must hold (more than it, or at
-            least it with ``at_least``), or None (at once).
-        at_least: fire when held for at least ``persist`` (the tracking rules, whose time may
-            be 0).
-        fire_if: a further condition at firing only (the timer runs without it).
-        then: what else firing does, given the supervisor and the inputs; may return more
-            names for the message.
-        key: a detail of the latch: the rule fires once per distinct detail.
-        rearm: the latch rearms as soon as the condition stops (a warning, once per episode).
-        with_previous: the condition reads the state the previous rule's read (a position and
-            an altitude error of one step both fire).
+    It fires once (until the operator clears) when ``when`` has held, at once or for
+    ``persist``; it moves toward ``target`` (only to a more severe state) and logs ``message``:
+    ``message`` is ``str.format`` over the config's fields, the checked inputs (``_Seen``),
+    ``held`` [s] and what ``then`` returns; ``values`` are the event's values, ``name`` or
+    ``name=key`` of those. ``switch``: the entry of :data:`RULES` that turns it off. ``persist``:
+    the config field of the time it must hold, more than it (at least it with ``at_least``: the
+    tracking times may be 0). ``then``: what else firing does. ``key``: it fires once per distinct
+    key (the plate's fault codes). ``rearm``: it fires again once the condition has stopped (a
+    warning per episode). ``with_previous``: ``when`` reads the state the previous rule read (a
+    position and an altitude error of one step both fire).
     """
 
     cause: Cause
@@ -575,15 +557,10 @@ class Rule:
     switch: str | None = None
     persist: str | None = None
     at_least: bool = False
-    fire_if: Callable[[_Seen], bool] | None = None
     then: Callable[[Supervisor, _Seen], dict[str, float] | None] | None = None
     key: Callable[[_Seen], Any] | None = None
     rearm: bool = False
     with_previous: bool = False
-
-
-def _flying(st: SupervisorState) -> bool:
-    return st is not SupervisorState.IDLE
 
 
 def _land_later(sup: Supervisor, s: _Seen) -> None:
@@ -606,10 +583,10 @@ _FOR_HOLD = " m for {held:.2f} s: handing back to PX4 (hold)"
 #: The supervisor's conditions, checked in this order each step once the state machine's own
 #: transitions (engagement, disarm, PX4 taking over, intrusion, the plan's mode) are done.
 CHECKS = (
-    Rule(Cause.ODOMETRY_NON_FINITE, lambda s, st: _flying(st) and not s.finite, _HOLD,
+    Rule(Cause.ODOMETRY_NON_FINITE, lambda s, st: st in FLYING and not s.finite, _HOLD,
          "non-finite or malformed odometry: " + _LAND_AFTER + "{hold_then_land_s:g} s)",
          then=_land_later),
-    Rule(Cause.ODOMETRY_STALE, lambda s, st: _flying(st) and not s.fresh, _HOLD,
+    Rule(Cause.ODOMETRY_STALE, lambda s, st: st in FLYING and not s.fresh, _HOLD,
          "odometry stale: age {age:.3f} s > {odometry_timeout_s:g} s: " + _LAND_AFTER
          + "{hold_then_land_s:g} s)", ("odometry_age_s=age", "odometry_timeout_s"),
          then=_land_later),
@@ -621,10 +598,10 @@ CHECKS = (
          "not following the plan: altitude error {e_alt:.3f} m > {max_altitude_error_m:g}"
          + _FOR_HOLD, ("error_m=e_alt", "limit_m=max_altitude_error_m"),
          switch="altitude_error", persist="tracking_error_s", at_least=True, with_previous=True),
-    Rule(Cause.ATTITUDE, lambda s, st: _flying(st) and s.tilt_bad, _HOLD,
+    Rule(Cause.ATTITUDE, lambda s, st: st in FLYING and s.tilt_bad, _HOLD,
          "tilt {tilt_deg:.1f} deg > {max_tilt_deg:g} deg: handing back to PX4 (hold)",
          ("tilt_deg", "max_tilt_deg"), switch="attitude"),
-    Rule(Cause.RATE, lambda s, st: _flying(st) and s.rate_bad, _HOLD,
+    Rule(Cause.RATE, lambda s, st: st in FLYING and s.rate_bad, _HOLD,
          "body rate {rate:.2f} rad/s > {max_rate_rad_s:g} rad/s: handing back to PX4 (hold)",
          ("rate_rad_s=rate", "max_rate_rad_s"), switch="rate"),
     Rule(Cause.CONTACT_LOST, lambda s, st: st is SupervisorState.INTERACTION
@@ -633,8 +610,7 @@ CHECKS = (
          "{standoff_m:g} m from the wall",
          ("out_of_contact_s=held", "contact_lost_s", "setpoint_x_m", "setpoint_y_m",
           "setpoint_z_m"),
-         switch="contact_lost", persist="contact_lost_s", fire_if=lambda s: s.finite,
-         then=_retreat),
+         switch="contact_lost", persist="contact_lost_s", then=_retreat),
     Rule(Cause.PLATE_NOT_FOLLOWING, lambda s, st: s.plate_off, None,
          "plate not following: |cmd - measured| = {plate_error_m:.4f} m > {plate_tolerance_m:g} "
          "m for {held:.2f} s: plate stopped and held",
@@ -758,7 +734,7 @@ class Supervisor:
         intrusion = inp.intrusion if isinstance(inp.intrusion, str) and inp.intrusion else None
         if intrusion is not None:
             self._intruded = True
-            flying = _flying(self._state)
+            flying = self._state in FLYING
             self._fire(Cause.INTRUSION, _HOLD if flying else None, f"intrusion: {intrusion}: "
                        + ("handing back to PX4 (hold)" if flying else "comshift will not engage"),
                        writer=intrusion)
@@ -852,7 +828,7 @@ class Supervisor:
             if not (held >= limit if rule.at_least else held > limit):
                 return
         key = (rule.cause, None if rule.key is None else rule.key(s))
-        if key in self._fired or (rule.fire_if is not None and not rule.fire_if(s)):
+        if key in self._fired:
             return
         self._latch(key, rule.target)
         extra = rule.then(self, s) if rule.then is not None else None
@@ -885,7 +861,7 @@ class Supervisor:
                   armed: bool) -> None:
         """The operator's hold, retreat, land or clear (kill is handled first)."""
         plate_ok = self._plate_ok(s)
-        if not _flying(self._state):
+        if self._state not in FLYING:
             if op is Operator.CLEAR and plate_ok:
                 self._release_plate()
                 self._emit(Cause.OPERATOR_CLEAR, "operator clear: plate hold released")

@@ -167,9 +167,10 @@ def _persisting(ls: np.ndarray, active: bool, i_has: int, i_since: int, limit_s:
                 outcome: int, t: float, kp: int) -> None:
     """A condition that must last: record ``outcome`` once it has held for over ``limit_s``.
 
-    ``ls[i_has]`` says whether the condition held at the last period and ``ls[i_since]`` since
-    when [s]; the first such outcome of a run that is still ``complete`` is kept with its time and
-    phase ``kp`` (the run goes on: ``contact_lost``, ``saturated``).
+    :class:`comshift.monitor.Persisting` over the packed row: ``ls[i_has]`` says whether the
+    condition held at the last period and ``ls[i_since]`` since when [s]; the first such outcome
+    of a run that is still ``complete`` is kept with its time and phase ``kp`` (the run goes on:
+    ``contact_lost``, ``saturated``).
     """
     if active:
         if ls[i_has] == 0.0:
