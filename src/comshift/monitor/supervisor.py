@@ -745,6 +745,7 @@ class Supervisor:
             self._enter(plan_state)
             self._emit(Cause.MODE_SWITCH, f"plan: {old.value} -> {plan_state.value}")
 
+        # ---- the conditions of the inputs, in the table's order
         st = self._state
         for rule in CHECKS:
             st = st if rule.with_previous else self._state
