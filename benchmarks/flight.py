@@ -12,8 +12,8 @@ configuration's ``odometry_hz``; 250 = the control rate, so the node cycles on e
 PX4's stock rate, the node on its clock), ``--load N`` keeps N busy processes beside both
 (``tests/cpu_load.py``). Reports from the node's log: the control period (median, p99, p99
 jitter), the compute time per cycle, deadline misses; from the vehicle: for each odometry sample
-the latency from its publication to the first actuator command computed from it (its receipt by
-the vehicle, which polls at 1 kHz, and its publication by the node), and the steady push force
+the latency from its publication to the first actuator command computed from it (its arrival at
+the vehicle's DDS reader, and its publication by the node), and the steady push force
 against ``comshift simulate`` of the same plan (MuJoCo).
 """
 

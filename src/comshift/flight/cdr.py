@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 try:  # Cyclone's C layer: bytes in, bytes out (what DataWriter.write / DataReader.take call)
-    from cyclonedds._clayer import ddspy_take, ddspy_write
+    from cyclonedds._clayer import ddspy_read, ddspy_take, ddspy_write
 except ImportError:  # pragma: no cover - another binding: the public (slower) path
-    ddspy_take = ddspy_write = None
+    ddspy_read = ddspy_take = ddspy_write = None
 
 #: XCDR1 little-endian encapsulation header (PLAIN_CDR, little endian, options 0).
 HEADER = b"\x00\x01\x00\x00"
@@ -161,6 +161,23 @@ class RawWriter:
         self.writer, self.codec = writer, Codec(cls)
         self.buf, rec = self.codec.new()
         self.rec = rec[0]
+        self._views: dict[str, np.ndarray] = {}
+
+    def field(self, name: str) -> np.ndarray:
+        """A plain array view of top-level field ``name``: (n,) for an array, (1,) for a scalar.
+
+        Writing it is a NumPy store into the buffer, no record lookup.
+        """
+        v = self._views.get(name)
+        if v is None:
+            fmt, off = self.codec.dtype.fields[name][:2]
+            base, shape = (fmt.subdtype if fmt.subdtype is not None else (fmt, (1,)))
+            if base.fields:
+                raise TypeError(f"{self.codec.cls.__name__}.{name}: a struct, not a primitive")
+            v = np.frombuffer(self.buf, dtype=base, count=int(np.prod(shape)),
+                              offset=len(HEADER) + off)
+            self._views[name] = v
+        return v
 
     def send(self) -> None:
         """Publish the record as it stands."""

@@ -30,17 +30,19 @@ Derivative check: PX4's q' = 1/2 q (x) (0, w_FRD). Conjugating by the constant q
 q_WB' = 1/2 q_WB (x) (0, T w_FRD), i.e. w_B = T w_FRD, the same map as for vectors.
 
 All functions take arrays with any leading shape (``(..., 3)``, ``(..., 4)``, ``(..., 3, 3)``) and
-return float64 arrays; no loops over samples. Angles in radians, lengths in metres.
+return float64 arrays. Angles in radians, lengths in metres.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from comshift.model.rotations import quat_to_R
+from comshift.jit import jit
+from comshift.model.rotations import quat_to_R_into
 
 F64 = NDArray[np.float64]
 
@@ -228,7 +230,7 @@ def odometry_to_world(position: ArrayLike, q: ArrayLike, velocity: ArrayLike,
 
     p_W = T position; R_WB = T R(q) T; w_B = T angular_velocity; v_W = T velocity for a world
     velocity frame (NED or world FRD), v_W = R_WB T velocity for ``VELOCITY_FRAME_BODY_FRD``, NaN
-    for an unknown frame.
+    for an unknown frame. Each sample through :func:`odometry_row_into` (the flight node's path).
 
     Args:
         position: (..., 3) [m] in the pose frame (NED or world FRD).
@@ -240,18 +242,51 @@ def odometry_to_world(position: ArrayLike, q: ArrayLike, velocity: ArrayLike,
     Returns:
         The :class:`WorldState`.
     """
-    q_wb = quat_ned_frd_to_world_body(q)
-    q_wb = q_wb / np.linalg.norm(q_wb, axis=-1, keepdims=True)
-    q_wb = np.where(q_wb[..., :1] < 0, -q_wb, q_wb)
-    R_wb = quat_to_R(q_wb)
-    v = _vec(velocity) * _S
+    p, v, w = _vec(position), _vec(velocity), _vec(angular_velocity)
+    qq = np.asarray(q, dtype=float)
+    if qq.shape[-1:] != (4,):
+        raise ValueError(f"expected shape (..., 4), got {qq.shape}")
+    lead = np.broadcast_shapes(p.shape[:-1], qq.shape[:-1], v.shape[:-1], w.shape[:-1])
+    rows = [np.broadcast_to(x, (*lead, x.shape[-1])).reshape(-1, x.shape[-1])
+            for x in (p, qq, v, w)]
+    out = np.empty((rows[0].shape[0], ODOMETRY_ROW))
+    for k in range(out.shape[0]):
+        odometry_row_into(rows[0][k], rows[1][k], rows[2][k], rows[3][k], int(velocity_frame),
+                          out[k])
+    out = out.reshape((*lead, ODOMETRY_ROW))
+    return WorldState(out[..., 0:3], out[..., 3:6], out[..., 6:15].reshape((*lead, 3, 3)),
+                      out[..., 15:19], out[..., 19:22])
+
+
+#: Length of :func:`odometry_row_into`'s row: p_W, v_W, R_WB (row-major), q_WB, w_B.
+ODOMETRY_ROW = 22
+
+
+@jit
+def odometry_row_into(position: np.ndarray, q: np.ndarray, velocity: np.ndarray,
+                      angular_velocity: np.ndarray, velocity_frame: int,
+                      out: np.ndarray) -> None:
+    """One odometry sample (:func:`odometry_to_world`) into ``out`` (22,), compiled.
+
+    ``out`` = p_W [0:3] m, v_W [3:6] m/s, R_WB [6:15] row-major, q_WB [15:19] (normalised,
+    w >= 0), w_B [19:22] rad/s; the inputs are PX4's fields (float32 or float64 arrays).
+    """
+    qw, qx, qy, qz = float(q[0]), float(q[1]), -float(q[2]), -float(q[3])
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    s = 1.0 / n if qw >= 0.0 else -1.0 / n
+    qw, qx, qy, qz = qw * s, qx * s, qy * s, qz * s
+    out[15], out[16], out[17], out[18] = qw, qx, qy, qz
+    quat_to_R_into(qw, qx, qy, qz, out[6:15])
+    out[0], out[1], out[2] = position[0], -position[1], -position[2]
+    vx, vy, vz = float(velocity[0]), -float(velocity[1]), -float(velocity[2])
     if velocity_frame == _VELOCITY_FRAME_BODY_FRD:
-        v_w = np.einsum("...ij,...j->...i", R_wb, v)
-    elif velocity_frame in (_VELOCITY_FRAME_NED, _VELOCITY_FRAME_FRD):
-        v_w = v
+        for i in range(3):
+            out[3 + i] = out[6 + 3 * i] * vx + out[7 + 3 * i] * vy + out[8 + 3 * i] * vz
+    elif velocity_frame == _VELOCITY_FRAME_NED or velocity_frame == _VELOCITY_FRAME_FRD:
+        out[3], out[4], out[5] = vx, vy, vz
     else:
-        v_w = np.full_like(v, np.nan)
-    return WorldState(ned_to_world(position), v_w, R_wb, q_wb, frd_to_flu(angular_velocity))
+        out[3] = out[4] = out[5] = math.nan
+    out[19], out[20], out[21] = angular_velocity[0], -angular_velocity[1], -angular_velocity[2]
 
 
 def _or_nan(v: ArrayLike | None, shape: tuple[int, ...]) -> F64:

@@ -214,19 +214,9 @@ class DdsLink:
         """
         inp = Inputs()
         inp.intrusion = self.watch.poll()
-        o = self._trust_and_pick(take_raw(self.io.readers["vehicle_odometry"]))
-        if o is not None:
-            q = o["q"].astype(float)
-            w = frames.odometry_to_world(o["position"], q, o["velocity"], o["angular_velocity"],
-                                         int(o["velocity_frame"]))
-            inp.odometry = Odometry(
-                0.0, w.p_W, w.v_W, w.R_WB, w.w_B, stamp_us=int(o["timestamp"]),
-                sample_us=int(o["timestamp_sample"]), pose_frame=int(o["pose_frame"]),
-                velocity_frame=int(o["velocity_frame"]), q_norm=float(np.linalg.norm(q)),
-                quality=int(o["quality"]), position_variance=o["position_variance"].astype(float),
-                orientation_variance=o["orientation_variance"].astype(float),
-                velocity_variance=o["velocity_variance"].astype(float),
-                reset_counter=int(o["reset_counter"]))
+        data = self._trust_and_pick(take_raw(self.io.readers["vehicle_odometry"]))
+        if data is not None:
+            inp.odometry = self._odometry_of(data)
         s = self.io.latest("vehicle_status")
         if s is not None:
             inp.armed = s.arming_state == msg.ARMING_STATE_ARMED
@@ -243,8 +233,8 @@ class DdsLink:
         inp.rejected, self.io.dropped = self.io.dropped, []
         return inp
 
-    def _trust_and_pick(self, raw: list[tuple[bytes | None, Any]]) -> Any:
-        """The newest odometry record of the vehicle; the first one's writer becomes trusted."""
+    def _trust_and_pick(self, raw: list[tuple[bytes | None, Any]]) -> bytes | None:
+        """The newest odometry payload of the vehicle; the first one's writer becomes trusted."""
         reader = self.io.readers["vehicle_odometry"]
         pick = None
         for data, info in raw:
@@ -258,7 +248,34 @@ class DdsLink:
                                        f"vehicle's {self.io.trusted or '(none yet)'}")
                 continue
             pick = data
-        return None if pick is None else self._odometry.decode(pick)
+        return pick
+
+    def _odometry_of(self, data: bytes) -> Odometry:
+        """A ``VehicleOdometry`` payload in comshift's frames (compiled; no record lookups)."""
+        self._odometry.decode(data)  # (checks the header and length)
+        fields = self._odometry.dtype.fields
+
+        def f32(name: str, n: int) -> np.ndarray:
+            return np.frombuffer(data, dtype="<f4", count=n, offset=4 + fields[name][1])
+
+        def scalar(name: str) -> int:
+            dt, off = fields[name][:2]
+            return int(np.frombuffer(data, dtype=dt, count=1, offset=4 + off)[0])
+
+        q = f32("q", 4)
+        vf = scalar("velocity_frame")
+        row = np.empty(frames.ODOMETRY_ROW)
+        frames.odometry_row_into(f32("position", 3), q, f32("velocity", 3),
+                                 f32("angular_velocity", 3), vf, row)
+        return Odometry(
+            0.0, row[0:3], row[3:6], row[6:15].reshape(3, 3), row[19:22],
+            stamp_us=scalar("timestamp"), sample_us=scalar("timestamp_sample"),
+            pose_frame=scalar("pose_frame"), velocity_frame=vf,
+            q_norm=math.sqrt(float(q @ q)), quality=scalar("quality"),
+            position_variance=f32("position_variance", 3).astype(float),
+            orientation_variance=f32("orientation_variance", 3).astype(float),
+            velocity_variance=f32("velocity_variance", 3).astype(float),
+            reset_counter=scalar("reset_counter"))
 
     def wait_odometry(self, timeout_s: float) -> bool:
         """Block until an odometry sample is waiting, at most ``timeout_s``; whether one is."""
@@ -276,9 +293,10 @@ class DdsLink:
 
     def heartbeat(self, *, direct_actuator: bool, position: bool) -> None:
         """``OffboardControlMode``."""
-        r = self._heartbeat.rec
-        r["timestamp"], r["position"], r["direct_actuator"] = _now_us(), position, direct_actuator
-        self._heartbeat.send()
+        h = self._heartbeat
+        h.field("timestamp")[0] = _now_us()
+        h.field("position")[0], h.field("direct_actuator")[0] = position, direct_actuator
+        h.send()
 
     def actuators(self, motors: np.ndarray, servos: np.ndarray, sample_us: int = 0) -> None:
         """``ActuatorMotors`` and ``ActuatorServos``.
@@ -289,8 +307,8 @@ class DdsLink:
         t = _now_us()
         ts = int(sample_us) or t
         for w, u in ((self._motors, motors), (self._servos, servos)):
-            w.rec["timestamp"], w.rec["timestamp_sample"] = t, ts
-            w.rec["control"][:] = u
+            w.field("timestamp")[0], w.field("timestamp_sample")[0] = t, ts
+            w.field("control")[:] = u
             w.send()
 
     def setpoint(self, p_WD: np.ndarray, yaw_rad: float) -> None:
@@ -343,6 +361,7 @@ class DdsBus:
                         ("offboard_control_mode", "actuator_motors", "actuator_servos")}
         self._odometry = self.io.raw_writer("vehicle_odometry")
         self._esc = self.io.raw_writer("esc_status")
+        self._arrivals()
         self._odometry.rec["pose_frame"] = msg.POSE_FRAME_NED
         self._odometry.rec["velocity_frame"] = msg.VELOCITY_FRAME_NED
         self._esc.rec["esc_count"] = 8
@@ -353,17 +372,9 @@ class DdsBus:
         h = self._latest("offboard_control_mode")
         if h is not None:
             c.heartbeat = (bool(h["direct_actuator"]), bool(h["position"]))
-        got = self.io.valid_raw("actuator_motors")
-        if got:
-            data, info = got[-1]
-            m = self._codecs["actuator_motors"].decode(data)
+        m = self._latest("actuator_motors")
+        if m is not None:
             c.motors = m["control"].astype(float)
-            ts = int(m["timestamp_sample"])
-            if ts and ts != self._last_sample_us:  # the first command from this sample
-                self._last_sample_us = ts
-                published = ts + self._age_us
-                self.latency_us.append(_now_us() - published)
-                self.latency_sent_us.append(info.source_timestamp // 1000 - published)
         s = self._latest("actuator_servos")
         if s is not None:
             c.servos = s["control"].astype(float)
@@ -374,6 +385,39 @@ class DdsBus:
         for v in self.io.valid("vehicle_command"):
             c.commands.append(_command_name(v))
         return c
+
+    def _arrivals(self) -> None:
+        """Date each actuator command on its arrival (a listener in Cyclone's receive thread).
+
+        For the first command from each odometry sample (its ``timestamp_sample``): the time
+        from the sample's publication to the command's arrival here (:attr:`latency_us`) and to
+        its publication by the node (its DDS source time stamp, :attr:`latency_sent_us`).
+        """
+        from cyclonedds.core import InstanceState, Listener, SampleState, ViewState
+
+        from comshift.flight.cdr import ddspy_read
+
+        if ddspy_read is None:  # pragma: no cover - no C layer: no latency figures
+            return
+        codec, mask = self._codecs["actuator_motors"], (
+            SampleState.NotRead | ViewState.Any | InstanceState.Any)
+
+        def arrived(reader: Any) -> None:
+            now = _now_us()
+            for data, info in ddspy_read(reader._ref, mask, 8):
+                if not info.valid_data:
+                    continue
+                ts = int(codec.decode(data)["timestamp_sample"])
+                if ts and ts != self._last_sample_us:
+                    self._last_sample_us = ts
+                    published = ts + self._age_us
+                    self.latency_us.append(now - published)
+                    self.latency_sent_us.append(info.source_timestamp // 1000 - published)
+
+        # kept: a listener collected while its callback runs deadlocks (the GIL against
+        # Cyclone's delete, which waits for the callback)
+        self._listener = Listener(on_data_available=arrived)
+        self.io.readers["actuator_motors"].set_listener(self._listener)
 
     def _latest(self, name: str) -> Any:
         """The newest valid sample of a hot topic since the last call, as a record, or None."""

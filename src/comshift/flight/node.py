@@ -417,7 +417,7 @@ class Node:
                 if self.plate is not None:
                     inp.plate_l_m = self.plate.l_m
                     if self.plate.fault is not None:
-                        inp.extra["plate_fault"] = _PLATE_FAULTS[self.plate.fault]
+                        inp.extra["plate_fault"] = PlateFault(self.plate.fault)
                 self._take(inp)
                 # the cycle's time: after the inputs are taken (no sample is younger than it)
                 t = (self.clock() - self._t0) * 1e-9
@@ -793,10 +793,6 @@ OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinis
 def _epoch_us() -> int:
     return time.time_ns() // 1000
 
-
-#: The plate servo's fault names -> the supervisor's plate faults.
-_PLATE_FAULTS = {"stall": PlateFault.STALL, "out_of_range": PlateFault.OUT_OF_RANGE,
-                 "hardware_error": PlateFault.HARDWARE_ERROR, "comm_loss": PlateFault.COMM_LOST}
 
 #: The supervisor's states as the log's ``supervisor_state`` codes (the console reads them).
 STATE_CODES = {"idle": 0, "navigation": 1, "interaction": 2, "retreat": 3, "hold": 4, "px4": 5,

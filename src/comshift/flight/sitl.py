@@ -327,9 +327,9 @@ class SitlVehicle:
             "odometry_to_command_latency_us": stats(lat),
             **({"odometry_to_command_sent_us": stats(sent)} if sent.size else {}),
             "definition": "from an odometry sample's publication by the vehicle to the "
-            "receipt of the first actuator command computed from it (the vehicle polls "
-            "at its physics rate), and to that command's publication by the node (DDS "
-            "source time stamp); one clock"}, indent=2) if lat.size else None
+            "arrival of the first actuator command computed from it at the vehicle's DDS "
+            "reader, and to that command's publication by the node (DDS source time "
+            "stamp); one clock"}, indent=2) if lat.size else None
         atomic_write_all([(out / "truth.parquet", lambda p: df.to_parquet(p, index=False)),
                           *([(out / "latency.json", lambda p: Path(p).write_text(text + "\n"))]
                             if text is not None else [])])

@@ -208,8 +208,6 @@ class PlateFault(enum.Enum):
     HARDWARE_ERROR = "hardware_error"
     #: No valid status packet for the servo's timeout (timeouts or corrupt packets).
     COMM_LOSS = "comm_loss"
-    #: The same member under its former supervisor name (``flight/node.py`` still spells it so).
-    COMM_LOST = "comm_loss"
 
 
 @dataclass(frozen=True, slots=True)
@@ -485,11 +483,14 @@ class Decision:
 
 def _vector(x: Any, shape: tuple[int, ...]) -> F64 | None:
     """``x`` as a finite float array of ``shape``, or None."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if a.shape != shape or not np.all(np.isfinite(a)):
+    if type(x) is np.ndarray and x.dtype == np.float64:  # the node's own rows: no copy
+        a = x
+    else:
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            return None
+    if a.shape != shape or not all(map(math.isfinite, a.flat)):
         return None
     return a
 
@@ -778,7 +779,7 @@ class Supervisor:
         w = _vector(inp.w_WB_B, (3,))
         finite = p is not None and R is not None and w is not None
         if finite:
-            self._p_last, self._R_last = p, R
+            self._p_last, self._R_last = p.copy(), R.copy()  # (p, R may be the caller's rows)
         tilt_deg = math.degrees(math.acos(min(1.0, max(-1.0, float(R[2, 2]))))) if R is not None \
             else math.nan
         rate = math.hypot(*w) if w is not None else math.nan
