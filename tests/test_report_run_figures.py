@@ -83,6 +83,21 @@ def test_run_figure_has_every_panel_with_units(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_force_panel_draws_the_static_push_with_the_foam():
+    """The dashed line is K_x dp / (1 + K_x / k) of the phase's dp (0.6 m), the foam included.
+
+    A soft foam (k = 30 N/m against K_x = 22 N/m) makes the foam term a factor 1.73: a line
+    drawn as K_x dp fails here.
+    """
+    p = load_params(overrides={"contact.stiffness_n_m": 30.0})
+    fig = draw_run_figure(synthetic_log(), SUMMARY, p, wall=None, k_x_n_m=22.0)
+    force_ax = next(ax for ax in fig.axes if "push force" in ax.get_ylabel())
+    line = next(ln for ln in force_ax.get_lines() if "1 + K_x/k" in ln.get_label())
+    y = np.asarray(line.get_ydata(), float)
+    assert np.isfinite(y).sum() > 100
+    np.testing.assert_allclose(y[np.isfinite(y)], 22.0 * 0.6 / (1.0 + 22.0 / 30.0), rtol=1e-12)
+
+
 def test_lower_rotor_limit_drawn_apart_when_the_efficiency_differs():
     p = load_params(overrides={"rotor.coaxial_efficiency": 0.8})
     fig = draw_run_figure(synthetic_log(500), SUMMARY, p)

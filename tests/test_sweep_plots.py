@@ -188,3 +188,21 @@ def test_a_failed_save_leaves_the_previous_plot_whole(tmp_path, monkeypatch):
             with pytest.raises(OSError, match="No space left"):
                 draw(out / name)
         assert_kept_whole(out / name, old, asked)
+
+
+def test_the_static_push_line_includes_the_foam(monkeypatch, tmp_path):
+    """The dashed reference against dp is K_x dp / (1 + K_x / k), the wall's foam k included.
+
+    A soft wall (k = 40 N/m against K_x = 22 N/m) makes the foam term a factor 1.55: a line
+    drawn as K_x dp, or with the plant's 3000 N/m instead of the wall's k, fails here.
+    """
+    figs = capture_figures(monkeypatch, sp)
+    monkeypatch.setattr(sp, "platform_name", lambda defn: "test-rig")
+    t, _ = table(1)
+    defn = make_sweep("push_map_fast", ["plate=0,0.09,0.18", "dp=0.6,1.0,1.4"],
+                      sets=["stiffness=40"])
+    sp.plot_lines(t, defn, "dp", "plate", tmp_path / "lines.png")
+    line = next(ln for ln in figs[0].axes[0].get_lines() if "1 + $K_x$/k" in ln.get_label())
+    dp = np.asarray(line.get_xdata(), float)
+    np.testing.assert_allclose(dp, [0.6, 1.0, 1.4])
+    np.testing.assert_allclose(line.get_ydata(), 22.0 * dp / (1.0 + 22.0 / 40.0), rtol=1e-12)

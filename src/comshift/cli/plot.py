@@ -49,13 +49,14 @@ def write_figures(log: pd.DataFrame, summary: Mapping[str, Any], setup: RunSetup
     """
     from comshift.report.run_figures import Wall, run_figure
     from comshift.sim.phases import wall_of
+    from comshift.sim.setup import contact_params
 
     scn = setup.scenario
     wall = None
     if scn.wall.enabled:
         w = wall_of(scn)
         wall = Wall(tuple(float(v) for v in w.p_W0), tuple(float(v) for v in w.n_W))
-    return run_figure(log, summary, setup.plant_params, path, wall=wall,
+    return run_figure(log, summary, contact_params(setup), path, wall=wall,
                       k_x_n_m=setup.controller_params.control.K_p[0])
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from comshift.errors import ComshiftInputError
+from comshift.model.push import static_push_force_n
 
 #: The plate thread's bus period [s] (:data:`comshift.flight.plate_thread.RATE_HZ`).
 PLATE_PERIOD_S = 0.05
@@ -149,8 +150,8 @@ def planned_pushes(plans: Sequence[Any], params: Any, wall_n_W: Any
                    ) -> list[tuple[str, float, float]]:
     """Each pushing phase's steady force: (name, force [N], largest plate position [m]).
 
-    The impedance's steady force K dp along the wall's normal, in series with the foam:
-    K dp / (1 + K / k_foam) (docs/conventions.md, "Wall").
+    The impedance's stiffness K along the wall's normal in series with the foam
+    (:func:`comshift.model.push.static_push_force_n`).
     """
     import numpy as np
 
@@ -162,7 +163,8 @@ def planned_pushes(plans: Sequence[Any], params: Any, wall_n_W: Any
         start = plate if plate is not None else float(p.plate_goal)
         plate = float(p.plate_goal)
         if p.pushing():
-            out.append((p.spec.name, k * float(p.dp) / (1.0 + k / k_foam), max(start, plate)))
+            out.append((p.spec.name, static_push_force_n(float(p.dp), k, k_foam),
+                        max(start, plate)))
     return out
 
 

@@ -1,9 +1,10 @@
 """``figures.png`` of one run: everything a person checks first, from its log and summary.
 
-Six panels over time, the scenario's phases marked: position of O_B and attitude against their
-set points, the push force (true, the offline observer's estimate, and the impedance law's
-K_x dp) with each contact's impact peak marked, the plate (true, command, goal and the operational
-limit), the back-rotor tilt (true and command) and the per-rotor thrust in N against its limit.
+Six panels over time, the scenario's phases marked: position of O_B and attitude against their set
+points, the push force (true, the offline observer's estimate, and the static push
+K_x dp / (1 + K_x / k) of the set point's depth) with each contact's impact peak marked, the plate
+(true, command, goal and the operational limit), the back-rotor tilt (true and command) and the
+per-rotor thrust in N against its limit.
 
 Per-rotor thrust is T_i = k_t,i Omega_i^2 with the thrust coefficients of
 :func:`comshift.model.aero.thrust_coefficients` (the lower rotors' coaxial efficiency and pair
@@ -24,6 +25,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from comshift.model.aero import aero_config, thrust_ceiling
+from comshift.model.push import static_push_force_n
 from comshift.model.wrench import IS_LOWER, N_ROTORS, rotor_positions, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.sim.summary import atomic_write
@@ -246,8 +248,9 @@ def draw_run_figure(log: pd.DataFrame, summary: Mapping[str, Any], params: Platf
         log: the run's ``log.parquet`` table (:data:`comshift.sim.log.COLUMNS`; the observer's
             ``f_n_est_N`` is drawn where present).
         summary: the run's ``summary.json`` (scenario, engine, outcome, phases).
-        params: the plant's parameters (thrust coefficients and limits, plate limit, tip).
-        wall: the wall plane, for the ramped set-point depth of K_x dp; None uses the phase's
+        params: the plant's parameters (thrust coefficients and limits, plate limit, tip, the
+            foam's stiffness k: :func:`comshift.sim.setup.contact_params`).
+        wall: the wall plane, for the ramped set-point depth dp; None uses the phase's
             final depth dp (a step at each phase start).
         k_x_n_m: the controller's impedance stiffness K_x [N/m]; None takes ``params``'.
         title: the figure's title; default: scenario, engine, outcome.
@@ -373,10 +376,11 @@ def _force_panel(ax: Any, log: pd.DataFrame, t: F64, params: PlatformParams,
         dp = set_point_depth_m(log, wall, params.tip_x_m)
     else:
         dp = log["dp_m"].to_numpy(dtype=float)
-    kdp = np.where(inter & (dp > 0), k_x * dp, np.nan)
+    k_foam = params.contact.stiffness_n_m
+    kdp = np.where(inter & (dp > 0), static_push_force_n(dp, k_x, k_foam), np.nan)
     if np.isfinite(kdp).any():
         ax.plot(t, kdp, "--", color="k", lw=1.0, zorder=5,
-                label=f"K_x dp (K_x = {k_x:g} N/m)")
+                label=f"K_x dp / (1 + K_x/k) (K_x = {k_x:g}, k = {k_foam:g} N/m)")
     episodes = [c for c in (contacts or []) if c.get("peak_force_N") is not None]
     if episodes:  # one marker per contact episode; its bounces are counted, not drawn
         tp = [float(c["t_peak_s"]) for c in episodes]
