@@ -38,12 +38,13 @@ and radians.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import ijit, jit
-from comshift.model.dynamics import gravity_torque_yz
+from comshift.model.dynamics import gravity_torque_xyz, gyroscopic_torque
 from comshift.model.inertia import inertia_at, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
 from comshift.model.wrench import WrenchMap
@@ -205,8 +206,7 @@ def allocation_factors(params: PlatformParams) -> dict[str, np.ndarray]:
 
     For a fixed tilt H(a) (6 x 8) has rank 4 (erratum 4): F_x, F_z and Gamma_y depend only on the
     back and front thrust sums T_b, T_f. With N (4 x 8) holding the rows T_b, T_f, Gamma_x and
-    Gamma_z of H, and P(a) = [[s, 0, 0, 0], [0, 0, 0, 0], [c, 1, 0, 0], [0, 0, 1, 0],
-    [L c, -L, 0, 0], [0, 0, 0, 1]], H(a) = P(a) N(a) for every a.
+    Gamma_z of H, and P(a) of :func:`P_times`, H(a) = P(a) N(a) for every a.
 
     Args:
         params: the controller's parameters.
@@ -225,8 +225,7 @@ def allocation_factors(params: PlatformParams) -> dict[str, np.ndarray]:
     scale = float(np.abs(H.H_0).max() + np.abs(H.H_c).max())
     for a in (-1.4, -0.3, 0.0, 0.2, 1.1, 1.5):
         c, s = math.cos(a), math.sin(a)
-        P = np.array([[s, 0, 0, 0], [0, 0, 0, 0], [c, 1, 0, 0], [0, 0, 1, 0],
-                      [L * c, -L, 0, 0], [0, 0, 0, 1]], dtype=float)
+        P = np.array([P_times(L, c, s, *e) for e in np.eye(4)]).T
         N = np.vstack([fac["N_thrust"], fac["N_0"] + c * fac["N_c"] + s * fac["N_s"]])
         if (np.abs(P @ N - H.matrix(a)).max() > 1e-12 * scale
                 or np.linalg.matrix_rank(N, tol=1e-9 * scale) != 4):
@@ -406,6 +405,27 @@ def tilt_command(F1: float, F3: float, Gamma2: float, L: float, a_min: float, a_
 
 
 @ijit
+def P_times(L: float, c: float, s: float, q0: float, q1: float, q2: float,
+            q3: float) -> tuple[float, float, float, float, float, float]:
+    """P(a) q: the wrench [F; Gamma] in B of q = (T_b, T_f, Gamma_x, Gamma_z) (erratum 4).
+
+    P(a) = [[s, 0, 0, 0], [0, 0, 0, 0], [c, 1, 0, 0], [0, 0, 1, 0], [L c, -L, 0, 0],
+    [0, 0, 0, 1]], c = cos a, s = sin a: the one place the allocation writes it. Its last two
+    columns are e4 and e6, orthogonal to the first two (the pseudo-inverse uses that).
+    """
+    return s * q0, 0.0, c * q0 + q1, q2, L * (c * q0 - q1), q3
+
+
+@ijit
+def _dot6(u: Any, v: Any) -> float:
+    """The dot product of two 6-vectors (tuples or arrays)."""
+    acc = 0.0
+    for i in range(6):
+        acc += u[i] * v[i]
+    return acc
+
+
+@ijit
 def _fill_N(cc: np.ndarray, c: float, s: float, N: np.ndarray) -> None:
     """N(a) (4, 8) row-major into ``N``: back thrust, front thrust, Gamma_x, Gamma_z rows."""
     for j in range(8):
@@ -464,14 +484,12 @@ def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
     c, s = math.cos(a), math.sin(a)
     N = wk[_W_N:_W_N + 32]
     _fill_N(cc, c, s, N)
-    fx, fz, g1, g2, g3 = wrench[0], wrench[2], wrench[3], wrench[4], wrench[5]
-    # z = (P^T P)^-1 P^T w; the top-left 2 x 2 block of P^T P is
-    # [[1 + L^2 c^2, c (1 - L^2)], [c (1 - L^2), 1 + L^2]], the rest is identity.
-    b0 = s * fx + c * fz + L * c * g2
-    b1 = fz - L * g2
-    m00 = 1.0 + L * L * c * c
-    m01 = c * (1.0 - L * L)
-    m11 = 1.0 + L * L
+    # z = (P^T P)^-1 P^T w; P = [p0, p1, e4, e6], so P^T P is the 2 x 2 Gram matrix of p0, p1
+    # beside an identity, and z2, z3 are Gamma_x*, Gamma_z*
+    p0 = P_times(L, c, s, 1.0, 0.0, 0.0, 0.0)
+    p1 = P_times(L, c, s, 0.0, 1.0, 0.0, 0.0)
+    b0, b1 = _dot6(p0, wrench), _dot6(p1, wrench)
+    m00, m01, m11 = _dot6(p0, p0), _dot6(p0, p1), _dot6(p1, p1)
     det = m00 * m11 - m01 * m01
     z0 = (m11 * b0 - m01 * b1) / det
     z1 = (m00 * b1 - m01 * b0) / det
@@ -483,7 +501,7 @@ def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
                 acc += N[8 * i + k] * N[8 * j + k]
             G[4 * i + j] = acc
     y = wk[_W_Y:_W_Y + 4]
-    _solve_spd4(G, z0, z1, g1, g3, y)
+    _solve_spd4(G, z0, z1, wrench[3], wrench[5], y)
     for j in range(8):
         lam[j] = ((y[0] * N[j] + y[1] * N[8 + j]) + y[2] * N[16 + j]) + y[3] * N[24 + j]
 
@@ -512,12 +530,9 @@ def allocation_residual(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.nd
         q1 += N[8 + j] * lj
         q2 += N[16 + j] * lj
         q3 += N[24 + j] * lj
-    res[0] = wrench[0] - s * q0
-    res[1] = wrench[1] - 0.0
-    res[2] = wrench[2] - (c * q0 + q1)
-    res[3] = wrench[3] - q2
-    res[4] = wrench[4] - L * (c * q0 - q1)
-    res[5] = wrench[5] - q3
+    achieved = P_times(L, c, s, q0, q1, q2, q3)
+    for i in range(6):
+        res[i] = wrench[i] - achieved[i]
 
 
 @ijit
@@ -689,14 +704,9 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     I0 = inertia_at(cc[C.I0], cc[C.I2], l)
     I1 = inertia_at(cc[C.I0 + 1], cc[C.I2 + 1], l)
     I2 = inertia_at(cc[C.I0 + 2], cc[C.I2 + 2], l)
-    tg1, tg2 = gravity_torque_yz(cc[C.m] * cc[C.g] * d, R)
-    # the model's lateral CoM offset (mass.com_y_m): -m g y_c R[2,2] about x_B, +m g y_c R[2,0]
-    # about z_B (model.dynamics.gravity_torque_xyz); not formed at y_c = 0 (the paper's model)
-    tg0 = 0.0
-    mgy = cc[C.m] * cc[C.g] * cc[C.com_y]
-    if mgy != 0.0:
-        tg0 = -mgy * R[8]
-        tg2 += mgy * R[6]
+    # the CoM at (d, y_c, 0): y_c the model's lateral offset (mass.com_y_m, 0 in the paper)
+    mg = cc[C.m] * cc[C.g]
+    tg0, tg1, tg2 = gravity_torque_xyz(mg * d, 0.0, R, mg * cc[C.com_y])
 
     law = wk[_W_LAW:_W_LAW + 8]
     if (cs[S.mode] != 0.0) == interaction:
@@ -737,12 +747,10 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
     ff2 = (w0 * u1 - w1 * u0) - a2
     eI0, eI1, eI2 = cs[S.e_I], cs[S.e_I + 1], cs[S.e_I + 2]
     # attitude law (eq. `torque`, erratum 2): w x I w - tau_g - K_R e_R - K_w e_w - K_I e_I - I ff
-    g0 = ((I2 - I1) * w1 * w2 - tg0) - cc[C.K_R] * eR0 - cc[C.K_w] * ew0 - cc[C.K_I] * eI0 \
-        - I0 * ff0
-    g1 = ((I0 - I2) * w2 * w0 - tg1) - cc[C.K_R + 1] * eR1 - cc[C.K_w + 1] * ew1 \
-        - cc[C.K_I + 1] * eI1 - I1 * ff1
-    g2 = ((I1 - I0) * w0 * w1 - tg2) - cc[C.K_R + 2] * eR2 - cc[C.K_w + 2] * ew2 \
-        - cc[C.K_I + 2] * eI2 - I2 * ff2
+    gy0, gy1, gy2 = gyroscopic_torque(I0, I1, I2, w0, w1, w2)
+    g0 = (gy0 - tg0) - cc[C.K_R] * eR0 - cc[C.K_w] * ew0 - cc[C.K_I] * eI0 - I0 * ff0
+    g1 = (gy1 - tg1) - cc[C.K_R + 1] * eR1 - cc[C.K_w + 1] * ew1 - cc[C.K_I + 1] * eI1 - I1 * ff1
+    g2 = (gy2 - tg2) - cc[C.K_R + 2] * eR2 - cc[C.K_w + 2] * ew2 - cc[C.K_I + 2] * eI2 - I2 * ff2
 
     # the set point's wrench residual (zero for the paper's law) joins the commanded wrench
     # before the tilt formula and the allocation; the switch memory keeps the law's F1*, F3*

@@ -25,7 +25,8 @@ interpreted under ``COMSHIFT_JIT=0``), over the whole time series; it builds R_W
 roll/pitch/yaw and the actuation wrench with the model's own kernels
 (:func:`~comshift.model.rotations.rpy_to_R_into`,
 :func:`~comshift.model.wrench.wrench_apply_into`,
-:func:`~comshift.model.dynamics.gravity_torque_yz`). The plate-dependent CoM offset and inertia
+:func:`~comshift.model.dynamics.gravity_torque_xyz` with the CoM at (d, 0, 0),
+:func:`~comshift.model.dynamics.gyroscopic_torque`). The plate-dependent CoM offset and inertia
 come from :mod:`comshift.model.inertia`, vectorised over the samples before the call.
 """
 
@@ -40,7 +41,7 @@ from numpy.typing import NDArray
 
 from comshift.jit import jit
 from comshift.model import aero
-from comshift.model.dynamics import gravity_torque_yz
+from comshift.model.dynamics import gravity_torque_xyz, gyroscopic_torque
 from comshift.model.inertia import com_offset, inertia_diag
 from comshift.model.rotations import rpy_to_R_into
 from comshift.model.wrench import WrenchMap, wrench_apply_into
@@ -201,12 +202,11 @@ def observer_step(dt: float, R: np.ndarray, v_W: np.ndarray, w_B: np.ndarray,
     for i in range(3):
         u[i] = R[3 * i] * ua[0] + R[3 * i + 1] * ua[1] + R[3 * i + 2] * ua[2]
     u[2] -= m * g
-    tgy, tgz = gravity_torque_yz(m * g * d, R)
-    w0, w1, w2 = w_B[0], w_B[1], w_B[2]
-    Iw0, Iw1, Iw2 = I_diag[0] * w0, I_diag[1] * w1, I_diag[2] * w2
-    u[3] = ua[3] + 0.0 - (w1 * Iw2 - w2 * Iw1)
-    u[4] = ua[4] + tgy - (w2 * Iw0 - w0 * Iw2)
-    u[5] = ua[5] + tgz - (w0 * Iw1 - w1 * Iw0)
+    tgx, tgy, tgz = gravity_torque_xyz(m * g * d, 0.0, R)
+    gy0, gy1, gy2 = gyroscopic_torque(I_diag[0], I_diag[1], I_diag[2], w_B[0], w_B[1], w_B[2])
+    u[3] = ua[3] + tgx - gy0
+    u[4] = ua[4] + tgy - gy1
+    u[5] = ua[5] + tgz - gy2
     for i in range(6):
         integral[i] += (u[i] + w_hat[i]) * dt
     for i in range(3):

@@ -10,9 +10,10 @@ A lateral offset adds -m g y_c R[2,2] about x_B (level: a roll moment -m g y_c) 
 the paper, the plate's own dynamics and the coupling of the offset CoM into the translational
 equation are neglected.
 
-:func:`gravity_torque_yz` and :func:`body_accel_into` are the one implementation (hot code, see
-:mod:`comshift.jit`); the reference plant, the controller and the wrench observer call them, and
-:func:`gravity_torque_B` and :func:`body_accelerations` wrap them for Python callers.
+:func:`gravity_torque_xyz` and :func:`gyroscopic_torque` are the one implementation of tau_g and
+w x I w (hot code, see :mod:`comshift.jit`): the reference plant (:func:`body_accel_into`), the
+controller and the wrench observer call them, and :func:`gravity_torque_B` and
+:func:`body_accelerations` wrap them for Python callers.
 """
 
 from __future__ import annotations
@@ -26,14 +27,11 @@ F64 = NDArray[np.float64]
 
 
 @ijit
-def gravity_torque_yz(mgd: float, R: np.ndarray) -> tuple[float, float]:
-    """(tau_g_y, tau_g_z) [N m] about O_B in B; tau_g_x is 0.
-
-    Args:
-        mgd: m g d, weight times the CoM offset along x_B [N m].
-        R: (9,) R_WB, row-major.
-    """
-    return mgd * R[8], -mgd * R[7]
+def gyroscopic_torque(I0: float, I1: float, I2: float, w0: float, w1: float,
+                      w2: float) -> tuple[float, float, float]:
+    """The gyroscopic term w x I w [N m] of a principal inertia diag(I0, I1, I2) and a rate w."""
+    Iw0, Iw1, Iw2 = I0 * w0, I1 * w1, I2 * w2
+    return w1 * Iw2 - w2 * Iw1, w2 * Iw0 - w0 * Iw2, w0 * Iw1 - w1 * Iw0
 
 
 @ijit
@@ -89,10 +87,10 @@ def body_accel_into(R: np.ndarray, x: np.ndarray, u0: float, u1: float, u2: floa
     out[k + 1] = u1 / m - (w2 * v0 - w0 * v2) - g * R[7]
     out[k + 2] = u2 / m - (w0 * v1 - w1 * v0) - g * R[8]
     tgx, tgy, tgz = gravity_torque_xyz(m * g * d, m * g * zc, R, m * g * yc)
-    Iw0, Iw1, Iw2 = I[0] * w0, I[1] * w1, I[2] * w2
-    out[k + 3] = (u3 + tgx - (w1 * Iw2 - w2 * Iw1)) / I[0]
-    out[k + 4] = (u4 + tgy - (w2 * Iw0 - w0 * Iw2)) / I[1]
-    out[k + 5] = (u5 + tgz - (w0 * Iw1 - w1 * Iw0)) / I[2]
+    gy0, gy1, gy2 = gyroscopic_torque(I[0], I[1], I[2], w0, w1, w2)
+    out[k + 3] = (u3 + tgx - gy0) / I[0]
+    out[k + 4] = (u4 + tgy - gy1) / I[1]
+    out[k + 5] = (u5 + tgz - gy2) / I[2]
 
 
 def gravity_torque_B(R_WB: ArrayLike, d: float, m: float, g: float, z_c: float = 0.0,
