@@ -27,7 +27,8 @@ Everything runs over packed rows (:mod:`comshift.rows`), so one function serves 
 in-kernel fleets and a flight node alike, compiled or interpreted (:mod:`comshift.jit`):
 
 * :data:`CONFIG` the controller's constants, built from its parameter copy by :func:`config`;
-* :data:`STATE` its state (mode, integrators, blend, plate command) and scratch space;
+* :data:`STATE` its state (mode, integrators, blend, plate command) and scratch space
+  (:data:`WORK`);
 * :data:`~comshift.control.types.ESTIMATE` what the vehicle measured, :data:`REFERENCE` the set
   point, :data:`OUTPUT` the command and every diagnostic.
 
@@ -46,7 +47,7 @@ from comshift.control.types import ESTIMATE, OUTPUT, REFERENCE
 from comshift.jit import ijit, jit
 from comshift.model.dynamics import gravity_torque_xyz, gyroscopic_torque
 from comshift.model.inertia import inertia_at, inertia_diag
-from comshift.model.rotations import rpy_to_R_into
+from comshift.model.rotations import R_to_rpy_into, rpy_to_R_into
 from comshift.model.wrench import WrenchMap
 from comshift.params import PlatformParams
 from comshift.rows import Field, row
@@ -116,9 +117,21 @@ CONFIG = row(
     Field("N_s", 16, "N m/(rad/s)^2", "B", "(2, 8) their sin(a) part"),
 )
 
-#: Scratch of one step inside the state row (no allocation per step): errors (6), law (8),
-#: R_D and R_D^T R (18), N (32), N N^T (16), y (4).
-_W_E, _W_LAW, _W_R, _W_N, _W_G, _W_Y, _W_SIZE = 0, 6, 14, 32, 64, 80, 84
+#: Scratch of one step, the state row's ``scratch`` block (no allocation per step): what the
+#: steps of :func:`ctrl_step` hand on that :data:`OUTPUT` does not report, and the
+#: allocation's work space.
+WORK = row(
+    "controller scratch",
+    Field("y", 5, "rad, N", "", "phi*, theta*, psi*, F1*, F3* of the law, then blended"),
+    Field("rpy_WB", 3, "rad", "", "measured roll, pitch, yaw (the measured force projection)"),
+    Field("R_D", 9, "-", "W<-D", "desired attitude, row-major"),
+    Field("M", 9, "-", "", "R_D^T R_WB, row-major"),
+    Field("ff", 3, "rad/s^2", "B", "S(w) R^T R_D w_D - R^T R_D w_D'"),
+    Field("N", 32, "N/(rad/s)^2", "B", "(4, 8) N(a) of the allocation, row-major"),
+    Field("G", 16, "", "", "(4, 4) N N^T"),
+    Field("z", 4, "", "", "(N N^T)^-1 (P^T P)^-1 P^T w"),
+)
+_WORK_SIZE = WORK.size
 
 STATE = row(
     "controller state",
@@ -132,10 +145,10 @@ STATE = row(
     Field("post", 5, "rad, N", "", "phi, theta, psi, F1, F3 offsets"),
     Field("has_plate", 1, "0/1", "", "the plate command is set"),
     Field("plate_cmd", 1, "m", "B", "plate command"),
-    Field("scratch", _W_SIZE, "", "", "work space of one step, not state"),
+    Field("scratch", WORK.size, "", "", "work space of one step (WORK), not state"),
 )
 
-C, S, E, RF, O = CONFIG.ix, STATE.ix, ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix
+C, S, W, E, RF, O = CONFIG.ix, STATE.ix, WORK.ix, ESTIMATE.ix, REFERENCE.ix, OUTPUT.ix
 
 
 def config(
@@ -482,7 +495,7 @@ def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
     """
     L = cc[C.L]
     c, s = math.cos(a), math.sin(a)
-    N = wk[_W_N:_W_N + 32]
+    N = wk[W.N:W.N + 32]
     _fill_N(cc, c, s, N)
     # z = (P^T P)^-1 P^T w; P = [p0, p1, e4, e6], so P^T P is the 2 x 2 Gram matrix of p0, p1
     # beside an identity, and z2, z3 are Gamma_x*, Gamma_z*
@@ -493,14 +506,14 @@ def pinv_allocate(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.ndarray,
     det = m00 * m11 - m01 * m01
     z0 = (m11 * b0 - m01 * b1) / det
     z1 = (m00 * b1 - m01 * b0) / det
-    G = wk[_W_G:_W_G + 16]
+    G = wk[W.G:W.G + 16]
     for i in range(4):
         for j in range(4):
             acc = 0.0
             for k in range(8):
                 acc += N[8 * i + k] * N[8 * j + k]
             G[4 * i + j] = acc
-    y = wk[_W_Y:_W_Y + 4]
+    y = wk[W.z:W.z + 4]
     _solve_spd4(G, z0, z1, wrench[3], wrench[5], y)
     for j in range(8):
         lam[j] = ((y[0] * N[j] + y[1] * N[8 + j]) + y[2] * N[16 + j]) + y[3] * N[24 + j]
@@ -521,7 +534,7 @@ def allocation_residual(cc: np.ndarray, a: float, wrench: np.ndarray, lam: np.nd
     """
     L = cc[C.L]
     c, s = math.cos(a), math.sin(a)
-    N = wk[_W_N:_W_N + 32]
+    N = wk[W.N:W.N + 32]
     _fill_N(cc, c, s, N)
     q0 = q1 = q2 = q3 = 0.0
     for j in range(8):
@@ -594,10 +607,33 @@ def plate_step(cmd: float, goal: float, max_step: float, l_max: float,
     return cmd + _clamp(delta, -st, st), False
 
 
+@ijit
+def _tracking_errors(est: np.ndarray, ref: np.ndarray, co: np.ndarray) -> None:
+    """Step 1: e_p = p_WB - p_WD and e_v = v_WB_W - v_WD into ``co``."""
+    for i in range(3):
+        co[O.e_p_W + i] = est[E.p_WB + i] - ref[RF.p_WD + i]
+        co[O.e_v_W + i] = est[E.v_WB_W + i] - ref[RF.v_WD + i]
+
+
+@ijit
+def _model_at_plate(cc: np.ndarray, est: np.ndarray, co: np.ndarray) -> None:
+    """Step 2: d = (m_S/m) l (eq. `shift_com`) and I(l) (eq. `inertia`) at the measured l."""
+    l = est[E.plate_l]
+    co[O.d] = cc[C.com_ratio] * l
+    for i in range(3):
+        co[O.I_diag + i] = inertia_at(cc[C.I0 + i], cc[C.I2 + i], l)
+
+
+@ijit
+def _set_y(wk: np.ndarray, phi: float, theta: float, psi: float, F1: float, F3: float) -> None:
+    """The law's y = (phi*, theta*, psi*, F1*, F3*) into the scratch's ``y``."""
+    wk[W.y], wk[W.y + 1], wk[W.y + 2], wk[W.y + 3], wk[W.y + 4] = phi, theta, psi, F1, F3
+
+
 @jit
 def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, interaction: bool,
-         e_p: np.ndarray, e_v: np.ndarray, out: np.ndarray) -> bool:
-    """The mode's force law: F_law_W (3), phi, theta, psi, F1, F3 into ``out`` (8,).
+         wk: np.ndarray, co: np.ndarray) -> bool:
+    """The mode's force law: F_law_W into ``co``, y = (phi, theta, psi, F1, F3) into ``wk``.
 
     INTERACTION: selective impedance (eq. `impedance`, errata 1 and 3) and the desired roll
     (eq. `desired_roll`), with the pitch and yaw switch offsets; the force is projected with the
@@ -610,37 +646,37 @@ def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, inter
         Whether the roll limit acted (always False in NAVIGATION).
     """
     m, g = cc[C.m], cc[C.g]
+    F = co[O.F_law_W:O.F_law_W + 3]
+    R = est[E.R_WB:E.R_WB + 9]
     if interaction:
         for i in range(3):
-            out[i] = -(cc[C.D + i] * e_v[i]) - cc[C.K_p + i] * e_p[i] + m * ref[RF.a_WD + i]
-        out[2] += m * g
+            F[i] = (-(cc[C.D + i] * co[O.e_v_W + i]) - cc[C.K_p + i] * co[O.e_p_W + i]
+                    + m * ref[RF.a_WD + i])
+        F[2] += m * g
         b = cs[S.blend]
         theta = ref[RF.pitch] + cs[S.pre] * b
         psi = ref[RF.yaw] + cs[S.pre + 1] * b
         theta_f, psi_f = theta, psi  # the projection's angles: desired, or measured (ZYX)
         if cc[C.force_measured] != 0.0:
-            R = est[E.R_WB:E.R_WB + 9]
-            theta_f = -math.asin(_clamp(R[6], -1.0, 1.0))
-            psi_f = math.atan2(R[3], R[0])
-        phi, F1, F3, limited = roll_and_body_force(out[0], out[1], out[2], theta_f, psi_f,
+            R_to_rpy_into(R, wk, W.rpy_WB)
+            theta_f, psi_f = wk[W.rpy_WB + 1], wk[W.rpy_WB + 2]
+        phi, F1, F3, limited = roll_and_body_force(F[0], F[1], F[2], theta_f, psi_f,
                                                    cc[C.roll_max], cc[C.min_vertical])
-        out[3], out[4], out[5], out[6], out[7] = phi, theta, psi, F1, F3
+        _set_y(wk, phi, theta, psi, F1, F3)
         return limited
     for i in range(3):
-        out[i] = (-(cc[C.nav_K_p + i] * e_p[i]) - cc[C.nav_K_d + i] * e_v[i]
-                  - cc[C.nav_K_i + i] * cs[S.e_pI + i] + m * ref[RF.a_WD + i])
-    out[2] += m * g
+        F[i] = (-(cc[C.nav_K_p + i] * co[O.e_p_W + i]) - cc[C.nav_K_d + i] * co[O.e_v_W + i]
+                - cc[C.nav_K_i + i] * cs[S.e_pI + i] + m * ref[RF.a_WD + i])
+    F[2] += m * g
     psi = ref[RF.yaw]
-    phi, theta = thrust_direction_attitude(out[0], out[1], out[2], psi, cc[C.nav_max_tilt])
-    R = est[E.R_WB:E.R_WB + 9]
-    F3 = out[0] * R[2] + out[1] * R[5] + out[2] * R[8]
-    out[3], out[4], out[5], out[6], out[7] = phi, theta, psi, 0.0, F3
+    phi, theta = thrust_direction_attitude(F[0], F[1], F[2], psi, cc[C.nav_max_tilt])
+    _set_y(wk, phi, theta, psi, 0.0, F[0] * R[2] + F[1] * R[5] + F[2] * R[8])
     return False
 
 
 @jit
 def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
-                interaction: bool, e_p: np.ndarray, e_v: np.ndarray, out: np.ndarray) -> bool:
+                interaction: bool, wk: np.ndarray, co: np.ndarray) -> bool:
     """Switch to the reference's mode: reset the position integral, set up the blend, run the law.
 
     Returns:
@@ -655,25 +691,208 @@ def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray
         cs[S.post + i] = 0.0
     cs[S.blend] = 0.0
     if cs[S.has_prev] == 0.0 or cc[C.blend_decay] == 0.0:
-        return _law(cc, cs, est, ref, interaction, e_p, e_v, out)
+        return _law(cc, cs, est, ref, interaction, wk, co)
     cs[S.blend] = 1.0
-    prev = cs[S.prev:S.prev + 5]
     if interaction:
-        cs[S.pre] = prev[1] - ref[RF.pitch]
-        cs[S.pre + 1] = wrap_angle(prev[2] - ref[RF.yaw])
-    limited = _law(cc, cs, est, ref, interaction, e_p, e_v, out)
-    cs[S.post] = wrap_angle(prev[0] - out[3])
-    cs[S.post + 1] = prev[1] - out[4]
-    cs[S.post + 2] = wrap_angle(prev[2] - out[5])
-    cs[S.post + 3] = prev[3] - out[6]
-    cs[S.post + 4] = prev[4] - out[7]
+        cs[S.pre] = cs[S.prev + 1] - ref[RF.pitch]
+        cs[S.pre + 1] = wrap_angle(cs[S.prev + 2] - ref[RF.yaw])
+    limited = _law(cc, cs, est, ref, interaction, wk, co)
+    for i in range(5):  # y's angles phi, psi wrapped
+        dy = cs[S.prev + i] - wk[W.y + i]
+        cs[S.post + i] = wrap_angle(dy) if i == 0 or i == 2 else dy
     return limited
+
+
+@jit
+def _force_law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
+               interaction: bool, wk: np.ndarray, co: np.ndarray) -> bool:
+    """Step 3: the reference mode's law (switching into it first), then the switch offsets.
+
+    The navigation integral it used is reported in ``co``.
+
+    Returns:
+        Whether the roll limit acted.
+    """
+    if (cs[S.mode] != 0.0) == interaction:
+        roll_limited = _law(cc, cs, est, ref, interaction, wk, co)
+    else:
+        roll_limited = _enter_mode(cc, cs, est, ref, interaction, wk, co)
+    for i in range(3):
+        co[O.e_pI_W + i] = cs[S.e_pI + i]
+    b = cs[S.blend]
+    if b != 0.0:
+        for i in range(5):
+            wk[W.y + i] += cs[S.post + i] * b
+    return roll_limited
+
+
+@ijit
+def _attitude_errors(est: np.ndarray, ref: np.ndarray, wk: np.ndarray, co: np.ndarray) -> None:
+    """Step 4: R_D of y and the errors of Lee et al. (2013) with M = R_D^T R.
+
+    e_R = 0.5 vee(M - M^T) and e_w = w - M^T w_D into ``co``; the feed-forward
+    ff = S(w) R^T R_D w_D - R^T R_D w_D' into ``wk``.
+    """
+    R = est[E.R_WB:E.R_WB + 9]
+    R_D = wk[W.R_D:W.R_D + 9]
+    rpy_to_R_into(wk[W.y], wk[W.y + 1], wk[W.y + 2], R_D)
+    M = wk[W.M:W.M + 9]
+    for i in range(3):
+        for j in range(3):
+            M[3 * i + j] = R_D[i] * R[j] + R_D[3 + i] * R[3 + j] + R_D[6 + i] * R[6 + j]
+    co[O.e_R] = 0.5 * (M[7] - M[5])
+    co[O.e_R + 1] = 0.5 * (M[2] - M[6])
+    co[O.e_R + 2] = 0.5 * (M[3] - M[1])
+    wd0, wd1, wd2 = ref[RF.w_WD_D], ref[RF.w_WD_D + 1], ref[RF.w_WD_D + 2]
+    u0 = M[0] * wd0 + M[3] * wd1 + M[6] * wd2  # R^T R_D w_D
+    u1 = M[1] * wd0 + M[4] * wd1 + M[7] * wd2
+    u2 = M[2] * wd0 + M[5] * wd1 + M[8] * wd2
+    w0, w1, w2 = est[E.w_WB_B], est[E.w_WB_B + 1], est[E.w_WB_B + 2]
+    co[O.e_w], co[O.e_w + 1], co[O.e_w + 2] = w0 - u0, w1 - u1, w2 - u2
+    dd0, dd1, dd2 = ref[RF.dw_WD_D], ref[RF.dw_WD_D + 1], ref[RF.dw_WD_D + 2]
+    a0 = M[0] * dd0 + M[3] * dd1 + M[6] * dd2  # R^T R_D w_D'
+    a1 = M[1] * dd0 + M[4] * dd1 + M[7] * dd2
+    a2 = M[2] * dd0 + M[5] * dd1 + M[8] * dd2
+    wk[W.ff] = (w1 * u2 - w2 * u1) - a0
+    wk[W.ff + 1] = (w2 * u0 - w0 * u2) - a1
+    wk[W.ff + 2] = (w0 * u1 - w1 * u0) - a2
+
+
+@ijit
+def _attitude_law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, wk: np.ndarray,
+                  co: np.ndarray) -> None:
+    """Step 5: Gamma* = w x I w - tau_g - K_R e_R - K_w e_w - K_I e_I - I ff (eq. `torque`).
+
+    tau_g of the CoM at (d, y_c, 0) (erratum 2; y_c the model's lateral offset
+    ``mass.com_y_m``, 0 in the paper). The integral used, e_I, is reported in ``co``.
+    """
+    R = est[E.R_WB:E.R_WB + 9]
+    mg = cc[C.m] * cc[C.g]
+    tg = gravity_torque_xyz(mg * co[O.d], 0.0, R, mg * cc[C.com_y])
+    I = co[O.I_diag:O.I_diag + 3]
+    gy = gyroscopic_torque(I[0], I[1], I[2], est[E.w_WB_B], est[E.w_WB_B + 1],
+                           est[E.w_WB_B + 2])
+    for i in range(3):
+        co[O.e_I + i] = cs[S.e_I + i]
+        co[O.Gamma_des_B + i] = ((gy[i] - tg[i]) - cc[C.K_R + i] * co[O.e_R + i]
+                                 - cc[C.K_w + i] * co[O.e_w + i] - cc[C.K_I + i] * cs[S.e_I + i]
+                                 - I[i] * wk[W.ff + i])
+
+
+@ijit
+def _demanded_wrench(ref: np.ndarray, wk: np.ndarray, co: np.ndarray) -> None:
+    """Step 6: [F1*, 0, F3*; Gamma*] plus the set point's residual ``dwrench_B``.
+
+    Into F_des_B, Gamma_des_B and wrench_des_B; y keeps the law's F1*, F3* (the switch memory).
+    """
+    dw = ref[RF.dwrench_B:RF.dwrench_B + 6]
+    co[O.F_des_B] = wk[W.y + 3] + dw[0]
+    co[O.F_des_B + 1] = dw[1]
+    co[O.F_des_B + 2] = wk[W.y + 4] + dw[2]
+    for i in range(3):
+        co[O.Gamma_des_B + i] += dw[3 + i]
+        co[O.wrench_des_B + i] = co[O.F_des_B + i]
+        co[O.wrench_des_B + 3 + i] = co[O.Gamma_des_B + i]
+
+
+@ijit
+def _tilt(cc: np.ndarray, co: np.ndarray, tilting: bool) -> bool:
+    """Step 7: the guarded, clamped tilt a* (erratum 5) into ``co``; 0 unless ``tilting``.
+
+    Returns:
+        Whether the guard or the clamp acted.
+    """
+    if not tilting:
+        co[O.tilt_cmd] = 0.0
+        co[O.tilt_des] = 0.0
+        return False
+    a_cmd, a_raw, saturated = tilt_command(co[O.F_des_B], co[O.F_des_B + 2],
+                                           co[O.Gamma_des_B + 1], cc[C.L], cc[C.a_min],
+                                           cc[C.a_max], cc[C.tilt_x_min])
+    co[O.tilt_cmd], co[O.tilt_des] = a_cmd, a_raw
+    return saturated
+
+
+@ijit
+def _allocate(cc: np.ndarray, wk: np.ndarray, co: np.ndarray) -> tuple[bool, bool]:
+    """Step 8: lambda = H(a*)^+ w (eq. `lambda`), clipped to the box, omega, the residual.
+
+    Returns:
+        (the solution left the box, it is finite).
+    """
+    a = co[O.tilt_cmd]
+    wrench = co[O.wrench_des_B:O.wrench_des_B + 6]
+    lam = co[O.lambda_des:O.lambda_des + 8]
+    lam_cmd = co[O.lambda_cmd:O.lambda_cmd + 8]
+    pinv_allocate(cc, a, wrench, lam, wk)
+    saturated, finite = clip_to_box(cc, lam, lam_cmd, co[O.omega:O.omega + 8])
+    allocation_residual(cc, a, wrench, lam_cmd, co[O.wrench_residual_B:O.wrench_residual_B + 6],
+                        wk)
+    return saturated, finite
+
+
+@ijit
+def _integrate(cc: np.ndarray, cs: np.ndarray, co: np.ndarray, interaction: bool) -> None:
+    """Step 9: e_I' = e_w + c2 e_R and, in NAVIGATION, e_pI' = e_p, each clamped."""
+    dt, c2, lim = cc[C.dt], cc[C.c2], cc[C.e_I_limit]
+    for i in range(3):
+        cs[S.e_I + i] = _clamp(cs[S.e_I + i] + dt * (co[O.e_w + i] + c2 * co[O.e_R + i]),
+                               -lim, lim)
+    if not interaction:
+        for i in range(3):
+            lim_i = cc[C.e_pI_limit + i]
+            x = cs[S.e_pI + i] + dt * co[O.e_p_W + i]
+            if x < -lim_i:  # NaN propagating
+                x = -lim_i
+            if x > lim_i:
+                x = lim_i
+            cs[S.e_pI + i] = x
+
+
+@ijit
+def _plate(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
+           interaction: bool, co: np.ndarray) -> bool:
+    """Step 10: the plate command, clamped, rate-limited, moving only in INTERACTION (and contact).
+
+    Returns:
+        Whether the plate wants to move but may not.
+    """
+    plate_max = cc[C.plate_max]
+    cmd = cs[S.plate_cmd] if cs[S.has_plate] != 0.0 else _clamp(est[E.plate_l], 0.0, plate_max)
+    allowed = interaction and (est[E.in_contact] != 0.0 or cc[C.plate_requires_contact] == 0.0)
+    speed = ref[RF.plate_speed] if ref[RF.has_plate_speed] != 0.0 else cc[C.plate_speed]
+    cmd, blocked = plate_step(cmd, ref[RF.plate_goal], speed * cc[C.dt], plate_max, allowed)
+    cs[S.has_plate] = 1.0
+    cs[S.plate_cmd] = cmd
+    co[O.plate_cmd] = cmd
+    return blocked
+
+
+@ijit
+def _remember(cc: np.ndarray, cs: np.ndarray, wk: np.ndarray) -> None:
+    """Step 11: keep y for the next switch; decay the switch blend (dropped below BLEND_EPS)."""
+    cs[S.has_prev] = 1.0
+    for i in range(5):
+        cs[S.prev + i] = wk[W.y + i]
+    b = cs[S.blend]
+    if b != 0.0:
+        b_next = b * cc[C.blend_decay]
+        if b_next < BLEND_EPS:
+            b_next = 0.0
+            for i in range(2):
+                cs[S.pre + i] = 0.0
+            for i in range(5):
+                cs[S.post + i] = 0.0
+        cs[S.blend] = b_next
 
 
 @jit
 def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
               co: np.ndarray) -> bool:
     """One control step: updates ``cs`` and writes the command and diagnostics to ``co``.
+
+    The steps below pass their results through the declared rows: ``co`` (:data:`OUTPUT`,
+    what each step reports) and the scratch block of ``cs`` (:data:`WORK`).
 
     Args:
         cc: (CONFIG.size,) configuration from :func:`config`.
@@ -691,153 +910,32 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
         before the command is used. A non-finite estimate gives a non-finite command.
     """
     interaction = ref[RF.mode] != 0.0
-    R = est[E.R_WB:E.R_WB + 9]
-    wk = cs[S.scratch:S.scratch + _W_SIZE]
-    e_p = wk[_W_E:_W_E + 3]
-    e_v = wk[_W_E + 3:_W_E + 6]
-    for i in range(3):
-        e_p[i] = est[E.p_WB + i] - ref[RF.p_WD + i]
-        e_v[i] = est[E.v_WB_W + i] - ref[RF.v_WD + i]
-    # model at the measured plate position (eqs. `shift_com`, `inertia`; erratum 2)
-    l = est[E.plate_l]
-    d = cc[C.com_ratio] * l
-    I0 = inertia_at(cc[C.I0], cc[C.I2], l)
-    I1 = inertia_at(cc[C.I0 + 1], cc[C.I2 + 1], l)
-    I2 = inertia_at(cc[C.I0 + 2], cc[C.I2 + 2], l)
-    # the CoM at (d, y_c, 0): y_c the model's lateral offset (mass.com_y_m, 0 in the paper)
-    mg = cc[C.m] * cc[C.g]
-    tg0, tg1, tg2 = gravity_torque_xyz(mg * d, 0.0, R, mg * cc[C.com_y])
-
-    law = wk[_W_LAW:_W_LAW + 8]
-    if (cs[S.mode] != 0.0) == interaction:
-        roll_limited = _law(cc, cs, est, ref, interaction, e_p, e_v, law)
-    else:
-        roll_limited = _enter_mode(cc, cs, est, ref, interaction, e_p, e_v, law)
-    phi, theta, psi, F1, F3 = law[3], law[4], law[5], law[6], law[7]
+    wk = cs[S.scratch:S.scratch + _WORK_SIZE]
+    _tracking_errors(est, ref, co)
+    _model_at_plate(cc, est, co)
+    roll_limited = _force_law(cc, cs, est, ref, interaction, wk, co)
     b = cs[S.blend]
-    if b != 0.0:
-        phi += cs[S.post] * b
-        theta += cs[S.post + 1] * b
-        psi += cs[S.post + 2] * b
-        F1 += cs[S.post + 3] * b
-        F3 += cs[S.post + 4] * b
+    _attitude_errors(est, ref, wk, co)
+    _attitude_law(cc, cs, est, wk, co)
+    _demanded_wrench(ref, wk, co)
+    tilt_sat = _tilt(cc, co, interaction or b != 0.0)
+    rotor_sat, finite = _allocate(cc, wk, co)
+    frozen = rotor_sat or tilt_sat  # conditional integration (anti-windup)
+    if not frozen:
+        _integrate(cc, cs, co, interaction)
+    co[O.plate_blocked] = _plate(cc, cs, est, ref, interaction, co)
+    _remember(cc, cs, wk)
 
-    # attitude errors (Lee et al. 2013): M = R_D^T R, e_R = 0.5 vee(M - M^T), e_w = w - M^T w_D
-    R_D = wk[_W_R:_W_R + 9]
-    rpy_to_R_into(phi, theta, psi, R_D)
-    M = wk[_W_R + 9:_W_R + 18]
+    R_D = wk[W.R_D:W.R_D + 9]
     for i in range(3):
-        for j in range(3):
-            M[3 * i + j] = R_D[i] * R[j] + R_D[3 + i] * R[3 + j] + R_D[6 + i] * R[6 + j]
-    eR0 = 0.5 * (M[7] - M[5])
-    eR1 = 0.5 * (M[2] - M[6])
-    eR2 = 0.5 * (M[3] - M[1])
-    wd0, wd1, wd2 = ref[RF.w_WD_D], ref[RF.w_WD_D + 1], ref[RF.w_WD_D + 2]
-    u0 = M[0] * wd0 + M[3] * wd1 + M[6] * wd2  # R^T R_D w_D
-    u1 = M[1] * wd0 + M[4] * wd1 + M[7] * wd2
-    u2 = M[2] * wd0 + M[5] * wd1 + M[8] * wd2
-    w0, w1, w2 = est[E.w_WB_B], est[E.w_WB_B + 1], est[E.w_WB_B + 2]
-    ew0, ew1, ew2 = w0 - u0, w1 - u1, w2 - u2
-    dd0, dd1, dd2 = ref[RF.dw_WD_D], ref[RF.dw_WD_D + 1], ref[RF.dw_WD_D + 2]
-    a0 = M[0] * dd0 + M[3] * dd1 + M[6] * dd2  # R^T R_D w_D'
-    a1 = M[1] * dd0 + M[4] * dd1 + M[7] * dd2
-    a2 = M[2] * dd0 + M[5] * dd1 + M[8] * dd2
-    ff0 = (w1 * u2 - w2 * u1) - a0  # S(w) R^T R_D w_D - R^T R_D w_D'
-    ff1 = (w2 * u0 - w0 * u2) - a1
-    ff2 = (w0 * u1 - w1 * u0) - a2
-    eI0, eI1, eI2 = cs[S.e_I], cs[S.e_I + 1], cs[S.e_I + 2]
-    # attitude law (eq. `torque`, erratum 2): w x I w - tau_g - K_R e_R - K_w e_w - K_I e_I - I ff
-    gy0, gy1, gy2 = gyroscopic_torque(I0, I1, I2, w0, w1, w2)
-    g0 = (gy0 - tg0) - cc[C.K_R] * eR0 - cc[C.K_w] * ew0 - cc[C.K_I] * eI0 - I0 * ff0
-    g1 = (gy1 - tg1) - cc[C.K_R + 1] * eR1 - cc[C.K_w + 1] * ew1 - cc[C.K_I + 1] * eI1 - I1 * ff1
-    g2 = (gy2 - tg2) - cc[C.K_R + 2] * eR2 - cc[C.K_w + 2] * ew2 - cc[C.K_I + 2] * eI2 - I2 * ff2
-
-    # the set point's wrench residual (zero for the paper's law) joins the commanded wrench
-    # before the tilt formula and the allocation; the switch memory keeps the law's F1*, F3*
-    dw = ref[RF.dwrench_B:RF.dwrench_B + 6]
-    Fx, Fz = F1 + dw[0], F3 + dw[2]
-    g0, g1, g2 = g0 + dw[3], g1 + dw[4], g2 + dw[5]
-
-    if not interaction and b == 0.0:
-        a_cmd = a_raw = 0.0
-        tilt_sat = False
-    else:
-        a_cmd, a_raw, tilt_sat = tilt_command(Fx, Fz, g1, cc[C.L], cc[C.a_min], cc[C.a_max],
-                                              cc[C.tilt_x_min])
-    wrench = co[O.wrench_des_B:O.wrench_des_B + 6]
-    wrench[0], wrench[1], wrench[2] = Fx, dw[1], Fz
-    wrench[3], wrench[4], wrench[5] = g0, g1, g2
-    lam = co[O.lambda_des:O.lambda_des + 8]
-    pinv_allocate(cc, a_cmd, wrench, lam, wk)
-    rotor_sat, finite = clip_to_box(cc, lam, co[O.lambda_cmd:O.lambda_cmd + 8],
-                                    co[O.omega:O.omega + 8])
-    allocation_residual(cc, a_cmd, wrench, co[O.lambda_cmd:O.lambda_cmd + 8],
-                        co[O.wrench_residual_B:O.wrench_residual_B + 6], wk)
+        co[O.rpy_des + i] = wk[W.y + i]
+        co[O.F_des_W + i] = (R_D[3 * i] * co[O.F_des_B] + R_D[3 * i + 1] * co[O.F_des_B + 1]
+                             + R_D[3 * i + 2] * co[O.F_des_B + 2])  # R_D F_des_B
     needs_bounded = cc[C.bounded] != 0.0 and rotor_sat and finite
-
-    for i in range(3):
-        co[O.e_p_W + i] = e_p[i]
-        co[O.e_v_W + i] = e_v[i]
-        co[O.e_I + i] = cs[S.e_I + i]
-        co[O.e_pI_W + i] = cs[S.e_pI + i]
-    co[O.e_R], co[O.e_R + 1], co[O.e_R + 2] = eR0, eR1, eR2
-    co[O.e_w], co[O.e_w + 1], co[O.e_w + 2] = ew0, ew1, ew2
-    frozen = rotor_sat or tilt_sat
-    if not frozen:  # e_I' = e_w + c2 e_R, clamped; the navigation integral e_pI' = e_p
-        dt, c2, lim = cc[C.dt], cc[C.c2], cc[C.e_I_limit]
-        cs[S.e_I] = _clamp(eI0 + dt * (ew0 + c2 * eR0), -lim, lim)
-        cs[S.e_I + 1] = _clamp(eI1 + dt * (ew1 + c2 * eR1), -lim, lim)
-        cs[S.e_I + 2] = _clamp(eI2 + dt * (ew2 + c2 * eR2), -lim, lim)
-        if not interaction:
-            for i in range(3):
-                lim_i = cc[C.e_pI_limit + i]
-                x = cs[S.e_pI + i] + dt * e_p[i]
-                if x < -lim_i:  # NaN propagating
-                    x = -lim_i
-                if x > lim_i:
-                    x = lim_i
-                cs[S.e_pI + i] = x
-
-    # plate command
-    plate_max = cc[C.plate_max]
-    plate_cmd = cs[S.plate_cmd] if cs[S.has_plate] != 0.0 else _clamp(l, 0.0, plate_max)
-    allowed = interaction and (est[E.in_contact] != 0.0 or cc[C.plate_requires_contact] == 0.0)
-    speed = ref[RF.plate_speed] if ref[RF.has_plate_speed] != 0.0 else cc[C.plate_speed]
-    plate_cmd, blocked = plate_step(plate_cmd, ref[RF.plate_goal], speed * cc[C.dt], plate_max,
-                                    allowed)
-    cs[S.has_plate] = 1.0
-    cs[S.plate_cmd] = plate_cmd
-
-    cs[S.has_prev] = 1.0
-    cs[S.prev], cs[S.prev + 1], cs[S.prev + 2] = phi, theta, psi
-    cs[S.prev + 3], cs[S.prev + 4] = F1, F3
-    if b != 0.0:
-        b_next = b * cc[C.blend_decay]
-        if b_next < BLEND_EPS:
-            b_next = 0.0
-            for i in range(2):
-                cs[S.pre + i] = 0.0
-            for i in range(5):
-                cs[S.post + i] = 0.0
-        cs[S.blend] = b_next
-
-    co[O.tilt_cmd] = a_cmd
-    co[O.plate_cmd] = plate_cmd
-    for i in range(3):
-        co[O.F_law_W + i] = law[i]
-        co[O.F_des_W + i] = (R_D[3 * i] * Fx + R_D[3 * i + 1] * dw[1]
-                             + R_D[3 * i + 2] * Fz)  # R_D F_des_B
-    co[O.F_des_B], co[O.F_des_B + 1], co[O.F_des_B + 2] = Fx, dw[1], Fz
-    co[O.Gamma_des_B], co[O.Gamma_des_B + 1], co[O.Gamma_des_B + 2] = g0, g1, g2
-    co[O.rpy_des], co[O.rpy_des + 1], co[O.rpy_des + 2] = phi, theta, psi
-    co[O.tilt_des] = a_raw
     co[O.rotor_saturated] = rotor_sat
     co[O.tilt_saturated] = tilt_sat
-    co[O.plate_blocked] = blocked
     co[O.roll_limited] = roll_limited
     co[O.integrators_frozen] = frozen
     co[O.blend] = b
-    co[O.d] = d
-    co[O.I_diag], co[O.I_diag + 1], co[O.I_diag + 2] = I0, I1, I2
     co[O.needs_bounded] = needs_bounded
     return needs_bounded
