@@ -626,7 +626,6 @@ def _model_at_plate(cc: np.ndarray, est: np.ndarray, co: np.ndarray) -> None:
 
 @ijit
 def _set_y(wk: np.ndarray, phi: float, theta: float, psi: float, F1: float, F3: float) -> None:
-    """The law's y = (phi*, theta*, psi*, F1*, F3*) into the scratch's ``y``."""
     wk[W.y], wk[W.y + 1], wk[W.y + 2], wk[W.y + 3], wk[W.y + 4] = phi, theta, psi, F1, F3
 
 
@@ -683,12 +682,9 @@ def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray
         Whether the roll limit acted.
     """
     cs[S.mode] = 1.0 if interaction else 0.0
-    for i in range(3):
-        cs[S.e_pI + i] = 0.0
-    for i in range(2):
-        cs[S.pre + i] = 0.0
-    for i in range(5):
-        cs[S.post + i] = 0.0
+    cs[S.e_pI:S.e_pI + 3] = 0.0
+    cs[S.pre:S.pre + 2] = 0.0
+    cs[S.post:S.post + 5] = 0.0
     cs[S.blend] = 0.0
     if cs[S.has_prev] == 0.0 or cc[C.blend_decay] == 0.0:
         return _law(cc, cs, est, ref, interaction, wk, co)
@@ -706,12 +702,9 @@ def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray
 @jit
 def _force_law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
                interaction: bool, wk: np.ndarray, co: np.ndarray) -> bool:
-    """Step 3: the reference mode's law (switching into it first), then the switch offsets.
+    """Step 3: the reference mode's law (switching into it first) with the switch offsets.
 
-    The navigation integral it used is reported in ``co``.
-
-    Returns:
-        Whether the roll limit acted.
+    Returns whether the roll limit acted; reports the navigation integral used in ``co``.
     """
     if (cs[S.mode] != 0.0) == interaction:
         roll_limited = _law(cc, cs, est, ref, interaction, wk, co)
@@ -781,27 +774,28 @@ def _attitude_law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, wk: np.ndarra
 
 @ijit
 def _demanded_wrench(ref: np.ndarray, wk: np.ndarray, co: np.ndarray) -> None:
-    """Step 6: [F1*, 0, F3*; Gamma*] plus the set point's residual ``dwrench_B``.
+    """Step 6: [F1*, 0, F3*; Gamma*] + the set point's ``dwrench_B``, and R_D F_des_B.
 
-    Into F_des_B, Gamma_des_B and wrench_des_B; y keeps the law's F1*, F3* (the switch memory).
+    y keeps the law's F1*, F3* (the switch memory).
     """
     dw = ref[RF.dwrench_B:RF.dwrench_B + 6]
     co[O.F_des_B] = wk[W.y + 3] + dw[0]
     co[O.F_des_B + 1] = dw[1]
     co[O.F_des_B + 2] = wk[W.y + 4] + dw[2]
+    R_D = wk[W.R_D:W.R_D + 9]
     for i in range(3):
         co[O.Gamma_des_B + i] += dw[3 + i]
         co[O.wrench_des_B + i] = co[O.F_des_B + i]
         co[O.wrench_des_B + 3 + i] = co[O.Gamma_des_B + i]
+        co[O.rpy_des + i] = wk[W.y + i]
+    for i in range(3):
+        co[O.F_des_W + i] = (R_D[3 * i] * co[O.F_des_B] + R_D[3 * i + 1] * co[O.F_des_B + 1]
+                             + R_D[3 * i + 2] * co[O.F_des_B + 2])
 
 
 @ijit
 def _tilt(cc: np.ndarray, co: np.ndarray, tilting: bool) -> bool:
-    """Step 7: the guarded, clamped tilt a* (erratum 5) into ``co``; 0 unless ``tilting``.
-
-    Returns:
-        Whether the guard or the clamp acted.
-    """
+    """Step 7: the tilt a* (erratum 5), 0 unless ``tilting``; whether its guard or clamp acted."""
     if not tilting:
         co[O.tilt_cmd] = 0.0
         co[O.tilt_des] = 0.0
@@ -815,11 +809,7 @@ def _tilt(cc: np.ndarray, co: np.ndarray, tilting: bool) -> bool:
 
 @ijit
 def _allocate(cc: np.ndarray, wk: np.ndarray, co: np.ndarray) -> tuple[bool, bool]:
-    """Step 8: lambda = H(a*)^+ w (eq. `lambda`), clipped to the box, omega, the residual.
-
-    Returns:
-        (the solution left the box, it is finite).
-    """
+    """Step 8: lambda = H(a*)^+ w (eq. `lambda`), clipped to the box; (saturated, finite)."""
     a = co[O.tilt_cmd]
     wrench = co[O.wrench_des_B:O.wrench_des_B + 6]
     lam = co[O.lambda_des:O.lambda_des + 8]
@@ -841,22 +831,13 @@ def _integrate(cc: np.ndarray, cs: np.ndarray, co: np.ndarray, interaction: bool
     if not interaction:
         for i in range(3):
             lim_i = cc[C.e_pI_limit + i]
-            x = cs[S.e_pI + i] + dt * co[O.e_p_W + i]
-            if x < -lim_i:  # NaN propagating
-                x = -lim_i
-            if x > lim_i:
-                x = lim_i
-            cs[S.e_pI + i] = x
+            cs[S.e_pI + i] = _clamp(cs[S.e_pI + i] + dt * co[O.e_p_W + i], -lim_i, lim_i)
 
 
 @ijit
 def _plate(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
            interaction: bool, co: np.ndarray) -> bool:
-    """Step 10: the plate command, clamped, rate-limited, moving only in INTERACTION (and contact).
-
-    Returns:
-        Whether the plate wants to move but may not.
-    """
+    """Step 10: the plate command (:func:`plate_step`); whether it wants to move but may not."""
     plate_max = cc[C.plate_max]
     cmd = cs[S.plate_cmd] if cs[S.has_plate] != 0.0 else _clamp(est[E.plate_l], 0.0, plate_max)
     allowed = interaction and (est[E.in_contact] != 0.0 or cc[C.plate_requires_contact] == 0.0)
@@ -872,17 +853,14 @@ def _plate(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
 def _remember(cc: np.ndarray, cs: np.ndarray, wk: np.ndarray) -> None:
     """Step 11: keep y for the next switch; decay the switch blend (dropped below BLEND_EPS)."""
     cs[S.has_prev] = 1.0
-    for i in range(5):
-        cs[S.prev + i] = wk[W.y + i]
+    cs[S.prev:S.prev + 5] = wk[W.y:W.y + 5]
     b = cs[S.blend]
     if b != 0.0:
         b_next = b * cc[C.blend_decay]
         if b_next < BLEND_EPS:
             b_next = 0.0
-            for i in range(2):
-                cs[S.pre + i] = 0.0
-            for i in range(5):
-                cs[S.post + i] = 0.0
+            cs[S.pre:S.pre + 2] = 0.0
+            cs[S.post:S.post + 5] = 0.0
         cs[S.blend] = b_next
 
 
@@ -925,12 +903,6 @@ def ctrl_step(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
         _integrate(cc, cs, co, interaction)
     co[O.plate_blocked] = _plate(cc, cs, est, ref, interaction, co)
     _remember(cc, cs, wk)
-
-    R_D = wk[W.R_D:W.R_D + 9]
-    for i in range(3):
-        co[O.rpy_des + i] = wk[W.y + i]
-        co[O.F_des_W + i] = (R_D[3 * i] * co[O.F_des_B] + R_D[3 * i + 1] * co[O.F_des_B + 1]
-                             + R_D[3 * i + 2] * co[O.F_des_B + 2])  # R_D F_des_B
     needs_bounded = cc[C.bounded] != 0.0 and rotor_sat and finite
     co[O.rotor_saturated] = rotor_sat
     co[O.tilt_saturated] = tilt_sat
