@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from comshift.jit import ijit
 from comshift.model.aero import drag_coefficients, thrust_coefficients
+from comshift.model.dynamics import gravity_torque_B
 from comshift.params.schema import PlatformParams
 
 F64 = NDArray[np.float64]
@@ -170,11 +171,12 @@ def wrench_apply_into(H: np.ndarray, k: int, alpha: float, lam: np.ndarray,
 def hover_speeds(params: PlatformParams, plate_l_m: float = 0.0) -> F64:
     """Omega (8,) [rad/s] that hold level hover at plate position l with the back rotors at a = 0.
 
-    Solves H(0) lambda = [0, 0, m g, m g y_c, -m g d, 0] (gravity torque cancelled, y_c the
-    lateral CoM offset ``mass.com_y_m``) by pseudo-inverse.
+    Solves H(0) lambda = [0, 0, m g; -tau_g] by pseudo-inverse, tau_g = (-m g y_c, m g d, 0) the
+    level gravity torque of the CoM at (d, y_c, 0) (y_c the lateral offset ``mass.com_y_m``).
     """
     m, g = params.mass.total_kg, params.gravity_m_s2
-    d = params.com_ratio * plate_l_m
-    w = np.array([0.0, 0.0, m * g, m * g * params.mass.com_y_m, -m * g * d, 0.0])
+    tau_g = gravity_torque_B(np.eye(3), params.com_ratio * plate_l_m, m, g,
+                             y_c=params.mass.com_y_m)
+    w = np.concatenate([[0.0, 0.0, m * g], -tau_g])
     lam = np.linalg.pinv(wrench_map(0.0, params)) @ w
     return np.sqrt(np.clip(lam, 0.0, None))
