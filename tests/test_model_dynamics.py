@@ -8,13 +8,20 @@ integrating the quaternion with world-frame rates breaks at least one of them.
 import numpy as np
 import pytest
 
-from comshift.model.dynamics import body_accelerations
+from comshift.model.dynamics import body_accelerations, gyroscopic_torque
 from comshift.model.inertia import inertia_diag
 from comshift.model.rotations import R_to_quat, quat_to_R, rpy_to_R
 from comshift.params import load_params
 from comshift.sim.reference import InitialState, ReferencePlant
 
 P = load_params()
+
+
+def test_gyroscopic_torque_is_w_cross_I_w():
+    """The one w x I w of the plant, the controller and the observer (model.dynamics)."""
+    I, w = np.array([0.04, 0.05, 0.08]), np.array([1.5, -2.0, 3.0])
+    np.testing.assert_allclose(gyroscopic_torque(*I, *w), np.cross(w, I * w), rtol=1e-15)
+    assert gyroscopic_torque(0.05, 0.05, 0.05, *w) == pytest.approx((0.0, 0.0, 0.0), abs=1e-17)
 
 
 def spinning_plant(w0, v0=(0.0, 0.0, 0.0), rpy=(0.3, -0.2, 0.5)):
