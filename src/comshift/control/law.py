@@ -629,7 +629,7 @@ def _set_y(wk: np.ndarray, phi: float, theta: float, psi: float, F1: float, F3: 
     wk[W.y], wk[W.y + 1], wk[W.y + 2], wk[W.y + 3], wk[W.y + 4] = phi, theta, psi, F1, F3
 
 
-@jit
+@ijit
 def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, interaction: bool,
          wk: np.ndarray, co: np.ndarray) -> bool:
     """The mode's force law: F_law_W into ``co``, y = (phi, theta, psi, F1, F3) into ``wk``.
@@ -673,7 +673,7 @@ def _law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray, inter
     return False
 
 
-@jit
+@ijit
 def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
                 interaction: bool, wk: np.ndarray, co: np.ndarray) -> bool:
     """Switch to the reference's mode: reset the position integral, set up the blend, run the law.
@@ -699,7 +699,7 @@ def _enter_mode(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray
     return limited
 
 
-@jit
+@ijit
 def _force_law(cc: np.ndarray, cs: np.ndarray, est: np.ndarray, ref: np.ndarray,
                interaction: bool, wk: np.ndarray, co: np.ndarray) -> bool:
     """Step 3: the reference mode's law (switching into it first) with the switch offsets.
