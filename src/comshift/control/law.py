@@ -241,6 +241,7 @@ def allocation_factors(params: PlatformParams) -> dict[str, np.ndarray]:
         P = np.array([P_times(L, c, s, *e) for e in np.eye(4)]).T
         N = np.vstack([fac["N_thrust"], fac["N_0"] + c * fac["N_c"] + s * fac["N_s"]])
         if (np.abs(P @ N - H.matrix(a)).max() > 1e-12 * scale
+                or not np.array_equal(P[:, 2:], np.eye(6)[:, [3, 5]])  # pinv_allocate's form
                 or np.linalg.matrix_rank(N, tol=1e-9 * scale) != 4):
             raise ValueError("the wrench map does not factor as P(a) N(a): the allocation "
                              "needs updating for this rotor model")
