@@ -362,3 +362,125 @@ def test_participant_refuses_a_second_config_for_one_domain():
         dds.participant(domain, dds.loopback_config(max_participants=3))
     with pytest.raises(ValueError):
         dds.participant(500)
+
+
+# ---- the hot topics' NumPy codec (comshift.flight.cdr) against both serialisers ----------------
+
+def _codec_or_none(cls):
+    from comshift.flight.cdr import Codec
+
+    try:
+        return Codec(cls)
+    except TypeError:  # strings or sequences: not a fixed-size type
+        return None
+
+
+def _fill(rec, values: dict) -> None:
+    """Write nested ``values`` into a structured record (a view into the codec's buffer)."""
+    for name, v in values.items():
+        if isinstance(v, dict):
+            _fill(rec[name], v)
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for i, e in enumerate(v):
+                _fill(rec[name][i], e)
+        else:
+            rec[name] = v
+
+
+def _equal(rec, values: dict) -> None:
+    for name, v in values.items():
+        if isinstance(v, dict):
+            _equal(rec[name], v)
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for i, e in enumerate(v):
+                _equal(rec[name][i], e)
+        else:
+            got = rec[name]
+            np.testing.assert_array_equal(np.asarray(got).astype(type(np.asarray(v).flat[0])), v,
+                                          err_msg=name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_codec_bytes_equal_both_serialisers(store, name):
+    """The codec's record, filled with distinct values, is byte for byte what rosbags (from the
+    .msg) and the binding write, padded to 4 bytes as Cyclone sends it; and it reads theirs."""
+    cls = m.MESSAGE_TYPES[name]
+    codec = _codec_or_none(cls)
+    if codec is None:
+        pytest.skip(f"{name} has strings or sequences (not a codec type)")
+    for seed in (1, 2):
+        ours, theirs, values = _both(store, cls, name, seed)
+        buf, rec = codec.new()
+        _fill(rec[0], values)
+        sent = bytes(buf[:codec.size])
+        assert sent == theirs.ljust(codec.size, b"\0"), name
+        assert sent == ours.ljust(codec.size, b"\0"), name
+        _equal(codec.decode(theirs), values)
+
+
+def test_the_hot_topics_have_codecs():
+    for name in ("vehicle_odometry", "esc_status", "actuator_motors", "actuator_servos",
+                 "offboard_control_mode"):
+        assert _codec_or_none(m.TOPICS[name].type) is not None, name
+
+
+def test_codec_refuses_a_wrong_payload():
+    from comshift.flight.cdr import Codec
+
+    c = Codec(m.ActuatorMotors)
+    good = m.ActuatorMotors(timestamp=3).serialize()
+    assert int(c.decode(good)["timestamp"]) == 3
+    with pytest.raises(ValueError, match="XCDR1"):
+        c.decode(good[:20])
+    with pytest.raises(ValueError, match="XCDR1"):
+        c.decode(b"\x00\x00" + good[2:])  # big-endian header
+
+
+def test_link_and_bus_in_one_process_through_the_codec():
+    """The node's link and the vehicle's bus over DDS on loopback: odometry in comshift's frames
+    (a pose with yaw, pitch and body rates, against the frames module), rotor speeds, actuator
+    commands with their time stamps, the heartbeat's mode, and the per-sample latency."""
+    import time
+
+    from comshift.flight.config import FlightConfig
+    from comshift.flight.link import DdsBus, DdsLink
+    from comshift.model.rotations import rpy_to_R
+
+    cfg = FlightConfig(domain_id=100 + (os.getpid() + 13) % 120)
+    bus, link = DdsBus(cfg), DdsLink(cfg)
+    R = rpy_to_R(np.array([0.1, -0.2, 0.7]))
+    p, v, w = np.array([0.5, -1.0, 1.5]), np.array([0.2, 0.1, -0.3]), np.array([0.01, 0.4, -0.2])
+    omega = np.linspace(400.0, 700.0, 8)
+    inp = None
+    for _ in range(300):  # discovery takes a moment
+        bus.odometry(0.0, p, v, R, w, age_s=0.005)
+        bus.esc(omega)
+        time.sleep(0.01)
+        inp = link.poll()
+        if inp.odometry is not None and inp.rotor_speeds_rad_s is not None:
+            break
+    o = inp.odometry
+    assert o is not None, "no odometry over DDS in 3 s"
+    np.testing.assert_allclose(o.p_WB, p, atol=1e-6)
+    np.testing.assert_allclose(o.v_WB_W, v, atol=1e-6)
+    np.testing.assert_allclose(o.R_WB, R, atol=1e-6)
+    np.testing.assert_allclose(o.w_WB_B, w, atol=1e-6)
+    assert o.sample_us == o.stamp_us - 5000 and abs(o.q_norm - 1.0) < 1e-6
+    rpm_step = 2 * np.pi / 60  # EscReport.esc_rpm is an integer rpm
+    np.testing.assert_allclose(inp.rotor_speeds_rad_s, omega, atol=rpm_step)
+    motors = np.linspace(0.1, 0.9, 12).astype(np.float32)
+    servos = np.full(8, np.nan, np.float32)
+    servos[0] = -0.25
+    c = None
+    for _ in range(300):
+        link.heartbeat(direct_actuator=True, position=False)
+        link.actuators(motors, servos, o.sample_us)
+        time.sleep(0.01)
+        c = bus.poll_commands()
+        if c.motors is not None and c.heartbeat is not None:
+            break
+    np.testing.assert_array_equal(c.motors, motors.astype(float))
+    np.testing.assert_array_equal(c.servos[:1], [-0.25])
+    assert np.isnan(c.servos[1:]).all() and c.heartbeat == (True, False)
+    assert len(bus.latency_us) == 1  # one figure per odometry sample: its first command
+    assert 0 < bus.latency_sent_us[0] <= bus.latency_us[0] < 10_000_000

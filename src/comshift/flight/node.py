@@ -669,8 +669,9 @@ class Node:
                    "dds_topics.yaml to the control rate to cycle on each sample)"
                    if rate is not None else ""))
         self.cycle = mode
-        self._event({"t_s": (self.clock() - self._t0) * 1e-9, "cause": "cycle", "state": "-",
-                     "message": f"control cycles {why}", "reason": mode})
+        if can_wait or self.cfg.cycle == "odometry":  # (a lock-step test's link: nothing to say)
+            self._event({"t_s": (self.clock() - self._t0) * 1e-9, "cause": "cycle",
+                         "state": "-", "message": f"control cycles {why}", "reason": mode})
 
     def _retreat_point(self, decision: Any) -> np.ndarray:
         """Where to retreat: the tip ``standoff_m`` before the plan's wall.
