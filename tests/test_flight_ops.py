@@ -193,8 +193,6 @@ def test_a_plan_ending_off_the_wall_is_a_named_hold():
 
 # ----------------------------------------------------------------------------- configuration
 def test_print_config_documents_every_key_with_unit_default_and_meaning(capsys):
-    import dataclasses
-
     from comshift.cli import main
     from comshift.flight.config import FlightConfig, MotorMap, Security, ServoMap
 
@@ -210,7 +208,7 @@ def test_print_config_documents_every_key_with_unit_default_and_meaning(capsys):
             *(f"servo.{k}" for k in ServoMap.model_fields),
             *(f"security.{k}" for k in Security.model_fields),
             *(f"supervisor.{k}" for k in SupervisorConfig.model_fields),
-            *(f"plate.{f.name}" for f in dataclasses.fields(PlateServoConfig))]
+            *(f"plate.{k}" for k in PlateServoConfig.model_fields)]
     assert sorted(rows) == sorted(want)
     for key, rest in rows.items():
         meaning = rest.split("  ", 3)[-1]

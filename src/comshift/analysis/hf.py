@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from comshift.errors import ComshiftInputError
-from comshift.params.load import read_text_file, read_yaml_any
+from comshift.params.load import format_validation_error, read_text_file, read_yaml_any
+from comshift.params.schema import MASS_KG
 
 #: Gravity constant the paper uses in h_f [m/s^2].
 G_HF = 9.8
@@ -89,24 +91,25 @@ PAPER_ROWS: tuple[HfRow, ...] = (
 MAX_PUSH_N = 1e5
 
 
-def _number(raw: Any, column: str, where: str) -> float:
-    """``raw`` as a finite float, or a one-line error naming the column."""
-    try:
-        value = float(raw)
-    except (TypeError, ValueError):
-        raise ComshiftInputError(f"{where}: {column} = {raw!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ComshiftInputError(f"{where}: {column} = {raw!r} must be finite")
-    return value
+def _label(v: Any) -> str:
+    from comshift.params.schema import check_label
+
+    return check_label("system", str(v).strip()[:200])
 
 
-def _integer(raw: Any, column: str, where: str) -> int:
-    """``raw`` as an int (1, 1.0 and '1' are accepted), or a one-line error."""
-    value = _number(raw, column, where)
-    if value != int(value) or not 0 <= value <= 1000:
-        raise ComshiftInputError(f"{where}: {column} = {raw!r} must be a whole number in "
-                                 "0..1000")
-    return int(value)
+_Count = Annotated[int, Field(ge=1, le=1000, description="a whole number of axes")]
+
+
+class _Row(BaseModel):
+    """The columns of a user row and their rules (other columns are ignored)."""
+
+    model_config = ConfigDict(allow_inf_nan=False)
+
+    system: Annotated[str, BeforeValidator(_label)]
+    mass_kg: Annotated[float, Field(gt=0.0, le=MASS_KG[1], description="a multirotor's mass")]
+    dof: _Count
+    n_tilt: _Count
+    f_p_N: Annotated[float, Field(gt=0.0, le=MAX_PUSH_N, description="a multirotor's push")]
 
 
 def row_from_mapping(data: Any, where: str) -> HfRow:
@@ -117,37 +120,18 @@ def row_from_mapping(data: Any, where: str) -> HfRow:
         where: location for messages, e.g. ``rows.csv: row 3``.
 
     Raises:
-        ComshiftInputError: missing column, non-numeric value, mass or f_p not positive,
-            n_tilt < 1 or dof < 1.
+        ComshiftInputError: one line: a missing column, or the column, its value and the rule.
     """
     if not isinstance(data, dict):
         raise ComshiftInputError(f"{where}: must be a mapping of {', '.join(COLUMNS)}")
     for col in COLUMNS:
         if col not in data or data[col] is None or str(data[col]).strip() == "":
             raise ComshiftInputError(f"{where}: missing column '{col}'")
-    mass = _number(data["mass_kg"], "mass_kg", where)
-    f_p = _number(data["f_p_N"], "f_p_N", where)
-    dof = _integer(data["dof"], "dof", where)
-    n_tilt = _integer(data["n_tilt"], "n_tilt", where)
-    from comshift.params.schema import MASS_KG
-
-    if not 0.0 < mass <= MASS_KG[1]:
-        raise ComshiftInputError(f"{where}: mass_kg = {mass} must be positive and at most "
-                                 f"{MASS_KG[1]:g} (a multirotor)")
-    if not 0.0 < f_p <= MAX_PUSH_N:
-        raise ComshiftInputError(f"{where}: f_p_N = {f_p} must be positive and at most "
-                                 f"{MAX_PUSH_N:g} N (a multirotor's push)")
-    if n_tilt < 1:
-        raise ComshiftInputError(f"{where}: n_tilt = {n_tilt} must be at least 1")
-    if dof < 1:
-        raise ComshiftInputError(f"{where}: dof = {dof} must be at least 1")
-    from comshift.params.schema import check_label
-
     try:
-        system = check_label("system", str(data["system"]).strip()[:200])
-    except ValueError as exc:
-        raise ComshiftInputError(f"{where}: {exc}") from None
-    return HfRow(system, mass, dof, n_tilt, f_p)
+        r = _Row.model_validate({c: data[c] for c in COLUMNS})
+    except ValidationError as exc:
+        raise ComshiftInputError(format_validation_error(exc, where, _Row)) from None
+    return HfRow(r.system, r.mass_kg, r.dof, r.n_tilt, r.f_p_N)
 
 
 def _records_csv(path: Path) -> list[Any]:

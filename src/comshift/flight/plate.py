@@ -48,9 +48,11 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from comshift.errors import ComshiftInputError
 from comshift.monitor.supervisor import PlateFault
@@ -103,142 +105,135 @@ class PlateServoError(RuntimeError):
         self.kind = kind
 
 
-def _fail(name: str, rule: str, value: Any) -> ComshiftInputError:
-    return ComshiftInputError(f"{_PREFIX}.{name}: {rule}, got {value!r}")
+#: Pydantic's words for a bound, as the project's messages write it.
+_BOUNDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+def _input_error(exc: ValidationError, where: str) -> ComshiftInputError:
+    """One line for the first error (an unknown key first): ``where.field: rule, got value``."""
+    from comshift.params.load import short_repr
+    from comshift.text import printable
+
+    err = min(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    name, ctx, fields = printable(".".join(map(str, err["loc"]))), err.get("ctx") or {}, \
+        PlateServoConfig.model_fields
+    if err["type"] == "extra_forbidden":
+        return ComshiftInputError(f"{where}: unknown key '{name}' (keys: {', '.join(fields)})")
+    if err["type"] == "missing":
+        return ComshiftInputError(f"{where}.{name}: missing: {fields[name].description}")
+    msg = err["msg"].removeprefix("Value error, ").replace("Input should be", "must be")
+    if not name:  # a rule across fields (:meth:`PlateServoConfig._fits`): "field: rule, got v"
+        return ComshiftInputError(f"{where}.{msg}")
+    bound = [f"{op} {v:g}" if isinstance(v := ctx[k], float) else f"{op} {v}"
+             for k, op in _BOUNDS.items() if k in ctx]
+    rule = f"must be {bound[0]}" if bound else msg
+    return ComshiftInputError(f"{where}.{name}: {rule}, got {short_repr(err['input'])}")
 
 
-def _is_real(v: Any) -> bool:
-    return (isinstance(v, int | float) and not isinstance(v, bool)) and math.isfinite(v)
+def _no_bool(v: Any) -> Any:
+    if isinstance(v, bool):  # Literal[1, -1] takes True for 1
+        raise ValueError("must be 1 or -1")
+    return v
 
 
-@dataclass(frozen=True)
-class PlateServoConfig:
-    """The plate servo and its lead screw.
+_Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 
-    Attributes:
-        port: the serial device (e.g. ``/dev/ttyUSB0``; ``/dev/pts/N`` for the emulator).
-        baud: the bus baud rate [bit/s] (57600 is the X-series factory setting).
-        id: the servo ID (0..252; 1 from the factory).
-        pitch_m_per_rev: the lead-screw lead, plate travel per servo revolution [m/rev].
-        ticks_per_rev: servo ticks per revolution (4096 for the X-series).
-        zero_ticks: the servo position at l = zero_l_m [ticks].
-        direction: +1 if increasing ticks move the plate toward +x_B, else -1.
-        l_max_m: the plate's upper range limit [m]; the range is [0, l_max_m] (0.18 m: the
-            paper's tested limit).
-        speed_m_s: the plate speed limit [m/s] (0.001 m/s: the paper).
-        tolerance_m: how far the plate may be from its command or outside its range before it
-            counts as a fault [m].
-        stall_time_s: how long the plate may fail to follow its command before a stall [s];
-            ``speed_m_s * stall_time_s`` must exceed ``tolerance_m``, so that a plate moving at
-            the speed limit is never taken for a stalled one.
-        timeout_s: how long without a valid status packet before communication loss [s].
-        zero_l_m: the plate position at ``zero_ticks`` [m].
-        operating_mode: 4 (extended position, multi-turn: the default) or 3 (position, one turn).
-        model_number: the Model Number the servo must report (e.g. 1020 for XM430-W350), or None
-            to accept any X-series-compatible servo that answers the ping.
-        torque_off_on_close: turn torque off in :meth:`PlateServo.close`.
-        connect_timeout_s: how long :meth:`PlateServo.connect` keeps trying while the port is
-            not there yet or the servo does not answer (an emulator or adapter that comes up
-            late, a busy machine) before it gives up, naming which of the two it was [s].
+
+class PlateServoConfig(BaseModel):
+    """The plate servo and its lead screw (a flight configuration's ``plate``).
+
+    Besides each field's rule: ``tolerance_m`` below ``l_max_m``; ``speed_m_s * stall_time_s``
+    above ``tolerance_m`` (a plate moving at the speed limit is never taken for a stalled one);
+    the range [0, l_max_m] within the operating mode's ticks; ``speed_m_s`` within the servo's
+    Profile Velocity (32767). Invalid values raise :class:`ComshiftInputError` (one line).
     """
 
-    port: str
-    baud: int = 57600
-    id: int = 1
-    pitch_m_per_rev: float = 0.008
-    ticks_per_rev: int = 4096
-    zero_ticks: int = 0
-    direction: int = 1
-    l_max_m: float = 0.18
-    speed_m_s: float = 0.001
-    tolerance_m: float = 0.002
-    stall_time_s: float = 3.0
-    timeout_s: float = 0.2
-    zero_l_m: float = 0.0
-    operating_mode: int = MODE_EXTENDED_POSITION
-    model_number: int | None = None
-    torque_off_on_close: bool = False
-    connect_timeout_s: float = 5.0
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.port, str) or not self.port:
-            raise _fail("port", "must be a device path", self.port)
-        if self.baud not in BAUD_RATES:
-            raise _fail("baud", f"must be one of {', '.join(map(str, BAUD_RATES))} bit/s",
-                        self.baud)
-        if not _is_int(self.id) or not 0 <= self.id <= 252:
-            raise _fail("id", "must be an integer in 0..252", self.id)
-        for name in ("pitch_m_per_rev", "l_max_m", "speed_m_s", "tolerance_m", "stall_time_s",
-                     "timeout_s", "connect_timeout_s"):
-            v = getattr(self, name)
-            if not _is_real(v) or v <= 0:
-                raise _fail(name, "must be a finite number > 0", v)
-        if not _is_int(self.ticks_per_rev) or self.ticks_per_rev <= 0:
-            raise _fail("ticks_per_rev", "must be an integer > 0", self.ticks_per_rev)
-        if not _is_int(self.zero_ticks):
-            raise _fail("zero_ticks", "must be an integer", self.zero_ticks)
-        if not _is_real(self.zero_l_m):
-            raise _fail("zero_l_m", "must be a finite number", self.zero_l_m)
-        if not _is_int(self.direction) or self.direction not in (1, -1):
-            raise _fail("direction", "must be 1 or -1", self.direction)
+    port: Annotated[str, Field(min_length=1, description="the serial device path (e.g. "
+                               "/dev/ttyUSB0; /dev/pts/N for the emulator)")]
+    baud: Annotated[Literal[BAUD_RATES], Field(  # type: ignore[valid-type]
+        description="the bus baud rate (57600: the X-series factory setting)")] = 57600
+    id: Annotated[int, Field(ge=0, le=252, description="the servo ID (1 from the factory)")] = 1
+    pitch_m_per_rev: Annotated[_Positive, Field(
+        description="the lead-screw lead: plate travel per servo revolution")] = 0.008
+    ticks_per_rev: Annotated[int, Field(
+        gt=0, description="servo ticks per revolution (4096 for the X-series)")] = 4096
+    zero_ticks: Annotated[int, Field(ge=-EXTENDED_LIMIT_TICKS, le=EXTENDED_LIMIT_TICKS,
+                                     description="the servo position at l = zero_l_m")] = 0
+    direction: Annotated[Literal[1, -1], BeforeValidator(_no_bool), Field(
+        description="+1 if increasing ticks move the plate toward +x_B, else -1")] = 1
+    l_max_m: Annotated[_Positive, Field(description="the plate's upper range limit: the range "
+                                        "is [0, l_max_m] (0.18: the paper's tested limit)")] = 0.18
+    speed_m_s: Annotated[_Positive, Field(
+        description="the plate speed limit (0.001: the paper), also the servo's Profile "
+        "Velocity")] = 0.001
+    tolerance_m: Annotated[_Positive, Field(
+        description="how far the plate may be from its command or outside its range before "
+        "it counts as a fault")] = 0.002
+    stall_time_s: Annotated[_Positive, Field(
+        description="how long the plate may fail to follow its command before a stall "
+        "(speed_m_s * stall_time_s must exceed tolerance_m)")] = 3.0
+    timeout_s: Annotated[_Positive, Field(
+        description="how long without a valid status packet before communication loss")] = 0.2
+    zero_l_m: Annotated[float, Field(allow_inf_nan=False,
+                                     description="the plate position at zero_ticks")] = 0.0
+    operating_mode: Annotated[Literal[3, 4], Field(
+        description="4: extended position (multi-turn; zero_ticks is lost at power-off), 3: "
+        "position (one turn: the range must fit ticks 0..4095)")] = MODE_EXTENDED_POSITION
+    model_number: Annotated[int | None, Field(
+        ge=0, le=0xFFFF, description="the Model Number the servo must report (e.g. 1020: "
+        "XM430-W350); null: any servo that answers the ping")] = None
+    torque_off_on_close: Annotated[bool, Field(
+        description="turn torque off when the servo is closed")] = False
+    connect_timeout_s: Annotated[_Positive, Field(
+        description="how long connecting keeps trying while the port is not there or the "
+        "servo does not answer (an emulator or adapter up late) before it gives up")] = 5.0
+
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _input_error(exc, _PREFIX) from None
+
+    @model_validator(mode="after")
+    def _fits(self) -> PlateServoConfig:
+        def fail(name: str, rule: str) -> ValueError:
+            return ValueError(f"{name}: {rule}, got {getattr(self, name)!r}")
+
         if self.tolerance_m >= self.l_max_m:
-            raise _fail("tolerance_m", f"must be below l_max_m = {self.l_max_m} m",
-                        self.tolerance_m)
+            raise fail("tolerance_m", f"must be below l_max_m = {self.l_max_m} m")
         if self.speed_m_s * self.stall_time_s <= self.tolerance_m:
-            raise _fail("stall_time_s", "must exceed tolerance_m / speed_m_s = "
-                        f"{self.tolerance_m / self.speed_m_s:g} s", self.stall_time_s)
-        if self.operating_mode not in (MODE_POSITION, MODE_EXTENDED_POSITION):
-            raise _fail("operating_mode", "must be 3 (position) or 4 (extended position)",
-                        self.operating_mode)
-        if self.model_number is not None and (not _is_int(self.model_number)
-                                              or not 0 <= self.model_number <= 0xFFFF):
-            raise _fail("model_number", "must be an integer in 0..65535 or null",
-                        self.model_number)
-        if not isinstance(self.torque_off_on_close, bool):
-            raise _fail("torque_off_on_close", "must be true or false", self.torque_off_on_close)
-        ends = sorted((self.ticks_of(0.0), self.ticks_of(self.l_max_m)))
-        lo, hi = ((0, 4095) if self.operating_mode == MODE_POSITION
-                  else (-EXTENDED_LIMIT_TICKS, EXTENDED_LIMIT_TICKS))
+            raise fail("stall_time_s", "must exceed tolerance_m / speed_m_s = "
+                       f"{self.tolerance_m / self.speed_m_s:g} s")
+        try:
+            ends = sorted((self.ticks_of(0.0), self.ticks_of(self.l_max_m)))
+        except (OverflowError, ZeroDivisionError):  # more ticks than a float holds
+            ends = [-math.inf, math.inf]
+        mode4 = self.operating_mode == MODE_EXTENDED_POSITION
+        lo, hi = (-EXTENDED_LIMIT_TICKS, EXTENDED_LIMIT_TICKS) if mode4 else (0, 4095)
         if ends[0] < lo or ends[1] > hi:
-            name = "l_max_m" if self.operating_mode == MODE_EXTENDED_POSITION else "operating_mode"
-            value = self.l_max_m if name == "l_max_m" else self.operating_mode
-            raise _fail(name, f"the range [0, l_max_m] is ticks {ends[0]}..{ends[1]}, outside "
-                        f"mode {self.operating_mode}'s {lo}..{hi}", value)
-        pv = self.profile_velocity
+            raise fail("l_max_m" if mode4 else "operating_mode", f"the range [0, l_max_m] is "
+                       f"ticks {ends[0]}..{ends[1]}, outside mode {self.operating_mode}'s "
+                       f"{lo}..{hi}")
+        pv = self.profile_velocity if self.speed_m_s / self.pitch_m_per_rev < 1e300 else math.inf
         if pv > 32767:
-            raise _fail("speed_m_s", f"needs Profile Velocity {pv} > 32767 (0.229 rev/min units)",
-                        self.speed_m_s)
+            raise fail("speed_m_s", f"needs Profile Velocity {pv} > 32767 (0.229 rev/min units)")
+        return self
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], where: str = _PREFIX) -> PlateServoConfig:
-        """Build from a parsed YAML/JSON mapping; unknown keys and bad values give one line.
-
-        Args:
-            data: the mapping (keys are the field names).
-            where: the key path to name in messages (e.g. ``plate_servo`` or ``flight.plate``).
-
-        Returns:
-            The validated configuration.
+        """Validate a parsed YAML/JSON mapping (``where``: the key path its messages name).
 
         Raises:
-            ComshiftInputError: one line naming the field.
+            ComshiftInputError: one line naming the field (an unknown key, a broken rule).
         """
         if not isinstance(data, Mapping):
             raise ComshiftInputError(f"{where}: must be a mapping, got {type(data).__name__}")
-        names = [f.name for f in fields(cls)]
-        for key in data:
-            if key not in names:
-                raise ComshiftInputError(f"{where}: unknown key '{key}' (keys: {', '.join(names)})")
-        if "port" not in data:
-            raise ComshiftInputError(f"{where}.port: missing (the serial device path)")
         try:
-            return cls(**dict(data))
+            return cls(**{str(k): v for k, v in data.items()})
         except ComshiftInputError as exc:
-            raise ComshiftInputError(str(exc).replace(f"{_PREFIX}.", f"{where}.", 1)) from None
+            raise ComshiftInputError(str(exc).replace(_PREFIX, where, 1)) from None
 
     @property
     def m_per_tick(self) -> float:
@@ -246,27 +241,11 @@ class PlateServoConfig:
         return self.pitch_m_per_rev / self.ticks_per_rev
 
     def ticks_of(self, l_m: float) -> int:
-        """The servo position of a plate position.
-
-        Args:
-            l_m: plate position [m].
-
-        Returns:
-            ``zero_ticks + round((l_m - zero_l_m) * ticks_per_rev / pitch_m_per_rev * direction)``
-            [ticks].
-        """
+        """The servo position [ticks] of plate position ``l_m`` [m] (module docstring)."""
         return self.zero_ticks + round((l_m - self.zero_l_m) / self.m_per_tick * self.direction)
 
     def l_of(self, ticks: int) -> float:
-        """The plate position of a servo position.
-
-        Args:
-            ticks: servo position [ticks].
-
-        Returns:
-            ``zero_l_m + (ticks - zero_ticks) * pitch_m_per_rev / ticks_per_rev * direction``
-            [m].
-        """
+        """The plate position [m] of servo position ``ticks`` (module docstring)."""
         return self.zero_l_m + (ticks - self.zero_ticks) * self.m_per_tick * self.direction
 
     @property
