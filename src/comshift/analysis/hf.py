@@ -20,7 +20,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from comshift.errors import ComshiftInputError
 from comshift.params.load import format_validation_error, read_text_file, read_yaml_any
-from comshift.params.schema import MASS_KG
+from comshift.params.schema import MASS_KG, check_label
 
 #: Gravity constant the paper uses in h_f [m/s^2].
 G_HF = 9.8
@@ -92,18 +92,16 @@ MAX_PUSH_N = 1e5
 
 
 def _label(v: Any) -> str:
-    from comshift.params.schema import check_label
-
     return check_label("system", str(v).strip()[:200])
 
 
-_Count = Annotated[int, Field(ge=1, le=1000, description="a whole number of axes")]
+_Count = Annotated[int, Field(ge=1, le=1000, description="a count of axes or degrees of freedom")]
 
 
 class _Row(BaseModel):
     """The columns of a user row and their rules (other columns are ignored)."""
 
-    model_config = ConfigDict(allow_inf_nan=False)
+    model_config = ConfigDict(frozen=True, allow_inf_nan=False)
 
     system: Annotated[str, BeforeValidator(_label)]
     mass_kg: Annotated[float, Field(gt=0.0, le=MASS_KG[1], description="a multirotor's mass")]

@@ -115,8 +115,8 @@ def _input_error(exc: ValidationError, where: str) -> ComshiftInputError:
     from comshift.text import printable
 
     err = min(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    name, ctx, fields = printable(".".join(map(str, err["loc"]))), err.get("ctx") or {}, \
-        PlateServoConfig.model_fields
+    name, ctx = printable(".".join(map(str, err["loc"]))), err.get("ctx") or {}
+    fields = PlateServoConfig.model_fields
     if err["type"] == "extra_forbidden":
         return ComshiftInputError(f"{where}: unknown key '{name}' (keys: {', '.join(fields)})")
     if err["type"] == "missing":
