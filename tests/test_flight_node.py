@@ -236,7 +236,12 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     assert s["outcome"] == "complete"
     # (a stale sample from DDS's history at the start is rejected, counted: not a failure)
     assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")
-            and e["cause"] != "odometry_rejected"][:2] == ["engaged", "mode_switch"]
+            and e["cause"] not in ("odometry_rejected", "cycle")][:2] == ["engaged",
+                                                                           "mode_switch"]
+    # the SITL's odometry at PX4's stock 100 Hz: the node measured it and cycles on its clock
+    assert s["cycle"] == "clock"
+    assert "odometry at 100 Hz" in next(e["message"] for e in s["events"]
+                                        if e["cause"] == "cycle")
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")

@@ -448,7 +448,7 @@ def test_link_and_bus_in_one_process_through_the_codec():
 
     cfg = FlightConfig(domain_id=100 + (os.getpid() + 13) % 120)
     bus, link = DdsBus(cfg), DdsLink(cfg)
-    R = rpy_to_R(np.array([0.1, -0.2, 0.7]))
+    R = rpy_to_R(0.1, -0.2, 0.7)
     p, v, w = np.array([0.5, -1.0, 1.5]), np.array([0.2, 0.1, -0.3]), np.array([0.01, 0.4, -0.2])
     omega = np.linspace(400.0, 700.0, 8)
     inp = None
