@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from comshift.flight.config import FlightConfig
-from comshift.flight.local import LocalLink
 from comshift.flight.node import Node
 from comshift.flight.sitl import SitlVehicle, sitl_setup
 from comshift.flight.supervisor import Supervisor, SupervisorConfig
+from comshift.testing.local import LocalLink
 from conftest import push_scenario
 
 

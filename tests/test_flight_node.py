@@ -26,12 +26,12 @@ from comshift.flight.config import (
     servo_controls,
     tilt_of_servo,
 )
-from comshift.flight.local import LocalLink
 from comshift.flight.node import Node
 from comshift.flight.sitl import NAV_AUTO_LAND, NAV_AUTO_LOITER, SitlVehicle, sitl_setup
 from comshift.flight.supervisor import Supervisor, SupervisorConfig
 from comshift.params import load_params
 from comshift.sim.run import run
+from comshift.testing.local import LocalLink
 from conftest import push_scenario, start_sitl
 
 P = load_params()
@@ -279,9 +279,9 @@ class YieldingLockstep(Lockstep):
 
 
 def fly_with_plate(scn, faults=None):
-    from comshift.flight.dxl_emulator import DxlEmulator
     from comshift.flight.plate import PlateServoConfig
     from comshift.flight.plate_thread import PlateThread
+    from comshift.testing.dxl_emulator import DxlEmulator
 
     cfg = FlightConfig(plate={**PLATE, "port": "unused"})
     link = LocalLink()

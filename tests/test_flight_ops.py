@@ -15,7 +15,6 @@ import pytest
 
 from comshift.errors import ComshiftInputError
 from comshift.flight.config import FlightConfig
-from comshift.flight.local import LocalLink
 from comshift.flight.node import Node
 from comshift.flight.plate import PlateServoConfig
 from comshift.flight.preflight import check_plate_plan, plate_plan_problems
@@ -24,6 +23,7 @@ from comshift.flight.supervisor import Supervisor, SupervisorConfig
 from comshift.params import load_params
 from comshift.scenarios import load_scenario
 from comshift.sim.phases import plan_phases
+from comshift.testing.local import LocalLink
 from conftest import push_scenario
 from test_flight_node import Lockstep, causes
 

@@ -20,13 +20,13 @@ import pytest
 sdk = pytest.importorskip("dynamixel_sdk")
 
 from comshift.errors import ComshiftInputError  # noqa: E402
-from comshift.flight import dxl_emulator as dx  # noqa: E402
 from comshift.flight.plate import (  # noqa: E402
     PlateFault,
     PlateServo,
     PlateServoConfig,
     PlateServoError,
 )
+from comshift.testing import dxl_emulator as dx  # noqa: E402
 
 WATCHDOG_S = 10
 PITCH = 0.008  # m/rev: 1 mm of plate = 4096 / 8 = 512 ticks

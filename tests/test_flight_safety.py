@@ -16,10 +16,10 @@ import pytest
 
 from comshift.flight.config import FlightConfig
 from comshift.flight.engage import Engagement
-from comshift.flight.local import LocalLink
 from comshift.flight.node import FAILSAFE_CAUSES, Node
 from comshift.flight.sitl import NAV_AUTO_LAND, NAV_POSCTL, STATUS_HZ, SitlVehicle, sitl_setup
 from comshift.flight.supervisor import Supervisor, SupervisorConfig
+from comshift.testing.local import LocalLink
 from conftest import push_scenario
 from test_flight_node import Lockstep, causes
 

@@ -31,6 +31,8 @@ ALLOWED = {
                "analysis", "sweep", "jit", "rows", "errors", "text"},
     "flight": {"params", "model", "control", "scenarios", "estimation", "monitor", "sim",
                "analysis", "jit", "rows", "errors", "text"},
+    "testing": {"params", "model", "control", "scenarios", "estimation", "monitor", "sim",
+                "analysis", "flight", "jit", "rows", "errors", "text"},
     "envs": {"params", "model", "control", "scenarios", "estimation", "monitor", "sim", "sweep",
              "jit", "rows", "errors", "text"},
     "bench": {"params", "model", "control", "scenarios", "monitor", "sim", "envs", "jit", "rows",

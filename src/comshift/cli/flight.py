@@ -410,8 +410,8 @@ def _plate_emulator(cfg: Any, setup: Any, link: Path, held: Any) -> tuple[Any, A
     """Start the emulated plate servo, link it at ``link``; ``held`` undoes both at the end."""
     import os
 
-    from comshift.flight.dxl_emulator import DxlEmulator
     from comshift.flight.plate import PlateServoConfig
+    from comshift.testing.dxl_emulator import DxlEmulator
 
     servo = PlateServoConfig.from_mapping({**(cfg.plate or {}), "port": str(link)})
     # a fast emulated servo (40,000 ticks/s): the servo configuration's speed sets the pace

@@ -12,8 +12,8 @@ Modules (none imported here, so ``import comshift.flight`` needs no optional dep
 - :mod:`comshift.flight.node`: the real-time control node (``comshift fly``).
 - :mod:`comshift.flight.supervisor`: mode switching and every failsafe, stepped per period
   (:mod:`comshift.monitor.supervisor`, re-exported).
-- :mod:`comshift.flight.plate`, :mod:`comshift.flight.dxl_emulator`: the plate's Dynamixel servo
-  (Protocol 2.0 through ``dynamixel-sdk``) and a servo emulator on a pseudo-terminal.
+- :mod:`comshift.flight.plate`: the plate's Dynamixel servo (Protocol 2.0 through
+  ``dynamixel-sdk``; its emulator for tests and rehearsals is :mod:`comshift.testing`).
 - :mod:`comshift.flight.sitl`: the software-in-the-loop vehicle (``comshift sitl``).
 - :mod:`comshift.flight.config`: the flight configuration and the actuator maps.
 """
