@@ -26,12 +26,12 @@ from comshift.flight.config import (
     servo_controls,
     tilt_of_servo,
 )
-from comshift.flight.local import LocalLink
 from comshift.flight.node import Node
 from comshift.flight.sitl import NAV_AUTO_LAND, NAV_AUTO_LOITER, SitlVehicle, sitl_setup
 from comshift.flight.supervisor import Supervisor, SupervisorConfig
 from comshift.params import load_params
 from comshift.sim.run import run
+from comshift.testing.local import LocalLink
 from conftest import push_scenario, start_sitl
 
 P = load_params()
@@ -236,7 +236,12 @@ def test_sitl_and_fly_as_two_processes_over_dds(tmp_path):
     assert s["outcome"] == "complete"
     # (a stale sample from DDS's history at the start is rejected, counted: not a failure)
     assert [e["cause"] for e in s["events"] if not e["cause"].startswith("engage_")
-            and e["cause"] != "odometry_rejected"][:2] == ["engaged", "mode_switch"]
+            and e["cause"] not in ("odometry_rejected", "cycle")][:2] == ["engaged",
+                                                                           "mode_switch"]
+    # the SITL's odometry at PX4's stock 100 Hz: the node measured it and cycles on its clock
+    assert s["cycle"] == "clock"
+    assert "odometry at 100 Hz" in next(e["message"] for e in s["events"]
+                                        if e["cause"] == "cycle")
     import pandas as pd
 
     log = pd.read_parquet(tmp_path / "fly" / "log.parquet")
@@ -279,9 +284,9 @@ class YieldingLockstep(Lockstep):
 
 
 def fly_with_plate(scn, faults=None):
-    from comshift.flight.dxl_emulator import DxlEmulator
     from comshift.flight.plate import PlateServoConfig
     from comshift.flight.plate_thread import PlateThread
+    from comshift.testing.dxl_emulator import DxlEmulator
 
     cfg = FlightConfig(plate={**PLATE, "port": "unused"})
     link = LocalLink()
