@@ -228,6 +228,8 @@ def _doc_attributes(cls: type) -> dict[str, str]:
 
 
 def _range(field: Any) -> str:
+    import typing
+
     import annotated_types as at
 
     lo = hi = None
@@ -241,9 +243,8 @@ def _range(field: Any) -> str:
         elif isinstance(m, at.Lt):
             hi = f"{m.lt:g})"
     if lo is None and hi is None:
-        args = getattr(field.annotation, "__args__", ())
-        if args and all(isinstance(a, str) for a in args):
-            return "one of " + " | ".join(args)
+        if typing.get_origin(field.annotation) is Literal:
+            return "one of " + " | ".join(map(str, typing.get_args(field.annotation)))
         return "-"
     return f"{lo or '(-inf'}, {hi or 'inf)'}"
 
@@ -254,9 +255,8 @@ def config_reference() -> list[tuple[str, str, str, str, str]]:
     Generated from the models: :class:`FlightConfig` and its sections (their Field
     descriptions), ``supervisor`` (:class:`~comshift.flight.supervisor.SupervisorConfig`: its
     documented meaning, and why its range) and ``plate``
-    (:class:`~comshift.flight.plate.PlateServoConfig`, its documented attributes).
+    (:class:`~comshift.flight.plate.PlateServoConfig`, its Field descriptions).
     """
-    import dataclasses
     import json
     import re
 
@@ -293,12 +293,7 @@ def config_reference() -> list[tuple[str, str, str, str, str]]:
                 continue
             if name == "plate" and model is FlightConfig:
                 rows.append((key, "null", "-", "-", f.description or ""))
-                pdocs = _doc_attributes(PlateServoConfig)
-                for pf in dataclasses.fields(PlateServoConfig):
-                    default = "(required)" if pf.default is dataclasses.MISSING \
-                        else show(pf.default)
-                    rows.append((f"{key}.{pf.name}", default, _unit(pf.name), "-",
-                                 pdocs.get(pf.name, "")))
+                walk(PlateServoConfig, key + ".")
                 continue
             if name == "security" and model is FlightConfig:
                 rows.append((key, "null", "-", "-", f.description or ""))
