@@ -244,7 +244,6 @@ FULL_MODULES = frozenset({
 #: Tests (function names, any parameters) of other modules that are in the full tier.
 FULL_TESTS = frozenset({
     "test_reference_plant_saturates_at_the_sagging_ceiling",
-    "test_wake_loss_on_the_back_rotors_only",
     "test_converges_to_a_constant_force_within_its_time_constant",
     "test_recovers_a_constant_wrench_in_closed_form_while_manoeuvring",
     "test_observer_map_with_per_rotor_thrust_coefficients",

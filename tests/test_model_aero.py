@@ -1,4 +1,4 @@
-"""Rotor aerodynamics (comshift.model.aero): coaxial pairs, battery sag, wake and wall effects.
+"""Rotor aerodynamics (comshift.model.aero): coaxial pairs and battery sag; the removed options.
 
 Closed forms against the one implementation, the two plants against each other, and the plant's
 and the controller's copies kept apart.
@@ -14,7 +14,6 @@ from comshift.model.aero import (
     LOWER_OF_PAIR,
     aero_config,
     drag_coefficients,
-    rotor_factors_into,
     thrust_ceiling,
     thrust_coefficients,
 )
@@ -75,52 +74,10 @@ def test_plant_and_controller_copies_are_apart():
 
 def test_battery_sag_ceiling_closed_form():
     p = with_overrides(P, {"aero.battery_sag_per_s": 0.01, "aero.battery_sag_floor": 0.8})
-    ac = aero_config(p, rotor_positions(0.135, 0.16))
+    ac = aero_config(p)
     assert thrust_ceiling(ac, 0, 0.0) == 1.0
     assert thrust_ceiling(ac, 0, 10.0) == pytest.approx(0.9)
     assert thrust_ceiling(ac, 0, 100.0) == pytest.approx(0.8)
-
-
-def _factors(p, tilt, p_WB, R, wall=None):
-    ac = aero_config(p, rotor_positions(p.geometry.arm_x_m, p.geometry.arm_y_m),
-                     None if wall is None else wall.n_W, None if wall is None else wall.p_W0)
-    out = np.zeros(8)
-    rotor_factors_into(ac, 0, tilt, np.asarray(p_WB, float), 0, np.asarray(R, float).ravel(), 0,
-                       out, 0)
-    return out
-
-
-def test_wake_loss_on_the_back_rotors_only():
-    p = with_overrides(P, {"aero.wake_loss": 0.2})
-    f = _factors(p, 0.5, [0, 0, 1], np.eye(3))
-    back = [2, 3, 4, 7]
-    np.testing.assert_allclose(f[back], 1 - 0.2 * math.sin(0.5) ** 2, rtol=1e-15)
-    np.testing.assert_array_equal(np.delete(f, back), 1.0)
-    np.testing.assert_array_equal(_factors(p, 0.0, [0, 0, 1], np.eye(3)), 1.0)
-
-
-def test_wall_effect_is_the_ground_effect_form_at_the_rotor_distance():
-    g, R_prop = 0.7, P.aero.rotor_radius_m
-    p = with_overrides(P, {"aero.wall_effect_gain": g})
-    wall = Wall(p_W0=(1.0, 0.0, 0.0))
-    L = P.geometry.arm_x_m
-    x_B = 0.3  # O_B; front rotors at x = x_B + L, the wall at 1 m
-    d = 1.0 - (x_B + L)
-    f = _factors(p, 0.0, [x_B, 0.0, 1.0], np.eye(3), wall)
-    front = [0, 1, 5, 6]
-    np.testing.assert_allclose(f[front], 1.0 / (1.0 - g * (R_prop / (4 * d)) ** 2), rtol=1e-14)
-    np.testing.assert_array_equal(np.delete(f, front), 1.0)
-    # yawed by 90 deg the front rotors sit at y = +-W beside O_B: distance 1 - x_B - (-+)W...
-    Rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    f = _factors(p, 0.0, [x_B, 0.0, 1.0], Rz, wall)
-    W = P.geometry.arm_y_m
-    for i, y in zip((0, 1), (-W, W), strict=True):  # rotor (L, y) goes to (x_B - y, L)
-        d_i = 1.0 - (x_B - y)
-        assert f[i] == pytest.approx(1.0 / (1.0 - g * (R_prop / (4 * d_i)) ** 2), rel=1e-14)
-    # no wall: no effect; a rotor closer than R / 2 is capped at R / 4 d = 1/2
-    np.testing.assert_array_equal(_factors(p, 0.0, [x_B, 0, 1], np.eye(3)), 1.0)
-    f = _factors(p, 0.0, [1.0 - L - 0.01, 0.0, 1.0], np.eye(3), wall)
-    assert f[0] == pytest.approx(1.0 / (1.0 - g / 4))
 
 
 def test_reference_plant_saturates_at_the_sagging_ceiling():
@@ -136,15 +93,14 @@ def test_reference_plant_saturates_at_the_sagging_ceiling():
 
 
 @pytest.mark.parametrize("over", [
-    {"aero.wake_loss": 0.3},
-    {"aero.wall_effect_gain": 1.0},
+    {},
     {"aero.battery_sag_per_s": 0.2, "aero.battery_sag_floor": 0.5, **PAIRS},
 ])
-def test_both_plants_apply_the_same_rotor_factors(over):
-    """The same commands and state on both plants: the same factors and thrusts reach the rotors.
+def test_both_plants_apply_the_same_thrusts(over):
+    """The same commands and state on both plants: the same thrusts reach the rotors.
 
-    Statically (after the motor lags settle) the reference plant's thrust k_t,i f_i Omega_i^2
-    equals MuJoCo's actuator force.
+    MuJoCo's thrust controls are min(k_t,i Omega_cmd^2, s k_t,i Omega_max^2); the reference
+    plant's wrench is H(a) Omega^2 at its own (lagged) speeds.
     """
     pytest.importorskip("mujoco")
     from comshift.sim.mujoco_plant import MujocoPlant
@@ -160,19 +116,42 @@ def test_both_plants_apply_the_same_rotor_factors(over):
     for _ in range(5):  # a few steps: the vehicle barely moves, the states stay the same
         s_r = ref.step(cmd, 0.4, 0.0)
         s_m = mj.step(cmd, 0.4, 0.0)
-    # the two servos differ by a hair after 5 ms (the wake factor follows the tilt)
-    np.testing.assert_allclose(s_r.rotor_factor, s_m.rotor_factor, rtol=1e-4)
     assert s_r.thrust_ceiling == pytest.approx(s_m.thrust_ceiling, rel=1e-12)
-    # MuJoCo's thrust controls: f_i min(k_t,i Omega_cmd^2, s k_t,i Omega_max^2), s at the
-    # step's start
+    # MuJoCo's thrust controls: min(k_t,i Omega_cmd^2, s k_t,i Omega_max^2), s at the step's start
     k_t = thrust_coefficients(p)
     s0 = 1.0 - p.aero.battery_sag_per_s * (s_m.t - dt)
     ceil = k_t * p.rotor.omega_max_rad_s**2 * s0
-    np.testing.assert_allclose(mj.data.ctrl[:8], s_m.rotor_factor * np.minimum(k_t * cmd**2, ceil),
-                               rtol=1e-6)
-    # the reference plant's last wrench: H(a) (f Omega^2) at the step's tilt and speeds
-    w = PLANT_WORK.ix
-    u = ref.wk[w.u:w.u + 6]
-    lam = ref.wk[w.fac:w.fac + 8] * s_r.omega**2
-    np.testing.assert_allclose(u, wrench_map(s_r.tilt_rad, p) @ lam, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(ref.wk[w.fac:w.fac + 8], s_r.rotor_factor, rtol=1e-6)
+    np.testing.assert_allclose(mj.data.ctrl[:8], np.minimum(k_t * cmd**2, ceil), rtol=1e-6)
+    # the reference plant's last wrench: H(a) Omega^2 at the step's tilt and speeds
+    u = ref.wk[PLANT_WORK.ix.u:PLANT_WORK.ix.u + 6]
+    np.testing.assert_allclose(u, wrench_map(s_r.tilt_rad, p) @ s_r.omega**2, rtol=1e-9,
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize(("key", "words"), [
+    ("aero.wake_loss", "even in the tilt"),
+    ("aero.wall_effect_gain", "parallel to the axis"),
+    ("aero.rotor_radius_m", "wall_effect_gain"),
+])
+def test_removed_options_are_refused_in_one_line_that_says_why(tmp_path, key, words):
+    """The wake loss and the wall effect are gone (issue 24: their physics pointed the wrong
+    way): a parameter file, a ``--set`` or a scenario key that still names one gets one line
+    naming the key and why, exit 2 on the command line."""
+    from comshift.cli import main
+    from comshift.errors import ComshiftInputError
+    from comshift.sim.setup import resolve
+    from conftest import push_scenario
+
+    section, leaf = key.split(".")
+    assert leaf not in type(P.aero).model_fields
+    f = tmp_path / "p.yaml"
+    f.write_text(f"{section}:\n  {leaf}: 0.0\n")
+    with pytest.raises(ComshiftInputError) as e:
+        load_params(f)
+    msg = str(e.value)
+    assert "\n" not in msg and f"unknown key '{key}': removed (issue 24)" in msg and words in msg
+    with pytest.raises(ComshiftInputError, match=f"unknown key '{key}': removed"):
+        with_overrides(P, {key: 0.0})
+    with pytest.raises(ComshiftInputError, match="removed \\(issue 24\\)"):
+        resolve(push_scenario(), sets={f"plant.{key}": 0.0})
+    assert main(["params", "check", str(f)]) == 2

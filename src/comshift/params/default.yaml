@@ -50,9 +50,6 @@ aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 1
   pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs
   battery_sag_per_s: 0.0        # assumed: thrust ceiling falls by this fraction per second (0 = off)
   battery_sag_floor: 0.7        # assumed: the ceiling never falls below this fraction
-  wake_loss: 0.0                # assumed: back-rotor thrust x (1 - c_w sin^2 a) (0 = off)
-  wall_effect_gain: 0.0         # assumed: front rotors x 1 / (1 - g (R/4d)^2) (0 = off, 1 = full)
-  rotor_radius_m: 0.127         # assumed: 10" propeller
 vertical:                       # heights along z_B above O_B (issue 12); 0 = the paper's planar model
   com_z_m: 0.0                  # assumed: the CoM at l = 0 (negative: below the rotors)
   rotor_front_z_m: 0.0          # assumed: front rotor centres

@@ -278,6 +278,8 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
                                      f"{did_you_mean(key, dotted_keys(data))}")
         node = node[part]
     if not isinstance(node, dict) or parts[-1] not in node:
+        if removed_reason(key) is not None:
+            raise ComshiftInputError(f"unknown key '{key}'{did_you_mean(key, [])}")
         allowed = ", ".join(node) if isinstance(node, dict) else "none"
         raise ComshiftInputError(f"unknown key '{key}' (keys here: {allowed})"
                                  f"{did_you_mean(key, dotted_keys(data))}")
@@ -314,12 +316,42 @@ def model_keys(model: type[BaseModel], prefix: str = "") -> list[str]:
     return out
 
 
+#: Parameter keys that were removed, and why: a file or ``--set`` that still names one is told
+#: so in its one line (:func:`did_you_mean`; exit 2 on the command line).
+REMOVED_KEYS: dict[str, str] = {
+    "aero.wake_loss": (
+        "removed (issue 24): its loss 1 - c sin^2(a) was even in the tilt, while for a > 0 the "
+        "back rotors' wake is thrown rearward, away from the airframe; delete the key"),
+    "aero.wall_effect_gain": (
+        "removed (issue 24): it applied ground-effect geometry (a wall across the rotor axis) to "
+        "a wall parallel to the axis, whose mirror source changes the inflow across the axis, "
+        "not along it; delete the key"),
+    "aero.rotor_radius_m": (
+        "removed (issue 24) with aero.wall_effect_gain, its only user; delete the key"),
+}
+
+
+def removed_reason(key: str) -> str | None:
+    """Why a removed key was removed (:data:`REMOVED_KEYS`), or None for a key that never was.
+
+    ``key`` may carry a prefix: ``plant.aero.wake_loss`` is ``aero.wake_loss``.
+    """
+    for old, why in REMOVED_KEYS.items():
+        if key == old or key.endswith(f".{old}"):
+            return why
+    return None
+
+
 def did_you_mean(key: str, candidates: list[str]) -> str:
     """``"; did you mean 'x'?"`` for the candidate closest to ``key``, or "" when none is close.
 
     The whole dotted key is compared first, then its last part against the candidates' last
-    parts (``thrust_max`` finds ``rotor.thrust_max_n``).
+    parts (``thrust_max`` finds ``rotor.thrust_max_n``). A removed key (:data:`REMOVED_KEYS`)
+    gets ``": removed (issue 24): why"`` instead.
     """
+    why = removed_reason(key)
+    if why is not None:
+        return f": {why}"
     cands = [c for c in candidates if c != key]
     hit = difflib.get_close_matches(key, cands, n=1, cutoff=0.75)
     if not hit:

@@ -346,7 +346,9 @@ class Aero(_Frozen):
 
     Per coaxial pair j (pairs (1,6), (2,7), (3,8), (4,5)) the lower rotor's thrust coefficient is
     k_t rotor.coaxial_efficiency pair_efficiency[j] and its drag coefficient k_b
-    pair_drag_factor[j]. The optional effects below are off at their defaults (0).
+    pair_drag_factor[j]. The battery sag is off at its default (0). The former
+    ``wake_loss``, ``wall_effect_gain`` and ``rotor_radius_m`` are removed (issue 24 item 5;
+    :data:`comshift.params.load.REMOVED_KEYS` says why when a file still sets them).
     """
 
     pair_efficiency: Annotated[
@@ -358,14 +360,6 @@ class Aero(_Frozen):
         "at most the whole ceiling in one second", ge=0, le=1)]
     battery_sag_floor: Annotated[StrictFloat, P(
         "-", "assumed", "lowest thrust ceiling, fraction of the fresh one", gt=0, le=1)]
-    wake_loss: Annotated[StrictFloat, P(
-        "-", "assumed", "back-rotor thrust loss c_w sin^2(a) of the tilted wake", ge=0, lt=1)]
-    wall_effect_gain: Annotated[StrictFloat, P(
-        "-", "assumed", "front rotors near the wall: T / T_inf = 1 / (1 - g (R / 4 d)^2)",
-        ge=0, le=1)]
-    rotor_radius_m: Annotated[StrictFloat, P("m", "assumed", "propeller radius R", LENGTH_WHY,
-                                             ge=LENGTH_M[0], le=LENGTH_M[1])]
-
     @model_validator(mode="after")
     def _factors(self) -> Aero:
         for name in ("pair_efficiency", "pair_drag_factor"):

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from comshift.model.aero import aero_config, thrust_ceiling
 from comshift.model.push import static_push_force_n
-from comshift.model.wrench import IS_LOWER, N_ROTORS, rotor_positions, thrust_coefficients
+from comshift.model.wrench import IS_LOWER, N_ROTORS, thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.sim.summary import atomic_write
 
@@ -88,7 +88,7 @@ def rotor_thrust_limits_n(params: PlatformParams, t_s: F64 | None = None) -> F64
     fresh = thrust_coefficients(params) * params.rotor.omega_max_rad_s**2
     if t_s is None:
         return fresh
-    ac = aero_config(params, rotor_positions(params.geometry.arm_x_m, params.geometry.arm_y_m))
+    ac = aero_config(params)
     s = np.array([thrust_ceiling(ac, 0, float(t)) for t in np.asarray(t_s, dtype=float)])
     return s[:, None] * fresh
 

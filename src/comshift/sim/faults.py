@@ -351,22 +351,16 @@ class FaultInjector:
         e = max(sags, key=lambda e: e.t_start_s)
         return float(e.spec.per_s), float(e.spec.floor), e.t_start_s
 
-    def _aero(self, row: np.ndarray, row0: np.ndarray, k: int, act: list[FaultEvent],
-              present: bool, dx: float) -> None:
-        """The aerodynamic block at offset ``k`` of ``row`` (sag, wall for the wall effect)."""
+    def _aero(self, row: np.ndarray, row0: np.ndarray, k: int, act: list[FaultEvent]) -> None:
+        """The aerodynamic block (battery sag) at offset ``k`` of ``row``."""
         from comshift.model.aero import AERO_CONFIG
 
         a = AERO_CONFIG.ix
-        for name in ("sag_rate", "sag_floor", "sag_t0", "has_wall"):
+        for name in ("sag_rate", "sag_floor", "sag_t0"):
             row[k + getattr(a, name)] = row0[k + getattr(a, name)]
-        row[k + a.p_W0:k + a.p_W0 + 3] = row0[k + a.p_W0:k + a.p_W0 + 3]
         sag = self._sag(act)
         if sag is not None:
             row[k + a.sag_rate], row[k + a.sag_floor], row[k + a.sag_t0] = sag
-        if not present:
-            row[k + a.has_wall] = 0.0
-        n = row0[k + a.n_W:k + a.n_W + 3]
-        row[k + a.p_W0:k + a.p_W0 + 3] -= dx * n
 
     def _reference(self, act: list[FaultEvent], forces: list[FaultSpec]) -> None:
         pc, pc0 = self.pc, self._pc0
@@ -377,7 +371,7 @@ class FaultInjector:
         n = pc0[_PC.n_W:_PC.n_W + 3]
         pc[_PC.p_W0:_PC.p_W0 + 3] = pc0[_PC.p_W0:_PC.p_W0 + 3] - dx * n
         pc[_PC.mu] = pc0[_PC.mu] if mu is None else mu
-        self._aero(pc, pc0, _PC.aero, act, present, dx)
+        self._aero(pc, pc0, _PC.aero, act)
         f = np.zeros(3)
         at_tip = 0.0
         for spec in forces:
@@ -403,7 +397,7 @@ class FaultInjector:
             m.geom_friction[self._wall_geom, 0] = mu_w if mu is None else mu
             for g, mu_g in zip(self._tips, mu_t, strict=True):
                 m.geom_friction[g, 0] = mu_g if mu is None else mu
-        self._aero(self.mc, self._mc0, MJ_CONFIG.ix.aero, act, present, dx)
+        self._aero(self.mc, self._mc0, MJ_CONFIG.ix.aero, act)
         d.xfrc_applied[self._frame] = 0.0
         d.xfrc_applied[self._tip_bodies] = 0.0
         for spec in forces:

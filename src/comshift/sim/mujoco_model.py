@@ -17,8 +17,7 @@ Bodies (frame B of the airframe = the free joint's frame, origin O_B at the cent
   of the foam, inside a fixed body ``patch``.
 
 Rotor actuators act at sites whose z axis is the thrust axis: control = thrust [N] in
-[0, k_t,i Omega_max^2] (k_t,i, k_b,i: :mod:`comshift.model.aero`; the range leaves room for the
-wall effect's largest factor 1 / (1 - g / 4)), gear (0, 0, 1, 0, 0, (-1)^i k_b,i / k_t,i) so the
+[0, k_t,i Omega_max^2] (k_t,i, k_b,i: :mod:`comshift.model.aero`), gear (0, 0, 1, 0, 0, (-1)^i k_b,i / k_t,i) so the
 reaction torque is the drag torque, with first-order dynamics (``dyntype=filterexact``, tau = motor time constant;
 on thrust, where the reference plant lags the speed).
 """
@@ -154,8 +153,7 @@ def build_mjcf(
     g, r = params.geometry, params.rotor
     L, xT = g.arm_x_m, params.tip_x_m
     k_t, k_b = thrust_coefficients(params), drag_coefficients(params)
-    # room above the ceiling for the wall effect's largest factor 1 / (1 - g / 4)
-    t_max = k_t * r.omega_max_rad_s**2 / (1.0 - 0.25 * params.aero.wall_effect_gain)
+    t_max = k_t * r.omega_max_rad_s**2
     mu = params.contact.friction if friction is None else friction
     lo, hi = params.tilt.min_deg, params.tilt.max_deg
     plate_hi = g.arm_x_m + g.frame_length_m - 0.5 * g.plate_length_m

@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comshift.jit import ijit
-from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
+from comshift.model.aero import AERO_CONFIG, aero_config, thrust_ceiling
 from comshift.model.rotations import quat_to_R_into
-from comshift.model.wrench import params_rotor_positions, thrust_coefficients
+from comshift.model.wrench import thrust_coefficients
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, contact_points
@@ -73,24 +73,22 @@ def mj_controls(mc: np.ndarray, ms: np.ndarray, omega_cmd: np.ndarray, tilt_cmd:
     Args:
         mc: (MJ_CONFIG.size,) configuration.
         ms: (MJ_STATE.size,) actuator ramps, advanced by one step.
-        omega_cmd: (8,) rotor speed commands [rad/s]: thrust f_i min(k_t,i Omega^2, s(t)
-            thrust_max_i) with the aerodynamic factors f_i and the battery-sag ceiling s(t) of
-            :mod:`comshift.model.aero` at the true state ``tr``.
+        omega_cmd: (8,) rotor speed commands [rad/s]: thrust min(k_t,i Omega^2, s(t)
+            thrust_max_i) with the battery-sag ceiling s(t) of :mod:`comshift.model.aero` at
+            the true state's time.
         tilt_cmd: tilt command [rad]: clamped to the range, rate-limited.
         plate_cmd: plate command [m]: clamped to the travel, rate-limited at the screw speed.
         has_speed: a plate speed is given for this step (else the platform's).
         speed: that speed [m/s].
-        tr: (TRUTH.size,) the true state at the step's start; its ``rotor_factor`` field is
-            written (what this step applies).
+        tr: (TRUTH.size,) the true state at the step's start.
         ctrl: (10,) written: 8 thrusts [N], the servo's tilt [rad], the screw's position [m].
     """
     s = thrust_ceiling(mc, _M.aero, tr[_T.t])
-    rotor_factors_into(mc, _M.aero, tr[_T.tilt], tr, _T.p_WB, tr, _T.R_WB, tr, _T.rotor_factor)
     for i in range(8):
         th = mc[_M.k_t + i] * (omega_cmd[i] * omega_cmd[i])
         tmax = mc[_M.thrust_max + i] * s
         th = tmax if tmax < th else th  # NaN propagating
-        ctrl[i] = th * tr[_T.rotor_factor + i]
+        ctrl[i] = th
     lo, hi = mc[_M.tilt_lo], mc[_M.tilt_hi]
     target = lo if lo > tilt_cmd else tilt_cmd
     target = hi if hi < target else target
@@ -118,7 +116,7 @@ def mj_truth(mc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray
     """The true state (TRUTH row ``tr``) of MuJoCo's state at time ``t`` [s].
 
     Rotor speeds follow from the filtered thrusts (MuJoCo's actuator activations), Omega =
-    sqrt(max(act, 0) / (k_t f)) with the aerodynamic factor f that :func:`mj_controls` applied;
+    sqrt(max(act, 0) / k_t);
     the push force is the contact sensor's force along the wall normal.
     """
     quat_to_R_into(qpos[3], qpos[4], qpos[5], qpos[6], tr[_T.R_WB:_T.R_WB + 9])
@@ -130,9 +128,7 @@ def mj_truth(mc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray
     for i in range(8):
         a = act[i]
         a = 0.0 if 0.0 > a else a  # NaN propagating
-        f = tr[_T.rotor_factor + i]
-        f = 1.0 if not f > 0.0 else f  # a row no control step has written yet
-        tr[_T.omega + i] = math.sqrt(a / (mc[_M.k_t + i] * f))
+        tr[_T.omega + i] = math.sqrt(a / mc[_M.k_t + i])
     tr[_T.thrust_ceiling] = thrust_ceiling(mc, _M.aero, t)
     tr[_T.tilt] = qpos[int(mc[_M.q_tilt])]
     tr[_T.plate_l] = qpos[int(mc[_M.q_plate])]
@@ -218,9 +214,7 @@ class MujocoPlant:
             plate_speed=params.plate.speed_m_s, dt=dt, q_tilt=q_tilt, q_plate=q_plate,
             sensor=m.sensor_adr[m.sensor(CONTACT_SENSOR).id] if wall is not None else -1,
             n_W=wall.n_W if wall is not None else np.zeros(3),
-            aero=aero_config(params, params_rotor_positions(params),
-                             None if wall is None else wall.n_W,
-                             None if wall is None else wall.p_W0))
+            aero=aero_config(params))
         #: (MJ_STATE.size,) the actuator ramps (rate-limited tilt and plate commands).
         self.actuator_row = MJ_STATE.zeros()
         self._ctrl = np.zeros(m.nu)

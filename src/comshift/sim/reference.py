@@ -10,8 +10,7 @@ interpreted (:mod:`comshift.jit`):
    first-order lag with a rate limit inside its mechanical range; the lead-screw plate, moving
    toward its target at most at its speed (self-locking: its own dynamics are neglected, as in
    the paper);
-2. the actuation wrench ``u = H(a) (f * Omega^2)`` with the rotors' aerodynamic output factors
-   f (wake, wall: :func:`comshift.model.aero.rotor_factors_into`, 1 by default) (eqs. `f_a`, `t_a`,
+2. the actuation wrench ``u = H(a) Omega^2`` (eqs. `f_a`, `t_a`,
    :func:`comshift.model.wrench.wrench_apply_into`), inertia ``I(l)`` and CoM offset
    ``d = (m_S/m) l`` (eqs. `inertia`, `shift_com`), held over the step;
 3. one RK4 step of x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)]
@@ -48,11 +47,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comshift.jit import ijit, jit
-from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
+from comshift.model.aero import AERO_CONFIG, aero_config, thrust_ceiling
 from comshift.model.dynamics import body_accel_into
 from comshift.model.inertia import inertia_at, inertia_slopes
 from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
-from comshift.model.wrench import WrenchMap, params_rotor_positions, wrench_apply_into
+from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, WallContact, contact_points
@@ -155,7 +154,6 @@ PLANT_WORK = row(
     Field("k3", 13, "", "", "RK4 stage derivative"),
     Field("k4", 13, "", "", "RK4 stage derivative"),
     Field("xs", 13, "", "", "RK4 stage state"),
-    Field("fac", 8, "-", "", "aerodynamic output factor of each rotor over the step"),
 )
 
 _C, _S, _X, _K = PLANT_CONFIG.ix, PLANT_STATE.ix, BODY.ix, PLANT_WORK.ix
@@ -208,9 +206,7 @@ def reference_config(
         plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
         I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
         com_z=params.vertical.com_z_m, com_y=params.mass.com_y_m,
-        aero=aero_config(params, params_rotor_positions(params),
-                         None if wall is None else wall.n_W,
-                         None if wall is None else wall.p_W0),
+        aero=aero_config(params),
     )
     pts = contact_points(params)
     fo = params.foam
@@ -514,12 +510,7 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     target = _clamp(plate_cmd, 0.0, pc[_C.plate_hi])
     ps[_S.plate_l] += _clamp(target - ps[_S.plate_l], -max_step, max_step)
     l = ps[_S.plate_l]
-    # aerodynamic factors (wake, wall) at the step's start, held over the step
     x = ps[_S.x:_S.x + 13]
-    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
-    rotor_factors_into(pc, _C.aero, tilt, x, _X.p_WB, R, 0, wk, _K.fac)
-    for i in range(8):
-        lam[i] *= wk[_K.fac + i]
     # wrench, inertia I(l) = I0 + I2 l^2 and CoM offset d = (m_S/m) l, held over the step
     wrench_apply_into(pc, _C.H, tilt, lam, u)
     for i in range(3):
@@ -576,7 +567,6 @@ def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
         tr[_T.omega + i] = ps[_S.omega + i]
     tr[_T.tilt] = ps[_S.tilt]
     tr[_T.plate_l] = ps[_S.plate_l]
-    rotor_factors_into(pc, _C.aero, ps[_S.tilt], x, _X.p_WB, R, 0, tr, _T.rotor_factor)
     tr[_T.thrust_ceiling] = thrust_ceiling(pc, _C.aero, ps[_S.t])
     if contact:
         f_n = contact_wrench(pc, ps, R, x, f, tau)

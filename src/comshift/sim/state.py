@@ -33,8 +33,6 @@ TRUTH = row(
     Field("f_C_W", 3, "N", "W", "contact force of the wall on the vehicle, at the tip T"),
     Field("f_n", 1, "N", "", "normal contact force (the push force), >= 0"),
     Field("in_contact", 1, "0/1", "", "the tip touches the wall (f_n > 0)"),
-    Field("rotor_factor", 8, "-", "", "aerodynamic output factor of each rotor (wake, wall; "
-          "comshift.model.aero), 1 = none"),
     Field("thrust_ceiling", 1, "-", "", "battery sag: thrust ceiling / the fresh one"),
 )
 
@@ -94,14 +92,12 @@ class TrueState:
     f_C_W = _vec("f_C_W", doc="(3,) contact force on the vehicle in W [N]")
     f_n_N = _scalar("f_n", doc="normal contact force (push force) [N]")
     in_contact = _scalar("in_contact", bool, doc="the tip touches the wall")
-    rotor_factor = _vec("rotor_factor", doc="(8,) aerodynamic output factor of each rotor")
     thrust_ceiling = _scalar("thrust_ceiling", doc="thrust ceiling / the fresh one (battery sag)")
 
     def __init__(self, data: F64 | None = None, **values: Any) -> None:
         if data is None:
             data = TRUTH.zeros()
             data[_T.R_WB:_T.R_WB + 9] = np.eye(3).ravel()
-            data[_T.rotor_factor:_T.rotor_factor + 8] = 1.0
             data[_T.thrust_ceiling] = 1.0
         elif data.shape != (TRUTH.size,) or data.dtype != np.float64:
             raise ValueError(f"a true-state row is ({TRUTH.size},) float64, got "
