@@ -299,41 +299,85 @@ def _patch_torque_mujoco(p, angle, axis, depth=0.005):
 
 
 def _patch_torque_reference(p, angle, axis, depth=0.005):
-    """Reference plant: the same pose; the wall's torque about T [N m] (3,) (no anchors yet)."""
+    """Reference plant: the same pose; the wall's torque about T [N m] (3,).
+
+    ``axis`` ``yaw`` or ``pitch`` (no anchors yet: the normal springs only), or ``twist``: a
+    roll about x_B, the wall normal, with every point stuck where it was at angle 0 (the shear
+    springs).
+    """
     from comshift.model.rotations import R_to_quat, rpy_to_R
+    from comshift.sim.contact import contact_points
     from comshift.sim.reference import BODY, PLANT_STATE, contact_wrench, reference_config
 
-    R = rpy_to_R(0.0, angle if axis == "pitch" else 0.0, angle if axis == "yaw" else 0.0)
+    R = rpy_to_R(angle if axis == "twist" else 0.0, angle if axis == "pitch" else 0.0,
+                 angle if axis == "yaw" else 0.0)
     p_WT = np.array([1.0 + depth, 0.0, 1.0])
+    p_BT = np.array([p.tip_x_m, 0.0, 0.0])
     x = BODY.zeros()
-    BODY.pack(x, p_WB=p_WT - R @ np.array([p.tip_x_m, 0.0, 0.0]), q_WB=R_to_quat(R))
+    BODY.pack(x, p_WB=p_WT - R @ p_BT, q_WB=R_to_quat(R))
+    ps = PLANT_STATE.zeros()
+    if axis == "twist":  # anchored where the points were before the twist
+        S = PLANT_STATE.ix
+        for j, p_BC in enumerate(contact_points(p)):
+            ps[S.anchor + 3 * j:S.anchor + 3 * j + 3] = p_WT + (p_BC - p_BT)
+            ps[S.stuck + j] = 1.0
     f, tau_B = np.zeros(3), np.zeros(3)
-    contact_wrench(reference_config(p, 1e-3, Wall(p_W0=(1.0, 0.0, 0.0))), PLANT_STATE.zeros(),
-                   R.ravel(), x, f, tau_B)
+    contact_wrench(reference_config(p, 1e-3, Wall(p_W0=(1.0, 0.0, 0.0))), ps, R.ravel(), x, f,
+                   tau_B)
     # about T instead of O_B: tau_T = tau_O - p_BT x f_B, in W
-    return R @ (tau_B - np.cross([p.tip_x_m, 0.0, 0.0], R.T @ f))
+    return R @ (tau_B - np.cross(p_BT, R.T @ f))
 
 
+def _stiffness(torque, params, axis, col, depth=0.005, h=0.01):
+    """-d tau / d angle [N m/rad] about ``axis`` by a central difference of +-h [rad]."""
+    return -(torque(params, h, axis, depth)[col] - torque(params, -h, axis, depth)[col]) / (2 * h)
+
+
+#: Tilt (about y_B, z_B) and twist (about x_B) stiffness of a patch of side s over k s^2 and
+#: k_s s^2: four corners at +-s/2 (1/4, 1/2) and a uniform pad, its Gauss points (1/12, 1/6).
+PATCH_FACTORS = {"corners": (1 / 4, 1 / 2), "uniform": (1 / 12, 1 / 6)}
+
+
+@pytest.mark.parametrize("model", ["corners", "uniform"])
 @pytest.mark.parametrize("span", [0.1, 0.2])
-def test_contact_patch_rotational_stiffness_is_k_s2_over_4(span):
-    """A square patch of side s: -d tau / d angle = k s^2 / 4 about z (yaw) and y (pitch).
+def test_contact_patch_rotational_stiffness_closed_forms(span, model):
+    """A square patch of side s: -d tau / d angle = k s^2 / 4 about z (yaw) and y (pitch) with
+    four corners, k s^2 / 12 with ``foam.patch_model: uniform`` (a uniform pad, its 2-point Gauss
+    rule), on both engines.
 
     Reference plant: exactly (its contact points are body points). MuJoCo: its spheres of radius
     r touch the wall on their surface, r + delta behind the body point along x_B, which adds the
     normal force's lever f (r + delta) (f = k delta, delta the compression): the closed form there
-    is k s^2 / 4 + k delta (r + delta), also for the point tip (s = 0).
+    is k s^2 / 4 (or / 12) + k delta (r + delta), also for the point tip (s = 0).
     """
     from comshift.sim.mujoco_model import TIP_RADIUS_M
 
-    p = with_overrides(P, {"foam.patch_span_m": span})
+    p = with_overrides(P, {"foam.patch_span_m": span, "foam.patch_model": model})
     k, depth = p.contact.stiffness_n_m, 0.005
     sphere = k * depth * (TIP_RADIUS_M + depth)
-    h = 0.01  # rad; below 2 delta / s, every corner stays pressed
-    for params, patch in ((p, k * span**2 / 4), (P, 0.0)):
+    # h = 0.01 rad: below 2 delta / s, every point stays pressed
+    for params, patch in ((p, PATCH_FACTORS[model][0] * k * span**2), (P, 0.0)):
         for axis, col in (("yaw", 2), ("pitch", 1)):
-            for torque, extra in ((_patch_torque_reference, 0.0), (_patch_torque_mujoco, sphere)):
-                stiff = -(torque(params, h, axis, depth)[col]
-                          - torque(params, -h, axis, depth)[col]) / (2 * h)
+            for torque, extra, rel in ((_patch_torque_reference, 0.0, 1e-3),
+                                       (_patch_torque_mujoco, sphere, 0.03)):
+                stiff = _stiffness(torque, params, axis, col, depth)
                 # the point tip: MuJoCo's soft friction keeps a trace of the settling (0.04)
-                assert stiff == pytest.approx(patch + extra, rel=0.03, abs=0.05), (
+                assert stiff == pytest.approx(patch + extra, rel=rel, abs=0.05), (
                     axis, torque.__name__, params.foam.patch_span_m)
+
+
+@pytest.mark.parametrize("model", ["corners", "uniform"])
+@pytest.mark.parametrize("span", [0.1, 0.2])
+def test_contact_patch_twist_stiffness_closed_forms(span, model):
+    """The stuck points' shear springs resist a twist about the wall normal: k_s s^2 / 2 for the
+    corners (at s / sqrt 2 from the centre), k_s s^2 / 6 for a uniform pad (its Gauss points, at
+    s / sqrt 6), on the reference plant, whose stick-slip foam is a spring (MuJoCo's friction is a
+    velocity-level constraint without one: docs/conventions.md).
+    """
+    p = with_overrides(P, {"foam.patch_span_m": span, "foam.patch_model": model})
+    expect = PATCH_FACTORS[model][1] * p.foam.shear_stiffness_n_m * span**2
+    h = 0.002  # rad: the springs stay below the slip limit mu f_n at every point
+    assert _stiffness(_patch_torque_reference, p, "twist", 0, h=h) == pytest.approx(expect,
+                                                                                   rel=1e-4)
+    # the point tip has no lever: no twist stiffness
+    assert _stiffness(_patch_torque_reference, P, "twist", 0, h=h) == pytest.approx(0.0, abs=1e-9)

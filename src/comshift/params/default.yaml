@@ -45,6 +45,7 @@ foam:                           # the tip's friction law and contact patch (issu
   shear_stiffness_n_m: 3000.0   # assumed: foam shear, as stiff as its compression
   shear_damping_ns_m: 30.0      # assumed: about 0.6 of critical on the tip's tangential modes
   patch_span_m: 0.0             # assumed: 0 = a point tip; s > 0: four corners (+-s/2, +-s/2) in (y_B, z_B)
+  patch_model: corners          # assumed: corners (+-s/2) or uniform (a uniform pad: Gauss points +-s/(2 sqrt 3))
 aero:                           # rotor aerodynamics beyond k_t Omega^2 (issue 12); defaults off
   pair_efficiency: [1.0, 1.0, 1.0, 1.0]   # assumed: lower-rotor thrust x this, pairs (1,6) (2,7) (3,8) (4,5)
   pair_drag_factor: [1.0, 1.0, 1.0, 1.0]  # assumed: lower-rotor drag torque x this, same pairs

@@ -304,8 +304,11 @@ class Foam(_Frozen):
     (``shear_stiffness_n_m``, ``shear_damping_ns_m``) anchored where it stuck, slipping at
     mu f_n (the anchor then follows); ``regularised``: the former regularised Coulomb law with
     the scenario's ``wall.friction_v_eps_m_s``. ``patch_span_m`` s > 0 spreads the foam over four
-    points at (+-s/2, +-s/2) in (y_B, z_B) around the tip, each with a quarter of every
-    stiffness and damping (rotational stiffness k s^2 / 4 about y_B and z_B).
+    points in (y_B, z_B) around the tip, each with a quarter of every stiffness and damping:
+    ``patch_model = corners`` at (+-s/2, +-s/2) (rotational stiffness k s^2 / 4 about y_B and
+    z_B, twist k_s s^2 / 2 about x_B), ``uniform`` at the 2-point Gauss positions
+    (+-s / (2 sqrt 3), +-s / (2 sqrt 3)), which give a uniform pad of side s exactly
+    (k s^2 / 12, twist k_s s^2 / 6).
     """
 
     friction_model: Annotated[
@@ -319,6 +322,10 @@ class Foam(_Frozen):
     patch_span_m: Annotated[StrictFloat, P(
         "m", "assumed", "side s of the square foam patch (0 = one point at the tip)", ge=0,
         le=1.0)]
+    patch_model: Annotated[
+        Literal["corners", "uniform"],
+        P("-", "assumed", "where the patch's four points sit: corners (+-s/2) or a uniform pad "
+          "(Gauss points +-s/(2 sqrt 3))")]
 
 
 class Vertical(_Frozen):

@@ -64,13 +64,17 @@ class WallContact:
 
 
 def contact_points(params: PlatformParams) -> F64:
-    """p_BC: (n, 3) the foam's contact points in B [m] (1 point at the tip or 4 patch corners).
+    """p_BC: (n, 3) the foam's contact points in B [m] (1 point at the tip or 4 of a patch).
 
     The tip is p_BT = (L + L0, 0, z_T) (z_T = ``vertical.tip_z_m``, 0 in the paper); a patch of
-    side s = ``foam.patch_span_m`` > 0 puts its corners at p_BT + (0, +-s/2, +-s/2).
+    side s = ``foam.patch_span_m`` > 0 puts four points at p_BT + (0, +-h, +-h): h = s/2 (its
+    corners, ``foam.patch_model: corners``) or h = s / (2 sqrt 3) (``uniform``: the 2-point
+    Gauss rule in y and z, exact for the second moments of a uniform pad, so its tilt stiffness
+    is k s^2 / 12 and its twist stiffness k_s s^2 / 6; the corners give k s^2 / 4, k_s s^2 / 2).
     """
     p_BT = np.array([params.tip_x_m, 0.0, params.vertical.tip_z_m])
-    h = 0.5 * params.foam.patch_span_m
-    if h == 0.0:
+    s = params.foam.patch_span_m
+    if s == 0.0:
         return p_BT[None, :]
+    h = 0.5 * s if params.foam.patch_model == "corners" else s / (2.0 * math.sqrt(3.0))
     return p_BT + np.array([[0.0, y, z] for y in (h, -h) for z in (h, -h)])

@@ -12,9 +12,10 @@ Bodies (frame B of the airframe = the free joint's frame, origin O_B at the cent
 - ``tip``: a light foam carrier on a slide along x_B at the end of the alignment frame; a spring-
   damper on that slide is the foam (stiffness and damping from ``contact``), and its sphere geom
   touches the wall through a stiff MuJoCo contact with the configured friction. With a contact
-  patch (``foam.patch_span_m`` > 0) four carriers ``tip``, ``tip_2`` .. ``tip_4`` at the patch
-  corners (:func:`comshift.sim.contact.contact_points`) share the mass and each holds a quarter
-  of the foam, inside a fixed body ``patch``.
+  patch (``foam.patch_span_m`` > 0) four carriers ``tip``, ``tip_2`` .. ``tip_4`` at the patch's
+  points (its corners or a uniform pad's Gauss points, ``foam.patch_model``:
+  :func:`comshift.sim.contact.contact_points`) share the mass and each holds a quarter of the
+  foam, inside a fixed body ``patch``.
 
 Rotor actuators act at sites whose z axis is the thrust axis: control = thrust [N] in
 [0, k_t,i Omega_max^2] (k_t,i, k_b,i: :mod:`comshift.model.aero`), gear (0, 0, 1, 0, 0, (-1)^i k_b,i / k_t,i) so the

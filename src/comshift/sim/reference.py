@@ -21,7 +21,8 @@ interpreted (:mod:`comshift.jit`):
 
 Wall contact: a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
 vehicle), touched by the foam's contact points p_BC,j (:func:`contact_points`: the tip
-p_BT = (x_T, 0, 0), or the four corners of a patch of side s around it). Point j at
+p_BT = (x_T, 0, 0), or four points of a patch of side s around it: its corners, or a uniform
+pad's Gauss points, ``foam.patch_model``). Point j at
 ``p_WC = p_WB + R_WB p_BC,j`` penetrates by ``delta = n . (p_W0 - p_WC)`` (:func:`contact_point`,
 the one place both the wrench and the anchors take it from); with n points, each
 carries 1/n of every stiffness and damping: the foam gives ``f_n = k delta - c (n . v_WC)`` for
@@ -110,7 +111,7 @@ PLANT_CONFIG = row(
     Field("stick", 1, "0/1", "", "1: stick-slip friction; 0: regularised Coulomb friction"),
     Field("ks", 1, "N/m", "", "tangential (shear) stiffness of the stuck foam, all points"),
     Field("cs", 1, "N s/m", "", "tangential damping of the stuck foam, all points"),
-    Field("n_pts", 1, "-", "", "number of contact points (1: the tip; 4: the patch corners)"),
+    Field("n_pts", 1, "-", "", "number of contact points (1: the tip; 4: a patch)"),
     Field("p_BC", 3 * 4, "m", "B", "contact points p_BC (4, 3) row-major; the first n_pts used"),
     Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
           "(comshift.model.aero)"),
@@ -308,7 +309,7 @@ def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray,
                    tau: np.ndarray) -> float:
     """Wall force and torque on the vehicle from the foam's contact points (module docstring).
 
-    Each point j at p_BC,j (1 at the tip, or 4 patch corners, each with 1/n of every stiffness
+    Each point j at p_BC,j (1 at the tip, or 4 of a patch, each with 1/n of every stiffness
     and damping) penetrating the wall by delta_j gives the normal force
     f_n,j = k_j delta_j - c_j (n . v_C) (none when delta_j <= 0 or f_n,j <= 0: no adhesion) and a
     tangential force: stick-slip, f_t = -k_s,j e_t - c_s,j v_t with e_t the tangential offset of
