@@ -304,8 +304,11 @@ class Foam(_Frozen):
     (``shear_stiffness_n_m``, ``shear_damping_ns_m``) anchored where it stuck, slipping at
     mu f_n (the anchor then follows); ``regularised``: the former regularised Coulomb law with
     the scenario's ``wall.friction_v_eps_m_s``. ``patch_span_m`` s > 0 spreads the foam over four
-    points at (+-s/2, +-s/2) in (y_B, z_B) around the tip, each with a quarter of every
-    stiffness and damping (rotational stiffness k s^2 / 4 about y_B and z_B).
+    points in (y_B, z_B) around the tip, each with a quarter of every stiffness and damping:
+    ``patch_model = corners`` at (+-s/2, +-s/2) (rotational stiffness k s^2 / 4 about y_B and
+    z_B, twist k_s s^2 / 2 about x_B), ``uniform`` at the 2-point Gauss positions
+    (+-s / (2 sqrt 3), +-s / (2 sqrt 3)), which give a uniform pad of side s exactly
+    (k s^2 / 12, twist k_s s^2 / 6).
     """
 
     friction_model: Annotated[
@@ -319,6 +322,10 @@ class Foam(_Frozen):
     patch_span_m: Annotated[StrictFloat, P(
         "m", "assumed", "side s of the square foam patch (0 = one point at the tip)", ge=0,
         le=1.0)]
+    patch_model: Annotated[
+        Literal["corners", "uniform"],
+        P("-", "assumed", "where the patch's four points sit: corners (+-s/2) or a uniform pad "
+          "(Gauss points +-s/(2 sqrt 3))")]
 
 
 class Vertical(_Frozen):
@@ -346,7 +353,9 @@ class Aero(_Frozen):
 
     Per coaxial pair j (pairs (1,6), (2,7), (3,8), (4,5)) the lower rotor's thrust coefficient is
     k_t rotor.coaxial_efficiency pair_efficiency[j] and its drag coefficient k_b
-    pair_drag_factor[j]. The optional effects below are off at their defaults (0).
+    pair_drag_factor[j]. The battery sag is off at its default (0). The former
+    ``wake_loss``, ``wall_effect_gain`` and ``rotor_radius_m`` are removed (issue 24 item 5;
+    :data:`comshift.params.load.REMOVED_KEYS` says why when a file still sets them).
     """
 
     pair_efficiency: Annotated[
@@ -358,14 +367,6 @@ class Aero(_Frozen):
         "at most the whole ceiling in one second", ge=0, le=1)]
     battery_sag_floor: Annotated[StrictFloat, P(
         "-", "assumed", "lowest thrust ceiling, fraction of the fresh one", gt=0, le=1)]
-    wake_loss: Annotated[StrictFloat, P(
-        "-", "assumed", "back-rotor thrust loss c_w sin^2(a) of the tilted wake", ge=0, lt=1)]
-    wall_effect_gain: Annotated[StrictFloat, P(
-        "-", "assumed", "front rotors near the wall: T / T_inf = 1 / (1 - g (R / 4 d)^2)",
-        ge=0, le=1)]
-    rotor_radius_m: Annotated[StrictFloat, P("m", "assumed", "propeller radius R", LENGTH_WHY,
-                                             ge=LENGTH_M[0], le=LENGTH_M[1])]
-
     @model_validator(mode="after")
     def _factors(self) -> Aero:
         for name in ("pair_efficiency", "pair_drag_factor"):

@@ -10,8 +10,7 @@ interpreted (:mod:`comshift.jit`):
    first-order lag with a rate limit inside its mechanical range; the lead-screw plate, moving
    toward its target at most at its speed (self-locking: its own dynamics are neglected, as in
    the paper);
-2. the actuation wrench ``u = H(a) (f * Omega^2)`` with the rotors' aerodynamic output factors
-   f (wake, wall: :func:`comshift.model.aero.rotor_factors_into`, 1 by default) (eqs. `f_a`, `t_a`,
+2. the actuation wrench ``u = H(a) Omega^2`` (eqs. `f_a`, `t_a`,
    :func:`comshift.model.wrench.wrench_apply_into`), inertia ``I(l)`` and CoM offset
    ``d = (m_S/m) l`` (eqs. `inertia`, `shift_com`), held over the step;
 3. one RK4 step of x = [p_WB (3), q_WB (4, scalar first), v_WB_B (3), w_WB_B (3)]
@@ -22,7 +21,8 @@ interpreted (:mod:`comshift.jit`):
 
 Wall contact: a vertical plane through ``p_W0`` with unit outward normal ``n_W`` (toward the
 vehicle), touched by the foam's contact points p_BC,j (:func:`contact_points`: the tip
-p_BT = (x_T, 0, 0), or the four corners of a patch of side s around it). Point j at
+p_BT = (x_T, 0, 0), or four points of a patch of side s around it: its corners, or a uniform
+pad's Gauss points, ``foam.patch_model``). Point j at
 ``p_WC = p_WB + R_WB p_BC,j`` penetrates by ``delta = n . (p_W0 - p_WC)`` (:func:`contact_point`,
 the one place both the wrench and the anchors take it from); with n points, each
 carries 1/n of every stiffness and damping: the foam gives ``f_n = k delta - c (n . v_WC)`` for
@@ -48,11 +48,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comshift.jit import ijit, jit
-from comshift.model.aero import AERO_CONFIG, aero_config, rotor_factors_into, thrust_ceiling
+from comshift.model.aero import AERO_CONFIG, aero_config, thrust_ceiling
 from comshift.model.dynamics import body_accel_into
 from comshift.model.inertia import inertia_at, inertia_slopes
 from comshift.model.rotations import quat_rate_into, quat_to_R, quat_to_R_into
-from comshift.model.wrench import WrenchMap, params_rotor_positions, wrench_apply_into
+from comshift.model.wrench import WrenchMap, wrench_apply_into
 from comshift.params.schema import PlatformParams
 from comshift.rows import Field, row
 from comshift.sim.contact import Wall, WallContact, contact_points
@@ -111,7 +111,7 @@ PLANT_CONFIG = row(
     Field("stick", 1, "0/1", "", "1: stick-slip friction; 0: regularised Coulomb friction"),
     Field("ks", 1, "N/m", "", "tangential (shear) stiffness of the stuck foam, all points"),
     Field("cs", 1, "N s/m", "", "tangential damping of the stuck foam, all points"),
-    Field("n_pts", 1, "-", "", "number of contact points (1: the tip; 4: the patch corners)"),
+    Field("n_pts", 1, "-", "", "number of contact points (1: the tip; 4: a patch)"),
     Field("p_BC", 3 * 4, "m", "B", "contact points p_BC (4, 3) row-major; the first n_pts used"),
     Field("aero", AERO_CONFIG.size, "", "", "rotor aerodynamics, an AERO_CONFIG row "
           "(comshift.model.aero)"),
@@ -155,7 +155,6 @@ PLANT_WORK = row(
     Field("k3", 13, "", "", "RK4 stage derivative"),
     Field("k4", 13, "", "", "RK4 stage derivative"),
     Field("xs", 13, "", "", "RK4 stage state"),
-    Field("fac", 8, "-", "", "aerodynamic output factor of each rotor over the step"),
 )
 
 _C, _S, _X, _K = PLANT_CONFIG.ix, PLANT_STATE.ix, BODY.ix, PLANT_WORK.ix
@@ -208,9 +207,7 @@ def reference_config(
         plate_step=params.plate.speed_m_s * dt, I0=(i.ixx_kgm2, i.iyy0_kgm2, i.izz0_kgm2),
         I2=(0.0, s_y, s_z), com_ratio=params.com_ratio, dt=dt,
         com_z=params.vertical.com_z_m, com_y=params.mass.com_y_m,
-        aero=aero_config(params, params_rotor_positions(params),
-                         None if wall is None else wall.n_W,
-                         None if wall is None else wall.p_W0),
+        aero=aero_config(params),
     )
     pts = contact_points(params)
     fo = params.foam
@@ -312,7 +309,7 @@ def contact_wrench(pc: np.ndarray, ps: np.ndarray, R: np.ndarray, x: np.ndarray,
                    tau: np.ndarray) -> float:
     """Wall force and torque on the vehicle from the foam's contact points (module docstring).
 
-    Each point j at p_BC,j (1 at the tip, or 4 patch corners, each with 1/n of every stiffness
+    Each point j at p_BC,j (1 at the tip, or 4 of a patch, each with 1/n of every stiffness
     and damping) penetrating the wall by delta_j gives the normal force
     f_n,j = k_j delta_j - c_j (n . v_C) (none when delta_j <= 0 or f_n,j <= 0: no adhesion) and a
     tangential force: stick-slip, f_t = -k_s,j e_t - c_s,j v_t with e_t the tangential offset of
@@ -514,12 +511,7 @@ def plant_step(pc: np.ndarray, ps: np.ndarray, omega_cmd: np.ndarray, tilt_cmd: 
     target = _clamp(plate_cmd, 0.0, pc[_C.plate_hi])
     ps[_S.plate_l] += _clamp(target - ps[_S.plate_l], -max_step, max_step)
     l = ps[_S.plate_l]
-    # aerodynamic factors (wake, wall) at the step's start, held over the step
     x = ps[_S.x:_S.x + 13]
-    quat_to_R_into(x[_X.q_WB], x[_X.q_WB + 1], x[_X.q_WB + 2], x[_X.q_WB + 3], R)
-    rotor_factors_into(pc, _C.aero, tilt, x, _X.p_WB, R, 0, wk, _K.fac)
-    for i in range(8):
-        lam[i] *= wk[_K.fac + i]
     # wrench, inertia I(l) = I0 + I2 l^2 and CoM offset d = (m_S/m) l, held over the step
     wrench_apply_into(pc, _C.H, tilt, lam, u)
     for i in range(3):
@@ -576,7 +568,6 @@ def plant_truth(pc: np.ndarray, ps: np.ndarray, tr: np.ndarray, contact: bool,
         tr[_T.omega + i] = ps[_S.omega + i]
     tr[_T.tilt] = ps[_S.tilt]
     tr[_T.plate_l] = ps[_S.plate_l]
-    rotor_factors_into(pc, _C.aero, ps[_S.tilt], x, _X.p_WB, R, 0, tr, _T.rotor_factor)
     tr[_T.thrust_ceiling] = thrust_ceiling(pc, _C.aero, ps[_S.t])
     if contact:
         f_n = contact_wrench(pc, ps, R, x, f, tau)
