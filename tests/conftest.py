@@ -233,6 +233,8 @@ def gl_backend() -> str | None:
 #: Modules whose every test is in the full tier.
 FULL_MODULES = frozenset({
     "test_analysis_plots", "test_analysis_stability", "test_bench", "test_cli_analyze",
+    "test_analysis_identify", "test_analysis_lateral", "test_analysis_robustness",
+    "test_flight_cycle", "test_flight_realtime",
     "test_envs_learn",
     "test_cli_files", "test_cli_plot", "test_cli_simulate", "test_examples", "test_flight_config",
     "test_flight_intrusion", "test_flight_node", "test_flight_ops", "test_flight_safety",
@@ -243,6 +245,8 @@ FULL_MODULES = frozenset({
 
 #: Tests (function names, any parameters) of other modules that are in the full tier.
 FULL_TESTS = frozenset({
+    "test_link_and_bus_in_one_process_through_the_codec",
+    "test_controller_plugin_failures_in_the_loop_end_the_run_named",
     "test_reference_plant_saturates_at_the_sagging_ceiling",
     "test_converges_to_a_constant_force_within_its_time_constant",
     "test_recovers_a_constant_wrench_in_closed_form_while_manoeuvring",
