@@ -46,6 +46,18 @@ if TYPE_CHECKING:
 F64 = NDArray[np.float64]
 
 
+def _window(df: pd.DataFrame, t: F64, t0: float, t1: float) -> pd.DataFrame:
+    """The rows of ``df`` with t0 <= t < t1 (1 ns early at both ends), in their order.
+
+    A log's times increase, so the rows are one block: a slice of ``df`` (no copy of its
+    columns; the very rows a boolean mask would select). Other tables are masked.
+    """
+    if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
+        i0, i1 = np.searchsorted(t, (t0 - 1e-9, t1 - 1e-9), side="left")
+        return df.iloc[int(i0):max(int(i0), int(i1))]
+    return df[(t >= t0 - 1e-9) & (t < t1 - 1e-9)]
+
+
 def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
                 p_BT: F64 | None) -> dict[str, Any]:
     """Creep of one phase: tip slip and attitude drift from the end of its ramp to its end.
@@ -69,7 +81,7 @@ def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
 
     t = df.t_s.to_numpy()
     t0 = plan.t_start + plan.spec.ramp_s
-    win = df[(t >= t0 - 1e-9) & (t < plan.t_end - 1e-9)]
+    win = _window(df, t, t0, plan.t_end)
     out: dict[str, Any] = {"drift_from_s": t0, "tip_slip_m": None, "yaw_drift_rad": None,
                            "pitch_drift_rad": None}
     if win.empty:
@@ -107,7 +119,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
     """
     t0 = plan.t_start + plan.spec.stats_start_s
     t = df.t_s.to_numpy()
-    win = df[(t >= t0 - 1e-9) & (t < plan.t_end - 1e-9)]
+    win = _window(df, t, t0, plan.t_end)
     whole = (t >= plan.t_start - 1e-9) & (t < plan.t_end - 1e-9)
     out: dict[str, Any] = {
         "name": plan.spec.name,
@@ -455,7 +467,8 @@ def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     log_path, sum_path = out / "log.parquet", out / "summary.json"
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
-    atomic_write_all([(log_path, lambda p: log.to_parquet(p, index=False)),
+    # no dictionary pages: the float columns hardly repeat, and trying them doubles the time
+    atomic_write_all([(log_path, lambda p: log.to_parquet(p, index=False, use_dictionary=False)),
                       (sum_path, lambda p: Path(p).write_text(text, encoding="utf-8"))])
     return log_path, sum_path
 
