@@ -389,7 +389,7 @@ def _floats(option: str, text: str, lo: float, hi: float) -> tuple[float, ...]:
 
 
 def _register_identify(psub: argparse._SubParsersAction) -> None:
-    from comshift.analysis.identify import UNKNOWNS
+    from comshift.analysis.unknowns import UNKNOWNS
 
     i = psub.add_parser(
         "identify", help="the paper's unknowns from its experiments (batched simulation)",
