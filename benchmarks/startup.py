@@ -25,8 +25,9 @@ threads), less sensitive than wall time to other work on the machine. One warm-u
 tree first (bytecode and Numba's cache: the first command after a change of the sources compiles
 the kernels, about 30 s). Prints medians and ranges and writes a JSON (default
 ``benchmarks/results/startup-STAMP.json``) with every sample, the load average before and after,
-and the versions. The figures of the start-up issue: ``simulate`` wall less loop (at most 0.7 s
-on the quiet development machine) and ``simulate / bare`` (at most 1.6).
+the versions and, with ``--against``, the differences of each repeat (against less this). The
+figures of the start-up issue: ``simulate`` wall less loop (at most 0.7 s on the quiet
+development machine) and ``simulate / bare`` (at most 1.6).
 """
 
 from __future__ import annotations
@@ -171,6 +172,10 @@ def main() -> None:
                                      for r, b in zip(rs, bare, strict=True)]),
             "ratio_median_to_bare_median": statistics.median(r["wall_s"] for r in rs) / bare_wall,
         }
+    if "against" in runs:  # paired by repeat: the same minutes of the machine
+        result["against_less_this"] = {
+            k: _stats([a[k] - t[k] for a, t in zip(runs["against"], runs["this"], strict=True)])
+            for k in ("wall_s", "startup_s", "cpu_s")}
     b = result["bare"]
     print(f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
           f"{steps} physics steps")
@@ -184,6 +189,9 @@ def main() -> None:
               f"({t['startup_s']['min']:.3f}-{t['startup_s']['max']:.3f}), / bare "
               f"{t['ratio_to_bare']['median']:.2f} ({t['ratio_to_bare']['min']:.2f}-"
               f"{t['ratio_to_bare']['max']:.2f}), CPU {t['cpu_s']['median']:.2f} s")
+    for k, v in result.get("against_less_this", {}).items():
+        print(f"against - this, paired, {k}: median {v['median']:.3f} ({v['min']:.3f} to "
+              f"{v['max']:.3f})")
     out = args.out or ROOT / "benchmarks" / "results" / (
         "startup-" + time.strftime("%Y%m%dT%H%MZ", time.gmtime()) + ".json")
     out.write_text(json.dumps(result, indent=2) + "\n")

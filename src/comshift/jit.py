@@ -87,10 +87,49 @@ def _identity(fn: F) -> F:
     return fn
 
 
+def defer_blas_check() -> bool:
+    """Import Numba's array module with its BLAS check deferred to the first kernel needing BLAS.
+
+    ``numba.np.arraymath`` asks at import (on the first kernel compiled or loaded) whether
+    SciPy's BLAS loads, by importing ``scipy.linalg`` (about 0.2 s of a command's start-up),
+    whatever the kernels call; no kernel of comshift calls BLAS. Imported here with that check
+    answered yes (SciPy is a dependency): a kernel that does use BLAS (``np.dot``,
+    ``np.linalg``) still imports it, through Numba's own check, when it is compiled or first
+    run. Does nothing where the module is imported already or Numba's layout differs.
+
+    Returns:
+        Whether the module was imported so.
+    """
+    import sys
+
+    if "numba.np.arraymath" in sys.modules:
+        return False
+    try:
+        from numba.np import linalg as nl
+    except ImportError:
+        return False
+    real = getattr(nl, "ensure_blas", None)
+    if real is None:
+        return False
+    nl.ensure_blas = _no_check
+    try:
+        from numba.np import arraymath
+    finally:
+        nl.ensure_blas = real
+    if getattr(arraymath, "ensure_blas", None) is _no_check:
+        arraymath.ensure_blas = real
+    return True
+
+
+def _no_check() -> None:
+    return None
+
+
 if ENABLED:
     import numba
 
     purge_stale_cache(numba.__version__)
+    defer_blas_check()
     # Numba's default OpenMP layer (spin-then-sleep waiting) costs milliseconds per parallel
     # call on small virtual machines; the work-queue layer costs tens of microseconds. Honour a
     # layer the user chose.
