@@ -149,7 +149,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _after_run(no_figures: bool) -> tuple[str, ...]:
     """Modules ``simulate`` imports after the run (loaded while the loop runs)."""
-    writer = ("pyarrow.parquet",)
+    writer = ("pyarrow.parquet", "pyarrow.pandas_compat")
     if no_figures:
         return writer
     return (*writer, "matplotlib.figure", "matplotlib.backends.backend_agg",

@@ -58,6 +58,15 @@ def _window(df: pd.DataFrame, t: F64, t0: float, t1: float) -> pd.DataFrame:
     return df[(t >= t0 - 1e-9) & (t < t1 - 1e-9)]
 
 
+def _columns(df: pd.DataFrame, names: Sequence[str]) -> F64:
+    """``df[list(names)].to_numpy()`` without building the selection's column index.
+
+    (n, k), laid out as pandas gives it (each column contiguous), so products with it round
+    as before.
+    """
+    return np.stack([df[c].to_numpy() for c in names]).T
+
+
 def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
                 p_BT: F64 | None) -> dict[str, Any]:
     """Creep of one phase: tip slip and attitude drift from the end of its ramp to its end.
@@ -86,12 +95,12 @@ def creep_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
                            "pitch_drift_rad": None}
     if win.empty:
         return out
-    rpy = win[["rpy_WB_roll_rad", "rpy_WB_pitch_rad", "rpy_WB_yaw_rad"]].to_numpy()
+    rpy = _columns(win, ("rpy_WB_roll_rad", "rpy_WB_pitch_rad", "rpy_WB_yaw_rad"))
     dyaw = np.angle(np.exp(1j * (rpy[:, 2] - rpy[0, 2])))
     out.update(yaw_drift_rad=float(np.abs(dyaw).max()),
                pitch_drift_rad=float(np.abs(rpy[:, 1] - rpy[0, 1]).max()))
     if n_W is not None and p_BT is not None and win.in_contact.to_numpy().any():
-        p = win[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy()
+        p = _columns(win, ("p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"))
         tip = np.empty_like(p)
         rotate_rpy_rows_into(np.ascontiguousarray(rpy), np.asarray(p_BT, dtype=float), tip)
         tip += p
@@ -144,8 +153,8 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
     if win.empty:
         return out
     f = win.f_n_N.to_numpy()
-    e = win[["p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m"]].to_numpy() - win[
-        ["p_WD_W_x_m", "p_WD_W_y_m", "p_WD_W_z_m"]].to_numpy()
+    e = _columns(win, ("p_WB_W_x_m", "p_WB_W_y_m", "p_WB_W_z_m")) - _columns(
+        win, ("p_WD_W_x_m", "p_WD_W_y_m", "p_WD_W_z_m"))
     if n_W is not None and plan.mode is Mode.INTERACTION and plan.dp is not None and plan.dp > 0:
         e = e - np.outer(e @ n_W, n_W)  # pushing: the normal offset is intended; tangential only
     out.update(
@@ -159,7 +168,7 @@ def phase_stats(df: pd.DataFrame, plan: PhasePlan, n_W: F64 | None,
         saturated_fraction=float(win.rotor_saturated.to_numpy().mean()),
     )
     if omega_max_rad_s:
-        om = win[[f"omega_{i}_rad_s" for i in range(1, 9)]].to_numpy()
+        om = _columns(win, [f"omega_{i}_rad_s" for i in range(1, 9)])
         out["thrust_margin"] = float(1.0 - (om.max(axis=1) / omega_max_rad_s).max() ** 2)
     return out
 
