@@ -18,13 +18,21 @@ interface (the push depth follows the scenario's own schedule). The cross-entrop
 the mean largest stable push over ``N_TRAIN`` training draws; every candidate of a generation
 is one vehicle of one :class:`~comshift.envs.vector.ComshiftVectorEnv` (one compiled kernel).
 
-The comparison, on ``N_TEST`` held-out draws (other seeds): the paper's fixed plate (0.18 m), the
-best fixed plate of the grid 0, 0.03, ..., 0.18 m (chosen on the training draws, as the learned
-schedule is), the most robust plate of the robustness map (0.15 m, README) and the learned
-schedule; with ``--mujoco-test N`` all of them again on the first N
-held-out draws on MuJoCo (single environments: a transfer test, trained on the reference plant).
+The comparison, on ``--test-draws`` held-out draws (other seeds, 40 by default): every fixed
+plate of the grid 0, 0.03, ..., 0.18 m (among them the paper's 0.18 m, the most robust plate of
+the robustness map, 0.15 m, the best fixed plate on the training draws and the best on the
+held-out draws themselves) and the learned schedule, its knots rounded to the millimetre (what
+is published is what is evaluated). With ``--mujoco-test N`` all of them again on the first N
+held-out draws on MuJoCo (batched: one :class:`~comshift.envs.vector.ComshiftVectorEnv` per
+chunk; a transfer test, trained on the reference plant). ``--knots`` skips the training and
+evaluates the given knots as the learned schedule (to check a published table).
 
-    PYTHONPATH=src python examples/learn_plate_schedule.py [--quick] [--mujoco-test N] [--out F]
+Paired tests of the learned schedule against the fixed plates, per engine, on the same draws:
+the exact McNemar test on success to each push depth (two-sided binomial test on the discordant
+draws) and, on the largest stable push, the exact sign test and the Wilcoxon signed-rank test.
+
+    PYTHONPATH=src python examples/learn_plate_schedule.py [--quick] [--test-draws N]
+        [--mujoco-test N] [--knots A,B,C,D] [--out F]
 """
 
 from __future__ import annotations
@@ -55,21 +63,32 @@ PERIODS = 25  # 0.1 s per environment step
 ROBUST_MAP_BEST = ("robustness_map_best_0.15", 0.15)
 
 
-def evaluate(schedules: np.ndarray, seeds: list[int]) -> dict[str, np.ndarray]:
-    """Run every schedule on every draw: one vehicle each, one vector environment.
+def evaluate(schedules: np.ndarray, seeds: list[int], engine: str = "reference",
+             chunk: int = 0) -> dict[str, np.ndarray]:
+    """Run every schedule on every draw: one vehicle each, in vector environments.
 
     Args:
         schedules: (P, 4) plate targets at :data:`KNOTS_DP` [m].
         seeds: the draws' seeds (the environment seeds of the vehicles).
+        engine: ``reference`` or ``mujoco`` (both batched).
+        chunk: at most this many schedules per vector environment (0: all in one).
 
     Returns:
         ``largest_push_N`` (P, D), ``dp_reached_m`` (P, D): the ramp's push depth at the
         first event (DP_TOP when none), ``outcome`` (P, D).
     """
+    step = len(schedules) if chunk <= 0 else chunk
+    parts = [_evaluate(schedules[i:i + step], seeds, engine)
+             for i in range(0, len(schedules), step)]
+    return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
+
+
+def _evaluate(schedules: np.ndarray, seeds: list[int], engine: str) -> dict[str, np.ndarray]:
+    """:func:`evaluate` in one vector environment of P x D vehicles."""
     p, d = len(schedules), len(seeds)
     n = p * d
     venv = ComshiftVectorEnv(n, "push_map", "high", action_scale="physical", sets=SETS,
-                             draws=DRAWS, periods=PERIODS)
+                             draws=DRAWS, periods=PERIODS, engine=engine)
     venv.reset(seed=[s for _ in range(p) for s in seeds])
     plate_at = np.repeat(schedules, d, axis=0)
     live = np.ones(n, bool)
@@ -93,35 +112,65 @@ def evaluate(schedules: np.ndarray, seeds: list[int]) -> dict[str, np.ndarray]:
         dp_reached[hit] = np.minimum(dp[hit], DP_TOP)
         outcome[hit] = info["outcome"][hit]
         live &= ~ended
+    venv.close()
     return {"largest_push_N": best.reshape(p, d), "dp_reached_m": dp_reached.reshape(p, d),
             "outcome": outcome.reshape(p, d)}
 
 
-def evaluate_single(schedules: np.ndarray, seeds: list[int], engine: str) -> dict[str, np.ndarray]:
-    """:func:`evaluate` with one single environment per episode (any engine, e.g. MuJoCo)."""
-    from comshift.envs.single import ComshiftEnv
+def mcnemar_exact(a_ok: np.ndarray, b_ok: np.ndarray) -> dict[str, float | int]:
+    """Exact McNemar test of paired successes: two-sided binomial test on the discordant draws.
 
-    env = ComshiftEnv("push_map", "high", action_scale="physical", engine=engine, sets=SETS,
-                      draws=DRAWS, periods=PERIODS, record=False)
-    window = round(1.0 / (PERIODS / 250.0))
-    shape = (len(schedules), len(seeds))
-    best, reached = np.zeros(shape), np.full(shape, DP_TOP)
-    outcome = np.full(shape, "complete", dtype=object)
-    for i, sched in enumerate(schedules):
-        for j, seed in enumerate(seeds):
-            env.reset(seed=seed)
-            forces: list[float] = []
-            while True:
-                dp = env.scheduled_action()[0]
-                _, _, te, tr, info = env.step(np.array([dp, np.interp(dp, KNOTS_DP, sched)]))
-                forces.append(info["f_n"])
-                if len(forces) >= window and not te:
-                    best[i, j] = max(best[i, j], float(np.mean(forces[-window:])))
-                if te:
-                    reached[i, j], outcome[i, j] = min(dp, DP_TOP), info["outcome"]
-                if te or tr:
-                    break
-    return {"largest_push_N": best, "dp_reached_m": reached, "outcome": outcome}
+    Args:
+        a_ok: (D,) bool, success of policy a on the draws.
+        b_ok: (D,) bool, success of policy b on the same draws.
+
+    Returns:
+        ``a_only``, ``b_only`` (discordant counts) and ``p`` (1.0 without discordant draws).
+    """
+    from scipy.stats import binomtest
+
+    a_only, b_only = int(np.sum(a_ok & ~b_ok)), int(np.sum(b_ok & ~a_ok))
+    n = a_only + b_only
+    return {"a_only": a_only, "b_only": b_only,
+            "p": float(binomtest(a_only, n, 0.5).pvalue) if n else 1.0}
+
+
+def paired_push_tests(a: np.ndarray, b: np.ndarray) -> dict[str, float | int | None]:
+    """Paired tests on the largest stable push of two policies on the same draws [N].
+
+    Returns:
+        ``median_diff_N`` (median of a - b), ``a_higher``, ``b_higher`` (draws, ties
+        excluded), ``sign_p`` (exact two-sided sign test) and ``wilcoxon_p`` (signed-rank,
+        two-sided; None when every difference is zero).
+    """
+    from scipy.stats import binomtest, wilcoxon
+
+    diff = np.asarray(a, float) - np.asarray(b, float)
+    up, down = int(np.sum(diff > 0)), int(np.sum(diff < 0))
+    nz = diff[diff != 0]
+    return {"median_diff_N": float(np.median(diff)), "a_higher": up, "b_higher": down,
+            "sign_p": float(binomtest(up, up + down, 0.5).pvalue) if up + down else 1.0,
+            "wilcoxon_p": float(wilcoxon(nz).pvalue) if len(nz) else None}
+
+
+def compare(res: dict[str, np.ndarray], names: list[str], learned: str,
+            dps: tuple[float, ...]) -> dict[str, dict]:
+    """The learned schedule against every other policy on the same draws.
+
+    :func:`mcnemar_exact` on success to each depth of ``dps`` [m], :func:`paired_push_tests`
+    on the largest push.
+    """
+    i = names.index(learned)
+    out = {}
+    for j, name in enumerate(names):
+        if j == i:
+            continue
+        out[name] = {"largest_push": paired_push_tests(res["largest_push_N"][i],
+                                                       res["largest_push_N"][j]),
+                     "success": {f"dp_{dp:g}": mcnemar_exact(res["dp_reached_m"][i] >= dp,
+                                                             res["dp_reached_m"][j] >= dp)
+                                 for dp in dps}}
+    return out
 
 
 def cem(seeds: list[int], *, generations: int, population: int, elite: int,
@@ -155,49 +204,97 @@ def summary(res: dict[str, np.ndarray], i: int, dps: tuple[float, ...]) -> dict:
                          for o in sorted(set(res["outcome"][i]))}}
 
 
+def parse_knots(text: str) -> np.ndarray:
+    """``A,B,C,D``: four plate targets at :data:`KNOTS_DP` [m], within the plate's travel."""
+    knots = np.array([float(v) for v in text.split(",")])
+    if knots.shape != (4,) or np.any(knots < 0) or np.any(knots > PLATE_MAX):
+        raise SystemExit(f"--knots: four plate targets in [0, {PLATE_MAX}] m, got {text!r}")
+    return knots
+
+
+def held_out(policies: dict[str, np.ndarray], seeds: list[int], engine: str,
+             dps: tuple[float, ...]) -> dict:
+    """Every policy on the held-out draws of one engine: summaries and the paired tests."""
+    names = list(policies)
+    t0 = time.perf_counter()
+    res = evaluate(np.stack(list(policies.values())), seeds, engine,
+                   chunk=0 if engine == "reference" else 2)
+    summ = {name: summary(res, i, dps) for i, name in enumerate(names)}
+    best = max((n for n in names if n.startswith("fixed_")),
+               key=lambda n: (summ[n]["success"][f"dp_{dps[-2]:g}"],
+                              summ[n]["largest_push_mean_N"]))
+    return {"draws": len(seeds), "policies": summ, "best_fixed_held_out": best,
+            "learned_vs": compare(res, names, "learned", dps),
+            "per_draw": {name: {"largest_push_N": res["largest_push_N"][i].round(4).tolist(),
+                                "dp_reached_m": res["dp_reached_m"][i].round(4).tolist(),
+                                "outcome": res["outcome"][i].tolist()}
+                         for i, name in enumerate(names)},
+            "wall_s": time.perf_counter() - t0}
+
+
 def main() -> None:
-    """Train, pick the best fixed plate, evaluate the policies on held-out draws, print JSON."""
+    """Train (or take ``--knots``), evaluate the policies on held-out draws, print JSON."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small populations (a smoke test)")
     ap.add_argument("--out", help="write the results as JSON here")
+    ap.add_argument("--test-draws", type=int, default=0, metavar="N",
+                    help="held-out draws (seeds 5000 on; default 40, --quick 6)")
+    ap.add_argument("--knots", help="A,B,C,D: evaluate these plate targets [m] at the knots as "
+                                    "the learned schedule, without training")
     ap.add_argument("--mujoco-test", type=int, default=0, metavar="N",
                     help="also evaluate the policies on the first N held-out draws on "
                          "MuJoCo (trained on the reference plant: a transfer test)")
     args = ap.parse_args()
     n_train, n_test = (4, 6) if args.quick else (12, 40)
+    n_test = args.test_draws or n_test
     gens, pop, elite = (2, 6, 2) if args.quick else (8, 16, 4)
     train = list(range(1000, 1000 + n_train))
     test = list(range(5000, 5000 + n_test))  # held out: never seen in training
-    rng = np.random.default_rng(0)
     t0 = time.perf_counter()
-    learned, history = cem(train, generations=gens, population=pop, elite=elite, rng=rng)
     fixed = np.linspace(0.0, PLATE_MAX, 7)
-    train_fixed = evaluate(np.repeat(fixed[:, None], 4, axis=1), train)
-    best_fixed = float(fixed[np.argmax(train_fixed["largest_push_N"].mean(axis=1))])
-    policies = {"paper_fixed_0.18": np.full(4, 0.18), f"best_fixed_{best_fixed:g}":
-                np.full(4, best_fixed), ROBUST_MAP_BEST[0]: np.full(4, ROBUST_MAP_BEST[1]),
-                "learned": learned}
-    res = evaluate(np.stack(list(policies.values())), test)
+    out: dict = {"train_draws": n_train, "test_draws": n_test,
+                 "schedule_dp_m": KNOTS_DP.tolist()}
+    if args.knots:
+        learned, out["knots_given"] = parse_knots(args.knots), True
+    else:
+        learned, out["history"] = cem(train, generations=gens, population=pop, elite=elite,
+                                      rng=np.random.default_rng(0))
+        train_fixed = evaluate(np.repeat(fixed[:, None], 4, axis=1), train)
+        out["best_fixed_plate_m"] = float(
+            fixed[np.argmax(train_fixed["largest_push_N"].mean(axis=1))])
+        out["train_fixed_largest_push_N"] = dict(zip(
+            [f"{v:g}" for v in fixed],
+            train_fixed["largest_push_N"].mean(axis=1).round(3).tolist(), strict=True))
+    learned = np.round(learned, 3)  # the published knots are the evaluated ones
+    out["learned_plate_m"] = learned.tolist()
+    policies = {f"fixed_{v:.2f}": np.full(4, round(float(v), 3)) for v in fixed}
+    policies["learned"] = learned
     dps = (1.0, 1.1, 1.2, 1.3)
-    out = {"train_draws": n_train, "test_draws": n_test, "schedule_dp_m": KNOTS_DP.tolist(),
-           "learned_plate_m": learned.round(4).tolist(), "best_fixed_plate_m": best_fixed,
-           "train_fixed_largest_push_N": dict(zip([f"{v:g}" for v in fixed],
-                                                   train_fixed["largest_push_N"].mean(axis=1)
-                                                   .round(3).tolist(), strict=True)),
-           "held_out": {name: summary(res, i, dps) for i, name in enumerate(policies)},
-           "history": history, "wall_s": time.perf_counter() - t0}
+    out["held_out"] = held_out(policies, test, "reference", dps)
     if args.mujoco_test:
-        res_mj = evaluate_single(np.stack(list(policies.values())), test[:args.mujoco_test],
-                                 "mujoco")
-        out["held_out_mujoco"] = {name: summary(res_mj, i, dps)
-                                  for i, name in enumerate(policies)}
-        out["wall_s"] = time.perf_counter() - t0
-    print(json.dumps({k: out[k] for k in ("held_out", "held_out_mujoco") if k in out}, indent=1))
-    print(f"learned schedule {learned.round(3)} at dp {KNOTS_DP.round(3)}; best fixed "
-          f"{best_fixed:g} m; {out['wall_s']:.0f} s")
+        out["held_out_mujoco"] = held_out(policies, test[:args.mujoco_test], "mujoco", dps)
+    out["wall_s"] = time.perf_counter() - t0
+    print(json.dumps({k: {q: v for q, v in out[k].items() if q != "per_draw"}
+                      for k in ("held_out", "held_out_mujoco") if k in out}, indent=1))
+    print(f"learned schedule {learned} at dp {KNOTS_DP.round(3)}; {out['wall_s']:.0f} s")
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=1)
+        write_json_atomic(args.out, out)
+
+
+def write_json_atomic(path: str, data: dict) -> None:
+    """Write ``data`` as JSON to ``path`` through a temporary file and a rename."""
+    import os
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 if __name__ == "__main__":

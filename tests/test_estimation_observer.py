@@ -234,3 +234,50 @@ def test_online_observer_steps_as_the_batch_recursion(plate_step):
     np.testing.assert_allclose(online, batch, **tol)
     np.testing.assert_allclose(f_n, batch[:, :3] @ n_W, **tol)
     assert OnlineObserver(P, None).f_n != OnlineObserver(P, None).f_n  # NaN without a wall
+
+
+def _stand_reading(eta: float, controller_knows: bool) -> dict:
+    """A 6 s push at dp 0.6 m, plant lower rotors at eta, read by the stand estimate."""
+    from comshift.estimation.observer import body_lean_into_wall, stand_coefficients
+    from comshift.sim.run import run
+    from comshift.sim.setup import resolve
+    from conftest import push_scenario
+
+    scn = push_scenario(dp=0.6, hold=6.0).model_copy(
+        update={"plant": {"rotor.coaxial_efficiency": eta}})
+    sets = {"params.rotor.coaxial_efficiency": eta} if controller_knows else {}
+    res = run(resolve(scn, engine="reference", sets=sets), observer=False)
+    log, ph = res.log, res.summary["phases"][-1]
+    win = ((log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)).to_numpy()
+    cp = res.setup.controller_params
+    n_W = np.array([-1.0, 0.0, 0.0])
+    est = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
+    return {"cp": cp, "f_true": float(log.f_n_N[win].mean()),
+            "f_est": float(est.f_n_est_N[win].mean()),
+            "lean": float(body_lean_into_wall(log, n_W)[win].mean())}
+
+
+@pytest.mark.parametrize("eta", [0.85, 0.7])
+def test_a_shared_thrust_model_reads_the_impedance_force_whatever_eta(eta):
+    """Controller and estimate on the stand's model, plant lower rotors at eta (issue 24): the
+    settled estimate is what the impedance commands, K_x (dp - f / k) plus the lean's share of
+    the weight, and within the model's band of K_x dp / (1 + K_x / k): K_x / k of it (the foam
+    compressed by the true push, not the read one) and 2 / (1 + eta) m g |lean|. A controller
+    that knows eta with an estimate that does not (a mixed model) reads outside the band."""
+    from comshift.estimation.observer import shared_model_reading_n, stand_bias
+    from comshift.model.push import static_push_force_n
+
+    dp = 0.6
+    r = _stand_reading(eta, controller_knows=False)
+    cp = r["cp"]
+    K, k = cp.control.K_p[0], cp.contact.stiffness_n_m
+    m_g = cp.mass.total_kg * cp.gravity_m_s2
+    closed = shared_model_reading_n(dp, r["f_true"], r["lean"], eta, K, k, m_g)
+    assert r["f_est"] == pytest.approx(closed, rel=2e-3)
+    f_c = static_push_force_n(dp, K, k)
+    band = K / k * f_c + stand_bias(eta) * m_g * abs(r["lean"])
+    assert abs(r["f_est"] - f_c) <= band + 2e-3 * f_c
+    assert r["f_true"] == pytest.approx((1 + eta) / 2 * r["f_est"], rel=0.01)  # the push drops
+    mixed = _stand_reading(eta, controller_knows=True)
+    assert mixed["f_true"] == pytest.approx(f_c, rel=0.01)
+    assert mixed["f_est"] - f_c > band + 0.05 * f_c  # the mixed model's reading is lifted

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from comshift.params import load_params
 from comshift.scenarios import load_scenario
@@ -48,3 +49,24 @@ def test_prioritised_allocator_against_the_paper_on_a_saturating_push():
     assert p0["saturated_fraction"] > 0.5  # the comparison is about saturation
     assert p1["f_contact_mean_N"] > p0["f_contact_mean_N"] + 0.5
     assert p1["att_rmse_rad"] < 0.8 * p0["att_rmse_rad"]
+
+
+def test_learn_plate_schedule_paired_tests_by_hand():
+    """The worked example's paired tests against exact binomial sums written out here: McNemar
+    counts only the discordant draws, the sign test drops ties, both two-sided."""
+    from math import comb
+
+    from learn_plate_schedule import mcnemar_exact, paired_push_tests
+
+    a = np.array([True] * 150 + [False] * 2 + [True] * 8)
+    b = np.array([True] * 150 + [True] * 2 + [False] * 8)  # 8 draws only a, 2 only b
+    got = mcnemar_exact(a, b)
+    tail = sum(comb(10, i) for i in range(0, 3)) / 2**10  # P(X <= 2), X ~ B(10, 1/2)
+    assert (got["a_only"], got["b_only"]) == (8, 2)
+    assert got["p"] == pytest.approx(2 * tail, rel=1e-12)
+    assert mcnemar_exact(a, a)["p"] == 1.0
+    x = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    t = paired_push_tests(x + np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.0]), x)  # one tie
+    assert (t["a_higher"], t["b_higher"]) == (5, 0)
+    assert t["sign_p"] == pytest.approx(2 / 2**5, rel=1e-12)
+    assert t["median_diff_N"] == pytest.approx(0.5)

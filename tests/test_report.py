@@ -41,10 +41,14 @@ def test_reproduce_end_to_end_smoke(tmp_path):
     crit = res["stability"]["cases"]["implemented"]["critical_N"]
     assert set(crit) >= {"yaw", "pitch", "creep"}
     assert (tmp_path / "figures" / "stability.png").exists()
-    # the approach transient and the bias hypothesis, with numbers
+    # the approach transient and the force estimate under a shared and a mixed thrust model
     assert res["impact"]["t_contact_s"] is not None and res["impact"]["peak_N"] > 0
-    assert abs(res["bias"]["stand_bias"] - 2 / 1.85) < 1e-12 and "pipeline" in res["bias"]
-    assert "2 / (1 + eta)" in md and "approach transient" in md
+    pl = res["estimate"]["pipeline"]
+    assert abs(pl["shared"]["stand_bias"] - 2 / 1.85) < 1e-12
+    assert pl["shared"]["controller_eta"] == 1.0 and pl["controller_knows_eta"][
+        "controller_eta"] == 0.85
+    assert len(res["estimate"]["ratios"]) == 7 and res["estimate"]["gain"]["g"] > 1
+    assert "one consistent thrust model" in md and "approach transient" in md
     # the S1/S2 contrast with the identified unknowns (issue 24): a calibrated platform file,
     # both scenarios judged beside the bundled assumptions, the unexplained observations named
     idt = res["identified"]

@@ -295,6 +295,42 @@ def stand_bias(eta: float) -> float:
     return 2.0 / (1.0 + eta)
 
 
+def shared_model_reading_n(dp_m: float, f_true_n: float, lean: float, eta: float,
+                           K_x_n_m: float, k_foam_n_m: float, m_g_n: float) -> float:
+    """The stand estimate of a settled push when the controller shares the stand's model [N].
+
+    The controller and the estimate both use the stand's single-rotor coefficients; the plant's
+    lower rotors give ``eta`` of them. The impedance (no position integral) commands
+    K_x (dp - f / k) along the wall normal for a foam compressed by the true force f; the
+    rotors realise (1 + eta) / 2 of every commanded pair thrust and the estimate scales back by
+    the same 2 / (1 + eta), so it reads what was commanded, plus the part of the weight that a
+    residual lean of the body into the wall (the attitude integral still settling) turns
+    towards it, read 2 / (1 + eta) times:
+
+        f_est = K_x (dp - f / k) + 2 / (1 + eta) m g lean.
+
+    Args:
+        dp_m: the set-point depth [m].
+        f_true_n: the true push [N].
+        lean: b3 . (-n_W), the body z axis' component into the wall (the sine of the lean;
+            the window's mean) [-].
+        eta: the plant's lower-rotor efficiency [-].
+        K_x_n_m: the impedance stiffness along the normal [N/m].
+        k_foam_n_m: the foam stiffness [N/m].
+        m_g_n: the weight [N].
+    """
+    return K_x_n_m * (dp_m - f_true_n / k_foam_n_m) + stand_bias(eta) * m_g_n * lean
+
+
+def body_lean_into_wall(log: pd.DataFrame, n_W: F64) -> F64:
+    """Per sample, b3 . (-n_W) from the measured roll, pitch and yaw (ZYX) of ``log`` [-]."""
+    phi, th, psi = (log[c].to_numpy(np.float64) for c in LOG_COLUMNS["rpy_WB"])
+    b3 = np.stack([np.cos(psi) * np.sin(th) * np.cos(phi) + np.sin(psi) * np.sin(phi),
+                   np.sin(psi) * np.sin(th) * np.cos(phi) - np.cos(psi) * np.sin(phi),
+                   np.cos(th) * np.cos(phi)], axis=1)
+    return -(b3 @ np.asarray(n_W, np.float64))
+
+
 def observer_wrench_map(params: PlatformParams,
                         thrust_coefficients: F64 | None = None) -> F64:
     """(144,) the packed wrench map (:meth:`WrenchMap.packed`) the observer applies to Omega^2.

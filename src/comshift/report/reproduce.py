@@ -2,8 +2,8 @@
 
 Stages: the wrench analysis, the free-flight tests, Scenario 1, Scenario 2, a small set of
 sensitivity reruns (what would make the simulation disagree less with the paper), the linearised
-push (critical force per mode), Scenario 2's approach transient and the force-estimate bias
-hypothesis (the paper's stand coefficients), the h_f table,
+push (critical force per mode), Scenario 2's approach transient and the force estimate under
+one shared thrust model and a mixed one (the paper's stand coefficients), the h_f table,
 then ``report.md``, ``report.html`` (figures embedded, no server needed) and ``results.json``.
 A failing stage is reported and the others still run.
 """
@@ -297,11 +297,8 @@ STABILITY_CASES: list[tuple[str, str, str, float | None, str, dict[str, Any]]] =
     ("mujoco_implemented", "MuJoCo, as implemented", "desired", None, "mujoco", {}),
     ("mujoco_measured", "MuJoCo, measured angles (literal)", "measured", None, "mujoco", {}),
 ]
-#: The lower-rotor efficiency of the bias hypothesis [-] (issue 12: thrust stand at eta 0.85).
-BIAS_ETA = 0.85
-#: The position offset the paper's Scenario 1 points fit about as well [m].
-BIAS_OFFSET_M = 0.067
-
+#: The lower-rotor efficiency of the thrust-model reruns [-] (issue 12: thrust stand at eta 0.85).
+STAND_ETA = 0.85
 
 def stability(params: PlatformParams, fast: bool, smoke: bool, figure: Path,
               params_file: str | None = None) -> dict[str, Any]:
@@ -406,74 +403,128 @@ def impact(res: RunResult, phase: str = "dp_0.2") -> dict[str, Any]:
             "mass_kg": res.setup.plant_params.mass.total_kg}
 
 
-def bias_hypothesis(rows: list[dict[str, Any]], params: PlatformParams) -> dict[str, Any]:
-    """The paper's Scenario 1 points against two explanations of their excess over K_x dp.
+def paper_readings() -> list[tuple[str, str, float, float]]:
+    """The paper's distinct force readings: (scenario, phase, dp [m], force [N]).
 
-    Per row: paper / simulated; the stand-coefficient bias 2 / (1 + eta) at eta =
-    :data:`BIAS_ETA`; and (f + K_x dz / (1 + K_x / k)) / f for a :data:`BIAS_OFFSET_M` offset.
-    The RMS of log(paper / (simulated x hypothesis)) over the rows says which fits better.
+    Scenario 1's ``plate_to_0.18`` repeats its 13 N at dp 0.6 m and is left out.
     """
-    from comshift.estimation.observer import stand_bias
-
-    df = static_push_force_n(BIAS_OFFSET_M, params.control.K_p[0],
-                             params.contact.stiffness_n_m)
-    out_rows, e_stand, e_offset, e_none = [], [], [], []
-    bias = stand_bias(BIAS_ETA)
-    for r in rows:
-        f, fp = r.get("f_sim_mean_N"), r.get("f_paper_N")
-        if r["scenario"] != "scenario1" or not f or r["phase"] == "plate_to_0.18":
-            continue
-        off = (f + df) / f
-        out_rows.append({"phase": r["phase"], "dp_m": r["dp_m"], "paper_over_sim": fp / f,
-                         "stand_bias": bias, "offset_ratio": off})
-        e_stand.append(math.log(fp / (f * bias)))
-        e_offset.append(math.log(fp / (f + df)))
-        e_none.append(math.log(fp / f))
-
-    def rms(e: list[float]) -> float | None:
-        return math.sqrt(sum(x * x for x in e) / len(e)) if e else None
-
-    return {"eta": BIAS_ETA, "stand_bias": bias, "offset_m": BIAS_OFFSET_M,
-            "offset_force_N": df, "rows": out_rows, "rms_log_error": {
-                "none": rms(e_none), "stand": rms(e_stand), "offset": rms(e_offset)}}
+    return [(scn, name, dp, f) for scn, rows in PAPER_FORCES.items()
+            for name, dp, f, _ in rows if name != "plate_to_0.18"]
 
 
-def pipeline_reading(engine: str, fast: bool, smoke: bool,
-                     params_file: str | None = None) -> dict[str, Any]:
-    """What the paper's pipeline would have read: the dp = 0.8 m push with lower rotors at eta.
+def _fit_row(scn: str, phase: str, dp: float, f: float, pred: float) -> dict[str, Any]:
+    return {"scenario": scn, "phase": phase, "dp_m": dp, "f_paper_N": f, "f_model_N": pred,
+            "error_N": f - pred}
 
-    The plant's lower rotors give :data:`BIAS_ETA` of the stand's thrust; the controller keeps
-    the stand's model (eta = 1, pairs spin alike); the observer runs twice on the same log, with
-    the stand coefficients on all eight rotors (the paper's pipeline) and with the plant's true
-    rotor model. Means over the settled push [N]. ``params_file``: the platform (None: the
-    bundled default).
+
+def offset_fits(params: PlatformParams) -> dict[str, Any]:
+    """What could explain the paper's readings above the consistent model's estimate.
+
+    Under one thrust model shared by the controller and the estimate the settled estimate
+    reads K_x dp / (1 + K_x / k) (within K_x / k and a residual-lean term:
+    :func:`comshift.estimation.observer.shared_model_reading_n`), whatever the plant's rotors
+    give. Against the paper's seven distinct readings (:func:`paper_readings`):
+
+    * ``ratios``: paper over K_x dp / (1 + K_x / k) and over K_x dp, per reading;
+    * ``gain``: one factor g on the estimate (the estimate's thrust model not the
+      controller's: a controller that knows a lower-rotor loss eta and an estimate that does
+      not reads about 2 / (1 + eta), so g reads as eta = 2 / g - 1), fitted (log least
+      squares) to Scenario 1's three readings with the plate at 0.18 m, with its error on all
+      seven readings [N];
+    * ``offset``: a set-point (wall position) offset dz [m], K_x (dp + dz) / (1 + K_x / k),
+      fitted (least squares) to the same three readings, its errors on all seven;
+    * ``same_condition``: Scenario 1 and Scenario 2 at dp = 0.6 m with the plate at 0 (one
+      condition, two readings): any map of (dp, plate) misses one of them by half the gap.
     """
-    from comshift.estimation.observer import add_estimates, stand_coefficients
-    from comshift.params import with_overrides
+    K, k = params.control.K_p[0], params.contact.stiffness_n_m
+    reads = paper_readings()
+    model = {(s_, ph): static_push_force_n(dp, K, k) for s_, ph, dp, _ in reads}
+    fit_on = [(s_, ph, dp, f) for s_, ph, dp, f in reads
+              if s_ == "scenario1" and ph != "dp_0.6"]  # the plate at 0.18 m
+    g = math.exp(sum(math.log(f / model[(s_, ph)]) for s_, ph, _, f in fit_on) / len(fit_on))
+    kc = static_push_force_n(1.0, K, k)  # K_x / (1 + K_x / k) [N/m]
+    dz = sum(f / kc - dp for _, _, dp, f in fit_on) / len(fit_on)
 
-    name = "sensitivity-v1"
-    sets: dict[str, Any] = smoke_sets(name) if smoke else {}
-    if fast and not smoke:
-        sets["phases.3.duration_s"] = 6.0
-    sets["plant.rotor.coaxial_efficiency"] = BIAS_ETA
-    res = run(resolve(load_scenario(name), sets=sets, engine=engine, params_file=params_file),
-              observer=False)
+    def rms(rows: list[dict[str, Any]], on: list[tuple[str, str, float, float]]) -> float:
+        keys = {(s_, ph) for s_, ph, _, _ in on}
+        e = [r["error_N"] for r in rows if (r["scenario"], r["phase"]) in keys]
+        return math.sqrt(sum(x * x for x in e) / len(e))
+
+    gain_rows = [_fit_row(s_, ph, dp, f, g * model[(s_, ph)]) for s_, ph, dp, f in reads]
+    off_rows = [_fit_row(s_, ph, dp, f, kc * (dp + dz)) for s_, ph, dp, f in reads]
+    by = {(s_, ph): f for s_, ph, _, f in reads}
+    return {
+        "K_x_N_m": K, "foam_k_N_m": k,
+        "ratios": [{"scenario": s_, "phase": ph, "dp_m": dp, "f_paper_N": f,
+                    "f_consistent_N": model[(s_, ph)], "over_consistent": f / model[(s_, ph)],
+                    "over_K_dp": f / (K * dp)} for s_, ph, dp, f in reads],
+        "gain": {"g": g, "eta_equivalent": 2.0 / g - 1.0, "rows": gain_rows,
+                 "rms_fitted_N": rms(gain_rows, fit_on), "rms_all_N": rms(gain_rows, reads)},
+        "offset": {"dz_m": dz, "rows": off_rows, "rms_fitted_N": rms(off_rows, fit_on),
+                   "rms_all_N": rms(off_rows, reads)},
+        "same_condition": {"dp_m": 0.6, "plate_m": 0.0,
+                           "scenario1_N": by[("scenario1", "dp_0.6")],
+                           "scenario2_N": by[("scenario2", "dp_0.6")]}}
+
+
+def _reading(res: RunResult, eta: float, shares: bool) -> dict[str, Any]:
+    """The stand estimate of a run's settled push against the model's closed forms [N]."""
+    from comshift.estimation.observer import (
+        add_estimates,
+        body_lean_into_wall,
+        shared_model_reading_n,
+        stand_bias,
+        stand_coefficients,
+    )
+
     ph = next(p for p in res.summary["phases"] if p["name"] == "push")
     log = res.log
-    win = (log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)
+    win = ((log.t_s >= ph["stats_from_s"] - 1e-9) & (log.t_s < ph["t_end_s"] - 1e-9)).to_numpy()
     cp = res.setup.controller_params
     wall = res.setup.scenario.wall
     n_W = np.array([-math.cos(math.radians(wall.yaw_deg)), -math.sin(math.radians(wall.yaw_deg)),
                     0.0])
-    stand = add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
-    true_model = add_estimates(log, with_overrides(cp, {"rotor.coaxial_efficiency": BIAS_ETA}),
-                               n_W)
-    return {"eta": BIAS_ETA, "dp_m": 0.8, "outcome": res.summary["outcome"],
-            "f_true_N": float(log.f_n_N[win].mean()),
-            "f_stand_estimate_N": float(stand.f_n_est_N[win].mean()),
-            "f_true_model_estimate_N": float(true_model.f_n_est_N[win].mean()),
-            "f_impedance_N": static_push_force_n(0.8, cp.control.K_p[0],
-                                                 cp.contact.stiffness_n_m)}
+    dp = next(p.dp_m for p in res.setup.scenario.phases if p.name == "push")
+    K, k = cp.control.K_p[0], cp.contact.stiffness_n_m
+    f_true = float(log.f_n_N[win].mean())
+    f_est = float(add_estimates(log, cp, n_W, thrust_coefficients=stand_coefficients(cp))
+                  .f_n_est_N[win].mean())
+    lean = float(body_lean_into_wall(log, n_W)[win].mean())
+    out = {"controller_eta": cp.rotor.coaxial_efficiency, "outcome": res.summary["outcome"],
+           "dp_m": dp, "f_true_N": f_true, "f_stand_estimate_N": f_est, "lean": lean,
+           "f_consistent_N": static_push_force_n(dp, K, k), "K_dp_N": K * dp,
+           "estimate_over_true": f_est / f_true, "stand_bias": stand_bias(eta)}
+    if shares:
+        out["f_closed_form_N"] = shared_model_reading_n(dp, f_true, lean, eta, K, k,
+                                                        cp.mass.total_kg * cp.gravity_m_s2)
+    return out
+
+
+def pipeline_reading(engine: str, fast: bool, smoke: bool,
+                     params_file: str | None = None) -> dict[str, Any]:
+    """The paper's pipeline under two thrust models: the dp = 0.8 m push, lower rotors at eta.
+
+    The plant's lower rotors give :data:`STAND_ETA` of the stand's thrust; the estimate uses
+    the stand's coefficients on all eight rotors (the paper's pipeline). ``shared``: the
+    controller uses the stand's model too (one consistent model): the estimate reads what was
+    commanded, K_x (dp - f / k) (:func:`comshift.estimation.observer.shared_model_reading_n`
+    gives its closed form, ``f_closed_form_N``) and the loss lowers the true push.
+    ``controller_knows_eta``: the controller's copy has the plant's eta and the estimate does
+    not (a mixed model): the true push is K_x dp / (1 + K_x / k) and the estimate reads about
+    2 / (1 + eta) of it. Means over the settled push [N]. ``params_file``: the platform (None:
+    the bundled default).
+    """
+    name = "sensitivity-v1"
+    base: dict[str, Any] = smoke_sets(name) if smoke else {}
+    if fast and not smoke:
+        base["phases.3.duration_s"] = 6.0
+    out: dict[str, Any] = {"eta": STAND_ETA}
+    for key, sets in (("shared", {"plant.rotor.coaxial_efficiency": STAND_ETA}),
+                      ("controller_knows_eta", {"params.rotor.coaxial_efficiency": STAND_ETA})):
+        res = run(resolve(load_scenario(name), sets={**base, **sets}, engine=engine,
+                          params_file=params_file), observer=False)
+        out[key] = _reading(res, STAND_ETA, shares=key == "shared")
+    return out
 
 
 def identified_contrast(engine: str, fast: bool, smoke: bool, params_file: str | None,
@@ -716,11 +767,11 @@ def reproduce(
                                       params_file)
         data["figures"]["stability"] = "figures/stability.png"
 
-    def bias(st: Stage) -> None:
+    def estimate(st: Stage) -> None:
         if "scenario2" in results:
             data["impact"] = impact(results["scenario2"])
-        data["bias"] = bias_hypothesis(data.get("forces", []), params)
-        data["bias"]["pipeline"] = pipeline_reading(engine, fast, smoke, params_file)
+        data["estimate"] = offset_fits(params)
+        data["estimate"]["pipeline"] = pipeline_reading(engine, fast, smoke, params_file)
 
     def hf(st: Stage) -> None:
         data["hf"] = hf_rows(results, params)
@@ -738,7 +789,7 @@ def reproduce(
            identified, say)
     _stage(stages, "sensitivity reruns and envelope", sens, say)
     _stage(stages, "linearised stability (comshift analyze stability)", stab, say)
-    _stage(stages, "approach transient and force-estimate bias", bias, say)
+    _stage(stages, "approach transient and the force estimate's thrust models", estimate, say)
     _stage(stages, "h_f comparison table", hf, say)
     data["stages"] = [{"name": s.name, "ok": s.ok and not s.message.startswith("outcome"),
                        "seconds": s.seconds, "message": s.message} for s in stages]

@@ -239,7 +239,7 @@ def differences(data: dict[str, Any]) -> list[Block]:
         b.append(("img", data["figures"]["stability"],
                   "linearised push: the critical push force of each mode against plate position"))
         items = []
-    items += _bias_items(data.get("bias"))
+    items += _estimate_items(data.get("estimate"))
     sens = data.get("sensitivity")
     if sens:
         by = {}
@@ -289,8 +289,8 @@ def differences(data: dict[str, Any]) -> list[Block]:
         "what the vehicle measured (rotor-speed feedback, encoders, motion capture), as the paper "
         "did, with the controller's rotor model; its bias per phase is in results.json "
         "(`f_est_bias_N`). The paper's own pipeline (stand coefficients on all eight rotors) is "
-        "the observer option `thrust_coefficients=stand_coefficients(params)`; see the bias "
-        "item above.")
+        "the observer option `thrust_coefficients=stand_coefficients(params)`; see the force "
+        "estimate item above.")
     items.append(
         "**Assumed values.** Plate mass 0.8775 kg, W = 0.16 m, L0 = 0.40 m, k_t = 1.2e-5, "
         "k_b/k_t = 0.017 m, Omega_max = 1000 rad/s, motor 0.03 s, servo 0.05 s and 5.5 rad/s, "
@@ -307,8 +307,8 @@ def _above_text(s1: list[dict[str, Any]]) -> str:
         return ""
     return (f"The paper's values sit above K_x dp ({deep['f_paper_N']:.0f} N against "
             f"{deep['f_impedance_N']:.1f} N at dp = {deep['dp_m']:g} m), which the impedance law "
-            "cannot produce without a position offset, a different effective stiffness or a bias "
-            "in the paper's offline force estimate (tested below).")
+            "cannot produce without a position offset, a different effective stiffness or an "
+            "estimate whose thrust model is not the controller's (tested below).")
 
 
 def _scenario2_text(r02: dict[str, Any], imp: dict[str, Any] | None) -> str:
@@ -456,46 +456,63 @@ def _crit_cell(v: float | None) -> str:
     return f"< {-v:.0f} N" if v < 0 else f"{v:.1f} N"
 
 
-def _bias_items(bias: dict[str, Any] | None) -> list[str]:
-    """The force-estimate bias hypothesis with numbers (data['bias'])."""
-    if not bias:
+def _estimate_items(est: dict[str, Any] | None) -> list[str]:
+    """The force estimate's item (data['estimate']).
+
+    One shared thrust model and a mixed one, and the fits of the paper's readings.
+    """
+    if not est:
         return []
-    rows = bias["rows"]
-    ratios = ", ".join(f"{r['paper_over_sim']:.2f} (dp {r['dp_m']:g})" for r in rows)
-    e = bias["rms_log_error"]
-
-    def pct(x: float | None) -> str:
-        return "-" if x is None else f"{100 * x:.1f} %"
-
-    pl = bias.get("pipeline")
-    text = (
-        "**The force estimate's bias does not explain the paper's forces.** Paper over "
-        f"simulated force in Scenario 1: {ratios or '-'}. The paper's pipeline estimated the force"
-        " from rotor thrusts with thrust-stand coefficients on all eight rotors; if the lower "
-        f"rotor of each coaxial pair gives eta = {bias['eta']:g} of the stand's thrust at the "
-        f"same speed, the estimate reads 2 / (1 + eta) = {bias['stand_bias']:.3f} of the true "
-        "force. But the controller that flew the pushes used the same single-rotor model: the "
-        "force it commands and the force the estimate reads are then one number, the impedance's "
-        "K_x dp, and the bias lowers the true push instead of raising the reading")
+    rat = {(r["scenario"], r["phase"]): r for r in est["ratios"]}
+    s1 = [r for r in est["ratios"] if r["scenario"] == "scenario1" and r["phase"] != "dp_0.6"]
+    g, off, same = est["gain"], est["offset"], est["same_condition"]
+    err_g = {(r["scenario"], r["phase"]): r["error_N"] for r in g["rows"]}
+    err_o = {(r["scenario"], r["phase"]): r["error_N"] for r in off["rows"]}
+    low = ("scenario2", "dp_0.2")
+    text = "**The force estimate: one consistent thrust model.** "
+    pl = est.get("pipeline")
     if pl:
+        sh, mx = pl["shared"], pl["controller_knows_eta"]
         text += (
-            f" (rerun at dp = {pl['dp_m']:g} m, lower rotors at {pl['eta']:g}, outcome "
-            f"{pl['outcome']}: the stand estimate reads {pl['f_stand_estimate_N']:.2f} N, K_x dp "
-            f"through the foam is {pl['f_impedance_N']:.2f} N, the true force "
-            f"{pl['f_true_N']:.2f} N, {pl['f_stand_estimate_N'] / pl['f_true_N']:.3f} of it; "
-            f"closed form {bias['stand_bias']:.3f}; the true rotor model reads "
-            f"{pl['f_true_model_estimate_N']:.2f} N)")
+            "The paper's pipeline estimated the force from rotor thrusts with thrust-stand "
+            f"coefficients on all eight rotors. Rerun at dp = {sh['dp_m']:g} m with the plant's "
+            f"lower rotors at eta = {pl['eta']:g}: with the controller sharing the stand's model "
+            f"(outcome {sh['outcome']}) the estimate reads {sh['f_stand_estimate_N']:.2f} N, "
+            f"what the impedance commands, K_x (dp - f / k) plus the residual lean's share of "
+            f"the weight ({sh['f_closed_form_N']:.2f} N in closed form; "
+            f"K_x dp / (1 + K_x / k) = {sh['f_consistent_N']:.2f} N, K_x dp = "
+            f"{sh['K_dp_N']:.2f} N), while the true push drops to {sh['f_true_N']:.2f} N "
+            f"({sh['estimate_over_true']:.3f} of it read, 2 / (1 + eta) = "
+            f"{sh['stand_bias']:.3f}): a shared model's loss lowers the push, not the "
+            "reading, which stays at K_x dp / (1 + K_x / k) whatever eta, within K_x / k ("
+            f"{100 * est['K_x_N_m'] / est['foam_k_N_m']:.1f} %) and the lean's share. Only a "
+            "mixed model, a "
+            "controller that knows eta and an estimate that does not, raises the reading: "
+            f"{mx['f_stand_estimate_N']:.2f} N for a true {mx['f_true_N']:.2f} N "
+            f"({mx['estimate_over_true']:.3f}). ")
     text += (
-        ". No constant factor fits the ratios either"
-        + (f" (from {min(r['paper_over_sim'] for r in rows):.2f} to "
-           f"{max(r['paper_over_sim'] for r in rows):.2f})" if rows else "")
-        + ". A position offset of "
-        f"{100 * bias['offset_m']:.1f} cm in dp (+{bias['offset_force_N']:.2f} N): RMS log "
-        f"error of the paper's points {pct(e['none'])} as simulated, {pct(e['offset'])} with the "
-        f"offset ({pct(e['stand'])} for a constant 2 / (1 + eta), a model in which the "
-        "controller knows eta and the estimator does not, which is not the paper's). Over all "
-        "eight readings no affine map of the estimate fits within 1.5 N (the identification "
-        "above): nothing among the unknowns searched explains the offsets.")
+        "The paper's readings over K_x dp / (1 + K_x / k): Scenario 1 "
+        + ", ".join(f"{r['over_consistent']:.3f} (dp {r['dp_m']:g})"
+                    for r in est["ratios"] if r["scenario"] == "scenario1")
+        + "; Scenario 2 "
+        + ", ".join(f"{r['over_consistent']:.3f} (dp {r['dp_m']:g})"
+                    for r in est["ratios"] if r["scenario"] == "scenario2")
+        + f". Scenario 1's {len(s1)} readings with the plate at 0.18 m are fitted by one gain "
+        f"g = {g['g']:.3f} on the estimate (the mixed model at eta = {g['eta_equivalent']:.2f}; "
+        f"RMS {g['rms_fitted_N']:.2f} N) or by a set-point offset of "
+        f"{100 * off['dz_m']:.1f} cm (RMS {off['rms_fitted_N']:.2f} N) alike, but neither fits "
+        f"the rest: Scenario 1's {rat[('scenario1', 'dp_0.6')]['f_paper_N']:.0f} N at "
+        f"dp 0.6 m (plate 0) misses by {err_g[('scenario1', 'dp_0.6')]:+.2f} / "
+        f"{err_o[('scenario1', 'dp_0.6')]:+.2f} N, Scenario 2's "
+        f"{rat[low]['f_paper_N']:.0f} N at dp 0.2 m ({rat[low]['over_consistent']:.2f} times "
+        f"the consistent estimate) by {err_g[low]:+.2f} / {err_o[low]:+.2f} N (RMS over all "
+        f"seven readings {g['rms_all_N']:.2f} / {off['rms_all_N']:.2f} N). At one condition, "
+        f"dp {same['dp_m']:g} m with the plate at {same['plate_m']:g}, the paper reads "
+        f"{same['scenario1_N']:.0f} N in Scenario 1 and {same['scenario2_N']:.0f} N in Scenario "
+        "2: no deterministic model of the push gives both. Nothing in the thrust model explains "
+        "the offsets; the plate-at-0.18 m excess is consistent with a mixed model or a "
+        "set-point offset that the paper does not report; for Scenario 2's 10 N see the "
+        "approach transient above.")
     return [text]
 
 
