@@ -291,6 +291,7 @@ def write_json_atomic(path: str, data: dict) -> None:
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(data, f, indent=1)
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 is not what a results file needs
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

@@ -70,3 +70,31 @@ def test_learn_plate_schedule_paired_tests_by_hand():
     assert (t["a_higher"], t["b_higher"]) == (5, 0)
     assert t["sign_p"] == pytest.approx(2 / 2**5, rel=1e-12)
     assert t["median_diff_N"] == pytest.approx(0.5)
+
+
+def test_gust_causes_the_tip_held_by_friction_survives_the_gust_that_flips():
+    """examples/gust_causes.py's finding at the full push (MuJoCo): with the wall's mu 0.4 the
+    fault matrix's 10 N gust slides the tip and flips the vehicle; with mu 1.0 (the tip held)
+    the same gust is ridden out; the metrics read the run's log (sliding share, push kept)."""
+    from gust_causes import STUDY, gust_metrics
+
+    from comshift.model.push import static_push_force_n
+    from comshift.sim.faults import schedule
+    from comshift.sweep.faults import cells, load_fault_study
+
+    study = load_fault_study(STUDY)
+    scn = load_scenario(study.scenario)
+    cell = next(c for c in cells(study, scn) if c.spec.kind == "force"
+                and c.spec.at != "tip" and c.moment == "full_push")
+    fscn = scn.model_copy(update={"faults": [cell.spec]})
+    t0 = schedule(fscn)[0].t_start_s
+    rows = {}
+    for mu in (0.4, 1.0):
+        res = run(resolve(fscn, engine="mujoco", seed=study.seed,
+                          sets={"params.contact.friction": mu}), observer=False)
+        rows[mu] = gust_metrics(res, t0, f_ref=float("nan"))
+    assert rows[0.4]["outcome"] == "flipped" and rows[0.4]["sliding_share"] > 0.1
+    assert rows[1.0]["outcome"] == "complete" and rows[1.0]["sliding_share"] < 0.02
+    c = load_params().control
+    f_full = static_push_force_n(1.2, c.K_p[0], load_params().contact.stiffness_n_m)
+    assert rows[1.0]["push_kept_N"] > 0.8 * f_full  # most of the full push (dp 1.2 m) is kept

@@ -498,7 +498,7 @@ def _estimate_items(est: dict[str, Any] | None) -> list[str]:
         + ", ".join(f"{r['over_consistent']:.3f} (dp {r['dp_m']:g})"
                     for r in est["ratios"] if r["scenario"] == "scenario2")
         + f". Scenario 1's {len(s1)} readings with the plate at 0.18 m are fitted by one gain "
-        f"g = {g['g']:.3f} on the estimate (the mixed model at eta = {g['eta_equivalent']:.2f}; "
+        f"g = {g['g']:.3f} on the estimate (a mixed model near eta = {g['eta_equivalent']:.2f}; "
         f"RMS {g['rms_fitted_N']:.2f} N) or by a set-point offset of "
         f"{100 * off['dz_m']:.1f} cm (RMS {off['rms_fitted_N']:.2f} N) alike, but neither fits "
         f"the rest: Scenario 1's {rat[('scenario1', 'dp_0.6')]['f_paper_N']:.0f} N at "
