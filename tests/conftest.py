@@ -279,6 +279,9 @@ FULL_TESTS = frozenset({
     "test_compare_simulates_the_recorded_plan_and_writes_table_and_figure",
     "test_online_observer_steps_as_the_batch_recursion",
     "test_connect_waits_for_a_late_emulator_and_names_a_dead_bus",
+    "test_both_plants_hold_the_closed_form_static_push",
+    "test_the_loophole_push_leans_on_friction_on_the_reference_plant",
+    "test_mujoco_with_a_stiff_friction_holds_the_lean_as_the_reference_plant",
 })
 
 #: A fast-tier test slower than this [s] is named at the end of the run (move it to the full tier).

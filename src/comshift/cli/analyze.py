@@ -30,7 +30,7 @@ def _check_points(option: str, points: int, limit: int, least: int = 2) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` command group."""
     p = sub.add_parser("analyze",
-                       help="analyses: wrench, hf, envelope, stability, identify, lateral")
+                       help="analyses: wrench, hf, envelope, stability, identify, lateral, plants")
     psub = p.add_subparsers(dest="analyze_command", metavar="ANALYSIS")
     psub.required = True
     _register_wrench(psub)
@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _register_stability(psub)
     _register_identify(psub)
     _register_lateral(psub)
+    _register_plants(psub)
 
 
 def _add_output_args(p: argparse.ArgumentParser) -> None:
@@ -572,4 +573,91 @@ def _lateral(args: argparse.Namespace) -> int:
           r.yaw_deg, r.e_y_m, r.e_y_closed_form_m, r.f_n_N, r.f_y_N, r.f_y_balance_N,
           r.f_y_rigid_N, r.f_z_N,
           r.friction_demand, r.slip_m] for r in rows]))
+    return 0
+
+
+def _register_plants(psub: argparse._SubParsersAction) -> None:
+    from comshift.sweep import plants as pl
+
+    pp = psub.add_parser(
+        "plants", help="the reference plant against MuJoCo over a grid of steady pushes",
+        description="The same steady push on both plants (batched: the fleet kernels and "
+        "mujoco.batch) over a grid of push depths, plate positions, tip friction, pitch "
+        "references and per-rotor thrust limits: per engine the steady push force, the sweeps' "
+        "verdict and the tip's slip along the wall, the level frictionless static push "
+        "K_x dp / (1 + K_x / k) beside them, the differences, and the largest disagreements.")
+    add_params_arg(pp)
+
+    def axis(opt: str, default: tuple[float, ...], what: str) -> None:
+        pp.add_argument(opt, default=",".join(f"{v:g}" for v in default), metavar="V1,V2",
+                        help=f"{what} ({','.join(f'{v:g}' for v in default)})")
+
+    axis("--dp", pl.DPS_M, "push depths at the tip [m]")
+    axis("--plates", pl.PLATES_M, "plate positions [m]")
+    axis("--friction", pl.FRICTIONS, "tip-wall friction coefficients")
+    axis("--pitch", pl.PITCHES_DEG, "pitch references of the push [deg] (+: nose down)")
+    pp.add_argument("--thrust-max", metavar="N1,N2",
+                    help="per-rotor thrust limits [N] (the platform's)")
+    pp.add_argument("--hold", type=float, default=12.0, metavar="S",
+                    help="the push's hold [s]; its second half is averaged (12)")
+    pp.add_argument("--engine", choices=(*pl.ENGINES, "both"), default="both",
+                    help="plants to run (both)")
+    pp.add_argument("--chunk", type=int, default=24, metavar="N",
+                    help="vehicles per fleet (memory ~ 10 MB each; 24)")
+    pp.add_argument("--json", nargs="?", const="-", metavar="FILE.json",
+                    help="JSON: printed (no FILE) or written to FILE.json")
+    pp.add_argument("--csv", metavar="FILE.csv", help="also write the table as CSV")
+    pp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    pp.set_defaults(func=_plants)
+
+
+def _plants(args: argparse.Namespace) -> int:
+    import sys
+
+    from comshift.cli._common import check_out_file
+    from comshift.sweep import plants as pl
+
+    params = params_from_args(args)
+    csv_out = None if args.csv is None else check_out_file(args.csv, "--csv", suffix=".csv")
+    json_out = None if args.json in (None, "-") else check_out_file(args.json, "--json",
+                                                                   suffix=".json")
+    if not (math.isfinite(args.hold) and 4.0 <= args.hold <= 600.0):
+        raise ComshiftInputError(f"--hold {args.hold}: must be in [4, 600] s")
+    _check_points("--chunk", args.chunk, 200, least=1)
+    thrusts: tuple[float | None, ...] = (None,) if args.thrust_max is None else \
+        _floats("--thrust-max", args.thrust_max, 0.01, 1000.0)
+    pushes = pl.grid(_floats("--dp", args.dp, -0.5, 5.0),
+                     _floats("--plates", args.plates, 0.0, params.plate.operational_max_m),
+                     _floats("--friction", args.friction, 0.0, 10.0),
+                     _floats("--pitch", args.pitch, -60.0, 60.0), thrusts)
+    if len(pushes) > pl.MAX_PUSHES:
+        raise ComshiftInputError(f"analyze plants: {len(pushes)} pushes, more than "
+                                 f"{pl.MAX_PUSHES}")
+    engines = pl.ENGINES if args.engine == "both" else (args.engine,)
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    rows, wall = pl.compare(pushes, engines=engines, hold_s=args.hold,
+                            params_file=args.params, chunk=args.chunk, say=say)
+    flat = [r.flat() for r in rows]
+    data = pl.as_json(rows, wall, platform=params.name, engines=engines, hold_s=args.hold)
+    if csv_out is not None:
+        pl.write_csv(csv_out, flat)
+    if json_out is not None:
+        from comshift.sim.summary import atomic_write_text
+
+        atomic_write_text(json_out, pl.json_text(data))
+    if args.json == "-":
+        print_json(data)
+        return 0
+    print(f"# platform {params.name}: {len(pushes)} pushes on {', '.join(engines)}, "
+          f"{wall:.0f} s; f_static = K_x dp / (1 + K_x / k) (level, frictionless)")
+    cols = [c for c in pl.TEXT_COLUMNS if c in flat[0]]
+    print(format_table(cols, [[r[c] for c in cols] for r in flat]))
+    if len(engines) == 2:
+        print("# largest disagreements (verdicts first, then |df_N|):")
+        for r in pl.largest_disagreements(rows):
+            print(f"#   {pl.describe(r)}")
     return 0
