@@ -63,6 +63,7 @@ def test_largest_disagreements_put_verdicts_first_then_the_force_gap():
     (["--thrust-max", "0"], "--thrust-max 0: 1..100 values"),
     (["--hold", "nan"], "--hold nan: must be in [4, 600] s"),
     (["--chunk", "0"], "--chunk 0: must be in 1..200"),
+    (["--mujoco-impratio", "0.5"], "--mujoco-impratio 0.5: must be in [1, 10000]"),
     (["--json", "out.txt"], "--json out.txt: the file name must end in .json"),
     (["--csv", "/no/such/folder/t.csv"], "folder /no/such/folder does not exist"),
     (["--dp", ",".join(["1"] * 100), "--friction", ",".join(["0.5"] * 21)],
@@ -128,22 +129,35 @@ def test_the_loophole_push_leans_on_friction_on_the_reference_plant():
     assert math.isfinite(rows[1].f_static_N)
 
 
-def test_mujoco_with_a_stiff_friction_holds_the_lean_as_the_reference_plant(monkeypatch):
+def test_mujoco_with_a_stiff_friction_holds_the_lean_as_the_reference_plant():
     """The loophole's disagreement is MuJoCo's soft friction, not the reference plant's stick:
-    MuJoCo's default (pyramidal cone, impratio 1) lets the leaning tip slide; with an elliptic
-    cone and impratio 50 (stiffer friction) the same push holds, with the reference plant's
-    force, pitch and vertical friction force."""
-    import comshift.sim.mujoco_plant as mp
+    MuJoCo's default (pyramidal cone, impratio 1) lets the leaning tip slide and the vehicle
+    flip; with an elliptic cone and impratio 50 (a stiffer friction) the same push holds, with
+    the reference plant's force, pitch and vertical friction force, and the model's MJCF is
+    the usual one again after the block."""
+    from comshift.params import load_params as lp
+    from comshift.sim.contact import Wall
+    from comshift.sim.mujoco_model import build_mjcf
 
-    build = mp.build_mjcf
-
-    def stiff(*a, **k):
-        return build(*a, **k).replace("<option ", '<option impratio="50" cone="elliptic" ', 1)
-
-    monkeypatch.setattr(mp, "build_mjcf", stiff)
-    rows, _ = pl.compare(pl.grid([2.0], [0.0], [0.8], [13.0]), hold_s=10.0)
+    before = build_mjcf(lp(), wall=Wall((1.0, 0.0, 0.0)))
+    rows, _ = pl.compare(pl.grid([2.0], [0.0], [0.8], [13.0]), hold_s=10.0,
+                         mujoco_friction=("elliptic", 50.0))
+    assert build_mjcf(lp(), wall=Wall((1.0, 0.0, 0.0))) == before
+    assert 'impratio="50"' not in before and 'cone=' not in before
     ref, mj = rows[0].by_engine["reference"], rows[0].by_engine["mujoco"]
     assert mj.outcome == "complete" and mj.slip_mm < 5.0
     assert mj.f_steady_N == pytest.approx(ref.f_steady_N, rel=0.02)
     assert mj.pitch_deg == pytest.approx(ref.pitch_deg, abs=1.0)
     assert mj.f_z_N == pytest.approx(ref.f_z_N, abs=1.5) and mj.f_z_N > 3.0
+
+
+def test_friction_options_refuse_what_mujoco_has_not():
+    from comshift.errors import ComshiftInputError
+    from comshift.sim.mujoco_model import friction_options
+
+    with pytest.raises(ComshiftInputError, match="cone"):
+        with friction_options("conical", 1.0):
+            pass
+    with pytest.raises(ComshiftInputError, match="impratio"):
+        with friction_options("elliptic", 0.5):
+            pass

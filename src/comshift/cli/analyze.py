@@ -604,6 +604,11 @@ def _register_plants(psub: argparse._SubParsersAction) -> None:
                     help="plants to run (both)")
     pp.add_argument("--chunk", type=int, default=24, metavar="N",
                     help="vehicles per fleet (memory ~ 10 MB each; 24)")
+    pp.add_argument("--mujoco-cone", choices=("pyramidal", "elliptic"), default="pyramidal",
+                    help="MuJoCo's friction cone (pyramidal: MuJoCo's default)")
+    pp.add_argument("--mujoco-impratio", type=float, default=1.0, metavar="R",
+                    help="MuJoCo's impratio, frictional / normal constraint impedance (1: "
+                         "MuJoCo's default; 50 makes its friction hold)")
     pp.add_argument("--json", nargs="?", const="-", metavar="FILE.json",
                     help="JSON: printed (no FILE) or written to FILE.json")
     pp.add_argument("--csv", metavar="FILE.csv", help="also write the table as CSV")
@@ -624,6 +629,10 @@ def _plants(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.hold) and 4.0 <= args.hold <= 600.0):
         raise ComshiftInputError(f"--hold {args.hold}: must be in [4, 600] s")
     _check_points("--chunk", args.chunk, 200, least=1)
+    if not (math.isfinite(args.mujoco_impratio) and 1.0 <= args.mujoco_impratio <= 1e4):
+        raise ComshiftInputError(f"--mujoco-impratio {args.mujoco_impratio}: must be in "
+                                 "[1, 10000]")
+    mj_friction = (args.mujoco_cone, args.mujoco_impratio)
     thrusts: tuple[float | None, ...] = (None,) if args.thrust_max is None else \
         _floats("--thrust-max", args.thrust_max, 0.01, 1000.0)
     pushes = pl.grid(_floats("--dp", args.dp, -0.5, 5.0),
@@ -640,9 +649,11 @@ def _plants(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr, flush=True)
 
     rows, wall = pl.compare(pushes, engines=engines, hold_s=args.hold,
-                            params_file=args.params, chunk=args.chunk, say=say)
+                            params_file=args.params, chunk=args.chunk,
+                            mujoco_friction=mj_friction, say=say)
     flat = [r.flat() for r in rows]
-    data = pl.as_json(rows, wall, platform=params.name, engines=engines, hold_s=args.hold)
+    data = pl.as_json(rows, wall, platform=params.name, engines=engines, hold_s=args.hold,
+                      mujoco_friction=mj_friction)
     if csv_out is not None:
         pl.write_csv(csv_out, flat)
     if json_out is not None:
@@ -652,7 +663,9 @@ def _plants(args: argparse.Namespace) -> int:
     if args.json == "-":
         print_json(data)
         return 0
-    print(f"# platform {params.name}: {len(pushes)} pushes on {', '.join(engines)}, "
+    mj = (f" (MuJoCo friction: {mj_friction[0]} cone, impratio {mj_friction[1]:g})"
+          if "mujoco" in engines else "")
+    print(f"# platform {params.name}: {len(pushes)} pushes on {', '.join(engines)}{mj}, "
           f"{wall:.0f} s; f_static = K_x dp / (1 + K_x / k) (level, frictionless)")
     cols = [c for c in pl.TEXT_COLUMNS if c in flat[0]]
     print(format_table(cols, [[r[c] for c in cols] for r in flat]))

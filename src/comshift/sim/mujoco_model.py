@@ -26,6 +26,8 @@ on thrust, where the reference plant lags the speed).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
@@ -46,6 +48,10 @@ PLATE_THICKNESS_M = 0.02
 #: Stiff MuJoCo contact between the tip and the wall, in series with the foam spring.
 CONTACT_SOLREF = (0.002, 1.0)
 CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+#: MuJoCo's friction cone and impratio (its defaults: pyramidal, 1), the model's unless
+#: :func:`friction_options` changes them (issue 24: an experiment switch, not a parameter).
+FRICTION_DEFAULTS: tuple[str, float] = ("pyramidal", 1.0)
+_friction_now: list[tuple[str, float]] = [FRICTION_DEFAULTS]
 #: Radius of gyration of the tilting assembly about its hinge [m].
 TILT_GYRATION_M = 0.03
 #: Servo bandwidths [rad/s] (critically damped): tilt hinge, lead screw.
@@ -133,6 +139,46 @@ def _v(x: np.ndarray | tuple[float, ...] | list[float]) -> str:
     return " ".join(f"{float(v):.10g}" for v in x)
 
 
+def check_friction_options(cone: str, impratio: float) -> None:
+    """Refuse a friction cone other than pyramidal/elliptic or an impratio outside [1, 1e4]."""
+    if cone not in ("pyramidal", "elliptic"):
+        raise ComshiftInputError(f"friction cone '{cone}': choose pyramidal or elliptic")
+    if not (math.isfinite(impratio) and 1.0 <= impratio <= 1e4):
+        raise ComshiftInputError(f"impratio {impratio}: must be in [1, 10000]")
+
+
+@contextmanager
+def friction_options(cone: str = "pyramidal", impratio: float = 1.0) -> Iterator[None]:
+    """Build MuJoCo models with this friction cone and impratio inside the ``with`` block.
+
+    MuJoCo's friction is a soft, velocity-level constraint: with its defaults (a pyramidal cone,
+    impratio 1) a tip under a sustained tangential load slides; an elliptic cone and a large
+    impratio (the ratio of the frictional to the normal constraint's impedance) make it hold
+    (``comshift analyze plants --mujoco-cone elliptic --mujoco-impratio 50``). At the defaults
+    the MJCF text is the usual one, byte for byte.
+
+    Args:
+        cone: ``pyramidal`` or ``elliptic``.
+        impratio: >= 1 (MuJoCo's ``opt.impratio``).
+
+    Raises:
+        ComshiftInputError: another cone, an impratio below 1 or not finite.
+    """
+    check_friction_options(cone, impratio)
+    _friction_now.append((cone, float(impratio)))
+    try:
+        yield
+    finally:
+        _friction_now.pop()
+
+
+def _friction_option_xml() -> str:
+    """The ``<option>`` attributes of :func:`friction_options` ("" at MuJoCo's defaults)."""
+    cone, ratio = _friction_now[-1]
+    out = "" if cone == FRICTION_DEFAULTS[0] else f'cone="{cone}" '
+    return out + ("" if ratio == FRICTION_DEFAULTS[1] else f'impratio="{ratio:.10g}" ')
+
+
 def build_mjcf(
     params: PlatformParams,
     *,
@@ -200,7 +246,7 @@ def build_mjcf(
     nq_free = f"{_v(p_WB0)} 1 0 0 0"
     return f"""<mujoco model={quoteattr(params.name)}>
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep_s:.10g}" integrator="implicitfast" gravity="0 0 {-params.gravity_m_s2:.10g}">
+  <option {_friction_option_xml()}timestep="{timestep_s:.10g}" integrator="implicitfast" gravity="0 0 {-params.gravity_m_s2:.10g}">
     <flag warmstart="enable"/>
   </option>
   <default>

@@ -12,10 +12,12 @@ The push (:func:`push_scenario`): approach in free flight, hand-over, then the p
 condition** is the phase's pitch reference theta* (``pitch_deg``; positive: nose down, z_B
 toward the wall, R_WB = Rz Ry Rx), reached over the push's ramp. In INTERACTION the law enters
 it before the force geometry: the impedance force F_W* is unchanged and the tilt and the rotor
-thrusts realise it in the pitched frame, so at a pitched hold the thrust the back rotors need
-changes and the wall's friction is not asked to carry anything by the law. A body pitched by
-the plant itself, the rotors at their limit (the PPO loophole of issue 24: dp 2 m, plate 0,
-12.8 deg), comes from the thrust-limit axis (``thrust_max``: the learner's draws were 6-9 N).
+thrusts realise it in the pitched frame. The law asks nothing of the wall's friction, the
+geometry does: the body turns about the stuck tip, O_B rises by up to x_T sin theta, and the
+vertical impedance's pull K_z e_z is carried by the tip as friction (the lean of issue 24's
+PPO loophole: dp 2 m, plate 0, 12.8 deg). With the rotors at their limit (the thrust-limit
+axis, ``thrust_max``: the learner's draws were 6-9 N) the pitched body's thrust also turns
+toward the wall, past the level static envelope.
 
 Columns per engine (``ref_``, ``mj_``; frames: the wall's normal -x_W, forces on the vehicle in
 W): ``f_steady_N`` the mean normal force over the settled window (the hold's second half),
@@ -220,6 +222,7 @@ def engine_result(log: np.ndarray, outcome: str, t_event: float, setup: Any) -> 
 
 def compare(pushes: Sequence[Push], *, engines: Sequence[str] = ENGINES, hold_s: float = 12.0,
             params_file: str | None = None, chunk: int = 24,
+            mujoco_friction: tuple[str, float] = ("pyramidal", 1.0),
             say: Callable[[str], None] = lambda s: None) -> tuple[list[PlantRow], float]:
     """Every push on every engine, batched.
 
@@ -232,6 +235,8 @@ def compare(pushes: Sequence[Push], *, engines: Sequence[str] = ENGINES, hold_s:
         hold_s: the push's hold [s] (its second half is the statistics window).
         params_file: the platform (default: bundled).
         chunk: most vehicles of one fleet (memory: about 10 MB each, recorded).
+        mujoco_friction: MuJoCo's friction cone and impratio
+            (:func:`comshift.sim.mujoco_model.friction_options`; MuJoCo's defaults).
         say: progress lines.
 
     Returns:
@@ -240,8 +245,11 @@ def compare(pushes: Sequence[Push], *, engines: Sequence[str] = ENGINES, hold_s:
     Raises:
         ComshiftInputError: no push, too many, an unknown engine, a push that cannot be set up.
     """
+    import contextlib
+
     from comshift.model.push import push_stiffnesses, static_push_force_n
     from comshift.sim.fleet import Fleet
+    from comshift.sim.mujoco_model import check_friction_options, friction_options
     from comshift.sim.setup import resolve
 
     if not pushes:
@@ -252,6 +260,7 @@ def compare(pushes: Sequence[Push], *, engines: Sequence[str] = ENGINES, hold_s:
     if bad or not engines:
         raise ComshiftInputError(f"analyze plants: engine {bad}: choose among "
                                  f"{', '.join(ENGINES)}")
+    check_friction_options(*mujoco_friction)
     t_start = time.perf_counter()
     rows = [PlantRow(p, math.nan) for p in pushes]
     groups: dict[tuple[float, float, float], list[int]] = {}
@@ -263,9 +272,11 @@ def compare(pushes: Sequence[Push], *, engines: Sequence[str] = ENGINES, hold_s:
             scn = push_scenario(dp, l, pitch, hold_s)
             for k in range(0, len(idx), chunk):
                 part = idx[k:k + chunk]
-                setups = [resolve(scn, engine=eng, params_file=params_file,
-                                  sets=pushes[i].sets()) for i in part]
-                res = Fleet.from_setups(setups, record=True).run()
+                with (friction_options(*mujoco_friction) if eng == "mujoco"
+                      else contextlib.nullcontext()):
+                    setups = [resolve(scn, engine=eng, params_file=params_file,
+                                      sets=pushes[i].sets()) for i in part]
+                    res = Fleet.from_setups(setups, record=True).run()
                 for j, i in enumerate(part):
                     rows[i].by_engine[eng] = engine_result(
                         res.logs[j], res.outcome[j], res.outcome_time_s[j], setups[j])
@@ -312,12 +323,14 @@ def describe(row: PlantRow) -> str:
 
 
 def as_json(rows: Sequence[PlantRow], wall_time_s: float, *, platform: str,
-            engines: Sequence[str], hold_s: float) -> dict[str, Any]:
+            engines: Sequence[str], hold_s: float,
+            mujoco_friction: tuple[str, float] = ("pyramidal", 1.0)) -> dict[str, Any]:
     """The comparison as a JSON-ready dict (non-finite numbers as None)."""
     from comshift.sim.summary import jsonable
 
     return jsonable({
         "platform": platform, "engines": list(engines), "hold_s": hold_s,
+        "mujoco_friction": {"cone": mujoco_friction[0], "impratio": mujoco_friction[1]},
         "wall_time_s": wall_time_s, "phase": PHASE,
         "pitch_condition": "the push phase's pitch reference theta* [deg], + nose down",
         "f_static": "K_x dp / (1 + K_x / k): level, frictionless static push",
