@@ -59,7 +59,9 @@ end (``reward=`` keyword, :data:`REWARDS`):
   friction neglected) for longest;
 * push task, ``reward="force"`` (``-v1``): ``r = h f_n / 10 N`` however the force is held,
   ``-TERMINAL_PENALTY`` on termination (the loophole: leaning on friction, rotors at their
-  limit);
+  limit; the reference plant's Coulomb stick holds such a lean wherever |f_t| < mu f_n,
+  MuJoCo's default soft friction does not: ``comshift analyze plants``, README "Where the
+  plants disagree");
 * hover task (no wall; either): ``r = -h (|p_WB - p_WD| / 1 m + 0.1 |w_WB_B| / 1 rad/s)``,
   ``-TERMINAL_PENALTY`` on the step that terminates the episode.
 
