@@ -15,6 +15,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+# imported now: ``verdict`` names a module of this package and its function (the function wins)
+from comshift.sweep.verdict import VERDICTS, add_derived, cell_table, verdict
+
 #: Public name -> the module defining it.
 _HOME = {
     "ALIASES": "comshift.scenarios.keys",
@@ -28,10 +31,6 @@ _HOME = {
     "SweepDir": "comshift.sweep.store",
     "Study": "comshift.sweep.study",
     "load_study": "comshift.sweep.study",
-    "VERDICTS": "comshift.sweep.verdict",
-    "add_derived": "comshift.sweep.verdict",
-    "cell_table": "comshift.sweep.verdict",
-    "verdict": "comshift.sweep.verdict",
 }
 
 if TYPE_CHECKING:
@@ -40,7 +39,6 @@ if TYPE_CHECKING:
     from comshift.sweep.spec import SweepDef, make_sweep, parse_draw, parse_vary
     from comshift.sweep.store import SweepDir
     from comshift.sweep.study import Study, load_study
-    from comshift.sweep.verdict import VERDICTS, add_derived, cell_table, verdict
 
 
 def __getattr__(name: str) -> Any:

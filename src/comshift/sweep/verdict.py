@@ -45,10 +45,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # imported where a table is built: the verdicts of one row need no pandas
+    import pandas as pd
 
 #: Force standard deviation always accepted as steady [N] (sensor noise gives about 0.1 N).
 STD_ABS_N = 0.5
@@ -237,6 +239,8 @@ def add_derived(table: pd.DataFrame, phase: str,
     ``thrust_margin``, ``tip_slip_m``, ``yaw_drift_rad``, ``pitch_drift_rad`` and
     ``saturated_fraction`` under those names (NaN where a row lacks them).
     """
+    import pandas as pd
+
     out = table.copy()
     col = f"{phase}.f_contact_mean_N"
     out["f_steady_N"] = pd.to_numeric(out[col], errors="coerce") if col in out else np.nan
@@ -251,6 +255,8 @@ def add_derived(table: pd.DataFrame, phase: str,
 
 def _extreme(g: pd.DataFrame, col: str, fn: Any) -> float:
     """``fn`` of the finite values of ``g[col]`` (NaN without any)."""
+    import pandas as pd
+
     if col not in g:
         return math.nan
     v = pd.to_numeric(g[col], errors="coerce").to_numpy(dtype=float)
@@ -278,6 +284,8 @@ def cell_table(table: pd.DataFrame, names: Sequence[str]) -> pd.DataFrame:
         thrust margin of the cell's steady windows), ``impact_peak_max_N`` (the largest first
         impact), ``verdict`` (most common) and one ``n_<verdict>`` count per verdict.
     """
+    import pandas as pd
+
     rows = []
     for cell, g in table.groupby("cell", sort=True):
         f = g["f_steady_N"].to_numpy(dtype=float)
