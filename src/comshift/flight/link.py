@@ -212,11 +212,28 @@ class DdsLink:
         sample, once no other participant writes the vehicle's topics); another writer on the
         vehicle's topics or on this node's is reported in ``Inputs.intrusion``.
         """
+        inp = self.poll_odometry()
+        rest = self.poll_rest()
+        rest.odometry, rest.rejected = inp.odometry, inp.rejected + rest.rejected
+        return rest
+
+    def poll_odometry(self) -> Inputs:
+        """The newest odometry sample of the vehicle since the last call (``Inputs.odometry``).
+
+        The flight node's hot path: the command computed from it is sent before
+        :meth:`poll_rest` takes the other topics.
+        """
         inp = Inputs()
-        inp.intrusion = self.watch.poll()
         data = self._trust_and_pick(take_raw(self.io.readers["vehicle_odometry"]))
         if data is not None:
             inp.odometry = self._odometry_of(data)
+        inp.rejected, self.io.dropped = self.io.dropped, []
+        return inp
+
+    def poll_rest(self) -> Inputs:
+        """Everything but the odometry since the last call: status, ESC report, acks, writers."""
+        inp = Inputs()
+        inp.intrusion = self.watch.poll()
         s = self.io.latest("vehicle_status")
         if s is not None:
             inp.armed = s.arming_state == msg.ARMING_STATE_ARMED

@@ -5,20 +5,25 @@ odometry at the control rate (``cycle: auto``, the default, measures it; the com
 the sample by the compute time alone), else on a monotonic deadline clock (PX4's stock 100 Hz
 odometry against the law's 250 Hz):
 
-1. take what PX4 sent since the last cycle (odometry in NED/FRD, status, rotor speeds) through a
-   :class:`Link` and convert it to comshift's frames (:mod:`comshift.flight.frames`): the
-   controller's :data:`~comshift.control.types.ESTIMATE` row; the plate position from the plate
-   servo when there is one;
-2. the supervisor (:mod:`comshift.flight.supervisor`) decides the mode and the failsafes;
-3. the plan's set point (:func:`comshift.sim.phases.reference_at`: the plan is a scenario file,
-   what was simulated is what is flown) and the controller step
-   (:meth:`comshift.control.Controller.step_rows`, the same law ``simulate`` runs);
-4. the commands: in INTERACTION ``ActuatorMotors`` and ``ActuatorServos`` (with the offboard
-   heartbeat for direct actuator control), in NAVIGATION a ``TrajectorySetpoint`` (PX4 flies),
-   on a failsafe PX4's hold or land, on kill the motors off; in a dry run nothing but the
-   heartbeat-free monitoring;
+1. take the newest odometry (NED/FRD, checked on arrival) through a :class:`Link` and convert it
+   to comshift's frames (:mod:`comshift.flight.frames`): the controller's
+   :data:`~comshift.control.types.ESTIMATE` row; the plate position from the plate servo when
+   there is one;
+2. the plan's set point (:func:`comshift.sim.phases.reference_at`: the plan is a scenario file,
+   what was simulated is what is flown), the controller step
+   (:meth:`comshift.control.Controller.step_rows`, the same law ``simulate`` runs) and, while
+   the supervisor's last verdict is INTERACTION, ``ActuatorMotors`` and ``ActuatorServos`` at
+   once: the log's ``compute_us`` is this part, the command's delay after the sample's arrival;
+3. the vehicle's other topics (status, rotor speeds, acknowledgements, foreign writers), then the
+   supervisor (:mod:`comshift.flight.supervisor`) on this cycle's sample: it decides the mode and
+   the failsafes; a hold, land or kill goes out at once, and its verdict governs the next cycle's
+   actuator commands (at most one period later, far inside every rule's persistence time);
+4. the other commands: the offboard heartbeat (direct actuator control in INTERACTION), in
+   NAVIGATION a ``TrajectorySetpoint`` (PX4 flies), on a failsafe PX4's hold or land, on kill
+   the motors off; in a dry run nothing but the heartbeat-free monitoring; the plate's target;
 5. the log row (the columns of ``simulate``, the truth columns holding what the vehicle measured,
-   plus the timing of the cycle: compute time, period, odometry age, deadline misses).
+   plus the timing of the cycle: compute time, the whole cycle's work ``cycle_us``, period,
+   odometry age, deadline misses).
 
 Tilt: PX4 reports no servo position, so the measured tilt is the last tilt command (the servo is
 taken to follow it; the wrench observer reads it as the paper's pipeline would).
@@ -94,7 +99,7 @@ ENGAGE_MAX_S = 30.0
 #: ``timestamp_us``): the time base common to the node's log, PX4's (or the SITL's) records;
 #: ``odometry_sample_us``: the ``timestamp_sample`` of the odometry the cycle used.
 TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
-                  "supervisor_state", "time_us", "odometry_sample_us")
+                  "supervisor_state", "time_us", "odometry_sample_us", "cycle_us")
 
 
 class FlightError(RuntimeError):
@@ -143,6 +148,8 @@ class Link(Protocol):
 
     # optional: wait_odometry(timeout_s: float) -> bool, block until an odometry sample waits
     # (at most timeout_s); a link without it has the node cycle on its clock.
+    # optional: poll_odometry() -> Inputs and poll_rest() -> Inputs, ``poll`` in two halves
+    # (the odometry; the rest): the node sends its command between them.
 
 
 @dataclass
@@ -243,6 +250,11 @@ class Node:
         self.cycle = "clock"
         self._hb_direct: bool | None = None
         self._hb_t = -math.inf
+        #: The supervisor's last verdict streams actuator commands (INTERACTION, armed).
+        self._stream = False
+        #: The link takes the odometry apart from the rest (``poll_odometry``).
+        self._split = callable(getattr(link, "poll_odometry", None)) \
+            and callable(getattr(link, "poll_rest", None))
 
     # ---------------------------------------------------------------- inputs
     def wait_for_vehicle(self, timeout_s: float) -> None:
@@ -413,7 +425,8 @@ class Node:
                         deadline = now
                 start = self.clock()
                 start_us = self.wall_us()
-                inp = self.link.poll()
+                # 1. the odometry (only it, when the link can split), checked and estimated
+                inp = self._poll_hot()
                 if self.plate is not None:
                     inp.plate_l_m = self.plate.l_m
                     if self.plate.fault is not None:
@@ -432,11 +445,21 @@ class Node:
                 reference_at(pl, tau, self.ref)
                 if self._ending is not None:  # the plan is over: off the wall, then PX4 holds
                     self._end_reference(t)
+                # 2. the law and, while the supervisor's last verdict streams them, the
+                # actuator commands: first, so that they follow the sample by this much only
                 if state not in FROZEN_STATES:  # in a failsafe the last command stands
                     self.controller.step_rows(self.est, self.ref, self.out)
                 self.est[E.tilt] = self.out[O.tilt_cmd]  # no servo feedback: it follows
                 if self.plate is None:  # no servo here: a plate node follows the command
                     self.est[E.plate_l] = self.out[O.plate_cmd]
+                if self._stream:
+                    self._actuate()
+                sent = self.clock()
+                # 3. the vehicle's other topics, the operator, the supervisor on this cycle's
+                # sample (its verdict governs the next command; a mode change, hold, land or
+                # kill goes out at once), the set points and heartbeat, the plate
+                if self._split:
+                    self._take(self.link.poll_rest())
                 op = operator() if operator is not None else None
                 if op == "arm":
                     self._go, op = True, None
@@ -477,9 +500,10 @@ class Node:
                 self.log[k, L.meas_tilt] = self.est[E.tilt]
                 self.log[k, L.meas_plate_l] = self.est[E.plate_l]
                 odom_age = (t - self._odom.t_s) * 1e3
-                self.timing[k] = ((end - start) * 1e-3, (start - last) * 1e-3, odom_age,
+                self.timing[k] = ((sent - start) * 1e-3, (start - last) * 1e-3, odom_age,
                                   float(end - deadline > period_ns),
-                                  STATE_CODES.get(state, -1), start_us, self._odom.sample_us)
+                                  STATE_CODES.get(state, -1), start_us, self._odom.sample_us,
+                                  (end - start) * 1e-3)
                 last = start
                 self.rows = k + 1
                 if on_cycle is not None:
@@ -597,6 +621,7 @@ class Node:
         """
         cmd = (Command.INTERACTION if self.ref[RF.mode] else Command.NAVIGATION) \
             if decision is None else decision.command
+        self._stream = cmd is Command.INTERACTION and self.arm and not self.dry_run
         if not self.arm or self.dry_run:
             if cmd is Command.KILL:
                 self.link.command("kill")
@@ -618,11 +643,7 @@ class Node:
         if cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
             return
         if cmd is Command.INTERACTION:
-            self._heartbeat(True, t)
-            motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
-                           self.cfg.motors, self.motors)
-            servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
-            self.link.actuators(self.motors, self.servos, self._odom.sample_us)
+            self._heartbeat(True, t)  # (the actuators follow each sample: _actuate)
         else:
             self._heartbeat(False, t)
             if cmd is Command.RETREAT:
@@ -630,6 +651,17 @@ class Node:
             else:
                 p = self.ref[RF.p_WD:RF.p_WD + 3]
             self.link.setpoint(np.asarray(p, dtype=float), float(self.ref[RF.yaw]))
+
+    def _actuate(self) -> None:
+        """``ActuatorMotors`` and ``ActuatorServos`` from this cycle's law output."""
+        motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
+                       self.cfg.motors, self.motors)
+        servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
+        self.link.actuators(self.motors, self.servos, self._odom.sample_us)
+
+    def _poll_hot(self) -> Inputs:
+        """This cycle's odometry (``poll_odometry``), else everything the link has (``poll``)."""
+        return self.link.poll_odometry() if self._split else self.link.poll()
 
     def _heartbeat(self, direct: bool, t: float) -> None:
         """The offboard heartbeat at ``cfg.heartbeat_hz``, and at once when its mode changes."""
@@ -749,6 +781,7 @@ class Node:
             "period_jitter_p99_us": float(np.percentile(np.abs(period - self.dt * 1e6), 99))
             if len(period) else None,
             "compute_us": _stats(compute),
+            "cycle_us": _stats(df["cycle_us"].to_numpy()),
             "odometry_age_ms": _stats(df["odometry_age_ms"].to_numpy()),
             "odometry_rejected": dict(self.rejected),
             "intrusion": self._intrusion,
