@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from comshift.flight import frames
+from comshift.flight import frames, odometry
 from comshift.flight import px4_msgs as msg
 from comshift.flight.cdr import Codec, RawWriter, take_raw
 from comshift.flight.config import FlightConfig
@@ -36,7 +36,6 @@ from comshift.flight.dds import (
 )
 from comshift.flight.engage import Ack
 from comshift.flight.node import Inputs
-from comshift.flight.odometry import Odometry
 from comshift.flight.sitl import NAV_OFFBOARD, Commands
 from comshift.model.rotations import R_to_quat
 
@@ -198,7 +197,7 @@ class DdsLink:
         self._index = np.array(cfg.motors.index)
         self.watch = WriterWatch(self.io, cfg.namespace or None)
         # the hot topics without per-field Python (comshift.flight.cdr)
-        self._odometry = Codec(msg.VehicleOdometry)
+        self._odometry_of = odometry.Decoder(Codec(msg.VehicleOdometry))
         self._esc = Codec(msg.EscStatus)
         self._motors = self.io.raw_writer("actuator_motors")
         self._servos = self.io.raw_writer("actuator_servos")
@@ -266,33 +265,6 @@ class DdsLink:
                 continue
             pick = data
         return pick
-
-    def _odometry_of(self, data: bytes) -> Odometry:
-        """A ``VehicleOdometry`` payload in comshift's frames (compiled; no record lookups)."""
-        self._odometry.decode(data)  # (checks the header and length)
-        fields = self._odometry.dtype.fields
-
-        def f32(name: str, n: int) -> np.ndarray:
-            return np.frombuffer(data, dtype="<f4", count=n, offset=4 + fields[name][1])
-
-        def scalar(name: str) -> int:
-            dt, off = fields[name][:2]
-            return int(np.frombuffer(data, dtype=dt, count=1, offset=4 + off)[0])
-
-        q = f32("q", 4)
-        vf = scalar("velocity_frame")
-        row = np.empty(frames.ODOMETRY_ROW)
-        frames.odometry_row_into(f32("position", 3), q, f32("velocity", 3),
-                                 f32("angular_velocity", 3), vf, row)
-        return Odometry(
-            0.0, row[0:3], row[3:6], row[6:15].reshape(3, 3), row[19:22],
-            stamp_us=scalar("timestamp"), sample_us=scalar("timestamp_sample"),
-            pose_frame=scalar("pose_frame"), velocity_frame=vf,
-            q_norm=math.sqrt(float(q @ q)), quality=scalar("quality"),
-            position_variance=f32("position_variance", 3).astype(float),
-            orientation_variance=f32("orientation_variance", 3).astype(float),
-            velocity_variance=f32("velocity_variance", 3).astype(float),
-            reset_counter=scalar("reset_counter"))
 
     def wait_odometry(self, timeout_s: float) -> bool:
         """Block until an odometry sample is waiting, at most ``timeout_s``; whether one is."""
