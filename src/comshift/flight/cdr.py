@@ -191,16 +191,26 @@ class RawWriter:
             self.writer.write(self.codec.cls.deserialize(bytes(self.buf[:self.codec.size])))
 
 
+def _any_sample_mask() -> int:
+    """Cyclone's sample mask for every sample, view and instance state (built once)."""
+    global _MASK
+    if _MASK is None:
+        from cyclonedds.core import InstanceState, SampleState, ViewState
+
+        _MASK = int(SampleState.Any | ViewState.Any | InstanceState.Any)
+    return _MASK
+
+
+_MASK: int | None = None
+
+
 def take_raw(reader: Any, n: int = 64) -> list[tuple[bytes | None, Any]]:
     """Take up to ``n`` samples: ``(payload bytes or None for an invalid sample, sample info)``.
 
     The public path (no C layer) serialises the binding's samples again, for the same result.
     """
     if ddspy_take is not None:
-        from cyclonedds.core import InstanceState, SampleState, ViewState
-
-        mask = SampleState.Any | ViewState.Any | InstanceState.Any
-        ret = ddspy_take(reader._ref, mask, n)
+        ret = ddspy_take(reader._ref, _any_sample_mask(), n)
         if isinstance(ret, int):
             from cyclonedds.core import DDSException
 

@@ -322,32 +322,39 @@ class Node:
         self._acks = inp.acks  # the engagement reads this cycle's acks
 
     def _estimate(self) -> None:
-        """The ESTIMATE row (and the log's truth row) from the latest odometry."""
+        """The ESTIMATE row from the latest odometry (the law's input; the contact switch)."""
         o = self._odom
         assert o is not None
-        est, tr = self.est, self.truth
+        est = self.est
         est[E.p_WB:E.p_WB + 3] = o.p_WB
         est[E.v_WB_W:E.v_WB_W + 3] = o.v_WB_W
         est[E.R_WB:E.R_WB + 9] = o.R_WB.reshape(9)
         est[E.w_WB_B:E.w_WB_B + 3] = o.w_WB_B
-        tr[T.p_WB:T.p_WB + 3] = o.p_WB
-        tr[T.v_WB_W:T.v_WB_W + 3] = o.v_WB_W
-        tr[T.R_WB:T.R_WB + 9] = o.R_WB.reshape(9)
-        tr[T.w_WB_B:T.w_WB_B + 3] = o.w_WB_B
-        tr[T.omega:T.omega + 8] = self._rotor
-        tr[T.tilt] = est[E.tilt]
-        tr[T.plate_l] = est[E.plate_l]
         if self._wall is not None and not np.isnan(o.p_WB).any():  # the tip near the plan's wall
             p0, n_W = self._wall
             p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
             depth = float(n_W @ (p0 - p_WT))
             est[E.in_contact] = float(-self.cfg.contact_margin_m < depth
                                       < self.cfg.contact_max_compression_m)
+
+    def _observe(self, tilt: float, plate_l: float) -> None:
+        """The log's truth row (what the vehicle measured) and the wrench observer's step.
+
+        After the command is sent: the law does not read them. ``tilt`` [rad] and ``plate_l``
+        [m] are the estimate's as the sample came (before this cycle's law).
+        """
+        o, est, tr = self._odom, self.est, self.truth
+        tr[T.p_WB:T.p_WB + 3] = o.p_WB
+        tr[T.v_WB_W:T.v_WB_W + 3] = o.v_WB_W
+        tr[T.R_WB:T.R_WB + 9] = o.R_WB.reshape(9)
+        tr[T.w_WB_B:T.w_WB_B + 3] = o.w_WB_B
+        tr[T.omega:T.omega + 8] = self._rotor
+        tr[T.tilt], tr[T.plate_l] = tilt, plate_l
         if o.sample_us != self._obs_us and math.isfinite(o.v_WB_W[0] + o.w_WB_B[0]
                                                          + o.R_WB[0, 0]):
             self._obs_us = o.sample_us  # a new sample: one observer step (PX4's sample time)
             self.observer.update(o.sample_us * 1e-6, o.R_WB, o.v_WB_W, o.w_WB_B, self._rotor,
-                                 est[E.tilt], est[E.plate_l])
+                                 tilt, plate_l)
             self.f_n_est_N = self.observer.f_n
         # not measured in flight: the wrench observer's estimate (the external force on B)
         tr[T.f_C_W:T.f_C_W + 3] = self.observer.w_hat[:3]
@@ -377,6 +384,7 @@ class Node:
         self._choose_cycle()
         self.controller.reset(None, self.plans[0].mode)
         self._estimate()
+        self._observe(float(self.est[E.tilt]), float(self.est[E.plate_l]))
         reference_at(self.table[0], 0.0, self.ref)
         self.controller.step_rows(self.est, self.ref, self.out)  # load the kernels now
         phase_index(self.table, 0, 0.0)
@@ -436,6 +444,7 @@ class Node:
                 t = (self.clock() - self._t0) * 1e-9
                 new_odom, self._fresh = self._fresh, False
                 self._estimate()
+                tilt_in, plate_in = float(self.est[E.tilt]), float(self.est[E.plate_l])
                 tau = self._plan_t  # the plan's clock: it starts when the vehicle engages
                 kp = phase_index(self.table, self._kp, tau)
                 if kp != self._kp:
@@ -460,6 +469,7 @@ class Node:
                 # kill goes out at once), the set points and heartbeat, the plate
                 if self._split:
                     self._take(self.link.poll_rest())
+                self._observe(tilt_in, plate_in)
                 op = operator() if operator is not None else None
                 if op == "arm":
                     self._go, op = True, None
