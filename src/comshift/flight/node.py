@@ -66,7 +66,7 @@ from comshift.estimation.observer import OnlineObserver
 from comshift.flight import realtime
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
 from comshift.flight.engage import Ack, Engagement, Phase
-from comshift.flight.odometry import Odometry, OdometryLimits, check
+from comshift.flight.odometry import Odometry, OdometryLimits, check, pack
 from comshift.flight.supervisor import (
     FINAL,
     Command,
@@ -76,6 +76,7 @@ from comshift.flight.supervisor import (
     SupervisorConfig,
     SupervisorInput,
 )
+from comshift.jit import jit
 from comshift.model.wrench import thrust_coefficients
 from comshift.params import PlatformParams
 from comshift.scenarios.schema import Scenario
@@ -100,6 +101,32 @@ ENGAGE_MAX_S = 30.0
 #: ``odometry_sample_us``: the ``timestamp_sample`` of the odometry the cycle used.
 TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
                   "supervisor_state", "time_us", "odometry_sample_us", "cycle_us")
+
+
+_EP, _EV, _ER, _EW, _EC = E.p_WB, E.v_WB_W, E.R_WB, E.w_WB_B, E.in_contact
+
+
+@jit
+def estimate_into(rec: np.ndarray, contact: np.ndarray, est: np.ndarray) -> None:
+    """The ESTIMATE row's pose, velocity, attitude, rate and contact from odometry, compiled.
+
+    Args:
+        rec: (REC,) the packed odometry record (:mod:`comshift.flight.odometry`), W and B.
+        contact: (10,) 1 if the plan has a wall (else 0), its point p_W0 (3,) [m] and normal
+            n_W (3,) in W, the tip's x_B [m], ``contact_margin_m``,
+            ``contact_max_compression_m``: the tip touches while its depth past the wall plane,
+            n_W . (p_W0 - p_WT), lies between -margin and the compression.
+        est: the ESTIMATE row, written (the contact switch only with a wall and a finite pose).
+    """
+    for i in range(3):
+        est[_EP + i], est[_EV + i], est[_EW + i] = rec[i], rec[3 + i], rec[19 + i]
+    for i in range(9):
+        est[_ER + i] = rec[6 + i]
+    if contact[0] != 0.0 and math.isfinite(rec[0] + rec[1] + rec[2]):
+        depth = 0.0
+        for i in range(3):  # p_WT = p_WB + x_T R_WB e_x
+            depth += contact[4 + i] * (contact[1 + i] - rec[i] - contact[7] * rec[6 + 3 * i])
+        est[_EC] = 1.0 if -contact[8] < depth < contact[9] else 0.0
 
 
 class FlightError(RuntimeError):
@@ -229,6 +256,9 @@ class Node:
         self._retreat: np.ndarray | None = None
         w = wall_of(plan)
         self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
+        #: :func:`estimate_into`'s contact switch: wall or not, p_W0, n_W, tip, margins.
+        self._contact = np.array([float(plan.wall.enabled), *w.p_W0, *w.n_W, params.tip_x_m,
+                                  cfg.contact_margin_m, cfg.contact_max_compression_m])
         self._t0 = clock()
         self._rotor = np.zeros(8)
         #: The wrench observer, online: stepped on each new odometry sample (its PX4 sample
@@ -325,17 +355,7 @@ class Node:
         """The ESTIMATE row from the latest odometry (the law's input; the contact switch)."""
         o = self._odom
         assert o is not None
-        est = self.est
-        est[E.p_WB:E.p_WB + 3] = o.p_WB
-        est[E.v_WB_W:E.v_WB_W + 3] = o.v_WB_W
-        est[E.R_WB:E.R_WB + 9] = o.R_WB.reshape(9)
-        est[E.w_WB_B:E.w_WB_B + 3] = o.w_WB_B
-        if self._wall is not None and not np.isnan(o.p_WB).any():  # the tip near the plan's wall
-            p0, n_W = self._wall
-            p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
-            depth = float(n_W @ (p0 - p_WT))
-            est[E.in_contact] = float(-self.cfg.contact_margin_m < depth
-                                      < self.cfg.contact_max_compression_m)
+        estimate_into(pack(o), self._contact, self.est)
 
     def _observe(self, tilt: float, plate_l: float) -> None:
         """The log's truth row (what the vehicle measured) and the wrench observer's step.
