@@ -11,9 +11,10 @@ rest of ``--minutes``. ``--odometry-hz`` is the vehicle's odometry rate (the fli
 configuration's ``odometry_hz``; 250 = the control rate, so the node cycles on each sample; 100 =
 PX4's stock rate, the node on its clock), ``--load N`` keeps N busy processes beside both
 (``tests/cpu_load.py``). Reports from the node's log: the control period (median, p99, p99
-jitter), the compute time per cycle, deadline misses; from the vehicle: for each odometry sample
-the latency from its publication to the first actuator command computed from it (its arrival at
-the vehicle's DDS reader, and its publication by the node), and the steady push force
+jitter), the compute time (the sample's arrival to the commands' write), the whole cycle's
+work, deadline misses; from the vehicle: for each odometry sample the latency from its
+publication to the first actuator command computed from it (its arrival at the vehicle's DDS
+reader, and its publication by the node), and the steady push force
 against ``comshift simulate`` of the same plan (MuJoCo).
 """
 
@@ -106,6 +107,8 @@ def main() -> None:
         "minutes": args.minutes, "odometry_hz": args.odometry_hz, "load": args.load,
         "realtime_priority": args.realtime_priority,
         "cycle": summary.get("cycle"), "loadavg_1min_after": os.getloadavg()[0],
+        "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                 text=True, cwd=Path(__file__).parent).stdout.strip(),
         "outcome": summary["outcome"], "cycles": len(engaged),
         "events": [(round(e["t_s"], 2), e["cause"]) for e in summary["events"]],
         "period_us": {"median": float(np.median(period)),
@@ -114,6 +117,9 @@ def main() -> None:
         "compute_us": {"median": float(engaged.compute_us.median()),
                        "p99": float(engaged.compute_us.quantile(0.99)),
                        "max": float(engaged.compute_us.max())},
+        "cycle_us": {"median": float(engaged.cycle_us.median()),
+                     "p99": float(engaged.cycle_us.quantile(0.99)),
+                     "max": float(engaged.cycle_us.max())},
         "deadline_misses": int(engaged.deadline_missed.sum()),
         "odometry_age_ms": {"median": float(engaged.odometry_age_ms.median()),
                             "p99": float(engaged.odometry_age_ms.quantile(0.99))},
