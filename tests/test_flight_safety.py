@@ -206,6 +206,26 @@ def test_tampered_odometry_is_rejected_named_and_counted_as_missing(fields, reas
         assert np.abs(near[:, 1] - near[0, 1]).max() < 0.1
 
 
+def test_a_rotor_that_stops_hands_the_vehicle_to_px4():
+    """Rotor 3 fails mid-push (the SITL spins it down, its ESC report says so): the rotor rule
+    hands the vehicle to PX4's hold within its persistence time, and the node sends no
+    actuator command after the cycle that decided it."""
+    def lose(v):
+        v.rotors_lost.append(2)
+
+    res, _, _ = fly(push_scenario(dp=0.6, hold=4.0), faults={T_FAULT: lose})
+    assert res.summary["outcome"] == "rotor_lost", res.summary["events"]
+    ev = next(e for e in res.summary["events"] if e["cause"] == "rotor_lost")
+    assert ev["rotor"] == 3 and ev["rotor_meas_rad_s"] < 0.5 * ev["rotor_cmd_rad_s"]
+    cfg = SupervisorConfig()
+    # the ESC report (100 Hz) and the spin-down come first, then rotor_lost_s
+    assert T_FAULT + cfg.rotor_lost_s < ev["t_s"] < T_FAULT + cfg.rotor_lost_s + 0.15
+    assert res.summary["supervisor_state"] in ("hold", "land")
+    log = res.log
+    after = log[log.t_s > ev["t_s"] + 0.01]
+    assert (after.supervisor_state != 2).all()  # no longer INTERACTION: PX4 flies
+
+
 def test_sitl_odometry_is_accepted_whole():
     """The real thing passes every check: nothing rejected in a clean flight (no false alarm)."""
     res, _, _ = fly(push_scenario(dp=0.6, hold=2.0))

@@ -99,7 +99,7 @@ FAILSAFE_CAUSES = {Cause.ODOMETRY_STALE, Cause.ODOMETRY_NON_FINITE, Cause.LAND_A
                    Cause.CONTACT_LOST, Cause.ATTITUDE, Cause.RATE, Cause.PLATE_NOT_FOLLOWING,
                    Cause.PLATE_OUT_OF_RANGE, Cause.PLATE_FAULT, Cause.PX4_OFFBOARD_LOST,
                    Cause.SATURATED, Cause.PX4_FAILSAFE, Cause.INTRUSION, Cause.POSITION_ERROR,
-                   Cause.ALTITUDE_ERROR}
+                   Cause.ALTITUDE_ERROR, Cause.ROTOR_LOST}
 
 
 # ---- nominal ----------------------------------------------------------------------------------
@@ -586,6 +586,49 @@ def test_saturation_is_a_warning_once_per_episode():
     ev = causes(sup, Cause.SATURATED)
     assert len(ev) == 2 and 7.0 < ev[0].t <= 7.0 + DT + 1e-9
     assert ds[-1].state is S.INTERACTION
+
+
+# ---- the rotors -------------------------------------------------------------------------------
+
+OMEGA = np.full(8, 600.0)  # commanded rotor speeds [rad/s]
+
+
+def _rotors(t: float, t_lost: float, lost: int = 2, meas=True, cmd=OMEGA) -> SupervisorInput:
+    """Rotor ``lost`` (0-based) spins down from ``t_lost`` (a 40 ms lag), the others follow."""
+    m = 0.98 * cmd.copy()
+    if t >= t_lost:
+        m[lost] *= math.exp(-(t - t_lost) / 0.04)
+    return nominal(t, rotor_cmd_rad_s=cmd, rotor_meas_rad_s=m if meas else None)
+
+
+def test_a_lost_rotor_hands_back_to_px4_after_it_persists():
+    t_lost = 6.0
+    sup = Supervisor()
+    ds = fly(sup, 8.0, lambda t: _rotors(t, t_lost))
+    # below half its command from t_lost + 0.04 ln 2 (27.7 ms), then rotor_lost_s on
+    t_below = t_lost + 0.04 * math.log(1.0 / (0.5 / 0.98))
+    t_hold = first(ds, S.HOLD)
+    assert t_below + CFG.rotor_lost_s < t_hold <= t_below + CFG.rotor_lost_s + 2 * DT
+    (ev,) = causes(sup, Cause.ROTOR_LOST)
+    assert ev.values["rotor"] == 3 and ev.values["rotor_cmd_rad_s"] == 600.0
+    assert ev.values["rotor_meas_rad_s"] < 0.5 * 600.0
+    assert "rotor 3 at" in ev.message and ds[-1].state is S.HOLD
+
+
+@pytest.mark.parametrize("case", ["no_report", "navigation", "idle_command", "short_dip"])
+def test_a_rotor_is_not_called_lost_without_grounds(case):
+    sup = Supervisor()
+    if case == "no_report":  # no ESC report: nothing to judge
+        ds = fly(sup, 8.0, lambda t: _rotors(t, 6.0, meas=False))
+    elif case == "navigation":  # PX4 commands the rotors, not the node
+        ds = fly(sup, 3.9, lambda t: _rotors(t, 1.0))
+    elif case == "idle_command":  # a command below rotor_lost_min_rad_s
+        ds = fly(sup, 8.0, lambda t: _rotors(t, 6.0, cmd=np.full(8, 100.0)))
+    else:  # below half its command for less than rotor_lost_s
+        ds = fly(sup, 8.0, lambda t: _rotors(t, 6.0) if t < 6.0 + CFG.rotor_lost_s * 0.8
+                 else nominal(t, rotor_cmd_rad_s=OMEGA, rotor_meas_rad_s=OMEGA))
+    assert not causes(sup, Cause.ROTOR_LOST)
+    assert ds[-1].state in (S.NAVIGATION, S.INTERACTION)
 
 
 def test_plan_state_of_a_phase_plan():

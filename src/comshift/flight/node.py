@@ -261,6 +261,7 @@ class Node:
                                   cfg.contact_margin_m, cfg.contact_max_compression_m])
         self._t0 = clock()
         self._rotor = np.zeros(8)
+        self._rotor_at = -(1 << 62)  # when the vehicle last reported its rotor speeds [ns]
         #: The wrench observer, online: stepped on each new odometry sample (its PX4 sample
         #: time), with the measured rotor speeds, the commanded tilt and the plate.
         self.observer = OnlineObserver(params, self._wall[1] if self._wall is not None else None)
@@ -337,6 +338,7 @@ class Node:
                 self._fresh = True
         if inp.rotor_speeds_rad_s is not None:
             self._rotor[:] = inp.rotor_speeds_rad_s
+            self._rotor_at = self.clock()
         if inp.plate_l_m is not None:
             self.est[E.plate_l] = inp.plate_l_m
         if inp.in_contact is not None:
@@ -511,7 +513,9 @@ class Node:
                         operator=Operator(op) if op is not None else None,
                         armed=self._armed, offboard=self._offboard,
                         p_WD=self.ref[RF.p_WD:RF.p_WD + 3], px4_failsafe=self._px4_failsafe,
-                        intrusion=self._intrusion))
+                        intrusion=self._intrusion, rotor_cmd_rad_s=self.out[O.omega:O.omega + 8],
+                        rotor_meas_rad_s=self._rotor if self.clock() - self._rotor_at
+                        <= ESC_FRESH_NS else None))
                     state = decision.state.value
                     for ev in decision.events:
                         self._event(ev.record())
@@ -831,6 +835,9 @@ class Node:
 NO_PLATE_WARNING = ("no plate: section in the flight configuration: the plate has no feedback; "
                     "the node takes it to follow its command (the log's plate_l_m is the "
                     "command, not a measurement)")
+#: A rotor-speed report (``EscStatus``) this recent is judged by the rotor rule [ns] (PX4 sends
+#: it at 10-100 Hz).
+ESC_FRESH_NS = 200_000_000
 #: How long the node goes on logging after a state with nothing left to command [s].
 FINAL_LINGER_S = 1.0
 #: The end retreat (a plan that ends at the wall): set-point ramp to the standoff, then a settle
@@ -845,7 +852,7 @@ FAILSAFE_CAUSES = frozenset({
     "odometry_stale", "odometry_non_finite", "contact_lost", "attitude", "rate",
     "plate_not_following", "plate_out_of_range", "plate_fault", "px4_offboard_lost",
     "px4_failsafe", "intrusion", "position_error", "altitude_error", "disarmed",
-    "operator_hold", "operator_retreat", "operator_land", "operator_kill"})
+    "operator_hold", "operator_retreat", "operator_land", "operator_kill", "rotor_lost"})
 
 #: Every outcome of ``fly`` (exit status 0 only for ``complete`` and ``monitored``).
 OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinished",

@@ -137,6 +137,9 @@ class SitlVehicle:
         self.killed = False
         #: PX4's own failsafe flag (``VehicleStatus.failsafe``; a test raises it)
         self.failsafe = False
+        #: Rotors (0-based) that have failed: they spin down whatever they are commanded, and
+        #: the ESC report says so (a test or a fault injection fills it)
+        self.rotors_lost: list[int] = []
         #: The truth of every physics step that ends a control period: t, p_WB (3), f_n, plate_l,
         #: whether the node flew the vehicle (offboard, direct actuators, heartbeat fresh), and
         #: the epoch time [us] its messages are stamped with (the node log's ``time_us``).
@@ -222,7 +225,11 @@ class SitlVehicle:
         if round(self.t / self.dt) % n_ctrl == 0:
             self._px4_control()
         # with a servo emulator the servo sets the plate's pace; the screw follows it at once
-        s = self.plant.step(self.omega_cmd, self.tilt_cmd, self.plate_cmd,
+        omega = self.omega_cmd
+        if self.rotors_lost:
+            omega = omega.copy()
+            omega[self.rotors_lost] = 0.0
+        s = self.plant.step(omega, self.tilt_cmd, self.plate_cmd,
                             1.0 if self.plate is not None else None)
         self.t = s.t
         if round(self.t / self.dt) % n_ctrl == 0:

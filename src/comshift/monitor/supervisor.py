@@ -178,6 +178,7 @@ class Cause(enum.Enum):
     ALTITUDE_ERROR = "altitude_error"
     RULE_DISABLED = "rule_disabled"
     SATURATED = "saturated"
+    ROTOR_LOST = "rotor_lost"
     OPERATOR_HOLD = "operator_hold"
     OPERATOR_RETREAT = "operator_retreat"
     OPERATOR_LAND = "operator_land"
@@ -254,7 +255,7 @@ Threshold = Annotated[float, BeforeValidator(_real)]
 #: intrusion by another writer, a disarm or kill comshift did not command, and PX4 taking over
 #: cannot be disabled.
 RULES = ("attitude", "rate", "position_error", "altitude_error", "contact_lost", "plate",
-         "saturated")
+         "saturated", "rotor")
 
 
 class SupervisorConfig(BaseModel):
@@ -296,6 +297,11 @@ class SupervisorConfig(BaseModel):
         odometry_max_accel_m_s2: a sample may lie at most ``odometry_jump_m`` plus half this
             acceleration times the time squared from where the previous one's velocity carries
             it (30, [5, 100] m/s^2): a spoofed offset is refused until the stale rule holds.
+        rotor_lost_fraction: in INTERACTION (comshift commands the rotors), a rotor whose
+            reported speed stays below this fraction of its command -> HOLD: PX4 flies on
+            (0.5, [0.1, 0.9]).
+        rotor_lost_min_rad_s: ... while the command is at least this (150, [10, 2000] rad/s).
+        rotor_lost_s: ... for this long (0.2, [0.02, 2] s).
         disable: rules switched off (:data:`RULES`), each logged when the flight starts.
     """
 
@@ -324,6 +330,10 @@ class SupervisorConfig(BaseModel):
     odometry_max_speed_m_s: Threshold = _limit(5.0, 0.5, 20.0, "the vehicle's top speed")
     odometry_jump_m: Threshold = _limit(0.05, 0.005, 0.5, "motion-capture noise and lag")
     odometry_max_accel_m_s2: Threshold = _limit(30.0, 5.0, 100.0, "3 g: more than the rotors give")
+    rotor_lost_fraction: Threshold = _limit(0.5, 0.1, 0.9, "a rotor at half its command")
+    rotor_lost_min_rad_s: Threshold = _limit(150.0, 10.0, 2000.0,
+                                             "idle speed: a stopped rotor reads 0")
+    rotor_lost_s: Threshold = _limit(0.2, 0.02, 2.0, "a motor's lag is 20-50 ms")
     disable: tuple[Literal[RULES], ...] = ()  # type: ignore[valid-type]
 
     @model_validator(mode="after")
@@ -421,6 +431,9 @@ class SupervisorInput:
         px4_failsafe: PX4 reports one of its own failsafes active (``VehicleStatus.failsafe``).
         intrusion: a writer other than this node and the vehicle on the vehicle's topics (one
             line naming it), or None.
+        rotor_cmd_rad_s: (8,) the rotor speeds commanded this step [rad/s], or None.
+        rotor_meas_rad_s: (8,) the rotor speeds the vehicle reports (its ESC report, fresh), or
+            None: no report (the rotor rule then does not judge).
     """
 
     t: float
@@ -441,6 +454,8 @@ class SupervisorInput:
     p_WD: F64 | None = None
     px4_failsafe: bool = False
     intrusion: str | None = None
+    rotor_cmd_rad_s: F64 | None = None
+    rotor_meas_rad_s: F64 | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -532,6 +547,25 @@ class _Seen:
     e_alt: float
     pos_bad: bool
     alt_bad: bool
+    rotor: int  # the first rotor below its command (1..8; 0: none), its speeds [rad/s]
+    rotor_cmd: float
+    rotor_meas: float
+
+
+def _rotor_lost(cmd: Any, meas: Any, fraction: float, min_rad_s: float
+                ) -> tuple[int, float, float]:
+    """The first rotor (1..8) reported below ``fraction`` of a command >= ``min_rad_s``.
+
+    Returns ``(rotor, command, reported)``, ``(0, nan, nan)`` when none is (or either vector is
+    missing or malformed).
+    """
+    c, m = _vector(cmd, (8,)), _vector(meas, (8,))
+    if c is None or m is None:
+        return 0, math.nan, math.nan
+    for i in range(8):
+        if c[i] >= min_rad_s and m[i] < fraction * c[i]:
+            return i + 1, float(c[i]), float(m[i])
+    return 0, math.nan, math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -605,6 +639,11 @@ CHECKS = (
     Rule(Cause.RATE, lambda s, st: st in FLYING and s.rate_bad, _HOLD,
          "body rate {rate:.2f} rad/s > {max_rate_rad_s:g} rad/s: handing back to PX4 (hold)",
          ("rate_rad_s=rate", "max_rate_rad_s"), switch="rate"),
+    Rule(Cause.ROTOR_LOST, lambda s, st: st is SupervisorState.INTERACTION and s.rotor > 0,
+         _HOLD, "rotor {rotor} at {rotor_meas:.0f} rad/s for a {rotor_cmd:.0f} rad/s command "
+         "(< {rotor_lost_fraction:g} of it) for {held:.2f} s: handing back to PX4 (hold)",
+         ("rotor", "rotor_cmd_rad_s=rotor_cmd", "rotor_meas_rad_s=rotor_meas"),
+         switch="rotor", persist="rotor_lost_s"),
     Rule(Cause.CONTACT_LOST, lambda s, st: st is SupervisorState.INTERACTION
          and bool(s.plan.pushing) and s.settled and not s.in_contact, SupervisorState.RETREAT,
          "contact lost for {held:.2f} s > {contact_lost_s:g} s while pushing: retreat "
@@ -796,6 +835,8 @@ class Supervisor:
         # following the plan: while pushing, the error along the push is the set point's depth
         # in the wall and is not counted
         p_D = _vector(inp.p_WD, (3,)) if inp.p_WD is not None else None
+        rotor = _rotor_lost(inp.rotor_cmd_rad_s, inp.rotor_meas_rad_s, c.rotor_lost_fraction,
+                            c.rotor_lost_min_rad_s)
         e_pos = e_alt = math.nan
         if p is not None and p_D is not None and settled:
             e = p - p_D
@@ -814,7 +855,8 @@ class Supervisor:
             fault=fault, fault_code=None if fault is None else fault.value,
             in_contact=bool(inp.in_contact), saturated=bool(inp.saturated), plan=plan,
             settled=settled, e_pos=e_pos, e_alt=e_alt, pos_bad=e_pos > c.max_position_error_m,
-            alt_bad=e_alt > c.max_altitude_error_m)
+            alt_bad=e_alt > c.max_altitude_error_m, rotor=rotor[0], rotor_cmd=rotor[1],
+            rotor_meas=rotor[2])
 
     def _check(self, rule: Rule, s: _Seen, st: SupervisorState) -> None:
         """One rule of :data:`CHECKS`: its timer, then whether it fires (once per latch)."""
