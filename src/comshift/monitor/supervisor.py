@@ -300,8 +300,10 @@ class SupervisorConfig(BaseModel):
         rotor_lost_fraction: in INTERACTION (comshift commands the rotors), a rotor whose
             reported speed stays below this fraction of its command -> HOLD: PX4 flies on
             (0.5, [0.1, 0.9]).
-        rotor_lost_min_rad_s: ... while the command is at least this (150, [10, 2000] rad/s).
-        rotor_lost_s: ... for this long (0.2, [0.02, 2] s).
+        rotor_lost_min_rad_s: the rotor rule judges only rotors commanded at least this fast
+            (150, [10, 2000] rad/s).
+        rotor_lost_s: a rotor must stay below its fraction this long to be called lost
+            (0.2, [0.02, 2] s).
         disable: rules switched off (:data:`RULES`), each logged when the flight starts.
     """
 
