@@ -120,7 +120,8 @@ def _stray_motors(value, duration_s):
 
 
 @pytest.mark.parametrize(("value", "duration_s", "expect"), [
-    (0.0, 1.3, {"altitude_error", "attitude", "rate"}),  # all zero: it falls and tumbles
+    # all zero: it falls and tumbles, and its ESC report shows the rotors stopped
+    (0.0, 1.3, {"altitude_error", "attitude", "rate", "rotor_lost"}),
     (1.0, 2.0, {"altitude_error", "attitude", "rate"})])  # all full: it shoots up
 def test_stray_motor_commands_are_noticed_and_never_complete(value, duration_s, expect):
     res, _, _ = fly(push_scenario(dp=0.6, hold=6.0),
