@@ -5,20 +5,25 @@ odometry at the control rate (``cycle: auto``, the default, measures it; the com
 the sample by the compute time alone), else on a monotonic deadline clock (PX4's stock 100 Hz
 odometry against the law's 250 Hz):
 
-1. take what PX4 sent since the last cycle (odometry in NED/FRD, status, rotor speeds) through a
-   :class:`Link` and convert it to comshift's frames (:mod:`comshift.flight.frames`): the
-   controller's :data:`~comshift.control.types.ESTIMATE` row; the plate position from the plate
-   servo when there is one;
-2. the supervisor (:mod:`comshift.flight.supervisor`) decides the mode and the failsafes;
-3. the plan's set point (:func:`comshift.sim.phases.reference_at`: the plan is a scenario file,
-   what was simulated is what is flown) and the controller step
-   (:meth:`comshift.control.Controller.step_rows`, the same law ``simulate`` runs);
-4. the commands: in INTERACTION ``ActuatorMotors`` and ``ActuatorServos`` (with the offboard
-   heartbeat for direct actuator control), in NAVIGATION a ``TrajectorySetpoint`` (PX4 flies),
-   on a failsafe PX4's hold or land, on kill the motors off; in a dry run nothing but the
-   heartbeat-free monitoring;
+1. take the newest odometry (NED/FRD, checked on arrival) through a :class:`Link` and convert it
+   to comshift's frames (:mod:`comshift.flight.frames`): the controller's
+   :data:`~comshift.control.types.ESTIMATE` row; the plate position from the plate servo when
+   there is one;
+2. the plan's set point (:func:`comshift.sim.phases.reference_at`: the plan is a scenario file,
+   what was simulated is what is flown), the controller step
+   (:meth:`comshift.control.Controller.step_rows`, the same law ``simulate`` runs) and, while
+   the supervisor's last verdict is INTERACTION, ``ActuatorMotors`` and ``ActuatorServos`` at
+   once: the log's ``compute_us`` is this part, the command's delay after the sample's arrival;
+3. the vehicle's other topics (status, rotor speeds, acknowledgements, foreign writers), then the
+   supervisor (:mod:`comshift.flight.supervisor`) on this cycle's sample: it decides the mode and
+   the failsafes; a hold, land or kill goes out at once, and its verdict governs the next cycle's
+   actuator commands (at most one period later, far inside every rule's persistence time);
+4. the other commands: the offboard heartbeat (direct actuator control in INTERACTION), in
+   NAVIGATION a ``TrajectorySetpoint`` (PX4 flies), on a failsafe PX4's hold or land, on kill
+   the motors off; in a dry run nothing but the heartbeat-free monitoring; the plate's target;
 5. the log row (the columns of ``simulate``, the truth columns holding what the vehicle measured,
-   plus the timing of the cycle: compute time, period, odometry age, deadline misses).
+   plus the timing of the cycle: compute time, the whole cycle's work ``cycle_us``, period,
+   odometry age, deadline misses).
 
 Tilt: PX4 reports no servo position, so the measured tilt is the last tilt command (the servo is
 taken to follow it; the wrench observer reads it as the paper's pipeline would).
@@ -61,7 +66,7 @@ from comshift.estimation.observer import OnlineObserver
 from comshift.flight import realtime
 from comshift.flight.config import FlightConfig, motor_controls, servo_controls
 from comshift.flight.engage import Ack, Engagement, Phase
-from comshift.flight.odometry import Odometry, OdometryLimits, check
+from comshift.flight.odometry import Odometry, OdometryLimits, check, pack
 from comshift.flight.supervisor import (
     FINAL,
     Command,
@@ -71,6 +76,7 @@ from comshift.flight.supervisor import (
     SupervisorConfig,
     SupervisorInput,
 )
+from comshift.jit import jit
 from comshift.model.wrench import thrust_coefficients
 from comshift.params import PlatformParams
 from comshift.scenarios.schema import Scenario
@@ -94,7 +100,33 @@ ENGAGE_MAX_S = 30.0
 #: ``timestamp_us``): the time base common to the node's log, PX4's (or the SITL's) records;
 #: ``odometry_sample_us``: the ``timestamp_sample`` of the odometry the cycle used.
 TIMING_COLUMNS = ("compute_us", "period_us", "odometry_age_ms", "deadline_missed",
-                  "supervisor_state", "time_us", "odometry_sample_us")
+                  "supervisor_state", "time_us", "odometry_sample_us", "cycle_us")
+
+
+_EP, _EV, _ER, _EW, _EC = E.p_WB, E.v_WB_W, E.R_WB, E.w_WB_B, E.in_contact
+
+
+@jit
+def estimate_into(rec: np.ndarray, contact: np.ndarray, est: np.ndarray) -> None:
+    """The ESTIMATE row's pose, velocity, attitude, rate and contact from odometry, compiled.
+
+    Args:
+        rec: (REC,) the packed odometry record (:mod:`comshift.flight.odometry`), W and B.
+        contact: (10,) 1 if the plan has a wall (else 0), its point p_W0 (3,) [m] and normal
+            n_W (3,) in W, the tip's x_B [m], ``contact_margin_m``,
+            ``contact_max_compression_m``: the tip touches while its depth past the wall plane,
+            n_W . (p_W0 - p_WT), lies between -margin and the compression.
+        est: the ESTIMATE row, written (the contact switch only with a wall and a finite pose).
+    """
+    for i in range(3):
+        est[_EP + i], est[_EV + i], est[_EW + i] = rec[i], rec[3 + i], rec[19 + i]
+    for i in range(9):
+        est[_ER + i] = rec[6 + i]
+    if contact[0] != 0.0 and math.isfinite(rec[0] + rec[1] + rec[2]):
+        depth = 0.0
+        for i in range(3):  # p_WT = p_WB + x_T R_WB e_x
+            depth += contact[4 + i] * (contact[1 + i] - rec[i] - contact[7] * rec[6 + 3 * i])
+        est[_EC] = 1.0 if -contact[8] < depth < contact[9] else 0.0
 
 
 class FlightError(RuntimeError):
@@ -143,6 +175,8 @@ class Link(Protocol):
 
     # optional: wait_odometry(timeout_s: float) -> bool, block until an odometry sample waits
     # (at most timeout_s); a link without it has the node cycle on its clock.
+    # optional: poll_odometry() -> Inputs and poll_rest() -> Inputs, ``poll`` in two halves
+    # (the odometry; the rest): the node sends its command between them.
 
 
 @dataclass
@@ -222,8 +256,12 @@ class Node:
         self._retreat: np.ndarray | None = None
         w = wall_of(plan)
         self._wall = (np.array(w.p_W0), w.n_W) if plan.wall.enabled else None
+        #: :func:`estimate_into`'s contact switch: wall or not, p_W0, n_W, tip, margins.
+        self._contact = np.array([float(plan.wall.enabled), *w.p_W0, *w.n_W, params.tip_x_m,
+                                  cfg.contact_margin_m, cfg.contact_max_compression_m])
         self._t0 = clock()
         self._rotor = np.zeros(8)
+        self._rotor_at = -(1 << 62)  # when the vehicle last reported its rotor speeds [ns]
         #: The wrench observer, online: stepped on each new odometry sample (its PX4 sample
         #: time), with the measured rotor speeds, the commanded tilt and the plate.
         self.observer = OnlineObserver(params, self._wall[1] if self._wall is not None else None)
@@ -243,6 +281,11 @@ class Node:
         self.cycle = "clock"
         self._hb_direct: bool | None = None
         self._hb_t = -math.inf
+        #: The supervisor's last verdict streams actuator commands (INTERACTION, armed).
+        self._stream = False
+        #: The link takes the odometry apart from the rest (``poll_odometry``).
+        self._split = callable(getattr(link, "poll_odometry", None)) \
+            and callable(getattr(link, "poll_rest", None))
 
     # ---------------------------------------------------------------- inputs
     def wait_for_vehicle(self, timeout_s: float) -> None:
@@ -295,6 +338,7 @@ class Node:
                 self._fresh = True
         if inp.rotor_speeds_rad_s is not None:
             self._rotor[:] = inp.rotor_speeds_rad_s
+            self._rotor_at = self.clock()
         if inp.plate_l_m is not None:
             self.est[E.plate_l] = inp.plate_l_m
         if inp.in_contact is not None:
@@ -310,32 +354,29 @@ class Node:
         self._acks = inp.acks  # the engagement reads this cycle's acks
 
     def _estimate(self) -> None:
-        """The ESTIMATE row (and the log's truth row) from the latest odometry."""
+        """The ESTIMATE row from the latest odometry (the law's input; the contact switch)."""
         o = self._odom
         assert o is not None
-        est, tr = self.est, self.truth
-        est[E.p_WB:E.p_WB + 3] = o.p_WB
-        est[E.v_WB_W:E.v_WB_W + 3] = o.v_WB_W
-        est[E.R_WB:E.R_WB + 9] = o.R_WB.reshape(9)
-        est[E.w_WB_B:E.w_WB_B + 3] = o.w_WB_B
+        estimate_into(pack(o), self._contact, self.est)
+
+    def _observe(self, tilt: float, plate_l: float) -> None:
+        """The log's truth row (what the vehicle measured) and the wrench observer's step.
+
+        After the command is sent: the law does not read them. ``tilt`` [rad] and ``plate_l``
+        [m] are the estimate's as the sample came (before this cycle's law).
+        """
+        o, est, tr = self._odom, self.est, self.truth
         tr[T.p_WB:T.p_WB + 3] = o.p_WB
         tr[T.v_WB_W:T.v_WB_W + 3] = o.v_WB_W
         tr[T.R_WB:T.R_WB + 9] = o.R_WB.reshape(9)
         tr[T.w_WB_B:T.w_WB_B + 3] = o.w_WB_B
         tr[T.omega:T.omega + 8] = self._rotor
-        tr[T.tilt] = est[E.tilt]
-        tr[T.plate_l] = est[E.plate_l]
-        if self._wall is not None and not np.isnan(o.p_WB).any():  # the tip near the plan's wall
-            p0, n_W = self._wall
-            p_WT = o.p_WB + self.params.tip_x_m * o.R_WB[:, 0]
-            depth = float(n_W @ (p0 - p_WT))
-            est[E.in_contact] = float(-self.cfg.contact_margin_m < depth
-                                      < self.cfg.contact_max_compression_m)
+        tr[T.tilt], tr[T.plate_l] = tilt, plate_l
         if o.sample_us != self._obs_us and math.isfinite(o.v_WB_W[0] + o.w_WB_B[0]
                                                          + o.R_WB[0, 0]):
             self._obs_us = o.sample_us  # a new sample: one observer step (PX4's sample time)
             self.observer.update(o.sample_us * 1e-6, o.R_WB, o.v_WB_W, o.w_WB_B, self._rotor,
-                                 est[E.tilt], est[E.plate_l])
+                                 tilt, plate_l)
             self.f_n_est_N = self.observer.f_n
         # not measured in flight: the wrench observer's estimate (the external force on B)
         tr[T.f_C_W:T.f_C_W + 3] = self.observer.w_hat[:3]
@@ -365,6 +406,7 @@ class Node:
         self._choose_cycle()
         self.controller.reset(None, self.plans[0].mode)
         self._estimate()
+        self._observe(float(self.est[E.tilt]), float(self.est[E.plate_l]))
         reference_at(self.table[0], 0.0, self.ref)
         self.controller.step_rows(self.est, self.ref, self.out)  # load the kernels now
         phase_index(self.table, 0, 0.0)
@@ -413,7 +455,8 @@ class Node:
                         deadline = now
                 start = self.clock()
                 start_us = self.wall_us()
-                inp = self.link.poll()
+                # 1. the odometry (only it, when the link can split), checked and estimated
+                inp = self._poll_hot()
                 if self.plate is not None:
                     inp.plate_l_m = self.plate.l_m
                     if self.plate.fault is not None:
@@ -423,6 +466,7 @@ class Node:
                 t = (self.clock() - self._t0) * 1e-9
                 new_odom, self._fresh = self._fresh, False
                 self._estimate()
+                tilt_in, plate_in = float(self.est[E.tilt]), float(self.est[E.plate_l])
                 tau = self._plan_t  # the plan's clock: it starts when the vehicle engages
                 kp = phase_index(self.table, self._kp, tau)
                 if kp != self._kp:
@@ -432,11 +476,22 @@ class Node:
                 reference_at(pl, tau, self.ref)
                 if self._ending is not None:  # the plan is over: off the wall, then PX4 holds
                     self._end_reference(t)
+                # 2. the law and, while the supervisor's last verdict streams them, the
+                # actuator commands: first, so that they follow the sample by this much only
                 if state not in FROZEN_STATES:  # in a failsafe the last command stands
                     self.controller.step_rows(self.est, self.ref, self.out)
                 self.est[E.tilt] = self.out[O.tilt_cmd]  # no servo feedback: it follows
                 if self.plate is None:  # no servo here: a plate node follows the command
                     self.est[E.plate_l] = self.out[O.plate_cmd]
+                if self._stream:
+                    self._actuate()
+                sent = self.clock()
+                # 3. the vehicle's other topics, the operator, the supervisor on this cycle's
+                # sample (its verdict governs the next command; a mode change, hold, land or
+                # kill goes out at once), the set points and heartbeat, the plate
+                if self._split:
+                    self._take(self.link.poll_rest())
+                self._observe(tilt_in, plate_in)
                 op = operator() if operator is not None else None
                 if op == "arm":
                     self._go, op = True, None
@@ -458,7 +513,9 @@ class Node:
                         operator=Operator(op) if op is not None else None,
                         armed=self._armed, offboard=self._offboard,
                         p_WD=self.ref[RF.p_WD:RF.p_WD + 3], px4_failsafe=self._px4_failsafe,
-                        intrusion=self._intrusion))
+                        intrusion=self._intrusion, rotor_cmd_rad_s=self.out[O.omega:O.omega + 8],
+                        rotor_meas_rad_s=self._rotor if self.clock() - self._rotor_at
+                        <= ESC_FRESH_NS else None))
                     state = decision.state.value
                     for ev in decision.events:
                         self._event(ev.record())
@@ -477,9 +534,10 @@ class Node:
                 self.log[k, L.meas_tilt] = self.est[E.tilt]
                 self.log[k, L.meas_plate_l] = self.est[E.plate_l]
                 odom_age = (t - self._odom.t_s) * 1e3
-                self.timing[k] = ((end - start) * 1e-3, (start - last) * 1e-3, odom_age,
+                self.timing[k] = ((sent - start) * 1e-3, (start - last) * 1e-3, odom_age,
                                   float(end - deadline > period_ns),
-                                  STATE_CODES.get(state, -1), start_us, self._odom.sample_us)
+                                  STATE_CODES.get(state, -1), start_us, self._odom.sample_us,
+                                  (end - start) * 1e-3)
                 last = start
                 self.rows = k + 1
                 if on_cycle is not None:
@@ -597,6 +655,7 @@ class Node:
         """
         cmd = (Command.INTERACTION if self.ref[RF.mode] else Command.NAVIGATION) \
             if decision is None else decision.command
+        self._stream = cmd is Command.INTERACTION and self.arm and not self.dry_run
         if not self.arm or self.dry_run:
             if cmd is Command.KILL:
                 self.link.command("kill")
@@ -618,11 +677,7 @@ class Node:
         if cmd not in (Command.NAVIGATION, Command.INTERACTION, Command.RETREAT):
             return
         if cmd is Command.INTERACTION:
-            self._heartbeat(True, t)
-            motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
-                           self.cfg.motors, self.motors)
-            servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
-            self.link.actuators(self.motors, self.servos, self._odom.sample_us)
+            self._heartbeat(True, t)  # (the actuators follow each sample: _actuate)
         else:
             self._heartbeat(False, t)
             if cmd is Command.RETREAT:
@@ -630,6 +685,17 @@ class Node:
             else:
                 p = self.ref[RF.p_WD:RF.p_WD + 3]
             self.link.setpoint(np.asarray(p, dtype=float), float(self.ref[RF.yaw]))
+
+    def _actuate(self) -> None:
+        """``ActuatorMotors`` and ``ActuatorServos`` from this cycle's law output."""
+        motor_controls(self.out[O.omega:O.omega + 8], self.k_t, self.thrust_max,
+                       self.cfg.motors, self.motors)
+        servo_controls(float(self.out[O.tilt_cmd]), self.cfg.servo, self.servos)
+        self.link.actuators(self.motors, self.servos, self._odom.sample_us)
+
+    def _poll_hot(self) -> Inputs:
+        """This cycle's odometry (``poll_odometry``), else everything the link has (``poll``)."""
+        return self.link.poll_odometry() if self._split else self.link.poll()
 
     def _heartbeat(self, direct: bool, t: float) -> None:
         """The offboard heartbeat at ``cfg.heartbeat_hz``, and at once when its mode changes."""
@@ -749,6 +815,7 @@ class Node:
             "period_jitter_p99_us": float(np.percentile(np.abs(period - self.dt * 1e6), 99))
             if len(period) else None,
             "compute_us": _stats(compute),
+            "cycle_us": _stats(df["cycle_us"].to_numpy()),
             "odometry_age_ms": _stats(df["odometry_age_ms"].to_numpy()),
             "odometry_rejected": dict(self.rejected),
             "intrusion": self._intrusion,
@@ -768,6 +835,9 @@ class Node:
 NO_PLATE_WARNING = ("no plate: section in the flight configuration: the plate has no feedback; "
                     "the node takes it to follow its command (the log's plate_l_m is the "
                     "command, not a measurement)")
+#: A rotor-speed report (``EscStatus``) this recent is judged by the rotor rule [ns] (PX4 sends
+#: it at 10-100 Hz).
+ESC_FRESH_NS = 200_000_000
 #: How long the node goes on logging after a state with nothing left to command [s].
 FINAL_LINGER_S = 1.0
 #: The end retreat (a plan that ends at the wall): set-point ramp to the standoff, then a settle
@@ -782,7 +852,7 @@ FAILSAFE_CAUSES = frozenset({
     "odometry_stale", "odometry_non_finite", "contact_lost", "attitude", "rate",
     "plate_not_following", "plate_out_of_range", "plate_fault", "px4_offboard_lost",
     "px4_failsafe", "intrusion", "position_error", "altitude_error", "disarmed",
-    "operator_hold", "operator_retreat", "operator_land", "operator_kill"})
+    "operator_hold", "operator_retreat", "operator_land", "operator_kill", "rotor_lost"})
 
 #: Every outcome of ``fly`` (exit status 0 only for ``complete`` and ``monitored``).
 OUTCOMES = ("complete", "monitored", "interrupted", "not_engaged", "plan_unfinished",
