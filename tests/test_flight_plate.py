@@ -323,9 +323,9 @@ def test_hardware_error_detected_at_the_next_check(plate, emu):
 @pytest.mark.parametrize(("fault", "text"), [("no_answer", "There is no status packet"),
                                               ("corrupt_crc", "Incorrect status packet")])
 def test_comm_loss_detected_within_timeout(plate, emu, fault, text):
+    t0 = time.monotonic()  # before the last valid status: the timeout counts from it
     assert plate.check().ok
     getattr(emu, f"set_{fault}")(True)
-    t0 = time.monotonic()
     while time.monotonic() - t0 < 2.0:
         c = plate.check()
         if c.faults:
