@@ -42,6 +42,7 @@ STRAY = textwrap.dedent("""
     from comshift.flight.dds import writer_qos
     tp = Topic(io.dp, msg.topic_name(topic), msg.TOPICS[topic].type)
     io.writers[topic] = DataWriter(io.dp, tp, qos=writer_qos())
+    print("stray writing", flush=True)
     t_stop = time.monotonic() + seconds
     while time.monotonic() < t_stop:
         now = time.time_ns() // 1000
@@ -93,7 +94,12 @@ def test_a_second_odometry_writer_stops_the_node_from_engaging(tmp_path):
     proc, s = _three(tmp_path, "vehicle_odometry", after_engaged=False, seconds=60.0)
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "intrusion" in lines[0] and "will not engage" in lines[0], lines
-    assert "more than one participant writes the vehicle's topics" in lines[0] \
-        or "another writer on the vehicle's topic rt/fmu/out/vehicle_odometry" in lines[0]
-    assert s is None  # nothing flown, nothing written
+    assert "intrusion" in lines[-1] and "will not engage" in lines[-1], lines
+    assert "more than one participant writes the vehicle's topics" in lines[-1] \
+        or "another writer on the vehicle's topic rt/fmu/out/vehicle_odometry" in lines[-1]
+    if s is None:  # refused before the first cycle: one line, nothing written
+        assert len(lines) == 1, lines
+    else:  # discovery came after the vehicle's first sample: found idle, never engaged
+        assert s["outcome"] == "intrusion" and s["supervisor_state"] == "idle", s["events"]
+        assert not {"engage_offboard", "engage_arm", "engaged"} & {e["cause"]
+                                                                  for e in s["events"]}
